@@ -1,0 +1,187 @@
+"""The validated arena: frozen dataclasses, every rule a declared parameter with its default and unit.
+
+An :class:`Arena` is what a YAML arena file means once it has been resolved (``extends`` merged, the
+rule preset applied, obstacle primitives expanded to cell ids) and validated. Everything downstream
+(world precomputation, episodes, planners) reads only these dataclasses, never the YAML.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+Touch = Literal["blocks", "passes"]
+
+
+@dataclass(frozen=True)
+class VisibilityRule:
+    """Line of sight between cell centres, blocked by the hexagonal tiles of obstacle cells.
+
+    ``tiles``: ``"exact"`` pointy-top tiles that tile the layout, or ``"lab"``: the lab's tiles rotated
+    by 0.5236 degrees (its C++ converts 30 degrees to radians twice), which reproduce its stored
+    ``cell_visibility`` graphs. ``touch``: whether a sight line that only touches a tile (through a
+    vertex or along an edge) is blocked. ``tile_scale``: tile circumradius as a fraction of the exact
+    circumradius (spacing / sqrt 3).
+    """
+
+    tiles: Literal["exact", "lab"] = "exact"
+    touch: Touch = "blocks"
+    tile_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class PathRule:
+    """Shortest paths on the movement graph; ``tie``: how equal-length next hops are chosen.
+
+    ``"euclidean"`` (the lab's): the neighbour nearest in straight line to the destination, first in
+    neighbour order on ties; ``"first"``: the first such neighbour in neighbour order.
+    """
+
+    tie: Literal["euclidean", "first"] = "euclidean"
+
+
+@dataclass(frozen=True)
+class LppoRule:
+    """How locations where planning pays off are chosen (see docs/lppo.md).
+
+    ``centrality``: ``"eigenvector"`` (true eigenvector centrality of the movement graph) or
+    ``"truncated"`` (the lab's power iteration of ``depth`` steps from all ones).
+    ``product``: derivative product with ``"absolute"`` or ``"signed"`` derivatives.
+    ``select``: ``"top-k"`` (distinct values downward until at least ``k`` cells, ties kept),
+    ``"threshold"`` (product >= ``threshold``) or ``"percent"`` (top ``percent`` % of free cells, ties kept).
+    ``endpoints``: add start and goal to the set. ``options``: which LPPOs a cell may branch to:
+    ``"unblocked"`` (the lab's: the shortest path passes no other LPPO) or ``"visible"`` (the paper's
+    wording: LPPOs visible from the cell).
+    """
+
+    centrality: Literal["eigenvector", "truncated"] = "truncated"
+    depth: int = 3
+    product: Literal["absolute", "signed"] = "absolute"
+    select: Literal["top-k", "threshold", "percent"] = "top-k"
+    k: int = 33
+    threshold: float = 0.0
+    percent: float = 10.0
+    endpoints: bool = True
+    options: Literal["unblocked", "visible"] = "unblocked"
+
+
+@dataclass(frozen=True)
+class SpawnRule:
+    """Where the predator starts.
+
+    ``"hidden-far-third"`` (the paper): a free cell not visible from the start, in the third of the arena
+    furthest from the gate. ``"cellworld"`` (the lab's ``spawn_locations_old``): a free cell whose 6
+    neighbours are free, farther than ``min_distance`` (canonical units) from the start and not visible
+    from it. ``"cells"``: one of the listed ``cells``.
+    """
+
+    rule: Literal["hidden-far-third", "cellworld", "cells"] = "hidden-far-third"
+    min_distance: float = 0.5
+    cells: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class PredatorRule:
+    """The robot predator (the paper's Algorithm 1), as used by the ``reactive`` plugin.
+
+    ``destinations``: where it wanders when it does not see the prey: ``"hidden"`` cells not visible to
+    it (the paper) or ``"visible"`` ones (the lab's 2022 simulator). ``speed``: cells per prey step; the
+    fractional part is the probability of one more step. ``randomness``: probability of a uniformly
+    random move instead of the planned one. ``candidates``: which cells may be destinations:
+    ``"free"`` or ``"open"`` (free cells whose 6 neighbours are free: the lab's
+    ``predator_destinations``).
+    """
+
+    plugin: str = "reactive"
+    destinations: Literal["hidden", "visible"] = "hidden"
+    candidates: Literal["free", "open"] = "free"
+    speed: float = 1.0
+    randomness: float = 0.0
+    spawn: SpawnRule = field(default_factory=SpawnRule)
+
+
+@dataclass(frozen=True)
+class PreyRule:
+    """The prey: ``speed`` in cells per step (lockstep) and metres per second (real time)."""
+
+    speed_mps: float = 0.76
+
+
+@dataclass(frozen=True)
+class CaptureRule:
+    """When the predator catches the prey.
+
+    ``"same-cell"``: they share a cell. ``"radius"``: their centres are within ``radius`` cells
+    (in units of the cell spacing) and, if ``line_of_sight``, the predator sees the prey.
+    """
+
+    rule: Literal["same-cell", "radius"] = "radius"
+    radius: float = 2.5
+    line_of_sight: bool = True
+
+
+@dataclass(frozen=True)
+class Rewards:
+    """Per-step rewards the planners optimise, discounted by ``discount``."""
+
+    step: float = -0.1
+    discount: float = 0.99
+    capture: float = -10.0
+    goal: float = 10.0
+
+
+@dataclass(frozen=True)
+class EpisodeRule:
+    """Episode limits: ``max_steps`` prey steps (a timeout is a failure)."""
+
+    max_steps: int = 150
+
+
+@dataclass(frozen=True)
+class Arena:
+    """A validated arena: layout, obstacles, rules and per-plugin parameters.
+
+    ``obstacles`` are cell ids of the selected obstacle set. ``plugins`` maps a component name to its
+    raw parameters (validated by the component's own parameter model when it is built).
+    ``rules`` names the preset the defaults came from (``"paper"`` or ``"cellworld-2022"``).
+    """
+
+    name: str
+    radius: int = 10
+    spacing: float = 0.1097
+    obstacles: tuple[int, ...] = ()
+    obstacle_set: str = "default"
+    start: int = 0
+    goal: int = -1
+    rules: str = "paper"
+    visibility: VisibilityRule = field(default_factory=VisibilityRule)
+    paths: PathRule = field(default_factory=PathRule)
+    lppo: LppoRule = field(default_factory=LppoRule)
+    predator: PredatorRule = field(default_factory=PredatorRule)
+    prey: PreyRule = field(default_factory=PreyRule)
+    capture: CaptureRule = field(default_factory=CaptureRule)
+    rewards: Rewards = field(default_factory=Rewards)
+    episode: EpisodeRule = field(default_factory=EpisodeRule)
+    plugins: dict[str, dict[str, Any]] = field(default_factory=dict, compare=False, hash=False)
+    source: str | None = field(default=None, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        if self.goal < 0:
+            object.__setattr__(self, "goal", 3 * self.radius * (self.radius + 1))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (what the content hash and episode logs record)."""
+        d = asdict(self)
+        d.pop("source")
+        return d
+
+    def world_key(self) -> str:
+        """Content hash of everything the world precomputation depends on."""
+        d = self.to_dict()
+        relevant = {k: d[k] for k in ("radius", "spacing", "obstacles", "start", "goal", "visibility", "paths", "lppo")}
+        relevant["spawn"] = d["predator"]["spawn"]
+        relevant["candidates"] = d["predator"]["candidates"]
+        blob = json.dumps(relevant, sort_keys=True, default=list).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]

@@ -1,0 +1,123 @@
+"""World precomputation: pure functions of an arena, cached in memory and on disk by its content hash."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from hexplan.arena.model import Arena
+from hexplan.grid import HexGrid
+from hexplan.world import lppo as lppo_mod
+from hexplan.world.model import World
+from hexplan.world.paths import hop_distances, movement_neighbours, next_hops
+from hexplan.world.visibility import visibility_matrix
+
+_ARRAYS = (
+    "free", "neighbours", "distance", "next_hop", "visible", "centrality",
+    "derivative_product", "lppo", "options_ptr", "options_idx", "spawn_cells", "destination_cells",
+)
+_memory: dict[str, World] = {}
+
+
+def cache_dir() -> Path | None:
+    """Where worlds are cached on disk: ``$HEXPLAN_CACHE`` (``off`` disables), else ``~/.cache/hexplan``."""
+    env = os.environ.get("HEXPLAN_CACHE")
+    if env == "off":
+        return None
+    return Path(env) if env else Path.home() / ".cache" / "hexplan" / "worlds"
+
+
+def destination_candidates(grid: HexGrid, free: np.ndarray, candidates: str) -> np.ndarray:
+    """Cells the predator may head to: all free cells, or ``"open"`` ones (all 6 neighbours free)."""
+    if candidates == "open":
+        nb = grid.neighbours
+        ok = free & (nb >= 0).all(axis=1) & free[np.where(nb >= 0, nb, 0)].all(axis=1)
+        return np.flatnonzero(ok).astype(np.int32)
+    return np.flatnonzero(free).astype(np.int32)
+
+
+def spawn_candidates(arena: Arena, grid: HexGrid, free: np.ndarray, visible: np.ndarray, destinations: np.ndarray) -> np.ndarray:
+    """Cells the predator may spawn in, by the arena's spawn rule (see :class:`SpawnRule`)."""
+    rule = arena.predator.spawn
+    hidden = free & ~visible[arena.start]
+    if rule.rule == "cells":
+        return np.array(sorted(rule.cells), dtype=np.int32)
+    if rule.rule == "cellworld":
+        canon = grid.canonical_positions
+        far = np.hypot(*(canon - canon[arena.start]).T) > rule.min_distance
+        mask = np.zeros(grid.size, dtype=bool)
+        mask[destinations] = True
+        return np.flatnonzero(mask & far & hidden).astype(np.int32)
+    # The paper: hidden from the prey's entrance, in the third of the arena furthest from it.
+    pos = grid.positions
+    d = np.hypot(*(pos - pos[arena.start]).T)
+    far = d >= d.max() * 2.0 / 3.0
+    cells = np.flatnonzero(far & hidden)
+    return cells.astype(np.int32)
+
+
+def compute_world(arena: Arena) -> World:
+    """Precompute the world of ``arena`` (no caching): graph, paths, visibility, centrality, LPPO, options."""
+    grid = HexGrid(arena.radius, arena.spacing)
+    free = np.ones(grid.size, dtype=bool)
+    free[list(arena.obstacles)] = False
+    neighbours = movement_neighbours(grid.neighbours, free)
+    distance = hop_distances(neighbours)
+    next_hop = next_hops(neighbours, distance, grid.canonical_positions, arena.paths.tie)
+    vis_rule = arena.visibility
+    visible = visibility_matrix(grid.positions / grid.spacing, free, vis_rule.tiles, vis_rule.touch, vis_rule.tile_scale)
+    rule = arena.lppo
+    if rule.centrality == "eigenvector":
+        centrality = lppo_mod.eigenvector_centrality(neighbours, free)
+    else:
+        centrality = lppo_mod.truncated_centrality(neighbours, free, rule.depth)
+    product = lppo_mod.derivative_product(centrality, grid.neighbours, free, rule.product == "absolute")
+    endpoints = (arena.start, arena.goal) if rule.endpoints else ()
+    lppo = lppo_mod.select_lppo(product, free, rule.select, rule.k, rule.threshold, rule.percent, endpoints)
+    options_ptr, options_idx = lppo_mod.tlppo_options(lppo, distance, next_hop, visible, free, rule.options)
+    destinations = destination_candidates(grid, free, arena.predator.candidates)
+    spawn = spawn_candidates(arena, grid, free, visible, destinations)
+    return _freeze(World(
+        key=arena.world_key(), grid=grid, free=free, neighbours=neighbours, distance=distance,
+        next_hop=next_hop, visible=visible, centrality=centrality, derivative_product=product,
+        lppo=lppo, options_ptr=options_ptr, options_idx=options_idx, spawn_cells=spawn,
+        destination_cells=destinations, start=arena.start, goal=arena.goal,
+    ))
+
+
+def _freeze(world: World) -> World:
+    for name in _ARRAYS:
+        getattr(world, name).setflags(write=False)
+    return world
+
+
+def build_world(arena: Arena, cache: bool = True) -> World:
+    """The world of ``arena``, from the in-memory or on-disk cache when its content hash is known."""
+    key = arena.world_key()
+    if cache and key in _memory:
+        return _memory[key]
+    folder = cache_dir() if cache else None
+    path = folder / f"{key}.npz" if folder else None
+    world = None
+    if path is not None and path.exists():
+        try:
+            with np.load(path) as data:
+                arrays = {name: data[name] for name in _ARRAYS}
+            world = _freeze(World(key=key, grid=HexGrid(arena.radius, arena.spacing), start=arena.start, goal=arena.goal, **arrays))
+        except (OSError, KeyError, ValueError):
+            world = None  # a damaged cache entry is recomputed, never trusted
+    if world is None:
+        world = compute_world(arena)
+        if path is not None:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+                np.savez(tmp, **{name: getattr(world, name) for name in _ARRAYS})
+                os.replace(tmp, path)
+            except OSError:
+                pass  # a read-only home is not an error: the cache is an optimisation
+    if cache:
+        _memory[key] = world
+    return world
