@@ -16,7 +16,7 @@ class WorldArrays(NamedTuple):
     ``neighbours[c, k]``: the k-th neighbour of c if it is free, else -1 (the movement graph).
     ``distance[a, b]``: hop distance (-1 unreachable). ``next_hop[a, b]``: the next cell from a towards
     b (a itself when a == b, -1 unreachable). ``visible[a, b]``: line of sight between free cells.
-    ``free_cells``: ids of free cells. ``destination_cells``: cells the predator may head to.
+    ``free_cells``: ids of free cells. ``destination_cells``: cells the predator may head to; ``spawn_cells``: where it may start.
     ``positions``: metric centres in units of the cell spacing (so capture radii are in cells).
     ``is_lppo``: LPPO mask. ``options_ptr``/``options_idx``: CSR lists of each cell's TLPPO options.
     """
@@ -27,6 +27,7 @@ class WorldArrays(NamedTuple):
     visible: np.ndarray
     free_cells: np.ndarray
     destination_cells: np.ndarray
+    spawn_cells: np.ndarray
     positions: np.ndarray
     is_lppo: np.ndarray
     options_ptr: np.ndarray
@@ -101,6 +102,7 @@ class World:
                 visible=np.ascontiguousarray(self.visible, dtype=np.bool_),
                 free_cells=self.free_cells,
                 destination_cells=np.ascontiguousarray(self.destination_cells, dtype=np.int32),
+                spawn_cells=np.ascontiguousarray(self.spawn_cells, dtype=np.int32),
                 positions=np.ascontiguousarray(self.grid.positions / self.grid.spacing),
                 is_lppo=self.is_lppo,
                 options_ptr=np.ascontiguousarray(self.options_ptr, dtype=np.int32),

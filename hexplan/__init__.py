@@ -1,0 +1,31 @@
+"""hexplan: real-time strategic planning in hexagonal predator-prey arenas.
+
+The public API a plugin author may use is what this module names; everything else may move.
+"""
+
+from hexplan.arena import Arena, load_arena
+from hexplan.components import (
+    NO_CELL,
+    BeliefFilter,
+    Budget,
+    Decision,
+    EpisodeTask,
+    Executor,
+    Observation,
+    Planner,
+    PredatorModel,
+    Problem,
+    Transport,
+)
+from hexplan.errors import ConfigError, HexplanError, Issue, UnknownComponent
+from hexplan.grid import HexGrid
+from hexplan.hookspecs import hookimpl
+from hexplan.world import World, WorldArrays, build_world
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Arena", "BeliefFilter", "Budget", "ConfigError", "Decision", "EpisodeTask", "Executor", "HexGrid",
+    "HexplanError", "Issue", "NO_CELL", "Observation", "Planner", "PredatorModel", "Problem", "Transport",
+    "UnknownComponent", "World", "WorldArrays", "build_world", "hookimpl", "load_arena",
+]

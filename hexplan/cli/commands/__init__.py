@@ -1,0 +1,3 @@
+"""The core's own commands; each module adds its command(s) to the app on import."""
+
+from hexplan.cli.commands import plugins  # noqa: F401

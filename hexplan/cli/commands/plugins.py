@@ -1,0 +1,34 @@
+"""``hexplan plugins``: the loaded plugins, their versions and the components each provides."""
+
+from __future__ import annotations
+
+import json
+
+import typer
+
+from hexplan.cli.app import app, stderr
+from hexplan.plugins import registry
+
+
+@app.command("plugins")
+def plugins_command(as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout.")) -> None:
+    """List plugins, their distributions and versions, and the components they provide."""
+    reg = registry()
+    if as_json:
+        rows = [
+            {"name": p.name, "distribution": p.distribution, "version": p.version, "module": p.module,
+             "error": p.error, "components": [{"kind": k, "name": n} for k, n in p.components]}
+            for p in reg.plugins
+        ]
+        typer.echo(json.dumps({"plugins": rows, "components": {k: reg.names(k) for k in reg.components}}, indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table("plugin", "distribution", "version", "provides")
+    for p in reg.plugins:
+        provides = ", ".join(f"{k} {n}" for k, n in p.components) if not p.error else f"[red]failed: {p.error}[/red]"
+        table.add_row(p.name, p.distribution, p.version, provides)
+    Console().print(table)
+    for p in reg.failures:
+        stderr.print(f"[yellow]warning:[/yellow] plugin {p.name!r} from {p.distribution} failed to load: {p.error}")

@@ -1,0 +1,187 @@
+"""The interfaces between the core and its plugins: plain data and a handful of methods each.
+
+Components never talk to one another directly. A planner sees the world through a :class:`Problem`
+(the precomputed world, the predator's generative model and the rules) and the belief through the
+:class:`BeliefFilter` protocol; a transport turns decisions into observations. Cells are int ids.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterator, Protocol, runtime_checkable
+
+import numpy as np
+
+from hexplan.arena.model import Arena, CaptureRule, Rewards
+from hexplan.world.model import World
+
+NO_CELL = -1  # the predator is not seen / no cell
+
+OUTCOMES = ("goal", "capture", "timeout", "interrupted")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much a planner may think: ``branches`` sampled and/or ``ms`` milliseconds, whichever ends first."""
+
+    branches: int | None = None
+    ms: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.branches is None and self.ms is None:
+            raise ValueError("a budget needs branches or ms")
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the prey knows at one step.
+
+    ``prey``: its own cell (always known). ``predator``: the predator's cell when the prey sees it, else
+    :data:`NO_CELL`. ``done``/``outcome``: the episode ended (``goal``, ``capture``, ``timeout`` or
+    ``interrupted``). ``stale``: the tracking behind this observation is missing or old (real-time
+    transports). ``time``: seconds since the episode started. ``truth``: the true predator cell, only
+    for logs and never for planners (-1 when the transport does not know it).
+    """
+
+    step: int
+    prey: int
+    predator: int = NO_CELL
+    done: bool = False
+    outcome: str | None = None
+    stale: bool = False
+    time: float = 0.0
+    truth: int = NO_CELL
+
+
+@dataclass(frozen=True)
+class Decision:
+    """A planner's answer: the next ``cell`` (a free neighbour of the prey or its own cell)."""
+
+    cell: int
+    branches: int = 0
+    elapsed_ms: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PredatorModel:
+    """A predator's generative model: parameters as a float64 array and numba kernels over them.
+
+    A state is an ``int32[state_size]`` array whose element 0 is the predator's cell; the rest is the
+    predator's own (for ``reactive``: its destination). Kernels, all ``numba.njit``:
+
+    - ``spawn(w, params, prey, rng, state)``: write a spawn state into ``state``;
+    - ``step(w, params, state, prey, rng) -> int``: advance one *sub-step* in place (one cell at most)
+      towards its goal given the prey's cell; returns the number of cells moved (0 or 1);
+    - ``moves(params, rng) -> int``: how many sub-steps the predator takes in this prey step (speed).
+
+    ``w`` is :class:`hexplan.world.WorldArrays`, ``rng`` a :mod:`hexplan.rng` stream. Planners, filters and
+    the simulator all use these same kernels, so they agree on what the predator does.
+    """
+
+    name: str
+    params: np.ndarray
+    state_size: int
+    spawn: Callable[..., None]
+    step: Callable[..., int]
+    moves: Callable[..., int]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything a planner or filter may know: the world, the predator model and the rules.
+
+    ``capture_code``/``capture_radius``/``capture_los`` are :class:`CaptureRule` as kernel arguments
+    (see :func:`hexplan.rules.captured`).
+    """
+
+    arena: Arena
+    world: World
+    predator: PredatorModel
+
+    @property
+    def capture(self) -> CaptureRule:
+        return self.arena.capture
+
+    @property
+    def rewards(self) -> Rewards:
+        return self.arena.rewards
+
+    @property
+    def max_steps(self) -> int:
+        return self.arena.episode.max_steps
+
+
+@runtime_checkable
+class BeliefFilter(Protocol):
+    """A belief over the hidden predator state, updated from what the prey sees."""
+
+    def reset(self, observation: Observation, rng: np.random.Generator) -> None:
+        """Start an episode from its first observation (the predator spawned by the spawn rule)."""
+
+    def update(self, observation: Observation, rng: np.random.Generator) -> None:
+        """Condition on a new observation: the prey moved to ``observation.prey``, then the predator moved."""
+
+    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` predator states ``(n, state_size)`` int32 drawn from the belief."""
+
+    def probabilities(self) -> np.ndarray:
+        """``(N,)`` float64 marginal probability of the predator's cell."""
+
+    def summary(self) -> dict[str, Any]:
+        """A small JSON-able summary for episode logs (e.g. particle count, entropy, MAP cell)."""
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """Chooses the prey's next cell. Must answer with its best action so far when the budget ends."""
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start an episode."""
+
+    def decide(self, observation: Observation, belief: BeliefFilter, budget: Budget, rng: np.random.Generator) -> Decision:
+        """The next cell for the prey at ``observation``."""
+
+
+@runtime_checkable
+class Transport(Protocol):
+    """The world the agent acts in: a simulator, a real-time simulator or a rig over Zenoh."""
+
+    def start_episode(self, index: int, seed: int) -> Observation:
+        """Begin episode ``index`` (seeded by ``seed`` where the transport simulates) and observe."""
+
+    def act(self, decision: Decision) -> Observation:
+        """Send a decision; return the observation at which the next decision is due."""
+
+    def deadline_ms(self) -> float | None:
+        """Milliseconds the agent has for its next decision (None: the world waits, lockstep)."""
+
+    def faults(self) -> dict[str, int]:
+        """Counters of faults seen so far (lost/malformed messages, deadline misses, reconnects...)."""
+
+    def close(self) -> None:
+        """Release sockets, threads and processes."""
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """One unit of sweep work: an arena (with ``overrides``), a planner and budget, and a seed."""
+
+    arena_path: str
+    planner: str
+    budget: Budget
+    seed: int
+    index: int
+    overrides: tuple[tuple[str, str], ...] = ()
+    variant: str = ""
+
+
+@runtime_checkable
+class Executor(Protocol):
+    """Runs episode tasks, possibly elsewhere; yields results as they finish (in any order)."""
+
+    def map(self, fn: Callable[[list[EpisodeTask]], list[dict[str, Any]]], chunks: list[list[EpisodeTask]]) -> Iterator[list[dict[str, Any]]]:
+        """Apply ``fn`` to every chunk; yield each chunk's results as soon as it is done."""
+
+    def close(self) -> None:
+        """Shut workers down."""

@@ -1,0 +1,54 @@
+"""Errors a user can cause, each with the exit status the CLI gives it (see docs/cli.md)."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from typing import Iterable
+
+
+class HexplanError(Exception):
+    """Base of errors reported to the user as a message, never as a traceback."""
+
+    exit_code = 1
+
+
+@dataclass(frozen=True)
+class Issue:
+    """One problem in an input file: ``file:line:col: key.path: message`` (line and col 1-based, 0 unknown)."""
+
+    file: str
+    line: int
+    col: int
+    path: str
+    message: str
+
+    def __str__(self) -> str:
+        where = f"{self.file}:{self.line}:{self.col}" if self.line else self.file
+        return f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+
+
+class ConfigError(HexplanError):
+    """Invalid arena or parameters: all issues found, reported at once (exit status 2)."""
+
+    exit_code = 2
+
+    def __init__(self, issues: Iterable[Issue]):
+        self.issues = list(issues)
+        super().__init__("\n".join(str(i) for i in self.issues))
+
+
+class UnknownComponent(HexplanError):
+    """A planner, predator, filter, transport or executor name that no plugin provides (exit status 2)."""
+
+    exit_code = 2
+
+    def __init__(self, kind: str, name: str, available: Iterable[str]):
+        self.kind, self.name, self.available = kind, name, sorted(available)
+        super().__init__(f"unknown {kind} {name!r}{did_you_mean(name, self.available)}; available: {', '.join(self.available) or '(none)'}")
+
+
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest choice, or an empty string."""
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""

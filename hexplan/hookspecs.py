@@ -1,0 +1,42 @@
+"""The hooks a hexplan plugin may implement: one registration hook per component kind.
+
+Each hook receives a ``register`` callback: ``register(name, factory, params=ParamsDataclass, help="...")``.
+``params`` is a frozen dataclass of the component's parameters (defaults, types); the core validates
+the arena file's ``plugins.<name>`` section and ``--set`` overrides against it and passes an instance
+to ``factory``. See docs/plugins.md.
+"""
+
+import pluggy
+
+hookspec = pluggy.HookspecMarker("hexplan")
+hookimpl = pluggy.HookimplMarker("hexplan")
+
+
+@hookspec
+def register_planners(register):
+    """Register planners: ``factory(problem, params) -> Planner``."""
+
+
+@hookspec
+def register_predators(register):
+    """Register predator policies: ``factory(arena, params) -> PredatorModel``."""
+
+
+@hookspec
+def register_filters(register):
+    """Register belief filters: ``factory(problem, params) -> BeliefFilter``."""
+
+
+@hookspec
+def register_transports(register):
+    """Register transports: ``factory(problem, params, options) -> Transport`` (``options``: CLI settings)."""
+
+
+@hookspec
+def register_executors(register):
+    """Register sweep executors: ``factory(params, options) -> Executor``."""
+
+
+@hookspec
+def register_commands(cli):
+    """Add commands to the ``hexplan`` typer application ``cli``."""
