@@ -13,7 +13,9 @@ from hexplan.errors import HexplanError
 app = typer.Typer(name="hexplan", help="Real-time strategic planning in hexagonal predator-prey arenas.", no_args_is_help=True, add_completion=False)
 import_app = typer.Typer(help="Import arenas from other tools' formats.", no_args_is_help=True)
 export_app = typer.Typer(help="Export arenas to other tools' formats.", no_args_is_help=True)
+bench_app = typer.Typer(help="Benchmarks: print timings (never asserted by the tests).", no_args_is_help=True)
 app.add_typer(import_app, name="import")
+app.add_typer(bench_app, name="bench")
 app.add_typer(export_app, name="export")
 
 stderr = Console(stderr=True)
