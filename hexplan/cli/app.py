@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from dataclasses import dataclass
 
@@ -34,12 +35,53 @@ def _load_commands() -> None:
     from hexplan.cli import commands  # noqa: F401  (core commands register themselves on import)
     from hexplan.plugins import add_commands, registry
 
-    add_commands(registry(), CommandGroups(app, import_app, export_app))
+    # main() may run many times in one process (tests); a plugin's commands are added once.
+    if not _commands_added:
+        add_commands(registry(), CommandGroups(app, import_app, export_app))
+        _commands_added.append(True)
+
+
+_commands_added: list[bool] = []
+
+
+@app.callback()
+def _root(
+    plugins: str = typer.Option(None, "--plugins", metavar="NAMES", help="Load only these plugins (comma-separated entry-point names; '' for none). Same as HEXPLAN_LOAD_PLUGINS."),
+    no_plugins: str = typer.Option(None, "--disable-plugins", metavar="NAMES", help="Do not load these plugins. Same as HEXPLAN_DISABLE_PLUGINS."),
+) -> None:
+    """Real-time strategic planning in hexagonal predator-prey arenas."""
+
+
+def _plugin_flags(argv: list[str]) -> list[str]:
+    """Apply the root ``--plugins``/``--disable-plugins`` flags before any plugin loads.
+
+    Plugins add commands, so which plugins load must be known before the command line is parsed.
+    """
+    flags = {"--plugins": "HEXPLAN_LOAD_PLUGINS", "--disable-plugins": "HEXPLAN_DISABLE_PLUGINS"}
+    rest: list[str] = []
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        name, eq, value = arg.partition("=")
+        if name in flags and not rest:
+            if not eq:
+                if i + 1 >= len(argv):
+                    raise HexplanError(f"{name} needs a value")
+                value, i = argv[i + 1], i + 1
+            os.environ[flags[name]] = value
+        else:
+            rest.append(arg)
+        i += 1
+    return rest
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the CLI; user errors print one message per line and exit with their status."""
     try:
+        argv = _plugin_flags(list(sys.argv[1:] if argv is None else argv))
+        from hexplan.plugins import reset_registry
+
+        reset_registry()
         _load_commands()
         app(args=argv, standalone_mode=False)
     except HexplanError as exc:
@@ -54,13 +96,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         stderr.print("interrupted")
         return 130
-    except Exception as exc:  # click's usage errors
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
-            return exc.exit_code
-        raise
+    except typer.TyperException as exc:  # usage errors: unknown command or option, bad value
+        show = getattr(exc, "show", None)
+        if show is not None:
+            show()
+        else:
+            stderr.print(f"error: {exc}")
+        return int(getattr(exc, "exit_code", 2))
     return 0
 
 
