@@ -11,6 +11,7 @@ See https://www.redblobgames.com/grids/hexagons/ ("doubled coordinates") for the
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -36,6 +37,46 @@ def doubled_to_cube(x: int, y: int) -> tuple[int, int, int]:
 def cube_to_doubled(q: int, r: int, s: int | None = None) -> tuple[int, int]:
     """Cube (or axial, if ``s`` is omitted) coordinates -> doubled-width coordinates."""
     return 2 * q + r, r
+
+
+#: Directions of the lab's neighbour offsets, in degrees from +y clockwise, in NEIGHBOUR_OFFSETS order.
+LAB_OFFSET_ANGLES_DEG: tuple[float, ...] = (-90.0, -30.0, 30.0, 90.0, 150.0, 210.0)
+
+
+def lab_walk_positions(coordinates: np.ndarray, index: dict[tuple[int, int], int], spacing: float, centre: tuple[float, float]) -> np.ndarray:
+    """Cell centres as the lab's ``World_implementation.create`` lays them out (see ``canonical_positions``).
+
+    A depth-first walk from cell (0, 0): on entering a cell, each neighbour in turn gets the entered
+    cell's location plus that neighbour's offset and is then entered (if not yet entered). An explicit
+    stack keeps the exact visiting order of the lab's recursion without Python's recursion limit.
+    """
+    offsets = [(math.sin(math.radians(a)) * spacing, math.cos(math.radians(a)) * spacing) for a in LAB_OFFSET_ANGLES_DEG]
+    n = len(coordinates)
+    xs = [0.0] * n
+    ys = [0.0] * n
+    entered = [False] * n
+    start = index[(0, 0)]
+    xs[start], ys[start] = float(centre[0]), float(centre[1])
+    # frame: (cell, its location when entered, next neighbour slot)
+    stack = [(start, xs[start], ys[start], 0)]
+    entered[start] = True
+    while stack:
+        cell, lx, ly, k = stack.pop()
+        x, y = int(coordinates[cell, 0]), int(coordinates[cell, 1])
+        while k < 6:
+            dx, dy = NEIGHBOUR_OFFSETS[k]
+            j = index.get((x + dx, y + dy), -1)
+            k += 1
+            if j < 0:
+                continue
+            xs[j] = lx + offsets[k - 1][0]
+            ys[j] = ly + offsets[k - 1][1]
+            if not entered[j]:
+                entered[j] = True
+                stack.append((cell, lx, ly, k))
+                stack.append((j, xs[j], ys[j], 0))
+                break
+    return np.column_stack((np.array(xs), np.array(ys)))
 
 
 def cell_count(radius: int) -> int:
@@ -123,12 +164,19 @@ class HexGrid:
 
     @cached_property
     def canonical_positions(self) -> np.ndarray:
-        """Cell centres in the lab's canonical units (the arena's long diagonal spans the unit interval)."""
-        # The long diagonal (2R spacings plus the two corner tiles' outer halves) spans 1:
-        # 0.046875 canonical units between neighbours for R = 10, as in the lab's files.
-        spacing = 1.0 / (2 * self.radius + 4.0 / 3.0)
-        c = self.coordinates.astype(np.float64)
-        return np.column_stack((0.5 + c[:, 0] * spacing / 2.0, 0.5 + c[:, 1] * spacing * np.sqrt(3.0) / 2.0))
+        """Cell centres in the lab's canonical units, bit for bit as the lab's files hold them.
+
+        The arena's long diagonal spans the unit interval (``3 / (6R + 4)`` units between neighbours:
+        0.046875 for R = 10) and the centre cell sits at (0.5, 0.5). The lab did not compute these
+        centres from the coordinates: its ``World_implementation.create`` walks the grid depth-first
+        from the centre, in neighbour order, and sets each neighbour to the current cell's location plus
+        the neighbour's offset (``sin``/``cos`` of -90, -30, 30, 90, 150, 210 degrees times the
+        spacing), overwriting cells it reaches again. That walk is reproduced here because its rounding
+        decides exact ties in the lab's shortest paths (see :func:`hexplan.world.paths.next_hops`).
+        """
+        pos = lab_walk_positions(self.coordinates, self._index, 3.0 / (6 * self.radius + 4), (0.5, 0.5))  # type: ignore[attr-defined]
+        pos.setflags(write=False)
+        return pos
 
     def cell_at(self, x_m: float, y_m: float) -> int:
         """Id of the cell whose centre is nearest to the metric point (x_m, y_m)."""

@@ -1,56 +1,141 @@
-"""Shortest paths on the movement graph: hop distances and next-hop tables."""
+"""Shortest paths on the movement graph: hop distances and next-hop tables.
+
+Both tables are dense ``(N, N)`` arrays (int16 while ``N < 32768``): 2 x 15.6 MB for the 2,791 cells of
+a radius-30 arena. They are filled by numba kernels, one breadth-first search per source, so their cost
+is ``O(N * E)`` time and no temporaries beyond the tables themselves.
+"""
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import shortest_path
+
+#: Tie rules of :func:`next_hops`, as the kernels number them.
+TIE_RULES = {"first": 0, "euclidean": 1}
 
 
 def movement_neighbours(grid_neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """Neighbour table of the movement graph: a neighbour is kept only when both cells are free."""
+    """Neighbour table of the movement graph: a neighbour is kept only when both cells are free.
+
+    Parameters
+    ----------
+    grid_neighbours : (N, 6) int array
+        Neighbour ids in the grid's neighbour order, -1 off the grid (``HexGrid.neighbours``).
+    free : (N,) bool array
+        Whether each cell is free of obstacles.
+
+    Returns
+    -------
+    (N, 6) int32 array, -1 where the neighbour is off the grid or either cell is occluded.
+    """
     nb = np.where(grid_neighbours >= 0, grid_neighbours, 0)
     ok = (grid_neighbours >= 0) & free[nb] & free[:, None]
     return np.where(ok, grid_neighbours, -1).astype(np.int32)
 
 
+def _table_dtype(n: int) -> type:
+    return np.int16 if n < 32768 else np.int32
+
+
+@numba.njit(cache=True, nogil=True)
+def _all_pairs_bfs(neighbours, out):
+    n = neighbours.shape[0]
+    queue = np.empty(n, dtype=np.int32)
+    for s in range(n):
+        row = out[s]
+        row[:] = -1
+        row[s] = 0
+        head, tail = 0, 1
+        queue[0] = s
+        while head < tail:
+            c = queue[head]
+            head += 1
+            dc = row[c] + 1
+            for k in range(neighbours.shape[1]):
+                a = neighbours[c, k]
+                if a >= 0 and row[a] < 0:
+                    row[a] = dc
+                    queue[tail] = a
+                    tail += 1
+    return out
+
+
 def hop_distances(neighbours: np.ndarray) -> np.ndarray:
-    """All-pairs hop distances (int16; -1 when unreachable, 0 on the diagonal even for obstacles)."""
+    """All-pairs hop distances on the movement graph.
+
+    Parameters
+    ----------
+    neighbours : (N, 6) int array
+        The movement graph (:func:`movement_neighbours`).
+
+    Returns
+    -------
+    (N, N) int16 array (int32 from 32,768 cells): ``distance[a, b]`` in cells, -1 when ``b`` cannot be
+    reached from ``a``; 0 on the diagonal, also for occluded cells.
+    """
     n = len(neighbours)
-    rows, cols = np.nonzero(neighbours >= 0)
-    graph = csr_matrix((np.ones(len(rows)), (rows, neighbours[rows, cols])), shape=(n, n))
-    d = shortest_path(graph, method="D", unweighted=True, directed=False)
-    out = np.where(np.isfinite(d), d, -1).astype(np.int16)
+    out = np.empty((n, n), dtype=_table_dtype(n))
+    return _all_pairs_bfs(np.ascontiguousarray(neighbours, dtype=np.int32), out)
+
+
+@numba.njit(cache=True, nogil=True)
+def _next_hops(neighbours, distance, positions, tie, out):
+    n = neighbours.shape[0]
+    for s in range(n):
+        for d in range(n):
+            ds = distance[s, d]
+            if ds <= 0:
+                out[s, d] = s if ds == 0 else -1
+                continue
+            best = -1
+            best_len = math.inf
+            for k in range(neighbours.shape[1]):
+                a = neighbours[s, k]
+                if a < 0 or distance[a, d] != ds - 1:
+                    continue
+                if tie == 0:
+                    best = a
+                    break
+                # float64, as the lab computes it: its exact ties are decided by this rounding.
+                dx = positions[a, 0] - positions[d, 0]
+                dy = positions[a, 1] - positions[d, 1]
+                length = math.sqrt(dx * dx + dy * dy)
+                if length < best_len:
+                    best, best_len = a, length
+            out[s, d] = best
     return out
 
 
 def next_hops(neighbours: np.ndarray, distance: np.ndarray, positions: np.ndarray, tie: str = "euclidean") -> np.ndarray:
     """Next cell on a shortest path from every source to every destination.
 
-    Among the neighbours ``a`` of ``s`` with ``distance[a, d] == distance[s, d] - 1``, ``tie="euclidean"``
-    takes the one nearest in straight line to ``d`` (first in neighbour order on equal distance), as the
-    lab's ``astar`` tables do; ``tie="first"`` takes the first in neighbour order. ``next_hop[s, s] = s``;
-    -1 when ``d`` is unreachable from ``s``.
+    Parameters
+    ----------
+    neighbours : (N, 6) int array
+        The movement graph (:func:`movement_neighbours`); its column order is the neighbour order.
+    distance : (N, N) int array
+        Hop distances (:func:`hop_distances`).
+    positions : (N, 2) float64 array
+        Cell centres used by ``tie="euclidean"``. To reproduce the lab's ``astar`` tables pass
+        ``HexGrid.canonical_positions``: many candidates are at exactly equal distance in exact
+        arithmetic, and the lab's choice between them is decided by the rounding of its stored centres.
+    tie : {"euclidean", "first"}
+        Among the neighbours ``a`` of ``s`` with ``distance[a, d] == distance[s, d] - 1``: the one whose
+        centre is nearest to ``d``'s (the first in neighbour order on equal float64 distance), as the
+        lab's ``astar`` tables do; or simply the first in neighbour order.
+
+    Returns
+    -------
+    (N, N) int16 array (int32 from 32,768 cells): ``next_hop[s, d]``; ``s`` itself when ``s == d``
+    (also for occluded cells), -1 when ``d`` cannot be reached from ``s``.
     """
+    if tie not in TIE_RULES:
+        raise ValueError(f"unknown tie rule {tie!r}; expected one of {sorted(TIE_RULES)}")
     n = len(neighbours)
-    dist = distance.astype(np.int32)
-    best = np.full((n, n), -1, dtype=np.int32)
-    best_len = np.full((n, n), np.inf)
-    for k in range(neighbours.shape[1]):
-        a = neighbours[:, k]
-        has = a >= 0
-        a_safe = np.where(has, a, 0)
-        on_path = has[:, None] & (dist[a_safe, :] == dist - 1) & (dist > 0)
-        if tie == "euclidean":
-            # float64, computed as the lab does, so that its exact ties stay ties.
-            dx = positions[a_safe, 0][:, None] - positions[None, :, 0]
-            dy = positions[a_safe, 1][:, None] - positions[None, :, 1]
-            length = np.sqrt(dx * dx + dy * dy)
-        else:
-            length = np.zeros((n, n))
-        take = on_path & (length < best_len)
-        best = np.where(take, a_safe[:, None], best)
-        best_len = np.where(take, length, best_len)
-    idx = np.arange(n)
-    best[idx, idx] = idx
-    return best.astype(np.int16 if n < 32768 else np.int32)
+    out = np.empty((n, n), dtype=_table_dtype(n))
+    return _next_hops(
+        np.ascontiguousarray(neighbours, dtype=np.int32), np.ascontiguousarray(distance),
+        np.ascontiguousarray(positions, dtype=np.float64), TIE_RULES[tie], out,
+    )
