@@ -19,6 +19,8 @@ _ARRAYS = (
     "derivative_product", "lppo", "options_ptr", "options_idx", "spawn_cells", "destination_cells",
 )
 _memory: dict[str, World] = {}
+#: Bumped whenever an algorithm's output changes, so that stale disk caches are never read.
+CACHE_VERSION = 2
 
 
 def cache_dir() -> Path | None:
@@ -67,7 +69,10 @@ def compute_world(arena: Arena) -> World:
     distance = hop_distances(neighbours)
     next_hop = next_hops(neighbours, distance, grid.canonical_positions, arena.paths.tie)
     vis_rule = arena.visibility
-    visible = visibility_matrix(grid.positions / grid.spacing, free, vis_rule.tiles, vis_rule.touch, vis_rule.tile_scale)
+    visible = visibility_matrix(
+        grid.positions / grid.spacing, free, vis_rule.tiles, vis_rule.touch, vis_rule.tile_scale,
+        coordinates=grid.coordinates, radius=grid.radius,
+    )
     rule = arena.lppo
     if rule.centrality == "eigenvector":
         centrality = lppo_mod.eigenvector_centrality(neighbours, free)
@@ -99,7 +104,7 @@ def build_world(arena: Arena, cache: bool = True) -> World:
     if cache and key in _memory:
         return _memory[key]
     folder = cache_dir() if cache else None
-    path = folder / f"{key}.npz" if folder else None
+    path = folder / f"{key}-v{CACHE_VERSION}.npz" if folder else None
     world = None
     if path is not None and path.exists():
         try:

@@ -61,11 +61,71 @@ def _segment_hits_convex(px, py, qx, qy, verts, eps):
 
 
 @numba.njit(cache=True, nogil=True)
-def _visibility(centres, free, obstacle_ids, verts, tile_radius, eps):
+def _blocked(ax, ay, bx, by, ox, oy, verts, reach, eps):
+    """Whether the tile ``verts`` (centre o) meets segment a-b; a cheap distance test first."""
+    dx, dy = bx - ax, by - ay
+    seg2 = dx * dx + dy * dy
+    t = ((ox - ax) * dx + (oy - ay) * dy) / seg2 if seg2 > 0.0 else 0.0
+    t = min(1.0, max(0.0, t))
+    cx, cy = ax + t * dx - ox, ay + t * dy - oy
+    if cx * cx + cy * cy > reach * reach:
+        return False
+    return _segment_hits_convex(ax, ay, bx, by, verts, eps)
+
+
+@numba.njit(cache=True, nogil=True)
+def _visibility_all_obstacles(centres, free, obstacle_ids, verts, reach, eps):
+    """Reference kernel: every pair against every obstacle tile (O(N^2 M)); used by the tests."""
     n = centres.shape[0]
     vis = np.zeros((n, n), dtype=np.bool_)
-    m = obstacle_ids.shape[0]
-    reach = tile_radius + abs(eps) + 1e-12
+    for a in range(n):
+        if not free[a]:
+            continue
+        vis[a, a] = True
+        for b in range(a + 1, n):
+            if not free[b]:
+                continue
+            blocked = False
+            for k in range(obstacle_ids.shape[0]):
+                o = obstacle_ids[k]
+                if _blocked(centres[a, 0], centres[a, 1], centres[b, 0], centres[b, 1], centres[o, 0], centres[o, 1], verts[k], reach, eps):
+                    blocked = True
+                    break
+            if not blocked:
+                vis[a, b] = True
+                vis[b, a] = True
+    return vis
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_cell(px, py, lookup, radius):
+    """Id of the cell whose centre is nearest to (px, py) (units of the spacing), -1 off the grid."""
+    r_f = py / (math.sqrt(3.0) / 2.0)
+    q_f = (2.0 * px - r_f) / 2.0
+    s_f = -q_f - r_f
+    q, r, s = round(q_f), round(r_f), round(s_f)
+    dq, dr, ds = abs(q - q_f), abs(r - r_f), abs(s - s_f)
+    if dq > dr and dq > ds:
+        q = -r - s
+    elif dr > ds:
+        r = -q - s
+    x, y = int(2 * q + r) + 2 * radius, int(r) + radius
+    if x < 0 or y < 0 or x >= lookup.shape[0] or y >= lookup.shape[1]:
+        return -1
+    return lookup[x, y]
+
+
+@numba.njit(cache=True, nogil=True)
+def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps):
+    """Each pair against only the obstacle tiles near its segment.
+
+    The segment is sampled every ``step`` at most; the obstacles whose tiles can meet it are among those
+    listed near the cell containing some sample (``near_ptr``/``near_idx``, built with a radius that
+    covers ``reach + step / 2`` plus the farthest point of a cell from its centre).
+    """
+    n = centres.shape[0]
+    vis = np.zeros((n, n), dtype=np.bool_)
+    tested = np.full(verts.shape[0], -1, dtype=np.int64)
     for a in range(n):
         if not free[a]:
             continue
@@ -75,24 +135,27 @@ def _visibility(centres, free, obstacle_ids, verts, tile_radius, eps):
             if not free[b]:
                 continue
             bx, by = centres[b, 0], centres[b, 1]
-            dx, dy = bx - ax, by - ay
-            seg2 = dx * dx + dy * dy
-            minx, maxx = min(ax, bx) - reach, max(ax, bx) + reach
-            miny, maxy = min(ay, by) - reach, max(ay, by) + reach
+            pair = a * n + b
+            length = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
+            samples = int(math.ceil(length / step)) + 1
             blocked = False
-            for k in range(m):
-                o = obstacle_ids[k]
-                ox, oy = centres[o, 0], centres[o, 1]
-                if ox < minx or ox > maxx or oy < miny or oy > maxy:
+            last = -2
+            for i in range(samples):
+                t = i / (samples - 1)
+                c = _nearest_cell(ax + t * (bx - ax), ay + t * (by - ay), lookup, radius)
+                if c == last or c < 0:
                     continue
-                # distance from the tile centre to the segment: only tiles within reach can block
-                t = ((ox - ax) * dx + (oy - ay) * dy) / seg2
-                t = min(1.0, max(0.0, t))
-                cx, cy = ax + t * dx - ox, ay + t * dy - oy
-                if cx * cx + cy * cy > reach * reach:
-                    continue
-                if _segment_hits_convex(ax, ay, bx, by, verts[k], eps):
-                    blocked = True
+                last = c
+                for j in range(near_ptr[c], near_ptr[c + 1]):
+                    k = near_idx[j]
+                    if tested[k] == pair:
+                        continue
+                    tested[k] = pair
+                    o_x, o_y = verts[k, 6, 0], verts[k, 6, 1]
+                    if _blocked(ax, ay, bx, by, o_x, o_y, verts[k, :6], reach, eps):
+                        blocked = True
+                        break
+                if blocked:
                     break
             if not blocked:
                 vis[a, b] = True
@@ -106,17 +169,67 @@ def visibility_matrix(
     tiles: str = "exact",
     touch: str = "blocks",
     tile_scale: float = 1.0,
+    coordinates: np.ndarray | None = None,
+    radius: int | None = None,
+    method: str = "corridor",
 ) -> np.ndarray:
-    """Symmetric ``(N, N)`` bool matrix: whether the centres of two free cells see each other.
+    """Line of sight between the centres of every two free cells.
 
-    ``centres`` are in units of the neighbour spacing. A sight line is blocked by the tile of any
-    occluded cell; ``tiles="exact"`` uses pointy-top tiles (vertices at 0 + k*60 degrees) that tile the
-    layout, ``tiles="lab"`` the lab's tiles at 0.5236 + k*60 degrees. ``touch`` says whether a line
-    that only touches a tile is blocked. Occluded cells see nothing, not even themselves.
+    Parameters
+    ----------
+    centres : (N, 2) float array
+        Cell centres in units of the neighbour spacing (``HexGrid.positions / spacing``).
+    free : (N,) bool array
+        Whether each cell is free; every occluded cell's hexagonal tile blocks sight.
+    tiles : {"exact", "lab"}
+        ``"exact"``: pointy-top tiles (vertices at 0 + k*60 degrees from +y, clockwise) that tile the
+        layout. ``"lab"``: the lab's tiles, rotated by 0.5236 degrees (its C++ converts 30 degrees to
+        radians twice); they reproduce its stored ``cell_visibility`` graphs.
+    touch : {"blocks", "passes"}
+        Whether a sight line that only touches a tile (through a vertex or along an edge) is blocked.
+        Implemented by growing (or shrinking) each tile by 1e-9 spacings.
+    tile_scale : float
+        Tile circumradius as a multiple of the exact one (spacing / sqrt 3).
+    coordinates, radius :
+        The grid's doubled coordinates and hex radius (``HexGrid.coordinates``, ``HexGrid.radius``), needed
+        by ``method="corridor"``; without them the all-obstacles method is used.
+    method : {"corridor", "all"}
+        ``"corridor"`` tests each pair only against the tiles near its segment (about ``O(N^2 L)`` for
+        segments of ``L`` cells); ``"all"`` against every tile (``O(N^2 M)`` for ``M`` obstacles). Both
+        give the same matrix; ``"all"`` is the reference the tests compare with.
+
+    Returns
+    -------
+    (N, N) bool array, symmetric; ``True`` on the diagonal of free cells. Occluded cells see nothing,
+    not even themselves.
     """
-    radius = tile_scale / math.sqrt(3.0)
+    if tiles not in ("exact", "lab"):
+        raise ValueError(f"unknown tiles {tiles!r}; expected 'exact' or 'lab'")
+    if touch not in ("blocks", "passes"):
+        raise ValueError(f"unknown touch rule {touch!r}; expected 'blocks' or 'passes'")
+    centres = np.ascontiguousarray(centres, dtype=np.float64)
+    free = np.ascontiguousarray(free, dtype=np.bool_)
+    tile_radius = tile_scale / math.sqrt(3.0)
     rotation = LAB_TILE_ROTATION_DEG if tiles == "lab" else 0.0
     obstacle_ids = np.flatnonzero(~free).astype(np.int64)
-    verts = tile_vertices(centres[obstacle_ids], radius, rotation)
+    verts = tile_vertices(centres[obstacle_ids], tile_radius, rotation)
     eps = TOUCH_EPSILON if touch == "blocks" else -TOUCH_EPSILON
-    return _visibility(np.ascontiguousarray(centres, dtype=np.float64), free.astype(np.bool_), obstacle_ids, verts, radius, eps)
+    reach = tile_radius + abs(eps) + 1e-12
+    if method == "all" or coordinates is None or radius is None:
+        return _visibility_all_obstacles(centres, free, obstacle_ids, np.ascontiguousarray(verts), reach, eps)
+    # The tiles that can meet a segment lie within `reach` of it; the nearest sample is within step/2
+    # of any point of it, and a sample lies within 1/sqrt(3) (a Voronoi cell's circumradius) of the
+    # centre of the cell it falls in: list, for each cell, the obstacles within the sum of the three.
+    step = 1.0
+    near_radius = reach + step / 2.0 + 1.0 / math.sqrt(3.0) + 1e-9
+    lookup = np.full((4 * radius + 1, 2 * radius + 1), -1, dtype=np.int64)
+    lookup[coordinates[:, 0] + 2 * radius, coordinates[:, 1] + radius] = np.arange(len(coordinates))
+    oc = centres[obstacle_ids]
+    d2 = ((centres[:, None, :] - oc[None, :, :]) ** 2).sum(axis=2) if len(oc) else np.zeros((len(centres), 0))
+    near = d2 <= near_radius * near_radius
+    near_ptr = np.zeros(len(centres) + 1, dtype=np.int64)
+    near_ptr[1:] = np.cumsum(near.sum(axis=1))
+    near_idx = np.nonzero(near)[1].astype(np.int64)
+    # verts[k, 6] carries tile k's centre for the kernel's cheap distance test
+    packed = np.concatenate([verts, oc[:, None, :]], axis=1) if len(oc) else np.zeros((0, 7, 2))
+    return _visibility_corridor(centres, free, lookup, int(radius), near_ptr, near_idx, np.ascontiguousarray(packed), reach, step, eps)
