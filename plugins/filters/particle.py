@@ -1,1 +1,150 @@
-"""(not yet written)"""
+"""The ``particle`` belief filter: particles of the predator's full state, kept only if consistent.
+
+Each particle is a predator state (for ``reactive``: cell and destination), so the filter tracks
+what the predator is heading for, not just where it is. An update moves every particle through one
+predator turn with the predator plugin's own kernels (one batched numba call) and rejects those
+that contradict what the prey saw:
+
+- the prey saw the predator at X: the particle must be at X;
+- the prey did not see it: the particle must be out of the prey's sight;
+- the episode goes on: no particle may have caught the prey (at the prey's move or any sub-step).
+
+Survivors are resampled uniformly back to ``particles``. When none survives (the model was wrong, or
+the predator did something improbable) the filter refills from every cell consistent with the
+observation, with a plausible internal state from the model's ``place`` kernel: depletion is recorded
+in :meth:`ParticleFilter.summary`, never an error. A stale observation (lost tracking, real-time
+transports) only rules out captures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
+from hexplan.rng import stream
+from hexplan.rules import capture_args, capture_mask
+from hexplan_plugins.filters._kernels import place_everywhere, place_many, propagate, spawn_many
+
+
+@dataclass(frozen=True)
+class ParticleParams:
+    """``particles``: how many predator states. ``rejuvenate``: fraction of the particles replaced by
+    fresh consistent ones at each update (robustness to a predator that differs from its model; 0 in
+    simulation, where the model is exact)."""
+
+    particles: int = 1000
+    rejuvenate: float = 0.0
+
+
+def consistent_cells(w, prey: int, seen: int, condition: bool, capture: tuple[int, float, bool]) -> np.ndarray:
+    """Cells where the predator may be given an observation (never empty while a free cell exists)."""
+    if condition and seen >= 0:
+        return np.array([seen], dtype=np.int32)
+    free = np.zeros(len(w.positions), dtype=bool)
+    free[w.free_cells] = True
+    ok = free & ~capture_mask(w, prey, *capture)
+    if condition:
+        hidden = ok & ~w.visible[prey]
+        if hidden.any():
+            return np.flatnonzero(hidden).astype(np.int32)
+    # an impossible observation (the predator unseen in an open field): fall back on what is left
+    return np.flatnonzero(ok if ok.any() else free).astype(np.int32)
+
+
+class ParticleFilter:
+    """A :class:`hexplan.BeliefFilter` of predator states (see the module docstring)."""
+
+    def __init__(self, problem: Problem, params: ParticleParams):
+        self.problem = problem
+        self.params = params
+        self.w = problem.world.arrays()
+        self.model = problem.predator
+        self.place = problem.predator.place or place_everywhere
+        self.capture = capture_args(problem.capture)
+        self.n = int(params.particles)
+        self.states = np.zeros((self.n, self.model.state_size), dtype=np.int32)
+        self._alive = np.zeros(self.n, dtype=np.bool_)
+        self._stream = np.ones(2, dtype=np.uint64)
+        self.prey = int(problem.world.start)
+        self.kept = self.n
+        self.refills = 0
+        self.depleted = False
+
+    # -- the protocol ----------------------------------------------------------------------------
+
+    def reset(self, observation: Observation, rng: np.random.Generator) -> None:
+        self._stream = stream(rng)
+        self.refills = 0
+        self.prey = int(observation.prey)
+        m = self.model
+        spawn_many(self.w, m.params, m.spawn, self.prey, self._stream, self.states)
+        self._condition(observation, rng, advance=False)
+
+    def update(self, observation: Observation, rng: np.random.Generator) -> None:
+        self.prey = int(observation.prey)
+        if observation.done:
+            return  # the episode is over: nothing left to believe
+        self._condition(observation, rng, advance=True)
+
+    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        return self.states[rng.integers(0, self.n, size=n)].copy()
+
+    def probabilities(self) -> np.ndarray:
+        return np.bincount(self.states[:, 0], minlength=len(self.w.positions)) / self.n
+
+    def summary(self) -> dict[str, Any]:
+        p = self.probabilities()
+        nz = p[p > 0]
+        best = int(np.argmax(p))
+        return {"particles": self.n, "kept": int(self.kept), "depleted": self.depleted, "refills": self.refills,
+                "entropy": round(float(-(nz * np.log2(nz)).sum()) + 0.0, 4), "map": best, "p_map": round(float(p[best]), 4)}
+
+    # -- internals -------------------------------------------------------------------------------
+
+    def _condition(self, observation: Observation, rng: np.random.Generator, advance: bool) -> None:
+        m = self.model
+        code, radius, los = self.capture
+        condition = not observation.stale
+        seen = int(observation.predator)
+        self.kept = propagate(self.w, m.params, m.step, m.moves, self.states, self.prey, seen, advance,
+                              condition, code, radius, los, self._stream, self._alive)
+        self.depleted = self.kept == 0
+        if self.depleted:
+            self.refills += 1
+            self.states[:] = self._fresh(self.n, seen, condition, rng)
+            return
+        survivors = np.flatnonzero(self._alive)
+        if self.kept < self.n:
+            self.states[:] = self.states[survivors[rng.integers(0, self.kept, size=self.n)]]
+        fresh = int(math.floor(self.params.rejuvenate * self.n))
+        if fresh > 0:
+            self.states[:fresh] = self._fresh(fresh, seen, condition, rng)
+
+    def _fresh(self, n: int, seen: int, condition: bool, rng: np.random.Generator) -> np.ndarray:
+        cells = consistent_cells(self.w, self.prey, seen, condition, self.capture)
+        chosen = cells[rng.integers(0, len(cells), size=n)].astype(np.int32)
+        out = np.zeros((n, self.model.state_size), dtype=np.int32)
+        place_many(self.w, self.model.params, self.place, chosen, self.prey, self._stream, out)
+        return out
+
+
+def build(problem: Problem, params: ParticleParams) -> ParticleFilter:
+    """Particles of the predator's state, propagated with its kernels, rejected on contradiction."""
+    issues = []
+    where = problem.arena.source or "<arena>"
+    if not isinstance(params.particles, int) or params.particles < 1:
+        issues.append(Issue(where, 0, 0, "plugins.particle.particles", f"must be an integer >= 1, got {params.particles!r}"))
+    if not isinstance(params.rejuvenate, (int, float)) or not 0.0 <= params.rejuvenate <= 1.0:
+        issues.append(Issue(where, 0, 0, "plugins.particle.rejuvenate", f"must be within [0, 1], got {params.rejuvenate!r}"))
+    if issues:
+        raise ConfigError(issues)
+    return ParticleFilter(problem, params)
+
+
+@hookimpl
+def register_filters(register):
+    register("particle", build, params=ParticleParams, help="Particles of the predator's cell and destination, rejected when inconsistent with what the prey saw.")

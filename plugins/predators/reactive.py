@@ -35,6 +35,7 @@ def spawn(w, params, prey, rng, state):
     cells = w.spawn_cells if w.spawn_cells.shape[0] > 0 else w.free_cells
     c = cells[integer(rng, cells.shape[0])]
     state[0] = c
+    # destination == cell: the first sub-step draws a destination (or pursues a visible prey)
     state[1] = c
 
 
@@ -46,30 +47,65 @@ def moves(params, rng):
 
 
 @numba.njit(cache=True)
-def pick_destination(w, params, cell, rng):
-    cands = w.destination_cells
+def _qualifies(w, cell, d, want_visible):
+    return d != cell and w.distance[cell, d] > 0 and w.visible[cell, d] == want_visible
+
+
+@numba.njit(cache=True)
+def _any_reachable(w, pool, cell, rng):
+    count = 0
+    for i in range(pool.shape[0]):
+        if w.distance[cell, pool[i]] > 0:
+            count += 1
+    if count == 0:
+        return -1
+    k = integer(rng, count)
+    for i in range(pool.shape[0]):
+        if w.distance[cell, pool[i]] > 0:
+            if k == 0:
+                return pool[i]
+            k -= 1
+    return -1
+
+
+@numba.njit(cache=True)
+def _pick_from(w, params, cands, cell, rng):
     n = cands.shape[0]
     want_visible = params[DESTINATIONS] == VISIBLE
     for _ in range(int(params[TRIES])):
         d = cands[integer(rng, n)]
-        if d != cell and w.visible[cell, d] == want_visible:
+        if _qualifies(w, cell, d, want_visible):
             return d
-    # few cells qualify: scan them all, then give up to any candidate
     count = 0
     for i in range(n):
-        d = cands[i]
-        if d != cell and w.visible[cell, d] == want_visible:
+        if _qualifies(w, cell, cands[i], want_visible):
             count += 1
-    if count == 0:
-        return cands[integer(rng, n)]
-    k = integer(rng, count)
-    for i in range(n):
-        d = cands[i]
-        if d != cell and w.visible[cell, d] == want_visible:
-            if k == 0:
-                return d
-            k -= 1
-    return cell
+    if count > 0:
+        k = integer(rng, count)
+        for i in range(n):
+            d = cands[i]
+            if _qualifies(w, cell, d, want_visible):
+                if k == 0:
+                    return d
+                k -= 1
+    # no candidate of the wanted kind: the rule cannot be met, so any reachable one will do
+    return _any_reachable(w, cands, cell, rng)
+
+
+@numba.njit(cache=True)
+def pick_destination(w, params, cell, rng):
+    """A destination candidate that ``cell`` sees (``visible``) or does not (``hidden``), reachable.
+
+    Rejection sampling first (cheap when many qualify), then an exact uniform draw among those that
+    qualify; when none does, any reachable candidate, then any reachable free cell; a cell with no
+    way out is its own destination (the predator stays).
+    """
+    d = -1
+    if w.destination_cells.shape[0] > 0:
+        d = _pick_from(w, params, w.destination_cells, cell, rng)
+    if d < 0:
+        d = _any_reachable(w, w.free_cells, cell, rng)
+    return d if d >= 0 else cell
 
 
 @numba.njit(cache=True)
@@ -91,11 +127,21 @@ def step(w, params, state, prey, rng):
     return 1
 
 
+@numba.njit(cache=True)
+def place(w, params, cell, prey, rng, state):
+    """A plausible state at ``cell``: pursuing a prey it sees, else heading to a fresh destination."""
+    state[0] = cell
+    if prey >= 0 and w.visible[cell, prey]:
+        state[1] = prey
+    else:
+        state[1] = pick_destination(w, params, cell, rng)
+
+
 def build(arena, params: ReactiveParams) -> PredatorModel:
     """The reactive predator for ``arena``'s ``predator:`` rules."""
     rule = arena.predator
     p = np.array([rule.speed, rule.randomness, VISIBLE if rule.destinations == "visible" else HIDDEN, params.tries], dtype=np.float64)
-    return PredatorModel(name="reactive", params=p, state_size=2, spawn=spawn, step=step, moves=moves)
+    return PredatorModel(name="reactive", params=p, state_size=2, spawn=spawn, step=step, moves=moves, place=place)
 
 
 @hookimpl

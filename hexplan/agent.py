@@ -1,0 +1,388 @@
+"""The agent loop: observe, update the belief, plan, act, through a :class:`hexplan.Transport` only.
+
+One episode::
+
+    obs = transport.start_episode(index, seed)        # the prey at the start
+    belief.reset(obs); planner.reset()
+    while not obs.done:
+        decision = planner.decide(obs, belief, budget)  # timed here
+        log(step record)                                 # flushed at once
+        obs = transport.act(decision)
+        belief.update(obs)
+    log(end record)
+
+The loop knows neither the planner's nor the transport's kind: any :class:`hexplan.Planner`,
+:class:`hexplan.BeliefFilter` and :class:`hexplan.Transport` will do. Every episode's randomness
+derives from ``(seed, index)`` alone (:func:`episode_seed`), so any subset of a run's episodes
+replays on its own, in any process and any order. See docs/episodes.md for the log format.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from hexplan.arena import Arena, load_arena, parse_overrides
+from hexplan.arena.params import build_params
+from hexplan.components import BeliefFilter, Budget, EpisodeTask, Observation, Planner, Problem, Transport
+from hexplan.stats import percentile, wilson_interval
+
+#: Keys whose values are wall-clock measurements: the only fields that differ between two runs with
+#: the same seed (see :func:`strip_timing`).
+TIMING_FIELDS = frozenset({"ms", "update_ms", "elapsed_s", "started", "time", "planner_ms", "decision_ms",
+                           "ms_p50", "ms_p99", "ms_max", "ms_mean", "episodes_per_s"})
+
+#: How many of the belief's most probable cells a step record keeps (for heat maps in ``render``).
+BELIEF_TOP = 24
+
+LOG_VERSION = 1
+
+
+# -- seeds -------------------------------------------------------------------------------------------
+
+def episode_seed(seed: int, index: int) -> int:
+    """The seed of episode ``index`` of a run seeded ``seed`` (63 bits, from ``numpy.random.SeedSequence``).
+
+    Derived from the pair alone, so episode 17 of seed 3 is the same episode whether it runs alone, as
+    part of a thousand, or on another machine.
+    """
+    words = np.random.SeedSequence(int(seed), spawn_key=(int(index),)).generate_state(2, np.uint32)
+    return int((int(words[0]) << 31) ^ int(words[1])) & ((1 << 63) - 1)
+
+
+def component_rng(ep_seed: int, stream: int) -> np.random.Generator:
+    """The Generator of one consumer of an episode's randomness (1: planner, 2: belief filter).
+
+    The transport seeds its world from ``SeedSequence(ep_seed)`` itself; the spawn keys keep the three
+    streams independent.
+    """
+    return np.random.default_rng(np.random.SeedSequence(int(ep_seed), spawn_key=(int(stream),)))
+
+
+# -- building components -------------------------------------------------------------------------------
+
+def make_transport(name: str, problem: Problem, options: dict[str, Any] | None = None) -> Transport:
+    """Transport ``name`` for ``problem``: ``factory(problem, params, options)``."""
+    from hexplan.plugins import registry
+
+    component = registry().get("transport", name)
+    params = build_params(component.params_type, problem.arena.plugins.get(name), f"plugins.{name}", problem.arena)
+    return component.factory(problem, params, dict(options or {}))
+
+
+def make_planner(name: str, problem: Problem) -> Planner:
+    from hexplan.assemble import make_component
+
+    return make_component("planner", name, problem.arena, problem)
+
+
+def make_filter(name: str, problem: Problem) -> BeliefFilter:
+    from hexplan.assemble import make_component
+
+    return make_component("filter", name, problem.arena, problem)
+
+
+# -- the log ------------------------------------------------------------------------------------------
+
+class EpisodeLog:
+    """A JSON-lines episode log, each record written and flushed at once (Ctrl-C loses nothing)."""
+
+    def __init__(self, target: str | Path | IO[str]):
+        if isinstance(target, (str, Path)):
+            self._file: IO[str] = open(target, "w", encoding="utf-8")
+            self._owned = True
+        else:
+            self._file = target
+            self._owned = False
+
+    def write(self, record: dict[str, Any]) -> None:
+        self._file.write(json.dumps(record, separators=(",", ":"), default=_jsonable) + "\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        if self._owned:
+            self._file.close()
+
+    def __enter__(self) -> "EpisodeLog":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (set, frozenset, tuple)):
+        return list(value)
+    return str(value)
+
+
+def strip_timing(record: Any) -> Any:
+    """``record`` without its wall-clock fields (:data:`TIMING_FIELDS`), recursively."""
+    if isinstance(record, dict):
+        return {k: strip_timing(v) for k, v in record.items() if k not in TIMING_FIELDS}
+    if isinstance(record, list):
+        return [strip_timing(v) for v in record]
+    return record
+
+
+def belief_top(probabilities: np.ndarray, k: int = BELIEF_TOP) -> list[list[float]]:
+    """The ``k`` most probable cells as ``[[cell, p], ...]`` (p rounded to 1e-4, zeros left out)."""
+    p = np.asarray(probabilities, dtype=np.float64)
+    k = min(k, p.size)
+    idx = np.argpartition(-p, k - 1)[:k]
+    idx = idx[np.lexsort((idx, -p[idx]))]
+    return [[int(c), round(float(p[c]), 4)] for c in idx if p[c] > 0]
+
+
+def run_header(problem: Problem, planner: str, budget: Budget, filter: str, transport: str, seed: int,
+               overrides: Sequence[tuple[str, Any]] = ()) -> dict[str, Any]:
+    """The first record of a log: enough of the arena to draw it, and the run's settings."""
+    arena, world = problem.arena, problem.world
+    return {
+        "type": "run", "version": LOG_VERSION,
+        "arena": {"name": arena.name, "source": arena.source, "rules": arena.rules, "radius": arena.radius,
+                  "spacing": arena.spacing, "obstacles": list(arena.obstacles), "start": int(world.start),
+                  "goal": int(world.goal), "lppo": [int(c) for c in world.lppo], "world_key": world.key,
+                  "capture": {"rule": arena.capture.rule, "radius": arena.capture.radius, "line_of_sight": arena.capture.line_of_sight},
+                  "predator": {"plugin": arena.predator.plugin, "destinations": arena.predator.destinations,
+                               "speed": arena.predator.speed, "randomness": arena.predator.randomness},
+                  "max_steps": problem.max_steps},
+        "planner": planner, "budget": {"branches": budget.branches, "ms": budget.ms}, "filter": filter,
+        "transport": transport, "seed": int(seed), "overrides": [[k, v] for k, v in overrides],
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+# -- one episode ----------------------------------------------------------------------------------------
+
+@dataclass
+class Agent:
+    """A planner and a belief filter acting in a transport's world (see the module docstring)."""
+
+    problem: Problem
+    planner: Planner
+    belief: BeliefFilter
+    transport: Transport
+    budget: Budget
+    log: EpisodeLog | None = None
+    on_step: Callable[[int, int], None] | None = None
+    labels: dict[str, Any] = field(default_factory=dict)
+
+    def run_episode(self, index: int, seed: int) -> dict[str, Any]:
+        """Play episode ``index`` of a run seeded ``seed``; its result dict (see :func:`run_episodes`)."""
+        ep_seed = episode_seed(seed, index)
+        planner_rng, belief_rng = component_rng(ep_seed, 1), component_rng(ep_seed, 2)
+        started = time.perf_counter()
+        decision_ms: list[float] = []
+        branches: list[int] = []
+        stale = 0
+        obs: Observation | None = None
+        try:
+            obs = self.transport.start_episode(index, ep_seed)
+            self._last_update_ms = 0.0
+            self.belief.reset(obs, belief_rng)
+            self.planner.reset(planner_rng)
+            while not obs.done:
+                budget = self._budget()
+                t0 = time.perf_counter()
+                decision = self.planner.decide(obs, self.belief, budget, planner_rng)
+                ms = (time.perf_counter() - t0) * 1000.0
+                decision_ms.append(ms)
+                branches.append(int(decision.branches))
+                stale += bool(obs.stale)
+                if self.log is not None:
+                    self.log.write(self._step_record(index, obs, decision, ms))
+                obs = self.transport.act(decision)
+                if not obs.done:
+                    t1 = time.perf_counter()
+                    self.belief.update(obs, belief_rng)
+                    self._last_update_ms = (time.perf_counter() - t1) * 1000.0
+                if self.on_step is not None:
+                    self.on_step(index, obs.step)
+        except KeyboardInterrupt:
+            result = self._result(index, ep_seed, obs, "interrupted", decision_ms, branches, stale, started)
+            if self.log is not None:
+                self.log.write({"type": "end", **result})
+            raise
+        result = self._result(index, ep_seed, obs, obs.outcome or "interrupted", decision_ms, branches, stale, started)
+        if self.log is not None:
+            self.log.write({"type": "end", **result})
+        return result
+
+    _last_update_ms = 0.0  # the belief update that led to the observation being decided on
+
+    def _budget(self) -> Budget:
+        deadline = self.transport.deadline_ms()
+        if deadline is None:
+            return self.budget
+        ms = deadline if self.budget.ms is None else min(self.budget.ms, deadline)
+        return Budget(branches=self.budget.branches, ms=max(ms, 0.0))
+
+    def _step_record(self, index: int, obs: Observation, decision: Any, ms: float) -> dict[str, Any]:
+        record = {
+            "type": "step", "episode": index, "step": obs.step, "prey": obs.prey, "predator": obs.truth,
+            "seen": obs.predator, "decision": int(decision.cell), "ms": round(ms, 3),
+            "update_ms": round(self._last_update_ms, 3), "branches": int(decision.branches),
+            "belief": {**self.belief.summary(), "top": belief_top(self.belief.probabilities())},
+        }
+        if obs.stale:
+            record["stale"] = True
+        if obs.time:
+            record["time"] = round(obs.time, 4)
+        if decision.info:
+            record["info"] = decision.info
+        return record
+
+    def _result(self, index: int, ep_seed: int, obs: Observation | None, outcome: str, decision_ms: list[float],
+                branches: list[int], stale: int, started: float) -> dict[str, Any]:
+        steps = obs.step if obs is not None else 0
+        return {
+            "episode": index, "seed": ep_seed, **self.labels, "outcome": outcome, "survived": outcome == "goal",
+            "steps": steps, "prey": obs.prey if obs is not None else -1, "predator": obs.truth if obs is not None else -1,
+            "decisions": len(decision_ms), "branches_mean": round(float(np.mean(branches)), 2) if branches else 0.0,
+            "stale_steps": stale, "decision_ms": [round(x, 4) for x in decision_ms],
+            "ms_p50": _round(percentile(decision_ms, 50)), "ms_p99": _round(percentile(decision_ms, 99)),
+            "faults": dict(self.transport.faults()), "elapsed_s": round(time.perf_counter() - started, 4),
+        }
+
+
+def _round(x: float | None, digits: int = 4) -> float | None:
+    return None if x is None else round(x, digits)
+
+
+# -- many episodes --------------------------------------------------------------------------------------
+
+def run_episodes(
+    arena: Arena | str | Path,
+    planner: str,
+    budget: Budget | int,
+    seed: int = 0,
+    episodes: int | None = None,
+    indices: Iterable[int] | None = None,
+    *,
+    filter: str = "particle",
+    transport: str = "sim",
+    transport_options: dict[str, Any] | None = None,
+    overrides: Sequence[tuple[str, Any]] = (),
+    log: str | Path | IO[str] | EpisodeLog | None = None,
+    on_step: Callable[[int, int], None] | None = None,
+    on_episode: Callable[[dict[str, Any]], None] | None = None,
+    labels: dict[str, Any] | None = None,
+) -> list[dict[str, Any]]:
+    """Play episodes of ``planner`` on ``arena``; one result dict per episode, in order of ``indices``.
+
+    Parameters
+    ----------
+    arena : an :class:`Arena`, or a path loaded with ``overrides`` (``(key.path, value)`` pairs).
+    planner, filter, transport : component names (see ``hexplan plugins``).
+    budget : a :class:`Budget`, or an int number of branches.
+    seed, episodes, indices : episode ``i`` is seeded by :func:`episode_seed` ``(seed, i)``; ``indices``
+        (default ``range(episodes)``, one episode if neither is given) says which to play.
+    transport_options : passed to the transport's factory (endpoints and the like).
+    log : a path, an open text file or an :class:`EpisodeLog` for the JSON-lines log (header first).
+    on_step, on_episode : progress callbacks ``(episode, step)`` and ``(result)``.
+    labels : extra keys copied into every result (a sweep's variant name, say).
+
+    Returns
+    -------
+    list of dict
+        ``episode``, ``seed`` (the episode's own), ``outcome`` (``goal``, ``capture``, ``timeout`` or
+        ``interrupted``), ``survived``, ``steps``, final ``prey``/``predator`` cells, ``decisions``,
+        ``branches_mean``, ``stale_steps``, ``decision_ms`` (every decision's time), ``ms_p50``,
+        ``ms_p99``, ``faults`` (the transport's counters), ``elapsed_s``, plus ``planner``, ``budget_branches``,
+        ``budget_ms``, ``filter``, ``transport`` and ``labels``.
+    """
+    from hexplan.assemble import make_problem
+
+    if not isinstance(arena, Arena):
+        arena = load_arena(arena, overrides)
+    if isinstance(budget, int):
+        budget = Budget(branches=budget)
+    if indices is None:
+        indices = range(1 if episodes is None else int(episodes))
+    indices = [int(i) for i in indices]
+    problem = make_problem(arena)
+    planner_obj = make_planner(planner, problem)
+    belief = make_filter(filter, problem)
+    channel = make_transport(transport, problem, transport_options)
+    owned_log = None
+    if log is not None and not isinstance(log, EpisodeLog):
+        log = owned_log = EpisodeLog(log)
+    tags = {"planner": planner, "budget_branches": budget.branches, "budget_ms": budget.ms, "filter": filter,
+            "transport": transport, **(labels or {})}
+    agent = Agent(problem, planner_obj, belief, channel, budget, log, on_step, tags)
+    results: list[dict[str, Any]] = []
+    try:
+        if log is not None:
+            log.write(run_header(problem, planner, budget, filter, transport, seed, overrides))
+        for index in indices:
+            result = agent.run_episode(index, seed)
+            results.append(result)
+            if on_episode is not None:
+                on_episode(result)
+    finally:
+        channel.close()
+        if owned_log is not None:
+            owned_log.close()
+    return results
+
+
+def run_tasks(tasks: Sequence[EpisodeTask], filter: str = "particle", transport: str = "sim") -> list[dict[str, Any]]:
+    """Results of sweep tasks (the function executors map over chunks), in the order of ``tasks``.
+
+    Consecutive tasks of the same arena, overrides, planner, budget and seed share one set of built
+    components. Each result also carries ``index`` (the task's) and ``variant``.
+    """
+    out: list[dict[str, Any]] = []
+    i = 0
+    while i < len(tasks):
+        t = tasks[i]
+        j = i
+        while j < len(tasks) and _same_run(tasks[j], t):
+            j += 1
+        overrides = parse_overrides(f"{k}={v}" for k, v in t.overrides)
+        task_filter = getattr(t, "filter", None) or filter
+        out.extend(run_episodes(t.arena_path, t.planner, t.budget, t.seed, indices=[x.index for x in tasks[i:j]],
+                                filter=task_filter, transport=transport, overrides=overrides,
+                                labels={"variant": t.variant}))
+        for task, result in zip(tasks[i:j], out[len(out) - (j - i):]):
+            result["index"] = task.index
+        i = j
+    return out
+
+
+def _same_run(a: EpisodeTask, b: EpisodeTask) -> bool:
+    return (a.arena_path, a.overrides, a.planner, a.budget, a.seed, a.variant, getattr(a, "filter", None)) == \
+           (b.arena_path, b.overrides, b.planner, b.budget, b.seed, b.variant, getattr(b, "filter", None))
+
+
+# -- summaries ------------------------------------------------------------------------------------------
+
+def summarize(results: Sequence[dict[str, Any]], confidence: float = 0.95) -> dict[str, Any]:
+    """Survival with its Wilson interval, outcome counts and decision-time percentiles of ``results``."""
+    n = len(results)
+    counts = {o: 0 for o in ("goal", "capture", "timeout", "interrupted")}
+    for r in results:
+        counts[r["outcome"]] = counts.get(r["outcome"], 0) + 1
+    lo, hi = wilson_interval(counts["goal"], n, confidence)
+    times = [t for r in results for t in r.get("decision_ms", ())]
+    steps = [r["steps"] for r in results]
+    return {
+        "episodes": n, "survived": counts["goal"], "survival": counts["goal"] / n if n else math.nan,
+        "interval": [lo, hi], "confidence": confidence, "captures": counts["capture"], "timeouts": counts["timeout"],
+        "interrupted": counts["interrupted"], "decisions": len(times), "steps_mean": float(np.mean(steps)) if steps else 0.0,
+        "ms_p50": _round(percentile(times, 50)), "ms_p99": _round(percentile(times, 99)),
+        "ms_max": _round(max(times) if times else None),
+    }
