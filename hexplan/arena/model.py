@@ -146,6 +146,10 @@ class Arena:
     ``obstacles`` are cell ids of the selected obstacle set. ``plugins`` maps a component name to its
     raw parameters (validated by the component's own parameter model when it is built).
     ``rules`` names the preset the defaults came from (``"paper"`` or ``"cellworld-2022"``).
+    ``obstacle_set`` names the set used (``"inline"`` for a list under ``obstacles:``, ``"none"``
+    when the file has no obstacles). ``locations`` maps each key path of the file it was loaded
+    from (``"lppo.k"``, ``"plugins.tlppo.horizon"``, ``"obstacles[2]"``) to the ``(file, line, col)``
+    of its value; ``source`` is that file.
     """
 
     name: str
@@ -166,6 +170,8 @@ class Arena:
     episode: EpisodeRule = field(default_factory=EpisodeRule)
     plugins: dict[str, dict[str, Any]] = field(default_factory=dict, compare=False, hash=False)
     source: str | None = field(default=None, compare=False, hash=False)
+    description: str = field(default="", compare=False, hash=False)
+    locations: dict[str, tuple[str, int, int]] = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.goal < 0:
@@ -175,7 +181,20 @@ class Arena:
         """Plain-data form (what the content hash and episode logs record)."""
         d = asdict(self)
         d.pop("source")
+        d.pop("locations")
         return d
+
+    def where(self, path: str) -> tuple[str, int, int]:
+        """``(file, line, col)`` of key ``path``, or of its nearest enclosing key the file sets.
+
+        ``(source or "<arena>", 0, 0)`` when neither the key nor any enclosing one came from a file.
+        """
+        while path:
+            if path in self.locations:
+                return self.locations[path]
+            cut = max(path.rfind("."), path.rfind("["))
+            path = path[:cut] if cut > 0 else ""
+        return (self.source or "<arena>", 0, 0)
 
     def world_key(self) -> str:
         """Content hash of everything the world precomputation depends on."""

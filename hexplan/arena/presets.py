@@ -3,6 +3,8 @@
 ``paper``: as Espinosa et al. describe the task. ``cellworld-2022``: as the lab's 2022 simulator
 behaved (see the reference README). The paper does not give the robot's speed; ``paper`` uses the
 lab's 2022 value (0.4 cells per prey step) so that the two presets differ only where the sources do.
+``cellworld-2022`` also sees with the lab's tiles (``visibility.tiles: lab``), as its simulator did.
+Keys a preset does not name take the defaults of :mod:`hexplan.arena.model`.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "episode": {"max_steps": 150},
     },
     "cellworld-2022": {
+        "visibility": {"tiles": "lab"},
         "predator": {"destinations": "visible", "candidates": "open", "speed": 0.4, "randomness": 0.1,
                      "spawn": {"rule": "cellworld", "min_distance": 0.5}},
         "capture": {"rule": "same-cell", "radius": 0.0, "line_of_sight": False},

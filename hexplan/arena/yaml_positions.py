@@ -1,0 +1,259 @@
+"""YAML read with the file position of every key and value, duplicate keys rejected.
+
+PyYAML's compose step keeps a start mark on every node; :func:`read_yaml` turns that node tree into
+plain ``dict``/``list`` subclasses (:class:`YMap`, :class:`YSeq`) that remember where each key and
+each value came from, so that validation can say ``file:line:col`` about any of them, even after
+``extends`` has merged values from several files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from yaml.constructor import ConstructorError, SafeConstructor
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+
+from hexplan.errors import ConfigError, Issue
+
+#: Deeper nesting than this is not an arena file (and would exhaust Python's recursion).
+MAX_DEPTH = 64
+#: Values after alias expansion: guards against "billion laughs" documents.
+MAX_VALUES = 2_000_000
+
+_MAP_TAG = "tag:yaml.org,2002:map"
+_SEQ_TAG = "tag:yaml.org,2002:seq"
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+@dataclass(frozen=True)
+class Where:
+    """A position in an input: ``file`` with 1-based ``line`` and ``col`` (0 when not a file position)."""
+
+    file: str
+    line: int = 0
+    col: int = 0
+
+    def issue(self, path: str, message: str) -> Issue:
+        return Issue(self.file, self.line, self.col, path, message)
+
+
+class YMap(dict):
+    """A mapping that knows where it, each of its keys and each of its values are."""
+
+    def __init__(self, where: Where):
+        super().__init__()
+        self.where = where
+        self.key_at: dict[str, Where] = {}
+        self.value_at: dict[str, Where] = {}
+
+    def put(self, key: str, value: Any, key_at: Where, value_at: Where) -> None:
+        self[key] = value
+        self.key_at[key] = key_at
+        self.value_at[key] = value_at
+
+    def drop(self, key: str) -> None:
+        self.pop(key, None)
+        self.key_at.pop(key, None)
+        self.value_at.pop(key, None)
+
+
+class YSeq(list):
+    """A sequence that knows where it and each of its items are."""
+
+    def __init__(self, where: Where):
+        super().__init__()
+        self.where = where
+        self.item_at: list[Where] = []
+
+    def add(self, value: Any, at: Where) -> None:
+        self.append(value)
+        self.item_at.append(at)
+
+
+def _at(file: str, node: Node) -> Where:
+    m = node.start_mark
+    return Where(file, m.line + 1, m.column + 1)
+
+
+def type_name(value: Any) -> str:
+    """How a YAML value's type is called in messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int):
+        return "an integer"
+    if isinstance(value, float):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    return f"a {type(value).__name__}"
+
+
+class _Converter:
+    def __init__(self, file: str):
+        self.file = file
+        self.issues: list[Issue] = []
+        self.constructor = SafeConstructor()
+        self.count = 0
+        self.active: set[int] = set()
+
+    def value(self, node: Node, path: str, depth: int) -> Any:
+        self.count += 1
+        if self.count > MAX_VALUES:
+            raise _TooBig()
+        if depth > MAX_DEPTH:
+            self.issues.append(_at(self.file, node).issue(path, f"nested more than {MAX_DEPTH} levels deep"))
+            return None
+        if id(node) in self.active:
+            self.issues.append(_at(self.file, node).issue(path, "an alias refers to a value that contains it"))
+            return None
+        if isinstance(node, ScalarNode):
+            try:
+                return self.constructor.construct_object(node, deep=True)
+            except ConstructorError as exc:
+                self.issues.append(_at(self.file, node).issue(path, f"cannot read value: {exc.problem}"))
+                return None
+        self.active.add(id(node))
+        try:
+            if isinstance(node, MappingNode):
+                if node.tag != _MAP_TAG:
+                    self.issues.append(_at(self.file, node).issue(path, f"unsupported YAML tag {node.tag!r}"))
+                return self.mapping(node, path, depth)
+            if isinstance(node, SequenceNode):
+                if node.tag != _SEQ_TAG:
+                    self.issues.append(_at(self.file, node).issue(path, f"unsupported YAML tag {node.tag!r}"))
+                out = YSeq(_at(self.file, node))
+                for i, item in enumerate(node.value):
+                    out.add(self.value(item, f"{path}[{i}]", depth + 1), _at(self.file, item))
+                return out
+        finally:
+            self.active.discard(id(node))
+        return None  # pragma: no cover - compose yields only the three node kinds
+
+    def mapping(self, node: MappingNode, path: str, depth: int) -> YMap:
+        out = YMap(_at(self.file, node))
+        merged: list[tuple[MappingNode, Where]] = []
+        for key_node, value_node in node.value:
+            key_at = _at(self.file, key_node)
+            if key_node.tag == _MERGE_TAG:
+                sources = value_node.value if isinstance(value_node, SequenceNode) else [value_node]
+                for src in sources:
+                    if isinstance(src, MappingNode):
+                        merged.append((src, key_at))
+                    else:
+                        self.issues.append(_at(self.file, src).issue(path, "'<<' merges only mappings"))
+                continue
+            if not isinstance(key_node, ScalarNode):
+                self.issues.append(key_at.issue(path, "a key must be a plain word, not a list or mapping"))
+                continue
+            # The key's text, not its YAML 1.1 meaning: `on:` or `1:` name keys, they are not true or 1.
+            key = key_node.value
+            sub = f"{path}.{key}" if path else key
+            if key in out:
+                first = out.key_at[key]
+                self.issues.append(key_at.issue(sub, f"duplicate key {key!r} (first defined at line {first.line}, column {first.col})"))
+                continue
+            out.put(key, self.value(value_node, sub, depth + 1), key_at, _at(self.file, value_node))
+        # Merged keys (`<<: *defaults`) count only where the mapping does not define them itself.
+        for src, key_at in merged:
+            extra = self.mapping(src, path, depth + 1)
+            for k, v in extra.items():
+                if k not in out:
+                    out.put(k, v, extra.key_at[k], extra.value_at[k])
+        return out
+
+
+class _TooBig(Exception):
+    pass
+
+
+def _line_col(text: str, index: int) -> tuple[int, int]:
+    before = text[:index]
+    return before.count("\n") + 1, index - (before.rfind("\n") + 1) + 1
+
+
+def _code(character: Any) -> int:
+    return ord(character) if isinstance(character, str) and len(character) == 1 else int(character or 0)
+
+
+def parse_yaml(text: str, file: str) -> Any:
+    """The value of YAML ``text`` with positions (:class:`YMap`/:class:`YSeq`); ``None`` when empty.
+
+    Raises :class:`ConfigError` for text that is not YAML, duplicate keys and unsupported constructs.
+    """
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line, col = (mark.line + 1, mark.column + 1) if mark else (0, 0)
+        problem = exc.problem or exc.context or "invalid YAML"
+        raise ConfigError([Issue(file, line, col, "", f"not valid YAML: {problem}")]) from None
+    except yaml.reader.ReaderError as exc:
+        line, col = _line_col(text, exc.position) if isinstance(exc.position, int) else (0, 0)
+        raise ConfigError([Issue(file, line, col, "", f"not valid YAML: character U+{_code(exc.character):04X} is not allowed")]) from None
+    except yaml.YAMLError as exc:
+        raise ConfigError([Issue(file, 0, 0, "", f"not valid YAML: {exc}")]) from None
+    except RecursionError:
+        raise ConfigError([Issue(file, 0, 0, "", "not valid YAML: nested too deeply")]) from None
+    if node is None:
+        return None
+    conv = _Converter(file)
+    try:
+        value = conv.value(node, "", 0)
+    except _TooBig:
+        raise ConfigError([Issue(file, 0, 0, "", f"more than {MAX_VALUES} values once aliases are expanded")]) from None
+    if conv.issues:
+        raise ConfigError(conv.issues)
+    return value
+
+
+def read_yaml(path: str | Path, label: str | None = None) -> Any:
+    """:func:`parse_yaml` of the file at ``path``, named ``label`` (default: the path) in messages."""
+    file = label or str(path)
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ConfigError([Issue(file, 0, 0, "", "no such file")]) from None
+    except IsADirectoryError:
+        raise ConfigError([Issue(file, 0, 0, "", "is a directory, not an arena file")]) from None
+    except OSError as exc:
+        raise ConfigError([Issue(file, 0, 0, "", f"cannot read: {exc.strerror or exc}")]) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        before = data[: exc.start].decode("utf-8", "replace")
+        line, col = _line_col(before, len(before))
+        raise ConfigError([Issue(file, line, col, "", "not valid YAML: the file is not UTF-8 text")]) from None
+    return parse_yaml(text, file)
+
+
+def wrap(value: Any, where: Where) -> Any:
+    """Plain data as :class:`YMap`/:class:`YSeq`, every position ``where`` (for presets and ``--set``)."""
+    if isinstance(value, dict):
+        out = YMap(where)
+        for k, v in value.items():
+            out.put(str(k), wrap(v, where), where, where)
+        return out
+    if isinstance(value, (list, tuple)):
+        seq = YSeq(where)
+        for v in value:
+            seq.add(wrap(v, where), where)
+        return seq
+    return value
+
+
+def plain(value: Any) -> Any:
+    """Plain ``dict``/``list`` copies of :class:`YMap`/:class:`YSeq` values."""
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [plain(v) for v in value]
+    return value

@@ -1,0 +1,44 @@
+"""``hexplan validate ARENA...``: check arena files, reporting every problem of every file at once."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from hexplan.arena.load import load_arena, parse_overrides
+from hexplan.cli.app import app, stderr
+from hexplan.errors import ConfigError, Issue
+
+
+@app.command("validate")
+def validate_command(
+    arenas: list[Path] = typer.Argument(..., help="Arena files (YAML).", show_default=False),
+    set_: list[str] = typer.Option([], "--set", help="Override a key for every file: key.path=value (repeatable)."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout: each file's outcome and issues."),
+) -> None:
+    """Validate arena files: 'OK' per valid file on stderr; exit 2 listing all problems otherwise."""
+    overrides = parse_overrides(set_)
+    issues: list[Issue] = []
+    report = []
+    for path in arenas:
+        try:
+            arena = load_arena(path, overrides)
+        except ConfigError as exc:
+            issues.extend(exc.issues)
+            report.append({"file": str(path), "ok": False, "issues": [_issue_dict(i) for i in exc.issues]})
+            continue
+        cells = 3 * arena.radius * (arena.radius + 1) + 1
+        report.append({"file": str(path), "ok": True, "name": arena.name, "cells": cells,
+                       "obstacles": len(arena.obstacles), "obstacle_set": arena.obstacle_set, "rules": arena.rules})
+        stderr.print(f"OK {path}: {arena.name!r}, radius {arena.radius} ({cells} cells), {len(arena.obstacles)} obstacles "
+                     f"(set {arena.obstacle_set}), rules {arena.rules}", highlight=False, markup=False, soft_wrap=True)
+    if as_json:
+        typer.echo(json.dumps({"ok": not issues, "files": report}, indent=2))
+    if issues:
+        raise ConfigError(issues)
+
+
+def _issue_dict(i: Issue) -> dict[str, object]:
+    return {"file": i.file, "line": i.line, "col": i.col, "path": i.path, "message": i.message}
