@@ -1,1 +1,293 @@
-"""(not yet written)"""
+"""Interop with the MacIver lab's ``cellworld`` data store: ``hexplan import cellworld`` and ``export cellworld``.
+
+A cellworld_data checkout holds, for its 331-cell hexagonal layout (configuration ``hexagonal``), one
+occlusion set per world (``cell_group/hexagonal.<W>.occlusions``) and, for some worlds, what the lab
+precomputed from it: visibility and TLPPO options graphs, shortest paths, LPPO cells, predator
+destinations and spawn cells. All files are compact JSON without a file extension.
+
+Importing writes an arena file carrying the lab's rules (its tile geometry, its tie rule for shortest
+paths, depth-1 truncated centrality with absolute derivative products, the top 33 plus start and goal,
+its options and spawn rules, and ``rules: cellworld-2022``), so that exporting the arena again
+reproduces the lab's files. Exporting writes the same files, under the same names, for any arena.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hexplan import hookimpl
+from hexplan.errors import HexplanError, did_you_mean
+from hexplan.grid import NEIGHBOUR_OFFSETS, HexGrid
+from hexplan.world.model import World
+
+#: The lab's configuration name for the radius-10 layout; other radii get ``hexplan_r<R>``.
+LAB_CONFIGURATION = "hexagonal"
+#: The lab's metric arena: 2.34 m across its canonical space of 2R + 4/3 = 21.333 spacings.
+LAB_SPACING_M = 2.34 * 0.046875
+#: What the lab's precomputed files were made with (see the reference README): the importer's rules.
+LAB_RULES: dict[str, dict[str, Any]] = {
+    "visibility": {"tiles": "lab", "touch": "blocks", "tile_scale": 1.0},
+    "paths": {"tie": "euclidean"},
+    "lppo": {"centrality": "truncated", "depth": 1, "product": "absolute", "select": "top-k", "k": 33,
+             "endpoints": True, "options": "unblocked"},
+    "predator": {"candidates": "open", "spawn": {"rule": "cellworld", "min_distance": 0.5}},
+}
+
+
+class CellworldError(HexplanError):
+    """A cellworld_data folder or world that cannot be read (exit status 2)."""
+
+    exit_code = 2
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise CellworldError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CellworldError(f"{path}: cannot be read: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise CellworldError(f"{path}:{exc.lineno}:{exc.colno}: not JSON: {exc.msg}") from None
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, separators=(",", ":")) + "\n")
+
+
+def configuration_name(radius: int) -> str:
+    """The cellworld configuration name of a layout of hex-radius ``radius``."""
+    return LAB_CONFIGURATION if radius == 10 else f"hexplan_r{radius}"
+
+
+def available_worlds(folder: Path, configuration: str = LAB_CONFIGURATION) -> list[str]:
+    """World names that have an occlusion set in the cellworld_data checkout ``folder``."""
+    prefix = f"{configuration}."
+    return sorted(p.name[len(prefix):-len(".occlusions")] for p in (folder / "cell_group").glob(f"{prefix}*.occlusions"))
+
+
+def check_layout(folder: Path) -> HexGrid:
+    """The grid of the checkout's ``hexagonal`` configuration, checked cell by cell against hexplan's."""
+    config = _read_json(folder / "world_configuration" / LAB_CONFIGURATION)
+    grid = HexGrid(10)
+    try:
+        coords = [(int(c["x"]), int(c["y"])) for c in config["cell_coordinates"]]
+        pattern = [(int(c["x"]), int(c["y"])) for c in config["connection_pattern"]]
+    except (KeyError, TypeError, ValueError):
+        raise CellworldError(f"{folder / 'world_configuration' / LAB_CONFIGURATION}: not a cellworld world configuration") from None
+    if coords != [tuple(map(int, c)) for c in grid.coordinates] or pattern != list(NEIGHBOUR_OFFSETS):
+        raise CellworldError(f"{folder}: its '{LAB_CONFIGURATION}' configuration is not the 331-cell layout hexplan knows")
+    return grid
+
+
+def read_occlusions(folder: Path, world: str, size: int = 331) -> list[int]:
+    """The occluded cell ids of ``world`` in the checkout ``folder`` (sorted, checked to be cell ids)."""
+    path = folder / "cell_group" / f"{LAB_CONFIGURATION}.{world}.occlusions"
+    if not path.exists():
+        names = available_worlds(folder)
+        if not names:
+            raise CellworldError(f"{folder}: not a cellworld_data checkout (no cell_group/{LAB_CONFIGURATION}.*.occlusions)")
+        raise CellworldError(f"no world {world!r} in {folder}{did_you_mean(world, names)}; {len(names)} worlds, e.g. {', '.join(names[:5])}")
+    ids = _read_json(path)
+    if not isinstance(ids, list) or not all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < size for i in ids):
+        raise CellworldError(f"{path}: expected a list of cell ids 0..{size - 1}")
+    return sorted(set(ids))
+
+
+def lab_spacing(folder: Path) -> float:
+    """Neighbour spacing in metres of the checkout's metric layout (``hexagonal.mice``), else the lab's."""
+    path = folder / "world_implementation" / f"{LAB_CONFIGURATION}.mice"
+    if not path.exists():
+        return LAB_SPACING_M
+    locs = _read_json(path)["cell_locations"]
+    # cells 0 (-20, 0) and 4 (-18, 0) are east-west neighbours
+    return float(round(math.hypot(locs[4]["x"] - locs[0]["x"], locs[4]["y"] - locs[0]["y"]), 10))
+
+
+def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str) -> str:
+    """The text of an arena file for the lab's world ``world``, with the lab's rules spelled out."""
+    def flow(mapping: dict[str, Any]) -> str:
+        parts = []
+        for key, value in mapping.items():
+            if isinstance(value, dict):
+                parts.append(f"{key}: {flow(value)}")
+            elif isinstance(value, bool):
+                parts.append(f"{key}: {'true' if value else 'false'}")
+            else:
+                parts.append(f"{key}: {value}")
+        return "{" + ", ".join(parts) + "}"
+
+    lines = [
+        f"# The MacIver lab's cellworld world {world}, imported by `hexplan import cellworld` from {source}.",
+        "# The rules below are those the lab's precomputed files were made with, so that",
+        "# `hexplan export cellworld` reproduces its cell_visibility, options, astar, lppo,",
+        "# predator_destinations and (spawn rule) spawn_locations_old files.",
+        f"name: cellworld-{world}",
+        f"description: cellworld world {world} ({len(obstacles)} occluded cells), with the lab's 2022 rules",
+        "rules: cellworld-2022",
+        f"layout: {{radius: 10, spacing: {spacing!r}}}",
+        "start: 0",
+        "goal: 330",
+        f"obstacles: [{', '.join(str(i) for i in obstacles)}]",
+        "# tiles rotated by 0.5236 degrees, as the lab's C++ draws them (30 degrees converted to radians twice)",
+        f"visibility: {flow(LAB_RULES['visibility'])}",
+        "# ties between equally short next hops: the neighbour nearest the destination in straight line",
+        f"paths: {flow(LAB_RULES['paths'])}",
+        "# centrality: one step of the lab's power iteration (free-neighbour counts), |derivatives|,",
+        "# distinct product values downward until 33 cells, plus start and goal",
+        f"lppo: {flow(LAB_RULES['lppo'])}",
+        "# destinations: free cells with 6 free neighbours; spawn: those farther than 0.5 canonical",
+        "# units from the start and hidden from it (the lab's spawn_locations_old)",
+        f"predator: {flow(LAB_RULES['predator'])}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def import_world(folder: Path, world: str) -> str:
+    """The arena file text of ``world`` from the cellworld_data checkout ``folder``."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise CellworldError(f"{folder}: no such folder")
+    grid = check_layout(folder)
+    obstacles = read_occlusions(folder, world, grid.size)
+    for endpoint, label in ((grid.start, "start"), (grid.goal, "goal")):
+        if endpoint in obstacles:
+            raise CellworldError(f"world {world}: its {label} cell {endpoint} is occluded")
+    return arena_yaml(world, obstacles, lab_spacing(folder), str(folder))
+
+
+# -- export ---------------------------------------------------------------------------------------------
+
+
+def astar_table(world: World) -> dict[str, list]:
+    """The lab's ``paths/<config>.<W>.astar``: ``moves`` (offset of the next hop) and ``steps`` (hops),
+    indexed ``src * N + dst``; an unreachable destination has move (0, 0) and steps -1."""
+    coords = world.grid.coordinates
+    hop = world.next_hop.astype(np.int64)
+    n = world.size
+    src = np.repeat(np.arange(n), n)
+    nxt = hop.reshape(-1)
+    ok = nxt >= 0
+    delta = np.zeros((n * n, 2), dtype=np.int64)
+    delta[ok] = coords[nxt[ok]] - coords[src[ok]]
+    moves = [{"x": int(x), "y": int(y)} for x, y in delta.tolist()]
+    return {"moves": moves, "steps": world.distance.astype(np.int64).reshape(-1).tolist()}
+
+
+def _rows(ptr: np.ndarray, idx: np.ndarray) -> list[list[int]]:
+    return [idx[ptr[i]:ptr[i + 1]].tolist() for i in range(len(ptr) - 1)]
+
+
+def world_implementation(grid: HexGrid, metric: bool) -> dict[str, Any]:
+    """The lab's ``world_implementation`` of the layout: canonical units or metres (``metric``)."""
+    spacing = 3.0 / (6 * grid.radius + 4)
+    locs = grid.canonical_positions
+    size, centre = 1.0, (0.5, 0.5)
+    if metric:
+        size = grid.spacing / spacing  # the canonical space is 2R + 4/3 spacings across
+        locs = (locs - 0.5) * size
+        centre = (0.0, 0.0)
+    return {
+        "cell_locations": [{"x": float(x), "y": float(y)} for x, y in locs.tolist()],
+        "space": {"center": {"x": centre[0], "y": centre[1]}, "shape": {"sides": 6},
+                  "transformation": {"size": size if metric else 1, "rotation": 270.0}},
+        "cell_transformation": {"size": 2 * spacing / math.sqrt(3) * size, "rotation": 30.0},
+    }
+
+
+def world_configuration(grid: HexGrid) -> dict[str, Any]:
+    """The lab's ``world_configuration`` of the layout: cell coordinates and neighbour pattern."""
+    return {
+        "cell_shape": {"sides": 6},
+        "cell_coordinates": [{"x": int(x), "y": int(y)} for x, y in grid.coordinates.tolist()],
+        "connection_pattern": [{"x": dx, "y": dy} for dx, dy in NEIGHBOUR_OFFSETS],
+    }
+
+
+def export_world(world: World, out: Path, name: str) -> list[Path]:
+    """Write ``world`` in the lab's formats and file names under ``out``; returns the files written.
+
+    ``cell_group/<C>.<name>.{occlusions,lppo,spawn_locations,predator_destinations}``,
+    ``graph/<C>.<name>.{cell_visibility,options}``, ``paths/<C>.<name>.astar``, and the layout itself,
+    ``world_configuration/<C>`` and ``world_implementation/<C>.{canonical,mice}``, where ``C`` is
+    ``hexagonal`` for radius 10 (the lab's own layout) and ``hexplan_r<R>`` otherwise.
+    """
+    out = Path(out)
+    config = configuration_name(world.grid.radius)
+    visible = world.visible
+    files: dict[Path, Any] = {
+        out / "cell_group" / f"{config}.{name}.occlusions": world.obstacles.tolist(),
+        out / "cell_group" / f"{config}.{name}.lppo": world.lppo.tolist(),
+        out / "cell_group" / f"{config}.{name}.spawn_locations": world.spawn_cells.tolist(),
+        out / "cell_group" / f"{config}.{name}.predator_destinations": world.destination_cells.tolist(),
+        out / "graph" / f"{config}.{name}.cell_visibility": [np.flatnonzero(visible[i]).tolist() for i in range(world.size)],
+        out / "graph" / f"{config}.{name}.options": _rows(world.options_ptr, world.options_idx),
+        out / "paths" / f"{config}.{name}.astar": astar_table(world),
+        out / "world_configuration" / config: world_configuration(world.grid),
+        out / "world_implementation" / f"{config}.canonical": world_implementation(world.grid, metric=False),
+        out / "world_implementation" / f"{config}.mice": world_implementation(world.grid, metric=True),
+    }
+    for path, data in files.items():
+        _write_json(path, data)
+    return list(files)
+
+
+def default_world_name(arena_name: str) -> str:
+    """``21_05`` for an arena imported as ``cellworld-21_05``; otherwise the arena's name, made file-safe."""
+    m = re.fullmatch(r"cellworld-(.+)", arena_name)
+    name = m.group(1) if m else arena_name
+    return re.sub(r"[^A-Za-z0-9_-]+", "_", name) or "arena"
+
+
+# -- commands -------------------------------------------------------------------------------------------
+
+
+@hookimpl
+def register_commands(cli):
+    import typer
+
+    from hexplan.arena import load_arena, parse_overrides
+    from hexplan.world import build_world
+
+    @cli.importers.command("cellworld")
+    def import_cellworld(
+        folder: Path = typer.Argument(..., help="A cellworld_data checkout (for example ../shared/reference/cellworld_data)."),
+        world: str = typer.Option(..., "--world", "-w", help="World name, such as 21_05 (the paper's experiments)."),
+        output: Path = typer.Option(None, "--output", "-o", help="Arena file to write (default: stdout)."),
+    ) -> None:
+        """Import a cellworld world as an arena file carrying the lab's rules."""
+        text = import_world(folder, world)
+        if output is None:
+            typer.echo(text, nl=False)
+            return
+        try:
+            output.parent.mkdir(parents=True, exist_ok=True)
+            output.write_text(text)
+        except OSError as exc:
+            raise CellworldError(f"{output}: cannot write: {exc.strerror or exc}") from None
+        typer.echo(f"wrote {output}", err=True)
+
+    @cli.exporters.command("cellworld")
+    def export_cellworld(
+        arena_file: Path = typer.Argument(..., help="Arena file."),
+        out: Path = typer.Option(..., "--out", help="Folder to write (the cellworld_data layout)."),
+        name: str = typer.Option(None, "--name", help="World name in the file names (default: from the arena's name)."),
+        set_: list[str] = typer.Option([], "--set", help="Override an arena key: key.path=value (repeatable)."),
+    ) -> None:
+        """Export an arena and its precomputed world in the lab's formats and file names."""
+        arena = load_arena(arena_file, parse_overrides(set_))
+        world = build_world(arena)
+        world_name = name or default_world_name(arena.name)
+        try:
+            written = export_world(world, out, world_name)
+        except OSError as exc:
+            raise CellworldError(f"{out}: cannot write: {exc.strerror or exc}") from None
+        for path in written:
+            typer.echo(str(path))
