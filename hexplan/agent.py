@@ -264,6 +264,64 @@ def _round(x: float | None, digits: int = 4) -> float | None:
 
 # -- many episodes --------------------------------------------------------------------------------------
 
+class Session:
+    """Components built once for many episodes: problem, planner, belief filter and transport.
+
+    Building is where user errors surface (unknown names, bad parameters, endpoints), so a caller can
+    build a session before it starts a progress bar. :meth:`play` runs episodes; :meth:`close`
+    releases the transport.
+    """
+
+    def __init__(self, arena: Arena | str | Path, planner: str, budget: Budget | int, *, filter: str = "particle",
+                 transport: str = "sim", transport_options: dict[str, Any] | None = None,
+                 overrides: Sequence[tuple[str, Any]] = (), labels: dict[str, Any] | None = None):
+        from hexplan.assemble import make_problem
+
+        if not isinstance(arena, Arena):
+            arena = load_arena(arena, overrides)
+        self.budget = Budget(branches=budget) if isinstance(budget, int) else budget
+        self.overrides = list(overrides)
+        self.names = {"planner": planner, "filter": filter, "transport": transport}
+        self.problem = make_problem(arena)
+        self.planner = make_planner(planner, self.problem)
+        self.belief = make_filter(filter, self.problem)
+        self.transport = make_transport(transport, self.problem, transport_options)
+        self.labels = {"planner": planner, "budget_branches": self.budget.branches, "budget_ms": self.budget.ms,
+                       "filter": filter, "transport": transport, **(labels or {})}
+
+    def play(self, seed: int, indices: Iterable[int], log: str | Path | IO[str] | EpisodeLog | None = None,
+             on_step: Callable[[int, int], None] | None = None,
+             on_episode: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+        """Play episodes ``indices`` of a run seeded ``seed``; their result dicts (see :func:`run_episodes`)."""
+        owned = None
+        if log is not None and not isinstance(log, EpisodeLog):
+            log = owned = EpisodeLog(log)
+        agent = Agent(self.problem, self.planner, self.belief, self.transport, self.budget, log, on_step, self.labels)
+        results: list[dict[str, Any]] = []
+        try:
+            if log is not None:
+                n = self.names
+                log.write(run_header(self.problem, n["planner"], self.budget, n["filter"], n["transport"], seed, self.overrides))
+            for index in indices:
+                result = agent.run_episode(int(index), seed)
+                results.append(result)
+                if on_episode is not None:
+                    on_episode(result)
+        finally:
+            if owned is not None:
+                owned.close()
+        return results
+
+    def close(self) -> None:
+        self.transport.close()
+
+    def __enter__(self) -> "Session":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 def run_episodes(
     arena: Arena | str | Path,
     planner: str,
@@ -304,39 +362,11 @@ def run_episodes(
         ``ms_p99``, ``faults`` (the transport's counters), ``elapsed_s``, plus ``planner``, ``budget_branches``,
         ``budget_ms``, ``filter``, ``transport`` and ``labels``.
     """
-    from hexplan.assemble import make_problem
-
-    if not isinstance(arena, Arena):
-        arena = load_arena(arena, overrides)
-    if isinstance(budget, int):
-        budget = Budget(branches=budget)
     if indices is None:
         indices = range(1 if episodes is None else int(episodes))
-    indices = [int(i) for i in indices]
-    problem = make_problem(arena)
-    planner_obj = make_planner(planner, problem)
-    belief = make_filter(filter, problem)
-    channel = make_transport(transport, problem, transport_options)
-    owned_log = None
-    if log is not None and not isinstance(log, EpisodeLog):
-        log = owned_log = EpisodeLog(log)
-    tags = {"planner": planner, "budget_branches": budget.branches, "budget_ms": budget.ms, "filter": filter,
-            "transport": transport, **(labels or {})}
-    agent = Agent(problem, planner_obj, belief, channel, budget, log, on_step, tags)
-    results: list[dict[str, Any]] = []
-    try:
-        if log is not None:
-            log.write(run_header(problem, planner, budget, filter, transport, seed, overrides))
-        for index in indices:
-            result = agent.run_episode(index, seed)
-            results.append(result)
-            if on_episode is not None:
-                on_episode(result)
-    finally:
-        channel.close()
-        if owned_log is not None:
-            owned_log.close()
-    return results
+    with Session(arena, planner, budget, filter=filter, transport=transport, transport_options=transport_options,
+                 overrides=overrides, labels=labels) as session:
+        return session.play(seed, indices, log, on_step, on_episode)
 
 
 def run_tasks(tasks: Sequence[EpisodeTask], filter: str = "particle", transport: str = "sim") -> list[dict[str, Any]]:

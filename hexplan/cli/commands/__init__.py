@@ -3,3 +3,5 @@
 from hexplan.cli.commands import plugins  # noqa: F401
 from hexplan.cli.commands import validate  # noqa: F401
 from hexplan.cli.commands import schema  # noqa: F401
+from hexplan.cli.commands import run  # noqa: F401
+from hexplan.cli.commands import render  # noqa: F401

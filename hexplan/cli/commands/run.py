@@ -1,0 +1,173 @@
+"""``hexplan run ARENA --planner NAME``: play episodes and report survival and decision times."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Optional
+
+import typer
+
+from hexplan.cli.app import app, stderr
+from hexplan.errors import ConfigError, HexplanError, Issue
+
+
+def parse_options(pairs: list[str], flag: str = "--transport-opt") -> dict[str, Any]:
+    """``key=value`` pairs (values parsed as YAML) -> a dict; every malformed pair reported at once."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    issues = []
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            issues.append(Issue(flag, 0, 0, pair, "expected key=value"))
+            continue
+        try:
+            out[key] = yaml.safe_load(text) if text.strip() else None
+        except yaml.YAMLError:
+            issues.append(Issue(flag, 0, 0, key, f"the value {text!r} is not YAML"))
+    if issues:
+        raise ConfigError(issues)
+    return out
+
+
+def make_budget(branches: int | None, ms: float | None):
+    """A :class:`Budget` from ``--budget`` and ``--budget-ms`` (100 branches when neither is given)."""
+    from hexplan.components import Budget
+
+    issues = []
+    if branches is not None and branches < 1:
+        issues.append(Issue("--budget", 0, 0, "", f"branches must be at least 1, got {branches}"))
+    if ms is not None and not ms > 0:
+        issues.append(Issue("--budget-ms", 0, 0, "", f"milliseconds must be positive, got {ms}"))
+    if issues:
+        raise ConfigError(issues)
+    if branches is None and ms is None:
+        branches = 100
+    return Budget(branches=branches, ms=ms)
+
+
+@app.command("run")
+def run_command(
+    arena: Path = typer.Argument(..., help="Arena file (YAML).", show_default=False),
+    planner: str = typer.Option(..., "--planner", "-p", help="Planner name (see `hexplan plugins`)."),
+    episodes: int = typer.Option(10, "--episodes", "-n", min=1, help="Number of episodes."),
+    seed: int = typer.Option(0, "--seed", help="Run seed: episode i is seeded from (seed, i) alone."),
+    first: int = typer.Option(0, "--first-episode", min=0, help="Index of the first episode (replay episode k alone with --first-episode k -n 1)."),
+    budget: Optional[int] = typer.Option(None, "--budget", "-b", help="Branches per decision (default 100 when --budget-ms is not given)."),
+    budget_ms: Optional[float] = typer.Option(None, "--budget-ms", help="Milliseconds per decision (with --budget: whichever ends first)."),
+    belief: str = typer.Option("particle", "--filter", help="Belief filter name."),
+    transport: str = typer.Option("sim", "--transport", "-t", help="Transport name (sim: lockstep simulation)."),
+    connect: Optional[str] = typer.Option(None, "--connect", metavar="ENDPOINT", help="Endpoint for the transport to connect to (e.g. tcp/127.0.0.1:7447)."),
+    listen: Optional[str] = typer.Option(None, "--listen", metavar="ENDPOINT", help="Endpoint for the transport to listen on."),
+    transport_opts: list[str] = typer.Option([], "--transport-opt", "-o", metavar="KEY=VALUE", help="Option for the transport (repeatable; value parsed as YAML)."),
+    sets: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", help="Override an arena or plugin parameter (repeatable), e.g. rules=cellworld-2022, plugins.particle.particles=500."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout instead of the text summary."),
+    log: Optional[Path] = typer.Option(None, "--log", metavar="FILE", help="JSON-lines episode log, one record per step, flushed as it goes."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Play episodes of a planner on an arena; print survival (95% Wilson interval), outcomes and decision times."""
+    from hexplan.agent import EpisodeLog, Session, summarize
+    from hexplan.arena import load_arena, parse_overrides
+
+    overrides = parse_overrides(sets)
+    options = parse_options(transport_opts)
+    if connect is not None:
+        options["connect"] = connect
+    if listen is not None:
+        options["listen"] = listen
+    the_budget = make_budget(budget, budget_ms)
+    if not arena.is_file():
+        raise HexplanError(f"{arena}: no such arena file")
+    loaded = load_arena(arena, overrides)
+    session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
+    episode_log = None
+    if log is not None:
+        try:
+            episode_log = EpisodeLog(log)
+        except OSError as exc:
+            session.close()
+            raise HexplanError(f"{log}: cannot write the log: {exc.strerror or exc}") from None
+
+    results: list[dict[str, Any]] = []
+    progress = None
+    if not quiet:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+        progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[status]}"),
+                            TimeElapsedColumn(), TimeRemainingColumn(), console=stderr, transient=False)
+        task = progress.add_task(f"{planner} on {loaded.name}", total=episodes, status="")
+    outcomes = {"goal": 0, "capture": 0, "timeout": 0, "interrupted": 0}
+
+    def on_step(index: int, step: int) -> None:
+        if progress is not None:
+            progress.update(task, status=f"episode {index} step {step}")
+
+    def on_episode(result: dict[str, Any]) -> None:
+        results.append(result)
+        outcomes[result["outcome"]] = outcomes.get(result["outcome"], 0) + 1
+        if progress is not None:
+            progress.update(task, advance=1, status=f"goal {outcomes['goal']} capture {outcomes['capture']} timeout {outcomes['timeout']}")
+
+    interrupted = False
+    try:
+        if progress is not None:
+            progress.start()
+        session.play(seed, range(first, first + episodes), episode_log, on_step, on_episode)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if progress is not None:
+            progress.stop()
+        if episode_log is not None:
+            episode_log.close()
+        session.close()
+
+    summary = summarize(results)
+    report = {
+        "arena": loaded.name, "source": str(arena), "rules": loaded.rules, "planner": planner,
+        "budget": {"branches": the_budget.branches, "ms": the_budget.ms}, "filter": belief, "transport": transport,
+        "seed": seed, "first_episode": first, "requested": episodes, **summary,
+        "faults": _total_faults(results), "log": str(log) if log is not None else None,
+        "results": [{k: r[k] for k in ("episode", "seed", "outcome", "steps", "ms_p50", "ms_p99")} for r in results],
+    }
+    if as_json:
+        typer.echo(json.dumps(report, default=str))
+    else:
+        _print_summary(report)
+    if interrupted:
+        stderr.print(f"interrupted after {len(results)} of {episodes} episodes" + (f"; the log {log} is complete up to here" if log else ""))
+        raise typer.Exit(130)
+
+
+def _total_faults(results: list[dict[str, Any]]) -> dict[str, int]:
+    total: dict[str, int] = {}
+    for r in results:
+        for k, v in (r.get("faults") or {}).items():
+            total[k] = total.get(k, 0) + int(v)
+    return total
+
+
+def _fmt_ms(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.3f} ms" if x < 10 else f"{x:.1f} ms"
+
+
+def _print_summary(r: dict[str, Any]) -> None:
+    b = r["budget"]
+    budget = " + ".join(s for s in (f"{b['branches']} branches" if b["branches"] else "", f"{b['ms']} ms" if b["ms"] else "") if s)
+    lo, hi = r["interval"]
+    lines = [
+        f"arena {r['arena']} (rules {r['rules']}), planner {r['planner']}, budget {budget}, filter {r['filter']}, "
+        f"transport {r['transport']}, seed {r['seed']}",
+        f"survival  {r['survival']:.3f}  ({r['survived']}/{r['episodes']})  95% Wilson interval [{lo:.3f}, {hi:.3f}]"
+        if r["episodes"] else "survival  n/a (no episode finished)",
+        f"captures  {r['captures']}   timeouts  {r['timeouts']}" + (f"   interrupted  {r['interrupted']}" if r["interrupted"] else ""),
+        f"decision time  p50 {_fmt_ms(r['ms_p50'])}   p99 {_fmt_ms(r['ms_p99'])}   ({r['decisions']} decisions)",
+    ]
+    if r["faults"]:
+        lines.append("faults  " + "   ".join(f"{k} {v}" for k, v in sorted(r["faults"].items())))
+    if r["log"]:
+        lines.append(f"log  {r['log']}")
+    typer.echo("\n".join(lines))
