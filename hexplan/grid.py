@@ -166,8 +166,8 @@ class HexGrid:
     def canonical_positions(self) -> np.ndarray:
         """Cell centres in the lab's canonical units, bit for bit as the lab's files hold them.
 
-        The arena's long diagonal spans the unit interval (``3 / (6R + 4)`` units between neighbours:
-        0.046875 for R = 10) and the centre cell sits at (0.5, 0.5). The lab did not compute these
+        The lab's canonical space has size 1 and holds ``2R + 4/3`` spacings across (``3 / (6R + 4)``
+        units between neighbours: 0.046875 for R = 10); the centre cell sits at (0.5, 0.5). The lab did not compute these
         centres from the coordinates: its ``World_implementation.create`` walks the grid depth-first
         from the centre, in neighbour order, and sets each neighbour to the current cell's location plus
         the neighbour's offset (``sin``/``cos`` of -90, -30, 30, 90, 150, 210 degrees times the
