@@ -169,7 +169,11 @@ class Transport(Protocol):
 
 @dataclass(frozen=True)
 class EpisodeTask:
-    """One unit of sweep work: an arena (with ``overrides``), a planner and budget, and a seed."""
+    """One unit of sweep work: an arena (with ``overrides``), a planner and budget, and a seed.
+
+    ``seed`` is the run seed of the task's point and ``index`` its episode (the episode's own seed
+    derives from both); ``filter`` names the belief filter plugin ("" for the runner's default).
+    """
 
     arena_path: str
     planner: str
@@ -178,6 +182,7 @@ class EpisodeTask:
     index: int
     overrides: tuple[tuple[str, str], ...] = ()
     variant: str = ""
+    filter: str = ""
 
 
 @runtime_checkable

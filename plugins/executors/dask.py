@@ -1,1 +1,112 @@
-"""(not yet written)"""
+"""The ``dask`` executor: chunks of episodes on a dask.distributed cluster (optional extra ``hexplan[dask]``).
+
+By default it starts a ``LocalCluster`` of single-threaded worker processes on this machine; with a
+``scheduler`` address (``--scheduler tcp://host:8786``) it joins a running cluster instead, e.g. one
+started by dask-jobqueue on SLURM (see docs/sweeps.md). Workers must be able to import hexplan and
+its plugins and read the arena file at the same path (a shared file system).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import islice
+from typing import Any, Callable, Iterator
+
+from hexplan import hookimpl
+from hexplan.errors import HexplanError
+
+
+@dataclass(frozen=True)
+class DaskParams:
+    """``workers``: processes of the local cluster (None: one per core). ``threads_per_worker``: keep 1,
+    episodes are CPU-bound numba code. ``scheduler``: address of a running scheduler (no local cluster).
+    ``memory_limit``: per worker, dask's syntax (``"2GiB"``, ``"auto"``). ``dashboard``: serve dask's
+    dashboard on this address (``":8787"``), off by default. ``max_pending``: chunks queued per worker.
+    ``connect_timeout``: how long to try reaching ``scheduler``."""
+
+    workers: int | None = None
+    threads_per_worker: int = 1
+    scheduler: str | None = None
+    memory_limit: str = "auto"
+    dashboard: str | None = None
+    max_pending: int = 4
+    connect_timeout: str = "20s"
+
+
+class DaskExecutor:
+    """Submits chunks to a dask cluster; :meth:`map` yields each chunk's results as it finishes."""
+
+    def __init__(self, params: DaskParams):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise HexplanError("executor dask needs dask.distributed: pip install 'hexplan[dask]'") from None
+        self._cluster = None
+        try:
+            if params.scheduler:
+                self._client = Client(params.scheduler, timeout=params.connect_timeout)
+            else:
+                if params.workers is not None and params.workers < 1:
+                    raise HexplanError(f"executor dask: workers must be at least 1, not {params.workers}")
+                self._cluster = LocalCluster(n_workers=params.workers, threads_per_worker=params.threads_per_worker, processes=True,
+                                             memory_limit=params.memory_limit, dashboard_address=params.dashboard)
+                self._client = Client(self._cluster)
+        except OSError as exc:
+            self._close_cluster()
+            raise HexplanError(f"executor dask: cannot reach the scheduler {params.scheduler or '(local cluster)'}: {exc}") from None
+        self.max_pending = max(1, params.max_pending)
+        self._futures: list[Any] = []
+
+    @property
+    def workers(self) -> int:
+        return len(self._client.scheduler_info().get("workers", {}))
+
+    def map(self, fn: Callable[[list[Any]], list[dict[str, Any]]], chunks: list[list[Any]]) -> Iterator[list[dict[str, Any]]]:
+        from distributed import as_completed
+
+        limit = max(1, self.workers) * (1 + self.max_pending)
+        queue = iter(chunks)
+        # pure=False: two chunks that look alike are still two pieces of work
+        first = [self._client.submit(fn, c, pure=False) for c in islice(queue, limit)]
+        self._futures = list(first)
+        pending = as_completed(first)
+        try:
+            for future in pending:
+                result = future.result()
+                self._futures.remove(future)
+                future.release()
+                nxt = next(queue, None)
+                if nxt is not None:
+                    f = self._client.submit(fn, nxt, pure=False)
+                    self._futures.append(f)
+                    pending.add(f)
+                yield result
+        finally:
+            if self._futures:
+                self._client.cancel(self._futures)
+                self._futures = []
+
+    def _close_cluster(self) -> None:
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    def close(self) -> None:
+        if self._futures:
+            self._client.cancel(self._futures)
+            self._futures = []
+        self._client.close()
+        self._close_cluster()
+
+
+def build(params: DaskParams, options: dict[str, Any]) -> DaskExecutor:
+    """The dask executor; ``options`` (``--workers``, ``--scheduler``) override ``params``."""
+    from dataclasses import replace
+
+    chosen = {k: options[k] for k in ("workers", "scheduler") if options.get(k) is not None}
+    return DaskExecutor(replace(params, **chosen))
+
+
+@hookimpl
+def register_executors(register):
+    register("dask", build, params=DaskParams, help="dask.distributed: a local cluster, or --scheduler ADDRESS (e.g. SLURM via dask-jobqueue).")

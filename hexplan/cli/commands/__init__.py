@@ -1,7 +1,9 @@
 """The core's own commands; each module adds its command(s) to the app on import."""
 
 from hexplan.cli.commands import plugins  # noqa: F401
+from hexplan.cli.commands import run  # noqa: F401
 from hexplan.cli.commands import validate  # noqa: F401
 from hexplan.cli.commands import schema  # noqa: F401
-from hexplan.cli.commands import run  # noqa: F401
 from hexplan.cli.commands import render  # noqa: F401
+from hexplan.cli.commands import sweep  # noqa: F401
+from hexplan.cli.commands import plot  # noqa: F401

@@ -1,0 +1,170 @@
+"""``hexplan plot``: the paper's figures from sweep results (Fig. 3a, 3b and 4).
+
+- survival against branches per move, log axis, 95% Wilson intervals and the mice's 0.86 (Fig. 3a);
+- decision time against branches, median and p99, with the 150 ms real-time limit (Fig. 3b);
+- survival in real time (Fig. 4): per planner, the largest budget whose p99 decision time fits in the
+  limit, and any time-budgeted point (``150ms``) the sweep ran.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+import typer
+
+from hexplan.cli.app import app, stderr
+from hexplan.sweep import DEADLINE_MS, MICE_SURVIVAL
+
+PAPER_BRANCHES = {"tlppo": 100, "pomcp": 175_000}  # branches each needs for the mice's survival in the paper
+SUFFIXES = ("survival", "time", "realtime")
+
+
+def _name(planner: str, variant: str) -> str:
+    return planner + (f" ({variant})" if variant else "")
+
+
+def draw_survival(ax: Any, summary: dict[str, Any], paper: bool = False) -> None:
+    from hexplan.sweep import curves
+
+    level = summary["level"]
+    for (planner, variant), curve in curves(summary["rows"]).items():
+        x = [r["branches"] for r in curve]
+        y = [r["survival"] for r in curve]
+        err = [[r["survival"] - r["ci_low"] for r in curve], [r["ci_high"] - r["survival"] for r in curve]]
+        ax.errorbar(x, y, yerr=err, marker="o", ms=4, capsize=2, lw=1.5, label=_name(planner, variant))
+    ax.axhline(level, color="0.3", ls="--", lw=1)
+    ax.text(1.0, level, f" mice {level:.2f}", transform=ax.get_yaxis_transform(), va="bottom", ha="right", color="0.3", fontsize=8)
+    if paper:
+        for planner, b in PAPER_BRANCHES.items():
+            ax.axvline(b, color="0.6", ls=":", lw=1)
+            ax.text(b, 0.02, f" paper {planner}", rotation=90, va="bottom", ha="right", color="0.5", fontsize=7)
+    ax.set_xscale("log")
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("branches per move")
+    ax.set_ylabel("survival (95% Wilson interval)")
+    ax.set_title("survival vs branches (Fig. 3a)", fontsize=10)
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+
+
+def draw_time(ax: Any, summary: dict[str, Any]) -> None:
+    from hexplan.sweep import curves
+
+    deadline = summary["deadline_ms"]
+    for (planner, variant), curve in curves(summary["rows"]).items():
+        pts = [r for r in curve if r["decision_p50_ms"] is not None]
+        x = [r["branches"] for r in pts]
+        line = ax.plot(x, [r["decision_p50_ms"] for r in pts], marker="o", ms=4, lw=1.5, label=f"{_name(planner, variant)} p50")[0]
+        ax.plot(x, [r["decision_p99_ms"] for r in pts], ls="--", lw=1, color=line.get_color(), label=f"{_name(planner, variant)} p99")
+    ax.axhline(deadline, color="firebrick", ls="--", lw=1)
+    ax.text(0.0, deadline, f" {deadline:g} ms real-time limit", transform=ax.get_yaxis_transform(), va="bottom", color="firebrick", fontsize=8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("branches per move")
+    ax.set_ylabel("decision time (ms)")
+    ax.set_title("decision time vs branches (Fig. 3b)", fontsize=10)
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left")
+
+
+def realtime_bars(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """The bars of Fig. 4: label, survival, interval, and what budget it was."""
+    bars = []
+    for c in summary["curves"]:
+        rt = c["real_time"]
+        if rt is not None:
+            bars.append({"label": _name(c["planner"], c["variant"]), "note": f"{rt['branches']} br", **rt})
+    for r in summary["rows"]:
+        if r["ms"] is not None:
+            bars.append({"label": _name(r["planner"], r["variant"]), "note": r["budget"], **r})
+    return bars
+
+
+def draw_realtime(ax: Any, summary: dict[str, Any]) -> None:
+    bars = realtime_bars(summary)
+    x = range(len(bars))
+    y = [b["survival"] for b in bars]
+    err = [[b["survival"] - b["ci_low"] for b in bars], [b["ci_high"] - b["survival"] for b in bars]]
+    ax.bar(x, y, yerr=err, capsize=3, color=[f"C{i % 10}" for i in x], alpha=0.85)
+    for i, b in enumerate(bars):
+        ax.text(i, min(1.0, b["ci_high"]) + 0.02, b["note"], ha="center", va="bottom", fontsize=7)
+    ax.axhline(summary["level"], color="0.3", ls="--", lw=1)
+    ax.set_xticks(list(x), [b["label"] for b in bars], rotation=20, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.1)
+    ax.set_ylabel("survival")
+    ax.set_title(f"survival in real time, p99 <= {summary['deadline_ms']:g} ms (Fig. 4)", fontsize=10)
+    if not bars:
+        ax.text(0.5, 0.5, "no budget fits the limit", transform=ax.transAxes, ha="center")
+
+
+def plot_summary(summary: dict[str, Any], out: Path, separate: bool = False, title: str | None = None, paper: bool = False) -> list[Path]:
+    """Write the figures; one file of three panels, or ``<stem>-survival``, ``-time`` and ``-realtime``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    drawers = (lambda ax: draw_survival(ax, summary, paper), lambda ax: draw_time(ax, summary), lambda ax: draw_realtime(ax, summary))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    written = []
+    if separate:
+        for suffix, draw in zip(SUFFIXES, drawers):
+            fig, ax = plt.subplots(figsize=(5.5, 4.2), constrained_layout=True)
+            draw(ax)
+            if title:
+                fig.suptitle(title, fontsize=10)
+            path = out.with_name(f"{out.stem}-{suffix}{out.suffix or '.png'}")
+            fig.savefig(path, dpi=130)
+            plt.close(fig)
+            written.append(path)
+        return written
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), constrained_layout=True)
+    for ax, draw in zip(axes, drawers):
+        draw(ax)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+    return [out]
+
+
+def load_summary(results: Sequence[Path], level: float, deadline_ms: float) -> dict[str, Any]:
+    from hexplan.sweep import SweepError, iter_records, report, summarize
+
+    records = list(iter_records(results))
+    if not records:
+        raise SweepError(f"no episodes in {', '.join(str(r) for r in results)}")
+    planners = list(dict.fromkeys(r["planner"] for r in records))
+    return report(summarize(records, planners=planners), level, deadline_ms)
+
+
+@app.command("plot")
+def plot_command(
+    results: list[Path] = typer.Argument(..., help="Sweep results file(s); points of several files are merged."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Figure file (.png, .svg, .pdf): three panels in one figure."),
+    separate: bool = typer.Option(False, "--separate", help="Three files instead: <stem>-survival, <stem>-time, <stem>-realtime."),
+    level: float = typer.Option(MICE_SURVIVAL, "--level", help="Survival to compare with (the mice's, in the paper)."),
+    deadline_ms: float = typer.Option(DEADLINE_MS, "--deadline-ms", help="Real-time limit per decision."),
+    title: Optional[str] = typer.Option(None, "--title", help="Figure title."),
+    paper: bool = typer.Option(False, "--paper", help="Mark the paper's branches for 0.86 (TLPPO ~100, POMCP ~175,000)."),
+    table: bool = typer.Option(False, "--table", help="Also print the summary table on stdout."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
+) -> None:
+    """Plot survival and decision time against branches, and survival in real time, from sweep results."""
+    from hexplan.cli.commands.sweep import print_summary
+    from hexplan.sweep import SweepError
+
+    if out is None and not (table or as_json):
+        raise SweepError("nothing to do: give --out FILE (and/or --table, --json)")
+    if not 0 < level <= 1:
+        raise SweepError(f"--level must be in (0, 1], not {level}")
+    summary = load_summary(results, level, deadline_ms)
+    if out is not None:
+        try:
+            for path in plot_summary(summary, out, separate, title, paper):
+                stderr.print(f"wrote {path}", highlight=False)
+        except ValueError as exc:  # matplotlib: unknown file format
+            raise SweepError(f"cannot write {out}: {exc}") from None
+    if table or as_json:
+        print_summary(summary, as_json)

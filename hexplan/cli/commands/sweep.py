@@ -1,0 +1,169 @@
+"""``hexplan sweep``: episodes over planners × budgets × variants, streamed to a results file, then a summary."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Optional
+
+import typer
+
+from hexplan.cli.app import app, stderr
+
+
+def summary_table(rows: list[dict[str, Any]], title: str | None = None):
+    """The summary rows as a rich table (survival with its 95% Wilson interval, decision times)."""
+    from rich.table import Table
+
+    table = Table(title=title, title_justify="left")
+    for name, justify in (("planner", "left"), ("variant", "left"), ("budget", "right"), ("n", "right"),
+                          ("survival [95% CI]", "right"), ("capt.", "right"), ("t/o", "right"),
+                          ("p50 ms", "right"), ("p99 ms", "right"), ("µs/branch", "right")):
+        table.add_column(name, justify=justify, no_wrap=True)
+    for r in rows:
+        table.add_row(
+            r["planner"], r["variant"] or "-", r["budget"], str(r["episodes"]),
+            f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]", str(r["capture"]), str(r["timeout"]),
+            _ms(r["decision_p50_ms"]), _ms(r["decision_p99_ms"]),
+            "-" if r["us_per_branch"] is None else f"{r['us_per_branch']:.2f}",
+        )
+    return table
+
+
+def _ms(value: float | None) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.3f}" if value < 10 else f"{value:.1f}"
+
+
+def print_summary(summary: dict[str, Any], as_json: bool) -> None:
+    """The summary on stdout: a table and the crossing/real-time lines, or one JSON object."""
+    if as_json:
+        typer.echo(json.dumps(summary, indent=1))
+        return
+    from rich.console import Console
+
+    console = Console()
+    if not console.is_terminal:
+        console = Console(width=160)  # piped to a file: never squeeze the table into 80 columns
+    console.print(summary_table(summary["rows"]))
+    for c in summary["curves"]:
+        reach, rt = c["reach"], c["real_time"]
+        name = c["planner"] + (f" ({c['variant']})" if c["variant"] else "")
+        if reach["first"] is None:
+            got = f"never reaches {reach['level']:.2f} (best {reach['best_survival']:.3f} at {reach['best_branches']} branches)"
+        else:
+            sig = f"; whole 95% CI above it from {reach['significant']}" if reach["significant"] else ""
+            got = f"reaches {reach['level']:.2f} at {reach['first']} branches (interpolated {reach['interpolated']:.0f}{sig})"
+        line = f"{name}: {got}"
+        if rt is not None:
+            line += f"; real time (p99 <= {summary['deadline_ms']:g} ms): {rt['survival']:.3f} at {rt['branches']} branches"
+        console.print(line, highlight=False)
+
+
+@app.command("sweep")
+def sweep_command(
+    arena: Path = typer.Argument(..., help="Arena YAML file (must be readable at the same path by every worker)."),
+    planners: list[str] = typer.Option(..., "--planner", "-p", help="A planner to sweep; repeat for several."),
+    budgets: str = typer.Option("5,10,...,1000", "--budgets", "-b", help="Comma-separated budgets: 100, 20k, 150ms, 1000/150ms, "
+                                "A..B (the 1-2-5 series) or '...' between two counts (5,10,...,200000)."),
+    episodes: int = typer.Option(100, "--episodes", "-n", help="Episodes per planner × budget × variant."),
+    seed: int = typer.Option(0, "--seed", help="Sweep seed; every episode's seed derives from it and the episode's key."),
+    variants: list[str] = typer.Option([], "--variant", help="NAME or NAME:key=value,key=value (arena overrides); repeat for several."),
+    sets: list[str] = typer.Option([], "--set", help="key.path=value for the arena or a plugin, applied to every variant."),
+    executor_name: str = typer.Option("local", "--executor", "-x", help="Executor plugin: local (process pool) or dask."),
+    workers: Optional[int] = typer.Option(None, "--workers", "-w", help="Worker processes (default: one per core; local 0: in this process)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask: address of a running scheduler (e.g. tcp://host:8786)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Results file (JSON lines); rerunning with the same file resumes."),
+    chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Episodes per chunk (default: fewer for larger budgets)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
+    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar on stderr."),
+) -> None:
+    """Run episodes over planners × budgets × variants; stream them to --out; print survival per point.
+
+    Results are appended and fsynced as chunks finish: Ctrl-C or a crash loses only the chunks in
+    flight, and rerunning the same command skips every (planner, budget, variant, episode) already in
+    the file. See docs/sweeps.md.
+    """
+    from hexplan.arena.load import parse_overrides
+    from hexplan.plugins import registry
+    from hexplan.sweep import SweepError, SweepSpec, Variant, make_executor, parse_budgets, parse_sets, parse_variant, read_results, report, run_sweep, summarize
+
+    if not arena.is_file():
+        raise SweepError(f"arena file not found: {arena}")
+    if chunk_size is not None and chunk_size < 1:
+        raise SweepError(f"--chunk-size must be at least 1, not {chunk_size}")
+    for name in planners:
+        registry().get("planner", name)
+    base = parse_sets(sets)
+    parse_overrides(f"{k}={v}" for k, v in base)
+    spec = SweepSpec(
+        arena_path=str(arena), planners=tuple(planners), budgets=parse_budgets(budgets), episodes=episodes, seed=seed,
+        variants=tuple(parse_variant(v) for v in variants) or (Variant(""),), overrides=base,
+    )
+    raw_params = _executor_params(arena, base, executor_name)
+    executor = make_executor(executor_name, {"workers": workers, "scheduler": scheduler}, raw_params)
+    progress = None if no_progress else _Progress()
+    try:
+        run = run_sweep(spec, executor, out, chunk_size=chunk_size,
+                        on_start=progress.start if progress else None, on_chunk=progress.advance if progress else None,
+                        run_info={"executor": executor_name, "workers": getattr(executor, "workers", None)})
+    except KeyboardInterrupt:
+        if progress:
+            progress.stop()
+        saved = len(read_results(out)[2]) if out.exists() else 0
+        stderr.print(f"interrupted: {saved} episodes are in {out}; rerun the same command to resume")
+        raise typer.Exit(130) from None
+    finally:
+        if progress:
+            progress.stop()
+        executor.close()
+    stderr.print(f"{run.done} episodes run in {run.elapsed_s:.1f} s, {run.skipped} already in {out}", highlight=False)
+    _, _, records = read_results(out)
+    wanted = {(p, lbl, v.name) for p in spec.planners for lbl in [_label(b) for b in spec.budgets] for v in spec.variants}
+    rows = summarize([r for r in records if (r["planner"], str(r["budget"]), r.get("variant", "")) in wanted], planners=spec.planners)
+    print_summary(report(rows), as_json)
+
+
+def _label(budget: Any) -> str:
+    from hexplan.sweep import budget_label
+
+    return budget_label(budget)
+
+
+def _executor_params(arena: Path, base: tuple[tuple[str, str], ...], name: str) -> dict[str, Any] | None:
+    """The arena's ``plugins.<executor>`` section with the ``--set`` overrides applied."""
+    from hexplan.arena.load import load_arena, parse_overrides
+
+    loaded = load_arena(arena, parse_overrides(f"{k}={v}" for k, v in base))
+    return loaded.plugins.get(name)
+
+
+class _Progress:
+    """A rich progress bar on stderr: episodes done of those to run, the last point finished, ETA."""
+
+    def __init__(self) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+        self._bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                             TextColumn("eta"), TimeRemainingColumn(), console=stderr)
+        self._task = None
+        self._running = False
+
+    def start(self, planned: int, to_run: int) -> None:
+        skipped = planned - to_run
+        self._task = self._bar.add_task("sweep" + (f" (resuming, {skipped} done)" if skipped else ""), total=to_run)
+        self._bar.start()
+        self._running = True
+
+    def advance(self, records: list[dict[str, Any]]) -> None:
+        from hexplan.sweep import iter_progress_description
+
+        self._bar.update(self._task, advance=len(records), description=f"sweep: {iter_progress_description(records)}")
+
+    def stop(self) -> None:
+        if self._running:
+            self._bar.stop()
+            self._running = False
+
+

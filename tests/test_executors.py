@@ -1,0 +1,66 @@
+"""Executors: the same sweep gives the same results whatever runs it and on how many workers."""
+
+from __future__ import annotations
+
+import pytest
+from test_sweep_support import comparable, shortest_path_chunk, write_arena
+
+from hexplan.components import Budget, Executor
+from hexplan.errors import HexplanError, UnknownComponent
+from hexplan.sweep import SweepSpec, Variant, make_executor, read_results, run_sweep
+
+
+def small_spec(tmp_path) -> SweepSpec:
+    return SweepSpec(str(write_arena(tmp_path)), ("sp", "other"), (Budget(1), Budget(9), Budget(400)), 10, seed=11,
+                     variants=(Variant(""), Variant("slow", (("predator.speed", "0.2"),))))
+
+
+def test_local_and_dask_with_different_worker_counts_give_identical_results(tmp_path):
+    spec = small_spec(tmp_path)
+    results = {}
+    runs = [("local", {"workers": 0}, None), ("local", {"workers": 1}, 7), ("dask", {"workers": 2}, 3)]
+    for name, options, chunk in runs:
+        executor = make_executor(name, options)
+        assert isinstance(executor, Executor)
+        out = tmp_path / f"{name}-{options['workers']}.jsonl"
+        try:
+            run_sweep(spec, executor, out, fn=shortest_path_chunk, chunk_size=chunk)
+        finally:
+            executor.close()
+        episodes = read_results(out)[2]
+        assert len(episodes) == 2 * 3 * 2 * 10
+        results[(name, options["workers"])] = episodes
+    dask_pids = {r["pid"] for r in results[("dask", 2)]}
+    assert len(dask_pids) >= 1 and all(pid not in dask_pids for pid in {r["pid"] for r in results[("local", 1)]})
+    reference = comparable(results[("local", 0)])
+    assert {r["outcome"] for r in reference} >= {"goal", "capture"}  # the outcomes really vary with the seed
+    for key, episodes in results.items():
+        assert comparable(episodes) == reference, key
+
+
+def test_local_pool_yields_chunks_as_they_finish(tmp_path):
+    executor = make_executor("local", {"workers": 2})
+    try:
+        chunks = [[i] for i in range(7)]
+        got = sorted(x for part in executor.map(_square_all, chunks) for x in part)
+    finally:
+        executor.close()
+    assert got == [i * i for i in range(7)]
+
+
+def _square_all(xs):
+    return [x * x for x in xs]
+
+
+def test_executor_names_and_parameters_are_checked():
+    with pytest.raises(UnknownComponent, match="did you mean 'dask'"):
+        make_executor("dusk")
+    with pytest.raises(HexplanError, match="workers"):
+        make_executor("local", {"workers": -1})
+    with pytest.raises(HexplanError, match="wrokers.*did you mean 'workers'"):
+        make_executor("local", {}, {"wrokers": 2})
+
+
+def test_dask_reports_an_unreachable_scheduler():
+    with pytest.raises(HexplanError, match="cannot reach the scheduler"):
+        make_executor("dask", {"scheduler": "tcp://127.0.0.1:9"}, {"connect_timeout": "1s"})
