@@ -1,1 +1,396 @@
-"""(not yet written)"""
+"""The ``zenoh`` transport (the agent's end of the rig link) and the ``hexplan rig`` emulator command.
+
+The agent asks the rig to start an episode, then each step sends its decision as a ``command`` and
+waits for the tracking of the next prey step (docs/protocol.md). What can go wrong is handled here,
+never passed on as a crash:
+
+- tracking late or lost: when the next step's tracking is ``stale_ms`` (world time) overdue the step is
+  returned with ``stale=True`` and the last known prey cell; a decision on a stale observation that
+  holds is not sent, and the rig ignores commands for steps it has passed, so the prey holds;
+- rig gone (no valid message for ``link_timeout`` world seconds): the episode ends ``interrupted`` and
+  the next :meth:`start_episode` reconnects with exponential backoff;
+- malformed, out-of-order, foreign or unexpected messages: rejected and counted in :meth:`faults`.
+
+The deadline the agent gets is the rig's announced time to its next prey step, less ``margin_ms``.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+from hexplan import hookimpl
+from hexplan.components import NO_CELL, Decision, Observation, Problem
+from hexplan.errors import ConfigError, HexplanError, Issue
+from hexplan_plugins.transports import _protocol as proto
+from hexplan_plugins.transports._link import MODES, open_session, parse_endpoint, session_config
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+@dataclass(frozen=True)
+class ZenohParams:
+    """The agent's side of the link (``plugins.zenoh.<key>`` or ``hexplan run`` options).
+
+    ``connect``: the rig's endpoint; ``mode``: ``client`` (fails fast when nothing listens) or ``peer``;
+    ``rig``: the rig's name in key expressions; ``agent``: this agent's id (default ``agent-<pid>``);
+    ``zenoh_config``: a Zenoh configuration file (TLS, authentication; see docs/rig.md);
+    ``allow_remote``: permit a non-loopback endpoint without a configuration file.
+    ``stale_ms``: world ms past the expected step before the step is marked stale;
+    ``link_timeout``: world seconds of silence before the rig counts as gone; ``start_timeout``:
+    wall seconds to (re)connect and start an episode; ``margin_ms``: wall ms kept back from the deadline;
+    ``backoff_initial``/``backoff_max``: wall seconds between reconnection attempts.
+    """
+
+    connect: str = DEFAULT_ENDPOINT
+    mode: Literal["client", "peer"] = "client"
+    rig: str = "rig"
+    agent: str = ""
+    zenoh_config: str = ""
+    allow_remote: bool = False
+    stale_ms: float = 70.0
+    link_timeout: float = 0.5
+    start_timeout: float = 15.0
+    margin_ms: float = 1.0
+    backoff_initial: float = 0.05
+    backoff_max: float = 2.0
+
+
+def _check(params: ZenohParams) -> None:
+    issues = []
+    where = "plugins.zenoh"
+    if params.mode not in MODES:
+        issues.append(Issue("--set", 0, 0, f"{where}.mode", f"must be one of {', '.join(MODES)}"))
+    if not proto.RIG_NAME.fullmatch(str(params.rig)):
+        issues.append(Issue("--set", 0, 0, f"{where}.rig", "1-64 letters, digits, '_' or '-'"))
+    if params.agent and not proto.WORD.fullmatch(str(params.agent)):
+        issues.append(Issue("--set", 0, 0, f"{where}.agent", "1-64 letters, digits or _ . : -"))
+    for name in ("stale_ms", "link_timeout", "start_timeout", "margin_ms", "backoff_initial", "backoff_max"):
+        v = getattr(params, name)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
+            issues.append(Issue("--set", 0, 0, f"{where}.{name}", f"must be a number >= 0, got {v!r}"))
+    if issues:
+        raise ConfigError(issues)
+    parse_endpoint(params.connect, "--connect")
+
+
+class ZenohTransport:
+    """The agent's end of a rig link (see the module docstring)."""
+
+    def __init__(self, problem: Problem, params: ZenohParams):
+        self.problem = problem
+        self.params = params
+        self.keys = proto.Keys(params.rig)
+        self.agent = params.agent or f"agent-{os.getpid()}"
+        self.cells = problem.world.size
+        self.visible = problem.world.visible
+        self.world_key = problem.world.key
+        self.config = session_config(params.mode, connect=[params.connect], config_file=params.zenoh_config or None,
+                                     allow_remote=params.allow_remote)
+        self.cond = threading.Condition()
+        self.counts = self._zero()
+        self.totals = self._zero()
+        self.rig_counts: dict[str, int] = {}
+        self.scale = 1.0
+        self.period = problem.arena.spacing / problem.arena.prey.speed_mps
+        self.last_heard = -float("inf")
+        self.tracking_span: list[int] | None = None  # first and last tracking seq of the episode, and how many came
+        self.episode: int | None = None
+        self.tracking: tuple[dict[str, Any], float] | None = None
+        self.started: dict[str, Any] | None = None
+        self.ended: dict[str, Any] | None = None
+        self.world_mismatch: str | None = None
+        self.last: Observation | None = None
+        self.link_lost = False
+        self.session = None
+        self.publishers: dict[str, Any] = {}
+        self.beat_seq = 0
+        self.closing = threading.Event()
+        self._connect(initial=True)
+        self.beater = threading.Thread(target=self._heartbeats, name="hexplan-zenoh-heartbeat", daemon=True)
+        self.beater.start()
+
+    @staticmethod
+    def _zero() -> dict[str, int]:
+        return {k: 0 for k in ("malformed", "unexpected", "lost", "reordered", "stale", "interrupted", "reconnects",
+                               "late_decisions", "start_retries", "stray")}
+
+    # --- link -----------------------------------------------------------------------------------
+    def _open(self) -> None:
+        session = open_session(self.config, self.params.connect)
+        self.publishers = {k: session.declare_publisher(getattr(self.keys, k)) for k in ("control", "command", "agent_heartbeat")}
+        for key in (self.keys.tracking, self.keys.episode, self.keys.rig_heartbeat):
+            session.declare_subscriber(key, self._on_sample)
+        self.session = session
+
+    def _close_session(self) -> None:
+        session, self.session, self.publishers = self.session, None, {}
+        if session is not None:
+            try:
+                session.close()
+            except Exception:
+                pass
+
+    def _alive(self) -> bool:
+        return (time.perf_counter() - self.last_heard) * self.scale <= max(self.params.link_timeout, 1e-3)
+
+    def _connect(self, initial: bool = False) -> None:
+        """Get a live link: open (or reopen) the session with backoff until the rig's heartbeat is heard."""
+        p = self.params
+        give_up = time.perf_counter() + p.start_timeout
+        wait = max(p.backoff_initial, 1e-3)
+        reason = "no heartbeat"
+        attempt = 0
+        while True:
+            if self.session is None or (attempt > 0 and attempt % 3 == 0):
+                self._close_session()
+                try:
+                    self._open()
+                except HexplanError as exc:
+                    reason = str(exc)
+            with self.cond:
+                self.cond.wait_for(self._alive, timeout=wait)
+                if self._alive():
+                    break
+            attempt += 1
+            if time.perf_counter() >= give_up:
+                self._close_session()
+                raise HexplanError(f"no rig {p.rig!r} answers at {p.connect} ({reason}) after {p.start_timeout:g} s: "
+                                   "is `hexplan rig ARENA --listen ENDPOINT` running there with the same --rig name?")
+            wait = min(wait * 2, max(p.backoff_max, 1e-3))
+        if self.link_lost and not initial:
+            self.counts["reconnects"] += 1
+        self.link_lost = False
+
+    def _publish(self, which: str, message: dict[str, Any]) -> None:
+        pub = self.publishers.get(which)
+        if pub is None:
+            return
+        try:
+            pub.put(proto.encode(message))
+        except Exception:
+            # a session closing under us is a link fault the liveness check will report
+            pass
+
+    def _heartbeats(self) -> None:
+        while not self.closing.is_set():
+            self.beat_seq += 1
+            self._publish("agent_heartbeat", {"v": proto.VERSION, "type": "heartbeat", "rig": self.keys.rig, "from": "agent",
+                                              "seq": self.beat_seq, "time_scale": self.scale, "episode": self.episode})
+            self.closing.wait(0.1 / self.scale)
+
+    # --- messages in (zenoh's threads) ----------------------------------------------------------
+    def _on_sample(self, sample: Any) -> None:
+        received = time.perf_counter()
+        try:
+            payload = sample.payload.to_bytes()
+            kind = proto.key_kind(str(sample.key_expr), self.keys)
+            if kind is None:
+                raise proto.ProtocolError("unexpected-key")
+            msg = proto.decode(payload, proto.TYPES_ON[kind], self.cells)
+        except proto.ProtocolError as exc:
+            with self.cond:
+                self.counts["unexpected" if exc.reason in ("unexpected-key", "unexpected-type") else "malformed"] += 1
+            return
+        with self.cond:
+            if msg["rig"] != self.keys.rig:
+                self.counts["unexpected"] += 1
+                return
+            self.last_heard = received
+            handler = getattr(self, f"_on_{msg['type']}")
+            handler(msg, received)
+            self.cond.notify_all()
+
+    def _on_heartbeat(self, msg: dict[str, Any], received: float) -> None:
+        self.scale = msg["time_scale"]
+
+    def _on_started(self, msg: dict[str, Any], received: float) -> None:
+        if msg["agent"] != self.agent or msg["episode"] != self.episode:
+            self.counts["unexpected"] += 1
+            return
+        if msg["world"] != self.world_key:
+            self.world_mismatch = msg["world"]
+            self.counts["unexpected"] += 1
+            return
+        self.started = msg
+        self.scale, self.period = msg["time_scale"], msg["period"]
+
+    def _on_ended(self, msg: dict[str, Any], received: float) -> None:
+        if msg["agent"] != self.agent:
+            self.counts["unexpected"] += 1
+            return
+        self.rig_counts = dict(msg["faults"])
+        if msg["episode"] == self.episode:
+            self.ended = msg
+
+    def _on_tracking(self, msg: dict[str, Any], received: float) -> None:
+        if msg["episode"] != self.episode:
+            # an earlier episode's last words (delayed), or somebody else's episode
+            self.counts["stray" if self.episode is not None and msg["episode"] < self.episode else "unexpected"] += 1
+            return
+        seq = msg["seq"]
+        span = self.tracking_span
+        if span is None:
+            self.tracking_span = [seq, seq, 1]
+        else:
+            span[0], span[1], span[2] = min(span[0], seq), max(span[1], seq), span[2] + 1
+        current = self.tracking[0] if self.tracking is not None else None
+        if current is not None and (seq < current["seq"] or msg["step"] < current["step"]):
+            self.counts["reordered"] += 1  # overtaken by a newer one: too old to use
+            return
+        self.tracking = (msg, received)
+
+    def _count_lost(self) -> None:
+        # tracking messages are numbered by the rig: the ones in this episode's range never seen (valid or not)
+        span = self.tracking_span
+        if span is not None:
+            self.counts["lost"] = max(0, span[1] - span[0] + 1 - span[2] - self.counts["malformed"])
+
+    # --- the Transport protocol -----------------------------------------------------------------
+    def start_episode(self, index: int, seed: int) -> Observation:
+        with self.cond:
+            self._count_lost()
+            for k, v in self.counts.items():
+                self.totals[k] += v
+            self.counts = self._zero()
+            self.rig_counts = {}
+            self.tracking_span = None
+        if self.link_lost or not self._alive():
+            self.link_lost = True
+            self._connect()
+        with self.cond:
+            self.episode, self.tracking, self.started, self.ended, self.world_mismatch = index, None, None, None, None
+        give_up = time.perf_counter() + self.params.start_timeout
+        request = {"v": proto.VERSION, "type": "start", "rig": self.keys.rig, "episode": index, "seed": int(seed),
+                   "agent": self.agent, "world": self.world_key}
+        while True:
+            self._publish("control", request)
+            with self.cond:
+                self.cond.wait_for(lambda: self.tracking is not None or self.world_mismatch is not None,
+                                   timeout=max(0.1 / self.scale, 0.01))
+                if self.world_mismatch is not None:
+                    raise HexplanError(f"the rig runs another world ({self.world_mismatch}, this agent {self.world_key}): "
+                                       "start both with the same arena file and --set options")
+                if self.tracking is not None:
+                    break
+            self.counts["start_retries"] += 1
+            if time.perf_counter() >= give_up:
+                raise HexplanError(f"rig {self.params.rig!r} at {self.params.connect} did not start episode {index} "
+                                   f"within {self.params.start_timeout:g} s")
+            if not self._alive():
+                self.link_lost = True
+                self._connect()
+        with self.cond:
+            self.last = self._observe(*self.tracking)
+        return self.last
+
+    def _observe(self, msg: dict[str, Any], received: float, stale: bool = False) -> Observation:
+        prey = msg["prey"]["cell"]
+        seen = msg["predator"]["cell"] if msg["predator"] is not None else NO_CELL
+        outcome = msg["outcome"]
+        if outcome is None and self.ended is not None:
+            outcome = self.ended["outcome"]
+        return Observation(step=msg["step"], prey=prey,
+                           predator=seen if seen >= 0 and self.visible[prey, seen] else NO_CELL,
+                           done=outcome is not None, outcome=outcome, stale=stale, time=float(msg["time"]), truth=seen)
+
+    def _step_due(self) -> float:
+        msg, received = self.tracking
+        return received + msg["next_step_in"] / self.scale
+
+    def deadline_ms(self) -> float | None:
+        with self.cond:
+            if self.tracking is None or (self.last is not None and self.last.done):
+                return None
+            if self.last is not None and self.last.stale:
+                return max(0.0, self.params.stale_ms / self.scale - self.params.margin_ms)
+            return max(0.0, (self._step_due() - time.perf_counter()) * 1000.0 - self.params.margin_ms)
+
+    def act(self, decision: Decision) -> Observation:
+        last = self.last
+        if last is None or last.done:
+            raise RuntimeError("act() with no episode running")
+        if self.deadline_ms() == 0.0:
+            self.counts["late_decisions"] += 1
+        cell = int(decision.cell)
+        if not (last.stale and cell == last.prey) and 0 <= cell < self.cells:
+            kind = "next" if 0 <= self.problem.world.distance[last.prey, cell] <= 1 else "waypoint"
+            self._publish("command", {"v": proto.VERSION, "type": "command", "rig": self.keys.rig, "episode": self.episode,
+                                      "step": last.step, "cell": cell, "kind": kind, "agent": self.agent})
+        with self.cond:
+            stale_after = self.params.stale_ms / 1000.0 / self.scale
+            if last.stale:
+                limit = time.perf_counter() + stale_after
+            else:
+                limit = self._step_due() + stale_after
+            fresh = lambda: self.ended is not None or (self.tracking is not None and (self.tracking[0]["step"] > last.step or self.tracking[0]["outcome"] is not None))  # noqa: E731
+            while not fresh():
+                now = time.perf_counter()
+                if now >= limit:
+                    break
+                self.cond.wait(timeout=limit - now)
+            if fresh():
+                self.last = self._observe(*self.tracking)
+                if self.ended is not None and not self.last.done:
+                    self.last = replace(self.last, done=True, outcome=self.ended["outcome"])
+                if self.last.done and self.ended is None:
+                    # the rig's own account of the episode (its fault counters) follows the last tracking
+                    self.cond.wait_for(lambda: self.ended is not None, timeout=0.25 / self.scale)
+                return self.last
+            if not self._alive():
+                self.counts["interrupted"] += 1
+                self.link_lost = True
+                self.last = replace(last, done=True, outcome="interrupted", stale=True, predator=NO_CELL, truth=NO_CELL,
+                                    time=last.time + (time.perf_counter() - self.tracking[1]) * self.scale)
+            else:
+                self.counts["stale"] += 1
+                self.last = replace(last, stale=True, predator=NO_CELL, truth=NO_CELL,
+                                    time=last.time + (time.perf_counter() - self.tracking[1]) * self.scale)
+        if self.last.outcome == "interrupted":
+            self._publish("control", {"v": proto.VERSION, "type": "stop", "rig": self.keys.rig, "episode": self.episode, "agent": self.agent})
+        return self.last
+
+    def faults(self) -> dict[str, int]:
+        """This episode's fault counters, and the rig's (``rig_*``) once it has reported the episode's end."""
+        with self.cond:
+            self._count_lost()
+            out = dict(self.counts)
+            out.update({f"rig_{k}": v for k, v in self.rig_counts.items()})
+        return out
+
+    def close(self) -> None:
+        self.closing.set()
+        self.beater.join(timeout=1.0)
+        self._close_session()
+
+
+def build(problem: Problem, params: ZenohParams, options: Any = None) -> ZenohTransport:
+    """The ``zenoh`` transport; ``options`` (``connect``, ``zenoh_config``, ``mode``, ...) override ``params``."""
+    params = params or ZenohParams()
+    overrides = {k: v for k, v in _options(options).items() if k in ZenohParams.__dataclass_fields__ and v not in (None, "")}
+    params = replace(params, **overrides)
+    _check(params)
+    return ZenohTransport(problem, params)
+
+
+def _options(options: Any) -> dict[str, Any]:
+    if options is None:
+        return {}
+    if isinstance(options, dict):
+        return options
+    return {k: getattr(options, k) for k in dir(options) if not k.startswith("_")}
+
+
+@hookimpl
+def register_transports(register):
+    register("zenoh", build, params=ZenohParams, help="A rig (or `hexplan rig`) over Zenoh: tracking in, commands out.")
+
+
+@hookimpl
+def register_commands(cli):
+    from hexplan_plugins.transports._rig_cli import add_rig_command
+
+    add_rig_command(cli.root)

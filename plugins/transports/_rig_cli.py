@@ -1,0 +1,79 @@
+"""``hexplan rig ARENA --listen ENDPOINT``: the rig emulator as a command (added by the zenoh plugin)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from hexplan.errors import ConfigError, Issue
+
+
+def add_rig_command(root: typer.Typer) -> None:
+    @root.command("rig")
+    def rig_command(
+        arena_path: Path = typer.Argument(..., help="Arena file (the same one the agent runs)."),
+        listen: str = typer.Option("tcp/127.0.0.1:7447", "--listen", help="Zenoh endpoint to listen on (loopback unless --allow-remote or --zenoh-config)."),
+        rig: str = typer.Option("rig", "--rig", help="Rig name in the key expressions hexplan/<rig>/..."),
+        time_scale: float = typer.Option(1.0, "--time-scale", help="World seconds per wall second (> 1: faster than real time)."),
+        noise: float = typer.Option(0.0, "--noise", help="Tracking noise: standard deviation of positions, metres."),
+        late: str = typer.Option("hold", "--late", help="A prey step with no command: hold or heading."),
+        loss: float = typer.Option(0.0, "--loss", help="Probability that a message (either way) is lost."),
+        delay: float = typer.Option(0.0, "--delay", help="Delay added to every message, ms of world time."),
+        jitter: float = typer.Option(0.0, "--jitter", help="Extra uniform delay in [0, JITTER] ms per message (reorders)."),
+        disconnect_at: Optional[float] = typer.Option(None, "--disconnect-at", help="Drop the link S world seconds after the first episode starts."),
+        disconnect_for: float = typer.Option(0.0, "--disconnect-for", help="How long the link stays down, world seconds."),
+        malformed: float = typer.Option(0.0, "--malformed", help="Probability that an outgoing message is corrupted."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the fault and noise stream (episodes are seeded by the agent)."),
+        tracking_hz: float = typer.Option(30.0, "--tracking-hz", help="Tracking rate, Hz of world time (plus one at every prey step)."),
+        agent_timeout: float = typer.Option(1.0, "--agent-timeout", help="World seconds without the agent before an episode is interrupted."),
+        zenoh_config: Optional[Path] = typer.Option(None, "--zenoh-config", help="Zenoh configuration file (TLS, user/password; see docs/rig.md)."),
+        allow_remote: bool = typer.Option(False, "--allow-remote", help="Permit a non-loopback --listen endpoint."),
+        sets: list[str] = typer.Option([], "--set", help="Override an arena or plugin parameter: key.path=value."),
+    ) -> None:
+        """Emulate a rig: a simulated robot predator and tracked prey, speaking docs/protocol.md over Zenoh."""
+        from hexplan.arena.load import load_arena, parse_overrides
+        from hexplan.assemble import make_problem
+        from hexplan_plugins.transports._clock import LATE_POLICIES
+        from hexplan_plugins.transports._protocol import RIG_NAME
+        from hexplan_plugins.transports._rig import LinkFaults, RigEmulator
+
+        faults = LinkFaults(loss=loss, delay_ms=delay, jitter_ms=jitter, disconnect_at=disconnect_at,
+                            disconnect_for=disconnect_for, malformed=malformed)
+        issues = [Issue(flag, 0, 0, "", msg) for flag, msg in faults.problems()]
+        if late not in LATE_POLICIES:
+            issues.append(Issue("--late", 0, 0, "", f"expected one of {', '.join(LATE_POLICIES)}"))
+        if not RIG_NAME.fullmatch(rig):
+            issues.append(Issue("--rig", 0, 0, "", "1-64 letters, digits, '_' or '-'"))
+        for flag, v in (("--time-scale", time_scale), ("--tracking-hz", tracking_hz), ("--agent-timeout", agent_timeout)):
+            if not v > 0:
+                issues.append(Issue(flag, 0, 0, "", "must be > 0"))
+        if noise < 0:
+            issues.append(Issue("--noise", 0, 0, "", "must be >= 0"))
+        if not arena_path.is_file():
+            issues.append(Issue(str(arena_path), 0, 0, "", "arena file not found"))
+        if issues:
+            raise ConfigError(issues)
+        arena = load_arena(arena_path, parse_overrides(sets))
+        problem = make_problem(arena)
+        emulator = RigEmulator(problem, listen, rig=rig, time_scale=time_scale, noise_m=noise, late=late, faults=faults,
+                               seed=seed, tracking_hz=tracking_hz, agent_timeout=agent_timeout,
+                               config_file=str(zenoh_config) if zenoh_config else None, allow_remote=allow_remote)
+
+        def on_signal(signum, frame):
+            emulator.stop()
+
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, on_signal)
+            signal.signal(signal.SIGINT, on_signal)
+
+        def ready() -> None:
+            print(f"rig {rig!r} listening on {listen} (world {problem.world.key}, time scale {time_scale:g})", file=sys.stderr, flush=True)
+
+        counts = emulator.serve(ready=ready)
+        typer.echo(json.dumps({"rig": rig, "faults": counts}))
