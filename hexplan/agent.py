@@ -30,7 +30,7 @@ import numpy as np
 
 from hexplan.arena import Arena, load_arena, parse_overrides
 from hexplan.arena.params import build_params
-from hexplan.components import BeliefFilter, Budget, EpisodeTask, Observation, Planner, Problem, Transport
+from hexplan.components import BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
 from hexplan.stats import percentile, wilson_interval
 
 #: Keys whose values are wall-clock measurements: the only fields that differ between two runs with
@@ -197,7 +197,11 @@ class Agent:
             while not obs.done:
                 budget = self._budget()
                 t0 = time.perf_counter()
-                decision = self.planner.decide(obs, self.belief, budget, planner_rng)
+                if obs.stale:
+                    # tracking missing or old (real-time transports): hold instead of planning on a stale world
+                    decision = Decision(cell=obs.prey, info={"hold": "stale"})
+                else:
+                    decision = self.planner.decide(obs, self.belief, budget, planner_rng)
                 ms = (time.perf_counter() - t0) * 1000.0
                 decision_ms.append(ms)
                 branches.append(int(decision.branches))
@@ -205,7 +209,7 @@ class Agent:
                 if self.log is not None:
                     self.log.write(self._step_record(index, obs, decision, ms))
                 obs = self.transport.act(decision)
-                if not obs.done:
+                if not obs.done and not obs.stale:
                     t1 = time.perf_counter()
                     self.belief.update(obs, belief_rng)
                     self._last_update_ms = (time.perf_counter() - t1) * 1000.0
