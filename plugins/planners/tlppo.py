@@ -1,1 +1,350 @@
-"""(not yet written)"""
+"""The ``tlppo`` planner: Monte-Carlo tree search over Trajectories between Locations where Planning Pays Off.
+
+Espinosa et al.'s TLPPO branches only at LPPOs. From a cell the prey may head to any of that cell's
+*options* (the LPPOs of :meth:`hexplan.World.options`; an LPPO is its own option, "wait one step")
+and walks the shortest path there; the tree is a tree of such macro-actions. Each branch draws one
+predator state from the belief, descends the tree by UCB1 over the options at each LPPO node
+(simulating the predator step by step with its own kernels, with capture checks and the goal),
+adds one node, and estimates its value by a rollout (by default, the shortest path to the goal with
+the predator still simulated) up to the horizon. The decision is the first step towards the root
+option visited most.
+
+The tree is open-loop (a node is a sequence of options, not a history of observations): the prey's
+own moves are deterministic, so a node's cell and time are fixed and only the predator varies across
+branches. It lives in preallocated arrays, so a branch allocates nothing.
+
+References
+----------
+.. [1] J. P. Espinosa, G. Wink, A. Lai, D. Dombeck, M. A. MacIver, "Achieving mouse-level strategic
+   evasion performance using real-time computational planning".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from hexplan import Budget, Decision, Observation, Problem, hookimpl
+from hexplan.rng import integer, stream
+from hexplan.world.lppo import tlppo_options
+
+from ._search import (
+    ONGOING,
+    borrowed,
+    borrowed_world,
+    check_choice,
+    check_positive,
+    fallback_move,
+    goal_rollout,
+    horizon_for,
+    make_game,
+    play_step,
+    run_anytime,
+    step_reward,
+)
+
+ROLLOUTS = ("goal", "options", "none")
+OPTION_RULES = ("arena", "unblocked", "visible")
+
+
+@dataclass(frozen=True)
+class TlppoParams:
+    """Parameters of ``tlppo`` (``plugins.tlppo:`` in the arena, or ``--set plugins.tlppo.<key>=...``).
+
+    ``exploration``: UCB1 constant, in reward units (returns span about capture..goal, -10..10).
+    ``horizon``: steps simulated ahead of the decision (capped by the steps left in the episode).
+    ``rollout``: value of a new node: ``"goal"`` (walk the shortest path to the goal, the predator
+    simulated), ``"options"`` (random options from LPPO to LPPO) or ``"none"`` (0: only the tree counts).
+    ``options``: which LPPOs a cell may branch to: ``"arena"`` (the world's, from the arena's
+    ``lppo.options``), ``"unblocked"`` or ``"visible"`` (recomputed over the world's LPPOs).
+    ``step_reward``/``discount``/``capture_reward``/``goal_reward``: replace the arena's rewards in the
+    search only (reward shaping); ``None`` keeps the arena's.
+    """
+
+    exploration: float = 5.0
+    horizon: int = 150
+    rollout: str = "goal"
+    options: str = "arena"
+    step_reward: float | None = None
+    discount: float | None = None
+    capture_reward: float | None = None
+    goal_reward: float | None = None
+
+    def __post_init__(self) -> None:
+        check_positive(self.exploration, "plugins.tlppo.exploration", strict=False)
+        check_positive(self.horizon, "plugins.tlppo.horizon")
+        check_choice(self.rollout, ROLLOUTS, "plugins.tlppo.rollout")
+        check_choice(self.options, OPTION_RULES, "plugins.tlppo.options")
+        if self.discount is not None and not 0.0 < self.discount <= 1.0:
+            check_positive(-1.0, "plugins.tlppo.discount (in (0, 1])")
+
+
+@numba.njit(cache=True)
+def walk(w, pstep, pmoves, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng):
+    """Walk the shortest path ``prey -> target`` (one step of staying if they are equal).
+
+    Returns ``(cell, t, reward, discount_factor, outcome)``: where the prey stopped (the target, or
+    where the walk ended by goal, capture or horizon), the time, the reward discounted to the walk's
+    start, and the discount over the walk's duration.
+    """
+    total = 0.0
+    g = 1.0
+    while True:
+        nxt = target if target == prey else w.next_hop[prey, target]
+        out = play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng)
+        total += step_reward(out, g, rewards)
+        g *= rewards[1]
+        t += 1
+        prey = nxt
+        if out != ONGOING or prey == target or t >= horizon:
+            return prey, t, total, g, out
+
+
+@numba.njit(cache=True)
+def options_rollout(w, pstep, pmoves, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng):
+    """Discounted return of random options (no waits where there is a choice) until the horizon."""
+    total = 0.0
+    g = 1.0
+    while t < horizon:
+        a, b = opt_ptr[prey], opt_ptr[prey + 1]
+        if b == a:
+            break
+        target = opt_idx[a + integer(rng, b - a)]
+        if target == prey and b - a > 1:
+            target = opt_idx[a + integer(rng, b - a)]
+        prey, t, r, df, out = walk(w, pstep, pmoves, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng)
+        total += g * r
+        g *= df
+        if out != ONGOING:
+            break
+    return total
+
+
+@numba.njit(cache=True)
+def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx):
+    cell = node_cell[node]
+    a, b = opt_ptr[cell], opt_ptr[cell + 1]
+    e0 = counts[1]
+    for k in range(b - a):
+        edge_target[e0 + k] = opt_idx[a + k]
+        edge_child[e0 + k] = -1
+        edge_n[e0 + k] = 0
+        edge_q[e0 + k] = 0.0
+    node_edge0[node] = e0
+    node_nedge[node] = b - a
+    counts[1] = e0 + (b - a)
+
+
+@numba.njit(cache=True)
+def search(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
+           opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
+           edge_target, edge_child, edge_n, edge_q, counts, rng):
+    """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
+
+    ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
+    for one node and one node's edges per branch.
+    """
+    depth_cap = horizon + 2
+    path_edge = np.empty(depth_cap, dtype=np.int64)
+    path_node = np.empty(depth_cap, dtype=np.int64)
+    path_r = np.empty(depth_cap, dtype=np.float64)
+    path_df = np.empty(depth_cap, dtype=np.float64)
+    state = np.empty(states.shape[1], dtype=np.int32)
+    return _search(borrowed_world(w), pstep, pmoves, borrowed(pparams), code, radius, los, borrowed(rewards), borrowed(states),
+                   root_cell, horizon, exploration, rollout, borrowed(opt_ptr), borrowed(opt_idx), borrowed(node_cell),
+                   borrowed(node_time), borrowed(node_edge0), borrowed(node_nedge), borrowed(node_visits),
+                   borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q), borrowed(counts),
+                   borrowed(rng), borrowed(path_edge), borrowed(path_node), borrowed(path_r), borrowed(path_df), borrowed(state))
+
+
+@numba.njit(cache=True)
+def _search(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
+            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
+            edge_target, edge_child, edge_n, edge_q, counts, rng, path_edge, path_node, path_r, path_df, state):
+    n_branches = states.shape[0]
+    for b in range(n_branches):
+        for k in range(states.shape[1]):
+            state[k] = states[b, k]
+        node = 0
+        prey = root_cell
+        t = 0
+        levels = 0
+        leaf = 0.0
+        while True:
+            if node_nedge[node] < 0:
+                expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx)
+            m = node_nedge[node]
+            if m == 0:
+                leaf = goal_rollout(w, pstep, pmoves, pparams, state, prey, horizon - t, code, radius, los, rewards, rng)
+                break
+            e0 = node_edge0[node]
+            # UCB1; untried options first, from a random offset so that ties do not favour list order
+            best = -1
+            best_score = -np.inf
+            logn = np.log(max(node_visits[node], 1))
+            offset = integer(rng, m)
+            for j in range(m):
+                e = e0 + (j + offset) % m
+                if edge_n[e] == 0:
+                    best = e
+                    break
+                score = edge_q[e] + exploration * np.sqrt(logn / edge_n[e])
+                if score > best_score:
+                    best_score = score
+                    best = e
+            target = edge_target[best]
+            prey, t, r, df, out = walk(w, pstep, pmoves, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng)
+            path_edge[levels] = best
+            path_node[levels] = node
+            path_r[levels] = r
+            path_df[levels] = df
+            levels += 1
+            if out != ONGOING or t >= horizon:
+                break
+            child = edge_child[best]
+            if child < 0:
+                child = counts[0]
+                counts[0] += 1
+                node_cell[child] = target
+                node_time[child] = t
+                node_nedge[child] = -1
+                node_visits[child] = 0
+                edge_child[best] = child
+                node_visits[child] += 1
+                if rollout == 0:
+                    leaf = goal_rollout(w, pstep, pmoves, pparams, state, prey, horizon - t, code, radius, los, rewards, rng)
+                elif rollout == 1:
+                    leaf = options_rollout(w, pstep, pmoves, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng)
+                break
+            node = child
+        g = leaf
+        for lv in range(levels - 1, -1, -1):
+            g = path_r[lv] + path_df[lv] * g
+            e = path_edge[lv]
+            edge_n[e] += 1
+            edge_q[e] += (g - edge_q[e]) / edge_n[e]
+            node_visits[path_node[lv]] += 1
+    return n_branches
+
+
+class TreeStore:
+    """Preallocated, growable arrays of one search tree (nodes and their option edges)."""
+
+    def __init__(self, max_options: int, nodes: int = 1024):
+        self.max_options = max(1, max_options)
+        self._alloc(nodes)
+
+    def _alloc(self, nodes: int, keep: dict | None = None) -> None:
+        edges = nodes * self.max_options
+        new = {
+            "node_cell": np.zeros(nodes, np.int32), "node_time": np.zeros(nodes, np.int32),
+            "node_edge0": np.zeros(nodes, np.int64), "node_nedge": np.full(nodes, -1, np.int32),
+            "node_visits": np.zeros(nodes, np.int64),
+            "edge_target": np.zeros(edges, np.int32), "edge_child": np.full(edges, -1, np.int64),
+            "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64),
+        }
+        if keep is not None:
+            for k, v in keep.items():
+                new[k][: len(v)] = v
+        self.a = new
+        self.capacity = nodes
+
+    def clear(self, root_cell: int) -> None:
+        self.counts = np.zeros(2, np.int64)
+        self.counts[0] = 1
+        a = self.a
+        a["node_cell"][0] = root_cell
+        a["node_time"][0] = 0
+        a["node_nedge"][0] = -1
+        a["node_visits"][0] = 0
+
+    def ensure(self, branches: int) -> None:
+        """Room for ``branches`` more branches (each adds at most one node and one node's edges)."""
+        need_nodes = int(self.counts[0]) + branches + 1
+        need_edges = int(self.counts[1]) + (branches + 1) * self.max_options
+        if need_nodes > self.capacity or need_edges > len(self.a["edge_n"]):
+            size = max(need_nodes, -(-need_edges // self.max_options), 2 * self.capacity)
+            self._alloc(size, keep=self.a)
+
+    def args(self) -> tuple:
+        a = self.a
+        return (a["node_cell"], a["node_time"], a["node_edge0"], a["node_nedge"], a["node_visits"],
+                a["edge_target"], a["edge_child"], a["edge_n"], a["edge_q"], self.counts)
+
+    def root_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(targets, visits, mean returns) of the root's options."""
+        a = self.a
+        e0, m = int(a["node_edge0"][0]), int(a["node_nedge"][0])
+        if m <= 0:
+            return np.zeros(0, np.int32), np.zeros(0, np.int64), np.zeros(0)
+        sl = slice(e0, e0 + m)
+        return a["edge_target"][sl].copy(), a["edge_n"][sl].copy(), a["edge_q"][sl].copy()
+
+
+class Tlppo:
+    """TLPPO over a :class:`hexplan.Problem`; see the module docstring."""
+
+    def __init__(self, problem: Problem, params: TlppoParams):
+        self.problem = problem
+        self.params = params
+        self.world = problem.world
+        self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward)
+        w = self.world
+        if params.options == "arena":
+            ptr, idx = w.options_ptr, w.options_idx
+        else:
+            ptr, idx = tlppo_options(w.lppo, w.distance, w.next_hop, w.visible, w.free, params.options)
+        self.opt_ptr = np.ascontiguousarray(ptr, dtype=np.int32)
+        self.opt_idx = np.ascontiguousarray(idx, dtype=np.int32)
+        max_options = int(np.diff(self.opt_ptr).max()) if len(self.opt_ptr) > 1 else 1
+        self.tree = TreeStore(max_options)
+        self._rollout = ROLLOUTS.index(params.rollout)
+
+    def options(self, cell: int) -> np.ndarray:
+        return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Nothing is carried between decisions: every decision searches a fresh tree from the belief."""
+
+    def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
+        """The first step towards the root option the search visited most (ties: higher mean return)."""
+        prey = int(observation.prey)
+        w = self.world
+        if prey == w.goal or len(self.options(prey)) == 0:
+            return Decision(cell=fallback_move(w, prey), info={"reason": "no options"})
+        horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
+        g = self.game
+        code, radius, los = g.capture
+        tree = self.tree
+        tree.clear(prey)
+        kernel_rng = stream(rng)
+
+        def run(n: int) -> int:
+            tree.ensure(n)
+            states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
+            return search(g.w, g.pstep, g.pmoves, g.pparams, code, radius, los, g.rewards, states, prey, horizon,
+                          float(self.params.exploration), self._rollout, self.opt_ptr, self.opt_idx, *tree.args(), kernel_rng)
+
+        branches, elapsed = run_anytime(run, budget)
+        targets, visits, q = tree.root_edges()
+        if len(targets) == 0 or visits.max() == 0:
+            return Decision(cell=fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
+        best = int(np.lexsort((-q, -visits))[0])
+        target = int(targets[best])
+        cell = prey if target == prey else int(w.next_hop[prey, target])
+        return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
+                        info={"option": target, "visits": int(visits[best]), "value": float(q[best]),
+                              "nodes": int(tree.counts[0])})
+
+
+def build(problem: Problem, params: TlppoParams) -> Tlppo:
+    """TLPPO for ``problem``."""
+    return Tlppo(problem, params)
+
+
+@hookimpl
+def register_planners(register):
+    register("tlppo", build, params=TlppoParams,
+             help="MCTS over shortest-path trajectories between LPPOs (Espinosa et al.), UCB1, belief-sampled branches.")

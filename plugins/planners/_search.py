@@ -1,0 +1,206 @@
+"""Machinery shared by the sampling planners: simulated turns, budgets and anytime search loops.
+
+The kernels here play the episode engine's turn order inside a planner's imagination: the prey moves
+(reaching the goal ends the episode, then capture is checked), then the predator takes ``moves()``
+sub-steps with a capture check after each. They call the predator's own :class:`PredatorModel`
+kernels and :func:`hexplan.rules.captured`, never the simulator, so the planners and the engine agree
+on the game by construction.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numba
+import numpy as np
+from numba import types
+from numba.extending import intrinsic, overload
+
+from hexplan import Budget, Observation, Problem
+from hexplan.errors import ConfigError, Issue
+from hexplan.rules import captured
+
+STAY = 6  # action index of "stay" after the 6 neighbour directions
+ONGOING, GOAL, CAPTURE = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Game:
+    """A problem's rules as kernel arguments: world arrays, predator kernels, capture rule, rewards."""
+
+    w: object
+    pstep: Callable
+    pmoves: Callable
+    pparams: np.ndarray
+    capture: tuple[int, float, bool]
+    rewards: np.ndarray  # step, discount, capture, goal
+    state_size: int
+
+
+def make_game(problem: Problem, step: float | None = None, discount: float | None = None,
+              capture: float | None = None, goal: float | None = None) -> Game:
+    """The kernel arguments of ``problem``; any reward given here replaces the arena's."""
+    from hexplan.rules import capture_args
+
+    r = problem.rewards
+    rewards = np.array([
+        r.step if step is None else step,
+        r.discount if discount is None else discount,
+        r.capture if capture is None else capture,
+        r.goal if goal is None else goal,
+    ], dtype=np.float64)
+    pm = problem.predator
+    return Game(problem.world.arrays(), pm.step, pm.moves, np.ascontiguousarray(pm.params, dtype=np.float64),
+                capture_args(problem.capture), rewards, int(pm.state_size))
+
+
+@intrinsic
+def _data_pointer(typingctx, arr):
+    """The data pointer of ``arr`` as a ``void*``."""
+    if not isinstance(arr, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        ary = context.make_array(arr)(context, builder, args[0])
+        return builder.bitcast(ary.data, context.get_value_type(types.voidptr))
+
+    return types.voidptr(arr), codegen
+
+
+def borrowed(x):
+    """A view of array ``x`` that numba does not reference-count (other values are returned as they are).
+
+    Every array a kernel receives carries a reference count that numba adjusts, atomically, each time a
+    function is passed or reads it; in a search that calls small kernels millions of times per second
+    that bookkeeping costs more than the work (about 3x here). A view made by ``numba.carray`` from the
+    data pointer has no owner to count. It is valid only while the original is alive, so views are
+    made at a kernel's entry from its own arguments and never returned.
+    """
+
+
+@overload(borrowed, inline="always")
+def _borrowed(x):
+    if isinstance(x, types.Array):
+        def impl(x):
+            return numba.carray(_data_pointer(x), x.shape, x.dtype)
+        return impl
+    return lambda x: x
+
+
+def borrowed_world(w):
+    """:func:`borrowed` applied to every field of a ``WorldArrays`` (or any named tuple)."""
+
+
+@overload(borrowed_world)
+def _borrowed_world(w):
+    if not isinstance(w, types.BaseNamedTuple):
+        return None
+    fields = ", ".join(f"borrowed(w[{i}])" for i in range(len(w)))
+    scope = {"borrowed": borrowed, "cls": w.instance_class}
+    exec(f"def impl(w):\n    return cls({fields})\n", scope)  # one line per tuple type, built once
+    return scope["impl"]
+
+
+@numba.njit(cache=True, inline="always")
+def play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng):
+    """One episode step: the prey goes ``prey -> nxt``, then the predator's sub-steps.
+
+    Returns ``GOAL``, ``CAPTURE`` or ``ONGOING``; ``state`` is advanced in place.
+    """
+    if nxt == w.goal:
+        return GOAL
+    if captured(w, nxt, state[0], code, radius, los):
+        return CAPTURE
+    k = pmoves(pparams, rng)
+    for _ in range(k):
+        pstep(w, pparams, state, nxt, rng)
+        if captured(w, nxt, state[0], code, radius, los):
+            return CAPTURE
+    return ONGOING
+
+
+@numba.njit(cache=True, inline="always")
+def step_reward(outcome, discount_so_far, rewards):
+    """The discounted reward of one step that ended in ``outcome``."""
+    r = rewards[0]
+    if outcome == GOAL:
+        r += rewards[3]
+    elif outcome == CAPTURE:
+        r += rewards[2]
+    return discount_so_far * r
+
+
+@numba.njit(cache=True)
+def goal_rollout(w, pstep, pmoves, pparams, state, prey, steps, code, radius, los, rewards, rng):
+    """Discounted return of walking the shortest path to the goal for at most ``steps`` steps."""
+    total = 0.0
+    g = 1.0
+    for _ in range(steps):
+        nxt = w.next_hop[prey, w.goal]
+        if nxt < 0:
+            nxt = prey
+        out = play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng)
+        total += step_reward(out, g, rewards)
+        if out != ONGOING:
+            break
+        g *= rewards[1]
+        prey = nxt
+    return total
+
+
+def valid_moves(world, cell: int) -> list[int]:
+    """The cells the prey may go to from ``cell``: free neighbours, then ``cell`` itself (stay)."""
+    return [int(c) for c in world.neighbours[cell] if c >= 0] + [int(cell)]
+
+
+def fallback_move(world, cell: int) -> int:
+    """The first step of the shortest path to the goal (the answer before any branch is sampled)."""
+    nxt = int(world.next_hop[cell, world.goal])
+    return nxt if nxt >= 0 else int(cell)
+
+
+def check_positive(value: float, path: str, strict: bool = True) -> None:
+    if not (value > 0 if strict else value >= 0) or not math.isfinite(value):
+        raise ConfigError([Issue("<params>", 0, 0, path, f"must be {'> 0' if strict else '>= 0'}, got {value!r}")])
+
+
+def check_choice(value: str, choices: tuple[str, ...], path: str) -> None:
+    if value not in choices:
+        raise ConfigError([Issue("<params>", 0, 0, path, f"must be one of {', '.join(choices)}, got {value!r}")])
+
+
+def horizon_for(observation: Observation, horizon: int, max_steps: int) -> int:
+    """Steps the search may look ahead: the planner's horizon, capped by the steps left in the episode."""
+    left = max_steps - observation.step
+    return max(1, min(horizon, left))
+
+
+def run_anytime(search: Callable[[int], int], budget: Budget, first_chunk: int = 16, max_chunk: int = 1024,
+                clock: Callable[[], float] = time.perf_counter) -> tuple[int, float]:
+    """Call ``search(n)`` (which runs up to ``n`` branches and returns how many it ran) until the budget ends.
+
+    The clock is read between calls; chunks grow while there is time and shrink as the deadline nears,
+    so that a millisecond budget is overshot by little (each chunk aims at a quarter of the time left). At least one branch is always run. Returns ``(branches, elapsed_ms)``.
+    """
+    start = clock()
+    limit = budget.branches if budget.branches is not None else np.iinfo(np.int64).max
+    deadline = start + budget.ms / 1000.0 if budget.ms is not None else math.inf
+    done = 0
+    chunk = min(first_chunk, limit) if budget.ms is not None else min(max_chunk, limit)
+    per_branch = 0.0
+    while done < limit:
+        n = int(max(1, min(chunk, limit - done)))
+        t0 = clock()
+        ran = search(n)
+        t1 = clock()
+        done += ran
+        if ran < n or t1 >= deadline:  # out of time, or the search has nothing left to do (tree full)
+            break
+        if budget.ms is not None:
+            sample = (t1 - t0) / max(ran, 1)
+            per_branch = sample if per_branch == 0.0 else 0.5 * (per_branch + sample)
+            chunk = int(min(max_chunk, max(1, 0.25 * (deadline - t1) / max(per_branch, 1e-9))))
+    return done, (clock() - start) * 1000.0
