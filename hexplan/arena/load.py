@@ -260,6 +260,8 @@ class _Builder:
         start = self._cell_key(doc, "start", 0)
         goal = self._cell_key(doc, "goal", -1 if self.grid is None else self.grid.goal)
 
+        if isinstance(start, int) and start == goal:
+            self.error(self._at(doc, "goal"), "goal", f"goal and start are the same cell ({goal})")
         sections: dict[str, Any] = {}
         for name_, cls in SECTIONS.items():
             sections[name_] = self._section(doc, name_, cls, name_)
@@ -735,11 +737,8 @@ class _Obstacles:
                 where = b._at(b.doc, key) if key in b.doc else at
                 b.error(where, key, f"{key} cell {c} is an obstacle of {path} (placed by {cells[c]})")
                 ok = False
-        if ok and self.start is not None and self.goal is not None:
-            if self.start == self.goal:
-                b.error(b._at(b.doc, "goal"), "goal", f"goal and start are the same cell ({self.goal})")
-                ok = False
-            elif not primitives.reachable(grid, blocked, self.start)[self.goal]:
+        if ok and self.start is not None and self.goal is not None and self.start != self.goal:
+            if not primitives.reachable(grid, blocked, self.start)[self.goal]:
                 where = b._at(b.doc, "goal") if "goal" in b.doc else at
                 b.error(where, "goal", f"goal cell {self.goal} cannot be reached from start cell {self.start} with the obstacles of {path}")
                 ok = False
