@@ -56,6 +56,7 @@ class OccupancyFilter:
         self.belief = np.zeros(self.size)
         self.prey = int(problem.world.start)
         self.restarts = 0
+        self.surprises = 0
         self._tables: OrderedDict[int, tuple[np.ndarray, np.ndarray, int]] = OrderedDict()
         self._stream = np.ones(2, dtype=np.uint64)
         # one hop of diffusion: each cell's mass shared equally between itself and its free neighbours
@@ -70,6 +71,7 @@ class OccupancyFilter:
         self._stream = stream(rng)
         self._tables.clear()
         self.restarts = 0
+        self.surprises = 0
         self.prey = int(observation.prey)
         m = self.model
         states = np.zeros((int(self.params.spawn_samples), m.state_size), dtype=np.int32)
@@ -107,7 +109,7 @@ class OccupancyFilter:
         p = self.belief
         nz = p[p > 0]
         best = int(np.argmax(p))
-        return {"support": int(nz.size), "restarts": self.restarts, "entropy": round(float(-(nz * np.log2(nz)).sum()) + 0.0, 4),
+        return {"support": int(nz.size), "restarts": self.restarts, "surprises": int(self.surprises), "entropy": round(float(-(nz * np.log2(nz)).sum()) + 0.0, 4),
                 "map": best, "p_map": round(float(p[best]), 4)}
 
     # -- internals -------------------------------------------------------------------------------
@@ -137,6 +139,7 @@ class OccupancyFilter:
         b = self.belief * ~capture_mask(self.w, self.prey, code, radius, los)
         if not observation.stale:
             if observation.predator >= 0:
+                self.surprises += b[observation.predator] <= 0  # the sighting was not predicted
                 b = np.zeros(self.size)
                 b[observation.predator] = 1.0
             else:
