@@ -1,0 +1,175 @@
+"""``hexplan bench world``: world precomputation time, cold and cached, for 331 and 2,791 cells.
+
+"Cold" has three meanings here, all printed:
+
+- ``first ever``: a fresh process with an empty numba cache, so every kernel is compiled (what the
+  very first run on a machine pays once; numba's ``cache=True`` keeps the compiled kernels);
+- ``fresh process``: a new process with the numba cache filled, no world cache: what a user's
+  ``hexplan run`` pays on its first world, loading the cached kernels included. Imports and numba's
+  own start-up (about 0.3 s, paid once by any process that runs a numba kernel, the predator's and
+  planners' too) are measured apart and printed beside it;
+- ``warm process``: the computation alone, in a process whose kernels are loaded (median of repeats).
+
+"Cached" is a second ``build_world`` of the same arena: from the in-process memory cache, and from
+the disk cache (``$HEXPLAN_CACHE``) as a new process would read it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+import typer
+
+from hexplan.cli.app import bench_app, stderr
+
+_CHILD = """
+import json, sys, time
+t0 = time.perf_counter()
+from hexplan.cli.commands.bench_world import bench_arena, numba_probe
+from hexplan.world import compute_world
+arena = bench_arena(json.loads(sys.argv[1]))
+t1 = time.perf_counter()
+numba_probe(1)
+t2 = time.perf_counter()
+compute_world(arena)
+t3 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "numba_start_s": t2 - t1, "build_s": t3 - t2}))
+"""
+
+
+@numba.njit(cache=True)
+def numba_probe(x):
+    """A trivial cached kernel: its first call in a process measures numba's own start-up (loading
+    its code generator), which every process running any hexplan kernel pays once."""
+    return x + 1
+
+
+def bench_arena(spec: dict):
+    """The arena a benchmark case describes: ``{"file": path}`` or a seeded random one.
+
+    Random arenas: ``radius``, obstacle ``density`` (of all cells, start and goal kept free) and ``seed``,
+    with the lab's rules (its tiles, tie rule, depth-1 centrality, top 10% plus endpoints).
+    """
+    from hexplan.arena import load_arena
+    from hexplan.arena.model import Arena, LppoRule, PredatorRule, SpawnRule, VisibilityRule
+    from hexplan.grid import HexGrid
+
+    if "file" in spec:
+        return load_arena(spec["file"], components=False)
+    grid = HexGrid(spec["radius"])
+    rng = np.random.default_rng(spec["seed"])
+    inner = np.arange(1, grid.size - 1)
+    blocked = rng.choice(inner, int(round(spec["density"] * grid.size)), replace=False)
+    return Arena(
+        name=f"bench-r{spec['radius']}", radius=spec["radius"], obstacles=tuple(sorted(int(c) for c in blocked)),
+        visibility=VisibilityRule(tiles="lab"), lppo=LppoRule(depth=1, select="percent", percent=10.0),
+        predator=PredatorRule(candidates="open", spawn=SpawnRule(rule="cellworld")),
+    )
+
+
+def _child(spec: dict, env: dict[str, str]) -> dict:
+    done = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(spec)], capture_output=True, text=True, env=env, timeout=900)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "benchmark child failed")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def measure(spec: dict, repeats: int, first_ever: bool) -> dict:
+    """Timings (seconds) of one benchmark case; see the module docstring for what each means."""
+    from hexplan.world import build, build_world, compute_world
+
+    arena = bench_arena(spec)
+    compute_world(arena)  # load (or compile) the kernels in this process
+    warm = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        world = compute_world(arena)
+        warm.append(time.perf_counter() - t)
+    row = {"cells": world.size, "obstacles": int((~world.free).sum()), "lppo": len(world.lppo), "warm_process_s": statistics.median(warm),
+           "warm_process_min_s": min(warm)}
+    env = {**os.environ, "HEXPLAN_CACHE": "off"}
+    fresh = [_child(spec, env) for _ in range(max(1, min(repeats, 3)))]
+    row["fresh_process_s"] = statistics.median(f["build_s"] for f in fresh)
+    row["numba_start_s"] = statistics.median(f["numba_start_s"] for f in fresh)
+    row["import_s"] = statistics.median(f["import_s"] for f in fresh)
+    if first_ever:
+        with tempfile.TemporaryDirectory() as numba_cache:
+            row["first_ever_s"] = _child(spec, {**env, "NUMBA_CACHE_DIR": numba_cache})["build_s"]
+    with tempfile.TemporaryDirectory() as cache:
+        old = os.environ.get("HEXPLAN_CACHE")
+        os.environ["HEXPLAN_CACHE"] = cache
+        try:
+            build._memory.pop(arena.world_key(), None)
+            build_world(arena)  # computes and writes the disk cache
+            memory = []
+            for _ in range(repeats):
+                t = time.perf_counter()
+                build_world(arena)
+                memory.append(time.perf_counter() - t)
+            row["cached_memory_s"] = statistics.median(memory)
+            disk = []
+            for _ in range(repeats):
+                build._memory.pop(arena.world_key(), None)
+                t = time.perf_counter()
+                build_world(arena)
+                disk.append(time.perf_counter() - t)
+            row["cached_disk_s"] = statistics.median(disk)
+        finally:
+            build._memory.pop(arena.world_key(), None)
+            if old is None:
+                os.environ.pop("HEXPLAN_CACHE", None)
+            else:
+                os.environ["HEXPLAN_CACHE"] = old
+    return row
+
+
+@bench_app.command("world")
+def bench_world(
+    arena_files: list[Path] = typer.Option([], "--arena", help="Also time these arena files (repeatable)."),
+    repeats: int = typer.Option(5, "--repeats", min=1, help="Repeats per timing (the median is printed)."),
+    density: float = typer.Option(0.11, "--density", min=0.0, max=0.9, help="Obstacle density of the random arenas (21_05 has 0.11)."),
+    first_ever: bool = typer.Option(True, "--first-ever/--no-first-ever", help="Also time a build with an empty numba cache (compiles every kernel)."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
+) -> None:
+    """Time world precomputation, cold and cached, for radius 10 (331 cells) and radius 30 (2,791 cells)."""
+    cases = [("radius 10", {"radius": 10, "density": density, "seed": 1}),
+             ("radius 30", {"radius": 30, "density": density, "seed": 1})]
+    for f in arena_files:
+        if not f.is_file():
+            from hexplan.errors import HexplanError
+
+            raise HexplanError(f"{f}: no such arena file")
+        cases.append((str(f), {"file": str(f.resolve())}))
+    rows = []
+    for label, spec in cases:
+        stderr.print(f"timing {label} ...")
+        rows.append({"case": label, **measure(spec, repeats, first_ever)})
+    targets = {"radius 10": {"cold_s": 0.2, "cached_s": 0.02}, "radius 30": {"cold_s": 10.0}}
+    if as_json:
+        typer.echo(json.dumps({"cases": rows, "targets": targets, "cpu_count": os.cpu_count()}, indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    def ms(v: float | None) -> str:
+        return "-" if v is None else f"{v * 1000:.1f}"
+
+    table = Table("case", "cells", "obst.", "first ever ms", "numba start ms", "fresh proc. ms", "warm proc. ms", "cached (memory) ms", "cached (disk) ms",
+                  title="world precomputation (median of repeats; the machine is shared, so timings are noisy)")
+    for r in rows:
+        table.add_row(r["case"], str(r["cells"]), str(r["obstacles"]), ms(r.get("first_ever_s")), ms(r["numba_start_s"]), ms(r["fresh_process_s"]),
+                      ms(r["warm_process_s"]), ms(r["cached_memory_s"]), ms(r["cached_disk_s"]))
+    Console().print(table)
+    typer.echo("targets: radius 10 <= 200 ms cold and <= 20 ms cached; radius 30 <= 10,000 ms cold. "
+               "'first ever' compiles every kernel (numba's start-up included); 'fresh proc.' is a new process "
+               "with compiled kernels cached, after numba's start-up; 'warm proc.' the computation alone. "
+               "Imports (not counted): " + ", ".join(f"{r['case']}: {r['import_s'] * 1000:.0f} ms" for r in rows) + ".")
