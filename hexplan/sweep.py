@@ -47,7 +47,15 @@ UnitKey = tuple[str, str, str, int]
 
 
 class SweepError(HexplanError):
-    """A sweep that cannot start or continue (bad grid, results file of another sweep, failed chunk)."""
+    """A sweep that cannot start: a bad grid, budget or variant, a results file of another sweep (exit 2)."""
+
+    exit_code = 2
+
+
+class SweepFailed(SweepError):
+    """A chunk of episodes failed while the sweep ran (exit 1); what finished before stays in the file."""
+
+    exit_code = 1
 
 
 # --- the grid -------------------------------------------------------------------------------------
@@ -409,7 +417,7 @@ class TaggedChunk:
     def __call__(self, tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
         results = self.fn(tasks)
         if len(results) != len(tasks):
-            raise SweepError(f"the episode runner returned {len(results)} results for {len(tasks)} episodes")
+            raise SweepFailed(f"the episode runner returned {len(results)} results for {len(tasks)} episodes")
         out = []
         for t, r in zip(tasks, results):
             # the unit key is the sweep's, whatever the runner names its own fields
@@ -477,8 +485,9 @@ def run_sweep(
     Raises
     ------
     SweepError
-        ``out`` belongs to another sweep (seed, arena, overrides or a variant differ), or a chunk failed
-        (the results written so far stay; rerunning resumes).
+        ``out`` belongs to another sweep (seed, arena, overrides, filter or a variant differ).
+    SweepFailed
+        A chunk failed (the results written so far stay; rerunning resumes).
     """
     out = Path(out)
     fingerprint = arena_fingerprint(spec.arena_path, spec.overrides)
@@ -519,7 +528,7 @@ def run_sweep(
         except (HexplanError, KeyboardInterrupt):
             raise
         except Exception as exc:
-            raise SweepError(f"a chunk failed: {type(exc).__name__}: {exc}\n{result.done} episodes of this run were saved to {out}; rerun the same command to resume") from exc
+            raise SweepFailed(f"a chunk failed: {type(exc).__name__}: {exc}\n{result.done} episodes of this run were saved to {out}; rerun the same command to resume") from exc
         finally:
             result.elapsed_s = time.perf_counter() - t0
     return result

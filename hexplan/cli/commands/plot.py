@@ -58,7 +58,7 @@ def draw_time(ax: Any, summary: dict[str, Any]) -> None:
         line = ax.plot(x, [r["decision_p50_ms"] for r in pts], marker="o", ms=4, lw=1.5, label=f"{_name(planner, variant)} p50")[0]
         ax.plot(x, [r["decision_p99_ms"] for r in pts], ls="--", lw=1, color=line.get_color(), label=f"{_name(planner, variant)} p99")
     ax.axhline(deadline, color="firebrick", ls="--", lw=1)
-    ax.text(0.0, deadline, f" {deadline:g} ms real-time limit", transform=ax.get_yaxis_transform(), va="bottom", color="firebrick", fontsize=8)
+    ax.text(1.0, deadline, f"{deadline:g} ms real-time limit ", transform=ax.get_yaxis_transform(), va="bottom", ha="right", color="firebrick", fontsize=8)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("branches per move")
@@ -86,7 +86,8 @@ def draw_realtime(ax: Any, summary: dict[str, Any]) -> None:
     x = range(len(bars))
     y = [b["survival"] for b in bars]
     err = [[b["survival"] - b["ci_low"] for b in bars], [b["ci_high"] - b["survival"] for b in bars]]
-    ax.bar(x, y, yerr=err, capsize=3, color=[f"C{i % 10}" for i in x], alpha=0.85)
+    ax.bar(x, y, width=0.6, yerr=err, capsize=3, color=[f"C{i % 10}" for i in x], alpha=0.85)
+    ax.set_xlim(-0.6, max(len(bars), 3) - 0.4)
     for i, b in enumerate(bars):
         ax.text(i, min(1.0, b["ci_high"]) + 0.02, b["note"], ha="center", va="bottom", fontsize=7)
     ax.axhline(summary["level"], color="0.3", ls="--", lw=1)

@@ -71,6 +71,7 @@ def sweep_command(
     seed: int = typer.Option(0, "--seed", help="Sweep seed; every episode's seed derives from it and the episode's key."),
     variants: list[str] = typer.Option([], "--variant", help="NAME or NAME:key=value,key=value (arena overrides); repeat for several."),
     sets: list[str] = typer.Option([], "--set", help="key.path=value for the arena or a plugin, applied to every variant."),
+    filter_name: str = typer.Option("particle", "--filter", help="Belief filter plugin (a variant may choose its own with filter=NAME)."),
     executor_name: str = typer.Option("local", "--executor", "-x", help="Executor plugin: local (process pool) or dask."),
     workers: Optional[int] = typer.Option(None, "--workers", "-w", help="Worker processes (default: one per core; local 0: in this process)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask: address of a running scheduler (e.g. tcp://host:8786)."),
@@ -99,8 +100,10 @@ def sweep_command(
     parse_overrides(f"{k}={v}" for k, v in base)
     spec = SweepSpec(
         arena_path=str(arena), planners=tuple(planners), budgets=parse_budgets(budgets), episodes=episodes, seed=seed,
-        variants=tuple(parse_variant(v) for v in variants) or (Variant(""),), overrides=base,
+        variants=tuple(parse_variant(v) for v in variants) or (Variant(""),), overrides=base, filter=filter_name,
     )
+    for name in {filter_name} | {v.filter for v in spec.variants if v.filter}:
+        registry().get("filter", name)
     raw_params = _executor_params(arena, base, executor_name)
     executor = make_executor(executor_name, {"workers": workers, "scheduler": scheduler}, raw_params)
     progress = None if no_progress else _Progress()

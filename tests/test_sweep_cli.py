@@ -1,0 +1,97 @@
+"""``hexplan sweep`` end to end with the real episode engine: executors agree, Ctrl-C keeps the results."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from test_sweep_support import write_arena
+
+from hexplan.agent import strip_timing
+from hexplan.cli import main
+from hexplan.sweep import read_results
+
+
+def sweep(capsys, arena, out, *extra):
+    code = main(["sweep", str(arena), "-p", "shortest-path", "-p", "tlppo", "--budgets", "5,40", "-n", "8", "--seed", "5",
+                 "--variant", "base", "--variant", "same-cell:capture.rule=same-cell,predator.speed=0.6",
+                 "--out", str(out), "--no-progress", "--json", *extra])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_the_engine_gives_the_same_results_through_local_and_dask(tmp_path, capsys):
+    arena = write_arena(tmp_path)
+    runs = {}
+    for name, workers in (("local", "1"), ("dask", "2")):
+        out = tmp_path / f"{name}.jsonl"
+        code, stdout, err = sweep(capsys, arena, out, "--executor", name, "--workers", workers)
+        assert code == 0, err
+        summary = json.loads(stdout)
+        assert len(summary["rows"]) == 2 * 2 * 2 and all(r["episodes"] == 8 for r in summary["rows"])
+        episodes = sorted(read_results(out)[2], key=lambda r: (r["planner"], r["variant"], r["budget"], r["index"]))
+        assert len(episodes) == 2 * 2 * 2 * 8
+        runs[name] = [strip_timing(r) for r in episodes]
+        assert read_results(out)[1][0]["executor"] == name
+    assert runs["local"] == runs["dask"]
+    assert len({r["seed"] for r in runs["local"]}) == len(runs["local"])
+    # the point's seed replays it through `hexplan run`
+    point = next(r for r in runs["local"] if r["planner"] == "tlppo" and r["variant"] == "base" and r["budget"] == "40")
+    code = main(["run", str(arena), "--planner", "tlppo", "--budget", "40", "--seed", str(point["point_seed"]), "--episodes", "8", "--json"])
+    replay = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert replay["survived"] == sum(r["outcome"] == "goal" for r in runs["local"]
+                                     if (r["planner"], r["variant"], r["budget"]) == ("tlppo", "base", "40"))
+
+
+@pytest.mark.parametrize("args, message", [
+    (["-p", "tlpo"], "unknown planner 'tlpo' (did you mean 'tlppo'?)"),
+    (["-p", "tlppo", "--budgets", "5,x"], "not a positive whole number"),
+    (["-p", "tlppo", "--variant", "a b:x=1"], "a variant needs a name"),
+    (["-p", "tlppo", "--set", "lppo.kk=3"], "lppo.kk"),
+    (["-p", "tlppo", "--executor", "dsak"], "did you mean 'dask'"),
+    (["-p", "tlppo", "--filter", "partcle"], "did you mean 'particle'"),
+])
+def test_bad_input_is_one_message_and_exit_2(tmp_path, capsys, args, message):
+    arena = write_arena(tmp_path)
+    code = main(["sweep", str(arena), *args, "--out", str(tmp_path / "r.jsonl"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and "Traceback" not in err
+    assert not (tmp_path / "r.jsonl").exists()
+
+
+def test_ctrl_c_stops_quickly_keeps_every_finished_episode_and_resumes(tmp_path):
+    arena = write_arena(tmp_path)
+    out = tmp_path / "r.jsonl"
+    cmd = [sys.executable, "-m", "hexplan", "sweep", str(arena), "-p", "tlppo", "--budgets", "5,20000", "-n", "40",
+           "--chunk-size", "1", "--workers", "1", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if out.exists() and len(read_results(out)[2]) >= 3:
+            break
+        time.sleep(0.1)
+    assert proc.poll() is None, proc.communicate()
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+    assert proc.returncode == 130, err
+    assert "rerun the same command to resume" in err and "Traceback" not in err
+    saved = read_results(out)[2]
+    assert 3 <= len(saved) < 80
+    assert out.read_text().endswith("\n")
+    done_cheap = sum(r["budget"] == "5" for r in saved)
+    rerun = subprocess.run(cmd[:-2] + ["--out", str(out), "--no-progress", "--budgets", "5", "--json"], capture_output=True, text=True, timeout=120)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"{40 - done_cheap} episodes run" in rerun.stderr and f"{done_cheap} already in" in rerun.stderr
+    assert json.loads(rerun.stdout)["rows"][0]["episodes"] == 40
