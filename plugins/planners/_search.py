@@ -23,6 +23,12 @@ from hexplan import Budget, Observation, Problem
 from hexplan.errors import ConfigError, Issue
 from hexplan.rules import captured
 
+#: Why the kernels that take the predator's kernels as arguments are not cached on disk: numba keys
+#: such a compilation by the identity of the dispatcher objects passed, so the cache never hits in a
+#: new process, grows by one entry per process, and its index fails to save once a stored dispatcher
+#: is gone ("ReferenceError: underlying object has vanished"). They compile once per process.
+PER_PROCESS = "compiled per process"
+
 STAY = 6  # action index of "stay" after the 6 neighbour directions
 ONGOING, GOAL, CAPTURE = 0, 1, 2
 
@@ -104,7 +110,7 @@ def _borrowed_world(w):
     return scope["impl"]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=False, inline="always")  # takes the predator's kernels: see PER_PROCESS
 def play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng):
     """One episode step: the prey goes ``prey -> nxt``, then the predator's sub-steps.
 
@@ -133,7 +139,7 @@ def step_reward(outcome, discount_so_far, rewards):
     return discount_so_far * r
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes the predator's kernels: see PER_PROCESS
 def goal_rollout(w, pstep, pmoves, pparams, state, prey, steps, code, radius, los, rewards, rng):
     """Discounted return of walking the shortest path to the goal for at most ``steps`` steps."""
     total = 0.0

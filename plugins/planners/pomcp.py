@@ -75,7 +75,7 @@ def move_target(w, cell, action):
     return w.neighbours[cell, action]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
 def random_rollout(w, pstep, pmoves, pparams, state, prey, steps, code, radius, los, rewards, rng):
     """Discounted return of uniformly random valid moves for at most ``steps`` steps."""
     total = 0.0
@@ -102,7 +102,7 @@ def random_rollout(w, pstep, pmoves, pparams, state, prey, steps, code, radius, 
     return total
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
 def simulate(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
              h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng):
     """Run one simulation per row of ``states`` (sampled predator states); returns the simulations run.
@@ -121,7 +121,7 @@ def simulate(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root
                      borrowed(state))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
 def _simulate(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
               h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng, path_node, path_action, path_r, state):
     unseen = w.neighbours.shape[0]

@@ -81,7 +81,7 @@ class TlppoParams:
             check_positive(-1.0, "plugins.tlppo.discount (in (0, 1])")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
 def walk(w, pstep, pmoves, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng):
     """Walk the shortest path ``prey -> target`` (one step of staying if they are equal).
 
@@ -102,7 +102,7 @@ def walk(w, pstep, pmoves, pparams, state, prey, target, t, horizon, code, radiu
             return prey, t, total, g, out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
 def options_rollout(w, pstep, pmoves, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng):
     """Discounted return of random options (no waits where there is a choice) until the horizon."""
     total = 0.0
@@ -137,7 +137,7 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
     counts[1] = e0 + (b - a)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
 def search(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, counts, rng):
@@ -159,7 +159,7 @@ def search(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_c
                    borrowed(rng), borrowed(path_edge), borrowed(path_node), borrowed(path_r), borrowed(path_df), borrowed(state))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
 def _search(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
             opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
             edge_target, edge_child, edge_n, edge_q, counts, rng, path_edge, path_node, path_r, path_df, state):

@@ -1,0 +1,318 @@
+"""``hexplan bench planners``: decision times and throughput of TLPPO and POMCP, and POMCP against pomdp_py.
+
+For each world (the lab's 21_05, imported from a cellworld_data checkout, and the project's
+cluttered arena) and each planner and budget, episodes are played through the ordinary agent loop
+(particle belief, lockstep simulator) until enough decisions are timed; compilation is done by a
+warm-up episode first. It prints branches per second, decision time p50/p99 and episodes per second.
+Then the same POMCP problem (same world, predator rules, rewards, horizon, discount, exploration and
+number of simulations) is planned by pomdp_py's POMCP from the same belief particles, and the speed
+ratio is printed. Numbers are wall-clock on whatever else the machine is doing: never asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import typer
+
+from hexplan.cli.app import bench_app, stderr
+
+DEFAULT_BUDGETS = "100,1000,10000"
+_REPO = Path(__file__).resolve().parents[3]
+
+
+def _reference_dir() -> Path:
+    return (_REPO / ".." / "shared" / "reference" / "cellworld_data").resolve()
+
+
+def _lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]]):
+    """The lab's world ``world`` as an arena (imported with the lab's rules), or None without the data."""
+    from hexplan.arena import load_arena
+
+    if not (folder / "cell_group" / f"hexagonal.{world}.occlusions").exists():
+        return None
+    try:
+        from hexplan_plugins.interop.cellworld import import_world
+
+        text = import_world(folder, world)
+    except Exception as exc:  # the interop plugin may be absent or broken: fall back to the occlusions alone
+        stderr.print(f"[yellow]note:[/yellow] cellworld import unavailable ({type(exc).__name__}: {exc}); using the occlusions with lab settings")
+        occlusions = json.loads((folder / "cell_group" / f"hexagonal.{world}.occlusions").read_text())
+        text = (f"name: cellworld-{world}\nrules: cellworld-2022\nstart: 0\ngoal: 330\nobstacles: {list(occlusions)}\n"
+                "visibility: {tiles: lab}\nlppo: {centrality: truncated, depth: 1, k: 33}\n"
+                "predator: {candidates: open, spawn: {rule: cellworld, min_distance: 0.5}}\n")
+    with tempfile.NamedTemporaryFile("w", suffix=f".{world}.yaml", delete=False) as f:
+        f.write(text)
+    return load_arena(f.name, overrides)
+
+
+def _worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
+    from hexplan.arena import load_arena
+
+    out = []
+    if arenas:
+        return [(str(p), load_arena(p, overrides)) for p in arenas]
+    lab = _lab_arena(_reference_dir(), "21_05", overrides)
+    if lab is None:
+        stderr.print(f"[yellow]skipped:[/yellow] the lab's 21_05 world (no reference data at {_reference_dir()})")
+    else:
+        out.append(("21_05", lab))
+    cluttered = _REPO / "arenas" / "cluttered.yaml"
+    if cluttered.exists():
+        try:
+            out.append(("cluttered", load_arena(cluttered, overrides)))
+        except Exception as exc:
+            stderr.print(f"[yellow]skipped:[/yellow] arenas/cluttered.yaml does not load ({exc})")
+    else:
+        stderr.print("[yellow]skipped:[/yellow] arenas/cluttered.yaml (not in this checkout)")
+    return out
+
+
+def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes: int, seed: int) -> dict[str, Any]:
+    """Play episodes until ``decisions`` decisions are timed (after one warm-up episode)."""
+    from hexplan.agent import Session
+    from hexplan.components import Budget
+    from hexplan.stats import percentile
+
+    with Session(arena, planner, Budget(branches=budget)) as session:
+        session.play(seed + 10_000, [0])  # warm-up: numba compiles its kernels for this problem here
+        ms: list[float] = []
+        branches = 0
+        episodes = 0
+        elapsed = 0.0
+        survived = 0
+        while len(ms) < decisions and episodes < max_episodes:
+            t0 = time.perf_counter()
+            (result,) = session.play(seed, [episodes])
+            elapsed += time.perf_counter() - t0
+            ms.extend(result["decision_ms"])
+            branches += int(round(result["branches_mean"] * result["decisions"]))
+            survived += bool(result["survived"])
+            episodes += 1
+    total_ms = float(np.sum(ms))
+    return {
+        "planner": planner, "budget": budget, "decisions": len(ms), "episodes": episodes, "survived": survived,
+        "branches_per_s": branches / (total_ms / 1000.0) if total_ms > 0 else None,
+        "ms_p50": percentile(ms, 50), "ms_p99": percentile(ms, 99),
+        "episodes_per_s": episodes / elapsed if elapsed > 0 else None,
+        "episode_s": elapsed / episodes if episodes else None,
+    }
+
+
+# -- the same POMCP problem through pomdp_py ----------------------------------------------------------------
+
+def _pomdp_py_problem(problem, horizon: int, discount: float, exploration: float):
+    """pomdp_py models of ``problem`` (reactive predator, capture rule, rewards) in plain Python.
+
+    The generative model mirrors the ``reactive`` kernels rule for rule, with lookups precomputed into
+    Python lists (the fastest form pomdp_py's Python models can take; calling the numba kernels per
+    step from Python costs ~13 us in argument conversion, more than this model's whole step).
+    """
+    import pomdp_py
+
+    from hexplan.rules import capture_args, capture_mask
+
+    arena, world = problem.arena, problem.world
+    w = world.arrays()
+    n = world.size
+    goal = int(world.goal)
+    rule = arena.predator
+    if problem.predator.name != "reactive":
+        return None
+    speed, randomness, want_visible = rule.speed, rule.randomness, rule.destinations == "visible"
+    nbrs = [[int(c) for c in row] for row in w.neighbours]
+    next_hop = w.next_hop.tolist()
+    visible = [set(np.flatnonzero(row).tolist()) for row in w.visible]
+    dist = w.distance
+    code, radius, los = capture_args(problem.capture)
+    catch = [set(np.flatnonzero(capture_mask(w, c, code, radius, los)).tolist()) for c in range(n)]
+    cands = w.destination_cells
+    qualifying = []
+    for c in range(n):
+        ok = [int(d) for d in cands if d != c and dist[c, d] > 0 and (bool(w.visible[c, d]) == want_visible)]
+        if not ok:
+            ok = [int(d) for d in cands if dist[c, d] > 0] or [int(d) for d in w.free_cells if dist[c, d] > 0] or [c]
+        qualifying.append(ok)
+    r_step, r_capture, r_goal = arena.rewards.step, arena.rewards.capture, arena.rewards.goal
+    actions_of = [[pomdp_py.SimpleAction(int(k)) for k in range(6) if nbrs[c][k] >= 0] + [pomdp_py.SimpleAction(6)] for c in range(n)]
+    whole, frac = int(speed), speed - int(speed)
+
+    class S(pomdp_py.State):
+        __slots__ = ("prey", "pred", "dest", "outcome", "_h")
+
+        def __init__(self, prey, pred, dest, outcome=0):
+            self.prey, self.pred, self.dest, self.outcome = prey, pred, dest, outcome
+            self._h = hash((prey, pred, dest, outcome))
+
+        def __hash__(self):
+            return self._h
+
+        def __eq__(self, other):
+            return isinstance(other, S) and (self.prey, self.pred, self.dest, self.outcome) == (other.prey, other.pred, other.dest, other.outcome)
+
+    def predator_substep(pred, dest, prey):
+        if prey in visible[pred]:
+            dest = prey
+        elif dest == pred or dest < 0 or dist[pred, dest] < 0:
+            dest = random.choice(qualifying[pred])
+        if randomness > 0.0 and random.random() < randomness:
+            nxt = nbrs[pred][random.randrange(6)]
+            return (pred, dest) if nxt < 0 else (nxt, dest)
+        nxt = next_hop[pred][dest]
+        return (pred, dest) if nxt < 0 or nxt == pred else (nxt, dest)
+
+    class Transition(pomdp_py.TransitionModel):
+        def sample(self, state, action):
+            if state.outcome:
+                return state
+            k = action.name
+            nxt = state.prey if k == 6 else nbrs[state.prey][k]
+            if nxt == goal:
+                return S(nxt, state.pred, state.dest, 1)
+            if state.pred in catch[nxt]:
+                return S(nxt, state.pred, state.dest, 2)
+            pred, dest = state.pred, state.dest
+            for _ in range(whole + (1 if random.random() < frac else 0)):
+                pred, dest = predator_substep(pred, dest, nxt)
+                if pred in catch[nxt]:
+                    return S(nxt, pred, dest, 2)
+            return S(nxt, pred, dest, 0)
+
+    class Obs(pomdp_py.ObservationModel):
+        def sample(self, next_state, action):
+            if next_state.outcome:
+                return pomdp_py.SimpleObservation(-2)
+            return pomdp_py.SimpleObservation(next_state.pred if next_state.pred in visible[next_state.prey] else -1)
+
+    class Reward(pomdp_py.RewardModel):
+        def sample(self, state, action, next_state):
+            if state.outcome:
+                return 0.0
+            return r_step + (r_goal if next_state.outcome == 1 else r_capture if next_state.outcome == 2 else 0.0)
+
+    class Policy(pomdp_py.RolloutPolicy):
+        def get_all_actions(self, state=None, history=None):
+            return actions_of[state.prey] if state is not None else actions_of[0]
+
+        def sample(self, state):
+            return random.choice(actions_of[state.prey])
+
+        def rollout(self, state, history=None):
+            return random.choice(actions_of[state.prey])
+
+    def plan(prey: int, states: np.ndarray, sims: int) -> float:
+        particles = pomdp_py.Particles([S(prey, int(s[0]), int(s[1])) for s in states])
+        policy = Policy()
+        agent = pomdp_py.Agent(particles, policy, Transition(), Obs(), Reward())
+        planner = pomdp_py.POMCP(max_depth=horizon, discount_factor=discount, num_sims=sims,
+                                 exploration_const=exploration, rollout_policy=policy)
+        t0 = time.perf_counter()
+        planner.plan(agent)
+        return (time.perf_counter() - t0) * 1000.0
+
+    return plan
+
+
+def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, Any] | None:
+    """Time hexplan's POMCP and pomdp_py's on the same decisions (same belief particles, same settings)."""
+    try:
+        import pomdp_py  # noqa: F401
+    except ImportError:
+        stderr.print("[yellow]skipped:[/yellow] pomdp_py comparison (pip install -e '.[dev]')")
+        return None
+    from hexplan.agent import make_filter, make_planner
+    from hexplan.assemble import make_problem
+    from hexplan.components import Budget, Observation
+
+    problem = make_problem(arena)
+    ours = make_planner("pomcp", problem)
+    params = ours.params
+    discount = float(ours.game.rewards[1])
+    plan = _pomdp_py_problem(problem, params.horizon, discount, params.exploration)
+    if plan is None:
+        stderr.print(f"[yellow]skipped:[/yellow] pomdp_py comparison (predator {problem.predator.name!r} has no Python model)")
+        return None
+    belief = make_filter("particle", problem)
+    rng = np.random.default_rng(seed)
+    random.seed(seed)
+    obs = Observation(step=0, prey=int(problem.world.start))
+    belief.reset(obs, rng)
+    ours.decide(obs, belief, Budget(branches=10), rng)  # compile
+    ours_ms, theirs_ms = [], []
+    for _ in range(repeats):
+        states = belief.sample(4096, rng)
+        theirs_ms.append(plan(obs.prey, states, sims))
+        ours_ms.append(ours.decide(obs, belief, Budget(branches=sims), rng).elapsed_ms)
+    ours_med, theirs_med = float(np.median(ours_ms)), float(np.median(theirs_ms))
+    return {"simulations": sims, "horizon": params.horizon, "hexplan_ms": ours_med, "pomdp_py_ms": theirs_med,
+            "hexplan_sims_per_s": sims / ours_med * 1000.0, "pomdp_py_sims_per_s": sims / theirs_med * 1000.0,
+            "ratio": theirs_med / ours_med}
+
+
+def _fmt(x: Any, spec: str) -> str:
+    return "-" if x is None else format(x, spec)
+
+
+@bench_app.command("planners")
+def bench_planners(
+    arena: list[Path] = typer.Option([], "--arena", help="Arena file(s) to bench instead of the lab's 21_05 world and arenas/cluttered.yaml."),
+    budgets: str = typer.Option(DEFAULT_BUDGETS, "--budgets", help="Comma-separated branch budgets."),
+    planners: str = typer.Option("tlppo,pomcp", "--planners", help="Comma-separated planner names."),
+    decisions: int = typer.Option(200, "--decisions", min=1, help="Decisions timed per planner and budget (a quarter above 1,000 branches)."),
+    max_episodes: int = typer.Option(50, "--max-episodes", min=1, help="At most this many episodes per planner and budget."),
+    pomdp_py_sims: int = typer.Option(1000, "--pomdp-py-sims", min=1, help="Simulations per decision in the pomdp_py comparison."),
+    pomdp_py_repeats: int = typer.Option(3, "--pomdp-py-repeats", min=1, help="Decisions timed in the pomdp_py comparison."),
+    no_pomdp_py: bool = typer.Option(False, "--no-pomdp-py", help="Skip the pomdp_py comparison."),
+    set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable)."),
+    seed: int = typer.Option(0, "--seed"),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
+) -> None:
+    """Branches/s, decision p50/p99 at several budgets and episodes/s of TLPPO and POMCP; POMCP vs pomdp_py."""
+    from hexplan.arena import parse_overrides
+    from hexplan.errors import ConfigError, Issue
+
+    try:
+        budget_list = [int(b) for b in budgets.split(",") if b.strip()]
+    except ValueError:
+        raise ConfigError([Issue("--budgets", 0, 0, "", f"expected comma-separated integers, got {budgets!r}")]) from None
+    if not budget_list or min(budget_list) < 1:
+        raise ConfigError([Issue("--budgets", 0, 0, "", "budgets must be positive integers")])
+    overrides = parse_overrides(set_)
+    worlds = _worlds(list(arena), overrides)
+    report: dict[str, Any] = {"worlds": {}}
+    for name, arena_obj in worlds:
+        rows = []
+        for planner in [p.strip() for p in planners.split(",") if p.strip()]:
+            for b in budget_list:
+                want = decisions if b <= 1000 else max(1, decisions // 4)
+                stderr.print(f"{name}: {planner} at {b} branches ...")
+                rows.append(_time_planner(arena_obj, planner, b, want, max_episodes, seed))
+        entry: dict[str, Any] = {"rules": arena_obj.rules, "rows": rows}
+        if not no_pomdp_py and "pomcp" in planners:
+            stderr.print(f"{name}: pomdp_py POMCP at {pomdp_py_sims} simulations ...")
+            entry["pomdp_py"] = _compare_pomdp_py(arena_obj, pomdp_py_sims, pomdp_py_repeats, seed)
+        report["worlds"][name] = entry
+        if not as_json:
+            _print_world(name, entry)
+    if as_json:
+        typer.echo(json.dumps(report, indent=2))
+
+
+def _print_world(name: str, entry: dict[str, Any]) -> None:
+    typer.echo(f"\n== {name} (rules {entry['rules']}) ==")
+    typer.echo(f"{'planner':<8} {'budget':>7} {'decisions':>9} {'branches/s':>11} {'p50 ms':>8} {'p99 ms':>8} {'episodes/s':>10} {'s/episode':>9} {'survived':>9}")
+    for r in entry["rows"]:
+        typer.echo(f"{r['planner']:<8} {r['budget']:>7} {r['decisions']:>9} {_fmt(r['branches_per_s'], ',.0f'):>11} "
+                   f"{_fmt(r['ms_p50'], '.3f'):>8} {_fmt(r['ms_p99'], '.3f'):>8} {_fmt(r['episodes_per_s'], '.2f'):>10} "
+                   f"{_fmt(r['episode_s'], '.3f'):>9} {r['survived']:>4}/{r['episodes']:<4}")
+    c = entry.get("pomdp_py")
+    if c:
+        typer.echo(f"POMCP, {c['simulations']} simulations, horizon {c['horizon']}: hexplan {c['hexplan_ms']:.1f} ms "
+                   f"({c['hexplan_sims_per_s']:,.0f} sims/s), pomdp_py {c['pomdp_py_ms']:.1f} ms "
+                   f"({c['pomdp_py_sims_per_s']:,.0f} sims/s): hexplan is {c['ratio']:.1f}x faster")
