@@ -25,7 +25,7 @@ import numpy as np
 from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
-from hexplan_plugins.filters._kernels import place_everywhere, place_many, spawn_many, turn_outcomes
+from hexplan_plugins.filters._kernels import kernels_for
 from hexplan_plugins.filters.particle import consistent_cells
 
 
@@ -49,7 +49,7 @@ class OccupancyFilter:
         self.params = params
         self.w = problem.world.arrays()
         self.model = problem.predator
-        self.place = problem.predator.place or place_everywhere
+        self.kernels = kernels_for(problem.predator)
         self.capture = capture_args(problem.capture)
         self.size = len(self.w.positions)
         self.cells = np.ascontiguousarray(self.w.free_cells, dtype=np.int32)
@@ -75,7 +75,7 @@ class OccupancyFilter:
         self.prey = int(observation.prey)
         m = self.model
         states = np.zeros((int(self.params.spawn_samples), m.state_size), dtype=np.int32)
-        spawn_many(self.w, m.params, m.spawn, self.prey, self._stream, states)
+        self.kernels.spawn_many(self.w, m.params, self.prey, self._stream, states)
         self.belief = np.bincount(states[:, 0], minlength=self.size).astype(np.float64)
         self.belief /= self.belief.sum()
         self._condition(observation)
@@ -99,7 +99,7 @@ class OccupancyFilter:
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         cells = rng.choice(self.size, size=n, p=self.belief).astype(np.int32)
         states = np.zeros((n, self.model.state_size), dtype=np.int32)
-        place_many(self.w, self.model.params, self.place, cells, self.prey, stream(rng), states)
+        self.kernels.place_many(self.w, self.model.params, cells, self.prey, stream(rng), states)
         return states
 
     def probabilities(self) -> np.ndarray:
@@ -124,8 +124,7 @@ class OccupancyFilter:
         code, radius, los = self.capture
         samples = int(self.params.samples)
         ends = np.zeros((len(self.cells), samples), dtype=np.int32)
-        most = turn_outcomes(self.w, m.params, self.place, m.step, m.moves, self.cells, prey, m.state_size,
-                             code, radius, los, self._stream, ends)
+        most = self.kernels.turn_outcomes(self.w, m.params, self.cells, prey, m.state_size, code, radius, los, self._stream, ends)
         flat = ends.ravel()
         weights = np.where(flat >= 0, 1.0 / samples, 0.0)
         entry = (np.where(flat >= 0, flat, 0), weights, int(most))

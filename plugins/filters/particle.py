@@ -27,7 +27,7 @@ import numpy as np
 from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
-from hexplan_plugins.filters._kernels import place_everywhere, place_many, propagate, spawn_many
+from hexplan_plugins.filters._kernels import kernels_for
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ class ParticleFilter:
         self.params = params
         self.w = problem.world.arrays()
         self.model = problem.predator
-        self.place = problem.predator.place or place_everywhere
+        self.kernels = kernels_for(problem.predator)
         self.capture = capture_args(problem.capture)
         self.n = int(params.particles)
         self.states = np.zeros((self.n, self.model.state_size), dtype=np.int32)
@@ -81,7 +81,7 @@ class ParticleFilter:
         self.refills = 0
         self.prey = int(observation.prey)
         m = self.model
-        spawn_many(self.w, m.params, m.spawn, self.prey, self._stream, self.states)
+        self.kernels.spawn_many(self.w, m.params, self.prey, self._stream, self.states)
         self._condition(observation, rng, advance=False)
 
     def update(self, observation: Observation, rng: np.random.Generator) -> None:
@@ -110,8 +110,8 @@ class ParticleFilter:
         code, radius, los = self.capture
         condition = not observation.stale
         seen = int(observation.predator)
-        self.kept = propagate(self.w, m.params, m.step, m.moves, self.states, self.prey, seen, advance,
-                              condition, code, radius, los, self._stream, self._alive)
+        self.kept = self.kernels.propagate(self.w, m.params, self.states, self.prey, seen, advance,
+                                           condition, code, radius, los, self._stream, self._alive)
         self.depleted = self.kept == 0
         if self.depleted:
             self.refills += 1
@@ -128,7 +128,7 @@ class ParticleFilter:
         cells = consistent_cells(self.w, self.prey, seen, condition, self.capture)
         chosen = cells[rng.integers(0, len(cells), size=n)].astype(np.int32)
         out = np.zeros((n, self.model.state_size), dtype=np.int32)
-        place_many(self.w, self.model.params, self.place, chosen, self.prey, self._stream, out)
+        self.kernels.place_many(self.w, self.model.params, chosen, self.prey, self._stream, out)
         return out
 
 
