@@ -396,3 +396,11 @@ def test_load_arena_raises_config_error_with_issues(tmp_path):
         load_arena(path)
     assert err.value.exit_code == 2
     assert [(i.path, i.line) for i in err.value.issues] == [("lppo.k", 1), ("goal", 2)]
+
+
+def test_keys_with_line_breaks_stay_on_one_line(tmp_path, capsys):
+    # "\N" is YAML for U+0085, which str.splitlines() treats as a line break
+    path = write(tmp_path, '"\\N": 1\n"a\\nb": 2\n')
+    rc, _, lines = validate(capsys, str(path))
+    issues = located(lines)
+    assert rc == 2 and [i["path"] for i in issues] == ["\\x85", "a\\nb"]

@@ -23,7 +23,7 @@ from hexplan.arena.presets import PRESETS
 from hexplan.arena.schema import (
     LAYOUT_KEYS, LIMITS, PRIMITIVES, SECTIONS, TOP_KEYS, UNITS, KeySpec, all_key_paths, section_keys,
 )
-from hexplan.arena.yaml_positions import Where, YMap, YSeq, plain, read_yaml, type_name, wrap
+from hexplan.arena.yaml_positions import Where, YMap, YSeq, make_issue, plain, read_yaml, type_name, wrap
 from hexplan.errors import ConfigError, HexplanError, Issue, did_you_mean
 from hexplan.grid import HexGrid
 
@@ -45,19 +45,19 @@ def parse_overrides(pairs: Iterable[str]) -> list[tuple[str, Any]]:
         key, sep, text = pair.partition("=")
         key = key.strip()
         if not sep or not key:
-            issues.append(Issue("--set", 0, 0, pair, "expected key.path=value"))
+            issues.append(make_issue("--set", 0, 0, pair, "expected key.path=value"))
             continue
         if any(not part for part in key.split(".")):
-            issues.append(Issue("--set", 0, 0, key, "a key path is names joined by dots, such as lppo.k"))
+            issues.append(make_issue("--set", 0, 0, key, "a key path is names joined by dots, such as lppo.k"))
             continue
         try:
             value = yaml.safe_load(text) if text.strip() else None
         except yaml.YAMLError as exc:
             problem = getattr(exc, "problem", None) or "invalid YAML"
-            issues.append(Issue("--set", 0, 0, key, f"the value {text!r} is not YAML: {problem}"))
+            issues.append(make_issue("--set", 0, 0, key, f"the value {text!r} is not YAML: {problem}"))
             continue
         except RecursionError:
-            issues.append(Issue("--set", 0, 0, key, "the value is nested too deeply"))
+            issues.append(make_issue("--set", 0, 0, key, "the value is nested too deeply"))
             continue
         out.append((key, value))
     if issues:
@@ -126,10 +126,10 @@ def _resolve(path: Path, label: str, stack: list[Path], issues: list[Issue], via
         issues.extend(exc.issues)
         return None
     if doc is None:
-        issues.append(Issue(label, 0, 0, "", "the file is empty: an arena file is a mapping of keys such as name, layout and obstacles (see docs/arena-dsl.md)"))
+        issues.append(make_issue(label, 0, 0, "", "the file is empty: an arena file is a mapping of keys such as name, layout and obstacles (see docs/arena-dsl.md)"))
         return None
     if not isinstance(doc, YMap):
-        issues.append(Issue(label, 1, 1, "", f"an arena file is a mapping of keys such as name, layout and obstacles, not {type_name(doc)}"))
+        issues.append(make_issue(label, 1, 1, "", f"an arena file is a mapping of keys such as name, layout and obstacles, not {type_name(doc)}"))
         return None
     if "extends" not in doc:
         return doc
@@ -324,9 +324,11 @@ class _Builder:
         value = doc["rules"]
         if isinstance(value, str) and value in PRESETS:
             return value
-        shown = repr(value) if isinstance(value, str) else type_name(value)
-        hint = did_you_mean(value, PRESETS) if isinstance(value, str) else ""
-        self.error(doc.value_at["rules"], "rules", f"unknown rule preset {shown}{hint}; presets: {', '.join(PRESETS)}")
+        if isinstance(value, str):
+            message = f"unknown rule preset {value!r}{did_you_mean(value, PRESETS)}"
+        else:
+            message = f"expected the name of a rule preset, got {type_name(value)}"
+        self.error(doc.value_at["rules"], "rules", f"{message}; presets: {', '.join(PRESETS)}")
         return "paper"
 
     def _string(self, doc: YMap, key: str, default: str) -> str:

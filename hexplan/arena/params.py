@@ -15,6 +15,7 @@ import types
 import typing
 from typing import Any, Literal, get_args, get_origin
 
+from hexplan.arena.yaml_positions import make_issue
 from hexplan.errors import ConfigError, Issue, did_you_mean
 
 
@@ -123,21 +124,21 @@ def _fill(cls: type, raw: dict[str, Any], path: str, arena: Any, issues: list[Is
         sub = f"{path}.{key}"
         if key not in fields:
             known = ", ".join(fields) or "(none)"
-            issues.append(Issue(*_where(arena, sub), sub, f"unknown parameter {key!r}{did_you_mean(str(key), fields)}; {cls.__name__} takes: {known}"))
+            issues.append(make_issue(*_where(arena, sub), sub, f"unknown parameter {key!r}{did_you_mean(str(key), fields)}; {cls.__name__} takes: {known}"))
             continue
         try:
             kwargs[key] = _coerce(hints.get(key, Any), value, sub, arena, issues)
         except _Invalid as exc:
-            issues.append(Issue(*_where(arena, sub), sub, str(exc)))
+            issues.append(make_issue(*_where(arena, sub), sub, str(exc)))
     for name, f in fields.items():
         if name not in raw and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:  # type: ignore[misc]
-            issues.append(Issue(*_where(arena, path), f"{path}.{name}", f"missing required parameter {name!r}"))
+            issues.append(make_issue(*_where(arena, path), f"{path}.{name}", f"missing required parameter {name!r}"))
     if len(issues) > before:
         return None
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as exc:  # the dataclass's own checks (__post_init__)
-        issues.append(Issue(*_where(arena, path), path, str(exc)))
+        issues.append(make_issue(*_where(arena, path), path, str(exc)))
         return None
 
 
@@ -159,11 +160,11 @@ def build_params(cls: type | None, raw: dict[str, Any] | None, path: str, arena:
         a ``ValueError``/``TypeError`` from the dataclass's own ``__post_init__`` becomes an issue too.
     """
     if raw is not None and not isinstance(raw, dict):
-        raise ConfigError([Issue(*_where(arena, path), path, f"expected a mapping of parameters, got {_shown(raw)}")])
+        raise ConfigError([make_issue(*_where(arena, path), path, f"expected a mapping of parameters, got {_shown(raw)}")])
     if cls is None:
         if raw:
             key = next(iter(raw))
-            raise ConfigError([Issue(*_where(arena, f"{path}.{key}"), f"{path}.{key}", "this component takes no parameters")])
+            raise ConfigError([make_issue(*_where(arena, f"{path}.{key}"), f"{path}.{key}", "this component takes no parameters")])
         return None
     issues: list[Issue] = []
     params = _fill(cls, raw or {}, path, arena, issues)

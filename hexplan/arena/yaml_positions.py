@@ -37,7 +37,23 @@ class Where:
     col: int = 0
 
     def issue(self, path: str, message: str) -> Issue:
-        return Issue(self.file, self.line, self.col, path, message)
+        return make_issue(self.file, self.line, self.col, path, message)
+
+
+def printable(text: str) -> str:
+    """``text`` with characters that are not printable (line breaks included) escaped.
+
+    Keys come from user files: one holding a line break (``\\x85`` counts as one) would split its
+    message over two lines, one of them with no position.
+    """
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
+def make_issue(file: str, line: int, col: int, path: str, message: str) -> Issue:
+    """An :class:`Issue` whose path and message are safe to print on one line."""
+    return Issue(printable(str(file)), line, col, printable(path), printable(message))
 
 
 class YMap(dict):
@@ -195,21 +211,21 @@ def parse_yaml(text: str, file: str) -> Any:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (0, 0)
         problem = exc.problem or exc.context or "invalid YAML"
-        raise ConfigError([Issue(file, line, col, "", f"not valid YAML: {problem}")]) from None
+        raise ConfigError([make_issue(file, line, col, "", f"not valid YAML: {problem}")]) from None
     except yaml.reader.ReaderError as exc:
         line, col = _line_col(text, exc.position) if isinstance(exc.position, int) else (0, 0)
-        raise ConfigError([Issue(file, line, col, "", f"not valid YAML: character U+{_code(exc.character):04X} is not allowed")]) from None
+        raise ConfigError([make_issue(file, line, col, "", f"not valid YAML: character U+{_code(exc.character):04X} is not allowed")]) from None
     except yaml.YAMLError as exc:
-        raise ConfigError([Issue(file, 0, 0, "", f"not valid YAML: {exc}")]) from None
+        raise ConfigError([make_issue(file, 0, 0, "", f"not valid YAML: {exc}")]) from None
     except RecursionError:
-        raise ConfigError([Issue(file, 0, 0, "", "not valid YAML: nested too deeply")]) from None
+        raise ConfigError([make_issue(file, 0, 0, "", "not valid YAML: nested too deeply")]) from None
     if node is None:
         return None
     conv = _Converter(file)
     try:
         value = conv.value(node, "", 0)
     except _TooBig:
-        raise ConfigError([Issue(file, 0, 0, "", f"more than {MAX_VALUES} values once aliases are expanded")]) from None
+        raise ConfigError([make_issue(file, 0, 0, "", f"more than {MAX_VALUES} values once aliases are expanded")]) from None
     if conv.issues:
         raise ConfigError(conv.issues)
     return value
@@ -221,17 +237,17 @@ def read_yaml(path: str | Path, label: str | None = None) -> Any:
     try:
         data = Path(path).read_bytes()
     except FileNotFoundError:
-        raise ConfigError([Issue(file, 0, 0, "", "no such file")]) from None
+        raise ConfigError([make_issue(file, 0, 0, "", "no such file")]) from None
     except IsADirectoryError:
-        raise ConfigError([Issue(file, 0, 0, "", "is a directory, not an arena file")]) from None
+        raise ConfigError([make_issue(file, 0, 0, "", "is a directory, not an arena file")]) from None
     except OSError as exc:
-        raise ConfigError([Issue(file, 0, 0, "", f"cannot read: {exc.strerror or exc}")]) from None
+        raise ConfigError([make_issue(file, 0, 0, "", f"cannot read: {exc.strerror or exc}")]) from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         before = data[: exc.start].decode("utf-8", "replace")
         line, col = _line_col(before, len(before))
-        raise ConfigError([Issue(file, line, col, "", "not valid YAML: the file is not UTF-8 text")]) from None
+        raise ConfigError([make_issue(file, line, col, "", "not valid YAML: the file is not UTF-8 text")]) from None
     return parse_yaml(text, file)
 
 
