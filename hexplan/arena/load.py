@@ -548,7 +548,8 @@ class _Builder:
             predators = reg.names("predator")
             if name not in predators:
                 self.error(self._at(self.doc, "predator.plugin"), "predator.plugin",
-                           f"unknown predator {name!r}{did_you_mean(name, predators)}; available: {', '.join(predators) or '(none)'}")
+                           f"unknown predator {name!r}{did_you_mean(name, predators)}; available: "
+                           f"{', '.join(predators) or '(none)'}{_failed_hint(reg, name)}")
         if plugins is _BAD:
             return
         known: dict[str, Any] = {}
@@ -561,12 +562,21 @@ class _Builder:
             path = f"plugins.{name}"
             if name not in known:
                 at = section.key_at[name] if isinstance(section, YMap) and name in section.key_at else Where(self.label)
-                self.error(at, path, f"unknown component {name!r}{did_you_mean(name, known)}; available: {', '.join(sorted(known)) or '(none)'}")
+                self.error(at, path, f"unknown component {name!r}{did_you_mean(name, known)}; available: "
+                           f"{', '.join(sorted(known)) or '(none)'}{_failed_hint(reg, name)}")
                 continue
             try:
                 build_params(known[name].params_type, raw, path, located)
             except ConfigError as exc:
                 self.issues.extend(exc.issues)
+
+
+def _failed_hint(reg: Any, name: str) -> str:
+    """Why a component may be missing: a plugin of that name that failed to load."""
+    for p in reg.failures:
+        if p.name == name:
+            return f" (plugin {name!r} from {p.distribution} failed to load: {p.error})"
+    return ""
 
 
 @dataclasses.dataclass(frozen=True)
