@@ -35,7 +35,7 @@ class OccupancyParams:
     diffused to neighbours each turn (support for unsampled moves). ``cache``: prey cells whose move
     tables are kept. ``spawn_samples``: draws of the spawn kernel for the initial belief."""
 
-    samples: int = 48
+    samples: int = 16
     mix: float = 0.02
     cache: int = 512
     spawn_samples: int = 4096
