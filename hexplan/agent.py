@@ -225,6 +225,19 @@ class Agent:
             self.log.write({"type": "end", **result})
         return result
 
+    def warm_up(self) -> None:
+        """One throwaway decision and belief update (own seed, nothing logged) before any episode.
+
+        Real-time transports (``transport.realtime``) start their clock at :meth:`Transport.start_episode`;
+        without this, the first decision would pay for compiling the planner's and filter's kernels.
+        """
+        rng = np.random.default_rng(0)
+        start = int(self.problem.world.start)
+        self.belief.reset(Observation(step=0, prey=start), rng)
+        self.planner.reset(rng)
+        decision = self.planner.decide(Observation(step=0, prey=start), self.belief, self.budget, rng)
+        self.belief.update(Observation(step=1, prey=int(decision.cell)), rng)
+
     _last_update_ms = 0.0  # the belief update that led to the observation being decided on
 
     def _budget(self) -> Budget:
@@ -306,6 +319,8 @@ class Session:
             if log is not None:
                 n = self.names
                 log.write(run_header(self.problem, n["planner"], self.budget, n["filter"], n["transport"], seed, self.overrides))
+            if getattr(self.transport, "realtime", False):
+                agent.warm_up()  # a world on a clock does not wait for compilation
             for index in indices:
                 result = agent.run_episode(int(index), seed)
                 results.append(result)
