@@ -8,8 +8,9 @@ episodes when the agent asks. It can misbehave on purpose (:class:`LinkFaults`):
 and corrupt messages and drop the link for a while, so that the agent's fault handling can be tested
 with no rig on the bench.
 
-All durations (delays, disconnect times, timeouts) are world time: at ``time_scale`` 4 a 50 ms jitter
-is 12.5 ms on the wall clock, so a scaled run is the same experiment, faster.
+All durations of the world and of injected faults (delays, jitter, disconnect times) are world time: at ``time_scale`` 4 a 50 ms jitter
+is 12.5 ms on the wall clock, so a scaled run is the same experiment, faster. Only the liveness
+timeout (``agent_timeout``) is wall time: a stalled process does not run faster with the world.
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ class LinkFaults:
     """Faults the emulator injects. ``loss``/``malformed``: probability per message (both directions for
     loss, outgoing for corruption); ``delay_ms`` + uniform ``[0, jitter_ms]`` per message (both
     directions, so messages may arrive out of order); ``disconnect_at``: world seconds after the first
-    episode starts at which the rig drops the link, for ``disconnect_for`` seconds."""
+    episode starts after which the rig drops the link (at the first moment an episode is running, so
+    always mid-episode), for ``disconnect_for`` seconds."""
 
     loss: float = 0.0
     delay_ms: float = 0.0
@@ -388,14 +390,15 @@ class RigEmulator:
                         self._sleep(self.disconnected_until - now, watch_inbox=False)
                         continue
                 f = self.faults
-                if (f.disconnect_at is not None and not self.disconnect_done and self.first_start is not None
+                running = self.episode is not None and not self.world.done
+                if (f.disconnect_at is not None and not self.disconnect_done and self.first_start is not None and running
                         and (now - self.first_start) * self.scale >= f.disconnect_at):
                     self._disconnect(now)
                     continue
                 self._receive(now)
                 self._advance(now)
                 ep = self.episode
-                if ep is not None and not self.world.done and (now - ep.last_agent) * self.scale > self.agent_timeout:
+                if ep is not None and not self.world.done and now - ep.last_agent > self.agent_timeout:
                     self.counts["agent_lost"] += 1
                     self._end("interrupted", now)
                 if now >= next_track:

@@ -31,7 +31,7 @@ def add_rig_command(root: typer.Typer) -> None:
         malformed: float = typer.Option(0.0, "--malformed", help="Probability that an outgoing message is corrupted."),
         seed: int = typer.Option(0, "--seed", help="Seed of the fault and noise stream (episodes are seeded by the agent)."),
         tracking_hz: float = typer.Option(30.0, "--tracking-hz", help="Tracking rate, Hz of world time (plus one at every prey step)."),
-        agent_timeout: float = typer.Option(1.0, "--agent-timeout", help="World seconds without the agent before an episode is interrupted."),
+        agent_timeout: float = typer.Option(1.0, "--agent-timeout", help="Wall seconds without a word from the agent before its episode is interrupted."),
         zenoh_config: Optional[Path] = typer.Option(None, "--zenoh-config", help="Zenoh configuration file (TLS, user/password; see docs/rig.md)."),
         allow_remote: bool = typer.Option(False, "--allow-remote", help="Permit a non-loopback --listen endpoint."),
         sets: list[str] = typer.Option([], "--set", help="Override an arena or plugin parameter: key.path=value."),

@@ -48,6 +48,8 @@ def check_params(params: RealtimeParams, section: str) -> None:
 class RealtimeTransport:
     """The world of ``problem`` on a clock; see the module docstring."""
 
+    realtime = True  # the agent warms its planner up before the first episode
+
     def __init__(self, problem: Problem, params: RealtimeParams, clock=time.perf_counter, sleep=time.sleep):
         self.world = ClockedWorld(problem, late=params.late)
         self.scale = float(params.time_scale)

@@ -7,7 +7,7 @@ never passed on as a crash:
 - tracking late or lost: when the next step's tracking is ``stale_ms`` (world time) overdue the step is
   returned with ``stale=True`` and the last known prey cell; a decision on a stale observation that
   holds is not sent, and the rig ignores commands for steps it has passed, so the prey holds;
-- rig gone (no valid message for ``link_timeout`` world seconds): the episode ends ``interrupted`` and
+- rig gone (no valid message for ``link_timeout`` wall seconds): the episode ends ``interrupted`` and
   the next :meth:`start_episode` reconnects with exponential backoff;
 - malformed, out-of-order, foreign or unexpected messages: rejected and counted in :meth:`faults`.
 
@@ -40,7 +40,8 @@ class ZenohParams:
     ``zenoh_config``: a Zenoh configuration file (TLS, authentication; see docs/rig.md);
     ``allow_remote``: permit a non-loopback endpoint without a configuration file.
     ``stale_ms``: world ms past the expected step before the step is marked stale;
-    ``link_timeout``: world seconds of silence before the rig counts as gone; ``start_timeout``:
+    ``link_timeout``: wall seconds of silence before the rig counts as gone (wall time: a stalled
+    process or link does not run faster with the world); ``start_timeout``:
     wall seconds to (re)connect and start an episode; ``margin_ms``: wall ms kept back from the deadline;
     ``backoff_initial``/``backoff_max``: wall seconds between reconnection attempts.
     """
@@ -79,6 +80,8 @@ def _check(params: ZenohParams) -> None:
 
 class ZenohTransport:
     """The agent's end of a rig link (see the module docstring)."""
+
+    realtime = True  # the agent warms its planner up before the first episode
 
     def __init__(self, problem: Problem, params: ZenohParams):
         self.problem = problem
@@ -135,7 +138,7 @@ class ZenohTransport:
                 pass
 
     def _alive(self) -> bool:
-        return (time.perf_counter() - self.last_heard) * self.scale <= max(self.params.link_timeout, 1e-3)
+        return time.perf_counter() - self.last_heard <= max(self.params.link_timeout, 1e-3)
 
     def _connect(self, initial: bool = False) -> None:
         """Get a live link: open (or reopen) the session with backoff until the rig's heartbeat is heard."""
