@@ -71,8 +71,8 @@ class LppoRule:
 class SpawnRule:
     """Where the predator starts.
 
-    ``"hidden-far-third"`` (the paper): a free cell not visible from the start, in the third of the arena
-    furthest from the gate. ``"cellworld"`` (the lab's ``spawn_locations_old``): a free cell whose 6
+    ``"hidden-far-third"`` (the paper): a free cell not visible from the start, among the third of all
+    cells furthest (in metres) from the start, the goal excluded. ``"cellworld"`` (the lab's ``spawn_locations_old``): a free cell whose 6
     neighbours are free, farther than ``min_distance`` (canonical units) from the start and not visible
     from it. ``"cells"``: one of the listed ``cells``.
     """

@@ -20,7 +20,7 @@ _ARRAYS = (
 )
 _memory: dict[str, World] = {}
 #: Bumped whenever an algorithm's output changes, so that stale disk caches are never read.
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 
 def cache_dir() -> Path | None:
@@ -52,11 +52,12 @@ def spawn_candidates(arena: Arena, grid: HexGrid, free: np.ndarray, visible: np.
         mask = np.zeros(grid.size, dtype=bool)
         mask[destinations] = True
         return np.flatnonzero(mask & far & hidden).astype(np.int32)
-    # The paper: hidden from the prey's entrance, in the third of the arena furthest from it.
+    # The paper: hidden from the prey's entrance, in the third of the arena furthest from it. A third
+    # of the arena's area: the third of all cells (free or not) furthest from the entrance in metres.
     pos = grid.positions
     d = np.hypot(*(pos - pos[arena.start]).T)
-    far = d >= d.max() * 2.0 / 3.0
-    cells = np.flatnonzero(far & hidden)
+    far = d >= np.quantile(d, 2.0 / 3.0)
+    cells = np.flatnonzero(far & hidden & (np.arange(grid.size) != arena.goal))
     return cells.astype(np.int32)
 
 
