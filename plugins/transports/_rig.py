@@ -126,13 +126,17 @@ class RigEmulator:
     """Serve one arena's world over Zenoh at ``listen`` until :meth:`stop` (see the module docstring).
 
     ``say``: where progress lines go (stderr by default). ``counts``: fault and traffic counters.
+    ``lockstep``: take the prey step as soon as a valid command arrives instead of on the clock (for
+    measuring the link's own overhead per decision: ``hexplan bench transport``).
     """
 
     def __init__(self, problem: Problem, listen: str, *, rig: str = "rig", time_scale: float = 1.0, noise_m: float = 0.0,
                  late: str = "hold", faults: LinkFaults = LinkFaults(), seed: int = 0, tracking_hz: float = 30.0,
                  heartbeat_hz: float = 10.0, agent_timeout: float = 1.0, config_file: str | None = None,
-                 allow_remote: bool = False, mode: str = "peer", say: Callable[[str], None] | None = None):
+                 allow_remote: bool = False, mode: str = "peer", lockstep: bool = False,
+                 say: Callable[[str], None] | None = None):
         self.problem = problem
+        self.lockstep = lockstep  # the world steps as soon as a command comes (to measure the link alone)
         self.keys = proto.Keys(rig)
         self.listen = listen
         self.scale = float(time_scale)
@@ -308,6 +312,9 @@ class RigEmulator:
             return
         if not self.world.command(cell):
             self.counts["illegal_commands"] += 1
+        elif self.lockstep:
+            ep.origin = now - self.world.next_step_time / self.scale - 1e-9
+            self._advance(now)
 
     # --- world and messages out -----------------------------------------------------------------
     def _world_time(self, now: float) -> float:

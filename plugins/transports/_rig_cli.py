@@ -34,6 +34,7 @@ def add_rig_command(root: typer.Typer) -> None:
         agent_timeout: float = typer.Option(1.0, "--agent-timeout", help="Wall seconds without a word from the agent before its episode is interrupted."),
         zenoh_config: Optional[Path] = typer.Option(None, "--zenoh-config", help="Zenoh configuration file (TLS, user/password; see docs/rig.md)."),
         allow_remote: bool = typer.Option(False, "--allow-remote", help="Permit a non-loopback --listen endpoint."),
+        lockstep: bool = typer.Option(False, "--lockstep", help="Step as soon as a command arrives (measures the link alone)."),
         sets: list[str] = typer.Option([], "--set", help="Override an arena or plugin parameter: key.path=value."),
     ) -> None:
         """Emulate a rig: a simulated robot predator and tracked prey, speaking docs/protocol.md over Zenoh."""
@@ -63,7 +64,8 @@ def add_rig_command(root: typer.Typer) -> None:
         problem = make_problem(arena)
         emulator = RigEmulator(problem, listen, rig=rig, time_scale=time_scale, noise_m=noise, late=late, faults=faults,
                                seed=seed, tracking_hz=tracking_hz, agent_timeout=agent_timeout,
-                               config_file=str(zenoh_config) if zenoh_config else None, allow_remote=allow_remote)
+                               config_file=str(zenoh_config) if zenoh_config else None, allow_remote=allow_remote,
+                               lockstep=lockstep)
 
         def on_signal(signum, frame):
             emulator.stop()

@@ -35,7 +35,7 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 class ZenohParams:
     """The agent's side of the link (``plugins.zenoh.<key>`` or ``hexplan run`` options).
 
-    ``connect``: the rig's endpoint; ``mode``: ``client`` (fails fast when nothing listens) or ``peer``;
+    ``connect``: the rig's endpoint (default: the configuration file's, else ``tcp/127.0.0.1:7447``); ``mode``: ``client`` (fails fast when nothing listens) or ``peer``;
     ``rig``: the rig's name in key expressions; ``agent``: this agent's id (default ``agent-<pid>``);
     ``zenoh_config``: a Zenoh configuration file (TLS, authentication; see docs/rig.md);
     ``allow_remote``: permit a non-loopback endpoint without a configuration file.
@@ -46,7 +46,7 @@ class ZenohParams:
     ``backoff_initial``/``backoff_max``: wall seconds between reconnection attempts.
     """
 
-    connect: str = DEFAULT_ENDPOINT
+    connect: str = ""
     mode: Literal["client", "peer"] = "client"
     rig: str = "rig"
     agent: str = ""
@@ -75,7 +75,8 @@ def _check(params: ZenohParams) -> None:
             issues.append(Issue("--set", 0, 0, f"{where}.{name}", f"must be a number >= 0, got {v!r}"))
     if issues:
         raise ConfigError(issues)
-    parse_endpoint(params.connect, "--connect")
+    if params.connect:
+        parse_endpoint(params.connect, "--connect")
 
 
 class ZenohTransport:
@@ -91,7 +92,9 @@ class ZenohTransport:
         self.cells = problem.world.size
         self.visible = problem.world.visible
         self.world_key = problem.world.key
-        self.config = session_config(params.mode, connect=[params.connect], config_file=params.zenoh_config or None,
+        self.endpoint = params.connect or ("(the configuration file's endpoints)" if params.zenoh_config else DEFAULT_ENDPOINT)
+        connect = [params.connect or DEFAULT_ENDPOINT] if params.connect or not params.zenoh_config else []
+        self.config = session_config(params.mode, connect=connect, config_file=params.zenoh_config or None,
                                      allow_remote=params.allow_remote)
         self.cond = threading.Condition()
         self.counts = self._zero()
@@ -123,7 +126,7 @@ class ZenohTransport:
 
     # --- link -----------------------------------------------------------------------------------
     def _open(self) -> None:
-        session = open_session(self.config, self.params.connect)
+        session = open_session(self.config, self.endpoint)
         self.publishers = {k: session.declare_publisher(getattr(self.keys, k)) for k in ("control", "command", "agent_heartbeat")}
         for key in (self.keys.tracking, self.keys.episode, self.keys.rig_heartbeat):
             session.declare_subscriber(key, self._on_sample)
@@ -161,7 +164,7 @@ class ZenohTransport:
             attempt += 1
             if time.perf_counter() >= give_up:
                 self._close_session()
-                raise HexplanError(f"no rig {p.rig!r} answers at {p.connect} ({reason}) after {p.start_timeout:g} s: "
+                raise HexplanError(f"no rig {p.rig!r} answers at {self.endpoint} ({reason}) after {p.start_timeout:g} s: "
                                    "is `hexplan rig ARENA --listen ENDPOINT` running there with the same --rig name?")
             wait = min(wait * 2, max(p.backoff_max, 1e-3))
         if self.link_lost and not initial:
@@ -281,7 +284,7 @@ class ZenohTransport:
                     break
             self.counts["start_retries"] += 1
             if time.perf_counter() >= give_up:
-                raise HexplanError(f"rig {self.params.rig!r} at {self.params.connect} did not start episode {index} "
+                raise HexplanError(f"rig {self.params.rig!r} at {self.endpoint} did not start episode {index} "
                                    f"within {self.params.start_timeout:g} s")
             if not self._alive():
                 self.link_lost = True

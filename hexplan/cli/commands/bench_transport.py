@@ -1,0 +1,174 @@
+"""``hexplan bench transport``: the Zenoh link's overhead per decision, and deadlines kept in real time.
+
+Three measurements, printed (never asserted by the tests):
+
+1. **overhead**: a rig emulator in a second process in ``--lockstep`` mode (it steps as soon as a
+   command arrives), and the ``zenoh`` transport's ``act()`` timed around it: command encoded and
+   published, received, validated and applied by the rig, tracking encoded, published, received,
+   validated and turned into an observation. p50/p99 over ``--decisions`` (target p99 <= 5 ms).
+2. **sim-realtime**: TLPPO at ``--branches`` with the anytime deadline, on the world's clock at real
+   speed: deadline misses over ``--decisions`` decisions (target 0 at 150 ms).
+3. **zenoh**: the same against the rig emulator on its own clock, over Zenoh.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import typer
+
+from hexplan.cli.app import bench_app, stderr
+
+DEFAULT_ARENA = Path(__file__).resolve().parents[3] / "arenas" / "cluttered.yaml"
+
+
+def _free_endpoint() -> str:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+class _RigProcess:
+    def __init__(self, arena: Path, *flags: str):
+        from hexplan.errors import HexplanError
+
+        self.endpoint = _free_endpoint()
+        self.proc = subprocess.Popen([sys.executable, "-m", "hexplan", "rig", str(arena), "--listen", self.endpoint, *flags],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        up = threading.Event()
+        self.lines: list[str] = []
+
+        def read() -> None:
+            for line in self.proc.stderr:
+                self.lines.append(line.rstrip())
+                if "listening on" in line:
+                    up.set()
+            up.set()
+
+        threading.Thread(target=read, daemon=True).start()
+        if not up.wait(120) or self.proc.poll() is not None:
+            self.stop()
+            raise HexplanError("the rig emulator did not start: " + " / ".join(self.lines[-5:]))
+
+    def stop(self) -> dict[str, Any]:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            out, _ = self.proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, _ = self.proc.communicate()
+        lines = [line for line in (out or "").splitlines() if line.startswith("{")]
+        return json.loads(lines[-1])["faults"] if lines else {}
+
+
+def _pct(values: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(values), q)) if values else float("nan")
+
+
+def _overhead(arena: Path, decisions: int) -> dict[str, Any]:
+    from hexplan import Decision, load_arena
+    from hexplan.assemble import make_problem
+    from hexplan_plugins.transports.zenoh import ZenohParams, ZenohTransport
+
+    rig = _RigProcess(arena, "--lockstep")
+    try:
+        problem = make_problem(load_arena(arena))
+        transport = ZenohTransport(problem, ZenohParams(connect=rig.endpoint, stale_ms=5000.0))
+        world = problem.world
+        times: list[float] = []
+        episode = 0
+        try:
+            while len(times) < decisions:
+                obs = transport.start_episode(episode, seed=episode)
+                episode += 1
+                while not obs.done and len(times) < decisions:
+                    cell = int(world.next_hop[obs.prey, world.goal])
+                    t0 = time.perf_counter()
+                    obs = transport.act(Decision(cell=cell))
+                    times.append((time.perf_counter() - t0) * 1000.0)
+        finally:
+            transport.close()
+    finally:
+        rig.stop()
+    return {"decisions": len(times), "episodes": episode, "p50_ms": round(_pct(times, 50), 4),
+            "p99_ms": round(_pct(times, 99), 4), "max_ms": round(max(times), 4)}
+
+
+def _deadlines(arena: Path, transport: str, branches: int, decisions: int, options: dict[str, Any]) -> dict[str, Any]:
+    from hexplan.agent import Session
+
+    period_ms = None
+    results: list[dict[str, Any]] = []
+    with Session(arena, "tlppo", branches, transport=transport, transport_options=options) as session:
+        period_ms = 1000.0 * session.problem.arena.spacing / session.problem.arena.prey.speed_mps
+        index = 0
+        while sum(r["decisions"] for r in results) < decisions:
+            # each play() warms the planner up before its episode (Session.play on a real-time transport)
+            results.extend(session.play(seed=0, indices=[index]))
+            index += 1
+    misses = sum(int(r["faults"].get("deadline_misses", r["faults"].get("rig_deadline_misses", 0))) for r in results)
+    late = sum(int(r["faults"].get("late_decisions", 0)) for r in results)
+    times = [t for r in results for t in r["decision_ms"]]
+    outcomes: dict[str, int] = {}
+    for r in results:
+        outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+    return {"transport": transport, "branches": branches, "period_ms": round(period_ms, 2), "decisions": len(times),
+            "episodes": len(results), "deadline_misses": misses, "late_decisions": late,
+            "decision_p50_ms": round(_pct(times, 50), 3), "decision_p99_ms": round(_pct(times, 99), 3),
+            "decision_max_ms": round(max(times), 3) if times else None, "outcomes": outcomes}
+
+
+@bench_app.command("transport")
+def bench_transport(
+    arena: Path = typer.Option(DEFAULT_ARENA, "--arena", help="Arena file."),
+    decisions: int = typer.Option(1000, "--decisions", min=1, help="Decisions per measurement."),
+    branches: int = typer.Option(1000, "--branches", min=1, help="TLPPO branches per decision."),
+    only: Optional[str] = typer.Option(None, "--only", help="overhead, sim-realtime or zenoh (default: all three)."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
+) -> None:
+    """Transport overhead per decision over Zenoh (p50/p99), and TLPPO deadline misses in real time."""
+    from hexplan.errors import HexplanError
+
+    if not arena.is_file():
+        raise HexplanError(f"{arena}: no such arena file")
+    parts = ("overhead", "sim-realtime", "zenoh")
+    if only is not None and only not in parts:
+        raise HexplanError(f"--only {only!r}: expected one of {', '.join(parts)}")
+    report: dict[str, Any] = {"arena": str(arena)}
+    if only in (None, "overhead"):
+        stderr.print(f"overhead: {decisions} decisions against a lockstep rig over Zenoh...")
+        report["overhead"] = _overhead(arena, decisions)
+    if only in (None, "sim-realtime"):
+        stderr.print(f"sim-realtime: TLPPO {branches} branches, {decisions} decisions at real speed...")
+        report["sim_realtime"] = _deadlines(arena, "sim-realtime", branches, decisions, {})
+    if only in (None, "zenoh"):
+        stderr.print(f"zenoh: TLPPO {branches} branches, {decisions} decisions against the rig emulator...")
+        rig = _RigProcess(arena)
+        try:
+            report["zenoh"] = _deadlines(arena, "zenoh", branches, decisions, {"connect": rig.endpoint})
+        finally:
+            report["zenoh_rig_faults"] = rig.stop()
+    if as_json:
+        typer.echo(json.dumps(report))
+        return
+    lines = [f"arena {arena}"]
+    if "overhead" in report:
+        o = report["overhead"]
+        lines.append(f"zenoh transport overhead per decision: p50 {o['p50_ms']:.3f} ms  p99 {o['p99_ms']:.3f} ms  max {o['max_ms']:.3f} ms"
+                     f"  ({o['decisions']} decisions; target p99 <= 5 ms)")
+    for key in ("sim_realtime", "zenoh"):
+        if key in report:
+            d = report[key]
+            lines.append(f"{d['transport']}: TLPPO {d['branches']} branches, {d['decisions']} decisions in {d['episodes']} episodes: "
+                         f"{d['deadline_misses']} missed {d['period_ms']:.0f} ms deadlines (target 0), {d['late_decisions']} late decisions; "
+                         f"decision p50 {d['decision_p50_ms']:.2f} ms p99 {d['decision_p99_ms']:.2f} ms max {d['decision_max_ms']:.2f} ms")
+    typer.echo("\n".join(lines))
