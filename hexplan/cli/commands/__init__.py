@@ -10,3 +10,4 @@ from hexplan.cli.commands import plot  # noqa: F401
 from hexplan.cli.commands import bench_world  # noqa: F401
 from hexplan.cli.commands import bench_planners  # noqa: F401
 from hexplan.cli.commands import lppo  # noqa: F401
+from hexplan.cli.commands import bench_transport  # noqa: F401
