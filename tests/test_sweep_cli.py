@@ -19,8 +19,10 @@ from hexplan.sweep import read_results
 
 
 def sweep(capsys, arena, out, *extra):
-    code = main(["sweep", str(arena), "-p", "shortest-path", "-p", "tlppo", "--budgets", "5,40", "-n", "8", "--seed", "5",
-                 "--variant", "base", "--variant", "same-cell:capture.rule=same-cell,predator.speed=0.6",
+    # shortest-path: tlppo's kernels compile afresh in every worker process (~15 s each), too slow here;
+    # the randomness that executors could disturb is the predator's and the belief filter's
+    code = main(["sweep", str(arena), "-p", "shortest-path", "--budgets", "5,40", "-n", "10", "--seed", "5",
+                 "--variant", "base", "--variant", "same-cell:capture.rule=same-cell,predator.speed=0.6,filter=occupancy",
                  "--out", str(out), "--no-progress", "--json", *extra])
     captured = capsys.readouterr()
     return code, captured.out, captured.err
@@ -34,20 +36,22 @@ def test_the_engine_gives_the_same_results_through_local_and_dask(tmp_path, caps
         code, stdout, err = sweep(capsys, arena, out, "--executor", name, "--workers", workers)
         assert code == 0, err
         summary = json.loads(stdout)
-        assert len(summary["rows"]) == 2 * 2 * 2 and all(r["episodes"] == 8 for r in summary["rows"])
+        assert len(summary["rows"]) == 2 * 2 and all(r["episodes"] == 10 for r in summary["rows"])
         episodes = sorted(read_results(out)[2], key=lambda r: (r["planner"], r["variant"], r["budget"], r["index"]))
-        assert len(episodes) == 2 * 2 * 2 * 8
+        assert len(episodes) == 2 * 2 * 10
+        assert {r["filter"] for r in episodes if r["variant"] == "same-cell"} == {"occupancy"}
         runs[name] = [strip_timing(r) for r in episodes]
         assert read_results(out)[1][0]["executor"] == name
     assert runs["local"] == runs["dask"]
     assert len({r["seed"] for r in runs["local"]}) == len(runs["local"])
     # the point's seed replays it through `hexplan run`
-    point = next(r for r in runs["local"] if r["planner"] == "tlppo" and r["variant"] == "base" and r["budget"] == "40")
-    code = main(["run", str(arena), "--planner", "tlppo", "--budget", "40", "--seed", str(point["point_seed"]), "--episodes", "8", "--json"])
+    assert {r["outcome"] for r in runs["local"]} >= {"goal", "capture"}
+    point = next(r for r in runs["local"] if r["variant"] == "base" and r["budget"] == "40")
+    code = main(["run", str(arena), "--planner", "shortest-path", "--budget", "40", "--seed", str(point["point_seed"]), "--episodes", "10", "--json"])
     replay = json.loads(capsys.readouterr().out)
     assert code == 0
     assert replay["survived"] == sum(r["outcome"] == "goal" for r in runs["local"]
-                                     if (r["planner"], r["variant"], r["budget"]) == ("tlppo", "base", "40"))
+                                     if (r["variant"], r["budget"]) == ("base", "40"))
 
 
 @pytest.mark.parametrize("args, message", [
@@ -70,9 +74,11 @@ def test_bad_input_is_one_message_and_exit_2(tmp_path, capsys, args, message):
 def test_ctrl_c_stops_quickly_keeps_every_finished_episode_and_resumes(tmp_path):
     arena = write_arena(tmp_path)
     out = tmp_path / "r.jsonl"
-    cmd = [sys.executable, "-m", "hexplan", "sweep", str(arena), "-p", "tlppo", "--budgets", "5,20000", "-n", "40",
+    cmd = [sys.executable, "-m", "hexplan", "sweep", str(arena), "-p", "shortest-path", "--budgets", "5,10", "-n", "2000",
            "--chunk-size", "1", "--workers", "1", "--out", str(out), "--no-progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # SIGINT restored to its default: a shell that started us in the background may have ignored it
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
         if out.exists() and len(read_results(out)[2]) >= 3:
@@ -88,10 +94,10 @@ def test_ctrl_c_stops_quickly_keeps_every_finished_episode_and_resumes(tmp_path)
     assert proc.returncode == 130, err
     assert "rerun the same command to resume" in err and "Traceback" not in err
     saved = read_results(out)[2]
-    assert 3 <= len(saved) < 80
+    assert 3 <= len(saved) < 4000
     assert out.read_text().endswith("\n")
     done_cheap = sum(r["budget"] == "5" for r in saved)
-    rerun = subprocess.run(cmd[:-2] + ["--out", str(out), "--no-progress", "--budgets", "5", "--json"], capture_output=True, text=True, timeout=120)
+    rerun = subprocess.run(cmd[:-3] + ["--out", str(out), "--no-progress", "--budgets", "5", "--json"], capture_output=True, text=True, timeout=120)
     assert rerun.returncode == 0, rerun.stderr
-    assert f"{40 - done_cheap} episodes run" in rerun.stderr and f"{done_cheap} already in" in rerun.stderr
-    assert json.loads(rerun.stdout)["rows"][0]["episodes"] == 40
+    assert f"{2000 - done_cheap} episodes run" in rerun.stderr and f"{done_cheap} already in" in rerun.stderr
+    assert json.loads(rerun.stdout)["rows"][0]["episodes"] == 2000

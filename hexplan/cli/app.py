@@ -83,7 +83,10 @@ def main(argv: list[str] | None = None) -> int:
 
         reset_registry()
         _load_commands()
-        app(args=argv, standalone_mode=False)
+        status = app(args=argv, standalone_mode=False)
+        # without standalone mode click returns typer.Exit's code and 130 for Ctrl-C instead of exiting
+        if isinstance(status, int) and not isinstance(status, bool) and status != 0:
+            return status
     except HexplanError as exc:
         for line in str(exc).splitlines():
             stderr.print(f"[red]error:[/red] {line}", markup=True, highlight=False, soft_wrap=True)

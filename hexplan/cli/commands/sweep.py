@@ -115,13 +115,13 @@ def sweep_command(
         if progress:
             progress.stop()
         saved = len(read_results(out)[2]) if out.exists() else 0
-        stderr.print(f"interrupted: {saved} episodes are in {out}; rerun the same command to resume")
-        raise typer.Exit(130) from None
+        stderr.print(f"interrupted: {saved} episodes are in {out}; rerun the same command to resume", highlight=False, soft_wrap=True)
+        raise  # the CLI's boundary turns it into exit status 130
     finally:
         if progress:
             progress.stop()
         executor.close()
-    stderr.print(f"{run.done} episodes run in {run.elapsed_s:.1f} s, {run.skipped} already in {out}", highlight=False)
+    stderr.print(f"{run.done} episodes run in {run.elapsed_s:.1f} s, {run.skipped} already in {out}", highlight=False, soft_wrap=True)
     _, _, records = read_results(out)
     wanted = {(p, lbl, v.name) for p in spec.planners for lbl in [_label(b) for b in spec.budgets] for v in spec.variants}
     rows = summarize([r for r in records if (r["planner"], str(r["budget"]), r.get("variant", "")) in wanted], planners=spec.planners)
