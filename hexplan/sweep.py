@@ -348,9 +348,14 @@ def read_results(path: str | Path) -> tuple[dict[str, Any] | None, list[dict[str
     episodes: list[dict[str, Any]] = []
     path = Path(path)
     try:
-        lines = path.read_text().split("\n")
-    except OSError as exc:
-        raise SweepError(f"cannot read results file {path}: {exc.strerror or exc}") from None
+        if path.suffix == ".gz":  # an archived results file (docs/results keeps one)
+            import gzip
+
+            lines = gzip.decompress(path.read_bytes()).decode().split("\n")
+        else:
+            lines = path.read_text().split("\n")
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        raise SweepError(f"cannot read results file {path}: {getattr(exc, 'strerror', None) or exc}") from None
     torn_tail = lines and lines[-1] != ""
     for n, line in enumerate(lines, 1):
         if not line.strip():

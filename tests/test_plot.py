@@ -43,6 +43,19 @@ def test_json_summary_has_every_point_and_curve(tmp_path, capsys):
     assert summary["level"] == 0.86 and summary["deadline_ms"] == 150.0
 
 
+def test_markdown_table_and_archived_results(tmp_path, capsys):
+    import gzip
+
+    out = results(tmp_path)
+    archived = tmp_path / "r.jsonl.gz"
+    archived.write_bytes(gzip.compress(out.read_bytes()))
+    assert main(["plot", str(archived), "--markdown"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].startswith("| planner | variant | branches |") and len(lines) == 2 + 2 * 2 * 4
+    assert main(["plot", str(out), "--markdown"]) == 0
+    assert capsys.readouterr().out.strip().splitlines() == lines
+
+
 def point(planner, branches, survived, p99):
     return [{"planner": planner, "budget": str(branches), "branches": branches, "ms": None, "variant": "",
              "outcome": "goal" if i < survived else "capture", "steps": 5, "decision_ms": [p99 * 0.5] * 98 + [p99] * 2}

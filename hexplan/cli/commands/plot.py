@@ -151,13 +151,14 @@ def plot_command(
     paper: bool = typer.Option(False, "--paper", help="Mark the paper's branches for 0.86 (TLPPO ~100, POMCP ~175,000)."),
     table: bool = typer.Option(False, "--table", help="Also print the summary table on stdout."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
+    markdown: bool = typer.Option(False, "--markdown", help="Print the summary as a Markdown table on stdout."),
 ) -> None:
     """Plot survival and decision time against branches, and survival in real time, from sweep results."""
-    from hexplan.cli.commands.sweep import print_summary
+    from hexplan.cli.commands.sweep import markdown_table, print_summary
     from hexplan.sweep import SweepError
 
-    if out is None and not (table or as_json):
-        raise SweepError("nothing to do: give --out FILE (and/or --table, --json)")
+    if out is None and not (table or as_json or markdown):
+        raise SweepError("nothing to do: give --out FILE (and/or --table, --json, --markdown)")
     if not 0 < level <= 1:
         raise SweepError(f"--level must be in (0, 1], not {level}")
     summary = load_summary(results, level, deadline_ms)
@@ -167,5 +168,7 @@ def plot_command(
                 stderr.print(f"wrote {path}", highlight=False)
         except ValueError as exc:  # matplotlib: unknown file format
             raise SweepError(f"cannot write {out}: {exc}") from None
-    if table or as_json:
+    if markdown:
+        typer.echo(markdown_table(summary["rows"]))
+    elif table or as_json:
         print_summary(summary, as_json)

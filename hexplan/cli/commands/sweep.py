@@ -30,6 +30,18 @@ def summary_table(rows: list[dict[str, Any]], title: str | None = None):
     return table
 
 
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    """The summary rows as a Markdown table (for docs/reproduce.md and the like)."""
+    lines = ["| planner | variant | branches | episodes | survival [95% CI] | captures | timeouts | p50 ms | p99 ms | µs/branch |",
+             "|---|---|---:|---:|---|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        us = "-" if r["us_per_branch"] is None else f"{r['us_per_branch']:.2f}"
+        lines.append(f"| {r['planner']} | {r['variant'] or '-'} | {r['budget']} | {r['episodes']} | "
+                     f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] | {r['capture']} | {r['timeout']} | "
+                     f"{_ms(r['decision_p50_ms'])} | {_ms(r['decision_p99_ms'])} | {us} |")
+    return "\n".join(lines)
+
+
 def _ms(value: float | None) -> str:
     if value is None:
         return "-"
