@@ -110,7 +110,7 @@ def _borrowed_world(w):
     return scope["impl"]
 
 
-@numba.njit(cache=False, inline="always")  # takes the predator's kernels: see PER_PROCESS
+@numba.njit(cache=False)  # takes the predator's kernels: see PER_PROCESS
 def play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng):
     """One episode step: the prey goes ``prey -> nxt``, then the predator's sub-steps.
 
@@ -184,12 +184,14 @@ def horizon_for(observation: Observation, horizon: int, max_steps: int) -> int:
     return max(1, min(horizon, left))
 
 
-def run_anytime(search: Callable[[int], int], budget: Budget, first_chunk: int = 16, max_chunk: int = 1024,
+def run_anytime(search: Callable[[int], int], budget: Budget, first_chunk: int = 1, max_chunk: int = 1024,
                 clock: Callable[[], float] = time.perf_counter) -> tuple[int, float]:
     """Call ``search(n)`` (which runs up to ``n`` branches and returns how many it ran) until the budget ends.
 
-    The clock is read between calls; chunks grow while there is time and shrink as the deadline nears,
-    so that a millisecond budget is overshot by little (each chunk aims at a quarter of the time left). At least one branch is always run. Returns ``(branches, elapsed_ms)``.
+    Under a millisecond budget the clock is read between calls: the first call runs ``first_chunk``
+    branches, then each aims at a quarter of the time left at the rate measured so far, so the budget
+    is overshot by little; under a branch budget alone calls run ``max_chunk`` branches. At least one
+    branch is always run. Returns ``(branches, elapsed_ms)``.
     """
     start = clock()
     limit = budget.branches if budget.branches is not None else np.iinfo(np.int64).max

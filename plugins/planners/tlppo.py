@@ -46,6 +46,7 @@ from ._search import (
 )
 
 ROLLOUTS = ("goal", "options", "none")
+CHOICES = ("value", "visits")
 OPTION_RULES = ("arena", "unblocked", "visible")
 
 
@@ -59,14 +60,19 @@ class TlppoParams:
     simulated), ``"options"`` (random options from LPPO to LPPO) or ``"none"`` (0: only the tree counts).
     ``options``: which LPPOs a cell may branch to: ``"arena"`` (the world's, from the arena's
     ``lppo.options``), ``"unblocked"`` or ``"visible"`` (recomputed over the world's LPPOs).
+    ``choose``: the root option decided on: ``"value"`` (the highest mean return among options visited
+    at least ``min_visits`` times, default a tenth of the most visited's) or ``"visits"`` (the most
+    visited, the usual MCTS rule).
     ``step_reward``/``discount``/``capture_reward``/``goal_reward``: replace the arena's rewards in the
     search only (reward shaping); ``None`` keeps the arena's.
     """
 
-    exploration: float = 5.0
+    exploration: float = 1.0
     horizon: int = 150
     rollout: str = "goal"
     options: str = "arena"
+    choose: str = "value"
+    min_visits: int | None = None
     step_reward: float | None = None
     discount: float | None = None
     capture_reward: float | None = None
@@ -77,6 +83,9 @@ class TlppoParams:
         check_positive(self.horizon, "plugins.tlppo.horizon")
         check_choice(self.rollout, ROLLOUTS, "plugins.tlppo.rollout")
         check_choice(self.options, OPTION_RULES, "plugins.tlppo.options")
+        check_choice(self.choose, CHOICES, "plugins.tlppo.choose")
+        if self.min_visits is not None:
+            check_positive(self.min_visits, "plugins.tlppo.min_visits")
         if self.discount is not None and not 0.0 < self.discount <= 1.0:
             check_positive(-1.0, "plugins.tlppo.discount (in (0, 1])")
 
@@ -309,7 +318,7 @@ class Tlppo:
         """Nothing is carried between decisions: every decision searches a fresh tree from the belief."""
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
-        """The first step towards the root option the search visited most (ties: higher mean return)."""
+        """The first step towards the best root option (see ``TlppoParams.choose``)."""
         prey = int(observation.prey)
         w = self.world
         if prey == w.goal or len(self.options(prey)) == 0:
@@ -331,7 +340,12 @@ class Tlppo:
         targets, visits, q = tree.root_edges()
         if len(targets) == 0 or visits.max() == 0:
             return Decision(cell=fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
-        best = int(np.lexsort((-q, -visits))[0])
+        if self.params.choose == "visits":
+            best = int(np.lexsort((-q, -visits))[0])
+        else:
+            floor = self.params.min_visits or max(1, int(np.ceil(visits.max() / 10)))
+            eligible = visits >= min(floor, visits.max())
+            best = int(np.flatnonzero(eligible)[np.argmax(q[eligible])])
         target = int(targets[best])
         cell = prey if target == prey else int(w.next_hop[prey, target])
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,

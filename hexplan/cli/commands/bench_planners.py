@@ -16,6 +16,7 @@ import random
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -140,18 +141,28 @@ def _pomdp_py_problem(problem, horizon: int, discount: float, exploration: float
             ok = [int(d) for d in cands if dist[c, d] > 0] or [int(d) for d in w.free_cells if dist[c, d] > 0] or [c]
         qualifying.append(ok)
     r_step, r_capture, r_goal = arena.rewards.step, arena.rewards.capture, arena.rewards.goal
-    actions_of = [[pomdp_py.SimpleAction(int(k)) for k in range(6) if nbrs[c][k] >= 0] + [pomdp_py.SimpleAction(6)] for c in range(n)]
+    class Move(pomdp_py.Action):
+        """Move ``k``: towards neighbour k (0..5) or stay (6)."""
+
+        def __init__(self, k):
+            self.k = k
+
+        def __hash__(self):
+            return self.k
+
+        def __eq__(self, other):
+            return isinstance(other, Move) and other.k == self.k
+
+    moves = [Move(k) for k in range(7)]
+    actions_of = [[moves[k] for k in range(6) if nbrs[c][k] >= 0] + [moves[6]] for c in range(n)]
     whole, frac = int(speed), speed - int(speed)
 
     class S(pomdp_py.State):
-        __slots__ = ("prey", "pred", "dest", "outcome", "_h")
-
         def __init__(self, prey, pred, dest, outcome=0):
             self.prey, self.pred, self.dest, self.outcome = prey, pred, dest, outcome
-            self._h = hash((prey, pred, dest, outcome))
 
         def __hash__(self):
-            return self._h
+            return hash((self.prey, self.pred, self.dest, self.outcome))
 
         def __eq__(self, other):
             return isinstance(other, S) and (self.prey, self.pred, self.dest, self.outcome) == (other.prey, other.pred, other.dest, other.outcome)
@@ -171,7 +182,7 @@ def _pomdp_py_problem(problem, horizon: int, discount: float, exploration: float
         def sample(self, state, action):
             if state.outcome:
                 return state
-            k = action.name
+            k = action.k
             nxt = state.prey if k == 6 else nbrs[state.prey][k]
             if nxt == goal:
                 return S(nxt, state.pred, state.dest, 1)
@@ -216,7 +227,7 @@ def _pomdp_py_problem(problem, horizon: int, discount: float, exploration: float
         planner.plan(agent)
         return (time.perf_counter() - t0) * 1000.0
 
-    return plan
+    return SimpleNamespace(plan=plan, State=S, Move=Move, transition=Transition(), observation=Obs(), reward=Reward(), policy=Policy())
 
 
 def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, Any] | None:
@@ -234,8 +245,8 @@ def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, An
     ours = make_planner("pomcp", problem)
     params = ours.params
     discount = float(ours.game.rewards[1])
-    plan = _pomdp_py_problem(problem, params.horizon, discount, params.exploration)
-    if plan is None:
+    model = _pomdp_py_problem(problem, params.horizon, discount, params.exploration)
+    if model is None:
         stderr.print(f"[yellow]skipped:[/yellow] pomdp_py comparison (predator {problem.predator.name!r} has no Python model)")
         return None
     belief = make_filter("particle", problem)
@@ -247,7 +258,7 @@ def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, An
     ours_ms, theirs_ms = [], []
     for _ in range(repeats):
         states = belief.sample(4096, rng)
-        theirs_ms.append(plan(obs.prey, states, sims))
+        theirs_ms.append(model.plan(obs.prey, states, sims))
         ours_ms.append(ours.decide(obs, belief, Budget(branches=sims), rng).elapsed_ms)
     ours_med, theirs_med = float(np.median(ours_ms)), float(np.median(theirs_ms))
     return {"simulations": sims, "horizon": params.horizon, "hexplan_ms": ours_med, "pomdp_py_ms": theirs_med,

@@ -1,0 +1,320 @@
+"""TLPPO and POMCP: sanity of their decisions on small arenas, budgets, anytime answers, seeds, params.
+
+Beliefs are tiny stand-ins defined here (the predator's true state, or uniform over hidden cells), so
+that these tests judge the planners alone.
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from hexplan import Budget, ConfigError, Observation
+from hexplan.arena import load_arena
+from hexplan.assemble import make_component, make_problem
+from hexplan.rng import stream
+from hexplan_plugins.planners import _search
+from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, make_game, play_step, run_anytime, valid_moves
+from hexplan_plugins.planners.pomcp import Pomcp, PomcpParams
+from hexplan_plugins.planners.tlppo import Tlppo, TlppoParams
+
+
+class KnownPredator:
+    """A belief that is certain of the predator's state."""
+
+    def __init__(self, state):
+        self.state = np.asarray(state, dtype=np.int32)
+
+    def sample(self, n, rng):
+        return np.tile(self.state, (n, 1))
+
+
+class HiddenUniform:
+    """A belief uniform over the free cells the prey does not see (the predator heading where it is)."""
+
+    def __init__(self, world, prey):
+        self.cells = np.flatnonzero(world.free & ~world.visible[prey]).astype(np.int32)
+
+    def sample(self, n, rng):
+        c = rng.choice(self.cells, size=n)
+        return np.stack([c, c], axis=1).astype(np.int32)
+
+
+def arena(tmp_path, body: str):
+    path = tmp_path / "arena.yaml"
+    path.write_text(textwrap.dedent(body))
+    return load_arena(path)
+
+
+@pytest.fixture(scope="module")
+def open_problem(tmp_path_factory):
+    """Radius 4, no obstacles, start west, goal east; a chasing predator as fast as the prey."""
+    return make_problem(arena(tmp_path_factory.mktemp("open"), """
+        name: open4
+        layout: {radius: 4}
+        start: [-8, 0]
+        goal: [8, 0]
+        capture: {rule: same-cell}
+        predator: {speed: 1.0, randomness: 0.0}
+        """))
+
+
+@pytest.fixture(scope="module")
+def still_problem(tmp_path_factory):
+    """As ``open_problem`` but the predator hardly moves (0.01 cells a step)."""
+    return make_problem(arena(tmp_path_factory.mktemp("still"), """
+        name: still4
+        layout: {radius: 4}
+        start: [-8, 0]
+        goal: [8, 0]
+        capture: {rule: same-cell}
+        predator: {speed: 0.01, randomness: 0.0}
+        """))
+
+
+@pytest.fixture(scope="module")
+def walled_problem(tmp_path_factory):
+    """Radius 5 with a wall across the middle, open at both ends (sight lines blocked)."""
+    return make_problem(arena(tmp_path_factory.mktemp("walled"), """
+        name: walled5
+        layout: {radius: 5}
+        start: [-10, 0]
+        goal: [10, 0]
+        obstacles: [{line: [[0, -4], [0, 4]]}]
+        predator: {speed: 1.0, randomness: 0.0}
+        """))
+
+
+def planners(problem):
+    return [Tlppo(problem, TlppoParams()), Pomcp(problem, PomcpParams())]
+
+
+def _find(problem, x, y):
+    """The id of the cell at doubled coordinates (x, y)."""
+    return int(problem.world.grid.id_of(x, y))
+
+
+# -- the turn kernels -------------------------------------------------------------------------------
+
+def test_play_step_follows_the_engine_turn_order(open_problem):
+    g = make_game(open_problem)
+    w = g.w
+    code, radius, los = g.capture
+    rng = stream(np.random.default_rng(0))
+    goal = w.goal
+    before_goal = int(w.next_hop[goal, w.start])
+    # reaching the goal wins even with the predator on the way in
+    state = np.array([goal, goal], np.int32)
+    assert play_step(w, g.pstep, g.pmoves, g.pparams, state, before_goal, goal, code, radius, los, rng) == GOAL
+    # stepping onto the predator is a capture before it moves
+    prey = int(w.start)
+    nxt = int(w.next_hop[prey, goal])
+    state = np.array([nxt, nxt], np.int32)
+    assert play_step(w, g.pstep, g.pmoves, g.pparams, state, prey, nxt, code, radius, los, rng) == CAPTURE
+    # a predator two cells ahead, chasing, closes to one and does not catch: the step goes on
+    far = int(w.next_hop[nxt, goal])
+    state = np.array([far, far], np.int32)
+    out = play_step(w, g.pstep, g.pmoves, g.pparams, state, prey, nxt, code, radius, los, rng)
+    assert out == CAPTURE  # it moved onto the prey's new cell: capture after its sub-step
+    state = np.array([int(w.next_hop[far, goal]), nxt], np.int32)
+    out = play_step(w, g.pstep, g.pmoves, g.pparams, state, prey, nxt, code, radius, los, rng)
+    assert out == ONGOING and w.distance[state[0], nxt] == 1
+
+
+# -- sanity -------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("which", ["tlppo", "pomcp"])
+def test_heads_to_the_goal_when_nothing_threatens(still_problem, which):
+    w = still_problem.world
+    # a motionless predator in a corner far from the straight line
+    corner = _find(still_problem, 4, 4)
+    belief = KnownPredator([corner, corner])
+    # POMCP's random rollouts rarely find a goal 8 steps away, so every move looks alike to it after
+    # a few thousand simulations: it is judged with the shortest-path rollout here
+    planner = Tlppo(still_problem, TlppoParams()) if which == "tlppo" else Pomcp(still_problem, PomcpParams(rollout="goal"))
+    rng = np.random.default_rng(1)
+    prey = int(w.start)
+    for step in range(6):
+        d = planner.decide(Observation(step, prey), belief, Budget(branches=2000), rng)
+        assert w.distance[d.cell, w.goal] == w.distance[prey, w.goal] - 1, (step, prey, d)
+        prey = d.cell
+
+
+@pytest.mark.parametrize("which", ["tlppo", "pomcp"])
+def test_does_not_step_towards_a_predator_seen_between_prey_and_goal(open_problem, which):
+    w = open_problem.world
+    centre = _find(open_problem, 0, 0)
+    prey = _find(open_problem, -4, 0)
+    assert w.visible[prey, centre]
+    belief = KnownPredator([centre, prey])
+    planner = dict(zip(["tlppo", "pomcp"], planners(open_problem)))[which]
+    rng = np.random.default_rng(2)
+    d = planner.decide(Observation(0, prey, predator=centre), belief, Budget(branches=3000), rng)
+    assert w.distance[d.cell, centre] >= w.distance[prey, centre], d
+    # and the shortest path would have walked straight at it
+    assert w.distance[int(w.next_hop[prey, w.goal]), centre] < w.distance[prey, centre]
+
+
+@pytest.mark.parametrize("which", ["tlppo", "pomcp"])
+def test_decisions_are_valid_moves_from_anywhere(walled_problem, which):
+    w = walled_problem.world
+    planner = dict(zip(["tlppo", "pomcp"], planners(walled_problem)))[which]
+    rng = np.random.default_rng(3)
+    free = w.free_cells
+    for k in range(25):
+        prey = int(rng.choice(free))
+        belief = HiddenUniform(w, prey) if k % 2 else KnownPredator([int(rng.choice(free)), prey])
+        d = planner.decide(Observation(k, prey), belief, Budget(branches=int(rng.integers(1, 200))), rng)
+        assert d.cell in valid_moves(w, prey), (prey, d)
+
+
+@pytest.mark.parametrize("which", ["tlppo", "pomcp"])
+def test_branch_budget_is_exact(walled_problem, which):
+    w = walled_problem.world
+    planner = dict(zip(["tlppo", "pomcp"], planners(walled_problem)))[which]
+    rng = np.random.default_rng(4)
+    belief = HiddenUniform(w, int(w.start))
+    for n in (1, 7, 100, 2500):
+        assert planner.decide(Observation(0, int(w.start)), belief, Budget(branches=n), rng).branches == n
+        both = planner.decide(Observation(0, int(w.start)), belief, Budget(branches=n, ms=10_000.0), rng)
+        assert both.branches == n
+
+
+@pytest.mark.parametrize("which", ["tlppo", "pomcp"])
+def test_tiny_millisecond_budget_still_answers(walled_problem, which):
+    w = walled_problem.world
+    planner = dict(zip(["tlppo", "pomcp"], planners(walled_problem)))[which]
+    rng = np.random.default_rng(5)
+    prey = int(w.start)
+    d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(ms=0.01), rng)
+    assert d.cell in valid_moves(w, prey)
+    assert d.branches >= 1
+
+
+@pytest.mark.parametrize("which", ["tlppo", "pomcp"])
+def test_reproducible_from_seed(walled_problem, which):
+    w = walled_problem.world
+    prey = int(w.start)
+
+    def decisions(seed):
+        planner = dict(zip(["tlppo", "pomcp"], planners(walled_problem)))[which]
+        rng = np.random.default_rng(seed)
+        belief = HiddenUniform(w, prey)
+        return [(d.cell, d.info) for d in (planner.decide(Observation(i, prey), belief, Budget(branches=300), rng) for i in range(3))]
+
+    assert decisions(11) == decisions(11)
+    assert decisions(11) != decisions(12) or which == "pomcp"  # TLPPO's root values depend on the samples
+
+
+def test_tree_grows_past_its_first_allocation(walled_problem):
+    w = walled_problem.world
+    prey = int(w.start)
+    tlppo, pomcp = planners(walled_problem)
+    rng = np.random.default_rng(6)
+    belief = HiddenUniform(w, prey)
+    d = pomcp.decide(Observation(0, prey), belief, Budget(branches=20_000), rng)
+    assert d.branches == 20_000 and pomcp.tree.capacity > 4096 and d.info["nodes"] > 4096
+    d = tlppo.decide(Observation(0, prey), belief, Budget(branches=5_000), rng)
+    assert d.branches == 5_000 and int(tlppo.tree.counts[0]) <= tlppo.tree.capacity
+
+
+# -- TLPPO specifics ----------------------------------------------------------------------------------
+
+def test_tlppo_root_actions_are_the_cells_options(walled_problem):
+    w = walled_problem.world
+    planner = Tlppo(walled_problem, TlppoParams())
+    rng = np.random.default_rng(7)
+    for prey in (int(w.start), int(w.free_cells[len(w.free_cells) // 3])):
+        d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=400), rng)
+        targets, visits, _ = planner.tree.root_edges()
+        assert sorted(targets.tolist()) == sorted(w.options(prey).tolist())
+        assert visits.sum() == 400
+        option = d.info["option"]
+        assert d.cell == (prey if option == prey else int(w.next_hop[prey, option]))
+
+
+def test_tlppo_options_rule_override(walled_problem):
+    w = walled_problem.world
+    visible = Tlppo(walled_problem, TlppoParams(options="visible"))
+    arena_rule = Tlppo(walled_problem, TlppoParams())
+    assert arena_rule.params.options == "arena"
+    for c in w.free_cells:
+        opts = visible.options(int(c))
+        assert all(w.visible[c, o] or o == c for o in opts)
+        assert np.array_equal(arena_rule.options(int(c)), w.options(int(c)))
+    assert any(not np.array_equal(visible.options(int(c)), w.options(int(c))) for c in w.free_cells)
+
+
+@pytest.mark.parametrize("rollout", ["goal", "options", "none"])
+def test_tlppo_rollouts(walled_problem, rollout):
+    w = walled_problem.world
+    planner = Tlppo(walled_problem, TlppoParams(rollout=rollout, horizon=60))
+    rng = np.random.default_rng(8)
+    prey = int(w.start)
+    d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=200), rng)
+    assert d.cell in valid_moves(w, prey)
+    assert np.isfinite(d.info["value"])
+
+
+def test_params_are_validated(tmp_path):
+    with pytest.raises(ConfigError, match="rollout"):
+        TlppoParams(rollout="bogus")
+    with pytest.raises(ConfigError, match="horizon"):
+        PomcpParams(horizon=0)
+    with pytest.raises(ConfigError, match="exploration"):
+        arena(tmp_path, """
+            name: bad
+            layout: {radius: 3}
+            plugins: {tlppo: {exploraton: 2.0}}
+            """)
+
+
+def test_registered_planners_build(walled_problem):
+    for name, cls in (("tlppo", Tlppo), ("pomcp", Pomcp)):
+        planner = make_component("planner", name, walled_problem.arena, walled_problem)
+        assert isinstance(planner, cls)
+
+
+# -- budgets ------------------------------------------------------------------------------------------
+
+class FakeClock:
+    """A clock that advances ``per_branch`` seconds for every branch the search runs."""
+
+    def __init__(self, per_branch):
+        self.t = 0.0
+        self.per_branch = per_branch
+
+    def __call__(self):
+        return self.t
+
+    def search(self, n):
+        self.t += n * self.per_branch
+        return n
+
+
+def test_run_anytime_stops_near_the_deadline():
+    clock = FakeClock(per_branch=1e-5)  # 10 us a branch: 100 per millisecond
+    done, elapsed = run_anytime(clock.search, Budget(ms=20.0), clock=clock)
+    assert 2000 <= done <= 2000 * 1.3
+    assert elapsed == pytest.approx(done * 1e-2)
+
+
+def test_run_anytime_branch_limit_wins_over_time():
+    clock = FakeClock(per_branch=1e-5)
+    done, _ = run_anytime(clock.search, Budget(branches=150, ms=1000.0), clock=clock)
+    assert done == 150
+    done, _ = run_anytime(clock.search, Budget(branches=100_000, ms=1.0), clock=clock)
+    assert done < 200
+
+
+def test_run_anytime_always_runs_one_branch():
+    clock = FakeClock(per_branch=1.0)
+    done, _ = run_anytime(clock.search, Budget(ms=0.001), clock=clock)
+    assert done == 1
+
+
+def test_fallback_is_the_shortest_path(open_problem):
+    w = open_problem.world
+    assert _search.fallback_move(w, int(w.start)) == int(w.next_hop[w.start, w.goal])
