@@ -1,15 +1,22 @@
-"""The ``occupancy`` belief filter: a probability for every cell, propagated and conditioned with numpy.
+"""The ``occupancy`` belief filter: a probability for every cell, propagated and conditioned on sight.
 
-The belief is over the predator's *cell* only. One predator turn is the move distribution the
-predator plugin's own kernels give from each cell: ``samples`` draws per cell, each from a plausible
-state at that cell (the model's ``place``: pursuing a prey it sees, else a fresh destination), run
-through ``moves`` sub-steps; draws that catch the prey are dropped (the episode went on). These
-move tables depend only on the prey's cell, so they are estimated once per prey cell and kept.
+The belief is over the predator's *cell* only. One predator turn moves each cell's mass by the
+distribution of where a plausible state at that cell (the model's ``place``: pursuing a prey it sees,
+else a fresh destination) ends after its ``moves`` sub-steps; mass that catches the prey is dropped
+(the episode went on). That distribution comes from the predator plugin's own kernels in one of two
+ways:
+
+- **exact** (``exact: true``, the default, for the ``reactive`` plugin's kernels only, recognised by
+  identity): the enumeration of every branch of those kernels (:func:`hexplan_plugins.filters._kernels.reactive_row`),
+  with the rows of cells out of the prey's reach (no pursuit, no capture possible within the turn)
+  cached per world; an update costs well under a millisecond on 331 cells;
+- **sampled** (any other model, or ``exact: false``): ``samples`` draws of the kernels per cell, in a
+  move table per prey cell (kept, ``cache`` of them), each row drawn only when its cell first has mass.
 
 Forgetting the destination makes the filter approximate where the particle filter is exact: a
 wandering predator keeps its heading, while a fresh destination each turn spreads the belief more
 than the truth does. ``mix`` of the mass diffuses to neighbouring cells each turn so that a move the
-sampled tables missed never gets probability zero. Conditioning on sight is exact: seen at X is all
+model does not predict never gets probability zero. Conditioning on sight is exact: seen at X is all
 mass at X; unseen zeroes every cell the prey sees. When nothing is left, the belief restarts uniform
 over the consistent cells (never an error).
 """
@@ -25,20 +32,24 @@ import numpy as np
 from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
-from hexplan_plugins.filters._kernels import kernels_for
+from hexplan_plugins.filters import _kernels
+from hexplan_plugins.filters._kernels import kernels_for, reactive_reach, reactive_rules, reactive_turn
 from hexplan_plugins.filters.particle import consistent_cells
 
 
 @dataclass(frozen=True)
 class OccupancyParams:
-    """``samples``: kernel draws per cell for each prey cell's move table. ``mix``: fraction of the mass
-    diffused to neighbours each turn (support for unsampled moves). ``cache``: prey cells whose move
-    tables are kept. ``spawn_samples``: draws of the spawn kernel for the initial belief."""
+    """``samples``: kernel draws per cell for each prey cell's move table (sampled tables). ``mix``:
+    fraction of the mass diffused to neighbours each turn (support for moves the model does not
+    predict). ``cache``: prey cells whose move tables are kept. ``spawn_samples``: draws of the spawn
+    kernel for the initial belief. ``exact``: the exact turn distribution when the predator model is the
+    ``reactive`` plugin's (false: sampled tables whatever the model)."""
 
     samples: int = 16
     mix: float = 0.02
     cache: int = 512
     spawn_samples: int = 4096
+    exact: bool = True
 
 
 class OccupancyFilter:
@@ -57,13 +68,46 @@ class OccupancyFilter:
         self.prey = int(problem.world.start)
         self.restarts = 0
         self.surprises = 0
-        self._tables: OrderedDict[int, tuple[np.ndarray, np.ndarray, int]] = OrderedDict()
+        # sampled tables, per prey cell: end cells (-1: a capture), rows drawn so far, most sub-steps
+        self._tables: OrderedDict[int, tuple[np.ndarray, np.ndarray, list[int]]] = OrderedDict()
         self._stream = np.ones(2, dtype=np.uint64)
         # one hop of diffusion: each cell's mass shared equally between itself and its free neighbours
         nb = self.w.neighbours
         self._hop_src = np.concatenate([self.cells] + [self.cells[nb[self.cells, k] >= 0] for k in range(6)])
         self._hop_dst = np.concatenate([self.cells] + [nb[self.cells, k][nb[self.cells, k] >= 0] for k in range(6)])
         self._hop_w = 1.0 / (1 + (nb >= 0).sum(axis=1))[self._hop_src]
+        # neighbours with walls pointing at an always-False sentinel, for dilating masks
+        self._nb_or_sentinel = np.where(nb >= 0, nb, self.size)
+        self.rules = reactive_rules(self.model) if params.exact else None
+        self.exact = self.rules is not None
+        if self.exact:
+            self.reach = reactive_reach(self.rules)
+            width = min(self.size, 3 * self.reach * (self.reach + 1) + 1)  # cells within `reach` hops
+            self._row_idx = np.zeros((self.size, width), dtype=np.int32)
+            self._row_p = np.zeros((self.size, width), dtype=np.float64)
+            self._row_n = np.full(self.size, -1, dtype=np.int64)
+            self._scratch = np.zeros(self.size, dtype=np.float64)
+            self._touched = np.zeros(self.size, dtype=np.int32)
+            choices = max(len(self.w.destination_cells), len(self.cells), 1)
+            depth = 2 * (self.reach + 1)  # a destination draw and a move per sub-step
+            self._stack_i = np.zeros((2 + depth * (choices + 7), 4), dtype=np.int64)
+            self._stack_w = np.zeros(len(self._stack_i), dtype=np.float64)
+            self._choice = np.zeros(choices, dtype=np.int32)
+            self._moved = np.zeros(self.size, dtype=np.float64)
+        self.warm_up()
+
+    def warm_up(self) -> None:
+        """Compile (or load) every kernel an episode will call, so that no update pays for it.
+
+        Done at construction; cheap to repeat. The exact rows' cache is filled here too (it depends on
+        the world alone), so that the first updates of the first episode cost what later ones do.
+        """
+        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture)
+        if self.exact:
+            everywhere = np.zeros(self.size)
+            everywhere[self.cells] = 1.0
+            nowhere = np.zeros(self.size, dtype=np.bool_)
+            self._turn_exact(everywhere, -1, nowhere)
 
     # -- the protocol ----------------------------------------------------------------------------
 
@@ -75,7 +119,7 @@ class OccupancyFilter:
         self.prey = int(observation.prey)
         m = self.model
         states = np.zeros((int(self.params.spawn_samples), m.state_size), dtype=np.int32)
-        self.kernels.spawn_many(self.w, m.params, self.prey, self._stream, states)
+        self.kernels.spawn_many(self.w, m.params, int(self.prey), self._stream, states)
         self.belief = np.bincount(states[:, 0], minlength=self.size).astype(np.float64)
         self.belief /= self.belief.sum()
         self._condition(observation)
@@ -84,9 +128,11 @@ class OccupancyFilter:
         self.prey = int(observation.prey)
         if observation.done:
             return
-        ends, weights, most = self._table(self.prey)
-        b = self.belief[self.cells]
-        moved = np.bincount(ends, weights=np.repeat(b, ends.size // len(self.cells)) * weights, minlength=self.size)
+        if self.exact:
+            moved = self._turn_exact(self.belief, self.prey, self._affected(self.prey)).copy()
+            most = self.reach
+        else:
+            moved, most = self._turn_sampled(self.prey)
         if self.params.mix > 0:
             spread = self.belief
             for _ in range(max(most, 1)):
@@ -97,9 +143,9 @@ class OccupancyFilter:
         self._condition(observation)
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        cells = rng.choice(self.size, size=n, p=self.belief).astype(np.int32)
-        states = np.zeros((n, self.model.state_size), dtype=np.int32)
-        self.kernels.place_many(self.w, self.model.params, cells, self.prey, stream(rng), states)
+        cells = rng.choice(self.size, size=int(n), p=self.belief).astype(np.int32)
+        states = np.zeros((int(n), self.model.state_size), dtype=np.int32)
+        self.kernels.place_many(self.w, self.model.params, cells, int(self.prey), stream(rng), states)
         return states
 
     def probabilities(self) -> np.ndarray:
@@ -114,20 +160,56 @@ class OccupancyFilter:
 
     # -- internals -------------------------------------------------------------------------------
 
-    def _table(self, prey: int) -> tuple[np.ndarray, np.ndarray, int]:
-        """For prey cell ``prey``: flat end cells, their weights (1/samples, 0 for captures) and max sub-steps."""
+    def _turn_exact(self, belief: np.ndarray, prey: int, affected: np.ndarray) -> np.ndarray:
+        """The exact reactive turn of ``belief`` (into a reused buffer: copy it to keep it)."""
+        code, radius, los = self.capture
+        reactive_turn(self.w, self.rules, np.ascontiguousarray(belief, dtype=np.float64), int(prey), affected,
+                      code, radius, los, self._row_idx, self._row_p, self._row_n, self._scratch, self._touched,
+                      self._stack_i, self._stack_w, self._choice, self._moved)
+        return self._moved
+
+    def _affected(self, prey: int) -> np.ndarray:
+        """Cells whose turn the prey at ``prey`` can change: the predator may see it before a sub-step
+        (within ``reach - 1`` hops of a cell seeing the prey) or catch it (within ``reach`` hops of the
+        capture zone); each sub-step moves one hop at most."""
+        def dilate(mask: np.ndarray, hops: int) -> np.ndarray:
+            for _ in range(hops):
+                mask = mask | np.append(mask, False)[self._nb_or_sentinel].any(axis=1)
+            return mask
+
+        caught = capture_mask(self.w, prey, *self.capture)
+        if self.reach == 0:
+            return caught
+        return dilate(self.w.visible[:, prey].copy(), self.reach - 1) | dilate(caught, self.reach)
+
+    def _turn_sampled(self, prey: int) -> tuple[np.ndarray, int]:
+        """The sampled turn of the belief and the most sub-steps drawn; rows are drawn as cells get mass."""
+        ends, drawn, most = self._table(prey)
+        b = self.belief[self.cells]
+        rows = np.flatnonzero(b > 0)
+        todo = rows[~drawn[rows]]
+        if todo.size:
+            m = self.model
+            code, radius, los = self.capture
+            fresh = np.zeros((todo.size, ends.shape[1]), dtype=np.int32)
+            k = self.kernels.turn_outcomes(self.w, m.params, self.cells[todo], int(prey), int(m.state_size),
+                                           code, radius, los, self._stream, fresh)
+            ends[todo] = fresh
+            drawn[todo] = True
+            most[0] = max(most[0], int(k))
+        e = ends[rows]
+        ok = e >= 0
+        weights = np.broadcast_to((b[rows] / ends.shape[1])[:, None], e.shape)
+        return np.bincount(e[ok], weights=weights[ok], minlength=self.size), most[0]
+
+    def _table(self, prey: int) -> tuple[np.ndarray, np.ndarray, list[int]]:
+        """Prey cell ``prey``'s move table: end cells per free cell and draw, rows drawn, most sub-steps."""
         hit = self._tables.get(prey)
         if hit is not None:
             self._tables.move_to_end(prey)
             return hit
-        m = self.model
-        code, radius, los = self.capture
-        samples = int(self.params.samples)
-        ends = np.zeros((len(self.cells), samples), dtype=np.int32)
-        most = self.kernels.turn_outcomes(self.w, m.params, self.cells, prey, m.state_size, code, radius, los, self._stream, ends)
-        flat = ends.ravel()
-        weights = np.where(flat >= 0, 1.0 / samples, 0.0)
-        entry = (np.where(flat >= 0, flat, 0), weights, int(most))
+        entry = (np.full((len(self.cells), int(self.params.samples)), -1, dtype=np.int32),
+                 np.zeros(len(self.cells), dtype=bool), [0])
         self._tables[prey] = entry
         while len(self._tables) > max(1, int(self.params.cache)):
             self._tables.popitem(last=False)
@@ -153,7 +235,7 @@ class OccupancyFilter:
 
 
 def build(problem: Problem, params: OccupancyParams) -> OccupancyFilter:
-    """A probability over cells, moved by the predator's kernels' per-cell move distribution."""
+    """A probability over cells, moved by the predator's per-cell move distribution (exact for ``reactive``)."""
     issues = []
     where = problem.arena.source or "<arena>"
     for key, ok, want in (
@@ -161,6 +243,7 @@ def build(problem: Problem, params: OccupancyParams) -> OccupancyFilter:
         ("mix", isinstance(params.mix, (int, float)) and 0.0 <= params.mix <= 1.0, "within [0, 1]"),
         ("cache", isinstance(params.cache, int) and params.cache >= 1, "an integer >= 1"),
         ("spawn_samples", isinstance(params.spawn_samples, int) and params.spawn_samples >= 1, "an integer >= 1"),
+        ("exact", isinstance(params.exact, bool), "true or false"),
     ):
         if not ok:
             issues.append(Issue(where, 0, 0, f"plugins.occupancy.{key}", f"must be {want}, got {getattr(params, key)!r}"))

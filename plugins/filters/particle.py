@@ -14,6 +14,9 @@ the predator did something improbable) the filter refills from every cell consis
 observation, with a plausible internal state from the model's ``place`` kernel: depletion is recorded
 in :meth:`ParticleFilter.summary`, never an error. A stale observation (lost tracking, real-time
 transports) only rules out captures.
+
+The batch loops are compiled for the model at construction (:meth:`ParticleFilter.warm_up`), the
+refill path's included, so that no update of an episode waits for numba.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import numpy as np
 from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
+from hexplan_plugins.filters import _kernels
 from hexplan_plugins.filters._kernels import kernels_for
 
 
@@ -73,6 +77,11 @@ class ParticleFilter:
         self.kept = self.n
         self.refills = 0
         self.depleted = False
+        self.warm_up()
+
+    def warm_up(self) -> None:
+        """Compile (or load) every kernel an update can call, refills included; cheap to repeat."""
+        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture)
 
     # -- the protocol ----------------------------------------------------------------------------
 
@@ -81,7 +90,7 @@ class ParticleFilter:
         self.refills = 0
         self.prey = int(observation.prey)
         m = self.model
-        self.kernels.spawn_many(self.w, m.params, self.prey, self._stream, self.states)
+        self.kernels.spawn_many(self.w, m.params, int(self.prey), self._stream, self.states)
         self._condition(observation, rng, advance=False)
 
     def update(self, observation: Observation, rng: np.random.Generator) -> None:
@@ -110,8 +119,9 @@ class ParticleFilter:
         code, radius, los = self.capture
         condition = not observation.stale
         seen = int(observation.predator)
-        self.kept = self.kernels.propagate(self.w, m.params, self.states, self.prey, seen, advance,
-                                           condition, code, radius, los, self._stream, self._alive)
+        # plain Python scalars: the types the loops were compiled for at construction
+        self.kept = int(self.kernels.propagate(self.w, m.params, self.states, int(self.prey), seen, bool(advance),
+                                               bool(condition), code, radius, los, self._stream, self._alive))
         self.depleted = self.kept == 0
         if self.depleted:
             self.refills += 1
@@ -128,7 +138,7 @@ class ParticleFilter:
         cells = consistent_cells(self.w, self.prey, seen, condition, self.capture)
         chosen = cells[rng.integers(0, len(cells), size=n)].astype(np.int32)
         out = np.zeros((n, self.model.state_size), dtype=np.int32)
-        self.kernels.place_many(self.w, self.model.params, chosen, self.prey, self._stream, out)
+        self.kernels.place_many(self.w, self.model.params, chosen, int(self.prey), self._stream, out)
         return out
 
 

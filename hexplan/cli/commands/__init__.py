@@ -11,3 +11,4 @@ from hexplan.cli.commands import bench_world  # noqa: F401
 from hexplan.cli.commands import bench_planners  # noqa: F401
 from hexplan.cli.commands import lppo  # noqa: F401
 from hexplan.cli.commands import bench_transport  # noqa: F401
+from hexplan.cli.commands import bench_filters  # noqa: F401

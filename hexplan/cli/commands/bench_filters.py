@@ -1,0 +1,167 @@
+"""``hexplan bench filters``: belief-filter update and sample times over simulated episodes.
+
+For each world (the lab's 21_05, imported from a cellworld_data checkout, and the project's cluttered
+arena) and each filter, the filter is built through its plugin factory (its kernels are compiled
+there, timed as ``build``), then episodes of the lockstep simulator are played with the prey on the
+shortest path to the goal; every ``update`` and a ``sample(n)`` per decision are timed. Nothing is
+discarded as warm-up: a filter that compiles inside an episode shows it in ``max``.
+
+Times are wall-clock and, beside them, the thread's CPU time: on a shared machine the wall time of a
+sub-millisecond call includes whatever preempted it, the CPU time much less so. Never asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import typer
+
+from hexplan.cli.app import bench_app, stderr
+from hexplan.errors import HexplanError
+
+_REPO = Path(__file__).resolve().parents[3]
+DEFAULT_FILTERS = ("particle", "occupancy")
+
+
+def reference_dir() -> Path:
+    """Where the lab's cellworld_data checkout is expected (beside the repository, in ``shared``)."""
+    return (_REPO / ".." / "shared" / "reference" / "cellworld_data").resolve()
+
+
+def lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]]):
+    """The lab's world ``world`` imported with the lab's settings, or None when the data is absent."""
+    from hexplan.arena import load_arena
+
+    occlusions = folder / "cell_group" / f"hexagonal.{world}.occlusions"
+    if not occlusions.exists():
+        return None
+    try:
+        from hexplan_plugins.interop.cellworld import import_world
+
+        text = import_world(folder, world)
+    except Exception as exc:  # the interop plugin may be absent or broken: the occlusions with lab rules
+        stderr.print(f"[yellow]note:[/yellow] cellworld import unavailable ({type(exc).__name__}: {exc}); using the occlusions with lab settings")
+        text = (f"name: cellworld-{world}\nrules: cellworld-2022\nstart: 0\ngoal: 330\n"
+                f"obstacles: {list(json.loads(occlusions.read_text()))}\nvisibility: {{tiles: lab}}\n"
+                "predator: {candidates: open, spawn: {rule: cellworld, min_distance: 0.5}}\n")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"cellworld-{world}.yaml"
+        path.write_text(text)
+        return load_arena(path, overrides)
+
+
+def bench_worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
+    """``(label, arena)`` pairs: ``arenas`` if given, else 21_05 (when its data is present) and cluttered."""
+    from hexplan.arena import load_arena
+
+    if arenas:
+        for p in arenas:
+            if not p.is_file():
+                raise HexplanError(f"{p}: no such arena file")
+        return [(str(p), load_arena(p, overrides)) for p in arenas]
+    out = []
+    lab = lab_arena(reference_dir(), "21_05", overrides)
+    if lab is None:
+        stderr.print(f"[yellow]skipped:[/yellow] the lab's 21_05 world (no reference data at {reference_dir()})")
+    else:
+        out.append(("21_05", lab))
+    cluttered = _REPO / "arenas" / "cluttered.yaml"
+    if cluttered.exists():
+        out.append(("cluttered", load_arena(cluttered, overrides)))
+    else:
+        stderr.print("[yellow]skipped:[/yellow] arenas/cluttered.yaml (not in this checkout)")
+    return out
+
+
+def _stats(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"p50": None, "p99": None, "max": None}
+    a = np.asarray(values)
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+def time_filter(arena, name: str, episodes: int, seed: int, sample_n: int) -> dict[str, Any]:
+    """Build filter ``name`` for ``arena`` and time it over ``episodes`` shortest-path episodes.
+
+    Returns build seconds, update and sample times in ms (``update``/``update_cpu``/``sample``, each
+    ``p50``/``p99``/``max``), how many updates, sightings, and the filter's last depletion counters.
+    """
+    from hexplan.assemble import make_component, make_problem
+    from hexplan.simulation import LockstepWorld
+
+    problem = make_problem(arena)
+    t0 = time.perf_counter()
+    belief = make_component("filter", name, arena, problem)
+    build_s = time.perf_counter() - t0
+    world = LockstepWorld(problem)
+    hop, goal = problem.world.next_hop, int(problem.world.goal)
+    rng = np.random.default_rng(seed)
+    wall: list[float] = []
+    cpu: list[float] = []
+    sample: list[float] = []
+    seen = refills = 0
+    for _ in range(episodes):
+        obs = world.reset(rng)
+        belief.reset(obs, rng)
+        while not obs.done:
+            t = time.perf_counter()
+            belief.sample(sample_n, rng)
+            sample.append((time.perf_counter() - t) * 1000.0)
+            obs = world.step(int(hop[obs.prey, goal]))
+            if obs.done:
+                break
+            c, t = time.thread_time(), time.perf_counter()
+            belief.update(obs, rng)
+            wall.append((time.perf_counter() - t) * 1000.0)
+            cpu.append((time.thread_time() - c) * 1000.0)
+            seen += obs.predator >= 0
+        s = belief.summary()
+        refills += int(s.get("refills", s.get("restarts", 0)))
+    return {"filter": name, "cells": problem.world.size, "build_s": build_s, "episodes": episodes, "updates": len(wall),
+            "seen": int(seen), "refills": refills, "update": _stats(wall), "update_cpu": _stats(cpu), "sample": _stats(sample),
+            "sample_n": sample_n, "exact": getattr(belief, "exact", None)}
+
+
+@bench_app.command("filters")
+def bench_filters(
+    arena: list[Path] = typer.Option([], "--arena", help="Arena file(s) to bench instead of the lab's 21_05 world and arenas/cluttered.yaml."),
+    filters: list[str] = typer.Option(list(DEFAULT_FILTERS), "--filter", "-f", help="Filter(s) to time (repeatable)."),
+    episodes: int = typer.Option(40, "--episodes", "-n", min=1, help="Episodes per world and filter."),
+    sample_n: int = typer.Option(1000, "--sample", min=1, help="States drawn by each timed sample() (TLPPO at 1,000 branches draws about this many)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the episodes (the same for every filter)."),
+    set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable), e.g. plugins.occupancy.exact=false."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
+) -> None:
+    """Time belief-filter updates (p50/p99/max, wall and CPU) and samples over shortest-path episodes."""
+    from hexplan.arena import parse_overrides
+    from hexplan.plugins import registry
+
+    for name in filters:
+        registry().get("filter", name)  # an unknown name is a user error listing the available ones
+    rows = []
+    for label, a in bench_worlds(list(arena), parse_overrides(set_)):
+        for name in filters:
+            stderr.print(f"timing {name} on {label} ...")
+            rows.append({"world": label, **time_filter(a, name, episodes, seed, sample_n)})
+    targets = {"particle": {"update_p99_ms": 2.0, "update_max_ms": 10.0}, "occupancy": {"update_p50_ms": 2.0}}
+    if as_json:
+        typer.echo(json.dumps({"rows": rows, "targets": targets}, indent=2))
+        return
+    def three(st: dict[str, float | None]) -> str:
+        return "/".join("-" if st[k] is None else f"{st[k]:.2f}" for k in ("p50", "p99", "max"))
+
+    typer.echo("belief filters, ms as p50/p99/max: wall, and the thread's CPU time (the machine is shared: wall times are noisy)")
+    head = ("world", "filter", "build s", "updates", "update wall", "update cpu", f"sample({sample_n}) wall", "refills")
+    lines = [head] + [(r["world"], r["filter"] + (" exact" if r["exact"] else " sampled" if r["exact"] is False else ""),
+                       f"{r['build_s']:.2f}", str(r["updates"]), three(r["update"]), three(r["update_cpu"]), three(r["sample"]),
+                       str(r["refills"])) for r in rows]
+    widths = [max(len(line[i]) for line in lines) for i in range(len(head))]
+    for line in lines:
+        typer.echo("  ".join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip())
+    typer.echo("targets: particle update p99 <= 2 ms and max <= 10 ms; occupancy update p50 <= 2 ms (331 cells). "
+               "'build' includes compiling the filter's kernels (once per process and predator model).")
