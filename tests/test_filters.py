@@ -15,6 +15,16 @@ from hexplan.simulation import LockstepWorld
 
 OBSTACLES = [20, 21, 30, 31, 32, 45, 46, 58, 59, 60, 70]
 FILTERS = ["particle", "occupancy"]
+# the occupancy filter's generic path (sampled move tables), which models other than reactive get
+SAMPLED = "occupancy-sampled"
+
+
+def build_filter(problem, name):
+    if name == SAMPLED:
+        from hexplan_plugins.filters.occupancy import OccupancyFilter, OccupancyParams
+
+        return OccupancyFilter(problem, OccupancyParams(exact=False))
+    return make_component("filter", name, problem.arena, problem)
 
 
 def problem_for(tmp_path, *sets):
@@ -49,7 +59,7 @@ def play(problem, names, episodes, seed, policy="random"):
     """Episodes with a random-ish prey; yields (obs, {name: belief}) after every update."""
     world = LockstepWorld(problem)
     rng = np.random.default_rng(seed)
-    beliefs = {n: make_component("filter", n, problem.arena, problem) for n in names}
+    beliefs = {n: build_filter(problem, n) for n in names}
     for _ in range(episodes):
         obs = world.reset(rng)
         for b in beliefs.values():
@@ -73,7 +83,7 @@ def play(problem, names, episodes, seed, policy="random"):
 def test_no_mass_where_the_prey_would_have_seen_the_predator(tmp_path, rules):
     problem = problem_for(tmp_path, *rules)
     steps = 0
-    for obs, beliefs in play(problem, FILTERS, 8, 1):
+    for obs, beliefs in play(problem, [*FILTERS, SAMPLED], 8, 1):
         for b in beliefs.values():
             check_consistent(problem, b, obs)
         steps += 1
@@ -84,11 +94,12 @@ def test_beliefs_follow_the_truth_in_simulated_episodes(tmp_path):
     problem = problem_for(tmp_path)
     w = problem.world.arrays()
     cap = capture_args(problem.capture)
-    support = {n: 0 for n in FILTERS}
-    mass = {n: 0.0 for n in FILTERS}
+    names = [*FILTERS, SAMPLED]
+    support = {n: 0 for n in names}
+    mass = {n: 0.0 for n in names}
     baseline = 0.0
     hidden_steps = 0
-    for obs, beliefs in play(problem, FILTERS, 25, 2, policy="goal"):
+    for obs, beliefs in play(problem, names, 25, 2, policy="goal"):
         if obs.predator >= 0:
             continue
         hidden_steps += 1
@@ -100,7 +111,7 @@ def test_beliefs_follow_the_truth_in_simulated_episodes(tmp_path):
             support[n] += p[obs.truth] > 0
             mass[n] += p[obs.truth]
     assert hidden_steps > 100
-    for n in FILTERS:
+    for n in names:
         assert support[n] / hidden_steps >= 0.9, (n, support[n], hidden_steps)
         # the filters know where the predator can have got to: far better than uniform over hidden cells
         assert mass[n] > 2.0 * baseline, (n, mass[n], baseline)
@@ -128,10 +139,10 @@ def test_particles_track_the_destination(tmp_path):
     assert total > 20 and right / total > 0.5
 
 
-@pytest.mark.parametrize("name", FILTERS)
+@pytest.mark.parametrize("name", [*FILTERS, SAMPLED])
 def test_depletion_recovers_from_an_impossible_sighting(tmp_path, name):
     problem = problem_for(tmp_path)
-    b = make_component("filter", name, problem.arena, problem)
+    b = build_filter(problem, name)
     rng = np.random.default_rng(3)
     start = problem.world.start
     b.reset(Observation(step=0, prey=start), rng)
@@ -153,12 +164,12 @@ def test_depletion_recovers_from_an_impossible_sighting(tmp_path, name):
     check_consistent(problem, b, Observation(step=2, prey=prey, predator=-1))
 
 
-@pytest.mark.parametrize("name", FILTERS)
+@pytest.mark.parametrize("name", [*FILTERS, SAMPLED])
 def test_depletion_recovers_when_every_state_is_ruled_out_unseen(tmp_path, name):
     problem = problem_for(tmp_path)
     w = problem.world.arrays()
     cap = capture_args(problem.capture)
-    b = make_component("filter", name, problem.arena, problem)
+    b = build_filter(problem, name)
     rng = np.random.default_rng(4)
     b.reset(Observation(step=0, prey=problem.world.start), rng)
     # a belief sure of cell c, and a prey cell that sees c and every cell c can move to: all ruled out
@@ -178,11 +189,11 @@ def test_depletion_recovers_when_every_state_is_ruled_out_unseen(tmp_path, name)
     assert (b.probabilities() > 0).sum() > 10  # spread over the cells the prey cannot see
 
 
-@pytest.mark.parametrize("name", FILTERS)
+@pytest.mark.parametrize("name", [*FILTERS, SAMPLED])
 def test_stale_observations_only_rule_out_captures(tmp_path, name):
     problem = problem_for(tmp_path)
     w = problem.world.arrays()
-    b = make_component("filter", name, problem.arena, problem)
+    b = build_filter(problem, name)
     rng = np.random.default_rng(6)
     b.reset(Observation(step=0, prey=problem.world.start), rng)
     prey = problem.world.start
@@ -193,7 +204,7 @@ def test_stale_observations_only_rule_out_captures(tmp_path, name):
     assert p.sum() == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("name", FILTERS)
+@pytest.mark.parametrize("name", [*FILTERS, SAMPLED])
 def test_same_seed_same_belief(tmp_path, name):
     problem = problem_for(tmp_path, "predator.randomness=0.3")
 
@@ -210,7 +221,7 @@ def test_particle_samples_carry_plausible_destinations(tmp_path):
     problem = problem_for(tmp_path)
     w = problem.world.arrays()
     for name in FILTERS:
-        b = make_component("filter", name, problem.arena, problem)
+        b = build_filter(problem, name)
         b.reset(Observation(step=0, prey=problem.world.start), np.random.default_rng(1))
         states = b.sample(500, np.random.default_rng(2))
         assert np.all(problem.world.free[states[:, 1]])
