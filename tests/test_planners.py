@@ -259,10 +259,22 @@ def test_tlppo_rollouts(walled_problem, rollout):
 
 
 def test_params_are_validated(tmp_path):
-    with pytest.raises(ConfigError, match="rollout"):
+    with pytest.raises(ValueError, match="rollout"):
         TlppoParams(rollout="bogus")
-    with pytest.raises(ConfigError, match="horizon"):
+    with pytest.raises(ValueError, match="horizon"):
         PomcpParams(horizon=0)
+    with pytest.raises(ConfigError, match=r"arena.yaml:\d+:\d+: plugins.pomcp.rollout: .*(random|goal)"):
+        arena(tmp_path, """
+            name: bad
+            layout: {radius: 3}
+            plugins: {pomcp: {rollout: randm}}
+            """)
+    with pytest.raises(ConfigError, match="plugins.tlppo.*horizon must be > 0"):
+        arena(tmp_path, """
+            name: bad
+            layout: {radius: 3}
+            plugins: {tlppo: {horizon: -3}}
+            """)
     with pytest.raises(ConfigError, match="exploration"):
         arena(tmp_path, """
             name: bad

@@ -20,7 +20,6 @@ from numba import types
 from numba.extending import intrinsic, overload
 
 from hexplan import Budget, Observation, Problem
-from hexplan.errors import ConfigError, Issue
 from hexplan.rules import captured
 
 #: Why the kernels that take the predator's kernels as arguments are not cached on disk: numba keys
@@ -168,14 +167,19 @@ def fallback_move(world, cell: int) -> int:
     return nxt if nxt >= 0 else int(cell)
 
 
-def check_positive(value: float, path: str, strict: bool = True) -> None:
+def check_positive(value: float, name: str, strict: bool = True) -> None:
+    """A ``ValueError`` naming ``name`` unless ``value`` is finite and > 0 (>= 0 if not ``strict``).
+
+    Raised from a parameter dataclass's ``__post_init__``, it becomes a located ``ConfigError`` issue
+    when the parameters come from an arena file (see :func:`hexplan.arena.params.build_params`).
+    """
     if not (value > 0 if strict else value >= 0) or not math.isfinite(value):
-        raise ConfigError([Issue("<params>", 0, 0, path, f"must be {'> 0' if strict else '>= 0'}, got {value!r}")])
+        raise ValueError(f"{name} must be {'> 0' if strict else '>= 0'}, got {value!r}")
 
 
-def check_choice(value: str, choices: tuple[str, ...], path: str) -> None:
-    if value not in choices:
-        raise ConfigError([Issue("<params>", 0, 0, path, f"must be one of {', '.join(choices)}, got {value!r}")])
+def check_discount(value: float | None) -> None:
+    if value is not None and not 0.0 < value <= 1.0:
+        raise ValueError(f"discount must be in (0, 1], got {value!r}")
 
 
 def horizon_for(observation: Observation, horizon: int, max_steps: int) -> int:

@@ -18,6 +18,7 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numba
 import numpy as np
@@ -30,7 +31,7 @@ from ._search import (
     STAY,
     borrowed,
     borrowed_world,
-    check_choice,
+    check_discount,
     check_positive,
     fallback_move,
     goal_rollout,
@@ -41,7 +42,8 @@ from ._search import (
     step_reward,
 )
 
-ROLLOUTS = ("random", "goal")
+Rollout = Literal["random", "goal"]
+ROLLOUTS = get_args(Rollout)
 ACTIONS = 7
 
 
@@ -56,15 +58,15 @@ class PomcpParams:
 
     exploration: float = 5.0
     horizon: int = 50
-    rollout: str = "random"
+    rollout: Rollout = "random"
     discount: float | None = None
 
     def __post_init__(self) -> None:
-        check_positive(self.exploration, "plugins.pomcp.exploration", strict=False)
-        check_positive(self.horizon, "plugins.pomcp.horizon")
-        check_choice(self.rollout, ROLLOUTS, "plugins.pomcp.rollout")
-        if self.discount is not None and not 0.0 < self.discount <= 1.0:
-            check_positive(-1.0, "plugins.pomcp.discount (in (0, 1])")
+        check_positive(self.exploration, "exploration", strict=False)
+        check_positive(self.horizon, "horizon")
+        if self.rollout not in ROLLOUTS:
+            raise ValueError(f"rollout must be one of {', '.join(ROLLOUTS)}, got {self.rollout!r}")
+        check_discount(self.discount)
 
 
 @numba.njit(cache=True, inline="always")

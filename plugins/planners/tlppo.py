@@ -22,6 +22,7 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numba
 import numpy as np
@@ -34,7 +35,7 @@ from ._search import (
     ONGOING,
     borrowed,
     borrowed_world,
-    check_choice,
+    check_discount,
     check_positive,
     fallback_move,
     goal_rollout,
@@ -45,9 +46,8 @@ from ._search import (
     step_reward,
 )
 
-ROLLOUTS = ("goal", "options", "none")
-CHOICES = ("value", "visits")
-OPTION_RULES = ("arena", "unblocked", "visible")
+Rollout = Literal["goal", "options", "none"]
+ROLLOUTS = get_args(Rollout)
 
 
 @dataclass(frozen=True)
@@ -69,9 +69,9 @@ class TlppoParams:
 
     exploration: float = 1.0
     horizon: int = 150
-    rollout: str = "goal"
-    options: str = "arena"
-    choose: str = "value"
+    rollout: Rollout = "goal"
+    options: Literal["arena", "unblocked", "visible"] = "arena"
+    choose: Literal["value", "visits"] = "value"
     min_visits: int | None = None
     step_reward: float | None = None
     discount: float | None = None
@@ -79,15 +79,17 @@ class TlppoParams:
     goal_reward: float | None = None
 
     def __post_init__(self) -> None:
-        check_positive(self.exploration, "plugins.tlppo.exploration", strict=False)
-        check_positive(self.horizon, "plugins.tlppo.horizon")
-        check_choice(self.rollout, ROLLOUTS, "plugins.tlppo.rollout")
-        check_choice(self.options, OPTION_RULES, "plugins.tlppo.options")
-        check_choice(self.choose, CHOICES, "plugins.tlppo.choose")
+        check_positive(self.exploration, "exploration", strict=False)
+        check_positive(self.horizon, "horizon")
+        if self.rollout not in ROLLOUTS:
+            raise ValueError(f"rollout must be one of {', '.join(ROLLOUTS)}, got {self.rollout!r}")
+        if self.options not in ("arena", "unblocked", "visible"):
+            raise ValueError(f"options must be arena, unblocked or visible, got {self.options!r}")
+        if self.choose not in ("value", "visits"):
+            raise ValueError(f"choose must be value or visits, got {self.choose!r}")
         if self.min_visits is not None:
-            check_positive(self.min_visits, "plugins.tlppo.min_visits")
-        if self.discount is not None and not 0.0 < self.discount <= 1.0:
-            check_positive(-1.0, "plugins.tlppo.discount (in (0, 1])")
+            check_positive(self.min_visits, "min_visits")
+        check_discount(self.discount)
 
 
 @numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
