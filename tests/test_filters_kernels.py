@@ -234,7 +234,8 @@ def test_bench_filters_prints_json_for_an_arena(tmp_path, capsys):
     assert set(rows) == {"particle", "occupancy"}
     for r in rows.values():
         assert r["updates"] > 0 and r["cells"] == 91 and r["sample_n"] == 50
-        for key in ("update", "update_cpu", "sample"):
+        assert 0 <= r["preempted"] <= r["updates"]
+        for key in ("update", "update_cpu", "sample", "sample_cpu"):
             assert r[key]["p50"] <= r[key]["p99"] <= r[key]["max"]
     assert rows["occupancy"]["exact"] is True
 

@@ -88,8 +88,9 @@ def _stats(values: list[float]) -> dict[str, float | None]:
 def time_filter(arena, name: str, episodes: int, seed: int, sample_n: int) -> dict[str, Any]:
     """Build filter ``name`` for ``arena`` and time it over ``episodes`` shortest-path episodes.
 
-    Returns build seconds, update and sample times in ms (``update``/``update_cpu``/``sample``, each
-    ``p50``/``p99``/``max``), how many updates, sightings, and the filter's last depletion counters.
+    Returns build seconds, update and sample times in ms (``update``/``update_cpu``/``sample``/
+    ``sample_cpu``, each ``p50``/``p99``/``max``), how many updates, how many of them waited over 1 ms
+    for the CPU (``preempted``), sightings, and the filters' refills (particle) or restarts (occupancy).
     """
     from hexplan.assemble import make_component, make_problem
     from hexplan.simulation import LockstepWorld
@@ -104,14 +105,16 @@ def time_filter(arena, name: str, episodes: int, seed: int, sample_n: int) -> di
     wall: list[float] = []
     cpu: list[float] = []
     sample: list[float] = []
+    sample_cpu: list[float] = []
     seen = refills = 0
     for _ in range(episodes):
         obs = world.reset(rng)
         belief.reset(obs, rng)
         while not obs.done:
-            t = time.perf_counter()
+            c, t = time.thread_time(), time.perf_counter()
             belief.sample(sample_n, rng)
             sample.append((time.perf_counter() - t) * 1000.0)
+            sample_cpu.append((time.thread_time() - c) * 1000.0)
             obs = world.step(int(hop[obs.prey, goal]))
             if obs.done:
                 break
@@ -123,7 +126,10 @@ def time_filter(arena, name: str, episodes: int, seed: int, sample_n: int) -> di
         s = belief.summary()
         refills += int(s.get("refills", s.get("restarts", 0)))
     return {"filter": name, "cells": problem.world.size, "build_s": build_s, "episodes": episodes, "updates": len(wall),
-            "seen": int(seen), "refills": refills, "update": _stats(wall), "update_cpu": _stats(cpu), "sample": _stats(sample),
+            "seen": int(seen), "refills": refills, "update": _stats(wall), "update_cpu": _stats(cpu),
+            # updates whose wall time exceeds their CPU time by over 1 ms: the thread waited (preempted)
+            "preempted": int(sum(wt - ct > 1.0 for wt, ct in zip(wall, cpu))),
+            "sample": _stats(sample), "sample_cpu": _stats(sample_cpu),
             "sample_n": sample_n, "exact": getattr(belief, "exact", None)}
 
 
@@ -156,12 +162,14 @@ def bench_filters(
         return "/".join("-" if st[k] is None else f"{st[k]:.2f}" for k in ("p50", "p99", "max"))
 
     typer.echo("belief filters, ms as p50/p99/max: wall, and the thread's CPU time (the machine is shared: wall times are noisy)")
-    head = ("world", "filter", "build s", "updates", "update wall", "update cpu", f"sample({sample_n}) wall", "refills")
+    head = ("world", "filter", "build s", "updates", "update wall", "update cpu", "preempted", f"sample({sample_n}) wall",
+            "sample cpu", "refills")
     lines = [head] + [(r["world"], r["filter"] + (" exact" if r["exact"] else " sampled" if r["exact"] is False else ""),
-                       f"{r['build_s']:.2f}", str(r["updates"]), three(r["update"]), three(r["update_cpu"]), three(r["sample"]),
-                       str(r["refills"])) for r in rows]
+                       f"{r['build_s']:.2f}", str(r["updates"]), three(r["update"]), three(r["update_cpu"]), str(r["preempted"]),
+                       three(r["sample"]), three(r["sample_cpu"]), str(r["refills"])) for r in rows]
     widths = [max(len(line[i]) for line in lines) for i in range(len(head))]
     for line in lines:
         typer.echo("  ".join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip())
     typer.echo("targets: particle update p99 <= 2 ms and max <= 10 ms; occupancy update p50 <= 2 ms (331 cells). "
-               "'build' includes compiling the filter's kernels (once per process and predator model).")
+               "'build' includes compiling the filter's kernels (once per process and predator model); 'preempted': "
+               "updates whose wall time exceeds their CPU time by over 1 ms (the machine was busy elsewhere).")
