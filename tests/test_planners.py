@@ -205,7 +205,7 @@ def test_reproducible_from_seed(walled_problem, which):
         return [(d.cell, d.info) for d in (planner.decide(Observation(i, prey), belief, Budget(branches=300), rng) for i in range(3))]
 
     assert decisions(11) == decisions(11)
-    assert decisions(11) != decisions(12) or which == "pomcp"  # TLPPO's root values depend on the samples
+    assert decisions(11) != decisions(12)  # the root values depend on the samples
 
 
 def test_tree_grows_past_its_first_allocation(walled_problem):
