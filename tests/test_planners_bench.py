@@ -87,3 +87,12 @@ def test_bench_command_runs_on_a_given_arena(problem, tmp_path, capsys):
 def test_bench_rejects_bad_budgets(capsys):
     assert main(["bench", "planners", "--budgets", "ten"]) == 2
     assert "--budgets" in capsys.readouterr().err
+
+
+def test_missing_reference_data_is_skipped_with_a_message(monkeypatch, capsys):
+    import hexplan.cli.commands.bench_planners as bench
+
+    monkeypatch.setattr(bench, "_reference_dir", lambda: bench.Path("/nonexistent/cellworld_data"))
+    names = [name for name, _ in bench._worlds([], [])]
+    assert "21_05" not in names
+    assert "no reference data" in capsys.readouterr().err
