@@ -90,9 +90,9 @@ def test_bench_rejects_bad_budgets(capsys):
 
 
 def test_missing_reference_data_is_skipped_with_a_message(monkeypatch, capsys):
-    import hexplan.cli.commands.bench_planners as bench
+    import hexplan.cli.commands._bench_worlds as bench
 
-    monkeypatch.setattr(bench, "_reference_dir", lambda: bench.Path("/nonexistent/cellworld_data"))
-    names = [name for name, _ in bench._worlds([], [])]
+    monkeypatch.setattr(bench, "reference_dir", lambda: bench.Path("/nonexistent/cellworld_data"))
+    names = [name for name, _ in bench.bench_worlds([], [])]
     assert "21_05" not in names
     assert "no reference data" in capsys.readouterr().err

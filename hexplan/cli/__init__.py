@@ -5,7 +5,6 @@ Exit status: 0 success, 1 runtime failure, 2 invalid input (arena, parameters, c
 
 from __future__ import annotations
 
-import sys
 
 from hexplan.cli.app import app, main
 

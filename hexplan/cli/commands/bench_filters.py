@@ -13,7 +13,6 @@ sub-millisecond call includes whatever preempted it, the CPU time much less so. 
 from __future__ import annotations
 
 import json
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -22,60 +21,9 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import bench_app, stderr
-from hexplan.errors import HexplanError
+from hexplan.cli.commands._bench_worlds import bench_worlds
 
-_REPO = Path(__file__).resolve().parents[3]
 DEFAULT_FILTERS = ("particle", "occupancy")
-
-
-def reference_dir() -> Path:
-    """Where the lab's cellworld_data checkout is expected (beside the repository, in ``shared``)."""
-    return (_REPO / ".." / "shared" / "reference" / "cellworld_data").resolve()
-
-
-def lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]]):
-    """The lab's world ``world`` imported with the lab's settings, or None when the data is absent."""
-    from hexplan.arena import load_arena
-
-    occlusions = folder / "cell_group" / f"hexagonal.{world}.occlusions"
-    if not occlusions.exists():
-        return None
-    try:
-        from hexplan_plugins.interop.cellworld import import_world
-
-        text = import_world(folder, world)
-    except Exception as exc:  # the interop plugin may be absent or broken: the occlusions with lab rules
-        stderr.print(f"[yellow]note:[/yellow] cellworld import unavailable ({type(exc).__name__}: {exc}); using the occlusions with lab settings")
-        text = (f"name: cellworld-{world}\nrules: cellworld-2022\nstart: 0\ngoal: 330\n"
-                f"obstacles: {list(json.loads(occlusions.read_text()))}\nvisibility: {{tiles: lab}}\n"
-                "predator: {candidates: open, spawn: {rule: cellworld, min_distance: 0.5}}\n")
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / f"cellworld-{world}.yaml"
-        path.write_text(text)
-        return load_arena(path, overrides)
-
-
-def bench_worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
-    """``(label, arena)`` pairs: ``arenas`` if given, else 21_05 (when its data is present) and cluttered."""
-    from hexplan.arena import load_arena
-
-    if arenas:
-        for p in arenas:
-            if not p.is_file():
-                raise HexplanError(f"{p}: no such arena file")
-        return [(str(p), load_arena(p, overrides)) for p in arenas]
-    out = []
-    lab = lab_arena(reference_dir(), "21_05", overrides)
-    if lab is None:
-        stderr.print(f"[yellow]skipped:[/yellow] the lab's 21_05 world (no reference data at {reference_dir()})")
-    else:
-        out.append(("21_05", lab))
-    cluttered = _REPO / "arenas" / "cluttered.yaml"
-    if cluttered.exists():
-        out.append(("cluttered", load_arena(cluttered, overrides)))
-    else:
-        stderr.print("[yellow]skipped:[/yellow] arenas/cluttered.yaml (not in this checkout)")
-    return out
 
 
 def _stats(values: list[float]) -> dict[str, float | None]:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import random
-import tempfile
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -23,58 +22,9 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import bench_app, stderr
+from hexplan.cli.commands._bench_worlds import bench_worlds
 
 DEFAULT_BUDGETS = "100,1000,10000"
-_REPO = Path(__file__).resolve().parents[3]
-
-
-def _reference_dir() -> Path:
-    return (_REPO / ".." / "shared" / "reference" / "cellworld_data").resolve()
-
-
-def _lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]]):
-    """The lab's world ``world`` as an arena (imported with the lab's rules), or None without the data."""
-    from hexplan.arena import load_arena
-
-    if not (folder / "cell_group" / f"hexagonal.{world}.occlusions").exists():
-        return None
-    try:
-        from hexplan_plugins.interop.cellworld import import_world
-
-        text = import_world(folder, world)
-    except Exception as exc:  # the interop plugin may be absent or broken: fall back to the occlusions alone
-        stderr.print(f"[yellow]note:[/yellow] cellworld import unavailable ({type(exc).__name__}: {exc}); using the occlusions with lab settings")
-        occlusions = json.loads((folder / "cell_group" / f"hexagonal.{world}.occlusions").read_text())
-        text = (f"name: cellworld-{world}\nrules: cellworld-2022\nstart: 0\ngoal: 330\nobstacles: {list(occlusions)}\n"
-                "visibility: {tiles: lab}\nlppo: {centrality: truncated, depth: 1, k: 33}\n"
-                "predator: {candidates: open, spawn: {rule: cellworld, min_distance: 0.5}}\n")
-    with tempfile.NamedTemporaryFile("w", suffix=f".{world}.yaml", delete=False) as f:
-        f.write(text)
-    return load_arena(f.name, overrides)
-
-
-def _worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
-    from hexplan.arena import load_arena
-
-    out = []
-    if arenas:
-        return [(str(p), load_arena(p, overrides)) for p in arenas]
-    lab = _lab_arena(_reference_dir(), "21_05", overrides)
-    if lab is None:
-        stderr.print(f"[yellow]skipped:[/yellow] the lab's 21_05 world (no reference data at {_reference_dir()})")
-    else:
-        out.append(("21_05", lab))
-    cluttered = _REPO / "arenas" / "cluttered.yaml"
-    if cluttered.exists():
-        try:
-            out.append(("cluttered", load_arena(cluttered, overrides)))
-        except Exception as exc:
-            stderr.print(f"[yellow]skipped:[/yellow] arenas/cluttered.yaml does not load ({exc})")
-    else:
-        stderr.print("[yellow]skipped:[/yellow] arenas/cluttered.yaml (not in this checkout)")
-    return out
-
-
 def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes: int, seed: int) -> dict[str, Any]:
     """Play episodes until ``decisions`` decisions are timed (after one warm-up episode)."""
     from hexplan.agent import Session
@@ -295,7 +245,7 @@ def bench_planners(
     if not budget_list or min(budget_list) < 1:
         raise ConfigError([Issue("--budgets", 0, 0, "", "budgets must be positive integers")])
     overrides = parse_overrides(set_)
-    worlds = _worlds(list(arena), overrides)
+    worlds = bench_worlds(list(arena), overrides)
     report: dict[str, Any] = {"worlds": {}}
     for name, arena_obj in worlds:
         rows = []
