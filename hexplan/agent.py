@@ -29,7 +29,6 @@ from typing import IO, Any, Callable, Iterable, Sequence
 import numpy as np
 
 from hexplan.arena import Arena, load_arena, parse_overrides
-from hexplan.arena.params import build_params
 from hexplan.components import BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
 from hexplan.stats import percentile, wilson_interval
 
@@ -69,11 +68,9 @@ def component_rng(ep_seed: int, stream: int) -> np.random.Generator:
 
 def make_transport(name: str, problem: Problem, options: dict[str, Any] | None = None) -> Transport:
     """Transport ``name`` for ``problem``: ``factory(problem, params, options)``."""
-    from hexplan.plugins import registry
+    from hexplan.assemble import make_component
 
-    component = registry().get("transport", name)
-    params = build_params(component.params_type, problem.arena.plugins.get(name), f"plugins.{name}", problem.arena)
-    return component.factory(problem, params, dict(options or {}))
+    return make_component("transport", name, problem.arena, problem, dict(options or {}))
 
 
 def make_planner(name: str, problem: Problem) -> Planner:

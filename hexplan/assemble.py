@@ -12,10 +12,14 @@ from hexplan.world import build_world
 
 
 def make_component(kind: str, name: str, arena: Arena, *args: Any) -> Any:
-    """Build component ``name`` of ``kind``: ``factory(*args, params)``, params from ``arena.plugins[name]``."""
+    """Build component ``name`` of ``kind`` with its params from ``arena.plugins[name]``.
+
+    The factory is called as ``factory(*args[:1], params, *args[1:])``: the problem (or arena) first,
+    then the params, then anything else (a transport's options), as docs/plugins.md states.
+    """
     component = registry().get(kind, name)
     params = build_params(component.params_type, arena.plugins.get(name), f"plugins.{name}", arena)
-    return component.factory(*args, params)
+    return component.factory(*args[:1], params, *args[1:])
 
 
 def make_problem(arena: Arena) -> Problem:

@@ -126,18 +126,10 @@ class RealtimeTransport:
 
 def build(problem: Problem, params: RealtimeParams, options: Any = None) -> RealtimeTransport:
     """The ``sim-realtime`` transport; ``options`` may carry ``time_scale``/``late`` overrides."""
-    overrides = {k: v for k, v in _options(options).items() if k in ("time_scale", "late", "margin_ms") and v is not None}
+    overrides = {k: v for k, v in (options or {}).items() if k in ("time_scale", "late", "margin_ms") and v is not None}
     params = replace(params or RealtimeParams(), **overrides)
     check_params(params, "plugins.sim-realtime")
     return RealtimeTransport(problem, params)
-
-
-def _options(options: Any) -> dict[str, Any]:
-    if options is None:
-        return {}
-    if isinstance(options, dict):
-        return options
-    return {k: getattr(options, k) for k in dir(options) if not k.startswith("_")}
 
 
 @hookimpl

@@ -376,18 +376,10 @@ class ZenohTransport:
 def build(problem: Problem, params: ZenohParams, options: Any = None) -> ZenohTransport:
     """The ``zenoh`` transport; ``options`` (``connect``, ``zenoh_config``, ``mode``, ...) override ``params``."""
     params = params or ZenohParams()
-    overrides = {k: v for k, v in _options(options).items() if k in ZenohParams.__dataclass_fields__ and v not in (None, "")}
+    overrides = {k: v for k, v in (options or {}).items() if k in ZenohParams.__dataclass_fields__ and v not in (None, "")}
     params = replace(params, **overrides)
     _check(params)
     return ZenohTransport(problem, params)
-
-
-def _options(options: Any) -> dict[str, Any]:
-    if options is None:
-        return {}
-    if isinstance(options, dict):
-        return options
-    return {k: getattr(options, k) for k in dir(options) if not k.startswith("_")}
 
 
 @hookimpl
