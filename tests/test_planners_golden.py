@@ -1,0 +1,117 @@
+"""Same seed, same game: digests of TLPPO's and POMCP's decisions and of both filters' beliefs.
+
+Each case plays whole episodes through the agent loop (lockstep simulation, branch budgets, so no
+clock is involved) and digests, per decision, the prey's cell, the decision, the branches run, the
+planner's ``info`` and the exact bits of the belief's cell probabilities. The digests were recorded
+with the planners and filters as they were before their kernels moved to :func:`hexplan.kernels.bind`
+(dispatchers passed as arguments, compiled per process), so a match means the cached kernels play
+exactly the same episodes: the same seeds give the same decisions and the same beliefs.
+
+A change that means to alter what the planners, filters, predator or world compute will change these
+digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+# 13 x 13 cells around a radius-6 hex with a few clusters: small enough for fast episodes, cluttered
+# enough that the prey loses and regains sight of the predator
+ARENA = """
+    name: golden
+    rules: {rules}
+    layout: {{radius: 6}}
+    start: [-12, 0]
+    goal: [12, 0]
+    obstacles:
+      - blob: {{center: [-4, 2], radius: 1}}
+      - line: [[0, -4], [2, -6]]
+      - blob: {{center: [4, 2], radius: 1}}
+      - line: [[1, 3], [2, 4]]
+"""
+
+# name: (rules, planner, filter, overrides, episodes, branches)
+CASES = {
+    "tlppo-particle": ("paper", "tlppo", "particle", (), 2, 100),
+    "pomcp-particle": ("paper", "pomcp", "particle", (), 2, 100),
+    "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options",), 1, 120),
+    "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
+                                  ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1"), 1, 80),
+    "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
+                                ("plugins.pomcp.rollout=goal", "predator.speed=1.5", "predator.randomness=0.2",
+                                 "plugins.occupancy.exact=false"), 3, 100),
+    "pomcp-occupancy-fast": ("paper", "pomcp", "occupancy", ("predator.speed=1.5", "predator.randomness=0.2"), 3, 100),
+}
+
+GOLDEN = {
+    "tlppo-particle": "2605cbb17d6aaff82b25d689",
+    "pomcp-particle": "ddbdeb28ec05c1659c85a2b6",
+    "tlppo-occupancy-options": "073d8139a267df23eadebc97",
+    "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",
+    "pomcp-occupancy-sampled": "ad72842bc312cbe5e09522a3",
+    "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",
+}
+
+
+class _Digest:
+    """An episode log that digests what the planner decided and what the filter believed."""
+
+    def __init__(self, belief):
+        self.belief = belief
+        self.hash = hashlib.sha256()
+        self.decisions = 0
+
+    def write(self, record):
+        if record.get("type") != "step":
+            if record.get("type") == "end":
+                self.hash.update(json.dumps([record["outcome"], record["steps"]]).encode())
+            return
+        self.decisions += 1
+        p = np.ascontiguousarray(self.belief.probabilities(), dtype=np.float64)
+        self.hash.update(json.dumps([record["step"], record["prey"], record["decision"], record["branches"],
+                                     record.get("info", {})], sort_keys=True, default=float).encode())
+        self.hash.update(p.tobytes())
+
+    def close(self):
+        pass
+
+
+def play(case: str, folder: Path, seed: int = 7) -> tuple[str, int]:
+    """The digest of ``case``'s episodes and how many decisions they took."""
+    from hexplan.agent import Agent, Session
+    from hexplan.arena import load_arena, parse_overrides
+
+    rules, planner, filter_name, sets, episodes, branches = CASES[case]
+    path = folder / f"{case}.yaml"
+    path.write_text(textwrap.dedent(ARENA.format(rules=rules)))
+    overrides = parse_overrides(list(sets))
+    session = Session(load_arena(path, overrides), planner, branches, filter=filter_name, overrides=overrides)
+    log = _Digest(session.belief)
+    agent = Agent(session.problem, session.planner, session.belief, session.transport, session.budget, log)
+    for index in range(episodes):
+        agent.run_episode(index, seed)
+    session.close()
+    return log.hash.hexdigest()[:24], log.decisions
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_same_seed_same_decisions_and_beliefs(tmp_path, case):
+    digest, decisions = play(case, tmp_path)
+    assert decisions > 10  # whole episodes were played, not a first decision alone
+    assert digest == GOLDEN[case], f"{case}: the planner's decisions or the filter's beliefs changed"
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in sorted(CASES) if len(sys.argv) < 2 else sys.argv[1:]:
+            digest, decisions = play(name, Path(tmp))
+            print(f"    {name!r}: {digest!r},  # {decisions} decisions")
