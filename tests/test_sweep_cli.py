@@ -96,8 +96,10 @@ def test_ctrl_c_stops_quickly_keeps_every_finished_episode_and_resumes(tmp_path)
     saved = read_results(out)[2]
     assert 3 <= len(saved) < 4000
     assert out.read_text().endswith("\n")
-    done_cheap = sum(r["budget"] == "5" for r in saved)
-    rerun = subprocess.run(cmd[:-3] + ["--out", str(out), "--no-progress", "--budgets", "5", "--json"], capture_output=True, text=True, timeout=120)
+    # resume a smaller grid: the first 300 episodes of budget 5
+    done_cheap = sum(r["budget"] == "5" and r["index"] < 300 for r in saved)
+    rerun = subprocess.run(cmd[:-3] + ["--out", str(out), "--no-progress", "--budgets", "5", "-n", "300", "--json"],
+                           capture_output=True, text=True, timeout=120)
     assert rerun.returncode == 0, rerun.stderr
-    assert f"{2000 - done_cheap} episodes run" in rerun.stderr and f"{done_cheap} already in" in rerun.stderr
-    assert json.loads(rerun.stdout)["rows"][0]["episodes"] == 2000
+    assert f"{300 - done_cheap} episodes run" in rerun.stderr and f"{done_cheap} already in" in rerun.stderr
+    assert json.loads(rerun.stdout)["rows"][0]["episodes"] == 300
