@@ -21,7 +21,7 @@ class DaskParams:
     """``workers``: processes of the local cluster (None: one per core). ``threads_per_worker``: keep 1,
     episodes are CPU-bound numba code. ``scheduler``: address of a running scheduler (no local cluster).
     ``memory_limit``: per worker, dask's syntax (``"2GiB"``, ``"auto"``). ``dashboard``: serve dask's
-    dashboard on this address (``":8787"``), off by default. ``max_pending``: chunks queued per worker.
+    dashboard on this address (``":8787"``); by default on a free port of dask's choosing. ``max_pending``: chunks queued per worker.
     ``connect_timeout``: how long to try reaching ``scheduler``."""
 
     workers: int | None = None
@@ -49,7 +49,9 @@ class DaskExecutor:
                 if params.workers is not None and params.workers < 1:
                     raise HexplanError(f"executor dask: workers must be at least 1, not {params.workers}")
                 self._cluster = LocalCluster(n_workers=params.workers, threads_per_worker=params.threads_per_worker, processes=True,
-                                             memory_limit=params.memory_limit, dashboard_address=params.dashboard)
+                                             memory_limit=params.memory_limit,
+                                             # dask's HTTP server binds even without a dashboard: any free port, never a clash
+                                             dashboard_address=params.dashboard or ":0")
                 self._client = Client(self._cluster)
         except OSError as exc:
             self._close_cluster()
