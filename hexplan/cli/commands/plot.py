@@ -1,6 +1,7 @@
 """``hexplan plot``: the paper's figures from sweep results (Fig. 3a, 3b and 4).
 
 - survival against branches per move, log axis, 95% Wilson intervals and the mice's 0.86 (Fig. 3a);
+  a planner swept at one budget only (a baseline such as ``shortest-path``) is drawn as a level;
 - decision time against branches, median and p99, with the 150 ms real-time limit (Fig. 3b);
 - survival in real time (Fig. 4): per planner, the largest budget whose p99 decision time fits in the
   limit, and any time-budgeted point (``150ms``) the sweep ran.
@@ -29,10 +30,21 @@ def draw_survival(ax: Any, summary: dict[str, Any], paper: bool = False) -> None
 
     level = summary["level"]
     for (planner, variant), curve in curves(summary["rows"]).items():
+        if len(curve) == 1:  # one budget only (a baseline such as shortest-path): a reference level
+            r = curve[0]
+            ax.axhline(r["survival"], ls=":", lw=1.2, color="0.45")
+            ax.text(0.0, r["survival"], f" {_name(planner, variant)} {r['survival']:.2f}", transform=ax.get_yaxis_transform(),
+                    va="bottom", ha="left", color="0.35", fontsize=7)
+            continue
         x = [r["branches"] for r in curve]
         y = [r["survival"] for r in curve]
         err = [[r["survival"] - r["ci_low"] for r in curve], [r["ci_high"] - r["survival"] for r in curve]]
         ax.errorbar(x, y, yerr=err, marker="o", ms=4, capsize=2, lw=1.5, label=_name(planner, variant))
+        most = max(r["episodes"] for r in curve)
+        for r in curve:
+            if r["episodes"] < most:  # a point the sweep did not finish
+                ax.annotate(f"n={r['episodes']}", (r["branches"], r["ci_low"]), textcoords="offset points", xytext=(0, -10),
+                            ha="center", fontsize=7)
     ax.axhline(level, color="0.3", ls="--", lw=1)
     ax.text(1.0, level, f" mice {level:.2f}", transform=ax.get_yaxis_transform(), va="bottom", ha="right", color="0.3", fontsize=8)
     if paper:
@@ -54,6 +66,8 @@ def draw_time(ax: Any, summary: dict[str, Any]) -> None:
     deadline = summary["deadline_ms"]
     for (planner, variant), curve in curves(summary["rows"]).items():
         pts = [r for r in curve if r["decision_p50_ms"] is not None]
+        if len(curve) == 1:  # a baseline: its time says nothing about branches
+            continue
         x = [r["branches"] for r in pts]
         line = ax.plot(x, [r["decision_p50_ms"] for r in pts], marker="o", ms=4, lw=1.5, label=f"{_name(planner, variant)} p50")[0]
         ax.plot(x, [r["decision_p99_ms"] for r in pts], ls="--", lw=1, color=line.get_color(), label=f"{_name(planner, variant)} p99")
