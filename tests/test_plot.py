@@ -24,8 +24,12 @@ def results(tmp_path):
 
 def test_one_figure_of_three_panels_or_three_files(tmp_path, capsys):
     out = results(tmp_path)
+    baseline = tmp_path / "baseline.jsonl"  # one budget: drawn as a level, and a bar of its own
+    run_sweep(SweepSpec(str(tmp_path / "small.yaml"), ("floor",), (Budget(1),), 8, seed=2), LocalExecutor(workers=0), baseline, fn=shortest_path_chunk)
     fig = tmp_path / "figs" / "sweep.png"
-    assert main(["plot", str(out), "--out", str(fig), "--paper", "--title", "test"]) == 0
+    assert main(["plot", str(out), str(baseline), "--out", str(fig), "--paper", "--title", "test", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert "floor" in {b["label"] for b in realtime_bars(summary)}
     wide = Image.open(fig)
     assert wide.width > 2.5 * wide.height
     assert main(["plot", str(out), "--out", str(tmp_path / "f.svg"), "--separate"]) == 0
