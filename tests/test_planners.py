@@ -16,7 +16,7 @@ from hexplan.arena import load_arena
 from hexplan.assemble import make_component, make_problem
 from hexplan.rng import stream
 from hexplan_plugins.planners import _search
-from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, make_game, play_step, run_anytime, valid_moves
+from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, make_game, run_anytime, valid_moves
 from hexplan_plugins.planners.pomcp import Pomcp, PomcpParams
 from hexplan_plugins.planners.tlppo import Tlppo, TlppoParams
 
@@ -107,19 +107,19 @@ def test_play_step_follows_the_engine_turn_order(open_problem):
     before_goal = int(w.next_hop[goal, w.start])
     # reaching the goal wins even with the predator on the way in
     state = np.array([goal, goal], np.int32)
-    assert play_step(w, g.pstep, g.pmoves, g.pparams, state, before_goal, goal, code, radius, los, rng) == GOAL
+    assert g.turn.play_step(w, g.pparams, state, before_goal, goal, code, radius, los, rng) == GOAL
     # stepping onto the predator is a capture before it moves
     prey = int(w.start)
     nxt = int(w.next_hop[prey, goal])
     state = np.array([nxt, nxt], np.int32)
-    assert play_step(w, g.pstep, g.pmoves, g.pparams, state, prey, nxt, code, radius, los, rng) == CAPTURE
+    assert g.turn.play_step(w, g.pparams, state, prey, nxt, code, radius, los, rng) == CAPTURE
     # a predator two cells ahead, chasing, closes to one and does not catch: the step goes on
     far = int(w.next_hop[nxt, goal])
     state = np.array([far, far], np.int32)
-    out = play_step(w, g.pstep, g.pmoves, g.pparams, state, prey, nxt, code, radius, los, rng)
+    out = g.turn.play_step(w, g.pparams, state, prey, nxt, code, radius, los, rng)
     assert out == CAPTURE  # it moved onto the prey's new cell: capture after its sub-step
     state = np.array([int(w.next_hop[far, goal]), nxt], np.int32)
-    out = play_step(w, g.pstep, g.pmoves, g.pparams, state, prey, nxt, code, radius, los, rng)
+    out = g.turn.play_step(w, g.pparams, state, prey, nxt, code, radius, los, rng)
     assert out == ONGOING and w.distance[state[0], nxt] == 1
 
 

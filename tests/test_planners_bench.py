@@ -13,7 +13,7 @@ from hexplan.assemble import make_problem
 from hexplan.cli.app import main
 from hexplan.cli.commands.bench_planners import _pomdp_py_problem
 from hexplan.rng import stream
-from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, make_game, play_step
+from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, make_game
 
 pomdp_py = pytest.importorskip("pomdp_py")
 
@@ -48,7 +48,7 @@ def test_pomdp_py_model_agrees_with_the_kernels_when_the_predator_pursues(proble
                 if nxt < 0 or not w.visible[pred, nxt] or prey == w.goal:
                     continue
                 state = np.array([pred, nxt], np.int32)
-                out = play_step(g.w, g.pstep, g.pmoves, g.pparams, state, int(prey), int(nxt), code, radius, los, rng)
+                out = g.turn.play_step(g.w, g.pparams, state, int(prey), int(nxt), code, radius, los, rng)
                 s2 = model.transition.sample(model.State(int(prey), int(pred), int(nxt)), model.Move(action))
                 assert s2.outcome == {ONGOING: 0, GOAL: 1, CAPTURE: 2}[out]
                 assert s2.prey == nxt

@@ -1,10 +1,11 @@
 """Machinery shared by the sampling planners: simulated turns, budgets and anytime search loops.
 
-The kernels here play the episode engine's turn order inside a planner's imagination: the prey moves
-(reaching the goal ends the episode, then capture is checked), then the predator takes ``moves()``
-sub-steps with a capture check after each. They call the predator's own :class:`PredatorModel`
-kernels and :func:`hexplan.rules.captured`, never the simulator, so the planners and the engine agree
-on the game by construction.
+The simulated turn (:mod:`hexplan_plugins.planners._turn`: the episode engine's turn order inside a
+planner's imagination) calls the predator's own :class:`PredatorModel` kernels and
+:func:`hexplan.rules.captured`, never the simulator, so the planners and the engine agree on the game
+by construction. Those kernels reach the turn through :func:`hexplan.kernels.bind` (:func:`turn_kernels`),
+and each planner's search reaches the bound turn the same way, so that every search loop is compiled
+once and cached on disk rather than compiled in every process.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Callable
 
 import numba
@@ -20,13 +22,7 @@ from numba import types
 from numba.extending import intrinsic, overload
 
 from hexplan import Budget, Observation, Problem
-from hexplan.rules import captured
-
-#: Why the kernels that take the predator's kernels as arguments are not cached on disk: numba keys
-#: such a compilation by the identity of the dispatcher objects passed, so the cache never hits in a
-#: new process, grows by one entry per process, and its index fails to save once a stored dispatcher
-#: is gone ("ReferenceError: underlying object has vanished"). They compile once per process.
-PER_PROCESS = "compiled per process"
+from hexplan.kernels import bind
 
 STAY = 6  # action index of "stay" after the 6 neighbour directions
 ONGOING, GOAL, CAPTURE = 0, 1, 2
@@ -34,15 +30,30 @@ ONGOING, GOAL, CAPTURE = 0, 1, 2
 
 @dataclass(frozen=True)
 class Game:
-    """A problem's rules as kernel arguments: world arrays, predator kernels, capture rule, rewards."""
+    """A problem's rules as kernel arguments: world arrays, predator parameters, capture rule, rewards,
+    and ``turn``, the simulated turn bound to the predator's kernels (:func:`turn_kernels`)."""
 
     w: object
-    pstep: Callable
-    pmoves: Callable
     pparams: np.ndarray
     capture: tuple[int, float, bool]
     rewards: np.ndarray  # step, discount, capture, goal
     state_size: int
+    turn: ModuleType
+
+
+def turn_kernels(predator) -> ModuleType:
+    """:mod:`hexplan_plugins.planners._turn` bound to ``predator``'s ``step`` and ``moves`` kernels.
+
+    Its ``play_step`` and ``goal_rollout`` are what a planner's search template binds in turn.
+    """
+    from hexplan_plugins.planners import _turn
+
+    return bind(_turn, predator_step=predator.step, predator_moves=predator.moves)
+
+
+def search_kernels(template: ModuleType, game: Game) -> ModuleType:
+    """A planner's search template (slots ``play_step`` and ``goal_rollout``) bound to ``game``'s turn."""
+    return bind(template, play_step=game.turn.play_step, goal_rollout=game.turn.goal_rollout)
 
 
 def make_game(problem: Problem, step: float | None = None, discount: float | None = None,
@@ -58,8 +69,8 @@ def make_game(problem: Problem, step: float | None = None, discount: float | Non
         r.goal if goal is None else goal,
     ], dtype=np.float64)
     pm = problem.predator
-    return Game(problem.world.arrays(), pm.step, pm.moves, np.ascontiguousarray(pm.params, dtype=np.float64),
-                capture_args(problem.capture), rewards, int(pm.state_size))
+    return Game(problem.world.arrays(), np.ascontiguousarray(pm.params, dtype=np.float64),
+                capture_args(problem.capture), rewards, int(pm.state_size), turn_kernels(pm))
 
 
 @intrinsic
@@ -109,24 +120,6 @@ def _borrowed_world(w):
     return scope["impl"]
 
 
-@numba.njit(cache=False)  # takes the predator's kernels: see PER_PROCESS
-def play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng):
-    """One episode step: the prey goes ``prey -> nxt``, then the predator's sub-steps.
-
-    Returns ``GOAL``, ``CAPTURE`` or ``ONGOING``; ``state`` is advanced in place.
-    """
-    if nxt == w.goal:
-        return GOAL
-    if captured(w, nxt, state[0], code, radius, los):
-        return CAPTURE
-    k = pmoves(pparams, rng)
-    for _ in range(k):
-        pstep(w, pparams, state, nxt, rng)
-        if captured(w, nxt, state[0], code, radius, los):
-            return CAPTURE
-    return ONGOING
-
-
 @numba.njit(cache=True, inline="always")
 def step_reward(outcome, discount_so_far, rewards):
     """The discounted reward of one step that ended in ``outcome``."""
@@ -136,24 +129,6 @@ def step_reward(outcome, discount_so_far, rewards):
     elif outcome == CAPTURE:
         r += rewards[2]
     return discount_so_far * r
-
-
-@numba.njit(cache=False)  # takes the predator's kernels: see PER_PROCESS
-def goal_rollout(w, pstep, pmoves, pparams, state, prey, steps, code, radius, los, rewards, rng):
-    """Discounted return of walking the shortest path to the goal for at most ``steps`` steps."""
-    total = 0.0
-    g = 1.0
-    for _ in range(steps):
-        nxt = w.next_hop[prey, w.goal]
-        if nxt < 0:
-            nxt = prey
-        out = play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng)
-        total += step_reward(out, g, rewards)
-        if out != ONGOING:
-            break
-        g *= rewards[1]
-        prey = nxt
-    return total
 
 
 def valid_moves(world, cell: int) -> list[int]:

@@ -9,6 +9,8 @@ horizon; returns are discounted and averaged along the path.
 
 The tree lives in preallocated arrays: per history node its prey cell and visit count; per (node,
 move) a visit count, a mean return and the head of a linked list of (observation, child) entries.
+The simulations' kernels are the template :mod:`hexplan_plugins.planners._pomcp_kernels`, bound to
+the predator's kernels by :func:`hexplan.kernels.bind` (compiled once, then loaded from disk).
 
 References
 ----------
@@ -20,31 +22,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, get_args
 
-import numba
 import numpy as np
 
 from hexplan import Budget, Decision, Observation, Problem, hookimpl
-from hexplan.rng import integer, stream
+from hexplan.rng import stream
 
-from ._search import (
-    ONGOING,
-    STAY,
-    borrowed,
-    borrowed_world,
-    check_discount,
-    check_positive,
-    fallback_move,
-    goal_rollout,
-    horizon_for,
-    make_game,
-    play_step,
-    run_anytime,
-    step_reward,
-)
+from . import _pomcp_kernels
+from ._pomcp_kernels import ACTIONS
+from ._search import STAY, check_discount, check_positive, fallback_move, horizon_for, make_game, run_anytime, search_kernels
 
 Rollout = Literal["random", "goal"]
 ROLLOUTS = get_args(Rollout)
-ACTIONS = 7
 
 
 @dataclass(frozen=True)
@@ -67,138 +55,6 @@ class PomcpParams:
         if self.rollout not in ROLLOUTS:
             raise ValueError(f"rollout must be one of {', '.join(ROLLOUTS)}, got {self.rollout!r}")
         check_discount(self.discount)
-
-
-@numba.njit(cache=True, inline="always")
-def move_target(w, cell, action):
-    """The cell action ``action`` leads to from ``cell`` (-1: into a wall)."""
-    if action == STAY:
-        return cell
-    return w.neighbours[cell, action]
-
-
-@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
-def random_rollout(w, pstep, pmoves, pparams, state, prey, steps, code, radius, los, rewards, rng):
-    """Discounted return of uniformly random valid moves for at most ``steps`` steps."""
-    total = 0.0
-    g = 1.0
-    for _ in range(steps):
-        count = 1  # stay is always valid
-        for k in range(6):
-            if w.neighbours[prey, k] >= 0:
-                count += 1
-        pick = integer(rng, count)
-        nxt = prey
-        for k in range(6):
-            if w.neighbours[prey, k] >= 0:
-                if pick == 0:
-                    nxt = w.neighbours[prey, k]
-                    break
-                pick -= 1
-        out = play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng)
-        total += step_reward(out, g, rewards)
-        if out != ONGOING:
-            break
-        g *= rewards[1]
-        prey = nxt
-    return total
-
-
-@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
-def simulate(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
-             h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng):
-    """Run one simulation per row of ``states`` (sampled predator states); returns the simulations run.
-
-    ``counts`` = (history nodes, observation entries) in use; node 0 is the root. The caller guarantees
-    room for one node and one entry per simulation.
-    """
-    path_node = np.empty(horizon + 1, dtype=np.int64)
-    path_action = np.empty(horizon + 1, dtype=np.int64)
-    path_r = np.empty(horizon + 1, dtype=np.float64)
-    state = np.empty(states.shape[1], dtype=np.int32)
-    return _simulate(borrowed_world(w), pstep, pmoves, borrowed(pparams), code, radius, los, borrowed(rewards),
-                     borrowed(states), root_cell, horizon, exploration, rollout, borrowed(h_prey), borrowed(h_visits),
-                     borrowed(a_n), borrowed(a_q), borrowed(a_head), borrowed(o_obs), borrowed(o_node), borrowed(o_next),
-                     borrowed(counts), borrowed(rng), borrowed(path_node), borrowed(path_action), borrowed(path_r),
-                     borrowed(state))
-
-
-@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
-def _simulate(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
-              h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng, path_node, path_action, path_r, state):
-    unseen = w.neighbours.shape[0]
-    discount = rewards[1]
-    for b in range(states.shape[0]):
-        for k in range(states.shape[1]):
-            state[k] = states[b, k]
-        node = 0
-        prey = root_cell
-        depth = 0
-        leaf = 0.0
-        while depth < horizon:
-            if node != 0 and h_visits[node] == 0:
-                if rollout == 0:
-                    leaf = random_rollout(w, pstep, pmoves, pparams, state, prey, horizon - depth, code, radius, los, rewards, rng)
-                else:
-                    leaf = goal_rollout(w, pstep, pmoves, pparams, state, prey, horizon - depth, code, radius, los, rewards, rng)
-                break
-            # UCB1 over valid moves; untried ones first, from a random offset
-            best = -1
-            best_score = -np.inf
-            logn = np.log(max(h_visits[node], 1))
-            offset = integer(rng, ACTIONS)
-            for j in range(ACTIONS):
-                a = (j + offset) % ACTIONS
-                if move_target(w, prey, a) < 0:
-                    continue
-                n = a_n[node, a]
-                if n == 0:
-                    best = a
-                    break
-                score = a_q[node, a] + exploration * np.sqrt(logn / n)
-                if score > best_score:
-                    best_score = score
-                    best = a
-            nxt = move_target(w, prey, best)
-            out = play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng)
-            path_node[depth] = node
-            path_action[depth] = best
-            path_r[depth] = step_reward(out, 1.0, rewards)
-            depth += 1
-            if out != ONGOING:
-                break
-            obs = state[0] if w.visible[nxt, state[0]] else unseen
-            entry = a_head[node, best]
-            while entry >= 0 and o_obs[entry] != obs:
-                entry = o_next[entry]
-            if entry < 0:
-                child = counts[0]
-                counts[0] += 1
-                h_prey[child] = nxt
-                h_visits[child] = 0
-                for k in range(ACTIONS):
-                    a_n[child, k] = 0
-                    a_q[child, k] = 0.0
-                    a_head[child, k] = -1
-                entry = counts[1]
-                counts[1] += 1
-                o_obs[entry] = obs
-                o_node[entry] = child
-                o_next[entry] = a_head[node, best]
-                a_head[node, best] = entry
-            node = o_node[entry]
-            prey = nxt
-        if depth < horizon and node != 0 and h_visits[node] == 0:
-            h_visits[node] = 1  # the node valued by the rollout now counts as visited
-        g = leaf
-        for d in range(depth - 1, -1, -1):
-            g = path_r[d] + discount * g
-            nd = path_node[d]
-            a = path_action[d]
-            h_visits[nd] += 1
-            a_n[nd, a] += 1
-            a_q[nd, a] += (g - a_q[nd, a]) / a_n[nd, a]
-    return states.shape[0]
 
 
 class HistoryTree:
@@ -248,6 +104,7 @@ class Pomcp:
         self.params = params
         self.world = problem.world
         self.game = make_game(problem, discount=params.discount)
+        self.kernels = search_kernels(_pomcp_kernels, self.game)
         self.tree = HistoryTree()
         self._rollout = ROLLOUTS.index(params.rollout)
 
@@ -270,8 +127,8 @@ class Pomcp:
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return simulate(g.w, g.pstep, g.pmoves, g.pparams, code, radius, los, g.rewards, states, prey, horizon,
-                            float(self.params.exploration), self._rollout, *tree.args(), kernel_rng)
+            return self.kernels.simulate(g.w, g.pparams, code, radius, los, g.rewards, states, prey, horizon,
+                                         float(self.params.exploration), self._rollout, *tree.args(), kernel_rng)
 
         sims, elapsed = run_anytime(run, budget)
         visits = tree.a["a_n"][0].copy()

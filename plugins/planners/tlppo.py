@@ -11,7 +11,9 @@ option visited most.
 
 The tree is open-loop (a node is a sequence of options, not a history of observations): the prey's
 own moves are deterministic, so a node's cell and time are fixed and only the predator varies across
-branches. It lives in preallocated arrays, so a branch allocates nothing.
+branches. It lives in preallocated arrays, so a branch allocates nothing. The search's kernels are
+the template :mod:`hexplan_plugins.planners._tlppo_kernels`, bound to the predator's kernels by
+:func:`hexplan.kernels.bind` (compiled once, then loaded from disk).
 
 References
 ----------
@@ -24,27 +26,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, get_args
 
-import numba
 import numpy as np
 
 from hexplan import Budget, Decision, Observation, Problem, hookimpl
-from hexplan.rng import integer, stream
+from hexplan.rng import stream
 from hexplan.world.lppo import tlppo_options
 
-from ._search import (
-    ONGOING,
-    borrowed,
-    borrowed_world,
-    check_discount,
-    check_positive,
-    fallback_move,
-    goal_rollout,
-    horizon_for,
-    make_game,
-    play_step,
-    run_anytime,
-    step_reward,
-)
+from . import _tlppo_kernels
+from ._search import check_discount, check_positive, fallback_move, horizon_for, make_game, run_anytime, search_kernels
 
 Rollout = Literal["goal", "options", "none"]
 ROLLOUTS = get_args(Rollout)
@@ -90,154 +79,6 @@ class TlppoParams:
         if self.min_visits is not None:
             check_positive(self.min_visits, "min_visits")
         check_discount(self.discount)
-
-
-@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
-def walk(w, pstep, pmoves, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng):
-    """Walk the shortest path ``prey -> target`` (one step of staying if they are equal).
-
-    Returns ``(cell, t, reward, discount_factor, outcome)``: where the prey stopped (the target, or
-    where the walk ended by goal, capture or horizon), the time, the reward discounted to the walk's
-    start, and the discount over the walk's duration.
-    """
-    total = 0.0
-    g = 1.0
-    while True:
-        nxt = target if target == prey else w.next_hop[prey, target]
-        out = play_step(w, pstep, pmoves, pparams, state, prey, nxt, code, radius, los, rng)
-        total += step_reward(out, g, rewards)
-        g *= rewards[1]
-        t += 1
-        prey = nxt
-        if out != ONGOING or prey == target or t >= horizon:
-            return prey, t, total, g, out
-
-
-@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
-def options_rollout(w, pstep, pmoves, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng):
-    """Discounted return of random options (no waits where there is a choice) until the horizon."""
-    total = 0.0
-    g = 1.0
-    while t < horizon:
-        a, b = opt_ptr[prey], opt_ptr[prey + 1]
-        if b == a:
-            break
-        target = opt_idx[a + integer(rng, b - a)]
-        if target == prey and b - a > 1:
-            target = opt_idx[a + integer(rng, b - a)]
-        prey, t, r, df, out = walk(w, pstep, pmoves, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng)
-        total += g * r
-        g *= df
-        if out != ONGOING:
-            break
-    return total
-
-
-@numba.njit(cache=True)
-def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx):
-    cell = node_cell[node]
-    a, b = opt_ptr[cell], opt_ptr[cell + 1]
-    e0 = counts[1]
-    for k in range(b - a):
-        edge_target[e0 + k] = opt_idx[a + k]
-        edge_child[e0 + k] = -1
-        edge_n[e0 + k] = 0
-        edge_q[e0 + k] = 0.0
-    node_edge0[node] = e0
-    node_nedge[node] = b - a
-    counts[1] = e0 + (b - a)
-
-
-@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
-def search(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
-           opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
-           edge_target, edge_child, edge_n, edge_q, counts, rng):
-    """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
-
-    ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
-    for one node and one node's edges per branch.
-    """
-    depth_cap = horizon + 2
-    path_edge = np.empty(depth_cap, dtype=np.int64)
-    path_node = np.empty(depth_cap, dtype=np.int64)
-    path_r = np.empty(depth_cap, dtype=np.float64)
-    path_df = np.empty(depth_cap, dtype=np.float64)
-    state = np.empty(states.shape[1], dtype=np.int32)
-    return _search(borrowed_world(w), pstep, pmoves, borrowed(pparams), code, radius, los, borrowed(rewards), borrowed(states),
-                   root_cell, horizon, exploration, rollout, borrowed(opt_ptr), borrowed(opt_idx), borrowed(node_cell),
-                   borrowed(node_time), borrowed(node_edge0), borrowed(node_nedge), borrowed(node_visits),
-                   borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q), borrowed(counts),
-                   borrowed(rng), borrowed(path_edge), borrowed(path_node), borrowed(path_r), borrowed(path_df), borrowed(state))
-
-
-@numba.njit(cache=False)  # takes the predator's kernels: see _search.PER_PROCESS
-def _search(w, pstep, pmoves, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
-            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
-            edge_target, edge_child, edge_n, edge_q, counts, rng, path_edge, path_node, path_r, path_df, state):
-    n_branches = states.shape[0]
-    for b in range(n_branches):
-        for k in range(states.shape[1]):
-            state[k] = states[b, k]
-        node = 0
-        prey = root_cell
-        t = 0
-        levels = 0
-        leaf = 0.0
-        while True:
-            if node_nedge[node] < 0:
-                expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx)
-            m = node_nedge[node]
-            if m == 0:
-                leaf = goal_rollout(w, pstep, pmoves, pparams, state, prey, horizon - t, code, radius, los, rewards, rng)
-                break
-            e0 = node_edge0[node]
-            # UCB1; untried options first, from a random offset so that ties do not favour list order
-            best = -1
-            best_score = -np.inf
-            logn = np.log(max(node_visits[node], 1))
-            offset = integer(rng, m)
-            for j in range(m):
-                e = e0 + (j + offset) % m
-                if edge_n[e] == 0:
-                    best = e
-                    break
-                score = edge_q[e] + exploration * np.sqrt(logn / edge_n[e])
-                if score > best_score:
-                    best_score = score
-                    best = e
-            target = edge_target[best]
-            prey, t, r, df, out = walk(w, pstep, pmoves, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng)
-            path_edge[levels] = best
-            path_node[levels] = node
-            path_r[levels] = r
-            path_df[levels] = df
-            levels += 1
-            if out != ONGOING or t >= horizon:
-                break
-            child = edge_child[best]
-            if child < 0:
-                child = counts[0]
-                counts[0] += 1
-                node_cell[child] = target
-                node_time[child] = t
-                node_nedge[child] = -1
-                node_visits[child] = 0
-                edge_child[best] = child
-                node_visits[child] += 1
-                if rollout == 0:
-                    leaf = goal_rollout(w, pstep, pmoves, pparams, state, prey, horizon - t, code, radius, los, rewards, rng)
-                elif rollout == 1:
-                    leaf = options_rollout(w, pstep, pmoves, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng)
-                break
-            node = child
-        g = leaf
-        for lv in range(levels - 1, -1, -1):
-            g = path_r[lv] + path_df[lv] * g
-            e = path_edge[lv]
-            edge_n[e] += 1
-            edge_q[e] += (g - edge_q[e]) / edge_n[e]
-            node_visits[path_node[lv]] += 1
-    return n_branches
 
 
 class TreeStore:
@@ -302,6 +143,7 @@ class Tlppo:
         self.params = params
         self.world = problem.world
         self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward)
+        self.kernels = search_kernels(_tlppo_kernels, self.game)
         w = self.world
         if params.options == "arena":
             ptr, idx = w.options_ptr, w.options_idx
@@ -335,8 +177,9 @@ class Tlppo:
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return search(g.w, g.pstep, g.pmoves, g.pparams, code, radius, los, g.rewards, states, prey, horizon,
-                          float(self.params.exploration), self._rollout, self.opt_ptr, self.opt_idx, *tree.args(), kernel_rng)
+            return self.kernels.search(g.w, g.pparams, code, radius, los, g.rewards, states, prey, horizon,
+                                       float(self.params.exploration), self._rollout, self.opt_ptr, self.opt_idx, *tree.args(),
+                                       kernel_rng)
 
         branches, elapsed = run_anytime(run, budget)
         targets, visits, q = tree.root_edges()

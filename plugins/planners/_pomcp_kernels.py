@@ -1,0 +1,152 @@
+"""Kernel template: POMCP's simulations, calling the simulated turn (see :mod:`hexplan_plugins.planners.pomcp`).
+
+Bound to a game's turn (:func:`hexplan_plugins.planners._search.search_kernels`, itself bound to the
+predator's kernels) by :func:`hexplan.kernels.bind`, so that the search is compiled once and cached
+on disk.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from hexplan.kernels import slot
+from hexplan.rng import integer
+from hexplan_plugins.planners._search import ONGOING, STAY, borrowed, borrowed_world, step_reward
+
+ACTIONS = 7  # the 6 neighbour directions and "stay"
+
+play_step = slot("_turn.play_step, bound to the predator")
+goal_rollout = slot("_turn.goal_rollout, bound to the predator")
+
+
+@numba.njit(cache=True, inline="always")
+def move_target(w, cell, action):
+    """The cell action ``action`` leads to from ``cell`` (-1: into a wall)."""
+    if action == STAY:
+        return cell
+    return w.neighbours[cell, action]
+
+
+@numba.njit(cache=True)
+def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng):
+    """Discounted return of uniformly random valid moves for at most ``steps`` steps."""
+    total = 0.0
+    g = 1.0
+    for _ in range(steps):
+        count = 1  # stay is always valid
+        for k in range(6):
+            if w.neighbours[prey, k] >= 0:
+                count += 1
+        pick = integer(rng, count)
+        nxt = prey
+        for k in range(6):
+            if w.neighbours[prey, k] >= 0:
+                if pick == 0:
+                    nxt = w.neighbours[prey, k]
+                    break
+                pick -= 1
+        out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
+        total += step_reward(out, g, rewards)
+        if out != ONGOING:
+            break
+        g *= rewards[1]
+        prey = nxt
+    return total
+
+
+@numba.njit(cache=True)
+def simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
+             h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng):
+    """Run one simulation per row of ``states`` (sampled predator states); returns the simulations run.
+
+    ``counts`` = (history nodes, observation entries) in use; node 0 is the root. The caller guarantees
+    room for one node and one entry per simulation.
+    """
+    path_node = np.empty(horizon + 1, dtype=np.int64)
+    path_action = np.empty(horizon + 1, dtype=np.int64)
+    path_r = np.empty(horizon + 1, dtype=np.float64)
+    state = np.empty(states.shape[1], dtype=np.int32)
+    return _simulate(borrowed_world(w), borrowed(pparams), code, radius, los, borrowed(rewards),
+                     borrowed(states), root_cell, horizon, exploration, rollout, borrowed(h_prey), borrowed(h_visits),
+                     borrowed(a_n), borrowed(a_q), borrowed(a_head), borrowed(o_obs), borrowed(o_node), borrowed(o_next),
+                     borrowed(counts), borrowed(rng), borrowed(path_node), borrowed(path_action), borrowed(path_r),
+                     borrowed(state))
+
+
+@numba.njit(cache=True)
+def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
+              h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng, path_node, path_action, path_r, state):
+    unseen = w.neighbours.shape[0]
+    discount = rewards[1]
+    for b in range(states.shape[0]):
+        for k in range(states.shape[1]):
+            state[k] = states[b, k]
+        node = 0
+        prey = root_cell
+        depth = 0
+        leaf = 0.0
+        while depth < horizon:
+            if node != 0 and h_visits[node] == 0:
+                if rollout == 0:
+                    leaf = random_rollout(w, pparams, state, prey, horizon - depth, code, radius, los, rewards, rng)
+                else:
+                    leaf = goal_rollout(w, pparams, state, prey, horizon - depth, code, radius, los, rewards, rng)
+                break
+            # UCB1 over valid moves; untried ones first, from a random offset
+            best = -1
+            best_score = -np.inf
+            logn = np.log(max(h_visits[node], 1))
+            offset = integer(rng, ACTIONS)
+            for j in range(ACTIONS):
+                a = (j + offset) % ACTIONS
+                if move_target(w, prey, a) < 0:
+                    continue
+                n = a_n[node, a]
+                if n == 0:
+                    best = a
+                    break
+                score = a_q[node, a] + exploration * np.sqrt(logn / n)
+                if score > best_score:
+                    best_score = score
+                    best = a
+            nxt = move_target(w, prey, best)
+            out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
+            path_node[depth] = node
+            path_action[depth] = best
+            path_r[depth] = step_reward(out, 1.0, rewards)
+            depth += 1
+            if out != ONGOING:
+                break
+            obs = state[0] if w.visible[nxt, state[0]] else unseen
+            entry = a_head[node, best]
+            while entry >= 0 and o_obs[entry] != obs:
+                entry = o_next[entry]
+            if entry < 0:
+                child = counts[0]
+                counts[0] += 1
+                h_prey[child] = nxt
+                h_visits[child] = 0
+                for k in range(ACTIONS):
+                    a_n[child, k] = 0
+                    a_q[child, k] = 0.0
+                    a_head[child, k] = -1
+                entry = counts[1]
+                counts[1] += 1
+                o_obs[entry] = obs
+                o_node[entry] = child
+                o_next[entry] = a_head[node, best]
+                a_head[node, best] = entry
+            node = o_node[entry]
+            prey = nxt
+        if depth < horizon and node != 0 and h_visits[node] == 0:
+            h_visits[node] = 1  # the node valued by the rollout now counts as visited
+        g = leaf
+        for d in range(depth - 1, -1, -1):
+            g = path_r[d] + discount * g
+            nd = path_node[d]
+            a = path_action[d]
+            h_visits[nd] += 1
+            a_n[nd, a] += 1
+            a_q[nd, a] += (g - a_q[nd, a]) / a_n[nd, a]
+    return states.shape[0]
