@@ -212,10 +212,11 @@ def test_slots_must_be_bound_exactly(modules):
         m["template"].apply(np.array([1], dtype=np.int64))  # an unbound template does not compile
 
 
-def test_the_planners_of_the_reactive_predator_are_cached(tmp_path):
-    """The built-in planner templates bind the reactive predator's kernels from disk, not in memory."""
+def test_the_planners_and_filters_of_the_reactive_predator_are_cached(tmp_path):
+    """The built-in templates bind the reactive predator's kernels from disk, not in memory."""
     from hexplan.arena import load_arena
     from hexplan.assemble import make_problem
+    from hexplan_plugins.filters._kernels import kernels_for
     from hexplan_plugins.planners import _pomcp_kernels, _tlppo_kernels
     from hexplan_plugins.planners._search import make_game, search_kernels
 
@@ -223,6 +224,7 @@ def test_the_planners_of_the_reactive_predator_are_cached(tmp_path):
     path.write_text("name: k\nlayout: {radius: 3}\n")
     problem = make_problem(load_arena(path))
     game = make_game(problem)
-    for module in (game.turn, search_kernels(_tlppo_kernels, game), search_kernels(_pomcp_kernels, game)):
+    batch = sys.modules[kernels_for(problem.predator).propagate.py_func.__module__]
+    for module in (game.turn, search_kernels(_tlppo_kernels, game), search_kernels(_pomcp_kernels, game), batch):
         binding = module.__hexplan_binding__
         assert (binding.path is not None) == (kernels.cache_dir() is not None), binding.reason

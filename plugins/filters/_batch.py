@@ -1,0 +1,91 @@
+"""Kernel template: the predator model applied to many states at once, for the belief filters.
+
+Bound to a :class:`hexplan.PredatorModel`'s kernels by :func:`hexplan_plugins.filters._kernels.kernels_for`
+(:func:`hexplan.kernels.bind`), so that the loops are compiled once and loaded from disk afterwards.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from hexplan.kernels import slot
+from hexplan.rules import captured
+from hexplan_plugins.filters._kernels import consistent
+
+predator_spawn = slot("PredatorModel.spawn")
+predator_step = slot("PredatorModel.step")
+predator_moves = slot("PredatorModel.moves")
+predator_place = slot("PredatorModel.place, or _kernels.place_everywhere")
+
+
+@numba.njit(cache=True)
+def spawn_many(w, params, prey, rng, states):
+    """``spawn`` into every row of ``states``."""
+    for i in range(states.shape[0]):
+        predator_spawn(w, params, prey, rng, states[i])
+
+@numba.njit(cache=True)
+def place_many(w, params, cells, prey, rng, states):
+    """``place`` row ``i`` of ``states`` at ``cells[i]``."""
+    for i in range(states.shape[0]):
+        predator_place(w, params, cells[i], prey, rng, states[i])
+
+@numba.njit(cache=True)
+def propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive):
+    """Advance every state by one predator turn and flag those consistent with the observation.
+
+    The prey has just moved to ``prey``. A state is rejected when the prey's move put it within reach
+    (a capture), when any of its ``moves`` sub-steps catches the prey, or when it ends inconsistent
+    with what was seen (:func:`consistent`). ``advance=False`` only checks. Returns the survivors.
+    """
+    kept = 0
+    for i in range(states.shape[0]):
+        s = states[i]
+        ok = not captured(w, prey, s[0], code, radius, los)
+        if ok and advance:
+            k = predator_moves(params, rng)
+            for _ in range(k):
+                predator_step(w, params, s, prey, rng)
+                if captured(w, prey, s[0], code, radius, los):
+                    ok = False
+                    break
+        if ok:
+            ok = consistent(w, s[0], prey, seen, condition, code, radius, los)
+        alive[i] = ok
+        if ok:
+            kept += 1
+    return kept
+
+@numba.njit(cache=True)
+def turn_outcomes(w, params, cells, prey, state_size, code, radius, los, rng, ends):
+    """Sampled end cells of one predator turn from each of ``cells``, the prey (just moved) at ``prey``.
+
+    ``ends[i, m]``: where the m-th sample from a plausible state at ``cells[i]`` (``place``) ends after
+    its ``moves`` sub-steps, or -1 when the prey's move or a sub-step is a capture. Returns the largest
+    number of sub-steps drawn. ``moves`` is drawn before ``place``: a turn without a sub-step ends
+    where it starts whatever the state, so the (costly) placement is skipped.
+    """
+    state = np.zeros(state_size, dtype=np.int32)
+    most = 0
+    for i in range(cells.shape[0]):
+        c = cells[i]
+        caught_at_start = captured(w, prey, c, code, radius, los)
+        for m in range(ends.shape[1]):
+            if caught_at_start:
+                ends[i, m] = -1
+                continue
+            k = predator_moves(params, rng)
+            if k > most:
+                most = k
+            out = c
+            if k > 0:
+                predator_place(w, params, c, prey, rng, state)
+            for _ in range(k):
+                predator_step(w, params, state, prey, rng)
+                out = state[0]
+                if captured(w, prey, out, code, radius, los):
+                    out = -1
+                    break
+            ends[i, m] = out
+    return most
