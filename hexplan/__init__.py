@@ -15,6 +15,7 @@ from hexplan.components import (
     Planner,
     PredatorModel,
     Problem,
+    Transition,
     Transport,
 )
 from hexplan.errors import ConfigError, HexplanError, Issue, UnknownComponent
@@ -26,6 +27,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Arena", "BeliefFilter", "Budget", "ConfigError", "Decision", "EpisodeTask", "Executor", "HexGrid",
-    "HexplanError", "Issue", "NO_CELL", "Observation", "Planner", "PredatorModel", "Problem", "Transport",
+    "HexplanError", "Issue", "NO_CELL", "Observation", "Planner", "PredatorModel", "Problem", "Transition", "Transport",
     "UnknownComponent", "World", "WorldArrays", "build_world", "hookimpl", "load_arena",
 ]

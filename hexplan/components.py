@@ -80,6 +80,12 @@ class PredatorModel:
 
     ``w`` is :class:`hexplan.world.WorldArrays`, ``rng`` a :mod:`hexplan.rng` stream. Planners, filters and
     the simulator all use these same kernels, so they agree on what the predator does.
+
+    ``transition(model, w, capture) -> Transition | None`` (optional, plain Python): the exact one-turn
+    distribution of the predator's cell for world ``w`` (``capture``: the capture rule as kernel
+    arguments, see :func:`hexplan.rules.capture_args`), for filters over cells; see :class:`Transition`.
+    It returns None when ``model``'s kernels are not the ones it describes (a model built with
+    :func:`dataclasses.replace` of ``step``, ``moves`` or ``place``), and filters then sample the kernels.
     """
 
     name: str
@@ -89,6 +95,26 @@ class PredatorModel:
     step: Callable[..., int]
     moves: Callable[..., int]
     place: Callable[..., None] | None = None
+    transition: Callable[..., "Transition | None"] | None = None
+
+
+@runtime_checkable
+class Transition(Protocol):
+    """A predator's exact one-turn move distribution over cells, for one world (:attr:`PredatorModel.transition`).
+
+    ``reach``: the most sub-steps (so cells) one turn can take.
+    """
+
+    reach: int
+
+    def turn(self, belief: np.ndarray, prey: int) -> np.ndarray:
+        """``(N,)`` float64: where the mass of ``belief`` (per cell) is after one predator turn.
+
+        The prey has just moved to ``prey``. Each cell's mass moves by the distribution of where a state
+        placed at that cell (``place``) ends after its ``moves()`` sub-steps of ``step``, exactly as the
+        kernels would draw it; mass that a capture ends (at the prey's move or any sub-step) is dropped,
+        so the result sums to at most ``belief``'s total. A new array each call.
+        """
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,7 @@
-"""The filters' kernels: the exact reactive turn against the sampled kernels, its row cache, no compile
-inside an episode, the sampled fallback for other models, and ``hexplan bench filters``."""
+"""The filters' kernels: no compile inside an episode, the occupancy filter's use of the predator's exact
+turn (``PredatorModel.transition``) and its sampled fallback, and ``hexplan bench filters``.
+
+The exact turn itself is tested against the kernels with the predator (tests/test_predator_transition.py)."""
 
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ from hexplan.rules import capture_args, capture_mask
 from hexplan.simulation import LockstepWorld
 from hexplan_plugins.filters import _kernels
 from hexplan_plugins.filters.occupancy import OccupancyFilter, OccupancyParams
-from hexplan_plugins.predators import reactive
+from hexplan_plugins.predators import _reactive_transition, reactive
 
 OBSTACLES = [20, 21, 30, 31, 32, 45, 46, 58, 59, 60, 70]
 
@@ -41,78 +43,6 @@ def problem_for(tmp_path, *sets):
     return make_problem(load_arena(path, parse_overrides(sets)))
 
 
-def exact_row(f: OccupancyFilter, cell: int, prey: int) -> np.ndarray:
-    """The exact filter's one-turn distribution from ``cell`` as a dense vector."""
-    code, radius, los = f.capture
-    scratch = np.zeros(f.size)
-    touched = np.zeros(f.size, dtype=np.int32)
-    n = _kernels.reactive_row(f.w, f.rules, int(cell), int(prey), code, radius, los, scratch, touched,
-                              f._stack_i, f._stack_w, f._choice)
-    assert len(set(touched[:n].tolist())) == n and np.count_nonzero(scratch) == n
-    return scratch
-
-
-@pytest.mark.parametrize("rules", RULES)
-def test_the_exact_reactive_turn_is_what_the_kernels_sample(tmp_path, rules):
-    problem = problem_for(tmp_path, *rules)
-    f = OccupancyFilter(problem, OccupancyParams())
-    assert f.exact
-    w, m = f.w, problem.predator
-    code, radius, los = f.capture
-    rng = np.random.default_rng(11)
-    draws = 20_000
-    stream = np.array([12345, 678910], dtype=np.uint64)
-    pursued = 0
-    for prey in rng.choice(f.cells, 3, replace=False):
-        for cell in rng.choice(f.cells, 8, replace=False):
-            ends = np.zeros((1, draws), dtype=np.int32)
-            f.kernels.turn_outcomes(w, m.params, np.array([cell], dtype=np.int32), int(prey), m.state_size,
-                                    code, radius, los, stream, ends)
-            kept = ends[ends >= 0]
-            sampled = np.bincount(kept, minlength=f.size) / draws
-            exact = exact_row(f, int(cell), int(prey))
-            # total variation between the exact turn and 20,000 draws of the kernels (sampling error ~0.01)
-            assert 0.5 * np.abs(sampled - exact).sum() < 0.03, (rules, int(cell), int(prey))
-            # every end cell the kernels reach has exact probability, and captures lose the same mass
-            assert np.all(exact[kept] > 0)
-            assert exact.sum() == pytest.approx(kept.size / draws, abs=0.015)
-            pursued += bool(w.visible[cell, prey])
-    assert pursued > 0  # some rows were pursuits, not only wandering
-
-
-@pytest.mark.parametrize("rules", RULES)
-def test_cached_prey_free_rows_equal_the_rows_with_the_prey(tmp_path, rules):
-    problem = problem_for(tmp_path, *rules)
-    f = OccupancyFilter(problem, OccupancyParams())
-    rng = np.random.default_rng(3)
-    everywhere = np.ones(f.size, dtype=np.bool_)
-    for prey in rng.choice(f.cells, 10, replace=False):
-        belief = np.zeros(f.size)
-        belief[f.cells] = rng.random(len(f.cells))
-        belief /= belief.sum()
-        affected = f._affected(int(prey))
-        assert not affected.all()  # the cache is used at all
-        cached = f._turn_exact(belief, int(prey), affected).copy()
-        direct = f._turn_exact(belief, int(prey), everywhere).copy()
-        np.testing.assert_allclose(cached, direct, rtol=0, atol=1e-12)
-        # a turn moves mass, it never makes any; what it loses is the captures within reach
-        caught = capture_mask(f.w, int(prey), *f.capture)
-        assert cached.sum() <= 1.0 + 1e-12
-        if not affected[f.cells][belief[f.cells] > 0].any():
-            assert cached.sum() == pytest.approx(1.0)
-        assert cached[~problem.world.free].sum() == 0
-        assert cached[caught].sum() == 0  # every move is checked for a capture
-
-
-def test_rows_out_of_reach_of_the_prey_keep_all_their_mass(tmp_path):
-    problem = problem_for(tmp_path, "predator.speed=1.5", "predator.randomness=0.2")
-    f = OccupancyFilter(problem, OccupancyParams())
-    for c in f.cells:
-        row = exact_row(f, int(c), -1)
-        assert row.sum() == pytest.approx(1.0)
-        assert np.all(problem.world.distance[c, np.flatnonzero(row)] <= f.reach)
-
-
 def _states_of(filter_):
     return filter_.states if hasattr(filter_, "states") else filter_.belief
 
@@ -127,7 +57,7 @@ def test_no_kernel_compiles_inside_an_episode(tmp_path, spec):
     else:
         b = make_component("filter", spec, problem.arena, problem)
     compiled = _kernels.signatures(b.kernels)
-    exact_kernels = (_kernels.reactive_turn, _kernels.reactive_row)
+    exact_kernels = (_reactive_transition.exact_turn, _reactive_transition.exact_row)
     exact_compiled = sum(len(k.signatures) for k in exact_kernels)
     world = LockstepWorld(problem)
     rng = np.random.default_rng(8)
@@ -154,7 +84,7 @@ def test_no_kernel_compiles_inside_an_episode(tmp_path, spec):
     assert sum(len(k.signatures) for k in exact_kernels) == exact_compiled
 
 
-def test_a_model_that_is_not_the_reactive_plugins_gets_sampled_tables(tmp_path):
+def test_a_model_whose_transition_declines_gets_sampled_tables(tmp_path):
     problem = problem_for(tmp_path)
     inner = reactive.step
 
@@ -166,8 +96,6 @@ def test_a_model_that_is_not_the_reactive_plugins_gets_sampled_tables(tmp_path):
         return 0
 
     other = dataclasses.replace(problem.predator, name="lazy", step=lazy_step)
-    assert _kernels.reactive_rules(other) is None
-    assert _kernels.reactive_rules(problem.predator) is not None
     problem = dataclasses.replace(problem, predator=other)
     b = OccupancyFilter(problem, OccupancyParams())
     assert not b.exact
@@ -192,6 +120,45 @@ def test_a_model_that_is_not_the_reactive_plugins_gets_sampled_tables(tmp_path):
     ends, drawn, _ = next(iter(b._tables.values()))
     assert 0 < drawn.sum() < len(b.cells) or drawn.all()
     assert np.all(ends[~drawn] == -1)
+
+
+class StayPut:
+    """A transition of a predator that never moves (a stand-in: the filter must use what it is given)."""
+
+    reach = 0
+
+    def __init__(self):
+        self.turns = 0
+
+    def turn(self, belief, prey):
+        self.turns += 1
+        return np.array(belief, dtype=np.float64)
+
+
+def test_occupancy_uses_the_models_transition_when_it_has_one(tmp_path):
+    problem = problem_for(tmp_path)
+    made = []
+
+    def transition(model, w, capture):
+        made.append((model.name, capture))
+        return StayPut()
+
+    still = dataclasses.replace(problem.predator, name="still", transition=transition)
+    problem = dataclasses.replace(problem, predator=still)
+    b = OccupancyFilter(problem, OccupancyParams(mix=0.0))
+    assert b.exact and made == [("still", capture_args(problem.capture))]
+    obs = Observation(step=0, prey=int(problem.world.start))
+    b.reset(obs, np.random.default_rng(0))
+    before = b.probabilities()
+    prey = int(problem.world.next_hop[obs.prey, problem.world.goal])
+    b.update(Observation(step=1, prey=prey), np.random.default_rng(0))
+    assert b.transition.turns == 1
+    # nothing moved: the belief is the old one conditioned on the new sight (and captures)
+    expected = before * ~problem.world.visible[prey] * ~capture_mask(b.w, prey, *b.capture)
+    np.testing.assert_allclose(b.probabilities(), expected / expected.sum(), atol=1e-12)
+    assert not OccupancyFilter(problem, OccupancyParams(exact=False)).exact  # exact: false samples anyway
+    assert not OccupancyFilter(dataclasses.replace(problem, predator=dataclasses.replace(still, transition=None)),
+                               OccupancyParams()).exact
 
 
 def test_exact_and_sampled_occupancy_agree(tmp_path):

@@ -6,12 +6,12 @@ else a fresh destination) ends after its ``moves`` sub-steps; mass that catches 
 (the episode went on). That distribution comes from the predator plugin's own kernels in one of two
 ways:
 
-- **exact** (``exact: true``, the default, for the ``reactive`` plugin's kernels only, recognised by
-  identity): the enumeration of every branch of those kernels (:func:`hexplan_plugins.filters._kernels.reactive_row`),
-  with the rows of cells out of the prey's reach (no pursuit, no capture possible within the turn)
-  cached per world; an update costs well under a millisecond on 331 cells;
-- **sampled** (any other model, or ``exact: false``): ``samples`` draws of the kernels per cell, in a
-  move table per prey cell (kept, ``cache`` of them), each row drawn only when its cell first has mass.
+- **exact** (``exact: true``, the default, when the model has one): the predator plugin's own exact
+  turn, :attr:`hexplan.PredatorModel.transition` (for ``reactive``, an enumeration of every branch of
+  its kernels with the rows out of the prey's reach cached per world: well under a millisecond an
+  update on 331 cells);
+- **sampled** (a model without one, or ``exact: false``): ``samples`` draws of the kernels per cell,
+  in a move table per prey cell (kept, ``cache`` of them), each row drawn only when its cell first has mass.
 
 Forgetting the destination makes the filter approximate where the particle filter is exact: a
 wandering predator keeps its heading, while a fresh destination each turn spreads the belief more
@@ -33,7 +33,7 @@ from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
 from hexplan_plugins.filters import _kernels
-from hexplan_plugins.filters._kernels import kernels_for, reactive_reach, reactive_rules, reactive_turn
+from hexplan_plugins.filters._kernels import kernels_for
 from hexplan_plugins.filters.particle import consistent_cells
 
 
@@ -42,8 +42,8 @@ class OccupancyParams:
     """``samples``: kernel draws per cell for each prey cell's move table (sampled tables). ``mix``:
     fraction of the mass diffused to neighbours each turn (support for moves the model does not
     predict). ``cache``: prey cells whose move tables are kept. ``spawn_samples``: draws of the spawn
-    kernel for the initial belief. ``exact``: the exact turn distribution when the predator model is the
-    ``reactive`` plugin's (false: sampled tables whatever the model)."""
+    kernel for the initial belief. ``exact``: the predator model's exact turn distribution when it has one
+    (``PredatorModel.transition``; false: sampled tables whatever the model)."""
 
     samples: int = 16
     mix: float = 0.02
@@ -76,38 +76,18 @@ class OccupancyFilter:
         self._hop_src = np.concatenate([self.cells] + [self.cells[nb[self.cells, k] >= 0] for k in range(6)])
         self._hop_dst = np.concatenate([self.cells] + [nb[self.cells, k][nb[self.cells, k] >= 0] for k in range(6)])
         self._hop_w = 1.0 / (1 + (nb >= 0).sum(axis=1))[self._hop_src]
-        # neighbours with walls pointing at an always-False sentinel, for dilating masks
-        self._nb_or_sentinel = np.where(nb >= 0, nb, self.size)
-        self.rules = reactive_rules(self.model) if params.exact else None
-        self.exact = self.rules is not None
-        if self.exact:
-            self.reach = reactive_reach(self.rules)
-            width = min(self.size, 3 * self.reach * (self.reach + 1) + 1)  # cells within `reach` hops
-            self._row_idx = np.zeros((self.size, width), dtype=np.int32)
-            self._row_p = np.zeros((self.size, width), dtype=np.float64)
-            self._row_n = np.full(self.size, -1, dtype=np.int64)
-            self._scratch = np.zeros(self.size, dtype=np.float64)
-            self._touched = np.zeros(self.size, dtype=np.int32)
-            choices = max(len(self.w.destination_cells), len(self.cells), 1)
-            depth = 2 * (self.reach + 1)  # a destination draw and a move per sub-step
-            self._stack_i = np.zeros((2 + depth * (choices + 7), 4), dtype=np.int64)
-            self._stack_w = np.zeros(len(self._stack_i), dtype=np.float64)
-            self._choice = np.zeros(choices, dtype=np.int32)
-            self._moved = np.zeros(self.size, dtype=np.float64)
+        # the predator plugin's exact turn for this world (its rows computed now), if it has one
+        make = self.model.transition if params.exact else None
+        self.transition = make(self.model, self.w, self.capture) if make is not None else None
+        self.exact = self.transition is not None
         self.warm_up()
 
     def warm_up(self) -> None:
         """Compile (or load) every kernel an episode will call, so that no update pays for it.
 
-        Done at construction; cheap to repeat. The exact rows' cache is filled here too (it depends on
-        the world alone), so that the first updates of the first episode cost what later ones do.
+        Done at construction (where the exact turn, if any, was built for the world); cheap to repeat.
         """
         _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture)
-        if self.exact:
-            everywhere = np.zeros(self.size)
-            everywhere[self.cells] = 1.0
-            nowhere = np.zeros(self.size, dtype=np.bool_)
-            self._turn_exact(everywhere, -1, nowhere)
 
     # -- the protocol ----------------------------------------------------------------------------
 
@@ -129,8 +109,8 @@ class OccupancyFilter:
         if observation.done:
             return
         if self.exact:
-            moved = self._turn_exact(self.belief, self.prey, self._affected(self.prey)).copy()
-            most = self.reach
+            moved = self.transition.turn(self.belief, self.prey)
+            most = self.transition.reach
         else:
             moved, most = self._turn_sampled(self.prey)
         if self.params.mix > 0:
@@ -159,28 +139,6 @@ class OccupancyFilter:
                 "map": best, "p_map": round(float(p[best]), 4)}
 
     # -- internals -------------------------------------------------------------------------------
-
-    def _turn_exact(self, belief: np.ndarray, prey: int, affected: np.ndarray) -> np.ndarray:
-        """The exact reactive turn of ``belief`` (into a reused buffer: copy it to keep it)."""
-        code, radius, los = self.capture
-        reactive_turn(self.w, self.rules, np.ascontiguousarray(belief, dtype=np.float64), int(prey), affected,
-                      code, radius, los, self._row_idx, self._row_p, self._row_n, self._scratch, self._touched,
-                      self._stack_i, self._stack_w, self._choice, self._moved)
-        return self._moved
-
-    def _affected(self, prey: int) -> np.ndarray:
-        """Cells whose turn the prey at ``prey`` can change: the predator may see it before a sub-step
-        (within ``reach - 1`` hops of a cell seeing the prey) or catch it (within ``reach`` hops of the
-        capture zone); each sub-step moves one hop at most."""
-        def dilate(mask: np.ndarray, hops: int) -> np.ndarray:
-            for _ in range(hops):
-                mask = mask | np.append(mask, False)[self._nb_or_sentinel].any(axis=1)
-            return mask
-
-        caught = capture_mask(self.w, prey, *self.capture)
-        if self.reach == 0:
-            return caught
-        return dilate(self.w.visible[:, prey].copy(), self.reach - 1) | dilate(caught, self.reach)
 
     def _turn_sampled(self, prey: int) -> tuple[np.ndarray, int]:
         """The sampled turn of the belief and the most sub-steps drawn; rows are drawn as cells get mass."""
@@ -235,7 +193,7 @@ class OccupancyFilter:
 
 
 def build(problem: Problem, params: OccupancyParams) -> OccupancyFilter:
-    """A probability over cells, moved by the predator's per-cell move distribution (exact for ``reactive``)."""
+    """A probability over cells, moved by the predator's per-cell move distribution (exact when the model has a ``transition``)."""
     issues = []
     where = problem.arena.source or "<arena>"
     for key, ok, want in (

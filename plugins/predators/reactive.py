@@ -137,11 +137,22 @@ def place(w, params, cell, prey, rng, state):
         state[1] = pick_destination(w, params, cell, rng)
 
 
+def transition(model: PredatorModel, w, capture):
+    """The exact one-turn distribution over cells (:mod:`._reactive_transition`) for ``model`` on world
+    ``w``, or None when ``model`` does not run this plugin's kernels (one that wraps or replaces any)."""
+    if not (model.step is step and model.moves is moves and model.place is place):
+        return None
+    from hexplan_plugins.predators._reactive_transition import ReactiveTransition
+
+    return ReactiveTransition(w, model.params, capture)
+
+
 def build(arena, params: ReactiveParams) -> PredatorModel:
     """The reactive predator for ``arena``'s ``predator:`` rules."""
     rule = arena.predator
     p = np.array([rule.speed, rule.randomness, VISIBLE if rule.destinations == "visible" else HIDDEN, params.tries], dtype=np.float64)
-    return PredatorModel(name="reactive", params=p, state_size=2, spawn=spawn, step=step, moves=moves, place=place)
+    return PredatorModel(name="reactive", params=p, state_size=2, spawn=spawn, step=step, moves=moves, place=place,
+                         transition=transition)
 
 
 @hookimpl
