@@ -167,6 +167,7 @@ def _bind(template: types.ModuleType, kernels: dict[str, Any]) -> types.ModuleTy
     source = _source(template)
     names = {name: _where(k) for name, k in kernels.items()}
     folder = cache_dir()
+    folder = folder.absolute() if folder is not None else None  # other bound files name it: no cwd in it
     reason = None
     if folder is None:
         reason = "HEXPLAN_CACHE=off"

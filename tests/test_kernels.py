@@ -228,3 +228,24 @@ def test_the_planners_and_filters_of_the_reactive_predator_are_cached(tmp_path):
     for module in (game.turn, search_kernels(_tlppo_kernels, game), search_kernels(_pomcp_kernels, game), batch):
         binding = module.__hexplan_binding__
         assert (binding.path is not None) == (kernels.cache_dir() is not None), binding.reason
+
+
+def test_a_copy_is_written_once_and_a_damaged_one_replaced(tmp_path):
+    path = tmp_path / "k" / "bound.py"
+    kernels._write_once(path, "x = 1\n")
+    os.utime(path, (1_000_000, 1_000_000))
+    kernels._write_once(path, "x = 1\n")  # the same text: untouched, so numba's cache stays valid
+    assert path.stat().st_mtime == 1_000_000
+    path.write_text("x = ")  # damaged
+    kernels._write_once(path, "x = 1\n")
+    assert path.read_text() == "x = 1\n"
+    assert [p.name for p in path.parent.iterdir()] == ["bound.py"]  # no temporary file left
+
+
+def test_a_relative_cache_folder_is_named_absolutely(modules, tmp_path, monkeypatch):
+    m = modules(pred=PREDATOR, template=TEMPLATE)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("HEXPLAN_CACHE", "relative-cache")
+    bound = bind(m["template"], f=m["pred"].double)
+    assert bound.__hexplan_binding__.path.is_absolute()
+    assert bound.__hexplan_binding__.path.parent == tmp_path / "relative-cache" / "kernels"
