@@ -71,7 +71,8 @@ def test_bad_input_is_one_message_and_exit_2(tmp_path, capsys, args, message):
     assert not (tmp_path / "r.jsonl").exists()
 
 
-def test_ctrl_c_stops_quickly_keeps_every_finished_episode_and_resumes(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_stops_quickly_keeps_every_finished_episode_and_resumes(tmp_path, sig):
     arena = write_arena(tmp_path)
     out = tmp_path / "r.jsonl"
     cmd = [sys.executable, "-m", "hexplan", "sweep", str(arena), "-p", "shortest-path", "--budgets", "5,10", "-n", "2000",
@@ -85,7 +86,11 @@ def test_ctrl_c_stops_quickly_keeps_every_finished_episode_and_resumes(tmp_path)
             break
         time.sleep(0.1)
     assert proc.poll() is None, proc.communicate()
-    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    # SIGINT as a terminal's Ctrl-C: the whole process group; SIGTERM as a batch system: the sweep's process
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)
+    else:
+        os.kill(proc.pid, sig)
     try:
         _, err = proc.communicate(timeout=60)
     except subprocess.TimeoutExpired:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 from pathlib import Path
 from typing import Any, Optional
 
@@ -119,6 +120,8 @@ def sweep_command(
     raw_params = _executor_params(arena, base, executor_name)
     executor = make_executor(executor_name, {"workers": workers, "scheduler": scheduler}, raw_params)
     progress = None if no_progress else _Progress()
+    # batch systems (SLURM at the end of a job's time) stop jobs with SIGTERM: stop as on Ctrl-C
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         run = run_sweep(spec, executor, out, chunk_size=chunk_size,
                         on_start=progress.start if progress else None, on_chunk=progress.advance if progress else None,
@@ -130,6 +133,7 @@ def sweep_command(
         stderr.print(f"interrupted: {saved} episodes are in {out}; rerun the same command to resume", highlight=False, soft_wrap=True)
         raise  # the CLI's boundary turns it into exit status 130
     finally:
+        signal.signal(signal.SIGTERM, previous)
         if progress:
             progress.stop()
         executor.close()
@@ -138,6 +142,10 @@ def sweep_command(
     wanted = {(p, lbl, v.name) for p in spec.planners for lbl in [_label(b) for b in spec.budgets] for v in spec.variants}
     rows = summarize([r for r in records if (r["planner"], str(r["budget"]), r.get("variant", "")) in wanted], planners=spec.planners)
     print_summary(report(rows), as_json)
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 def _label(budget: Any) -> str:
