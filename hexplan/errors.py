@@ -38,6 +38,12 @@ class ConfigError(HexplanError):
         super().__init__("\n".join(str(i) for i in self.issues))
 
 
+class InputError(HexplanError):
+    """An input file that cannot be used: missing, unreadable, or not what it should be (exit status 2)."""
+
+    exit_code = 2
+
+
 class UnknownComponent(HexplanError):
     """A planner, predator, filter, transport or executor name that no plugin provides (exit status 2)."""
 

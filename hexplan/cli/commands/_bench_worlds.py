@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from hexplan.cli.app import stderr
-from hexplan.errors import HexplanError
+from hexplan.errors import InputError
 
 _REPO = Path(__file__).resolve().parents[3]
 
@@ -47,7 +47,7 @@ def bench_worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[t
     if arenas:
         for p in arenas:
             if not p.is_file():
-                raise HexplanError(f"{p}: no such arena file")
+                raise InputError(f"{p}: no such arena file")
         return [(str(p), load_arena(p, overrides)) for p in arenas]
     out = []
     lab = lab_arena(reference_dir(), "21_05", overrides)

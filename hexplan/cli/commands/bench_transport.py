@@ -136,10 +136,10 @@ def bench_transport(
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Transport overhead per decision over Zenoh (p50/p99), and TLPPO deadline misses in real time."""
-    from hexplan.errors import HexplanError
+    from hexplan.errors import HexplanError, InputError
 
     if not arena.is_file():
-        raise HexplanError(f"{arena}: no such arena file")
+        raise InputError(f"{arena}: no such arena file")
     parts = ("overhead", "sim-realtime", "zenoh")
     if only is not None and only not in parts:
         raise HexplanError(f"--only {only!r}: expected one of {', '.join(parts)}")

@@ -145,9 +145,9 @@ def bench_world(
              ("radius 30", {"radius": 30, "density": density, "seed": 1})]
     for f in arena_files:
         if not f.is_file():
-            from hexplan.errors import HexplanError
+            from hexplan.errors import InputError
 
-            raise HexplanError(f"{f}: no such arena file")
+            raise InputError(f"{f}: no such arena file")
         cases.append((str(f), {"file": str(f.resolve())}))
     rows = []
     for label, spec in cases:

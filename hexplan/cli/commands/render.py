@@ -18,7 +18,7 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import app, stderr
-from hexplan.errors import ConfigError, HexplanError, Issue
+from hexplan.errors import ConfigError, HexplanError, InputError, Issue
 
 FORMATS = (".png", ".gif")
 
@@ -56,7 +56,7 @@ def read_replay(path: Path, episode: int | None = None) -> Replay:
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise HexplanError(f"{path}: cannot read the log: {exc.strerror or exc}") from None
+        raise InputError(f"{path}: cannot read the log: {exc.strerror or exc}") from None
     header = None
     chosen: Replay | None = None
     episodes: list[int] = []

@@ -79,8 +79,6 @@ def run_command(
     if listen is not None:
         options["listen"] = listen
     the_budget = make_budget(budget, budget_ms)
-    if not arena.is_file():
-        raise HexplanError(f"{arena}: no such arena file")
     loaded = load_arena(arena, overrides)
     session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
     episode_log = None
