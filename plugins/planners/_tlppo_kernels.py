@@ -60,22 +60,46 @@ def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewa
 
 
 @numba.njit(cache=True)
-def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx):
+def free_run_value(w, cell, target, steps_left, rewards):
+    """The return of walking ``cell -> target -> goal`` with no predator, cut at ``steps_left`` steps."""
+    d1 = 1 if target == cell else w.distance[cell, target]
+    d2 = w.distance[target, w.goal]
+    if d1 < 0 or d2 < 0:
+        d = steps_left + 1
+    else:
+        d = d1 + d2
+    steps = min(d, steps_left)
+    step, gamma = rewards[0], rewards[1]
+    value = step * steps if gamma == 1.0 else step * (1.0 - gamma ** steps) / (1.0 - gamma)
+    if d <= steps_left:
+        value += gamma ** (d - 1) * rewards[3]
+    return value
+
+
+@numba.njit(cache=True)
+def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx,
+           w, rewards, steps_left, prior):
+    """Give ``node`` its cell's options; with ``prior`` > 0 each starts with that many virtual visits
+    at its predator-free return (:func:`free_run_value`), else unvisited."""
     cell = node_cell[node]
     a, b = opt_ptr[cell], opt_ptr[cell + 1]
     e0 = counts[1]
     for k in range(b - a):
         edge_target[e0 + k] = opt_idx[a + k]
         edge_child[e0 + k] = -1
-        edge_n[e0 + k] = 0
-        edge_q[e0 + k] = 0.0
+        if prior > 0:
+            edge_n[e0 + k] = prior
+            edge_q[e0 + k] = free_run_value(w, cell, opt_idx[a + k], steps_left, rewards)
+        else:
+            edge_n[e0 + k] = 0
+            edge_q[e0 + k] = 0.0
     node_edge0[node] = e0
     node_nedge[node] = b - a
     counts[1] = e0 + (b - a)
 
 
 @numba.njit(cache=True)
-def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
+def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, counts, rng):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
@@ -90,14 +114,14 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
     path_df = np.empty(depth_cap, dtype=np.float64)
     state = np.empty(states.shape[1], dtype=np.int32)
     return _search(borrowed_world(w), borrowed(pparams), code, radius, los, borrowed(rewards), borrowed(states),
-                   root_cell, horizon, exploration, rollout, borrowed(opt_ptr), borrowed(opt_idx), borrowed(node_cell),
+                   root_cell, horizon, exploration, rollout, prior, borrowed(opt_ptr), borrowed(opt_idx), borrowed(node_cell),
                    borrowed(node_time), borrowed(node_edge0), borrowed(node_nedge), borrowed(node_visits),
                    borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q), borrowed(counts),
                    borrowed(rng), borrowed(path_edge), borrowed(path_node), borrowed(path_r), borrowed(path_df), borrowed(state))
 
 
 @numba.njit(cache=True)
-def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
+def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
             opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
             edge_target, edge_child, edge_n, edge_q, counts, rng, path_edge, path_node, path_r, path_df, state):
     n_branches = states.shape[0]
@@ -111,7 +135,8 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
         leaf = 0.0
         while True:
             if node_nedge[node] < 0:
-                expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx)
+                expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx,
+                       w, rewards, horizon - t, prior)
             m = node_nedge[node]
             if m == 0:
                 leaf = goal_rollout(w, pparams, state, prey, horizon - t, code, radius, los, rewards, rng)
@@ -164,3 +189,52 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
             edge_q[e] += (g - edge_q[e]) / edge_n[e]
             node_visits[path_node[lv]] += 1
     return n_branches
+
+
+@numba.njit(cache=True)
+def copy_subtree(src_cell, src_time, src_edge0, src_nedge, src_visits, src_target, src_child, src_n, src_q,
+                 dst_cell, dst_time, dst_edge0, dst_nedge, dst_visits, dst_target, dst_child, dst_n, dst_q,
+                 dst_counts, src_node, dst_node, keep, stack):
+    """Copy the subtree under ``src_node`` into the tree ``dst_*`` as node ``dst_node``, visits scaled by ``keep``.
+
+    Node times are shifted so that ``dst_node`` is at time 0. An edge whose scaled visits round to 0
+    starts afresh (no child). ``dst_node`` must already be allocated in ``dst_counts``; ``stack`` is
+    scratch of at least the source's node count. Returns the nodes copied.
+    """
+    t0 = src_time[src_node]
+    top = 0
+    stack[0, 0] = src_node
+    stack[0, 1] = dst_node
+    top = 1
+    copied = 0
+    while top > 0:
+        top -= 1
+        s = stack[top, 0]
+        d = stack[top, 1]
+        copied += 1
+        dst_cell[d] = src_cell[s]
+        dst_time[d] = src_time[s] - t0
+        dst_visits[d] = np.int64(src_visits[s] * keep + 0.5)
+        m = src_nedge[s]
+        dst_nedge[d] = m
+        if m < 0:
+            continue
+        e0 = dst_counts[1]
+        dst_edge0[d] = e0
+        dst_counts[1] = e0 + m
+        for k in range(m):
+            se = src_edge0[s] + k
+            de = e0 + k
+            dst_target[de] = src_target[se]
+            n = np.int64(src_n[se] * keep + 0.5)
+            dst_n[de] = n
+            dst_q[de] = src_q[se] if n > 0 else 0.0
+            dst_child[de] = -1
+            if n > 0 and src_child[se] >= 0:
+                c = dst_counts[0]
+                dst_counts[0] = c + 1
+                dst_child[de] = c
+                stack[top, 0] = src_child[se]
+                stack[top, 1] = c
+                top += 1
+    return copied

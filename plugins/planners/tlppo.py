@@ -54,6 +54,16 @@ class TlppoParams:
     visited, the usual MCTS rule).
     ``step_reward``/``discount``/``capture_reward``/``goal_reward``: replace the arena's rewards in the
     search only (reward shaping); ``None`` keeps the arena's.
+    ``reuse``: keep the previous decision's subtree under the option taken, its visits scaled by
+    ``reuse`` (0: every decision searches a fresh tree; 1: all statistics kept). When the prey is
+    still walking to that option, the new root gets it as an extra option if its cell lacks it.
+    ``commit``: while the prey walks to the option it chose, keep heading there unless another
+    option's value is higher by more than ``commit`` reward units (0: no commitment). The option is
+    added to the root's options as for ``reuse``.
+    ``prior``: virtual visits each new option starts with, at the return of walking there and on to
+    the goal with no predator (0: options start unvisited and are each tried once first). A prior
+    makes few branches go to the options that are short ways to the goal and spends the rest
+    checking them against the belief's predators.
     """
 
     exploration: float = 1.0
@@ -66,6 +76,9 @@ class TlppoParams:
     discount: float | None = None
     capture_reward: float | None = None
     goal_reward: float | None = None
+    reuse: float = 0.0
+    commit: float = 0.0
+    prior: int = 0
 
     def __post_init__(self) -> None:
         check_positive(self.exploration, "exploration", strict=False)
@@ -79,6 +92,24 @@ class TlppoParams:
         if self.min_visits is not None:
             check_positive(self.min_visits, "min_visits")
         check_discount(self.discount)
+        if not 0.0 <= self.reuse <= 1.0:
+            raise ValueError(f"reuse must be in [0, 1], got {self.reuse!r}")
+        check_positive(self.commit, "commit", strict=False)
+        if self.prior < 0:
+            raise ValueError(f"prior must be >= 0, got {self.prior!r}")
+
+
+@dataclass(frozen=True)
+class _Carry:
+    """A decision as the next one sees it: the step it was made at, the cell it sent the prey to, the
+    option it headed for, and that option's edge (child node, visits, mean return) in its tree."""
+
+    step: int
+    cell: int
+    target: int
+    child: int
+    n: int
+    q: float
 
 
 class TreeStore:
@@ -111,6 +142,24 @@ class TreeStore:
         a["node_time"][0] = 0
         a["node_nedge"][0] = -1
         a["node_visits"][0] = 0
+
+    def set_root(self, root_cell: int, targets: np.ndarray) -> int:
+        """Clear to a root at ``root_cell`` whose options are ``targets`` (unvisited); returns its first edge."""
+        self.clear(root_cell)
+        a, m = self.a, len(targets)
+        a["node_edge0"][0] = 0
+        a["node_nedge"][0] = m
+        a["edge_target"][:m] = targets
+        a["edge_child"][:m] = -1
+        a["edge_n"][:m] = 0
+        a["edge_q"][:m] = 0.0
+        self.counts[1] = m
+        return 0
+
+    def reserve(self, nodes: int) -> None:
+        """Room for ``nodes`` nodes and their edges (contents are not kept)."""
+        if nodes > self.capacity:
+            self._alloc(max(nodes, 2 * self.capacity))
 
     def ensure(self, branches: int) -> None:
         """Room for ``branches`` more branches (each adds at most one node and one node's edges)."""
@@ -152,14 +201,82 @@ class Tlppo:
         self.opt_ptr = np.ascontiguousarray(ptr, dtype=np.int32)
         self.opt_idx = np.ascontiguousarray(idx, dtype=np.int32)
         max_options = int(np.diff(self.opt_ptr).max()) if len(self.opt_ptr) > 1 else 1
-        self.tree = TreeStore(max_options)
+        carries = params.reuse > 0 or params.commit > 0
+        # a carried option may be one more than the root cell's own
+        self.tree = TreeStore(max_options + carries)
+        self._spare = TreeStore(max_options + carries) if params.reuse > 0 else None
         self._rollout = ROLLOUTS.index(params.rollout)
+        self._last: _Carry | None = None
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Nothing is carried between decisions: every decision searches a fresh tree from the belief."""
+        """Forget the previous episode's last decision (what ``reuse`` and ``commit`` carry)."""
+        self._last = None
+
+    def _root(self, observation: Observation) -> _Carry | None:
+        """Set up the tree's root for ``observation``; the previous decision when it carries over.
+
+        Without ``reuse`` or ``commit``, or when the prey is not where the previous decision sent it
+        (a new episode, a lost step), the root is fresh and its options are expanded by the search.
+        """
+        prey = int(observation.prey)
+        last, self._last = self._last, None
+        if last is None or last.step + 1 != observation.step or last.cell != prey:
+            self.tree.clear(prey)
+            return None
+        walking = prey != last.target
+        if self.params.reuse > 0:
+            old, new = self.tree, self._spare
+            new.reserve(int(old.counts[0]) + 1)
+            stack = np.empty((max(int(old.counts[0]), 1), 2), dtype=np.int64)
+            keep = float(self.params.reuse)
+            if not walking:
+                new.clear(prey)
+                if last.child >= 0:
+                    new.a["node_nedge"][0] = -1
+                    self.kernels.copy_subtree(*old.args()[:9], *new.args(), last.child, 0, keep, stack)
+            else:
+                e0 = new.set_root(prey, self._root_targets(prey, last.target))
+                self._prime_root(new, observation)
+                e = e0 + int(np.flatnonzero(new.a["edge_target"][e0:e0 + int(new.counts[1])] == last.target)[0])
+                n = int(last.n * keep + 0.5)
+                if n > 0:
+                    a = new.a
+                    a["edge_n"][e] += n
+                    # the step already taken was survived: take its reward out of the option's mean
+                    a["edge_q"][e] = (last.q - self.game.rewards[0]) / self.game.rewards[1]
+                    a["node_visits"][0] += n
+                    if last.child >= 0:
+                        child = int(new.counts[0])
+                        new.counts[0] += 1
+                        a["edge_child"][e] = child
+                        self.kernels.copy_subtree(*old.args()[:9], *new.args(), last.child, child, keep, stack)
+            self.tree, self._spare = new, old
+        elif walking:
+            self.tree.set_root(prey, self._root_targets(prey, last.target))
+            self._prime_root(self.tree, observation)
+        else:
+            self.tree.clear(prey)
+        return last if walking else None
+
+    def _prime_root(self, store: TreeStore, observation: Observation) -> None:
+        """Give a root set up here (not by the search) the prior the search gives the options it expands."""
+        prior = int(self.params.prior)
+        if prior == 0:
+            return
+        a, m = store.a, int(store.a["node_nedge"][0])
+        steps_left = horizon_for(observation, self.params.horizon, self.problem.max_steps)
+        for e in range(m):
+            a["edge_n"][e] = prior
+            a["edge_q"][e] = self.kernels.free_run_value(self.game.w, int(observation.prey), int(a["edge_target"][e]),
+                                                         steps_left, self.game.rewards)
+        a["node_visits"][0] = prior * m
+
+    def _root_targets(self, prey: int, carried: int) -> np.ndarray:
+        own = self.options(prey)
+        return own if (own == carried).any() else np.append(own, np.int32(carried)).astype(np.int32)
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The first step towards the best root option (see ``TlppoParams.choose``)."""
@@ -170,29 +287,40 @@ class Tlppo:
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
         g = self.game
         code, radius, los = g.capture
+        carried = self._root(observation)
         tree = self.tree
-        tree.clear(prey)
         kernel_rng = stream(rng)
 
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
             return self.kernels.search(g.w, g.pparams, code, radius, los, g.rewards, states, prey, horizon,
-                                       float(self.params.exploration), self._rollout, self.opt_ptr, self.opt_idx, *tree.args(),
+                                       float(self.params.exploration), self._rollout, int(self.params.prior),
+                                       self.opt_ptr, self.opt_idx, *tree.args(),
                                        kernel_rng)
 
         branches, elapsed = run_anytime(run, budget)
         targets, visits, q = tree.root_edges()
+        # the prior's virtual visits are not evidence: only branches count towards the choice
+        visits = np.maximum(visits - self.params.prior, 0)
         if len(targets) == 0 or visits.max() == 0:
             return Decision(cell=fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
+        floor = self.params.min_visits or max(1, int(np.ceil(visits.max() / 10)))
+        eligible = visits >= min(floor, visits.max())
         if self.params.choose == "visits":
             best = int(np.lexsort((-q, -visits))[0])
         else:
-            floor = self.params.min_visits or max(1, int(np.ceil(visits.max() / 10)))
-            eligible = visits >= min(floor, visits.max())
             best = int(np.flatnonzero(eligible)[np.argmax(q[eligible])])
+        if carried is not None and self.params.commit > 0:
+            (same,) = np.flatnonzero(targets == carried.target)
+            if eligible[same] and q[same] >= q[best] - self.params.commit:
+                best = int(same)
         target = int(targets[best])
         cell = prey if target == prey else int(w.next_hop[prey, target])
+        if self.params.reuse > 0 or self.params.commit > 0:
+            e = int(tree.a["node_edge0"][0]) + best
+            self._last = _Carry(int(observation.step), cell, target, int(tree.a["edge_child"][e]),
+                                int(visits[best]), float(q[best]))
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
                         info={"option": target, "visits": int(visits[best]), "value": float(q[best]),
                               "nodes": int(tree.counts[0])})
