@@ -230,7 +230,7 @@ def test_tlppo_root_actions_are_the_cells_options(walled_problem):
         d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=400), rng)
         targets, visits, _ = planner.tree.root_edges()
         assert sorted(targets.tolist()) == sorted(w.options(prey).tolist())
-        assert visits.sum() == 400
+        assert visits.sum() == 400 + planner.params.prior * len(targets)  # branches and the prior's virtual visits
         option = d.info["option"]
         assert d.cell == (prey if option == prey else int(w.next_hop[prey, option]))
 
@@ -258,11 +258,131 @@ def test_tlppo_rollouts(walled_problem, rollout):
     assert np.isfinite(d.info["value"])
 
 
+def test_tlppo_prior_is_the_predator_free_return(walled_problem):
+    w = walled_problem.world
+    planner = Tlppo(walled_problem, TlppoParams(prior=2))
+    step, gamma, _, goal = planner.game.rewards
+    prey = int(w.start)
+    for target in planner.options(prey):
+        d = (1 if target == prey else int(w.distance[prey, target])) + int(w.distance[target, w.goal])
+        expected = sum(step * gamma**k for k in range(d)) + gamma ** (d - 1) * goal
+        got = planner.kernels.free_run_value(planner.game.w, prey, int(target), 150, planner.game.rewards)
+        assert got == pytest.approx(expected)
+        # cut by the horizon: the steps' cost only, no goal
+        cut = planner.kernels.free_run_value(planner.game.w, prey, int(target), d - 1, planner.game.rewards)
+        assert cut == pytest.approx(sum(step * gamma**k for k in range(d - 1)))
+    # every root option carries the prior's virtual visits besides the branches
+    d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=50), np.random.default_rng(3))
+    targets, visits, _ = planner.tree.root_edges()
+    assert visits.sum() == 50 + 2 * len(targets) and visits.min() >= 2
+    assert d.info["visits"] <= 50  # what is reported (and chosen on) are branches, not virtual visits
+
+
+def test_tlppo_prior_spends_few_branches_on_long_ways(still_problem):
+    """A predator that cannot threaten: with a prior the first branches go to the short ways, not to
+    one try of every option, and even 3 branches head to the goal."""
+    w = still_problem.world
+    corner = _find(still_problem, 4, 4)
+    belief = KnownPredator([corner, corner])
+    prey = int(w.start)
+    planner = Tlppo(still_problem, TlppoParams(prior=1))
+    assert len(planner.options(prey)) > 3
+    rng = np.random.default_rng(4)
+    for step in range(4):
+        d = planner.decide(Observation(step, prey), belief, Budget(branches=3), rng)
+        assert w.distance[d.cell, w.goal] == w.distance[prey, w.goal] - 1, (step, prey, d)
+        prey = d.cell
+
+
+def _far_from_options(problem) -> int:
+    """A free cell (not an LPPO) all of whose options are at least two steps away."""
+    w = problem.world
+    for c in w.free_cells:
+        opts = w.options(int(c))
+        if len(opts) and not w.is_lppo[c] and min(int(w.distance[c, o]) for o in opts) >= 2:
+            return int(c)
+    pytest.fail("no cell far from its options")
+
+
+def _walk_two_decisions(problem, params, seed=5, budget=200):
+    """Two decisions in a row from a cell far from its options (uniform hidden belief)."""
+    w = problem.world
+    planner = Tlppo(problem, params)
+    rng = np.random.default_rng(seed)
+    prey = _far_from_options(problem)
+    first = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=budget), rng)
+    assert first.cell != first.info["option"]  # the prey walks to an option it does not reach in one step
+    second = planner.decide(Observation(1, first.cell), HiddenUniform(w, first.cell), Budget(branches=budget), rng)
+    return planner, first, second
+
+
+def test_tlppo_commit_keeps_the_option_walked_to(walled_problem):
+    # a huge margin, every visited option eligible: the option chosen first is kept while the prey walks to it
+    planner, first, second = _walk_two_decisions(walled_problem, TlppoParams(commit=1000.0, min_visits=1))
+    w = walled_problem.world
+    target = first.info["option"]
+    targets, _, _ = planner.tree.root_edges()
+    assert target in targets.tolist()  # added to the root when the cell's own options lack it
+    assert second.info["option"] == target and second.cell == int(w.next_hop[first.cell, target])
+    # no commitment: over a few seeds the second decision changes its mind at least once
+    assert any(_walk_two_decisions(walled_problem, TlppoParams(), seed=s)[2].info["option"] != target
+               for s in range(5, 15))
+    # a new episode forgets the carried option
+    planner.reset(np.random.default_rng(0))
+    assert planner._last is None
+
+
+def test_tlppo_reuse_carries_the_subtree(walled_problem):
+    w = walled_problem.world
+    prey = _far_from_options(walled_problem)
+
+    def carried_visits(reuse):
+        planner = Tlppo(walled_problem, TlppoParams(reuse=reuse, prior=0))  # root visits: branches only
+        rng = np.random.default_rng(5)
+        d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=200), rng)
+        before = planner._last
+        # one branch more: the root holds the carried option's visits and that branch
+        planner.decide(Observation(1, d.cell), HiddenUniform(w, d.cell), Budget(branches=1), rng)
+        targets, visits, _ = planner.tree.root_edges()
+        assert visits.sum() == int(before.n * reuse + 0.5) + 1
+        assert visits[targets.tolist().index(before.target)] >= int(before.n * reuse + 0.5)
+        return planner, before
+
+    planner, before = carried_visits(1.0)
+    assert before.n > 10 and int(planner.tree.counts[0]) > 2  # the subtree came along, not the root alone
+    carried_visits(0.5)
+    # a decision that does not follow on (another step, another cell) starts afresh
+    planner.decide(Observation(7, prey), HiddenUniform(w, prey), Budget(branches=10), np.random.default_rng(1))
+    assert planner.tree.root_edges()[1].sum() == 10
+
+
+def test_tlppo_copy_subtree_copies_every_visited_node(walled_problem):
+    planner = Tlppo(walled_problem, TlppoParams())
+    w = walled_problem.world
+    prey = int(w.start)
+    planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=500), np.random.default_rng(9))
+    src = planner.tree
+    dst = type(src)(src.max_options, nodes=int(src.counts[0]) + 1)
+    dst.clear(prey)
+    stack = np.empty((int(src.counts[0]), 2), np.int64)
+    copied = planner.kernels.copy_subtree(*src.args()[:9], *dst.args(), 0, 0, 1.0, stack)
+    assert copied == int(src.counts[0]) == int(dst.counts[0])  # every node of a fresh tree is reachable
+    assert int(dst.counts[1]) == int(src.counts[1])
+    assert np.array_equal(np.sort(dst.a["node_cell"][:copied]), np.sort(src.a["node_cell"][:copied]))
+    assert np.array_equal(dst.root_edges()[1], src.root_edges()[1])
+
+
 def test_params_are_validated(tmp_path):
     with pytest.raises(ValueError, match="rollout"):
         TlppoParams(rollout="bogus")
     with pytest.raises(ValueError, match="horizon"):
         PomcpParams(horizon=0)
+    with pytest.raises(ValueError, match="reuse"):
+        TlppoParams(reuse=1.5)
+    with pytest.raises(ValueError, match="commit"):
+        TlppoParams(commit=-1.0)
+    with pytest.raises(ValueError, match="prior"):
+        TlppoParams(prior=-1)
     with pytest.raises(ConfigError, match=r"arena.yaml:\d+:\d+: plugins.pomcp.rollout: .*(random|goal)"):
         arena(tmp_path, """
             name: bad

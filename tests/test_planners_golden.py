@@ -7,6 +7,11 @@ with the planners and filters as they were before their kernels moved to :func:`
 (dispatchers passed as arguments, compiled per process), so a match means the cached kernels play
 exactly the same episodes: the same seeds give the same decisions and the same beliefs.
 
+TLPPO's default ``prior`` became 3 after those were recorded (docs/planners.md, "Why TLPPO falls
+short"): the recorded TLPPO cases set ``prior=0`` (the old default) and still match, so the old search
+is unchanged; ``tlppo-particle-default`` (the new default) and ``tlppo-particle-reuse-commit`` were
+recorded when the prior, ``reuse`` and ``commit`` were added.
+
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
 """
@@ -39,11 +44,13 @@ ARENA = """
 
 # name: (rules, planner, filter, overrides, episodes, branches)
 CASES = {
-    "tlppo-particle": ("paper", "tlppo", "particle", (), 2, 100),
+    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0",), 2, 100),
+    "tlppo-particle-default": ("paper", "tlppo", "particle", (), 2, 100),
+    "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1"), 2, 100),
     "pomcp-particle": ("paper", "pomcp", "particle", (), 2, 100),
-    "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options",), 1, 120),
+    "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0"), 1, 120),
     "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
-                                  ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1"), 1, 80),
+                                  ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0"), 1, 80),
     "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
                                 ("plugins.pomcp.rollout=goal", "predator.speed=1.5", "predator.randomness=0.2",
                                  "plugins.occupancy.exact=false"), 3, 100),
@@ -52,6 +59,8 @@ CASES = {
 
 GOLDEN = {
     "tlppo-particle": "2605cbb17d6aaff82b25d689",
+    "tlppo-particle-default": "79e9c3eb81bb0a09cd5a5e6e",
+    "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
     "pomcp-particle": "ddbdeb28ec05c1659c85a2b6",
     "tlppo-occupancy-options": "073d8139a267df23eadebc97",
     "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",

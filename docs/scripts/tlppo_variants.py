@@ -29,37 +29,32 @@ import numpy as np
 from hexplan.agent import Session, summarize
 from hexplan.arena import load_arena, parse_overrides
 
-# name: (belief, --set overrides on top of rules=paper)
+# name: (belief, --set overrides on top of rules=paper). Every variant names the `prior` it was measured
+# with, so that its command replays it whatever TLPPO's defaults are (`prior-0` was the default before
+# this study; `prior-3` is the default now).
+_OLD = ("plugins.tlppo.prior=0",)
 VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "default": ("particle", ()),
-    "oracle": ("oracle", ()),
-    "occupancy": ("occupancy", ()),
-    "visits": ("particle", ("plugins.tlppo.choose=visits",)),
-    "explore-5": ("particle", ("plugins.tlppo.exploration=5",)),
-    "horizon-50": ("particle", ("plugins.tlppo.horizon=50",)),
-    "rollout-options": ("particle", ("plugins.tlppo.rollout=options",)),
-    "options-visible": ("particle", ("plugins.tlppo.options=visible",)),
-    "k-8": ("particle", ("lppo.k=8",)),
-    "k-12": ("particle", ("lppo.k=12",)),
-    "k-16": ("particle", ("lppo.k=16",)),
-    "k-24": ("particle", ("lppo.k=24",)),
-    "k-16-oracle": ("oracle", ("lppo.k=16",)),
+    "prior-0": ("particle", _OLD),
+    "oracle": ("oracle", _OLD),
+    "occupancy": ("occupancy", _OLD),
+    "visits": ("particle", (*_OLD, "plugins.tlppo.choose=visits")),
+    "explore-5": ("particle", (*_OLD, "plugins.tlppo.exploration=5")),
+    "horizon-50": ("particle", (*_OLD, "plugins.tlppo.horizon=50")),
+    "rollout-options": ("particle", (*_OLD, "plugins.tlppo.rollout=options")),
+    "options-visible": ("particle", (*_OLD, "plugins.tlppo.options=visible")),
+    "k-8": ("particle", (*_OLD, "lppo.k=8")),
+    "k-16": ("particle", (*_OLD, "lppo.k=16")),
+    "eigenvector": ("particle", (*_OLD, "lppo.centrality=eigenvector")),
+    "commit-2": ("particle", (*_OLD, "plugins.tlppo.commit=2")),
+    "reuse-1": ("particle", (*_OLD, "plugins.tlppo.reuse=1")),
     "prior-1": ("particle", ("plugins.tlppo.prior=1",)),
     "prior-3": ("particle", ("plugins.tlppo.prior=3",)),
     "prior-10": ("particle", ("plugins.tlppo.prior=10",)),
     "prior-3-oracle": ("oracle", ("plugins.tlppo.prior=3",)),
     "prior-3-occupancy": ("occupancy", ("plugins.tlppo.prior=3",)),
-    "k-16-prior-1": ("particle", ("lppo.k=16", "plugins.tlppo.prior=1")),
-    "eigenvector": ("particle", ("lppo.centrality=eigenvector",)),
-    "commit-1": ("particle", ("plugins.tlppo.commit=1",)),
-    "commit-2": ("particle", ("plugins.tlppo.commit=2",)),
-    "commit-5": ("particle", ("plugins.tlppo.commit=5",)),
-    "commit-2-oracle": ("oracle", ("plugins.tlppo.commit=2",)),
-    "reuse-0.5": ("particle", ("plugins.tlppo.reuse=0.5",)),
-    "reuse-1": ("particle", ("plugins.tlppo.reuse=1",)),
-    "reuse-1-commit-2": ("particle", ("plugins.tlppo.reuse=1", "plugins.tlppo.commit=2")),
-    "reuse-1-oracle": ("oracle", ("plugins.tlppo.reuse=1",)),
+    "prior-3-k-8": ("particle", ("plugins.tlppo.prior=3", "lppo.k=8")),
 }
+VARIANTS["default"] = VARIANTS["prior-0"]  # the name of the old default in the first results files
 
 
 class OracleBelief:
@@ -158,6 +153,8 @@ def table(args: argparse.Namespace) -> None:
         if args.seed is not None and r["seed"] != args.seed:
             continue
         lo, hi = r["interval"]
+        if r["variant"] in VARIANTS:
+            r["command"] = command(f"{r['arena']}.yaml", r["variant"], r["budget"], r["episodes"], r["seed"], r["rules"])
         print(f"| {r['arena']} | `{r['variant']}` | {r['budget']} | {r['seed']} | {r['survival']:.3f} | [{lo:.3f}, {hi:.3f}] "
               f"| {r['captures']} | {r['timeouts']} | {r['steps_mean']:.1f} | `{r['command']}` |")
 

@@ -58,8 +58,8 @@ class TlppoParams:
     ``reuse`` (0: every decision searches a fresh tree; 1: all statistics kept). When the prey is
     still walking to that option, the new root gets it as an extra option if its cell lacks it.
     ``commit``: while the prey walks to the option it chose, keep heading there unless another
-    option's value is higher by more than ``commit`` reward units (0: no commitment). The option is
-    added to the root's options as for ``reuse``.
+    option's value is higher by more than ``commit`` reward units, or it has too few visits to be
+    chosen (``min_visits``) (0: no commitment). The option is added to the root's options as for ``reuse``.
     ``prior``: virtual visits each new option starts with, at the return of walking there and on to
     the goal with no predator (0: options start unvisited and are each tried once first). A prior
     makes few branches go to the options that are short ways to the goal and spends the rest
@@ -78,7 +78,7 @@ class TlppoParams:
     goal_reward: float | None = None
     reuse: float = 0.0
     commit: float = 0.0
-    prior: int = 0
+    prior: int = 3
 
     def __post_init__(self) -> None:
         check_positive(self.exploration, "exploration", strict=False)
