@@ -450,3 +450,37 @@ def test_run_anytime_always_runs_one_branch():
 def test_fallback_is_the_shortest_path(open_problem):
     w = open_problem.world
     assert _search.fallback_move(w, int(w.start)) == int(w.next_hop[w.start, w.goal])
+
+
+def test_oracle_diagnostic_belief_is_the_simulators_state(tmp_path):
+    """docs/scripts/tlppo_variants.py's oracle belief: every sample is the simulator's true state."""
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "docs" / "scripts" / "tlppo_variants.py"
+    spec = importlib.util.spec_from_file_location("tlppo_variants", script)
+    variants = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(variants)
+    path = tmp_path / "walled.yaml"
+    path.write_text(textwrap.dedent("""
+        name: walled5
+        layout: {radius: 5}
+        start: [-10, 0]
+        goal: [10, 0]
+        obstacles: [{line: [[0, -4], [0, 4]]}]
+        """))
+    session = variants.session_for(str(path), "oracle", 20, "paper")
+    world = session.transport.world
+    checked = []
+    decide = session.planner.decide
+
+    def checking(observation, belief, budget, rng):
+        states = belief.sample(5, rng)
+        assert (states == world.predator_state).all() and states[0, 0] == observation.truth
+        assert belief.probabilities()[observation.truth] == 1.0
+        checked.append(observation.step)
+        return decide(observation, belief, budget, rng)
+
+    session.planner.decide = checking
+    session.play(0, range(2))
+    assert len(checked) > 5

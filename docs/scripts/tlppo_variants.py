@@ -56,6 +56,9 @@ VARIANTS: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 VARIANTS["default"] = VARIANTS["prior-0"]  # the name of the old default in the first results files
 
+# how the tables name each arena's file (21_05.yaml: `hexplan import cellworld ... -o 21_05.yaml`)
+ARENA_FILES = {"21_05": "21_05.yaml", "cluttered": "arenas/cluttered.yaml"}
+
 
 class OracleBelief:
     """A belief that is the simulator's true predator state (a :class:`hexplan.BeliefFilter`).
@@ -147,39 +150,52 @@ def rows(path: str) -> list[dict]:
 
 
 def table(args: argparse.Namespace) -> None:
-    print("| arena | variant | branches | seed | survival | 95% interval | captures | timeouts | mean steps | command |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| arena | rules | variant | branches | seed | survival | 95% interval | captures | timeouts | mean steps | command |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows(args.results):
         if args.seed is not None and r["seed"] != args.seed:
             continue
         lo, hi = r["interval"]
         if r["variant"] in VARIANTS:
-            r["command"] = command(f"{r['arena']}.yaml", r["variant"], r["budget"], r["episodes"], r["seed"], r["rules"])
-        print(f"| {r['arena']} | `{r['variant']}` | {r['budget']} | {r['seed']} | {r['survival']:.3f} | [{lo:.3f}, {hi:.3f}] "
+            r["command"] = command(ARENA_FILES.get(r["arena"], f"{r['arena']}.yaml"), r["variant"], r["budget"], r["episodes"], r["seed"], r["rules"])
+        print(f"| {r['arena']} | {r['rules']} | `{r['variant']}` | {r['budget']} | {r['seed']} | {r['survival']:.3f} | [{lo:.3f}, {hi:.3f}] "
               f"| {r['captures']} | {r['timeouts']} | {r['steps_mean']:.1f} | `{r['command']}` |")
 
 
 def plot(args: argparse.Namespace) -> None:
+    """Survival against branches for the variants measured at several budgets (left), and every
+    variant at ``--budget`` branches (right), with 95% Wilson intervals and the mice's 0.86."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    data = [r for r in rows(args.results) if r["seed"] == args.seed and r["arena"] == args.arena]
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    data = [r for r in rows(args.results)
+            if r["seed"] == args.seed and r["arena"] == args.arena and r["rules"] == args.rules]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.6), gridspec_kw={"width_ratios": [1, 1.1]})
     for variant in dict.fromkeys(r["variant"] for r in data):
         pts = sorted((r["budget"], r["survival"], *r["interval"]) for r in data if r["variant"] == variant)
-        if len(pts) < 2 and not args.points:
+        if len(pts) < 2:
             continue
         b, s, lo, hi = map(np.array, zip(*pts))
-        ax.errorbar(b, s, yerr=[s - lo, hi - s], marker="o", capsize=3, label=variant)
-    ax.axhline(0.86, color="grey", ls="--", lw=1, label="mice (0.86)")
-    ax.set_xscale("log")
-    ax.set_xlabel("branches per decision")
-    ax.set_ylabel("survival (95% Wilson interval)")
-    ax.set_title(args.title or f"TLPPO variants, {args.arena}, rules paper, seed {args.seed}")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
+        left.errorbar(b, s, yerr=[s - lo, hi - s], marker="o", capsize=3, label=variant)
+    left.axhline(0.86, color="grey", ls="--", lw=1, label="mice (0.86)")
+    left.set_xscale("log")
+    left.set_xlabel("branches per decision")
+    left.set_ylabel("survival (95% Wilson interval)")
+    left.legend(fontsize=8, loc="lower right")
+    left.grid(alpha=0.3)
+    at = sorted((r for r in data if r["budget"] == args.budget), key=lambda r: r["survival"])
+    y = np.arange(len(at))
+    s = np.array([r["survival"] for r in at])
+    lo, hi = np.array([r["interval"] for r in at]).T
+    right.errorbar(s, y, xerr=[s - lo, hi - s], fmt="o", capsize=3, color="tab:blue")
+    right.axvline(0.86, color="grey", ls="--", lw=1)
+    right.set_yticks(y, [f"{r['variant']} ({r['steps_mean']:.0f} steps)" for r in at], fontsize=8)
+    right.set_xlabel(f"survival at {args.budget} branches")
+    right.grid(alpha=0.3)
+    fig.suptitle(args.title or f"TLPPO variants, {args.arena}, rules {args.rules}, seed {args.seed}, "
+                 f"{at[0]['episodes'] if at else '?'} episodes per point")
     fig.tight_layout()
     fig.savefig(args.out, dpi=120)
     print(f"wrote {args.out}")
@@ -205,8 +221,9 @@ def main(argv: list[str] | None = None) -> None:
     f.add_argument("--out", required=True)
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--arena", default="21_05")
+    f.add_argument("--rules", default="paper")
     f.add_argument("--title")
-    f.add_argument("--points", action="store_true", help="also draw variants measured at one budget")
+    f.add_argument("--budget", type=int, default=100, help="the budget of the right panel")
     args = p.parse_args(argv)
     {"run": run, "table": table, "plot": plot}[args.cmd](args)
 

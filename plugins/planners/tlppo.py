@@ -6,8 +6,9 @@ and walks the shortest path there; the tree is a tree of such macro-actions. Eac
 predator state from the belief, descends the tree by UCB1 over the options at each LPPO node
 (simulating the predator step by step with its own kernels, with capture checks and the goal),
 adds one node, and estimates its value by a rollout (by default, the shortest path to the goal with
-the predator still simulated) up to the horizon. The decision is the first step towards the root
-option visited most.
+the predator still simulated) up to the horizon. New options start with ``prior`` virtual visits at
+their predator-free return, so that few branches are spent on long detours (docs/planners.md, "Why
+TLPPO falls short"). The decision is the first step towards the best root option (``choose``).
 
 The tree is open-loop (a node is a sequence of options, not a history of observations): the prey's
 own moves are deterministic, so a node's cell and time are fixed and only the predator varies across
