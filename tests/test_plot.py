@@ -47,6 +47,16 @@ def test_json_summary_has_every_point_and_curve(tmp_path, capsys):
     assert summary["level"] == 0.86 and summary["deadline_ms"] == 150.0
 
 
+def test_variant_filter_keeps_only_the_named_variants(tmp_path, capsys):
+    out = results(tmp_path)
+    assert main(["plot", str(out), "--json", "--variant", "slow"]) == 0
+    assert {(c["planner"], c["variant"]) for c in json.loads(capsys.readouterr().out)["curves"]} == {("a", "slow"), ("b", "slow")}
+    assert main(["plot", str(out), "--json", "--variant", "-"]) == 0
+    assert {c["variant"] for c in json.loads(capsys.readouterr().out)["curves"]} == {""}
+    assert main(["plot", str(out), "--json", "--variant", "fast"]) == 2
+    assert "the results have: -, slow" in capsys.readouterr().err
+
+
 def test_markdown_table_and_archived_results(tmp_path, capsys):
     import gzip
 

@@ -144,10 +144,17 @@ def plot_summary(summary: dict[str, Any], out: Path, separate: bool = False, tit
     return [out]
 
 
-def load_summary(results: Sequence[Path], level: float, deadline_ms: float) -> dict[str, Any]:
+def load_summary(results: Sequence[Path], level: float, deadline_ms: float, variants: Sequence[str] = ()) -> dict[str, Any]:
+    """The summary of the episodes in ``results``; only those of ``variants`` when given ("-": none)."""
     from hexplan.sweep import SweepError, iter_records, report, summarize
 
     records = list(iter_records(results))
+    if variants:
+        wanted = {"" if v == "-" else v for v in variants}
+        present = sorted({r.get("variant", "") or "-" for r in records})
+        records = [r for r in records if r.get("variant", "") in wanted]
+        if not records:
+            raise SweepError(f"no episodes of variant(s) {', '.join(variants)}; the results have: {', '.join(present)}")
     if not records:
         raise SweepError(f"no episodes in {', '.join(str(r) for r in results)}")
     planners = list(dict.fromkeys(r["planner"] for r in records))
@@ -166,6 +173,7 @@ def plot_command(
     table: bool = typer.Option(False, "--table", help="Also print the summary table on stdout."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
     markdown: bool = typer.Option(False, "--markdown", help="Print the summary as a Markdown table on stdout."),
+    variant: list[str] = typer.Option([], "--variant", help="Only this variant's points (repeatable; '-' for the unnamed one)."),
 ) -> None:
     """Plot survival and decision time against branches, and survival in real time, from sweep results."""
     from hexplan.cli.commands.sweep import markdown_table, print_summary
@@ -175,7 +183,7 @@ def plot_command(
         raise SweepError("nothing to do: give --out FILE (and/or --table, --json, --markdown)")
     if not 0 < level <= 1:
         raise SweepError(f"--level must be in (0, 1], not {level}")
-    summary = load_summary(results, level, deadline_ms)
+    summary = load_summary(results, level, deadline_ms, variant)
     if out is not None:
         try:
             for path in plot_summary(summary, out, separate, title, paper):
