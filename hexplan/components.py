@@ -121,7 +121,7 @@ class Transition(Protocol):
 class Problem:
     """Everything a planner or filter may know: the world, the predator model and the rules.
 
-    ``capture_code``/``capture_radius``/``capture_los`` are :class:`CaptureRule` as kernel arguments
+    Kernels take the capture rule as arguments: ``hexplan.rules.capture_args(problem.capture)``
     (see :func:`hexplan.rules.captured`).
     """
 
@@ -187,7 +187,8 @@ class Transport(Protocol):
         """Milliseconds the agent has for its next decision (None: the world waits, lockstep)."""
 
     def faults(self) -> dict[str, int]:
-        """Counters of faults seen so far (lost/malformed messages, deadline misses, reconnects...)."""
+        """Counters of the faults of the current episode (lost/malformed messages, deadline misses,
+        reconnects...); the agent records them with each episode's result, and runs add them up."""
 
     def close(self) -> None:
         """Release sockets, threads and processes."""
