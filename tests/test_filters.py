@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import textwrap
-
 import numpy as np
 import pytest
+from test_small_arena_support import problem_for
 
 from hexplan import ConfigError, Observation
-from hexplan.arena import load_arena, parse_overrides
+from hexplan.arena import load_arena
 from hexplan.assemble import make_component, make_problem
 from hexplan.rules import capture_args, capture_mask
 from hexplan.simulation import LockstepWorld
 
-OBSTACLES = [20, 21, 30, 31, 32, 45, 46, 58, 59, 60, 70]
 FILTERS = ["particle", "occupancy"]
 # the occupancy filter's generic path (sampled move tables), which models other than reactive get
 SAMPLED = "occupancy-sampled"
@@ -25,16 +23,6 @@ def build_filter(problem, name):
 
         return OccupancyFilter(problem, OccupancyParams(exact=False))
     return make_component("filter", name, problem.arena, problem)
-
-
-def problem_for(tmp_path, *sets):
-    path = tmp_path / "arena.yaml"
-    path.write_text(textwrap.dedent(f"""
-        name: filt
-        layout: {{radius: 5}}
-        obstacles: {OBSTACLES}
-    """))
-    return make_problem(load_arena(path, parse_overrides(sets)))
 
 
 def check_consistent(problem, belief, obs):

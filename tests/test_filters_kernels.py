@@ -7,40 +7,21 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import textwrap
 
 import numba
 import numpy as np
 import pytest
+from hexplan_plugins.filters import _kernels
+from hexplan_plugins.filters.occupancy import OccupancyFilter, OccupancyParams
+from hexplan_plugins.predators import _reactive_transition, reactive
+from test_small_arena_support import OBSTACLES, problem_for
 
 from hexplan import Observation
-from hexplan.arena import load_arena, parse_overrides
+from hexplan.arena import load_arena
 from hexplan.assemble import make_component, make_problem
 from hexplan.cli.app import main
 from hexplan.rules import capture_args, capture_mask
 from hexplan.simulation import LockstepWorld
-from hexplan_plugins.filters import _kernels
-from hexplan_plugins.filters.occupancy import OccupancyFilter, OccupancyParams
-from hexplan_plugins.predators import _reactive_transition, reactive
-
-OBSTACLES = [20, 21, 30, 31, 32, 45, 46, 58, 59, 60, 70]
-
-RULES = [
-    ("rules=paper",),  # speed 0.4, hidden destinations, radius-2.5 capture with line of sight
-    ("rules=cellworld-2022",),  # visible destinations, randomness 0.1, same-cell capture
-    ("predator.speed=1.5", "predator.randomness=0.2"),  # one or two sub-steps, random moves
-    ("predator.speed=2", "predator.destinations=visible", "capture.rule=same-cell"),  # always two sub-steps
-]
-
-
-def problem_for(tmp_path, *sets):
-    path = tmp_path / "arena.yaml"
-    path.write_text(textwrap.dedent(f"""
-        name: filt
-        layout: {{radius: 5}}
-        obstacles: {OBSTACLES}
-    """))
-    return make_problem(load_arena(path, parse_overrides(sets)))
 
 
 def _states_of(filter_):

@@ -4,36 +4,15 @@
 from __future__ import annotations
 
 import dataclasses
-import textwrap
 
 import numba
 import numpy as np
 import pytest
+from hexplan_plugins.predators import reactive
+from test_small_arena_support import RULES, problem_for
 
 from hexplan import Transition
-from hexplan.arena import load_arena, parse_overrides
-from hexplan.assemble import make_problem
 from hexplan.rules import capture_args, capture_mask, captured
-from hexplan_plugins.predators import reactive
-
-OBSTACLES = [20, 21, 30, 31, 32, 45, 46, 58, 59, 60, 70]
-
-RULES = [
-    ("rules=paper",),  # speed 0.4, hidden destinations, radius-2.5 capture with line of sight
-    ("rules=cellworld-2022",),  # visible destinations, randomness 0.1, same-cell capture
-    ("predator.speed=1.5", "predator.randomness=0.2"),  # one or two sub-steps, random moves
-    ("predator.speed=2", "predator.destinations=visible", "capture.rule=same-cell"),  # always two sub-steps
-]
-
-
-def problem_for(tmp_path, *sets):
-    path = tmp_path / "arena.yaml"
-    path.write_text(textwrap.dedent(f"""
-        name: trans
-        layout: {{radius: 5}}
-        obstacles: {OBSTACLES}
-    """))
-    return make_problem(load_arena(path, parse_overrides(sets)))
 
 
 def transition_of(problem):

@@ -8,59 +8,23 @@ complete and that faults are counted.
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
-import threading
 from collections import defaultdict
 from pathlib import Path
 
 import pytest
 
 from hexplan.components import OUTCOMES
+from hexplan_plugins.transports._rig_process import RigProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 ARENA = ROOT / "arenas" / "open.yaml"
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Rig:
-    """``hexplan rig`` in a subprocess, up once it says it listens."""
-
-    def __init__(self, *flags: str):
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
-        self.proc = subprocess.Popen([sys.executable, "-m", "hexplan", "rig", str(ARENA), "--listen", self.endpoint, *flags],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        self.lines: list[str] = []
-        up = threading.Event()
-
-        def read() -> None:
-            for line in self.proc.stderr:
-                self.lines.append(line.rstrip())
-                if "listening on" in line:
-                    up.set()
-            up.set()
-
-        threading.Thread(target=read, daemon=True).start()
-        if not up.wait(60) or self.proc.poll() is not None:
-            self.stop()
-            pytest.fail("the rig emulator did not start:\n" + "\n".join(self.lines))
-
-    def stop(self) -> dict:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-        try:
-            out, _ = self.proc.communicate(timeout=20)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            out, _ = self.proc.communicate()
-        last = [line for line in (out or "").splitlines() if line.startswith("{")]
-        return json.loads(last[-1]) if last else {}
+def Rig(*flags: str) -> RigProcess:
+    """``hexplan rig`` on the test arena in a subprocess, up once it says it listens."""
+    return RigProcess(ARENA, *flags, start_timeout=60)
 
 
 def run_agent(endpoint: str, episodes: int, log: Path, *extra: str) -> dict:

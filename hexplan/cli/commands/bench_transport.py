@@ -14,10 +14,6 @@ Three measurements, printed (never asserted by the tests):
 from __future__ import annotations
 
 import json
-import socket
-import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any, Optional
@@ -30,46 +26,6 @@ from hexplan.cli.app import bench_app, stderr
 DEFAULT_ARENA = Path(__file__).resolve().parents[3] / "arenas" / "cluttered.yaml"
 
 
-def _free_endpoint() -> str:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
-class _RigProcess:
-    def __init__(self, arena: Path, *flags: str):
-        from hexplan.errors import HexplanError
-
-        self.endpoint = _free_endpoint()
-        self.proc = subprocess.Popen([sys.executable, "-m", "hexplan", "rig", str(arena), "--listen", self.endpoint, *flags],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        up = threading.Event()
-        self.lines: list[str] = []
-
-        def read() -> None:
-            for line in self.proc.stderr:
-                self.lines.append(line.rstrip())
-                if "listening on" in line:
-                    up.set()
-            up.set()
-
-        threading.Thread(target=read, daemon=True).start()
-        if not up.wait(120) or self.proc.poll() is not None:
-            self.stop()
-            raise HexplanError("the rig emulator did not start: " + " / ".join(self.lines[-5:]))
-
-    def stop(self) -> dict[str, Any]:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-        try:
-            out, _ = self.proc.communicate(timeout=20)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            out, _ = self.proc.communicate()
-        lines = [line for line in (out or "").splitlines() if line.startswith("{")]
-        return json.loads(lines[-1])["faults"] if lines else {}
-
-
 def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q)) if values else float("nan")
 
@@ -77,9 +33,10 @@ def _pct(values: list[float], q: float) -> float:
 def _overhead(arena: Path, decisions: int) -> dict[str, Any]:
     from hexplan import Decision, load_arena
     from hexplan.assemble import make_problem
+    from hexplan_plugins.transports._rig_process import RigProcess
     from hexplan_plugins.transports.zenoh import ZenohParams, ZenohTransport
 
-    rig = _RigProcess(arena, "--lockstep")
+    rig = RigProcess(arena, "--lockstep")
     try:
         problem = make_problem(load_arena(arena))
         transport = ZenohTransport(problem, ZenohParams(connect=rig.endpoint, stale_ms=5000.0))
@@ -152,11 +109,13 @@ def bench_transport(
         report["sim_realtime"] = _deadlines(arena, "sim-realtime", branches, decisions, {})
     if only in (None, "zenoh"):
         stderr.print(f"zenoh: TLPPO {branches} branches, {decisions} decisions against the rig emulator...")
-        rig = _RigProcess(arena)
+        from hexplan_plugins.transports._rig_process import RigProcess  # the zenoh plugin's rig
+
+        rig = RigProcess(arena)
         try:
             report["zenoh"] = _deadlines(arena, "zenoh", branches, decisions, {"connect": rig.endpoint})
         finally:
-            report["zenoh_rig_faults"] = rig.stop()
+            report["zenoh_rig_faults"] = rig.stop().get("faults", {})
     if as_json:
         typer.echo(json.dumps(report))
         return
