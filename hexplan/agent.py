@@ -144,22 +144,34 @@ def belief_top(probabilities: np.ndarray, k: int = BELIEF_TOP) -> list[list[floa
 
 
 def run_header(problem: Problem, planner: str, budget: Budget, filter: str, transport: str, seed: int,
-               overrides: Sequence[tuple[str, Any]] = ()) -> dict[str, Any]:
-    """The first record of a log: enough of the arena to draw it, and the run's settings."""
+               overrides: Sequence[tuple[str, Any]] = (), setup: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The first record of a log: enough of the arena to draw it, and the run's settings.
+
+    ``setup`` is what the planner says of its own set-up (:func:`planner_setup`), e.g. the options it
+    added to keep a way forward.
+    """
     arena, world = problem.arena, problem.world
     return {
         "type": "run", "version": LOG_VERSION,
         "arena": {"name": arena.name, "source": arena.source, "rules": arena.rules, "radius": arena.radius,
                   "spacing": arena.spacing, "obstacles": list(arena.obstacles), "start": int(world.start),
                   "goal": int(world.goal), "lppo": [int(c) for c in world.lppo], "world_key": world.key,
+                  "forward_options": world.forward_options.tolist(),
                   "capture": {"rule": arena.capture.rule, "radius": arena.capture.radius, "line_of_sight": arena.capture.line_of_sight},
                   "predator": {"plugin": arena.predator.plugin, "destinations": arena.predator.destinations,
                                "speed": arena.predator.speed, "randomness": arena.predator.randomness},
                   "max_steps": problem.max_steps},
         "planner": planner, "budget": {"branches": budget.branches, "ms": budget.ms}, "filter": filter,
         "transport": transport, "seed": int(seed), "overrides": [[k, v] for k, v in overrides],
+        "planner_setup": setup or {},
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+
+
+def planner_setup(planner: Any) -> dict[str, Any]:
+    """The planner's ``setup()`` (optional in :class:`hexplan.Planner`), or ``{}``."""
+    describe = getattr(planner, "setup", None)
+    return dict(describe()) if callable(describe) else {}
 
 
 # -- one episode ----------------------------------------------------------------------------------------
@@ -186,8 +198,10 @@ class Agent:
         branches: list[int] = []
         stale = 0
         obs: Observation | None = None
+        progress = _Progress(self.problem.world)
         try:
             obs = self.transport.start_episode(index, ep_seed)
+            progress.see(obs)
             self._last_update_ms = 0.0
             self.belief.reset(obs, belief_rng)
             self.planner.reset(planner_rng)
@@ -210,14 +224,15 @@ class Agent:
                     t1 = time.perf_counter()
                     self.belief.update(obs, belief_rng)
                     self._last_update_ms = (time.perf_counter() - t1) * 1000.0
+                progress.see(obs)
                 if self.on_step is not None:
                     self.on_step(index, obs.step)
         except KeyboardInterrupt:
-            result = self._result(index, ep_seed, obs, "interrupted", decision_ms, branches, stale, started)
+            result = self._result(index, ep_seed, obs, "interrupted", decision_ms, branches, stale, started, progress)
             if self.log is not None:
                 self.log.write({"type": "end", **result})
             raise
-        result = self._result(index, ep_seed, obs, obs.outcome or "interrupted", decision_ms, branches, stale, started)
+        result = self._result(index, ep_seed, obs, obs.outcome or "interrupted", decision_ms, branches, stale, started, progress)
         if self.log is not None:
             self.log.write({"type": "end", **result})
         return result
@@ -260,16 +275,40 @@ class Agent:
         return record
 
     def _result(self, index: int, ep_seed: int, obs: Observation | None, outcome: str, decision_ms: list[float],
-                branches: list[int], stale: int, started: float) -> dict[str, Any]:
+                branches: list[int], stale: int, started: float, progress: "_Progress") -> dict[str, Any]:
         steps = obs.step if obs is not None else 0
         return {
             "episode": index, "seed": ep_seed, **self.labels, "outcome": outcome, "survived": outcome == "goal",
             "steps": steps, "prey": obs.prey if obs is not None else -1, "predator": obs.truth if obs is not None else -1,
             "decisions": len(decision_ms), "branches_mean": round(float(np.mean(branches)), 2) if branches else 0.0,
-            "stale_steps": stale, "decision_ms": [round(x, 4) for x in decision_ms],
+            "stale_steps": stale, "longest_wait": progress.longest, "decision_ms": [round(x, 4) for x in decision_ms],
             "ms_p50": _round(percentile(decision_ms, 50)), "ms_p99": _round(percentile(decision_ms, 99)),
             "faults": dict(self.transport.faults()), "elapsed_s": round(time.perf_counter() - started, 4),
         }
+
+
+class _Progress:
+    """The longest run of steps in which the prey saw no predator and got no nearer the goal than before.
+
+    Waiting while the predator is in view, or just after, is evasion; waiting with nothing in view and
+    no progress is a stall (``hexplan bench arenas`` counts episodes whose longest wait is long).
+    """
+
+    def __init__(self, world: Any):
+        self.to_goal = world.distance[:, world.goal]
+        self.best: int | None = None
+        self.run = 0
+        self.longest = 0
+
+    def see(self, obs: Observation) -> None:
+        d = int(self.to_goal[obs.prey])
+        if self.best is None or (0 <= d < self.best):
+            self.best, self.run = d, 0
+        elif obs.predator >= 0:
+            self.run = 0
+        else:
+            self.run += 1
+            self.longest = max(self.longest, self.run)
 
 
 def _round(x: float | None, digits: int = 4) -> float | None:
@@ -315,7 +354,8 @@ class Session:
         try:
             if log is not None:
                 n = self.names
-                log.write(run_header(self.problem, n["planner"], self.budget, n["filter"], n["transport"], seed, self.overrides))
+                log.write(run_header(self.problem, n["planner"], self.budget, n["filter"], n["transport"], seed, self.overrides,
+                                     planner_setup(self.planner)))
             if getattr(self.transport, "realtime", False):
                 agent.warm_up()  # a world on a clock does not wait for compilation
             for index in indices:

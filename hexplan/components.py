@@ -164,7 +164,11 @@ class BeliefFilter(Protocol):
 
 @runtime_checkable
 class Planner(Protocol):
-    """Chooses the prey's next cell. Must answer with its best action so far when the budget ends."""
+    """Chooses the prey's next cell. Must answer with its best action so far when the budget ends.
+
+    Optionally, ``setup() -> dict`` says what the planner made of the problem when it was built (e.g.
+    options it added); a run's log header and ``hexplan run`` report it.
+    """
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start an episode."""

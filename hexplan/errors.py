@@ -15,17 +15,20 @@ class HexplanError(Exception):
 
 @dataclass(frozen=True)
 class Issue:
-    """One problem in an input file: ``file:line:col: key.path: message`` (line and col 1-based, 0 unknown)."""
+    """One problem in an input file: ``file:line:col: key.path: message`` (line and col 1-based, 0 unknown);
+    a warning reads ``file:line:col: key.path: warning: message``."""
 
     file: str
     line: int
     col: int
     path: str
     message: str
+    level: str = "error"  # or "warning": the arena is valid, but a run on it will likely go wrong
 
     def __str__(self) -> str:
         where = f"{self.file}:{self.line}:{self.col}" if self.line else self.file
-        return f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+        message = f"warning: {self.message}" if self.level == "warning" else self.message
+        return f"{where}: {self.path}: {message}" if self.path else f"{where}: {message}"
 
 
 class ConfigError(HexplanError):

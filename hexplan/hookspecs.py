@@ -1,4 +1,4 @@
-"""The hooks a hexplan plugin may implement: one registration hook per component kind.
+"""The hooks a hexplan plugin may implement: one registration hook per component kind, and checks.
 
 Each hook receives a ``register`` callback: ``register(name, factory, params=ParamsDataclass, help="...")``.
 ``params`` is a frozen dataclass of the component's parameters (defaults, types); the core validates
@@ -40,3 +40,12 @@ def register_executors(register):
 @hookspec
 def register_commands(cli):
     """Add commands to the ``hexplan`` typer application ``cli``."""
+
+
+@hookspec
+def arena_warnings(arena, world, warn):
+    """Warn about a valid arena on which a component will misbehave: call ``warn(key_path, message)``.
+
+    ``arena`` is the :class:`hexplan.Arena`, ``world`` its :class:`hexplan.World`. ``hexplan validate``
+    and ``hexplan run`` print the warnings with the position of ``key_path`` in the arena file.
+    """

@@ -409,7 +409,7 @@ def test_keys_with_line_breaks_stay_on_one_line(tmp_path, capsys):
 def test_a_component_whose_plugin_failed_says_so():
     from types import SimpleNamespace
 
-    from hexplan.arena.load import _failed_hint
+    from hexplan.arena.checks import _failed_hint
 
     reg = SimpleNamespace(failures=[SimpleNamespace(name="tlppo", distribution="hexplan", error="ImportError: numba")])
     assert _failed_hint(reg, "tlppo") == " (plugin 'tlppo' from hexplan failed to load: ImportError: numba)"

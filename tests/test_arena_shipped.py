@@ -62,7 +62,8 @@ def test_validate_json_reports_each_file(tmp_path, capsys):
     assert rc == 2 and report["ok"] is False
     ok, failed = report["files"]
     assert ok["ok"] and ok["obstacles"] == 0 and ok["cells"] == 331
-    assert failed["issues"] == [{"file": str(bad), "line": 1, "col": 11, "path": "lppo.k", "message": "must be >= 1, got 0"}]
+    assert failed["issues"] == [{"file": str(bad), "line": 1, "col": 11, "path": "lppo.k", "message": "must be >= 1, got 0",
+                                 "level": "error"}]
 
 
 def test_validate_applies_overrides_to_every_file(capsys):

@@ -240,9 +240,10 @@ def test_tlppo_options_rule_override(walled_problem):
     visible = Tlppo(walled_problem, TlppoParams(options="visible"))
     arena_rule = Tlppo(walled_problem, TlppoParams())
     assert arena_rule.params.options == "arena"
+    added = {(int(c), int(o)) for c, o in visible.forward_options}
     for c in w.free_cells:
         opts = visible.options(int(c))
-        assert all(w.visible[c, o] or o == c for o in opts)
+        assert all(w.visible[c, o] or o == c or (int(c), int(o)) in added for o in opts)
         assert np.array_equal(arena_rule.options(int(c)), w.options(int(c)))
     assert any(not np.array_equal(visible.options(int(c)), w.options(int(c))) for c in w.free_cells)
 
@@ -261,7 +262,8 @@ def test_tlppo_rollouts(walled_problem, rollout):
 def test_tlppo_prior_is_the_predator_free_return(walled_problem):
     w = walled_problem.world
     planner = Tlppo(walled_problem, TlppoParams(prior=2))
-    step, gamma, _, goal = planner.game.rewards
+    step, gamma, _, goal, end = planner.game.rewards
+    assert end == 0.0  # a decision sets the end value (decision_rewards)
     prey = int(w.start)
     for target in planner.options(prey):
         d = (1 if target == prey else int(w.distance[prey, target])) + int(w.distance[target, w.goal])

@@ -12,6 +12,16 @@ short"): the recorded TLPPO cases set ``prior=0`` (the old default) and still ma
 is unchanged; ``tlppo-particle-default`` (the new default) and ``tlppo-particle-reuse-commit`` were
 recorded when the prior, ``reuse`` and ``commit`` were added.
 
+Issue 8 (arenas users write) changed three things: a simulation that reaches the episode's end is
+valued at ``rewards.timeout`` (a timeout is a failure), a planner takes the shortest path when no other
+move can reach the goal in time, and TLPPO's value choice counts only options with at least half the
+most visited one's visits (``min_share``, was a tenth). With ``min_share=0.1`` the TLPPO cases above
+still match their old digests (``tlppo-particle-prior`` is the old default), so the first two changes
+leave them alone; ``tlppo-particle-default`` was re-recorded for the new ``min_share``. Two cases did
+change and were re-recorded: ``pomcp-particle`` (its 50-step horizon reaches the episode's end near
+the end of an episode, where the timeout value now counts) and ``tlppo-occupancy-options`` (its
+options rollouts run to the horizon).
+
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
 """
@@ -44,11 +54,14 @@ ARENA = """
 
 # name: (rules, planner, filter, overrides, episodes, branches)
 CASES = {
-    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0",), 2, 100),
+    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1"), 2, 100),
+    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.tlppo.min_share=0.1",), 2, 100),
     "tlppo-particle-default": ("paper", "tlppo", "particle", (), 2, 100),
-    "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1"), 2, 100),
+    "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
+                                                                   "plugins.tlppo.min_share=0.1"), 2, 100),
     "pomcp-particle": ("paper", "pomcp", "particle", (), 2, 100),
-    "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0"), 1, 120),
+    "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0",
+                                                                          "plugins.tlppo.min_share=0.1"), 1, 120),
     "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
                                   ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0"), 1, 80),
     "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
@@ -59,10 +72,11 @@ CASES = {
 
 GOLDEN = {
     "tlppo-particle": "2605cbb17d6aaff82b25d689",
-    "tlppo-particle-default": "79e9c3eb81bb0a09cd5a5e6e",
+    "tlppo-particle-prior": "79e9c3eb81bb0a09cd5a5e6e",
+    "tlppo-particle-default": "455ea87d844b18aa70421faf",
     "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
-    "pomcp-particle": "ddbdeb28ec05c1659c85a2b6",
-    "tlppo-occupancy-options": "073d8139a267df23eadebc97",
+    "pomcp-particle": "1b0da4ed6a5d44ceb0c4eb3a",
+    "tlppo-occupancy-options": "6e82cc3d0b259997c7b3d280",
     "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",
     "pomcp-occupancy-sampled": "ad72842bc312cbe5e09522a3",
     "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",

@@ -221,13 +221,13 @@ def test_options_rules_on_a_corridor():
     nh = next_hops(nb, d, np.column_stack((np.arange(n, dtype=float), np.zeros(n))), "first")
     lppo = np.array([0, 2, 4])
     vis = np.ones((n, n), dtype=bool)
-    ptr, idx = tlppo_options(lppo, d, nh, vis, free, "unblocked")
+    ptr, idx, _ = tlppo_options(lppo, d, nh, vis, free, "unblocked")
     rows = [idx[ptr[i]:ptr[i + 1]].tolist() for i in range(n)]
     assert rows == [[0, 2], [0, 2], [0, 2, 4], [2, 4], [2, 4]]
-    ptr, idx = tlppo_options(lppo, d, nh, vis, free, "visible")
+    ptr, idx, _ = tlppo_options(lppo, d, nh, vis, free, "visible")
     assert [idx[ptr[i]:ptr[i + 1]].tolist() for i in range(n)] == [[0, 2, 4]] * n
     vis[1, 4] = vis[4, 1] = False
-    ptr, idx = tlppo_options(lppo, d, nh, vis, free, "visible")
+    ptr, idx, _ = tlppo_options(lppo, d, nh, vis, free, "visible")
     assert idx[ptr[1]:ptr[2]].tolist() == [0, 2]
 
 

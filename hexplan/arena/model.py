@@ -53,7 +53,11 @@ class LppoRule:
     ``"threshold"`` (product >= ``threshold``) or ``"percent"`` (top ``percent`` % of free cells, ties kept).
     ``endpoints``: add start and goal to the set. ``options``: which LPPOs a cell may branch to:
     ``"unblocked"`` (the lab's: the shortest path passes no other LPPO) or ``"visible"`` (the paper's
-    wording: LPPOs visible from the cell).
+    wording: LPPOs visible from the cell). ``forward``: keep a way forward to the goal from every
+    cell: a cell none of whose options is nearer the goal gets the first LPPO on its shortest path
+    there (or the goal) as an extra option (:func:`hexplan.world.lppo.forward_options`).
+    ``zero_products``: whether top-k and percent may select cells whose product is 0 (``"keep"``, the
+    lab's code) or stop before them (``"skip"``; see :func:`hexplan.world.lppo.select_lppo`).
     """
 
     centrality: Literal["eigenvector", "truncated"] = "truncated"
@@ -65,6 +69,8 @@ class LppoRule:
     percent: float = 10.0
     endpoints: bool = True
     options: Literal["unblocked", "visible"] = "unblocked"
+    forward: bool = True
+    zero_products: Literal["skip", "keep"] = "skip"
 
 
 @dataclass(frozen=True)
@@ -124,12 +130,18 @@ class CaptureRule:
 
 @dataclass(frozen=True)
 class Rewards:
-    """Per-step rewards the planners optimise, discounted by ``discount``."""
+    """Per-step rewards the planners optimise, discounted by ``discount``.
+
+    ``timeout``: the reward of reaching ``episode.max_steps`` with neither goal nor capture. A timeout is
+    a failure, like a capture; valued at 0, a search that can see the episode's end prefers hiding
+    until the time runs out to any risk of capture, and stalls.
+    """
 
     step: float = -0.1
     discount: float = 0.99
     capture: float = -10.0
     goal: float = 10.0
+    timeout: float = -10.0
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "predator": {"destinations": "hidden", "candidates": "free", "speed": 0.4, "randomness": 0.0,
                      "spawn": {"rule": "hidden-far-third"}},
         "capture": {"rule": "radius", "radius": 2.5, "line_of_sight": True},
-        "rewards": {"step": -0.1, "discount": 0.99, "capture": -10.0, "goal": 10.0},
+        "rewards": {"step": -0.1, "discount": 0.99, "capture": -10.0, "goal": 10.0, "timeout": -10.0},
         "episode": {"max_steps": 150},
     },
     "cellworld-2022": {
@@ -24,7 +24,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "predator": {"destinations": "visible", "candidates": "open", "speed": 0.4, "randomness": 0.1,
                      "spawn": {"rule": "cellworld", "min_distance": 0.5}},
         "capture": {"rule": "same-cell", "radius": 0.0, "line_of_sight": False},
-        "rewards": {"step": -0.1, "discount": 0.99, "capture": -10.0, "goal": 10.0},
+        "rewards": {"step": -0.1, "discount": 0.99, "capture": -10.0, "goal": 10.0, "timeout": -10.0},
         "episode": {"max_steps": 150},
     },
 }

@@ -8,6 +8,7 @@ each value came from, so that validation can say ``file:line:col`` about any of 
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,9 +52,9 @@ def printable(text: str) -> str:
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
-def make_issue(file: str, line: int, col: int, path: str, message: str) -> Issue:
+def make_issue(file: str, line: int, col: int, path: str, message: str, level: str = "error") -> Issue:
     """An :class:`Issue` whose path and message are safe to print on one line."""
-    return Issue(printable(str(file)), line, col, printable(path), printable(message))
+    return Issue(printable(str(file)), line, col, printable(path), printable(message), level)
 
 
 class YMap(dict):
@@ -137,6 +138,9 @@ class _Converter:
             except ConstructorError as exc:
                 self.issues.append(_at(self.file, node).issue(path, f"cannot read value: {exc.problem}"))
                 return None
+            except (ValueError, OverflowError) as exc:  # e.g. an integer of more digits than Python converts
+                self.issues.append(_at(self.file, node).issue(path, f"cannot read value: {str(exc)[:120]}"))
+                return None
         self.active.add(id(node))
         try:
             if isinstance(node, MappingNode):
@@ -180,7 +184,17 @@ class _Converter:
             out.put(key, self.value(value_node, sub, depth + 1), key_at, _at(self.file, value_node))
         # Merged keys (`<<: *defaults`) count only where the mapping does not define them itself.
         for src, key_at in merged:
-            extra = self.mapping(src, path, depth + 1)
+            if id(src) in self.active or src is node:
+                self.issues.append(key_at.issue(path, "'<<' merges a mapping that contains this one"))
+                continue
+            if depth + 1 > MAX_DEPTH:
+                self.issues.append(key_at.issue(path, f"merges nested more than {MAX_DEPTH} levels deep"))
+                continue
+            self.active.add(id(src))
+            try:
+                extra = self.mapping(src, path, depth + 1)
+            finally:
+                self.active.discard(id(src))
             for k, v in extra.items():
                 if k not in out:
                     out.put(k, v, extra.key_at[k], extra.value_at[k])
@@ -189,6 +203,56 @@ class _Converter:
 
 class _TooBig(Exception):
     pass
+
+
+# YAML 1.2 numbers: PyYAML resolves plain scalars by YAML 1.1, where a float needs a dot, so `5e-7` and
+# `1e0` would be strings. The 1.2 core schema's float pattern (plus 1.1's forms, for old files).
+_FLOAT_12 = re.compile(r"""^(?:[-+]?(?:\.[0-9]+|[0-9][0-9_]*(?:\.[0-9_]*)?)(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.X)
+
+
+class ArenaLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2 floats, remembering where each alias is used."""
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self.alias_uses: list[tuple[Node, Any]] = []  # (the anchored node, the alias's mark)
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            node = super().compose_node(parent, index)
+            self.alias_uses.append((node, event.start_mark))
+            return node
+        return super().compose_node(parent, index)
+
+
+ArenaLoader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+ArenaLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
+
+
+def _expanded_size(root: Node) -> tuple[int, dict[int, int]]:
+    """Values ``root`` holds once aliases are expanded, and each node's own count, without expanding.
+
+    Aliases share their anchor's node, so a count kept per node makes this linear in the document's
+    text, however many times an alias bomb multiplies it. A node that contains itself counts once.
+    """
+    sizes: dict[int, int] = {}
+    stack: list[tuple[Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        if id(node) in sizes and not done:
+            continue
+        children = [] if isinstance(node, ScalarNode) else (
+            [n for pair in node.value for n in pair] if isinstance(node, MappingNode) else list(node.value))
+        if not done:
+            sizes[id(node)] = 1  # provisional: a cycle back here counts 1
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+        else:
+            sizes[id(node)] = min(1 + sum(sizes.get(id(c), 1) for c in children), MAX_VALUES + 1)
+    return sizes[id(root)], sizes
 
 
 def _line_col(text: str, index: int) -> tuple[int, int]:
@@ -205,8 +269,13 @@ def parse_yaml(text: str, file: str) -> Any:
 
     Raises :class:`ConfigError` for text that is not YAML, duplicate keys and unsupported constructs.
     """
+    loader = None
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        loader = ArenaLoader(text)
+        try:
+            node = loader.get_single_node()
+        finally:
+            loader.dispose()
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (0, 0)
@@ -221,6 +290,14 @@ def parse_yaml(text: str, file: str) -> Any:
         raise ConfigError([make_issue(file, 0, 0, "", "not valid YAML: nested too deeply")]) from None
     if node is None:
         return None
+    total, sizes = _expanded_size(node)
+    if total > MAX_VALUES:
+        # name the alias that multiplies most: the document's own text is small, an alias made it big
+        assert loader is not None
+        target, mark = max(loader.alias_uses, key=lambda use: sizes.get(id(use[0]), 0), default=(node, node.start_mark))
+        raise ConfigError([make_issue(file, mark.line + 1, mark.column + 1, "",
+                                      f"more than {MAX_VALUES} values once aliases are expanded (this alias stands for "
+                                      f"{min(sizes.get(id(target), 0), MAX_VALUES):,}{'+' if sizes.get(id(target), 0) > MAX_VALUES else ''} values)")]) from None
     conv = _Converter(file)
     try:
         value = conv.value(node, "", 0)
@@ -273,3 +350,14 @@ def plain(value: Any) -> Any:
     if isinstance(value, list):
         return [plain(v) for v in value]
     return value
+
+
+#: A value that failed validation (its issue is already recorded).
+BAD = object()
+
+
+def shown(value: Any) -> str:
+    if isinstance(value, (YMap, YSeq, dict, list)) or value is None:
+        return type_name(value)
+    text = repr(value)
+    return f"{type_name(value)} {text if len(text) <= 40 else text[:37] + '...'}"

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import typer
 from rich.console import Console
+from rich.text import Text
 
 from hexplan.errors import HexplanError
 
@@ -19,7 +20,19 @@ app.add_typer(import_app, name="import")
 app.add_typer(bench_app, name="bench")
 app.add_typer(export_app, name="export")
 
-stderr = Console(stderr=True)
+# User text (file names, keys, values) reaches this console: nothing in it may be read as rich markup
+# ("[/b]"), an emoji code (":100:") or highlighted. Styled labels go through :func:`say`.
+stderr = Console(stderr=True, markup=False, emoji=False, highlight=False)
+
+
+def plain_console(**options) -> Console:
+    """A console for tables of user text on stdout: no markup, emoji or highlighting (see ``stderr``)."""
+    return Console(markup=False, emoji=False, highlight=False, **options)
+
+
+def say(label: str, text: str, style: str = "yellow") -> None:
+    """One message on stderr: ``label:`` in ``style``, then ``text`` exactly as given."""
+    stderr.print(Text.assemble((f"{label}:", style), " ", text), soft_wrap=True)
 
 
 @dataclass(frozen=True)
@@ -89,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
             return status
     except HexplanError as exc:
         for line in str(exc).splitlines():
-            stderr.print(f"[red]error:[/red] {line}", markup=True, highlight=False, soft_wrap=True)
+            say("error", line, "red")
         return exc.exit_code
     except typer.Exit as exc:
         return exc.exit_code

@@ -16,11 +16,11 @@ from hexplan.world.visibility import visibility_matrix
 
 _ARRAYS = (
     "free", "neighbours", "distance", "next_hop", "visible", "centrality",
-    "derivative_product", "lppo", "options_ptr", "options_idx", "spawn_cells", "destination_cells",
+    "derivative_product", "lppo", "options_ptr", "options_idx", "forward_options", "spawn_cells", "destination_cells",
 )
 _memory: dict[str, World] = {}
 #: Bumped whenever an algorithm's output changes, so that stale disk caches are never read.
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 
 
 def cache_dir() -> Path | None:
@@ -57,7 +57,10 @@ def spawn_candidates(arena: Arena, grid: HexGrid, free: np.ndarray, visible: np.
     pos = grid.positions
     d = np.hypot(*(pos - pos[arena.start]).T)
     far = d >= np.quantile(d, 2.0 / 3.0)
-    cells = np.flatnonzero(far & hidden & (np.arange(grid.size) != arena.goal))
+    others = free & far & (np.arange(grid.size) != arena.goal)
+    cells = np.flatnonzero(others & hidden)
+    if len(cells) == 0:  # an open arena hides nothing: the far third, in view (hexplan validate warns)
+        cells = np.flatnonzero(others)
     return cells.astype(np.int32)
 
 
@@ -81,14 +84,15 @@ def compute_world(arena: Arena) -> World:
         centrality = lppo_mod.truncated_centrality(neighbours, free, rule.depth)
     product = lppo_mod.derivative_product(centrality, grid.neighbours, free, rule.product == "absolute")
     endpoints = (arena.start, arena.goal) if rule.endpoints else ()
-    lppo = lppo_mod.select_lppo(product, free, rule.select, rule.k, rule.threshold, rule.percent, endpoints)
-    options_ptr, options_idx = lppo_mod.tlppo_options(lppo, distance, next_hop, visible, free, rule.options)
+    lppo = lppo_mod.select_lppo(product, free, rule.select, rule.k, rule.threshold, rule.percent, endpoints, rule.zero_products)
+    options_ptr, options_idx, forward = lppo_mod.tlppo_options(lppo, distance, next_hop, visible, free, rule.options,
+                                                               arena.goal if rule.forward else None)
     destinations = destination_candidates(grid, free, arena.predator.candidates)
     spawn = spawn_candidates(arena, grid, free, visible, destinations)
     return _freeze(World(
         key=arena.world_key(), grid=grid, free=free, neighbours=neighbours, distance=distance,
         next_hop=next_hop, visible=visible, centrality=centrality, derivative_product=product,
-        lppo=lppo, options_ptr=options_ptr, options_idx=options_idx, spawn_cells=spawn,
+        lppo=lppo, options_ptr=options_ptr, options_idx=options_idx, forward_options=forward, spawn_cells=spawn,
         destination_cells=destinations, start=arena.start, goal=arena.goal,
     ))
 

@@ -103,12 +103,18 @@ def select_lppo(
     threshold: float = 0.0,
     percent: float = 10.0,
     endpoints: tuple[int, ...] = (),
+    zero_products: str = "skip",
 ) -> np.ndarray:
     """LPPO cell ids (sorted) from the derivative product.
 
     ``"top-k"``: walk the distinct values downward taking every cell at the current value until at least
     ``k`` are taken (the lab's rule). ``"percent"``: the same with ``k = ceil(percent% of free cells)``.
     ``"threshold"``: every free cell with product >= ``threshold``. ``endpoints`` are added.
+
+    ``zero_products``: ``"skip"`` stops top-k and percent before the value 0, ``"keep"`` walks on into
+    it as the lab's code does. A product of 0 means the centrality is flat along some axis: nothing
+    there distinguishes the cell, and in an open arena most cells tie at 0, so keeping the tie makes
+    every cell an LPPO (the lab's open world 00_00: 307 of 331 products are 0).
     """
     cells = np.flatnonzero(free)
     values = product[cells]
@@ -120,7 +126,7 @@ def select_lppo(
         chosen_list: list[np.ndarray] = []
         taken = 0
         for v in np.unique(values)[::-1]:
-            if taken >= k:
+            if taken >= k or (v == 0 and zero_products == "skip"):
                 break
             at = cells[values == v]
             chosen_list.append(at)
@@ -167,7 +173,8 @@ def _unblocked_options(lppo, is_lppo, distance, next_hop, free):
     return ok
 
 
-def tlppo_options(lppo: np.ndarray, distance: np.ndarray, next_hop: np.ndarray, visible: np.ndarray, free: np.ndarray, rule: str = "unblocked") -> tuple[np.ndarray, np.ndarray]:
+def tlppo_options(lppo: np.ndarray, distance: np.ndarray, next_hop: np.ndarray, visible: np.ndarray, free: np.ndarray,
+                  rule: str = "unblocked", goal: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each cell, the LPPOs TLPPO may branch to from there, as CSR arrays.
 
     Parameters
@@ -186,12 +193,19 @@ def tlppo_options(lppo: np.ndarray, distance: np.ndarray, next_hop: np.ndarray, 
         ``l`` passes through no other LPPO (``c`` and ``l`` themselves excepted). ``"visible"`` (the
         paper's wording): the reachable LPPOs that ``c`` sees. Either way an LPPO is its own option (a
         "wait").
+    goal : int, optional
+        When given, every free cell that can reach ``goal`` keeps a way forward (:func:`forward_options`):
+        a cell none of whose options is nearer the goal than itself gets the first LPPO on its shortest
+        path to the goal as an extra option (the goal itself when no LPPO lies on that path). Following
+        such options from any cell reaches the goal, whatever the LPPO and options rules chose.
 
     Returns
     -------
     ptr : (N + 1,) int32 array
     idx : (M,) int32 array
         The options of cell ``c`` are ``idx[ptr[c]:ptr[c + 1]]``, in increasing id order.
+    added : (K, 2) int32 array
+        The ``(cell, option)`` pairs added to keep a way forward (empty without ``goal``).
     """
     n = len(free)
     lppo = np.ascontiguousarray(lppo, dtype=np.int64)
@@ -205,7 +219,50 @@ def tlppo_options(lppo: np.ndarray, distance: np.ndarray, next_hop: np.ndarray, 
     else:
         raise ValueError(f"unknown options rule {rule!r}; expected 'unblocked' or 'visible'")
     ok[lppo, np.arange(len(lppo))] = True
+    targets = lppo
+    added = np.zeros((0, 2), dtype=np.int32)
+    if goal is not None:
+        added = forward_options(ok, lppo, is_lppo, distance, next_hop, free, goal)
+        if len(added):
+            targets = np.union1d(lppo, added[:, 1]).astype(np.int64)
+            if len(targets) > len(lppo):  # the goal, when it is no LPPO: one more column
+                column = np.searchsorted(targets, lppo)
+                wide = np.zeros((n, len(targets)), dtype=np.bool_)
+                wide[:, column] = ok
+                ok = wide
+            ok[added[:, 0], np.searchsorted(targets, added[:, 1])] = True
     ptr = np.zeros(n + 1, dtype=np.int32)
     ptr[1:] = np.cumsum(ok.sum(axis=1))
     idx = np.nonzero(ok)[1]
-    return ptr, lppo[idx].astype(np.int32)
+    return ptr, targets[idx].astype(np.int32), added
+
+
+def forward_options(ok: np.ndarray, lppo: np.ndarray, is_lppo: np.ndarray, distance: np.ndarray, next_hop: np.ndarray,
+                    free: np.ndarray, goal: int) -> np.ndarray:
+    """The options to add so that every free cell that can reach ``goal`` has one nearer the goal.
+
+    ``ok[c, j]`` says whether LPPO ``lppo[j]`` is an option of cell ``c``. A cell ``c`` with no option
+    nearer the goal than itself is *stuck*: whatever TLPPO picks there, it cannot make progress through
+    its options alone (an arena whose LPPOs are all far off its corridors, or the ``visible`` rule in a
+    maze, leaves many such cells). Each stuck cell gets the first LPPO on its shortest path to the goal,
+    or the goal if none lies on it. That option is strictly nearer the goal, and it has such an option
+    in turn, so by induction the options graph leads every cell to the goal.
+
+    Returns the ``(cell, option)`` pairs, as a (K, 2) int32 array sorted by cell.
+    """
+    to_goal = distance[:, goal].astype(np.int64)
+    option_to_goal = to_goal[lppo]
+    nearer = (option_to_goal[None, :] >= 0) & (option_to_goal[None, :] < to_goal[:, None])
+    stuck = np.flatnonzero(free & (to_goal > 0) & ~(ok & nearer).any(axis=1))
+    if len(stuck) == 0:
+        return np.zeros((0, 2), dtype=np.int32)
+    # walk every stuck cell's path to the goal at once, one hop per round, until an LPPO or the goal
+    target = np.full(len(stuck), -1, dtype=np.int64)
+    cur = stuck.copy()
+    pending = np.arange(len(stuck))
+    while len(pending):
+        cur = next_hop[cur, goal].astype(np.int64)
+        hit = is_lppo[cur] | (cur == goal)
+        target[pending[hit]] = cur[hit]
+        pending, cur = pending[~hit], cur[~hit]
+    return np.stack([stuck, target], axis=1).astype(np.int32)

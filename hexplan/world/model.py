@@ -55,6 +55,7 @@ class World:
     lppo: np.ndarray  # (L,) int32 sorted
     options_ptr: np.ndarray  # (N+1,) int32
     options_idx: np.ndarray  # (M,) int32
+    forward_options: np.ndarray  # (K, 2) int32: (cell, option) pairs added to keep a way to the goal
     spawn_cells: np.ndarray  # (S,) int32
     destination_cells: np.ndarray  # (D,) int32
     start: int

@@ -30,7 +30,8 @@ def move_target(w, cell, action):
 
 @numba.njit(cache=True)
 def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng):
-    """Discounted return of uniformly random valid moves for at most ``steps`` steps."""
+    """Discounted return of uniformly random valid moves for at most ``steps`` steps (then the end
+    value ``rewards[4]``)."""
     total = 0.0
     g = 1.0
     for _ in range(steps):
@@ -49,10 +50,10 @@ def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, r
         out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
         total += step_reward(out, g, rewards)
         if out != ONGOING:
-            break
+            return total
         g *= rewards[1]
         prey = nxt
-    return total
+    return total + g * rewards[4]
 
 
 @numba.njit(cache=True)
@@ -86,6 +87,7 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
         prey = root_cell
         depth = 0
         leaf = 0.0
+        out = ONGOING
         while depth < horizon:
             if node != 0 and h_visits[node] == 0:
                 if rollout == 0:
@@ -139,6 +141,8 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
                 a_head[node, best] = entry
             node = o_node[entry]
             prey = nxt
+        if depth >= horizon and out == ONGOING:
+            leaf = rewards[4]  # the tree itself reached the horizon
         if depth < horizon and node != 0 and h_visits[node] == 0:
             h_visits[node] = 1  # the node valued by the rollout now counts as visited
         g = leaf

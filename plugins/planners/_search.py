@@ -36,7 +36,8 @@ class Game:
     w: object
     pparams: np.ndarray
     capture: tuple[int, float, bool]
-    rewards: np.ndarray  # step, discount, capture, goal
+    rewards: np.ndarray  # step, discount, capture, goal, end (see :func:`decision_rewards`)
+    timeout: float  # the value of reaching the episode's end (the arena's ``rewards.timeout``)
     state_size: int
     turn: ModuleType
 
@@ -57,7 +58,7 @@ def search_kernels(template: ModuleType, game: Game) -> ModuleType:
 
 
 def make_game(problem: Problem, step: float | None = None, discount: float | None = None,
-              capture: float | None = None, goal: float | None = None) -> Game:
+              capture: float | None = None, goal: float | None = None, timeout: float | None = None) -> Game:
     """The kernel arguments of ``problem``; any reward given here replaces the arena's."""
     from hexplan.rules import capture_args
 
@@ -67,10 +68,35 @@ def make_game(problem: Problem, step: float | None = None, discount: float | Non
         r.discount if discount is None else discount,
         r.capture if capture is None else capture,
         r.goal if goal is None else goal,
+        0.0,
     ], dtype=np.float64)
     pm = problem.predator
     return Game(problem.world.arrays(), np.ascontiguousarray(pm.params, dtype=np.float64),
-                capture_args(problem.capture), rewards, int(pm.state_size), turn_kernels(pm))
+                capture_args(problem.capture), rewards, float(r.timeout if timeout is None else timeout),
+                int(pm.state_size), turn_kernels(pm))
+
+
+def decision_rewards(game: Game, observation: Observation, horizon: int, max_steps: int) -> np.ndarray:
+    """The rewards of one decision's search: ``game.rewards`` with ``[4]``, the value a simulation gets
+    when it reaches the horizon with neither goal nor capture, set to the timeout reward if that horizon
+    is the episode's end, else 0 (a cut-off search knows nothing beyond its horizon)."""
+    rewards = game.rewards.copy()
+    rewards[4] = game.timeout if observation.step + horizon >= max_steps else 0.0
+    return rewards
+
+
+def deadline_move(world, observation: Observation, max_steps: int) -> int | None:
+    """The first step of the shortest path to the goal when no other move can reach it in time, else ``None``.
+
+    With as many steps left as the goal is away, every other move ends the episode in a timeout, a
+    failure: the shortest path is then the only move that can still succeed, whatever the belief.
+    """
+    prey = int(observation.prey)
+    left = max_steps - int(observation.step)
+    to_goal = int(world.distance[prey, world.goal])
+    if prey == world.goal or to_goal < 0 or to_goal < left:
+        return None
+    return fallback_move(world, prey)
 
 
 @intrinsic

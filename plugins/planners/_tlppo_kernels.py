@@ -41,13 +41,14 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
 
 @numba.njit(cache=True)
 def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng):
-    """Discounted return of random options (no waits where there is a choice) until the horizon."""
+    """Discounted return of random options (no waits where there is a choice) until the horizon (then
+    the end value ``rewards[4]``)."""
     total = 0.0
     g = 1.0
     while t < horizon:
         a, b = opt_ptr[prey], opt_ptr[prey + 1]
         if b == a:
-            break
+            return total
         target = opt_idx[a + integer(rng, b - a)]
         if target == prey and b - a > 1:
             target = opt_idx[a + integer(rng, b - a)]
@@ -55,13 +56,14 @@ def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewa
         total += g * r
         g *= df
         if out != ONGOING:
-            break
-    return total
+            return total
+    return total + g * rewards[4]
 
 
 @numba.njit(cache=True)
 def free_run_value(w, cell, target, steps_left, rewards):
-    """The return of walking ``cell -> target -> goal`` with no predator, cut at ``steps_left`` steps."""
+    """The return of walking ``cell -> target -> goal`` with no predator, cut at ``steps_left`` steps
+    (where the end value ``rewards[4]`` is added)."""
     d1 = 1 if target == cell else w.distance[cell, target]
     d2 = w.distance[target, w.goal]
     if d1 < 0 or d2 < 0:
@@ -73,6 +75,8 @@ def free_run_value(w, cell, target, steps_left, rewards):
     value = step * steps if gamma == 1.0 else step * (1.0 - gamma ** steps) / (1.0 - gamma)
     if d <= steps_left:
         value += gamma ** (d - 1) * rewards[3]
+    else:
+        value += gamma ** steps * rewards[4]
     return value
 
 
@@ -163,7 +167,10 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
             path_r[levels] = r
             path_df[levels] = df
             levels += 1
-            if out != ONGOING or t >= horizon:
+            if out != ONGOING:
+                break
+            if t >= horizon:
+                leaf = rewards[4]
                 break
             child = edge_child[best]
             if child < 0:

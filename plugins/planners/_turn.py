@@ -39,7 +39,8 @@ def play_step(w, pparams, state, prey, nxt, code, radius, los, rng):
 
 @numba.njit(cache=True)
 def goal_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng):
-    """Discounted return of walking the shortest path to the goal for at most ``steps`` steps."""
+    """Discounted return of walking the shortest path to the goal for at most ``steps`` steps (the
+    horizon: then the end value ``rewards[4]`` is added)."""
     total = 0.0
     g = 1.0
     for _ in range(steps):
@@ -49,7 +50,7 @@ def goal_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng
         out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
         total += step_reward(out, g, rewards)
         if out != ONGOING:
-            break
+            return total
         g *= rewards[1]
         prey = nxt
-    return total
+    return total + g * rewards[4]

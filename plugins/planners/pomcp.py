@@ -29,7 +29,10 @@ from hexplan.rng import stream
 
 from . import _pomcp_kernels
 from ._pomcp_kernels import ACTIONS
-from ._search import STAY, check_discount, check_positive, fallback_move, horizon_for, make_game, run_anytime, search_kernels
+from ._search import (
+    STAY, check_discount, check_positive, deadline_move, decision_rewards, fallback_move, horizon_for, make_game, run_anytime,
+    search_kernels,
+)
 
 Rollout = Literal["random", "goal"]
 ROLLOUTS = get_args(Rollout)
@@ -117,7 +120,11 @@ class Pomcp:
         w = self.world
         if prey == w.goal:
             return Decision(cell=prey, info={"reason": "at goal"})
+        forced = deadline_move(w, observation, self.problem.max_steps)
+        if forced is not None:
+            return Decision(cell=forced, info={"reason": "deadline"})
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
+        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps)
         g = self.game
         code, radius, los = g.capture
         tree = self.tree
@@ -127,7 +134,7 @@ class Pomcp:
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return self.kernels.simulate(g.w, g.pparams, code, radius, los, g.rewards, states, prey, horizon,
+            return self.kernels.simulate(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
                                          float(self.params.exploration), self._rollout, *tree.args(), kernel_rng)
 
         sims, elapsed = run_anytime(run, budget)

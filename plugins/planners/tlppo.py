@@ -34,7 +34,10 @@ from hexplan.rng import stream
 from hexplan.world.lppo import tlppo_options
 
 from . import _tlppo_kernels
-from ._search import check_discount, check_positive, fallback_move, horizon_for, make_game, run_anytime, search_kernels
+from ._search import (
+    check_discount, check_positive, deadline_move, decision_rewards, fallback_move, horizon_for, make_game, run_anytime,
+    search_kernels,
+)
 
 Rollout = Literal["goal", "options", "none"]
 ROLLOUTS = get_args(Rollout)
@@ -51,10 +54,10 @@ class TlppoParams:
     ``options``: which LPPOs a cell may branch to: ``"arena"`` (the world's, from the arena's
     ``lppo.options``), ``"unblocked"`` or ``"visible"`` (recomputed over the world's LPPOs).
     ``choose``: the root option decided on: ``"value"`` (the highest mean return among options visited
-    at least ``min_visits`` times, default a tenth of the most visited's) or ``"visits"`` (the most
-    visited, the usual MCTS rule).
-    ``step_reward``/``discount``/``capture_reward``/``goal_reward``: replace the arena's rewards in the
-    search only (reward shaping); ``None`` keeps the arena's.
+    at least ``min_visits`` times, by default ``min_share`` of the most visited's) or ``"visits"`` (the
+    most visited, the usual MCTS rule).
+    ``step_reward``/``discount``/``capture_reward``/``goal_reward``/``timeout_reward``: replace the
+    arena's rewards in the search only (reward shaping); ``None`` keeps the arena's.
     ``reuse``: keep the previous decision's subtree under the option taken, its visits scaled by
     ``reuse`` (0: every decision searches a fresh tree; 1: all statistics kept). When the prey is
     still walking to that option, the new root gets it as an extra option if its cell lacks it.
@@ -73,10 +76,12 @@ class TlppoParams:
     options: Literal["arena", "unblocked", "visible"] = "arena"
     choose: Literal["value", "visits"] = "value"
     min_visits: int | None = None
+    min_share: float = 0.5
     step_reward: float | None = None
     discount: float | None = None
     capture_reward: float | None = None
     goal_reward: float | None = None
+    timeout_reward: float | None = None
     reuse: float = 0.0
     commit: float = 0.0
     prior: int = 3
@@ -92,6 +97,8 @@ class TlppoParams:
             raise ValueError(f"choose must be value or visits, got {self.choose!r}")
         if self.min_visits is not None:
             check_positive(self.min_visits, "min_visits")
+        if not 0.0 < self.min_share <= 1.0:
+            raise ValueError(f"min_share must be in (0, 1], got {self.min_share!r}")
         check_discount(self.discount)
         if not 0.0 <= self.reuse <= 1.0:
             raise ValueError(f"reuse must be in [0, 1], got {self.reuse!r}")
@@ -192,13 +199,16 @@ class Tlppo:
         self.problem = problem
         self.params = params
         self.world = problem.world
-        self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward)
+        self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward,
+                              params.timeout_reward)
         self.kernels = search_kernels(_tlppo_kernels, self.game)
         w = self.world
         if params.options == "arena":
-            ptr, idx = w.options_ptr, w.options_idx
+            ptr, idx, self.forward_options = w.options_ptr, w.options_idx, w.forward_options
         else:
-            ptr, idx = tlppo_options(w.lppo, w.distance, w.next_hop, w.visible, w.free, params.options)
+            goal = w.goal if problem.arena.lppo.forward else None
+            ptr, idx, self.forward_options = tlppo_options(w.lppo, w.distance, w.next_hop, w.visible, w.free,
+                                                           params.options, goal)
         self.opt_ptr = np.ascontiguousarray(ptr, dtype=np.int32)
         self.opt_idx = np.ascontiguousarray(idx, dtype=np.int32)
         max_options = int(np.diff(self.opt_ptr).max()) if len(self.opt_ptr) > 1 else 1
@@ -211,6 +221,11 @@ class Tlppo:
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
+
+    def setup(self) -> dict:
+        """The options rule in use and the ``(cell, option)`` pairs added to keep a way forward."""
+        rule = self.problem.arena.lppo.options if self.params.options == "arena" else self.params.options
+        return {"options": rule, "forward_options": self.forward_options.tolist()}
 
     def reset(self, rng: np.random.Generator) -> None:
         """Forget the previous episode's last decision (what ``reuse`` and ``commit`` carry)."""
@@ -269,10 +284,11 @@ class Tlppo:
             return
         a, m = store.a, int(store.a["node_nedge"][0])
         steps_left = horizon_for(observation, self.params.horizon, self.problem.max_steps)
+        rewards = decision_rewards(self.game, observation, steps_left, self.problem.max_steps)
         for e in range(m):
             a["edge_n"][e] = prior
             a["edge_q"][e] = self.kernels.free_run_value(self.game.w, int(observation.prey), int(a["edge_target"][e]),
-                                                         steps_left, self.game.rewards)
+                                                         steps_left, rewards)
         a["node_visits"][0] = prior * m
 
     def _root_targets(self, prey: int, carried: int) -> np.ndarray:
@@ -285,7 +301,12 @@ class Tlppo:
         w = self.world
         if prey == w.goal or len(self.options(prey)) == 0:
             return Decision(cell=fallback_move(w, prey), info={"reason": "no options"})
+        forced = deadline_move(w, observation, self.problem.max_steps)
+        if forced is not None:
+            self._last = None
+            return Decision(cell=forced, info={"reason": "deadline"})
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
+        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps)
         g = self.game
         code, radius, los = g.capture
         carried = self._root(observation)
@@ -295,7 +316,7 @@ class Tlppo:
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return self.kernels.search(g.w, g.pparams, code, radius, los, g.rewards, states, prey, horizon,
+            return self.kernels.search(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
                                        float(self.params.exploration), self._rollout, int(self.params.prior),
                                        self.opt_ptr, self.opt_idx, *tree.args(),
                                        kernel_rng)
@@ -306,7 +327,7 @@ class Tlppo:
         visits = np.maximum(visits - self.params.prior, 0)
         if len(targets) == 0 or visits.max() == 0:
             return Decision(cell=fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
-        floor = self.params.min_visits or max(1, int(np.ceil(visits.max() / 10)))
+        floor = self.params.min_visits or max(1, int(np.ceil(visits.max() * self.params.min_share)))
         eligible = visits >= min(floor, visits.max())
         if self.params.choose == "visits":
             best = int(np.lexsort((-q, -visits))[0])
@@ -330,6 +351,19 @@ class Tlppo:
 def build(problem: Problem, params: TlppoParams) -> Tlppo:
     """TLPPO for ``problem``."""
     return Tlppo(problem, params)
+
+
+@hookimpl
+def arena_warnings(arena, world, warn):
+    """Dead ends of the options graph of ``plugins.tlppo.options``, when it overrides the arena's rule."""
+    from hexplan.lint import options_warning
+
+    rule = (arena.plugins.get("tlppo") or {}).get("options", "arena")
+    if rule not in ("unblocked", "visible") or rule == arena.lppo.options:
+        return
+    goal = world.goal if arena.lppo.forward else None
+    ptr, idx, forward = tlppo_options(world.lppo, world.distance, world.next_hop, world.visible, world.free, rule, goal)
+    options_warning(world, ptr, idx, forward, rule, arena.lppo.forward, "plugins.tlppo.options", warn)
 
 
 @hookimpl

@@ -7,7 +7,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from hexplan.cli.app import stderr
+from hexplan.cli.app import say
 from hexplan.errors import InputError
 
 _REPO = Path(__file__).resolve().parents[3]
@@ -30,7 +30,7 @@ def lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]]):
 
         text = import_world(folder, world)
     except Exception as exc:  # the interop plugin may be absent or broken: the occlusions with lab rules
-        stderr.print(f"[yellow]note:[/yellow] cellworld import unavailable ({type(exc).__name__}: {exc}); using the occlusions with lab settings")
+        say("note", f"cellworld import unavailable ({type(exc).__name__}: {exc}); using the occlusions with lab settings")
         text = (f"name: cellworld-{world}\nrules: cellworld-2022\nstart: 0\ngoal: 330\n"
                 f"obstacles: {list(json.loads(occlusions.read_text()))}\nvisibility: {{tiles: lab}}\n"
                 "predator: {candidates: open, spawn: {rule: cellworld, min_distance: 0.5}}\n")
@@ -52,12 +52,12 @@ def bench_worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[t
     out = []
     lab = lab_arena(reference_dir(), "21_05", overrides)
     if lab is None:
-        stderr.print(f"[yellow]skipped:[/yellow] the lab's 21_05 world (no reference data at {reference_dir()})")
+        say("skipped", f"the lab's 21_05 world (no reference data at {reference_dir()})")
     else:
         out.append(("21_05", lab))
     cluttered = _REPO / "arenas" / "cluttered.yaml"
     if cluttered.exists():
         out.append(("cluttered", load_arena(cluttered, overrides)))
     else:
-        stderr.print("[yellow]skipped:[/yellow] arenas/cluttered.yaml (not in this checkout)")
+        say("skipped", "arenas/cluttered.yaml (not in this checkout)")
     return out

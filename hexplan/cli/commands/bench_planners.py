@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import typer
 
-from hexplan.cli.app import bench_app, stderr
+from hexplan.cli.app import bench_app, say, stderr
 from hexplan.cli.commands._bench_worlds import bench_worlds
 
 DEFAULT_BUDGETS = "100,1000,10000"
@@ -185,7 +185,7 @@ def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, An
     try:
         import pomdp_py  # noqa: F401
     except ImportError:
-        stderr.print("[yellow]skipped:[/yellow] pomdp_py comparison (pip install -e '.[dev]')")
+        say("skipped", "pomdp_py comparison (pip install -e '.[dev]')")
         return None
     from hexplan.agent import make_filter, make_planner
     from hexplan.assemble import make_problem
@@ -197,7 +197,7 @@ def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, An
     discount = float(ours.game.rewards[1])
     model = _pomdp_py_problem(problem, params.horizon, discount, params.exploration)
     if model is None:
-        stderr.print(f"[yellow]skipped:[/yellow] pomdp_py comparison (predator {problem.predator.name!r} has no Python model)")
+        say("skipped", f"pomdp_py comparison (predator {problem.predator.name!r} has no Python model)")
         return None
     belief = make_filter("particle", problem)
     rng = np.random.default_rng(seed)

@@ -29,7 +29,7 @@ import numba
 import numpy as np
 import typer
 
-from hexplan.cli.app import bench_app, stderr
+from hexplan.cli.app import bench_app, plain_console, stderr
 
 _CHILD = """
 import json, sys, time
@@ -157,7 +157,6 @@ def bench_world(
     if as_json:
         typer.echo(json.dumps({"cases": rows, "targets": targets, "cpu_count": os.cpu_count()}, indent=2))
         return
-    from rich.console import Console
     from rich.table import Table
 
     def ms(v: float | None) -> str:
@@ -168,7 +167,7 @@ def bench_world(
     for r in rows:
         table.add_row(r["case"], str(r["cells"]), str(r["obstacles"]), ms(r.get("first_ever_s")), ms(r["numba_start_s"]), ms(r["fresh_process_s"]),
                       ms(r["warm_process_s"]), ms(r["cached_memory_s"]), ms(r["cached_disk_s"]))
-    Console().print(table)
+    plain_console().print(table)
     typer.echo("targets: radius 10 <= 200 ms cold and <= 20 ms cached; radius 30 <= 10,000 ms cold. "
                "'first ever' compiles every kernel (numba's start-up included); 'fresh proc.' is a new process "
                "with compiled kernels cached, after numba's start-up; 'warm proc.' the computation alone. "

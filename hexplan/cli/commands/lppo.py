@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.app import app, plain_console, stderr
 from hexplan.errors import HexplanError
 
 
@@ -137,4 +137,4 @@ def lppo_command(
                         f"{', start and goal added' if rule.endpoints else ''}; options rule {rule.options})")
     for r in rows:
         table.add_row(str(r["cell"]), str(r["x"]), str(r["y"]), f"{r['centrality']:.6g}", f"{r['product']:.6g}", str(r["options"]))
-    Console(width=max(100, Console().width)).print(table)
+    plain_console(width=max(100, Console().width)).print(table)

@@ -6,7 +6,7 @@ import json
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.app import app, plain_console, say
 from hexplan.plugins import registry
 
 
@@ -22,13 +22,13 @@ def plugins_command(as_json: bool = typer.Option(False, "--json", help="One JSON
         ]
         typer.echo(json.dumps({"plugins": rows, "components": {k: reg.names(k) for k in reg.components}}, indent=2))
         return
-    from rich.console import Console
     from rich.table import Table
+    from rich.text import Text
 
     table = Table("plugin", "distribution", "version", "provides")
     for p in reg.plugins:
-        provides = ", ".join(f"{k} {n}" for k, n in p.components) if not p.error else f"[red]failed: {p.error}[/red]"
-        table.add_row(p.name, p.distribution, p.version, provides)
-    Console().print(table)
+        provides = Text(", ".join(f"{k} {n}" for k, n in p.components)) if not p.error else Text(f"failed: {p.error}", style="red")
+        table.add_row(Text(p.name), Text(p.distribution), Text(p.version), provides)
+    plain_console().print(table)
     for p in reg.failures:
-        stderr.print(f"[yellow]warning:[/yellow] plugin {p.name!r} from {p.distribution} failed to load: {p.error}")
+        say("warning", f"plugin {p.name!r} from {p.distribution} failed to load: {p.error}")

@@ -9,7 +9,7 @@ from typing import Any, Optional
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.app import app, plain_console, stderr
 
 
 def summary_table(rows: list[dict[str, Any]], title: str | None = None):
@@ -54,11 +54,10 @@ def print_summary(summary: dict[str, Any], as_json: bool) -> None:
     if as_json:
         typer.echo(json.dumps(summary, indent=1))
         return
-    from rich.console import Console
 
-    console = Console()
+    console = plain_console()
     if not console.is_terminal:
-        console = Console(width=160)  # piped to a file: never squeeze the table into 80 columns
+        console = plain_console(width=160)  # piped to a file: never squeeze the table into 80 columns
     console.print(summary_table(summary["rows"]))
     for c in summary["curves"]:
         reach, rt = c["reach"], c["real_time"]

@@ -1,0 +1,136 @@
+"""Arena sources: YAML files, the files they ``extends``, and ``--set`` overrides, merged into one document.
+
+Positions travel with every value (:mod:`hexplan.arena.yaml_positions`), so the checks downstream
+can say ``file:line:col`` of whatever they refuse.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Iterable
+
+from hexplan.arena.yaml_positions import Where, YMap, make_issue, parse_yaml, plain, read_yaml, type_name, wrap
+from hexplan.errors import ConfigError, Issue, did_you_mean
+
+#: Where values given on the command line come from, in messages.
+OVERRIDE = Where("--set")
+
+
+def parse_overrides(pairs: Iterable[str]) -> list[tuple[str, Any]]:
+    """``key.path=value`` strings (``--set``) -> (key path, value parsed as YAML).
+
+    ``--set lppo.k=20`` gives ``("lppo.k", 20)``; ``--set obstacles=[1,2]`` a list;
+    ``--set rules=cellworld-2022`` a string. Raises :class:`ConfigError` listing every malformed pair.
+    """
+    out: list[tuple[str, Any]] = []
+    issues: list[Issue] = []
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            issues.append(make_issue("--set", 0, 0, pair, "expected key.path=value"))
+            continue
+        if any(not part for part in key.split(".")):
+            issues.append(make_issue("--set", 0, 0, key, "a key path is names joined by dots, such as lppo.k"))
+            continue
+        try:
+            # the files' reader: YAML 1.2 numbers, bounded depth and alias expansion
+            value = plain(parse_yaml(text, "--set")) if text.strip() else None
+        except ConfigError as exc:
+            problem = exc.issues[0].message if exc.issues else "not valid YAML"
+            if problem.startswith("not valid YAML: "):
+                problem = f"is not YAML: {problem[len('not valid YAML: '):]}"
+            issues.append(make_issue("--set", 0, 0, key, f"the value {text!r} {problem}"))
+            continue
+        out.append((key, value))
+    if issues:
+        raise ConfigError(issues)
+    return out
+
+
+
+
+def resolve(path: Path, label: str, stack: list[Path], issues: list[Issue], via: tuple[Where, str] | None) -> YMap | None:
+    """The document at ``path`` with the files it extends merged under it (``None`` after an issue)."""
+    if via is not None and not path.is_file():
+        where, text = via
+        hint = ""
+        if path.parent.is_dir():
+            hint = did_you_mean(path.name, sorted(p.name for p in path.parent.glob("*.yaml")))
+        issues.append(where.issue("extends", f"no arena file {text!r} (looked for {_show(path)}){hint}"))
+        return None
+    try:
+        doc = read_yaml(path, label)
+    except ConfigError as exc:
+        issues.extend(exc.issues)
+        return None
+    if doc is None:
+        issues.append(make_issue(label, 0, 0, "", "the file is empty: an arena file is a mapping of keys such as name, layout and obstacles (see docs/arena-dsl.md)"))
+        return None
+    if not isinstance(doc, YMap):
+        issues.append(make_issue(label, 1, 1, "", f"an arena file is a mapping of keys such as name, layout and obstacles, not {type_name(doc)}"))
+        return None
+    if "extends" not in doc:
+        return doc
+    text = doc["extends"]
+    where = doc.value_at["extends"]
+    if not isinstance(text, str) or not text.strip():
+        issues.append(where.issue("extends", f"expected the path of another arena file, got {type_name(text)}"))
+        doc.drop("extends")
+        return doc
+    base_path = (path.parent / text).resolve()
+    here = path.resolve()
+    chain = stack + [here]
+    if base_path in chain:
+        loop = " -> ".join(_show(p) for p in chain[chain.index(base_path):] + [base_path])
+        issues.append(where.issue("extends", f"extends itself: {loop}"))
+        doc.drop("extends")
+        return doc
+    base_label = os.path.normpath(os.path.join(os.path.dirname(label), text))
+    base = resolve(base_path, base_label, chain, issues, (where, text))
+    doc.drop("extends")
+    if base is None:
+        return doc
+    # What describes a file is not inherited: the child is its own arena.
+    for key in ("name", "description"):
+        base.drop(key)
+    return merge(base, doc)
+
+
+def _show(p: Path) -> str:
+    try:
+        return os.path.relpath(p)
+    except ValueError:
+        return str(p)
+
+
+def merge(base: YMap, top: YMap) -> YMap:
+    """``top`` over ``base``: mappings merge key by key, anything else in ``top`` replaces (positions kept)."""
+    out = YMap(top.where)
+    for k, v in base.items():
+        out.put(k, v, base.key_at[k], base.value_at[k])
+    for k, v in top.items():
+        if v is None and isinstance(out.get(k), YMap):
+            continue  # an empty section (`predator:`) changes nothing
+        if isinstance(v, YMap) and isinstance(out.get(k), YMap):
+            v = merge(out[k], v)
+        out.put(k, v, top.key_at[k], top.value_at[k])
+    return out
+
+
+def apply_overrides(doc: YMap, overrides: Iterable[tuple[str, Any]], issues: list[Issue]) -> None:
+    for key, value in overrides:
+        parts = key.split(".")
+        node = doc
+        for i, part in enumerate(parts[:-1]):
+            nxt = node.get(part)
+            if nxt is None:
+                nxt = YMap(OVERRIDE)
+                node.put(part, nxt, OVERRIDE, OVERRIDE)
+            elif not isinstance(nxt, YMap):
+                issues.append(OVERRIDE.issue(key, f"{'.'.join(parts[:i + 1])} is {type_name(nxt)}, not a mapping of keys"))
+                break
+            node = nxt
+        else:
+            node.put(parts[-1], wrap(value, OVERRIDE), OVERRIDE, OVERRIDE)
