@@ -21,6 +21,7 @@ from hexplan.components import (
 from hexplan.errors import ConfigError, HexplanError, Issue, UnknownComponent
 from hexplan.grid import HexGrid
 from hexplan.hookspecs import hookimpl
+from hexplan.waiting import Waiting
 from hexplan.world import World, WorldArrays, build_world
 
 __version__ = "0.1.0"
@@ -28,5 +29,5 @@ __version__ = "0.1.0"
 __all__ = [
     "Arena", "BeliefFilter", "Budget", "ConfigError", "Decision", "EpisodeTask", "Executor", "HexGrid",
     "HexplanError", "Issue", "NO_CELL", "Observation", "Planner", "PredatorModel", "Problem", "Transition", "Transport",
-    "UnknownComponent", "World", "WorldArrays", "build_world", "hookimpl", "load_arena",
+    "UnknownComponent", "Waiting", "World", "WorldArrays", "build_world", "hookimpl", "load_arena",
 ]

@@ -31,6 +31,7 @@ import numpy as np
 from hexplan.arena import Arena, load_arena, parse_overrides
 from hexplan.components import BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
 from hexplan.stats import percentile, wilson_interval
+from hexplan.waiting import Waiting
 
 #: Keys whose values are wall-clock measurements: the only fields that differ between two runs with
 #: the same seed (see :func:`strip_timing`).
@@ -198,7 +199,7 @@ class Agent:
         branches: list[int] = []
         stale = 0
         obs: Observation | None = None
-        progress = _Progress(self.problem.world)
+        progress = Waiting(self.problem.world)
         try:
             obs = self.transport.start_episode(index, ep_seed)
             progress.see(obs)
@@ -275,7 +276,7 @@ class Agent:
         return record
 
     def _result(self, index: int, ep_seed: int, obs: Observation | None, outcome: str, decision_ms: list[float],
-                branches: list[int], stale: int, started: float, progress: "_Progress") -> dict[str, Any]:
+                branches: list[int], stale: int, started: float, progress: Waiting) -> dict[str, Any]:
         steps = obs.step if obs is not None else 0
         return {
             "episode": index, "seed": ep_seed, **self.labels, "outcome": outcome, "survived": outcome == "goal",
@@ -285,30 +286,6 @@ class Agent:
             "ms_p50": _round(percentile(decision_ms, 50)), "ms_p99": _round(percentile(decision_ms, 99)),
             "faults": dict(self.transport.faults()), "elapsed_s": round(time.perf_counter() - started, 4),
         }
-
-
-class _Progress:
-    """The longest run of steps in which the prey saw no predator and got no nearer the goal than before.
-
-    Waiting while the predator is in view, or just after, is evasion; waiting with nothing in view and
-    no progress is a stall (``hexplan bench arenas`` counts episodes whose longest wait is long).
-    """
-
-    def __init__(self, world: Any):
-        self.to_goal = world.distance[:, world.goal]
-        self.best: int | None = None
-        self.run = 0
-        self.longest = 0
-
-    def see(self, obs: Observation) -> None:
-        d = int(self.to_goal[obs.prey])
-        if self.best is None or (0 <= d < self.best):
-            self.best, self.run = d, 0
-        elif obs.predator >= 0:
-            self.run = 0
-        else:
-            self.run += 1
-            self.longest = max(self.longest, self.run)
 
 
 def _round(x: float | None, digits: int = 4) -> float | None:

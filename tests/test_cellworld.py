@@ -79,7 +79,7 @@ def test_imported_arena_carries_the_labs_rules(exported_21_05):
     ("predator_destinations", "cell_group", "predator_destinations"),
     ("occlusions", "cell_group", "occlusions"),
     # the spawn rule's cells are the set the 2022 simulations used; `spawn_locations` is a later hand edit
-    ("spawn_locations", "cell_group", "spawn_locations_old"),
+    ("spawn_locations_old", "cell_group", "spawn_locations_old"),
 ])
 def test_export_of_21_05_equals_the_stored_files(exported_21_05, kind, folder, stored_name):
     ours = json.loads((exported_21_05[1] / folder / f"hexagonal.21_05.{kind}").read_text())

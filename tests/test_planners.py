@@ -262,8 +262,8 @@ def test_tlppo_rollouts(walled_problem, rollout):
 def test_tlppo_prior_is_the_predator_free_return(walled_problem):
     w = walled_problem.world
     planner = Tlppo(walled_problem, TlppoParams(prior=2))
-    step, gamma, _, goal, end = planner.game.rewards
-    assert end == 0.0  # a decision sets the end value (decision_rewards)
+    step, gamma, _, goal, end, cut = planner.game.rewards
+    assert end == 0.0 and cut == 0.0  # each decision sets what a horizon is worth (decision_rewards)
     prey = int(w.start)
     for target in planner.options(prey):
         d = (1 if target == prey else int(w.distance[prey, target])) + int(w.distance[target, w.goal])

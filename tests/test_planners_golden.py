@@ -20,7 +20,11 @@ still match their old digests (``tlppo-particle-prior`` is the old default), so 
 leave them alone; ``tlppo-particle-default`` was re-recorded for the new ``min_share``. Two cases did
 change and were re-recorded: ``pomcp-particle`` (its 50-step horizon reaches the episode's end near
 the end of an episode, where the timeout value now counts) and ``tlppo-occupancy-options`` (its
-options rollouts run to the horizon).
+options rollouts run to the horizon). Both planners also gained ``patience`` (one step of the shortest
+path after 20 unseen steps without progress) and ``horizon_value`` (a horizon short of the episode's
+end worth the free run to the goal): the POMCP cases set ``horizon_value=zero`` and ``patience=0`` and
+match the digests above (``pomcp-occupancy-fast`` its digest from before issue 8), and
+``pomcp-particle-default`` records the new default.
 
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
@@ -59,7 +63,8 @@ CASES = {
     "tlppo-particle-default": ("paper", "tlppo", "particle", (), 2, 100),
     "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
                                                                    "plugins.tlppo.min_share=0.1"), 2, 100),
-    "pomcp-particle": ("paper", "pomcp", "particle", (), 2, 100),
+    "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
+    "pomcp-particle-default": ("paper", "pomcp", "particle", (), 2, 100),
     "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0",
                                                                           "plugins.tlppo.min_share=0.1"), 1, 120),
     "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
@@ -67,7 +72,8 @@ CASES = {
     "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
                                 ("plugins.pomcp.rollout=goal", "predator.speed=1.5", "predator.randomness=0.2",
                                  "plugins.occupancy.exact=false"), 3, 100),
-    "pomcp-occupancy-fast": ("paper", "pomcp", "occupancy", ("predator.speed=1.5", "predator.randomness=0.2"), 3, 100),
+    "pomcp-occupancy-fast": ("paper", "pomcp", "occupancy", ("predator.speed=1.5", "predator.randomness=0.2",
+                                                              "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 3, 100),
 }
 
 GOLDEN = {
@@ -76,6 +82,7 @@ GOLDEN = {
     "tlppo-particle-default": "455ea87d844b18aa70421faf",
     "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
     "pomcp-particle": "1b0da4ed6a5d44ceb0c4eb3a",
+    "pomcp-particle-default": "e2a8b2845a57f1fa5d612642",
     "tlppo-occupancy-options": "6e82cc3d0b259997c7b3d280",
     "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",
     "pomcp-occupancy-sampled": "ad72842bc312cbe5e09522a3",

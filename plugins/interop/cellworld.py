@@ -35,7 +35,7 @@ LAB_RULES: dict[str, dict[str, Any]] = {
     "visibility": {"tiles": "lab", "touch": "blocks", "tile_scale": 1.0},
     "paths": {"tie": "euclidean"},
     "lppo": {"centrality": "truncated", "depth": 1, "product": "absolute", "select": "top-k", "k": 33,
-             "endpoints": True, "options": "unblocked"},
+             "endpoints": True, "options": "unblocked", "zero_products": "keep"},
     "predator": {"candidates": "open", "spawn": {"rule": "cellworld", "min_distance": 0.5}},
 }
 
@@ -111,8 +111,13 @@ def lab_spacing(folder: Path) -> float:
     return float(round(math.hypot(locs[4]["x"] - locs[0]["x"], locs[4]["y"] - locs[0]["y"]), 10))
 
 
-def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str) -> str:
-    """The text of an arena file for the lab's world ``world``, with the lab's rules spelled out."""
+def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str, lppo: dict[str, Any] | None = None,
+               notes: list[str] = ()) -> str:
+    """The text of an arena file for the lab's world ``world``, with the lab's rules spelled out.
+
+    ``lppo`` replaces the lab's LPPO rule (see :func:`imported_world`); ``notes`` become header comments:
+    they say what the import checked, and nothing it did not.
+    """
     def flow(mapping: dict[str, Any]) -> str:
         parts = []
         for key, value in mapping.items():
@@ -126,9 +131,8 @@ def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str) ->
 
     lines = [
         f"# The MacIver lab's cellworld world {world}, imported by `hexplan import cellworld` from {source}.",
-        "# The rules below are those the lab's precomputed files were made with, so that",
-        "# `hexplan export cellworld` reproduces its cell_visibility, options, astar, lppo,",
-        "# predator_destinations and (spawn rule) spawn_locations_old files.",
+        "# The rules below are the lab's 2022 rules as its code states them (the reference README).",
+        *(f"# {note}" for note in notes),
         f"name: cellworld-{world}",
         f"description: cellworld world {world} ({len(obstacles)} occluded cells), with the lab's 2022 rules",
         "rules: cellworld-2022",
@@ -142,7 +146,7 @@ def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str) ->
         f"paths: {flow(LAB_RULES['paths'])}",
         "# centrality: one step of the lab's power iteration (free-neighbour counts), |derivatives|,",
         "# distinct product values downward until 33 cells, plus start and goal",
-        f"lppo: {flow(LAB_RULES['lppo'])}",
+        f"lppo: {flow(lppo or LAB_RULES['lppo'])}",
         "# destinations: free cells with 6 free neighbours; spawn: those farther than 0.5 canonical",
         "# units from the start and hidden from it (the lab's spawn_locations_old)",
         f"predator: {flow(LAB_RULES['predator'])}",
@@ -152,6 +156,22 @@ def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str) ->
 
 def import_world(folder: Path, world: str) -> str:
     """The arena file text of ``world`` from the cellworld_data checkout ``folder``."""
+    return imported_world(folder, world)[0]
+
+
+def imported_world(folder: Path, world: str) -> tuple[str, list[str]]:
+    """The arena file text of ``world``, and warnings about what it does not reproduce.
+
+    The LPPO rule is checked against the world's stored ``lppo`` file when there is one: a world the
+    lab's rule does not reproduce (20_05, 10_10, 00_00 among them) gets a warning and a header note
+    saying so. When the lab's rule keeps ties at a product of 0 until every free cell is an LPPO (an
+    open world: 00_00), the import writes ``zero_products: skip`` instead, and says so.
+    """
+    import tempfile
+
+    from hexplan.arena import load_arena
+    from hexplan.world import build_world
+
     folder = Path(folder)
     if not folder.is_dir():
         raise CellworldError(f"{folder}: no such folder")
@@ -160,7 +180,41 @@ def import_world(folder: Path, world: str) -> str:
     for endpoint, label in ((grid.start, "start"), (grid.goal, "goal")):
         if endpoint in obstacles:
             raise CellworldError(f"world {world}: its {label} cell {endpoint} is occluded")
-    return arena_yaml(world, obstacles, lab_spacing(folder), str(folder))
+    spacing = lab_spacing(folder)
+    lppo = dict(LAB_RULES["lppo"])
+    warnings: list[str] = []
+    notes: list[str] = []
+
+    def lppo_of(rule: dict[str, Any]) -> np.ndarray:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "world.yaml"
+            path.write_text(arena_yaml(world, obstacles, spacing, str(folder), rule))
+            return build_world(load_arena(path, components=False), cache=False).lppo
+
+    cells = lppo_of(lppo)
+    free = grid.size - len(obstacles)
+    if len(cells) >= free:
+        lppo["zero_products"] = "skip"
+        cells = lppo_of(lppo)
+        message = (f"the lab's LPPO rule selects all {free} free cells of {world} (most products tie at 0); "
+                   f"the arena skips the zero products instead (lppo.zero_products: skip): {len(cells)} LPPOs")
+        warnings.append(message)
+        notes.append(message)
+    stored_path = folder / "cell_group" / f"{LAB_CONFIGURATION}.{world}.lppo"
+    if stored_path.is_file():
+        stored = sorted(int(c) for c in _read_json(stored_path))
+        ours = cells.tolist()
+        if ours == stored:
+            notes.append(f"Checked at import: these rules give the stored {stored_path.name} ({len(stored)} cells).")
+        else:
+            common = len(set(ours) & set(stored))
+            message = (f"the LPPO rule written does not reproduce the stored {stored_path.name}: {len(ours)} cells against "
+                       f"{len(stored)}, {common} in common")
+            warnings.append(message)
+            notes.append(f"Checked at import: {message}.")
+    else:
+        notes.append(f"The lab stores no LPPO file for {world}: nothing was checked against one.")
+    return arena_yaml(world, obstacles, spacing, str(folder), lppo, notes), warnings
 
 
 # -- export ---------------------------------------------------------------------------------------------
@@ -214,7 +268,7 @@ def world_configuration(grid: HexGrid) -> dict[str, Any]:
 def export_world(world: World, out: Path, name: str) -> list[Path]:
     """Write ``world`` in the lab's formats and file names under ``out``; returns the files written.
 
-    ``cell_group/<C>.<name>.{occlusions,lppo,spawn_locations,predator_destinations}``,
+    ``cell_group/<C>.<name>.{occlusions,lppo,spawn_locations_old,predator_destinations}``,
     ``graph/<C>.<name>.{cell_visibility,options}``, ``paths/<C>.<name>.astar``, and the layout itself,
     ``world_configuration/<C>`` and ``world_implementation/<C>.{canonical,mice}``, where ``C`` is
     ``hexagonal`` for radius 10 (the lab's own layout) and ``hexplan_r<R>`` otherwise.
@@ -225,7 +279,8 @@ def export_world(world: World, out: Path, name: str) -> list[Path]:
     files: dict[Path, Any] = {
         out / "cell_group" / f"{config}.{name}.occlusions": world.obstacles.tolist(),
         out / "cell_group" / f"{config}.{name}.lppo": world.lppo.tolist(),
-        out / "cell_group" / f"{config}.{name}.spawn_locations": world.spawn_cells.tolist(),
+        # the lab's name for the spawn set of its 2022 simulations (its `spawn_locations` is a later, other set)
+        out / "cell_group" / f"{config}.{name}.spawn_locations_old": world.spawn_cells.tolist(),
         out / "cell_group" / f"{config}.{name}.predator_destinations": world.destination_cells.tolist(),
         out / "graph" / f"{config}.{name}.cell_visibility": [np.flatnonzero(visible[i]).tolist() for i in range(world.size)],
         out / "graph" / f"{config}.{name}.options": _rows(world.options_ptr, world.options_idx),
@@ -263,7 +318,11 @@ def register_commands(cli):
         output: Path = typer.Option(None, "--output", "-o", help="Arena file to write (default: stdout)."),
     ) -> None:
         """Import a cellworld world as an arena file carrying the lab's rules."""
-        text = import_world(folder, world)
+        from hexplan.cli.app import say
+
+        text, warnings = imported_world(folder, world)
+        for message in warnings:
+            say("warning", message)
         if output is None:
             typer.echo(text, nl=False)
             return

@@ -12,7 +12,7 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
-from hexplan_plugins.planners._search import ONGOING, STAY, borrowed, borrowed_world, step_reward
+from hexplan_plugins.planners._search import ONGOING, STAY, borrowed, borrowed_world, end_value, step_reward
 
 ACTIONS = 7  # the 6 neighbour directions and "stay"
 
@@ -31,7 +31,7 @@ def move_target(w, cell, action):
 @numba.njit(cache=True)
 def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng):
     """Discounted return of uniformly random valid moves for at most ``steps`` steps (then the end
-    value ``rewards[4]``)."""
+    value, :func:`~hexplan_plugins.planners._search.end_value`)."""
     total = 0.0
     g = 1.0
     for _ in range(steps):
@@ -53,7 +53,7 @@ def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, r
             return total
         g *= rewards[1]
         prey = nxt
-    return total + g * rewards[4]
+    return total + g * end_value(w, prey, rewards)
 
 
 @numba.njit(cache=True)
@@ -142,7 +142,7 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
             node = o_node[entry]
             prey = nxt
         if depth >= horizon and out == ONGOING:
-            leaf = rewards[4]  # the tree itself reached the horizon
+            leaf = end_value(w, prey, rewards)  # the tree itself reached the horizon
         if depth < horizon and node != 0 and h_visits[node] == 0:
             h_visits[node] = 1  # the node valued by the rollout now counts as visited
         g = leaf

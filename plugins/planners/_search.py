@@ -21,7 +21,7 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic, overload
 
-from hexplan import Budget, Observation, Problem
+from hexplan import Budget, Observation, Problem, Waiting
 from hexplan.kernels import bind
 
 STAY = 6  # action index of "stay" after the 6 neighbour directions
@@ -36,7 +36,7 @@ class Game:
     w: object
     pparams: np.ndarray
     capture: tuple[int, float, bool]
-    rewards: np.ndarray  # step, discount, capture, goal, end (see :func:`decision_rewards`)
+    rewards: np.ndarray  # step, discount, capture, goal, end, cut (see :func:`decision_rewards`)
     timeout: float  # the value of reaching the episode's end (the arena's ``rewards.timeout``)
     state_size: int
     turn: ModuleType
@@ -68,7 +68,7 @@ def make_game(problem: Problem, step: float | None = None, discount: float | Non
         r.discount if discount is None else discount,
         r.capture if capture is None else capture,
         r.goal if goal is None else goal,
-        0.0,
+        0.0, 0.0,
     ], dtype=np.float64)
     pm = problem.predator
     return Game(problem.world.arrays(), np.ascontiguousarray(pm.params, dtype=np.float64),
@@ -76,13 +76,57 @@ def make_game(problem: Problem, step: float | None = None, discount: float | Non
                 int(pm.state_size), turn_kernels(pm))
 
 
-def decision_rewards(game: Game, observation: Observation, horizon: int, max_steps: int) -> np.ndarray:
-    """The rewards of one decision's search: ``game.rewards`` with ``[4]``, the value a simulation gets
-    when it reaches the horizon with neither goal nor capture, set to the timeout reward if that horizon
-    is the episode's end, else 0 (a cut-off search knows nothing beyond its horizon)."""
+def decision_rewards(game: Game, observation: Observation, horizon: int, max_steps: int, horizon_value: str = "zero") -> np.ndarray:
+    """The rewards of one decision's search: ``game.rewards`` with what a simulation gets when it reaches
+    the horizon with neither goal nor capture (:func:`end_value`).
+
+    When that horizon is the episode's end, ``[4]`` is the timeout reward (a timeout is a failure).
+    When it cuts the episode short, ``horizon_value`` says what lies beyond: ``"zero"`` (nothing, Silver
+    and Veness's rule) or ``"free-run"`` (``[5] = 1``: the return of walking on to the goal with no
+    predator, so that a search whose horizon is shorter than the way to the goal still tells moves
+    towards it from moves away).
+    """
     rewards = game.rewards.copy()
-    rewards[4] = game.timeout if observation.step + horizon >= max_steps else 0.0
+    if observation.step + horizon >= max_steps:
+        rewards[4] = game.timeout
+    elif horizon_value == "free-run":
+        rewards[5] = 1.0
     return rewards
+
+
+@numba.njit(cache=True, inline="always")
+def free_run(w, cell, rewards):
+    """The discounted return of walking from ``cell`` to the goal with no predator (0 if unreachable)."""
+    d = w.distance[cell, w.goal]
+    if d < 0:
+        return 0.0
+    step, gamma = rewards[0], rewards[1]
+    value = step * d if gamma == 1.0 else step * (1.0 - gamma ** d) / (1.0 - gamma)
+    return value + gamma ** max(d - 1, 0) * rewards[3]
+
+
+@numba.njit(cache=True, inline="always")
+def end_value(w, cell, rewards):
+    """What a simulation that reaches the horizon at ``cell`` gets (see :func:`decision_rewards`)."""
+    if rewards[5] != 0.0:
+        return free_run(w, cell, rewards)
+    return rewards[4]
+
+
+def forced_move(world, observation: Observation, max_steps: int, waiting: Waiting, patience: int) -> tuple[int, str] | None:
+    """The shortest path's next cell, and why, when the search must not choose; else ``None``.
+
+    ``"deadline"``: no other move can reach the goal in time (:func:`deadline_move`). ``"patience"``:
+    the prey has waited ``patience`` steps with no predator in view and no progress (``waiting`` counts
+    them; 0 turns this off): one step of progress, after which the search chooses again.
+    """
+    run = waiting.see(observation)
+    cell = deadline_move(world, observation, max_steps)
+    if cell is not None:
+        return cell, "deadline"
+    if patience > 0 and run >= patience and int(observation.prey) != world.goal:
+        return fallback_move(world, int(observation.prey)), "patience"
+    return None
 
 
 def deadline_move(world, observation: Observation, max_steps: int) -> int | None:
@@ -176,6 +220,11 @@ def check_positive(value: float, name: str, strict: bool = True) -> None:
     """
     if not (value > 0 if strict else value >= 0) or not math.isfinite(value):
         raise ValueError(f"{name} must be {'> 0' if strict else '>= 0'}, got {value!r}")
+
+
+def check_patience(value: int) -> None:
+    if not isinstance(value, int) or value < 0:
+        raise ValueError(f"patience must be a whole number of steps >= 0 (0: off), got {value!r}")
 
 
 def check_discount(value: float | None) -> None:

@@ -12,7 +12,7 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
-from hexplan_plugins.planners._search import ONGOING, borrowed, borrowed_world, step_reward
+from hexplan_plugins.planners._search import ONGOING, borrowed, borrowed_world, end_value, step_reward
 
 play_step = slot("_turn.play_step, bound to the predator")
 goal_rollout = slot("_turn.goal_rollout, bound to the predator")
@@ -42,7 +42,7 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
 @numba.njit(cache=True)
 def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng):
     """Discounted return of random options (no waits where there is a choice) until the horizon (then
-    the end value ``rewards[4]``)."""
+    its end value, :func:`~hexplan_plugins.planners._search.end_value`)."""
     total = 0.0
     g = 1.0
     while t < horizon:
@@ -57,27 +57,30 @@ def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewa
         g *= df
         if out != ONGOING:
             return total
-    return total + g * rewards[4]
+    return total + g * end_value(w, prey, rewards)
 
 
 @numba.njit(cache=True)
 def free_run_value(w, cell, target, steps_left, rewards):
-    """The return of walking ``cell -> target -> goal`` with no predator, cut at ``steps_left`` steps
-    (where the end value ``rewards[4]`` is added)."""
+    """The return of walking ``cell -> target -> goal`` with no predator within ``steps_left`` steps.
+
+    A walk longer than that is cut there and gets the end value of a horizon (the timeout reward at the
+    episode's end; with ``rewards[5]``, a cut-off horizon's free run on to the goal, i.e. the whole walk).
+    """
     d1 = 1 if target == cell else w.distance[cell, target]
     d2 = w.distance[target, w.goal]
-    if d1 < 0 or d2 < 0:
-        d = steps_left + 1
-    else:
-        d = d1 + d2
-    steps = min(d, steps_left)
     step, gamma = rewards[0], rewards[1]
-    value = step * steps if gamma == 1.0 else step * (1.0 - gamma ** steps) / (1.0 - gamma)
-    if d <= steps_left:
-        value += gamma ** (d - 1) * rewards[3]
-    else:
-        value += gamma ** steps * rewards[4]
-    return value
+    if d1 >= 0 and d2 >= 0 and (d1 + d2 <= steps_left or rewards[5] != 0.0):
+        d = d1 + d2
+        return _cost(step, gamma, d) + gamma ** (d - 1) * rewards[3]
+    end = rewards[4] if rewards[5] == 0.0 else 0.0
+    return _cost(step, gamma, steps_left) + gamma ** steps_left * end
+
+
+@numba.njit(cache=True, inline="always")
+def _cost(step, gamma, steps):
+    """The discounted sum of ``steps`` step rewards."""
+    return step * steps if gamma == 1.0 else step * (1.0 - gamma ** steps) / (1.0 - gamma)
 
 
 @numba.njit(cache=True)
@@ -170,7 +173,7 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
             if out != ONGOING:
                 break
             if t >= horizon:
-                leaf = rewards[4]
+                leaf = end_value(w, prey, rewards)
                 break
             child = edge_child[best]
             if child < 0:

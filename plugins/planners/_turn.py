@@ -13,7 +13,7 @@ import numba
 
 from hexplan.kernels import slot
 from hexplan.rules import captured
-from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, step_reward
+from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, end_value, step_reward
 
 predator_step = slot("PredatorModel.step")
 predator_moves = slot("PredatorModel.moves")
@@ -40,7 +40,7 @@ def play_step(w, pparams, state, prey, nxt, code, radius, los, rng):
 @numba.njit(cache=True)
 def goal_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng):
     """Discounted return of walking the shortest path to the goal for at most ``steps`` steps (the
-    horizon: then the end value ``rewards[4]`` is added)."""
+    horizon: then its end value is added, :func:`~hexplan_plugins.planners._search.end_value`)."""
     total = 0.0
     g = 1.0
     for _ in range(steps):
@@ -53,4 +53,4 @@ def goal_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng
             return total
         g *= rewards[1]
         prey = nxt
-    return total + g * rewards[4]
+    return total + g * end_value(w, prey, rewards)

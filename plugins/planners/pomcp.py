@@ -24,13 +24,13 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from hexplan import Budget, Decision, Observation, Problem, hookimpl
+from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import stream
 
 from . import _pomcp_kernels
 from ._pomcp_kernels import ACTIONS
 from ._search import (
-    STAY, check_discount, check_positive, deadline_move, decision_rewards, fallback_move, horizon_for, make_game, run_anytime,
+    STAY, check_discount, check_patience, check_positive, decision_rewards, fallback_move, forced_move, horizon_for, make_game, run_anytime,
     search_kernels,
 )
 
@@ -45,12 +45,20 @@ class PomcpParams:
     ``exploration``: UCB1 constant in reward units. ``horizon``: steps simulated ahead (capped by the
     steps left). ``rollout``: ``"random"`` (uniform valid moves, Silver & Veness's default) or
     ``"goal"`` (the shortest path to the goal). ``discount``: replaces the arena's in the search when set.
+    ``horizon_value``: what a simulation cut off by the horizon (not by the episode's end, which counts
+    as a timeout) is worth: ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``
+    (Silver & Veness). With ``"zero"`` and random rollouts, a goal farther than the horizon makes every
+    move look alike and the prey dithers (docs/planners.md).
+    ``patience``: steps the prey may wait with no predator in view and no progress to the goal before
+    it takes one step of the shortest path (0: no limit). Waiting is a choice; waiting forever is not.
     """
 
     exploration: float = 5.0
     horizon: int = 50
     rollout: Rollout = "random"
     discount: float | None = None
+    horizon_value: Literal["free-run", "zero"] = "free-run"
+    patience: int = 20
 
     def __post_init__(self) -> None:
         check_positive(self.exploration, "exploration", strict=False)
@@ -58,6 +66,9 @@ class PomcpParams:
         if self.rollout not in ROLLOUTS:
             raise ValueError(f"rollout must be one of {', '.join(ROLLOUTS)}, got {self.rollout!r}")
         check_discount(self.discount)
+        if self.horizon_value not in ("free-run", "zero"):
+            raise ValueError(f"horizon_value must be free-run or zero, got {self.horizon_value!r}")
+        check_patience(self.patience)
 
 
 class HistoryTree:
@@ -110,9 +121,11 @@ class Pomcp:
         self.kernels = search_kernels(_pomcp_kernels, self.game)
         self.tree = HistoryTree()
         self._rollout = ROLLOUTS.index(params.rollout)
+        self._waiting = Waiting(self.world)
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Nothing is carried between decisions: every decision searches a fresh tree from the belief."""
+        """Start counting the prey's waiting afresh (every decision searches a fresh tree from the belief)."""
+        self._waiting.reset()
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The valid move with the most visits at the root (ties: higher mean return)."""
@@ -120,11 +133,11 @@ class Pomcp:
         w = self.world
         if prey == w.goal:
             return Decision(cell=prey, info={"reason": "at goal"})
-        forced = deadline_move(w, observation, self.problem.max_steps)
+        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience)
         if forced is not None:
-            return Decision(cell=forced, info={"reason": "deadline"})
+            return Decision(cell=forced[0], info={"reason": forced[1]})
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
-        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps)
+        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
         g = self.game
         code, radius, los = g.capture
         tree = self.tree

@@ -29,13 +29,13 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from hexplan import Budget, Decision, Observation, Problem, hookimpl
+from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import stream
 from hexplan.world.lppo import tlppo_options
 
 from . import _tlppo_kernels
 from ._search import (
-    check_discount, check_positive, deadline_move, decision_rewards, fallback_move, horizon_for, make_game, run_anytime,
+    check_discount, check_patience, check_positive, decision_rewards, fallback_move, forced_move, horizon_for, make_game, run_anytime,
     search_kernels,
 )
 
@@ -64,6 +64,11 @@ class TlppoParams:
     ``commit``: while the prey walks to the option it chose, keep heading there unless another
     option's value is higher by more than ``commit`` reward units, or it has too few visits to be
     chosen (``min_visits``) (0: no commitment). The option is added to the root's options as for ``reuse``.
+    ``patience``: steps the prey may wait with no predator in view and no progress to the goal before
+    it takes one step of the shortest path (0: no limit). Waiting is a choice; waiting forever is not.
+    ``horizon_value``: what a simulation cut off by a horizon shorter than the episode is worth:
+    ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``; at the episode's end it is
+    the timeout reward either way.
     ``prior``: virtual visits each new option starts with, at the return of walking there and on to
     the goal with no predator (0: options start unvisited and are each tried once first). A prior
     makes few branches go to the options that are short ways to the goal and spends the rest
@@ -85,6 +90,8 @@ class TlppoParams:
     reuse: float = 0.0
     commit: float = 0.0
     prior: int = 3
+    horizon_value: Literal["free-run", "zero"] = "free-run"
+    patience: int = 20
 
     def __post_init__(self) -> None:
         check_positive(self.exploration, "exploration", strict=False)
@@ -105,6 +112,9 @@ class TlppoParams:
         check_positive(self.commit, "commit", strict=False)
         if self.prior < 0:
             raise ValueError(f"prior must be >= 0, got {self.prior!r}")
+        if self.horizon_value not in ("free-run", "zero"):
+            raise ValueError(f"horizon_value must be free-run or zero, got {self.horizon_value!r}")
+        check_patience(self.patience)
 
 
 @dataclass(frozen=True)
@@ -218,6 +228,7 @@ class Tlppo:
         self._spare = TreeStore(max_options + carries) if params.reuse > 0 else None
         self._rollout = ROLLOUTS.index(params.rollout)
         self._last: _Carry | None = None
+        self._waiting = Waiting(self.world)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
@@ -228,8 +239,9 @@ class Tlppo:
         return {"options": rule, "forward_options": self.forward_options.tolist()}
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Forget the previous episode's last decision (what ``reuse`` and ``commit`` carry)."""
+        """Forget the previous episode's last decision (what ``reuse`` and ``commit`` carry) and its waiting."""
         self._last = None
+        self._waiting.reset()
 
     def _root(self, observation: Observation) -> _Carry | None:
         """Set up the tree's root for ``observation``; the previous decision when it carries over.
@@ -284,7 +296,7 @@ class Tlppo:
             return
         a, m = store.a, int(store.a["node_nedge"][0])
         steps_left = horizon_for(observation, self.params.horizon, self.problem.max_steps)
-        rewards = decision_rewards(self.game, observation, steps_left, self.problem.max_steps)
+        rewards = decision_rewards(self.game, observation, steps_left, self.problem.max_steps, self.params.horizon_value)
         for e in range(m):
             a["edge_n"][e] = prior
             a["edge_q"][e] = self.kernels.free_run_value(self.game.w, int(observation.prey), int(a["edge_target"][e]),
@@ -301,12 +313,12 @@ class Tlppo:
         w = self.world
         if prey == w.goal or len(self.options(prey)) == 0:
             return Decision(cell=fallback_move(w, prey), info={"reason": "no options"})
-        forced = deadline_move(w, observation, self.problem.max_steps)
+        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience)
         if forced is not None:
             self._last = None
-            return Decision(cell=forced, info={"reason": "deadline"})
+            return Decision(cell=forced[0], info={"reason": forced[1]})
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
-        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps)
+        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
         g = self.game
         code, radius, los = g.capture
         carried = self._root(observation)

@@ -14,19 +14,38 @@ from hexplan.cli.app import app, plain_console, stderr
 from hexplan.errors import HexplanError
 
 
-def lppo_rows(world: Any) -> list[dict[str, Any]]:
-    """One row per LPPO cell: id, doubled coordinates, centrality, derivative product, options count."""
+def lppo_rows(world: Any, cells: Any = None) -> list[dict[str, Any]]:
+    """One row per cell of ``cells`` (default: the LPPOs): id, doubled coordinates, centrality, derivative
+    product, options count, whether it is an LPPO or an endpoint, and the options added to keep a way
+    forward from it (:func:`hexplan.world.lppo.forward_options`)."""
+    added: dict[int, list[int]] = {}
+    for c, o in world.forward_options.tolist():
+        added.setdefault(int(c), []).append(int(o))
+    is_lppo = world.is_lppo
     rows = []
-    for c in world.lppo.tolist():
+    for c in (world.lppo if cells is None else cells).tolist():
         x, y = world.grid.coordinates[c].tolist()
         rows.append({
             "cell": c, "x": x, "y": y,
             "centrality": float(world.centrality[c]),
             "product": float(world.derivative_product[c]),
+            "lppo": bool(is_lppo[c]),
             "options": int(world.options_ptr[c + 1] - world.options_ptr[c]),
+            "forward_added": added.get(int(c), []),
             "endpoint": c in (world.start, world.goal),
         })
     return rows
+
+
+def product_scale(world: Any) -> dict[str, float]:
+    """Quantiles of the free cells' derivative products: the scale a threshold must be chosen on."""
+    p = world.derivative_product[world.free]
+    if len(p) == 0:
+        return {}
+    qs = (0.0, 0.5, 0.75, 0.9, 0.95, 0.99, 1.0)
+    out = {f"q{int(q * 100):02d}": float(v) for q, v in zip(qs, np.quantile(p, qs))}
+    out["nonzero"] = int((p != 0).sum())
+    return out
 
 
 def plot_lppo(arena: Any, world: Any, path: Path) -> None:
@@ -101,14 +120,20 @@ def lppo_command(
     set_: list[str] = typer.Option([], "--set", help="Override an arena key: key.path=value (repeatable)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
     plot: Path = typer.Option(None, "--plot", help="Also write a figure (PNG, PDF or SVG): arena and LPPOs, centrality, derivative product."),
+    every_cell: bool = typer.Option(False, "--all", help="List every free cell (centrality, product, LPPO or not), to choose a threshold."),
 ) -> None:
-    """The LPPO cells of an arena: id, coordinates, centrality, derivative product and options count."""
+    """The LPPO cells of an arena: id, coordinates, centrality, derivative product, options and what was added."""
     from hexplan.arena import load_arena, parse_overrides
+    from hexplan.lint import arena_warnings
     from hexplan.world import build_world
 
     arena = load_arena(arena_file, parse_overrides(set_))
     world = build_world(arena)
-    rows = lppo_rows(world)
+    rows = lppo_rows(world, world.free_cells if every_cell else None)
+    warnings = arena_warnings(arena, world)
+    for w in warnings:
+        stderr.print(str(w), soft_wrap=True)
+    added_at = sorted({int(c) for c, _ in world.forward_options.tolist()})
     if plot is not None:
         if plot.suffix.lower() not in (".png", ".pdf", ".svg"):
             raise HexplanError(f"{plot}: --plot writes .png, .pdf or .svg files")
@@ -123,8 +148,11 @@ def lppo_command(
             "arena": arena.name, "cells": world.size, "free": int(world.free.sum()),
             "rule": {"centrality": rule.centrality, "depth": rule.depth, "product": rule.product, "select": rule.select,
                      "k": rule.k, "threshold": rule.threshold, "percent": rule.percent, "endpoints": rule.endpoints,
-                     "options": rule.options},
-            "lppo": rows,
+                     "options": rule.options, "zero_products": rule.zero_products, "forward": rule.forward},
+            "lppos": len(world.lppo), "product_scale": product_scale(world),
+            "forward_options": world.forward_options.tolist(),
+            "warnings": [{"path": w.path, "message": w.message, "line": w.line, "col": w.col} for w in warnings],
+            "cells" if every_cell else "lppo": rows,
         }, indent=2))
         return
     from rich.console import Console
@@ -132,9 +160,11 @@ def lppo_command(
 
     how = {"top-k": f"top {rule.k} (ties kept)", "percent": f"top {rule.percent}% of free cells", "threshold": f"product >= {rule.threshold}"}[rule.select]
     centrality = "eigenvector" if rule.centrality == "eigenvector" else f"truncated depth {rule.depth}"
-    table = Table("cell", "x", "y", "centrality", "product", "options",
-                  title=f"{arena.name}: {len(rows)} LPPOs ({centrality}, {rule.product} product, {how}"
-                        f"{', start and goal added' if rule.endpoints else ''}; options rule {rule.options})")
+    forward = f"; a way forward added at {len(added_at)} cells" if added_at else ""
+    table = Table("cell", "x", "y", "centrality", "product", "LPPO", "options", "added",
+                  title=f"{arena.name}: {len(world.lppo)} LPPOs ({centrality}, {rule.product} product, {how}"
+                        f"{', start and goal added' if rule.endpoints else ''}; options rule {rule.options}{forward})")
     for r in rows:
-        table.add_row(str(r["cell"]), str(r["x"]), str(r["y"]), f"{r['centrality']:.6g}", f"{r['product']:.6g}", str(r["options"]))
+        table.add_row(str(r["cell"]), str(r["x"]), str(r["y"]), f"{r['centrality']:.6g}", f"{r['product']:.6g}",
+                      "yes" if r["lppo"] else "", str(r["options"]), ", ".join(map(str, r["forward_added"])))
     plain_console(width=max(100, Console().width)).print(table)

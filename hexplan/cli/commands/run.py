@@ -81,6 +81,7 @@ def run_command(
     the_budget = make_budget(budget, budget_ms)
     loaded = load_arena(arena, overrides)
     session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
+    _print_warnings(session)
     episode_log = None
     if log is not None:
         try:
@@ -129,7 +130,7 @@ def run_command(
         "budget": {"branches": the_budget.branches, "ms": the_budget.ms}, "filter": belief, "transport": transport,
         "seed": seed, "first_episode": first, "requested": episodes, **summary,
         "faults": _total_faults(results), "log": str(log) if log is not None else None,
-        "results": [{k: r[k] for k in ("episode", "seed", "outcome", "steps", "ms_p50", "ms_p99")} for r in results],
+        "results": [{k: r[k] for k in ("episode", "seed", "outcome", "steps", "longest_wait", "ms_p50", "ms_p99")} for r in results],
     }
     if as_json:
         typer.echo(json.dumps(report, default=str))
@@ -138,6 +139,22 @@ def run_command(
     if interrupted:
         stderr.print(f"interrupted after {len(results)} of {episodes} episodes" + (f"; the log {log} is complete up to here" if log else ""))
         raise typer.Exit(130)
+
+
+def _print_warnings(session: Any) -> None:
+    """The arena's warnings (as ``hexplan validate`` gives them) and what the planner added, once, on stderr."""
+    from hexplan.agent import planner_setup
+    from hexplan.lint import arena_warnings, cell_list
+
+    problem = session.problem
+    warnings = arena_warnings(problem.arena, problem.world)
+    for w in warnings:
+        stderr.print(str(w), soft_wrap=True)
+    added = planner_setup(session.planner).get("forward_options")
+    if added and not any("lppo.forward added" in w.message for w in warnings):
+        cells = sorted({int(c) for c, _ in added})
+        stderr.print(f"note: {session.names['planner']} added a way forward to the goal at {len(cells)} cells "
+                     f"({cell_list(cells)}); the log's header lists them (planner_setup.forward_options)", soft_wrap=True)
 
 
 def _total_faults(results: list[dict[str, Any]]) -> dict[str, int]:
