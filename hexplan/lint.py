@@ -40,7 +40,7 @@ def arena_warnings(arena: Arena, world: World, plugins: bool = True) -> list[Iss
 
     def warn(path: str, message: str) -> None:
         file, line, col = arena.where(path)
-        if file.startswith("(preset") or not line:
+        if file.startswith("(preset") or (not line and file != "--set"):
             # a key the file does not set: point at what chose its value, the preset or the file itself
             file, line, col = arena.where("rules") if "rules" in arena.locations else (arena.source or "<arena>", 1, 1)
         issue = make_issue(file, line, col, path, message, level="warning")
@@ -104,7 +104,7 @@ def _selection(arena: Arena, world: World, warn: Warn) -> None:
     if rule.select != "threshold" and rule.zero_products == "skip":
         want = rule.k if rule.select == "top-k" else int(np.ceil(rule.percent / 100.0 * len(free)))
         nonzero = int((products > 0).sum()) if rule.product == "absolute" else int((products != 0).sum())
-        if 0 < nonzero < want <= len(free) and len(inner) <= nonzero:
+        if 0 < nonzero < min(want, len(free)) and len(inner) <= nonzero:
             warn("lppo.select", f"only {nonzero} free cells have a non-zero derivative product, fewer than the {want} "
                                 f"asked for: {nonzero} selected, the {len(free) - nonzero} cells tied at 0 skipped "
                                 "(lppo.zero_products: keep selects them all)")

@@ -139,7 +139,9 @@ class _Converter:
                 self.issues.append(_at(self.file, node).issue(path, f"cannot read value: {exc.problem}"))
                 return None
             except (ValueError, OverflowError) as exc:  # e.g. an integer of more digits than Python converts
-                self.issues.append(_at(self.file, node).issue(path, f"cannot read value: {str(exc)[:120]}"))
+                digits = sum(ch.isdigit() for ch in str(node.value))
+                why = f"an integer of {digits} digits is too long" if "digits" in str(exc) else str(exc)[:120]
+                self.issues.append(_at(self.file, node).issue(path, f"cannot read value: {why}"))
                 return None
         self.active.add(id(node))
         try:

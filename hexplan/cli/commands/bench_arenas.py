@@ -247,6 +247,8 @@ def bench_arenas(
     count: int = typer.Option(60, "--count", min=1, help="Arenas in the suite."),
     suite_seed: int = typer.Option(0, "--suite-seed", help="Seed of the suite's arenas."),
     episodes: int = typer.Option(100, "--episodes", "-n", min=1, help="Episodes per planner and arena."),
+    pomcp_episodes: Optional[int] = typer.Option(None, "--pomcp-episodes", min=1, help="Episodes of POMCP per arena (default: --episodes); it is the slowest."),
+    sets: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", help="Override a key of every arena (repeatable), e.g. plugins.particle.particles=250."),
     seed: int = typer.Option(0, "--seed", help="Run seed of the episodes."),
     budget: int = typer.Option(100, "--budget", "-b", min=1, help="Branches per decision of TLPPO and POMCP."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (default: one per core; 0: this process)."),
@@ -260,7 +262,13 @@ def bench_arenas(
     from hexplan.sweep import ResultsWriter, make_executor
 
     folder = arenas_dir or out.with_name(out.stem + "-arenas")
-    settings = {"count": count, "suite_seed": suite_seed, "episodes": episodes, "seed": seed, "budget": budget}
+    from hexplan.arena import parse_overrides
+
+    parse_overrides(sets)  # bad pairs are reported before anything runs
+    overrides = tuple(tuple(pair.split("=", 1)) for pair in sets)
+    per_planner = {p: (pomcp_episodes or episodes) if p == "pomcp" else episodes for p in PLANNERS}
+    settings = {"count": count, "suite_seed": suite_seed, "episodes": per_planner, "seed": seed, "budget": budget,
+                "sets": list(sets)}
     header, done = _read_results(out)
     if header is not None and {k: header.get(k) for k in settings} != settings:
         raise HexplanError(f"{out} holds a bench of other settings ({ {k: header.get(k) for k in settings} }); "
@@ -271,8 +279,8 @@ def bench_arenas(
     chunks = []
     for row in rows:
         for planner in PLANNERS:
-            todo = [EpisodeTask(row["path"], planner, Budget(branches=budget), seed, i)
-                    for i in range(episodes) if (row["arena"], planner, i) not in have]
+            todo = [EpisodeTask(row["path"], planner, Budget(branches=budget), seed, i, overrides)
+                    for i in range(per_planner[planner]) if (row["arena"], planner, i) not in have]
             chunks.extend(todo[k:k + 25] for k in range(0, len(todo), 25))
     total = sum(len(c) for c in chunks)
     stderr.print(f"{len(done)} episodes already in {out}; {total} to play", soft_wrap=True)
@@ -297,8 +305,10 @@ def bench_arenas(
             writer.close()
             executor.close()
     report = analyse(rows, done, stall_steps)
-    command = (f"hexplan bench arenas --count {count} --suite-seed {suite_seed} --episodes {episodes} --seed {seed} "
-               f"--budget {budget} --out {out}")
+    command = (f"hexplan bench arenas --count {count} --suite-seed {suite_seed} --episodes {episodes} "
+               + (f"--pomcp-episodes {pomcp_episodes} " if pomcp_episodes else "")
+               + "".join(f"--set {pair} " for pair in sets)
+               + f"--seed {seed} --budget {budget} --out {out}")
     if markdown_out is not None:
         markdown_out.write_text(markdown(report, command), encoding="utf-8")
         stderr.print(f"wrote {markdown_out}", soft_wrap=True)
