@@ -140,3 +140,41 @@ def test_mangled_overrides_never_crash(key, value, workdir, capsys):
     rc = main(["validate", str(workdir / "cluttered.yaml"), "--set", f"{key}={value}"])
     _, err = capsys.readouterr()
     assert rc in (0, 2) and "Traceback" not in err
+
+
+# Malformed and hazardous arenas (issue 8): each is refused with a located message or accepted, never a traceback.
+_BOMB = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{chr(97 + i)}: &{chr(97 + i)} [{', '.join([f'*{chr(96 + i)}'] * 10)}]\n" for i in range(1, 9))
+HAZARDS = {
+    "alias-bomb": _BOMB,
+    "self-merge": "m: &m {<<: *m}\n",
+    "merge-loop": "a: &a {b: &b {<<: *a}}\n",
+    "huge-integer": "layout: {radius: " + "7" * 5000 + "}\n",
+    "deep-nesting": "name: " + "[" * 200 + "]" * 200 + "\n",
+    "nul-byte": "name: a\x00b\n",
+    "lone-surrogate": 'name: "\\ud800"\n',
+    "long-extends": "extends: " + "x" * 5000 + ".yaml\n",
+    "nul-extends": 'extends: "a\\0b.yaml"\n',
+    "markup-key": '"[/b]": 1\n":100:": 2\n',
+    "markup-value": "rules: '[bold]paper[/bold]'\n",
+    "yaml12-threshold": "layout: {radius: 6}\nlppo: {select: threshold, threshold: 5e-7}\n",
+    "threshold-everything": "layout: {radius: 6}\nlppo: {select: threshold, threshold: 0}\n",
+    "threshold-nothing": "layout: {radius: 6}\nlppo: {select: threshold, threshold: 1e3}\n",
+    "spawn-off-and-blocked": "layout: {radius: 5}\nobstacles: [[0, 0]]\npredator: {spawn: {rule: cells, cells: [[100, 0], [0, 0]]}}\n",
+    "spawn-on-start": "layout: {radius: 5}\npredator: {spawn: {rule: cells, cells: [0]}}\n",
+    "visible-maze-no-forward": ("layout: {radius: 6}\nobstacles:\n  - line: [[-6, -6], [-6, 2]]\n  - line: [[0, 6], [0, -2]]\n"
+                                "lppo: {options: visible, forward: false, centrality: eigenvector}\n"),
+    "walled-fill": "layout: {radius: 6}\nobstacles: [{random: {density: 0.45, seed: 1, connected: false}}]\n",
+    "nan-threshold": "layout: {radius: 6}\nlppo: {select: threshold, threshold: .nan}\n",
+    "inf-speed": "layout: {radius: 6}\npredator: {speed: .inf}\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(HAZARDS))
+def test_hazardous_arenas(name, workdir, capsys):
+    path = workdir / f"hazard-{name}.yaml"
+    path.write_text(HAZARDS[name], encoding="utf-8", errors="surrogatepass")
+    _validate(path, capsys)
+    rc = main(["validate", "--strict", str(path)])
+    _, err = capsys.readouterr()
+    assert rc in (0, 2) and "Traceback" not in err

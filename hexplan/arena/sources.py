@@ -53,12 +53,13 @@ def parse_overrides(pairs: Iterable[str]) -> list[tuple[str, Any]]:
 
 def resolve(path: Path, label: str, stack: list[Path], issues: list[Issue], via: tuple[Where, str] | None) -> YMap | None:
     """The document at ``path`` with the files it extends merged under it (``None`` after an issue)."""
-    if via is not None and not path.is_file():
+    if via is not None and not _is_file(path):
         where, text = via
         hint = ""
-        if path.parent.is_dir():
+        if _is_dir(path.parent):
             hint = did_you_mean(path.name, sorted(p.name for p in path.parent.glob("*.yaml")))
-        issues.append(where.issue("extends", f"no arena file {text!r} (looked for {_show(path)}){hint}"))
+        shown = text if len(text) <= 120 else text[:100] + f"... ({len(text)} characters)"
+        issues.append(where.issue("extends", f"no arena file {shown!r} (looked for {_show(path)[:160]}){hint}"))
         return None
     try:
         doc = read_yaml(path, label)
@@ -79,7 +80,12 @@ def resolve(path: Path, label: str, stack: list[Path], issues: list[Issue], via:
         issues.append(where.issue("extends", f"expected the path of another arena file, got {type_name(text)}"))
         doc.drop("extends")
         return doc
-    base_path = (path.parent / text).resolve()
+    try:
+        base_path = (path.parent / text).resolve()
+    except (OSError, ValueError) as exc:  # a NUL in the name, a name too long
+        issues.append(where.issue("extends", f"cannot use {text[:80]!r} as a file name: {getattr(exc, 'strerror', None) or exc}"))
+        doc.drop("extends")
+        return doc
     here = path.resolve()
     chain = stack + [here]
     if base_path in chain:
@@ -96,6 +102,20 @@ def resolve(path: Path, label: str, stack: list[Path], issues: list[Issue], via:
     for key in ("name", "description"):
         base.drop(key)
     return merge(base, doc)
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except (OSError, ValueError):  # a name too long for the system, a NUL in it
+        return False
+
+
+def _is_dir(path: Path) -> bool:
+    try:
+        return path.is_dir()
+    except (OSError, ValueError):
+        return False
 
 
 def _show(p: Path) -> str:
