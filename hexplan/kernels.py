@@ -37,6 +37,12 @@ A bound module's functions are kernels like any other and may be bound into a fu
 module-level function importable by its module and qualified name (defined in a test, in a closure or
 in ``__main__``), or ``HEXPLAN_CACHE=off``, or a cache folder that cannot be written, gives a module
 compiled in memory from the same source instead: the same code, compiled once per process.
+
+The cache folder is private to its user (:func:`private_folder`): numba unpickles the index files it
+keeps there, and the bound copies are imported, so whoever can write the folder can run code in every
+process that binds a kernel. It is created with mode 0700, and a folder (or the cache root above it)
+that belongs to another user or that group or others may write is refused with :class:`CacheError`
+(exit status 2) rather than used.
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ import hashlib
 import importlib
 import importlib.util
 import os
+import stat
 import sys
 import threading
 import types
@@ -55,6 +62,8 @@ from typing import Any
 
 import numba
 import numpy as np
+
+from hexplan.errors import InputError
 
 #: Bumped when the generated files' layout changes, so that older copies are never imported.
 FORMAT = 1
@@ -95,6 +104,52 @@ def cache_dir() -> Path | None:
         return Path(env) / "kernels"
     worlds = world_cache_dir()
     return worlds.parent / "kernels" if worlds is not None else None
+
+
+def cache_root() -> Path | None:
+    """The folder every hexplan cache lives under: ``$HEXPLAN_CACHE``, else ``~/.cache/hexplan``."""
+    env = os.environ.get("HEXPLAN_CACHE")
+    if env == "off":
+        return None
+    return Path(env) if env else Path.home() / ".cache" / "hexplan"
+
+
+class CacheError(InputError):
+    """A kernel cache folder that others could write (exit status 2): using it would run their code."""
+
+
+def private_folder(folder: Path, root: Path | None = None) -> None:
+    """Create ``folder`` (and its missing parents below ``root``) with mode 0700, and check it is private.
+
+    ``folder``, ``root`` and every folder between them must be owned by this user and writable by
+    nobody else; otherwise :class:`CacheError`. ``OSError`` when the folder cannot be made at all.
+    """
+    folder = Path(folder).absolute()
+    root = Path(root).absolute() if root is not None else folder
+    chain = [folder] + [p for p in folder.parents if root == p or root in p.parents]
+    chain[-1].parent.mkdir(parents=True, exist_ok=True)  # above the root (~/.cache): not ours to judge
+    for path in reversed(chain):
+        try:
+            os.mkdir(path, 0o700)
+        except FileExistsError:
+            pass
+    if os.name != "posix":
+        return
+    uid = os.geteuid()
+    for path in reversed(chain):
+        info = os.stat(path)
+        if not stat.S_ISDIR(info.st_mode):
+            raise NotADirectoryError(f"{path} is not a folder")
+        problem = None
+        if info.st_uid != uid:
+            problem = f"is owned by user id {info.st_uid}, not by you ({uid})"
+        elif info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+            problem = f"is writable by {'group and others' if info.st_mode & stat.S_IWGRP and info.st_mode & stat.S_IWOTH else 'group' if info.st_mode & stat.S_IWGRP else 'others'} (mode {stat.S_IMODE(info.st_mode):04o})"
+        if problem is not None:
+            raise CacheError(
+                f"kernel cache folder {path} {problem}: numba unpickles the index files it keeps there, so whoever can "
+                f"write it can run code as you. Use a private folder (chmod 700 {path}, owned by you), point HEXPLAN_CACHE "
+                "at one, or set HEXPLAN_CACHE=off to compile in memory (docs/sweeps.md).")
 
 
 class Slot:
@@ -181,6 +236,8 @@ def _bind(template: types.ModuleType, kernels: dict[str, Any]) -> types.ModuleTy
         path = folder / f"{stem}.py"
         text = source.rstrip("\n") + "\n" + _header(template, names)
         try:
+            # numba keeps its index next to the copy: both must be ours alone (CacheError goes through)
+            private_folder(folder / "__pycache__", cache_root())
             _write_once(path, text)
             return _import(f"{template.__name__}__bound_{digest}", path, template, names, digest)
         except (OSError, ImportError) as exc:

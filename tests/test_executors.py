@@ -64,3 +64,22 @@ def test_executor_names_and_parameters_are_checked():
 def test_dask_reports_an_unreachable_scheduler():
     with pytest.raises(HexplanError, match="cannot reach the scheduler"):
         make_executor("dask", {"scheduler": "tcp://127.0.0.1:9"}, {"connect_timeout": "1s"})
+
+
+def test_dask_dashboard_addresses_default_to_loopback():
+    from hexplan_plugins.executors.dask import dashboard_address
+
+    assert dashboard_address(None) == "127.0.0.1:0"
+    assert dashboard_address(":8787") == "127.0.0.1:8787"
+    assert dashboard_address("8787") == "127.0.0.1:8787"
+    assert dashboard_address("0.0.0.0:8787") == "0.0.0.0:8787"  # an explicit host is the user's choice
+
+
+def test_the_local_dask_cluster_serves_its_dashboard_on_loopback_only():
+    executor = make_executor("dask", {"workers": 1})
+    try:
+        server = executor._cluster.scheduler.http_server
+        bound = [s.getsockname()[0] for s in server._sockets.values()]
+    finally:
+        executor.close()
+    assert bound and all(host in ("127.0.0.1", "::1") for host in bound), bound

@@ -249,3 +249,44 @@ def test_a_relative_cache_folder_is_named_absolutely(modules, tmp_path, monkeypa
     bound = bind(m["template"], f=m["pred"].double)
     assert bound.__hexplan_binding__.path.is_absolute()
     assert bound.__hexplan_binding__.path.parent == tmp_path / "relative-cache" / "kernels"
+
+
+def test_the_cache_folder_is_made_private_and_a_shared_one_is_refused(modules, tmp_path, monkeypatch):
+    m = modules(pred=PREDATOR, template=TEMPLATE)
+    root = tmp_path / "fresh-cache"
+    monkeypatch.setenv("HEXPLAN_CACHE", str(root))
+    bound = bind(m["template"], f=m["pred"].double)
+    assert bound.__hexplan_binding__.path is not None
+    for folder in (root, root / "kernels", root / "kernels" / "__pycache__"):
+        assert folder.stat().st_mode & 0o077 == 0, f"{folder} is {folder.stat().st_mode:o}"
+    shared = tmp_path / "shared-cache"
+    (shared / "kernels").mkdir(parents=True)
+    for mode, place in ((0o775, shared / "kernels"), (0o777, shared)):
+        os.chmod(shared / "kernels", 0o700)
+        os.chmod(shared, 0o700)
+        os.chmod(place, mode)
+        monkeypatch.setenv("HEXPLAN_CACHE", str(shared))
+        with pytest.raises(kernels.CacheError, match="writable by .*chmod 700"):
+            bind(m["template"], f=m["pred"].triple)
+    assert not list((shared / "kernels").glob("*.py"))  # nothing was written into it
+
+
+def test_a_cache_folder_of_another_user_is_refused(tmp_path, monkeypatch):
+    folder = tmp_path / "theirs"
+    folder.mkdir(mode=0o700)
+    monkeypatch.setattr(os, "geteuid", lambda: os.stat(folder).st_uid + 1)
+    with pytest.raises(kernels.CacheError, match="owned by user id"):
+        kernels.private_folder(folder / "kernels", folder)
+
+
+def test_a_shared_cache_is_an_input_error_on_the_command_line(tmp_path):
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o777)
+    arena = tmp_path / "a.yaml"
+    arena.write_text("name: small\nlayout: {radius: 4}\n")
+    env = {**os.environ, "HEXPLAN_CACHE": str(shared)}
+    done = subprocess.run([sys.executable, "-m", "hexplan", "run", str(arena), "--planner", "tlppo", "--budget", "5",
+                           "--episodes", "1", "--quiet"], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 2, done.stderr
+    assert "kernel cache folder" in done.stderr and "Traceback" not in done.stderr

@@ -21,7 +21,9 @@ class DaskParams:
     """``workers``: processes of the local cluster (None: one per core). ``threads_per_worker``: keep 1,
     episodes are CPU-bound numba code. ``scheduler``: address of a running scheduler (no local cluster).
     ``memory_limit``: per worker, dask's syntax (``"2GiB"``, ``"auto"``). ``dashboard``: serve dask's
-    dashboard on this address (``":8787"``); by default on a free port of dask's choosing. ``max_pending``: chunks queued per worker.
+    dashboard on this address; a bare port (``":8787"``) or none at all (a free port) means 127.0.0.1,
+    and only an explicit host (``"0.0.0.0:8787"``) binds elsewhere: the dashboard has no authentication
+    and shows logs. ``max_pending``: chunks queued per worker.
     ``connect_timeout``: how long to try reaching ``scheduler``."""
 
     workers: int | None = None
@@ -31,6 +33,18 @@ class DaskParams:
     dashboard: str | None = None
     max_pending: int = 4
     connect_timeout: str = "20s"
+
+
+def dashboard_address(dashboard: str | None) -> str:
+    """Where the local cluster's dashboard listens: loopback unless ``dashboard`` names a host."""
+    if not dashboard:
+        return "127.0.0.1:0"
+    text = dashboard.strip()
+    if text.startswith(":"):
+        return "127.0.0.1" + text
+    if text.isdigit():
+        return f"127.0.0.1:{text}"
+    return text
 
 
 class DaskExecutor:
@@ -50,8 +64,9 @@ class DaskExecutor:
                     raise HexplanError(f"executor dask: workers must be at least 1, not {params.workers}")
                 self._cluster = LocalCluster(n_workers=params.workers, threads_per_worker=params.threads_per_worker, processes=True,
                                              memory_limit=params.memory_limit,
-                                             # dask's HTTP server binds even without a dashboard: any free port, never a clash
-                                             dashboard_address=params.dashboard or ":0")
+                                             # dask's HTTP server binds even without a dashboard: a free loopback port,
+                                             # never a clash and never reachable from the network unless asked
+                                             dashboard_address=dashboard_address(params.dashboard))
                 self._client = Client(self._cluster)
         except OSError as exc:
             self._close_cluster()
