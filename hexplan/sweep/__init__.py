@@ -35,9 +35,13 @@ from hexplan.sweep.analysis import (
 )
 from hexplan.sweep.results import (
     FORMAT_VERSION,
+    MAX_RESULTS_BYTES,
+    Results,
+    ResultsLocked,
     ResultsWriter,
     arena_fingerprint,
     iter_records,
+    parse_results,
     read_results,
     record_key,
 )
@@ -68,9 +72,9 @@ from hexplan.sweep.spec import (
 )
 
 __all__ = [
-    "DEADLINE_MS", "FORMAT_VERSION", "MICE_SURVIVAL", "ChunkFn", "ResultsWriter", "SweepError", "SweepFailed", "SweepRun",
+    "DEADLINE_MS", "FORMAT_VERSION", "MAX_RESULTS_BYTES", "MICE_SURVIVAL", "ChunkFn", "Results", "ResultsLocked", "ResultsWriter", "SweepError", "SweepFailed", "SweepRun",
     "SweepSpec", "TaggedChunk", "UnitKey", "Variant", "arena_fingerprint", "branches_to_reach", "budget_label",
     "chunk_size_for", "curves", "episode_seed", "estimate", "iter_progress_description", "iter_records", "make_chunks",
-    "make_executor", "parse_budgets", "parse_sets", "parse_variant", "plan", "point_seed", "read_results", "real_time",
+    "make_executor", "parse_budgets", "parse_results", "parse_sets", "parse_variant", "plan", "point_seed", "read_results", "real_time",
     "record_key", "report", "run_chunk", "run_sweep", "summarize", "unit_key", "wilson",
 ]

@@ -14,7 +14,6 @@ from hexplan.sweep.results import (
     FORMAT_VERSION,
     ResultsWriter,
     arena_fingerprint,
-    read_results,
     record_key,
 )
 from hexplan.sweep.spec import (
@@ -115,20 +114,20 @@ def run_sweep(
     for v in spec.variants:
         if v.arena_overrides:
             arena_fingerprint(spec.arena_path, spec.overrides + v.arena_overrides)
-    header = runs = None
-    episodes: list[dict[str, Any]] = []
-    if out.exists() and out.stat().st_size > 0:
-        header, runs, episodes = read_results(out)
-    if header is not None:
-        _check_resume(out, header, runs or [], spec, fingerprint)
-    done_keys = {record_key(r) for r in episodes}
-    tasks = plan(spec)
-    todo = [t for t in tasks if unit_key(t) not in done_keys]
-    result = SweepRun(planned=len(tasks), skipped=len(tasks) - len(todo))
-    if on_start:
-        on_start(len(tasks), len(todo))
-    t0 = time.perf_counter()
     with ResultsWriter(out) as writer:
+        # read under the lock: a second sweep on this file refuses before it reads or plans anything
+        existing = writer.read()
+        header = existing.header
+        if header is not None:
+            _check_resume(out, header, existing.runs, spec, fingerprint)
+        writer.mend(existing)
+        done_keys = {record_key(r) for r in existing.episodes}
+        tasks = plan(spec)
+        todo = [t for t in tasks if unit_key(t) not in done_keys]
+        result = SweepRun(planned=len(tasks), skipped=len(tasks) - len(todo))
+        if on_start:
+            on_start(len(tasks), len(todo))
+        t0 = time.perf_counter()
         if header is None:
             writer.write([{"record": "sweep", "version": FORMAT_VERSION, "arena": str(Path(spec.arena_path)), "arena_hash": fingerprint,
                            "seed": spec.seed, "overrides": [list(p) for p in spec.overrides], "filter": spec.filter}])

@@ -2,7 +2,8 @@
 
 Workers are started with ``spawn`` by default: a fresh interpreter per worker, so nothing of the parent
 (threads of the progress bar, a dask client, numba's state) leaks into them. ``workers: 0`` runs every
-chunk in this process, in order (for debugging and profiling).
+chunk in this process, in order (for debugging and profiling). Workers die with the process that
+started them, even when it is killed with SIGKILL (:func:`_die_with`): a killed sweep leaves no orphans.
 """
 
 from __future__ import annotations
@@ -10,6 +11,9 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
+import threading
+import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator
@@ -29,7 +33,34 @@ class LocalParams:
     max_pending: int = 4
 
 
-def _ignore_sigint() -> None:
+def _die_with(parent: int) -> None:
+    """End this worker when ``parent`` dies, however it dies (``kill -9`` included): no orphans.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``PR_SET_PDEATHSIG``); elsewhere a
+    daemon thread polls the parent's pid. Either way, a parent already gone ends the worker now.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            if libc.prctl(1, signal.SIGKILL, 0, 0, 0) == 0:  # PR_SET_PDEATHSIG = 1
+                if os.getppid() != parent:  # died before the prctl took effect
+                    os._exit(1)
+                return
+        except (OSError, AttributeError):
+            pass
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="hexplan-parent-watch", daemon=True).start()
+
+
+def _worker_init(parent: int) -> None:
+    _die_with(parent)
     # Ctrl-C reaches the whole process group: let the parent decide, and workers die quietly with the pool
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -51,7 +82,8 @@ class LocalExecutor:
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
             ctx = multiprocessing.get_context(self.start_method)
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_ignore_sigint)
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init,
+                                             initargs=(os.getpid(),))
         return self._pool
 
     def map(self, fn: Callable[[list[Any]], list[dict[str, Any]]], chunks: list[list[Any]]) -> Iterator[list[dict[str, Any]]]:
