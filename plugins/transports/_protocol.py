@@ -1,4 +1,4 @@
-"""The hexplan rig wire protocol, version 1: key expressions, message schemas and strict decoding.
+"""The hexplan rig wire protocol, version 2: key expressions, message schemas and strict decoding.
 
 Every message is one JSON object (UTF-8, at most :data:`MAX_PAYLOAD` bytes) with a version field ``v``
 and a ``type``. :func:`decode` accepts a message only if it matches its schema exactly: known type for
@@ -6,6 +6,11 @@ the key it arrived on, every required field present, no unknown field, exact JSO
 an int), finite numbers, integers and strings within bounds, no duplicate keys. Anything else raises
 :class:`ProtocolError`, which receivers count and drop. Nothing in a message is ever executed, imported
 or used as a path. See docs/protocol.md.
+
+Version 2 binds messages to a *session*: the rig serves one agent at a time and issues a random token
+in ``started``; ``command``, ``stop``, ``tracking`` and ``ended`` carry it, and a message with another
+token is counted and dropped. A ``start`` from another agent while the rig serves one is answered
+``refused``.
 """
 
 from __future__ import annotations
@@ -16,13 +21,21 @@ import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
-VERSION = 1
+VERSION = 2
 MAX_PAYLOAD = 4096
 MAX_INT = 2**31 - 1
 OUTCOMES = ("goal", "capture", "timeout", "interrupted")
 RIG_NAME = re.compile(r"[A-Za-z0-9_-]{1,64}")
 # identifiers that appear in messages: plain words, so that logs and key expressions stay safe
 WORD = re.compile(r"[A-Za-z0-9_.:-]{1,64}")
+REFUSALS = ("busy", "world")
+
+
+def new_token() -> str:
+    """A session token or request nonce: 128 random bits as 32 hex digits (a plain word)."""
+    import secrets
+
+    return secrets.token_hex(16)
 
 
 class ProtocolError(ValueError):
@@ -147,37 +160,44 @@ _COMMON = {"v": _int(VERSION, VERSION), "type": _word, "rig": _word}
 SCHEMAS: dict[str, dict[str, Callable[[Any], str | None]]] = {
     # rig -> agent, ~30 Hz of world time and at every prey step
     "tracking": {
-        **_COMMON, "episode": _int(0), "seq": _int(0), "step": _int(0), "time": _float(0, 1e7),
+        **_COMMON, "episode": _int(0), "session": _word, "seq": _int(0), "step": _int(0), "time": _float(0, 1e7),
         "next_step_in": _float(0, 1e4), "prey": POSITION, "predator": _nullable(POSITION),
         "outcome": _nullable(_choice(*OUTCOMES)),
     },
-    # rig -> agent: an episode began (after a start request) or ended
+    # rig -> agent: an episode began (after a start request), ended, or a start was refused
     "started": {
-        **_COMMON, "episode": _int(0), "seq": _int(0), "agent": _word, "seed": _int(0, 2**63 - 1),
-        "world": _word, "period": _float(1e-4, 1e4), "time_scale": _float(1e-3, 1e4),
+        **_COMMON, "episode": _int(0), "seq": _int(0), "agent": _word, "nonce": _word, "session": _word,
+        "seed": _int(0, 2**63 - 1), "world": _word, "period": _float(1e-4, 1e4), "time_scale": _float(1e-3, 1e4),
     },
     "ended": {
-        **_COMMON, "episode": _int(0), "seq": _int(0), "agent": _word, "outcome": _choice(*OUTCOMES),
-        "steps": _int(0), "time": _float(0, 1e7), "faults": _counts,
+        **_COMMON, "episode": _int(0), "seq": _int(0), "agent": _word, "session": _word, "outcome": _choice(*OUTCOMES),
+        "steps": _int(0), "time": _float(0, 1e7), "prey": POSITION, "predator": _nullable(POSITION), "faults": _counts,
     },
-    # agent -> rig
-    "start": {**_COMMON, "episode": _int(0), "seed": _int(0, 2**63 - 1), "agent": _word, "world": _word},
-    "stop": {**_COMMON, "episode": _int(0), "agent": _word},
+    "refused": {
+        **_COMMON, "episode": _int(0), "seq": _int(0), "agent": _word, "nonce": _word, "reason": _choice(*REFUSALS),
+        "serving": _nullable(_word),
+    },
+    # agent -> rig; ``session`` in a start: the agent's last session on this rig (null at first)
+    "start": {
+        **_COMMON, "episode": _int(0), "seed": _int(0, 2**63 - 1), "agent": _word, "world": _word, "nonce": _word,
+        "session": _nullable(_word),
+    },
+    "stop": {**_COMMON, "episode": _int(0), "agent": _word, "session": _word},
     "command": {
         **_COMMON, "episode": _int(0), "step": _int(0), "cell": _int(0), "kind": _choice("next", "waypoint"),
-        "agent": _word,
+        "agent": _word, "session": _word,
     },
-    # both ways, wall-clock liveness
+    # both ways, wall-clock liveness; an agent's names its session (null before its first)
     "heartbeat": {
         **_COMMON, "from": _choice("rig", "agent"), "seq": _int(0), "time_scale": _float(1e-3, 1e4),
-        "episode": _nullable(_int(0)),
+        "episode": _nullable(_int(0)), "session": _nullable(_word),
     },
 }
 
 # which message types may arrive on which key (the last one or two segments of the key expression)
 TYPES_ON = {
     "tracking": ("tracking",),
-    "episode": ("started", "ended"),
+    "episode": ("started", "ended", "refused"),
     "control": ("start", "stop"),
     "command": ("command",),
     "heartbeat/rig": ("heartbeat",),
@@ -209,7 +229,8 @@ def check(message: Any, allowed: tuple[str, ...] | None = None) -> dict[str, Any
     if type(message) is not dict:
         raise ProtocolError("not-object")
     if message.get("v") != VERSION or type(message.get("v")) is not int:
-        raise ProtocolError("version", f"expected v={VERSION}, got {message.get('v')!r:.20}")
+        older = " (a peer of an older hexplan: upgrade both sides)" if type(message.get("v")) is int and 0 < message["v"] < VERSION else ""
+        raise ProtocolError("version", f"expected v={VERSION}, got {message.get('v')!r:.20}{older}")
     kind = message.get("type")
     if type(kind) is not str or kind not in SCHEMAS:
         raise ProtocolError("unknown-type", f"{kind!r:.40}")
@@ -251,7 +272,7 @@ def _cells(msg: dict[str, Any]) -> list[int]:
     kind = msg["type"]
     if kind == "command":
         return [msg["cell"]]
-    if kind == "tracking":
+    if kind in ("tracking", "ended"):
         return [msg["prey"]["cell"]] + ([msg["predator"]["cell"]] if msg["predator"] is not None else [])
     return []
 

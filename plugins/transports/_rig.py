@@ -8,6 +8,13 @@ episodes when the agent asks. It can misbehave on purpose (:class:`LinkFaults`):
 and corrupt messages and drop the link for a while, so that the agent's fault handling can be tested
 with no rig on the bench.
 
+It serves one agent at a time (docs/protocol.md, "Sessions"): the agent whose ``start`` it accepted
+holds the rig, under a random session token, until it sends ``stop`` or falls silent for
+``agent_timeout``; a ``start`` from anyone else meanwhile is answered ``refused``, and a ``command``,
+``stop`` or heartbeat without the current token is counted (``forged_in``) and dropped, never acted on.
+Without a Zenoh configuration file its session is authenticated by user/password against the rig's
+key file (:func:`~hexplan_plugins.transports._link.rig_password`).
+
 All durations of the world and of injected faults (delays, jitter, disconnect times) are world time: at ``time_scale`` 4 a 50 ms jitter
 is 12.5 ms on the wall clock, so a scaled run is the same experiment, faster. Only the liveness
 timeout (``agent_timeout``) is wall time: a stalled process does not run faster with the world.
@@ -17,6 +24,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from pathlib import Path
 import sys
 import threading
 import time
@@ -29,7 +37,9 @@ import numpy as np
 from hexplan.components import Problem
 from hexplan_plugins.transports import _protocol as proto
 from hexplan_plugins.transports._clock import ClockedWorld
-from hexplan_plugins.transports._link import open_session, session_config
+from hexplan_plugins.transports._link import KEY_USER, config_endpoints, default_key_file, open_session, rig_password, session_config
+
+DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
 
 @dataclass(frozen=True)
@@ -69,13 +79,13 @@ def corrupt(payload: bytes, rng: np.random.Generator) -> bytes:
     if kind == 0:
         return payload[: max(1, int(rng.integers(1, max(2, len(payload)))))]  # truncated
     if kind == 1:
-        return payload.replace(b'"v":1', b'"v":99', 1)  # future version
+        return payload.replace(b'"v":2', b'"v":99', 1)  # future version
     if kind == 2:
         return payload[:-1] + b',"extra":{"__import__":"os"}}'  # unknown field
     if kind == 3:
         return payload.replace(b'"step":', b'"step":"', 1).replace(b',"time"', b'","time"', 1)  # wrong type
     if kind == 4:
-        return b'{"v":1,"type":"tracking","rig":"x","episode":0,"seq":0,"step":0,"time":0,"next_step_in":0,' \
+        return b'{"v":2,"type":"tracking","rig":"x","episode":0,"session":"s","seq":0,"step":0,"time":0,"next_step_in":0,' \
                b'"prey":{"cell":99999999,"x":0,"y":0},"predator":null,"outcome":null}'  # cell off the arena
     if kind == 5:
         return b"\xff\xfe" + payload  # not UTF-8
@@ -83,7 +93,7 @@ def corrupt(payload: bytes, rng: np.random.Generator) -> bytes:
         return payload.replace(b'"time":', b'"time":NaN,"t":', 1)  # NaN and a duplicate-free unknown key
     if kind == 7:
         return b"[" * 5000  # deep and too large
-    return b'{"v":1,"type":"shutdown","path":"/etc/passwd"}'  # a type nobody defined
+    return b'{"v":2,"type":"shutdown","path":"/etc/passwd"}'  # a type nobody defined
 
 
 class _Scheduler:
@@ -116,6 +126,9 @@ class _Episode:
     index: int
     seed: int
     origin: float  # wall clock at world time 0
+    nonce: str = ""  # the start request's
+    session: str = ""  # the token that binds the agent's messages to this episode
+    released: bool = False  # the agent said stop: the rig is free for anyone
     ended_sent: int = 0
     counts_at_start: dict[str, int] = field(default_factory=dict)
     last_agent: float = 0.0
@@ -130,15 +143,14 @@ class RigEmulator:
     measuring the link's own overhead per decision: ``hexplan bench transport``).
     """
 
-    def __init__(self, problem: Problem, listen: str, *, rig: str = "rig", time_scale: float = 1.0, noise_m: float = 0.0,
+    def __init__(self, problem: Problem, listen: str | None = None, *, rig: str = "rig", time_scale: float = 1.0, noise_m: float = 0.0,
                  late: str = "hold", faults: LinkFaults = LinkFaults(), seed: int = 0, tracking_hz: float = 30.0,
                  heartbeat_hz: float = 10.0, agent_timeout: float = 1.0, config_file: str | None = None,
-                 allow_remote: bool = False, mode: str = "peer", lockstep: bool = False,
+                 allow_remote: bool = False, mode: str = "peer", lockstep: bool = False, key_file: str | None = None,
                  say: Callable[[str], None] | None = None):
         self.problem = problem
         self.lockstep = lockstep  # the world steps as soon as a command comes (to measure the link alone)
         self.keys = proto.Keys(rig)
-        self.listen = listen
         self.scale = float(time_scale)
         self.noise = float(noise_m)
         self.faults = faults
@@ -147,14 +159,25 @@ class RigEmulator:
         self.tracking_dt = 1.0 / tracking_hz
         self.heartbeat_dt = 1.0 / heartbeat_hz
         self.agent_timeout = agent_timeout
-        self.config = session_config(mode, listen=[listen], config_file=config_file, allow_remote=allow_remote)
+        auth = None
+        if config_file is None:  # authenticated by default: agents log in with the key file's password
+            self.key_file = Path(key_file) if key_file else default_key_file(rig)
+            password = rig_password(self.key_file, create=True)
+            auth = {"user": KEY_USER, "password": password, "dictionary_file": str(self.key_file.absolute())}
+        else:
+            self.key_file = None
+        if listen is None and config_file is None:
+            listen = DEFAULT_LISTEN
+        self.config = session_config(mode, listen=[listen] if listen else [], config_file=config_file,
+                                     allow_remote=allow_remote, auth=auth)
+        self.listen = listen or ", ".join(config_endpoints(self.config, "listen")) or "(no endpoint)"
         self.say = say or (lambda line: print(line, file=sys.stderr, flush=True))
         self.cells = problem.world.size
         self.free_cells = problem.world.free_cells
         self.free_xy = np.asarray(problem.world.grid.positions, dtype=np.float64)[self.free_cells]
         self.counts: dict[str, int] = {k: 0 for k in (
             "episodes", "tracking_sent", "dropped_out", "dropped_in", "malformed_out", "rejected_in", "unexpected_in",
-            "late_commands", "illegal_commands", "deadline_misses", "disconnects", "agent_lost")}
+            "forged_in", "refused_starts", "late_commands", "illegal_commands", "deadline_misses", "disconnects", "agent_lost")}
         self.inbox: deque[tuple[float, str, bytes]] = deque()
         self.wake = threading.Event()
         self.stopping = threading.Event()
@@ -162,13 +185,22 @@ class RigEmulator:
         self.incoming = _Scheduler()
         self.seq: dict[str, int] = {}
         self.episode: _Episode | None = None
-        self.finished: deque[tuple[str, int]] = deque(maxlen=256)
+        self.finished: deque[tuple[str, int, str]] = deque(maxlen=256)
+        self.past_sessions: deque[str] = deque(maxlen=256)
         self.session = None
         self.publishers: dict[str, Any] = {}
         self.first_start: float | None = None
         self.disconnected_until: float | None = None
         self.disconnect_done = False
         self.misses_counted = 0
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        # the predator's kernels compile (or load from numba's cache) on their first call: do it now, not
+        # in the first episode, where the rig's loop would stall for as long and the agent hear nothing
+        self.world.reset(0)
+        self.world.advance(3 * self.world.period)
+        self.world.reset(0)
 
     # --- link -----------------------------------------------------------------------------------
     def _open(self) -> None:
@@ -244,8 +276,14 @@ class RigEmulator:
             self.counts["rejected_in"] += 1
             return
         ep = self.episode
-        if ep is not None and msg.get("agent", None) == ep.agent or (ep is not None and msg["type"] == "heartbeat"):
-            ep.last_agent = now
+        if msg["type"] in ("command", "stop", "heartbeat") and msg.get("session") is not None:
+            if ep is None or msg["session"] != ep.session:
+                if msg["session"] not in self.past_sessions:
+                    self.counts["forged_in"] += 1  # not a session this rig issued: never acted on
+                elif msg["type"] != "heartbeat":
+                    self.counts["unexpected_in"] += 1  # a late word about an earlier episode
+                return
+            ep.last_agent = now  # only the agent the rig serves keeps its session alive
         handler = getattr(self, f"_on_{msg['type']}", None)
         if handler is not None:
             handler(msg, now)
@@ -253,27 +291,47 @@ class RigEmulator:
     def _on_heartbeat(self, msg: dict[str, Any], now: float) -> None:
         pass
 
+    def _serving(self, now: float) -> _Episode | None:
+        """The episode of the agent this rig serves now (running or its last one), or None when free."""
+        ep = self.episode
+        if ep is None or ep.released or now - ep.last_agent > self.agent_timeout:
+            return None
+        return ep
+
+    def _refuse(self, msg: dict[str, Any], reason: str, serving: str | None) -> None:
+        self.counts["refused_starts"] += 1
+        self._send("episode", {"v": proto.VERSION, "type": "refused", "rig": self.keys.rig, "episode": msg["episode"],
+                               "agent": msg["agent"], "nonce": msg["nonce"], "reason": reason, "serving": serving})
+
     def _on_start(self, msg: dict[str, Any], now: float) -> None:
-        ident = (msg["agent"], msg["episode"])
         if msg["world"] != self.problem.world.key:
-            self.counts["unexpected_in"] += 1
-            self.say(f"rejected start of episode {msg['episode']}: the agent's world {msg['world']} is not this rig's {self.problem.world.key} (same arena file?)")
+            self.say(f"refused start of episode {msg['episode']}: the agent's world {msg['world']} is not this rig's {self.problem.world.key} (same arena file?)")
+            self._refuse(msg, "world", None)
             return
         ep = self.episode
-        if ep is not None and (ep.agent, ep.index) == ident:
+        if ep is not None and (ep.agent, ep.index, ep.nonce) == (msg["agent"], msg["episode"], msg["nonce"]):
             if not self.world.done:
                 self._send_started(ep)  # the agent did not hear the first answer
             return
-        if ident in self.finished:
+        if (msg["agent"], msg["episode"], msg["nonce"]) in self.finished:
             self.counts["unexpected_in"] += 1  # a start that arrived after its episode was over
             return
-        if ep is not None and not self.world.done:
-            self._end("interrupted", now)
+        serving = self._serving(now)
+        if serving is not None and msg["session"] != serving.session:
+            # one agent at a time: another agent's start (or a forged one) never interrupts the session
+            if serving.agent != msg["agent"]:
+                self.say(f"refused start of episode {msg['episode']} from {msg['agent']}: serving {serving.agent}")
+            self._refuse(msg, "busy", serving.agent)
+            return
+        if ep is not None:
+            self.past_sessions.append(ep.session)
+            if not self.world.done:
+                self._end("interrupted", now)  # the agent it serves moved on to its next episode
         self.world.reset(msg["seed"])
         self.misses_counted = 0
         self.counts["episodes"] += 1
-        self.episode = _Episode(msg["agent"], msg["episode"], msg["seed"], origin=now, last_agent=now,
-                                counts_at_start=dict(self.counts))
+        self.episode = _Episode(msg["agent"], msg["episode"], msg["seed"], origin=now, nonce=msg["nonce"],
+                                session=proto.new_token(), last_agent=now, counts_at_start=dict(self.counts))
         if self.first_start is None:
             self.first_start = now
         self._send_started(self.episode)
@@ -281,20 +339,20 @@ class RigEmulator:
 
     def _send_started(self, ep: _Episode) -> None:
         self._send("episode", {"v": proto.VERSION, "type": "started", "rig": self.keys.rig, "episode": ep.index,
-                               "agent": ep.agent, "seed": ep.seed, "world": self.problem.world.key,
-                               "period": self.world.period, "time_scale": self.scale})
+                               "agent": ep.agent, "nonce": ep.nonce, "session": ep.session, "seed": ep.seed,
+                               "world": self.problem.world.key, "period": self.world.period, "time_scale": self.scale})
 
     def _on_stop(self, msg: dict[str, Any], now: float) -> None:
+        # _handle let only the current session's stop through: end its episode if running, and free the rig
         ep = self.episode
-        if ep is not None and (ep.agent, ep.index) == (msg["agent"], msg["episode"]) and not self.world.done:
+        if msg["episode"] == ep.index and not self.world.done:
             self.world.end("interrupted")
             self._end("interrupted", now)
-        else:
-            self.counts["unexpected_in"] += 1
+        ep.released = True
 
     def _on_command(self, msg: dict[str, Any], now: float) -> None:
         ep = self.episode
-        if ep is None or (ep.agent, ep.index) != (msg["agent"], msg["episode"]) or self.world.done:
+        if ep.index != msg["episode"] or self.world.done:
             self.counts["unexpected_in"] += 1
             return
         self._advance(now)  # decide lateness against the world as it is now
@@ -347,7 +405,7 @@ class RigEmulator:
         t = world.time if world.done else self._world_time(now)
         self.counts["tracking_sent"] += 1
         self._send("tracking", {
-            "v": proto.VERSION, "type": "tracking", "rig": self.keys.rig, "episode": ep.index, "step": world.step,
+            "v": proto.VERSION, "type": "tracking", "rig": self.keys.rig, "episode": ep.index, "session": ep.session, "step": world.step,
             "time": round(max(t, 0.0), 6), "next_step_in": 0.0 if world.done else round(max(world.next_step_time - t, 0.0), 6),
             "prey": self._position(world.prey), "predator": self._position(world.predator), "outcome": world.outcome,
         })
@@ -356,9 +414,10 @@ class RigEmulator:
         ep = self.episode
         self.world.end(outcome)
         ep.final = {"v": proto.VERSION, "type": "ended", "rig": self.keys.rig, "episode": ep.index, "agent": ep.agent,
-                    "outcome": self.world.outcome, "steps": self.world.step, "time": round(self.world.time, 6),
+                    "session": ep.session, "outcome": self.world.outcome, "steps": self.world.step, "time": round(self.world.time, 6),
+                    "prey": self._position(self.world.prey), "predator": self._position(self.world.predator),
                     "faults": {k: v - ep.counts_at_start.get(k, 0) for k, v in self.counts.items() if k != "episodes"}}
-        self.finished.append((ep.agent, ep.index))
+        self.finished.append((ep.agent, ep.index, ep.nonce))
         self.say(f"episode {ep.index} ({ep.agent}): {self.world.outcome} after {self.world.step} steps")
         self._send_ended(ep)
 
@@ -369,7 +428,7 @@ class RigEmulator:
     def _heartbeat(self, now: float) -> None:
         ep = self.episode
         self._send("rig_heartbeat", {"v": proto.VERSION, "type": "heartbeat", "rig": self.keys.rig, "from": "rig",
-                                     "time_scale": self.scale, "episode": ep.index if ep is not None else None})
+                                     "time_scale": self.scale, "episode": ep.index if ep is not None else None, "session": None})
         if ep is not None and self.world.done and ep.ended_sent < 5:
             self._send_ended(ep)  # an 'ended' lost on the way is sent again a few times
 

@@ -18,7 +18,7 @@ def add_rig_command(root: typer.Typer) -> None:
     @root.command("rig")
     def rig_command(
         arena_path: Path = typer.Argument(..., help="Arena file (the same one the agent runs)."),
-        listen: str = typer.Option("tcp/127.0.0.1:7447", "--listen", help="Zenoh endpoint to listen on (loopback unless --allow-remote or --zenoh-config)."),
+        listen: Optional[str] = typer.Option(None, "--listen", help="Zenoh endpoint to listen on (default tcp/127.0.0.1:7447, or the --zenoh-config file's; loopback unless --allow-remote or --zenoh-config)."),
         rig: str = typer.Option("rig", "--rig", help="Rig name in the key expressions hexplan/<rig>/..."),
         time_scale: float = typer.Option(1.0, "--time-scale", help="World seconds per wall second (> 1: faster than real time)."),
         noise: float = typer.Option(0.0, "--noise", help="Tracking noise: standard deviation of positions, metres."),
@@ -32,7 +32,8 @@ def add_rig_command(root: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", help="Seed of the fault and noise stream (episodes are seeded by the agent)."),
         tracking_hz: float = typer.Option(30.0, "--tracking-hz", help="Tracking rate, Hz of world time (plus one at every prey step)."),
         agent_timeout: float = typer.Option(1.0, "--agent-timeout", help="Wall seconds without a word from the agent before its episode is interrupted."),
-        zenoh_config: Optional[Path] = typer.Option(None, "--zenoh-config", help="Zenoh configuration file (TLS, user/password; see docs/rig.md)."),
+        zenoh_config: Optional[Path] = typer.Option(None, "--zenoh-config", help="Zenoh configuration file (TLS, user/password; see docs/rig.md); its endpoints, scouting and auth replace the defaults."),
+        key_file: Optional[Path] = typer.Option(None, "--key", help="The rig's key file (agents log in with it; made 0600 if absent). Default ~/.config/hexplan/rig-keys/<rig>.key."),
         allow_remote: bool = typer.Option(False, "--allow-remote", help="Permit a non-loopback --listen endpoint."),
         lockstep: bool = typer.Option(False, "--lockstep", help="Step as soon as a command arrives (measures the link alone)."),
         sets: list[str] = typer.Option([], "--set", help="Override an arena or plugin parameter: key.path=value."),
@@ -65,7 +66,7 @@ def add_rig_command(root: typer.Typer) -> None:
         emulator = RigEmulator(problem, listen, rig=rig, time_scale=time_scale, noise_m=noise, late=late, faults=faults,
                                seed=seed, tracking_hz=tracking_hz, agent_timeout=agent_timeout,
                                config_file=str(zenoh_config) if zenoh_config else None, allow_remote=allow_remote,
-                               lockstep=lockstep)
+                               lockstep=lockstep, key_file=str(key_file) if key_file else None)
 
         def on_signal(signum, frame):
             emulator.stop()
@@ -75,7 +76,9 @@ def add_rig_command(root: typer.Typer) -> None:
             signal.signal(signal.SIGINT, on_signal)
 
         def ready() -> None:
-            print(f"rig {rig!r} listening on {listen} (world {problem.world.key}, time scale {time_scale:g})", file=sys.stderr, flush=True)
+            auth = f"key {emulator.key_file}" if emulator.key_file is not None else f"auth from {zenoh_config}"
+            print(f"rig {rig!r} listening on {emulator.listen} (world {problem.world.key}, time scale {time_scale:g}, {auth})",
+                  file=sys.stderr, flush=True)
 
         counts = emulator.serve(ready=ready)
         typer.echo(json.dumps({"rig": rig, "faults": counts}))

@@ -9,7 +9,15 @@ never passed on as a crash:
   holds is not sent, and the rig ignores commands for steps it has passed, so the prey holds;
 - rig gone (no valid message for ``link_timeout`` wall seconds): the episode ends ``interrupted`` and
   the next :meth:`start_episode` reconnects with exponential backoff;
-- malformed, out-of-order, foreign or unexpected messages: rejected and counted in :meth:`faults`.
+- malformed, out-of-order, foreign or unexpected messages: rejected and counted in :meth:`faults`;
+- messages of another session (a forged ``ended`` or ``tracking``, an earlier episode's late ``ended``):
+  counted as ``forged`` or ``stray`` and dropped, so they never end an episode or touch its counters;
+- the rig serving another agent: it answers ``refused`` and :meth:`start_episode` raises :class:`RigBusy`.
+
+Each episode is a session of the rig's (docs/protocol.md): the agent's ``start`` carries a fresh nonce,
+the rig's ``started`` answers it with a token, and every later message of the episode carries that
+token both ways. Without a Zenoh configuration file the link logs in with the password of the rig's
+key file (``key``, default ``~/.config/hexplan/rig-keys/<rig>.key``), which only its user can read.
 
 The deadline the agent gets is the rig's announced time to its next prey step, less ``margin_ms``.
 """
@@ -20,15 +28,20 @@ import os
 import threading
 import time
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any, Literal
 
 from hexplan import hookimpl
 from hexplan.components import NO_CELL, Decision, Observation, Problem
 from hexplan.errors import ConfigError, HexplanError, Issue
 from hexplan_plugins.transports import _protocol as proto
-from hexplan_plugins.transports._link import MODES, open_session, parse_endpoint, session_config
+from hexplan_plugins.transports._link import KEY_USER, MODES, default_key_file, open_session, parse_endpoint, rig_password, session_config
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+class RigBusy(HexplanError):
+    """The rig serves another agent and refused this one (exit status 1)."""
 
 
 @dataclass(frozen=True)
@@ -38,7 +51,8 @@ class ZenohParams:
     ``connect``: the rig's endpoint (default: the configuration file's, else ``tcp/127.0.0.1:7447``); ``mode``: ``client`` (fails fast when nothing listens) or ``peer``;
     ``rig``: the rig's name in key expressions; ``agent``: this agent's id (default ``agent-<pid>``);
     ``zenoh_config``: a Zenoh configuration file (TLS, authentication; see docs/rig.md);
-    ``allow_remote``: permit a non-loopback endpoint without a configuration file.
+    ``allow_remote``: permit a non-loopback endpoint without a configuration file;
+    ``key``: the rig's key file (default ``~/.config/hexplan/rig-keys/<rig>.key``; unused with ``zenoh_config``).
     ``stale_ms``: world ms past the expected step before the step is marked stale;
     ``link_timeout``: wall seconds of silence before the rig counts as gone (wall time: a stalled
     process or link does not run faster with the world); ``start_timeout``:
@@ -52,6 +66,7 @@ class ZenohParams:
     agent: str = ""
     zenoh_config: str = ""
     allow_remote: bool = False
+    key: str = ""
     stale_ms: float = 70.0
     link_timeout: float = 0.5
     start_timeout: float = 15.0
@@ -93,9 +108,9 @@ class ZenohTransport:
         self.visible = problem.world.visible
         self.world_key = problem.world.key
         self.endpoint = params.connect or ("(the configuration file's endpoints)" if params.zenoh_config else DEFAULT_ENDPOINT)
-        connect = [params.connect or DEFAULT_ENDPOINT] if params.connect or not params.zenoh_config else []
-        self.config = session_config(params.mode, connect=connect, config_file=params.zenoh_config or None,
-                                     allow_remote=params.allow_remote)
+        self.connect = [params.connect or DEFAULT_ENDPOINT] if params.connect or not params.zenoh_config else []
+        self.key_file = None if params.zenoh_config else (Path(params.key) if params.key else default_key_file(params.rig))
+        self._config(password="")  # endpoints and the configuration file are checked now, the key at each connection
         self.cond = threading.Condition()
         self.counts = self._zero()
         self.totals = self._zero()
@@ -108,6 +123,10 @@ class ZenohTransport:
         self.tracking: tuple[dict[str, Any], float] | None = None
         self.started: dict[str, Any] | None = None
         self.ended: dict[str, Any] | None = None
+        self.refused: dict[str, Any] | None = None
+        self.nonce = ""
+        self.session_token: str | None = None  # of this agent's latest episode on the rig
+        self.early: tuple[dict[str, Any], float] | None = None  # tracking that came before its 'started'
         self.world_mismatch: str | None = None
         self.last: Observation | None = None
         self.link_lost = False
@@ -121,12 +140,21 @@ class ZenohTransport:
 
     @staticmethod
     def _zero() -> dict[str, int]:
-        return {k: 0 for k in ("malformed", "unexpected", "lost", "reordered", "stale", "interrupted", "reconnects",
+        return {k: 0 for k in ("malformed", "unexpected", "forged", "lost", "reordered", "stale", "interrupted", "reconnects",
                                "late_decisions", "start_retries", "stray")}
 
     # --- link -----------------------------------------------------------------------------------
+    def _config(self, password: str | None = None):
+        auth = None
+        if self.key_file is not None:
+            if password is None:
+                password = rig_password(self.key_file)
+            auth = {"user": KEY_USER, "password": password}
+        return session_config(self.params.mode, connect=self.connect, config_file=self.params.zenoh_config or None,
+                              allow_remote=self.params.allow_remote, auth=auth)
+
     def _open(self) -> None:
-        session = open_session(self.config, self.endpoint)
+        session = open_session(self._config(), self.endpoint)
         self.publishers = {k: session.declare_publisher(getattr(self.keys, k)) for k in ("control", "command", "agent_heartbeat")}
         for key in (self.keys.tracking, self.keys.episode, self.keys.rig_heartbeat):
             session.declare_subscriber(key, self._on_sample)
@@ -165,7 +193,8 @@ class ZenohTransport:
             if time.perf_counter() >= give_up:
                 self._close_session()
                 raise HexplanError(f"no rig {p.rig!r} answers at {self.endpoint} ({reason}) after {p.start_timeout:g} s: "
-                                   "is `hexplan rig ARENA --listen ENDPOINT` running there with the same --rig name?")
+                                   "is `hexplan rig ARENA --listen ENDPOINT` running there with the same --rig name"
+                                   + (f" and key file {self.key_file}?" if self.key_file is not None else "?"))
             wait = min(wait * 2, max(p.backoff_max, 1e-3))
         if self.link_lost and not initial:
             self.counts["reconnects"] += 1
@@ -185,7 +214,8 @@ class ZenohTransport:
         while not self.closing.is_set():
             self.beat_seq += 1
             self._publish("agent_heartbeat", {"v": proto.VERSION, "type": "heartbeat", "rig": self.keys.rig, "from": "agent",
-                                              "seq": self.beat_seq, "time_scale": self.scale, "episode": self.episode})
+                                              "seq": self.beat_seq, "time_scale": self.scale, "episode": self.episode,
+                                              "session": self.session_token})
             self.closing.wait(0.1 / self.scale)
 
     # --- messages in (zenoh's threads) ----------------------------------------------------------
@@ -217,25 +247,51 @@ class ZenohTransport:
         if msg["agent"] != self.agent or msg["episode"] != self.episode:
             self.counts["unexpected"] += 1
             return
+        if msg["nonce"] != self.nonce:
+            self.counts["forged"] += 1  # our name and episode, but not an answer to our request
+            return
         if msg["world"] != self.world_key:
             self.world_mismatch = msg["world"]
             self.counts["unexpected"] += 1
             return
         self.started = msg
+        self.session_token = msg["session"]
         self.scale, self.period = msg["time_scale"], msg["period"]
+        early, self.early = self.early, None
+        if early is not None and early[0]["session"] == msg["session"]:
+            self._on_tracking(*early)
 
-    def _on_ended(self, msg: dict[str, Any], received: float) -> None:
-        if msg["agent"] != self.agent:
+    def _on_refused(self, msg: dict[str, Any], received: float) -> None:
+        if msg["agent"] != self.agent or msg["nonce"] != self.nonce or self.started is not None:
             self.counts["unexpected"] += 1
             return
-        self.rig_counts = dict(msg["faults"])
-        if msg["episode"] == self.episode:
+        self.refused = msg
+
+    def _session_of(self, msg: dict[str, Any]) -> bool:
+        """Whether ``msg`` (of this episode) carries this episode's session token; counts it if not."""
+        if self.started is None or msg["session"] != self.started["session"]:
+            self.counts["forged"] += 1
+            return False
+        return True
+
+    def _on_ended(self, msg: dict[str, Any], received: float) -> None:
+        if msg["agent"] != self.agent or self.episode is None or msg["episode"] != self.episode:
+            # an earlier episode's 'ended' repeated late, or somebody else's: never this episode's counters
+            self.counts["stray" if self.episode is not None and msg["episode"] < self.episode else "unexpected"] += 1
+            return
+        if self._session_of(msg):
+            self.rig_counts = dict(msg["faults"])
             self.ended = msg
 
     def _on_tracking(self, msg: dict[str, Any], received: float) -> None:
         if msg["episode"] != self.episode:
             # an earlier episode's last words (delayed), or somebody else's episode
             self.counts["stray" if self.episode is not None and msg["episode"] < self.episode else "unexpected"] += 1
+            return
+        if self.started is None:
+            self.early = (msg, received)  # checked against the session once 'started' comes
+            return
+        if not self._session_of(msg):
             return
         seq = msg["seq"]
         span = self.tracking_span
@@ -269,17 +325,25 @@ class ZenohTransport:
             self._connect()
         with self.cond:
             self.episode, self.tracking, self.started, self.ended, self.world_mismatch = index, None, None, None, None
+            self.refused, self.early, self.nonce = None, None, proto.new_token()
         give_up = time.perf_counter() + self.params.start_timeout
         request = {"v": proto.VERSION, "type": "start", "rig": self.keys.rig, "episode": index, "seed": int(seed),
-                   "agent": self.agent, "world": self.world_key}
+                   "agent": self.agent, "world": self.world_key, "nonce": self.nonce, "session": self.session_token}
         while True:
             self._publish("control", request)
             with self.cond:
-                self.cond.wait_for(lambda: self.tracking is not None or self.world_mismatch is not None,
+                self.cond.wait_for(lambda: self.tracking is not None or self.world_mismatch is not None or self.refused is not None,
                                    timeout=max(0.1 / self.scale, 0.01))
+                if self.refused is not None and self.refused["reason"] == "world":
+                    self.world_mismatch = "another world"
                 if self.world_mismatch is not None:
                     raise HexplanError(f"the rig runs another world ({self.world_mismatch}, this agent {self.world_key}): "
                                        "start both with the same arena file and --set options")
+                if self.refused is not None:
+                    raise RigBusy(f"rig {self.params.rig!r} at {self.endpoint} is serving another agent "
+                                  f"({self.refused['serving'] or 'unknown'}) and refused this one ({self.agent}): a rig serves "
+                                  "one agent at a time. Wait until that run is over, or start another rig "
+                                  "(`hexplan rig ... --rig NAME --listen ENDPOINT`).")
                 if self.tracking is not None:
                     break
             self.counts["start_retries"] += 1
@@ -325,7 +389,8 @@ class ZenohTransport:
         if not (last.stale and cell == last.prey) and 0 <= cell < self.cells:
             kind = "next" if 0 <= self.problem.world.distance[last.prey, cell] <= 1 else "waypoint"
             self._publish("command", {"v": proto.VERSION, "type": "command", "rig": self.keys.rig, "episode": self.episode,
-                                      "step": last.step, "cell": cell, "kind": kind, "agent": self.agent})
+                                      "step": last.step, "cell": cell, "kind": kind, "agent": self.agent,
+                                      "session": self.started["session"]})
         with self.cond:
             stale_after = self.params.stale_ms / 1000.0 / self.scale
             if last.stale:
@@ -340,11 +405,11 @@ class ZenohTransport:
                 self.cond.wait(timeout=limit - now)
             if fresh():
                 self.last = self._observe(*self.tracking)
-                if self.ended is not None and not self.last.done:
-                    self.last = replace(self.last, done=True, outcome=self.ended["outcome"])
                 if self.last.done and self.ended is None:
                     # the rig's own account of the episode (its fault counters) follows the last tracking
                     self.cond.wait_for(lambda: self.ended is not None, timeout=0.25 / self.scale)
+                if self.ended is not None:
+                    self.last = self._final(self.last)
                 return self.last
             if not self._alive():
                 self.counts["interrupted"] += 1
@@ -356,8 +421,27 @@ class ZenohTransport:
                 self.last = replace(last, stale=True, predator=NO_CELL, truth=NO_CELL,
                                     time=last.time + (time.perf_counter() - self.tracking[1]) * self.scale)
         if self.last.outcome == "interrupted":
-            self._publish("control", {"v": proto.VERSION, "type": "stop", "rig": self.keys.rig, "episode": self.episode, "agent": self.agent})
+            self._stop()
         return self.last
+
+    def _final(self, last: Observation) -> Observation:
+        """The episode's last observation as the rig ended it: its step count and cells are the rig's.
+
+        ``ended`` may overtake the tracking of the final step (they travel on different keys), and that
+        tracking may be lost: the step count then comes from ``ended`` rather than one step short.
+        """
+        end = self.ended
+        if last.step == end["steps"] and last.done:
+            return replace(last, outcome=end["outcome"])
+        prey = end["prey"]["cell"]
+        seen = end["predator"]["cell"] if end["predator"] is not None else NO_CELL
+        return Observation(step=end["steps"], prey=prey, predator=seen if seen >= 0 and self.visible[prey, seen] else NO_CELL,
+                           done=True, outcome=end["outcome"], stale=False, time=float(end["time"]), truth=seen)
+
+    def _stop(self) -> None:
+        if self.started is not None:
+            self._publish("control", {"v": proto.VERSION, "type": "stop", "rig": self.keys.rig, "episode": self.episode,
+                                      "agent": self.agent, "session": self.started["session"]})
 
     def faults(self) -> dict[str, int]:
         """This episode's fault counters, and the rig's (``rig_*``) once it has reported the episode's end."""
@@ -368,6 +452,10 @@ class ZenohTransport:
         return out
 
     def close(self) -> None:
+        """End the link; the rig is told (``stop`` with this session) that it is free for another agent."""
+        if self.session is not None and self.started is not None:
+            self._stop()
+            time.sleep(0.05)  # let the stop leave before the session closes
         self.closing.set()
         self.beater.join(timeout=1.0)
         self._close_session()
