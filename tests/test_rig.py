@@ -27,21 +27,29 @@ def arena_file(tmp_path_factory):
 @pytest.fixture()
 def rig(arena_file):
     problem = make_problem(load_arena(arena_file))
-    emulator = RigEmulator(problem, "tcp/127.0.0.1:0", say=lambda line: None)
+    emulator = RigEmulator(problem, "tcp/127.0.0.1:0", say=lambda line: None, key_file=str(arena_file.parent / "rig.key"))
     sent = []
     emulator._put = lambda which, payload: sent.append((which, proto.decode(payload)))  # no session: capture
     emulator.sent = sent
     return emulator
 
 
-def start(rig, episode=0, seed=1, world=None):
-    return proto.encode({"v": 1, "type": "start", "rig": "rig", "episode": episode, "seed": seed, "agent": "a",
-                         "world": world or rig.problem.world.key})
+def start(rig, episode=0, seed=1, world=None, agent="a", nonce="n0", session=None):
+    return proto.encode({"v": 2, "type": "start", "rig": "rig", "episode": episode, "seed": seed, "agent": agent,
+                         "world": world or rig.problem.world.key, "nonce": nonce, "session": session})
 
 
-def command(rig, step, cell, episode=0, kind="next"):
-    return proto.encode({"v": 1, "type": "command", "rig": "rig", "episode": episode, "step": step, "cell": cell,
-                         "kind": kind, "agent": "a"})
+def session(rig):
+    return rig.episode.session if rig.episode is not None else "none"
+
+
+def command(rig, step, cell, episode=0, kind="next", token=None):
+    return proto.encode({"v": 2, "type": "command", "rig": "rig", "episode": episode, "step": step, "cell": cell,
+                         "kind": kind, "agent": "a", "session": token or session(rig)})
+
+
+def stop(rig, episode=0, token=None, agent="a"):
+    return proto.encode({"v": 2, "type": "stop", "rig": "rig", "episode": episode, "agent": agent, "session": token or session(rig)})
 
 
 def test_start_answers_started_and_tracking(rig):
@@ -66,9 +74,9 @@ def test_garbage_and_foreign_messages_are_counted_not_fatal(rig):
     assert rig.counts["rejected_in"] == 5
     rig._handle("hexplan/other/command", command(rig, 0, 1), now)
     rig._handle(rig.keys.command, start(rig), now)  # a start on the command key
-    rig._handle(rig.keys.control, start(rig, world="0123456789abcdef"), now)  # another arena
-    assert rig.counts["unexpected_in"] == 2 and rig.counts["rejected_in"] == 6
-    assert rig.episode is None and rig.sent == []
+    rig._handle(rig.keys.control, start(rig, world="0123456789abcdef"), now)  # another arena: refused, and told
+    assert rig.counts["unexpected_in"] == 1 and rig.counts["rejected_in"] == 6 and rig.counts["refused_starts"] == 1
+    assert rig.episode is None and [(m["type"], m["reason"]) for _, m in rig.sent] == [("refused", "world")]
 
 
 def test_commands_move_the_prey_late_ones_are_dropped(rig):
@@ -89,7 +97,7 @@ def test_commands_move_the_prey_late_ones_are_dropped(rig):
 def test_stop_and_silence_end_the_episode_interrupted(rig):
     now = time.perf_counter()
     rig._handle(rig.keys.control, start(rig), now)
-    rig._handle(rig.keys.control, proto.encode({"v": 1, "type": "stop", "rig": "rig", "episode": 0, "agent": "a"}), now)
+    rig._handle(rig.keys.control, stop(rig), now)
     ended = [m for _, m in rig.sent if m["type"] == "ended"]
     assert len(ended) == 1 and ended[0]["outcome"] == "interrupted"
     assert rig.world.done
@@ -97,7 +105,8 @@ def test_stop_and_silence_end_the_episode_interrupted(rig):
 
 def test_loss_and_corruption_follow_their_probabilities(arena_file):
     problem = make_problem(load_arena(arena_file))
-    rig = RigEmulator(problem, "tcp/127.0.0.1:0", faults=LinkFaults(loss=0.2, malformed=0.1), seed=4, say=lambda line: None)
+    rig = RigEmulator(problem, "tcp/127.0.0.1:0", faults=LinkFaults(loss=0.2, malformed=0.1), seed=4, say=lambda line: None,
+                      key_file=str(arena_file.parent / "rig.key"))
     got = []
     rig._put = lambda which, payload: got.append(payload)
     for _ in range(2000):
@@ -124,7 +133,60 @@ def test_rig_command_rejects_bad_flags(arena_file, capsys):
 
 def test_position_noise_snaps_to_free_cells(arena_file):
     problem = make_problem(load_arena(arena_file))
-    rig = RigEmulator(problem, "tcp/127.0.0.1:0", noise_m=0.3, seed=2, say=lambda line: None)
+    rig = RigEmulator(problem, "tcp/127.0.0.1:0", noise_m=0.3, seed=2, say=lambda line: None, key_file=str(arena_file.parent / "rig.key"))
     cells = {rig._position(int(problem.world.start))["cell"] for _ in range(200)}
     assert len(cells) > 1 and all(problem.world.free[c] for c in cells)
     assert np.isfinite([rig._position(5)["x"] for _ in range(10)]).all()
+
+
+def test_one_agent_at_a_time_and_only_its_session_is_obeyed(rig):
+    now = time.perf_counter()
+    rig._handle(rig.keys.control, start(rig, nonce="n-a"), now)
+    token = rig.episode.session
+    assert rig.sent[0][1]["session"] == token and rig.sent[0][1]["nonce"] == "n-a"
+    assert all(m["session"] == token for _, m in rig.sent if m["type"] == "tracking")
+    # another agent, or a forger with no token, asks to start: refused, the running episode untouched
+    rig._handle(rig.keys.control, start(rig, agent="b", nonce="n-b"), now)
+    rig._handle(rig.keys.control, start(rig, episode=1, nonce="n-forged"), now)  # the same name, no session
+    refused = [m for _, m in rig.sent if m["type"] == "refused"]
+    assert [(m["agent"], m["reason"], m["serving"]) for m in refused] == [("b", "busy", "a"), ("a", "busy", "a")]
+    assert rig.counts["refused_starts"] == 2 and rig.episode.session == token and not rig.world.done
+    # stop and command without the token: counted, dropped, never acted on
+    rig._handle(rig.keys.control, stop(rig, token="0" * 32), now)
+    path = rig.problem.world.path(rig.problem.world.start, rig.problem.world.goal)
+    rig._handle(rig.keys.command, command(rig, 0, path[1], token="f" * 32), now)
+    assert rig.counts["forged_in"] == 2 and not rig.world.done and not rig.world.fresh
+    # the agent it serves starts its next episode with its session: accepted, a new token
+    rig._handle(rig.keys.control, start(rig, episode=1, nonce="n-a1", session=token), now)
+    assert rig.episode.index == 1 and rig.episode.session != token
+    # a late word of the previous episode is not a forgery, and not obeyed either
+    rig._handle(rig.keys.command, command(rig, 0, path[1], token=token), now)
+    assert rig.counts["forged_in"] == 2 and rig.counts["unexpected_in"] == 1
+    # its stop frees the rig for anyone
+    rig._handle(rig.keys.control, stop(rig, episode=1), now)
+    rig._handle(rig.keys.control, start(rig, agent="b", nonce="n-b2"), now)
+    assert rig.episode.agent == "b" and rig.counts["refused_starts"] == 2
+
+
+def test_a_silent_agent_frees_the_rig(rig):
+    now = time.perf_counter()
+    rig._handle(rig.keys.control, start(rig, nonce="n-a"), now)
+    later = now + rig.agent_timeout + 0.1
+    rig._handle(rig.keys.control, start(rig, agent="b", nonce="n-b"), later)
+    assert rig.episode.agent == "b"
+
+
+def test_ended_reports_the_final_step_and_cells(rig):
+    now = time.perf_counter()
+    rig._handle(rig.keys.control, start(rig), now)
+    world = rig.problem.world
+    path = world.path(world.start, world.goal)
+    for step, cell in enumerate(path[1:]):
+        rig._handle(rig.keys.command, command(rig, step, cell), now)
+        rig._advance(rig.episode.origin + (step + 1) * rig.world.period / rig.scale + 1e-6)
+        if rig.world.done:
+            break
+    ended = [m for _, m in rig.sent if m["type"] == "ended"]
+    last_tracking = [m for _, m in rig.sent if m["type"] == "tracking"][-1]
+    assert len(ended) == 1 and ended[0]["steps"] == rig.world.step == last_tracking["step"]
+    assert ended[0]["prey"]["cell"] == last_tracking["prey"]["cell"] and ended[0]["session"] == rig.episode.session

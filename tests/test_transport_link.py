@@ -59,3 +59,41 @@ def test_the_documented_configuration_files_load(tmp_path):
 def test_a_missing_configuration_file_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="not found"):
         session_config("client", config_file=str(tmp_path / "nope.json5"))
+
+
+def test_the_configuration_file_wins_over_the_defaults(tmp_path, monkeypatch):
+    from hexplan.arena import load_arena
+    from hexplan.assemble import make_problem
+    from hexplan_plugins.transports._rig import RigEmulator
+
+    monkeypatch.setenv("HEXPLAN_RIG_KEYS", str(tmp_path / "keys"))
+    cfg = tmp_path / "rig.json5"
+    cfg.write_text('{ mode: "peer", listen: { endpoints: ["tls/127.0.0.1:7447"] } }')  # and no scouting section
+    arena = tmp_path / "a.yaml"
+    arena.write_text("name: small\nlayout: {radius: 4}\n")
+    problem = make_problem(load_arena(arena))
+    rig = RigEmulator(problem, None, config_file=str(cfg), say=lambda line: None)
+    assert json.loads(rig.config.get_json("listen/endpoints")) == ["tls/127.0.0.1:7447"]  # not the tcp default
+    assert rig.listen == "tls/127.0.0.1:7447"
+    assert json.loads(rig.config.get_json("scouting/multicast/enabled")) is False  # no section: no multicast
+    assert json.loads(rig.config.get_json("scouting/gossip/enabled")) is False
+    assert rig.key_file is None  # authentication is the file's
+    # a file that does turn multicast on keeps it
+    cfg.write_text('{ mode: "peer", scouting: { multicast: { enabled: true } } }')
+    assert json.loads(session_config("peer", config_file=str(cfg)).get_json("scouting/multicast/enabled")) is True
+    # without a file: loopback, no multicast, and user/password against the rig's key file
+    default = RigEmulator(problem, say=lambda line: None)
+    assert json.loads(default.config.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7447"]
+    assert json.loads(default.config.get_json("scouting/multicast/enabled")) is False
+    usrpwd = json.loads(default.config.get_json("transport/auth/usrpwd"))
+    assert usrpwd["dictionary_file"] == str(tmp_path / "keys" / "rig.key") and usrpwd["user"] == "agent"
+    assert (tmp_path / "keys" / "rig.key").stat().st_mode & 0o077 == 0
+
+
+def test_rig_command_needs_no_listen_with_a_configuration_file(tmp_path, capsys):
+    from hexplan.cli import main
+
+    arena = tmp_path / "a.yaml"
+    arena.write_text("name: small\nlayout: {radius: 4}\n")
+    assert main(["rig", str(arena), "--zenoh-config", str(tmp_path / "missing.json5")]) == 2
+    assert "not found" in capsys.readouterr().err

@@ -14,7 +14,7 @@ from hexplan_plugins.transports._rig import corrupt
 
 
 def tracking(**changes):
-    msg = {"v": 1, "type": "tracking", "rig": "rig", "episode": 3, "seq": 17, "step": 5, "time": 0.72,
+    msg = {"v": 2, "type": "tracking", "rig": "rig", "episode": 3, "session": "5e55", "seq": 17, "step": 5, "time": 0.72,
            "next_step_in": 0.1, "prey": {"cell": 12, "x": 0.1, "y": -0.2}, "predator": {"cell": 40, "x": 0.5, "y": 0.3},
            "outcome": None}
     msg.update(changes)
@@ -23,8 +23,15 @@ def tracking(**changes):
 
 def test_valid_messages_round_trip():
     for msg in (tracking(), tracking(predator=None, outcome="goal"),
-                {"v": 1, "type": "command", "rig": "rig", "episode": 0, "step": 4, "cell": 9, "kind": "next", "agent": "a-1"},
-                {"v": 1, "type": "heartbeat", "rig": "r", "from": "rig", "seq": 0, "time_scale": 1.0, "episode": None}):
+                {"v": 2, "type": "command", "rig": "rig", "episode": 0, "step": 4, "cell": 9, "kind": "next", "agent": "a-1",
+                 "session": "ab12"},
+                {"v": 2, "type": "heartbeat", "rig": "r", "from": "rig", "seq": 0, "time_scale": 1.0, "episode": None, "session": None},
+                {"v": 2, "type": "start", "rig": "rig", "episode": 0, "seed": 5, "agent": "a", "world": "w", "nonce": "n1",
+                 "session": None},
+                {"v": 2, "type": "refused", "rig": "rig", "episode": 0, "seq": 3, "agent": "b", "nonce": "n2", "reason": "busy",
+                 "serving": "a"},
+                {"v": 2, "type": "ended", "rig": "rig", "episode": 0, "seq": 4, "agent": "a", "session": "ab12", "outcome": "goal",
+                 "steps": 22, "time": 3.1, "prey": {"cell": 30, "x": 0, "y": 0}, "predator": None, "faults": {"late": 0}}):
         assert proto.decode(proto.encode(msg), cells=331) == msg
 
 
@@ -32,7 +39,10 @@ def test_valid_messages_round_trip():
     (b"{not json", "not-json"),
     (b"\xff\xfe{}", "not-utf8"),
     (b"[1, 2]", "not-object"),
-    (json.dumps(tracking(v=2)).encode(), "version"),
+    (json.dumps(tracking(v=3)).encode(), "version"),
+    (json.dumps(tracking(v=1)).encode(), "version"),  # a peer of the version before: refused, never misread
+    (json.dumps({k: v for k, v in tracking().items() if k != "session"}).encode(), "schema"),
+    (json.dumps(tracking(session="../x")).encode(), "schema"),
     (json.dumps(tracking(type="shutdown")).encode(), "unknown-type"),
     (json.dumps(tracking(extra=1)).encode(), "schema"),
     (json.dumps(tracking(step="5")).encode(), "schema"),
@@ -41,7 +51,7 @@ def test_valid_messages_round_trip():
     (json.dumps(tracking(outcome="won")).encode(), "schema"),
     (json.dumps(tracking(rig="../../etc")).encode(), "schema"),
     (json.dumps({k: v for k, v in tracking().items() if k != "seq"}).encode(), "schema"),
-    (b'{"v":1,"v":1}', "duplicate-field"),
+    (b'{"v":2,"v":2}', "duplicate-field"),
     (json.dumps(tracking()).replace('"time": 0.72', '"time": NaN').encode(), "not-json"),
     (b" " * (proto.MAX_PAYLOAD + 1), "too-large"),
     (json.dumps(tracking(prey={"cell": 331, "x": 0, "y": 0})).encode(), "cell-range"),

@@ -27,11 +27,11 @@ def Rig(*flags: str) -> RigProcess:
     return RigProcess(ARENA, *flags, start_timeout=60)
 
 
-def run_agent(endpoint: str, episodes: int, log: Path, *extra: str) -> dict:
+def run_agent(endpoint: str, episodes: int, log: Path, *extra: str, status: int = 0) -> dict:
     cmd = [sys.executable, "-m", "hexplan", "run", str(ARENA), "--planner", "tlppo", "--budget", "100", "--episodes", str(episodes),
            "--seed", "7", "--transport", "zenoh", "--connect", endpoint, "--json", "--quiet", "--log", str(log), *extra]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
-    assert done.returncode == 0, done.stderr
+    assert done.returncode == status, done.stderr
     return json.loads(done.stdout)
 
 
@@ -77,7 +77,8 @@ def test_loss_jitter_and_a_disconnect_leave_every_episode_with_an_outcome(tmp_pa
     rig = Rig("--time-scale", "4", "--loss", "0.05", "--jitter", "50", "--malformed", "0.02",
               "--disconnect-at", "2", "--disconnect-for", "4", "--seed", "3")
     try:
-        report = run_agent(rig.endpoint, 5, tmp_path / "faults.jsonl")
+        # an interrupted episode makes the run exit 3 (docs/cli.md), with the log and summary complete
+        report = run_agent(rig.endpoint, 5, tmp_path / "faults.jsonl", status=3)
     finally:
         counts = rig.stop()
     ends = check_log(tmp_path / "faults.jsonl", 5)

@@ -49,6 +49,10 @@ def make_budget(branches: int | None, ms: float | None):
     return Budget(branches=branches, ms=ms)
 
 
+#: Exit status of a run that finished with interrupted episodes (docs/cli.md).
+INTERRUPTED_EPISODES = 3
+
+
 @app.command("run")
 def run_command(
     arena: Path = typer.Argument(..., help="Arena file (YAML).", show_default=False),
@@ -138,6 +142,13 @@ def run_command(
     if interrupted:
         stderr.print(f"interrupted after {len(results)} of {episodes} episodes" + (f"; the log {log} is complete up to here" if log else ""))
         raise typer.Exit(130)
+    cut = [r["episode"] for r in results if r["outcome"] == "interrupted"]
+    if cut:
+        # the link was lost or the rig stopped the episode: the run is not the experiment asked for
+        stderr.print(f"{len(cut)} of {len(results)} episodes were interrupted (episodes {', '.join(map(str, cut[:10]))}"
+                     f"{', ...' if len(cut) > 10 else ''}): see their fault counters" + (f" in {log}" if log else ""),
+                     highlight=False, markup=False, soft_wrap=True)
+        raise typer.Exit(INTERRUPTED_EPISODES)
 
 
 def _total_faults(results: list[dict[str, Any]]) -> dict[str, int]:
