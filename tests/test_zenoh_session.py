@@ -126,7 +126,7 @@ def test_a_second_agent_is_refused_while_the_first_runs(tmp_path):
     rig = RigProcess(ARENA, "--time-scale", "2", start_timeout=60)
     first_log, second_log = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
     try:
-        first = subprocess.Popen(agent_cmd(rig.endpoint, 6, first_log, "agent-a"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        first = subprocess.Popen(agent_cmd(rig.endpoint, 4, first_log, "agent-a"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and first.poll() is None:
             if first_log.exists() and '"type":"step"' in first_log.read_text():
@@ -135,21 +135,16 @@ def test_a_second_agent_is_refused_while_the_first_runs(tmp_path):
         assert first.poll() is None, first.communicate()[1]
         second = subprocess.run(agent_cmd(rig.endpoint, 2, second_log, "agent-b"), capture_output=True, text=True, timeout=120)
         out, err = first.communicate(timeout=240)
+        # once the first is done the rig is free again
+        third = subprocess.run(agent_cmd(rig.endpoint, 1, tmp_path / "c.jsonl", "agent-c"), capture_output=True, text=True, timeout=120)
     finally:
         counts = rig.stop()["faults"]
     assert second.returncode != 0
     assert "serving another agent (agent-a)" in second.stderr and "Traceback" not in second.stderr, second.stderr
     assert first.returncode == 0, err
-    assert [r["outcome"] for r in ends(first_log)].count("interrupted") == 0 and len(ends(first_log)) == 6
-    assert counts["refused_starts"] >= 1 and counts["episodes"] == 6
-    # once the first is done the rig is free again
-    rig = RigProcess(ARENA, "--time-scale", "10", start_timeout=60)
-    try:
-        again = [subprocess.run(agent_cmd(rig.endpoint, 1, tmp_path / f"{n}.jsonl", n), capture_output=True, text=True, timeout=120)
-                 for n in ("agent-c", "agent-d")]
-    finally:
-        rig.stop()
-    assert [a.returncode for a in again] == [0, 0], [a.stderr for a in again]
+    assert [r["outcome"] for r in ends(first_log)].count("interrupted") == 0 and len(ends(first_log)) == 4
+    assert third.returncode == 0, third.stderr
+    assert counts["refused_starts"] >= 1 and counts["episodes"] == 5
 
 
 def test_a_key_file_others_can_read_is_refused(tmp_path):

@@ -193,6 +193,7 @@ class RigEmulator:
         self.disconnected_until: float | None = None
         self.disconnect_done = False
         self.misses_counted = 0
+        self.version_warned = False
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -272,8 +273,11 @@ class RigEmulator:
             return
         try:
             msg = proto.decode(payload, proto.TYPES_ON[kind], self.cells)
-        except proto.ProtocolError:
+        except proto.ProtocolError as exc:
             self.counts["rejected_in"] += 1
+            if exc.reason == "version" and not self.version_warned:
+                self.version_warned = True
+                self.say(f"rejected a message of another protocol version ({exc}); agent and rig must run the same hexplan")
             return
         ep = self.episode
         if msg["type"] in ("command", "stop", "heartbeat") and msg.get("session") is not None:

@@ -128,6 +128,7 @@ class ZenohTransport:
         self.session_token: str | None = None  # of this agent's latest episode on the rig
         self.early: tuple[dict[str, Any], float] | None = None  # tracking that came before its 'started'
         self.world_mismatch: str | None = None
+        self.version_error: str | None = None  # the rig speaks another protocol version
         self.last: Observation | None = None
         self.link_lost = False
         self.session = None
@@ -192,6 +193,8 @@ class ZenohTransport:
             attempt += 1
             if time.perf_counter() >= give_up:
                 self._close_session()
+                if self.version_error is not None:
+                    reason = f"it speaks another protocol version: {self.version_error}"
                 raise HexplanError(f"no rig {p.rig!r} answers at {self.endpoint} ({reason}) after {p.start_timeout:g} s: "
                                    "is `hexplan rig ARENA --listen ENDPOINT` running there with the same --rig name"
                                    + (f" and key file {self.key_file}?" if self.key_file is not None else "?"))
@@ -230,6 +233,8 @@ class ZenohTransport:
         except proto.ProtocolError as exc:
             with self.cond:
                 self.counts["unexpected" if exc.reason in ("unexpected-key", "unexpected-type") else "malformed"] += 1
+                if exc.reason == "version":
+                    self.version_error = str(exc)
             return
         with self.cond:
             if msg["rig"] != self.keys.rig:
