@@ -22,6 +22,12 @@ ROOT = Path(__file__).resolve().parents[1]
 ARENA = ROOT / "arenas" / "open.yaml"
 
 
+@pytest.fixture(autouse=True)
+def keys(tmp_path, monkeypatch):
+    """Rig key files of this test only (the rig and the agents started here inherit the variable)."""
+    monkeypatch.setenv("HEXPLAN_RIG_KEYS", str(tmp_path / "keys"))
+
+
 def Rig(*flags: str) -> RigProcess:
     """``hexplan rig`` on the test arena in a subprocess, up once it says it listens."""
     return RigProcess(ARENA, *flags, start_timeout=60)

@@ -246,7 +246,8 @@ class ZenohTransport:
             self.cond.notify_all()
 
     def _on_heartbeat(self, msg: dict[str, Any], received: float) -> None:
-        self.scale = msg["time_scale"]
+        if self.started is None:  # within an episode the scale is its 'started''s: a heartbeat cannot change it
+            self.scale = msg["time_scale"]
 
     def _on_started(self, msg: dict[str, Any], received: float) -> None:
         if msg["agent"] != self.agent or msg["episode"] != self.episode:
