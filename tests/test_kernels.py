@@ -290,3 +290,16 @@ def test_a_shared_cache_is_an_input_error_on_the_command_line(tmp_path):
                            "--episodes", "1", "--quiet"], capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 2, done.stderr
     assert "kernel cache folder" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_fresh_cache_under_a_permissive_umask_is_still_private(tmp_path):
+    # umask 002 would make group-writable folders, which the kernel cache then refuses: hexplan makes them 0700
+    root = tmp_path / "fresh"
+    arena = tmp_path / "a.yaml"
+    arena.write_text("name: small\nlayout: {radius: 4}\n")
+    env = {**os.environ, "HEXPLAN_CACHE": str(root)}
+    done = subprocess.run([sys.executable, "-m", "hexplan", "run", str(arena), "--planner", "tlppo", "--budget", "5",
+                           "--episodes", "1", "--quiet"], capture_output=True, text=True, env=env, timeout=300, umask=0o002)
+    assert done.returncode == 0, done.stderr
+    folders = [root, root / "kernels"] + [p for p in root.rglob("*") if p.is_dir()]
+    assert all(f.stat().st_mode & 0o077 == 0 for f in folders), [(str(f), oct(f.stat().st_mode)) for f in folders]

@@ -99,6 +99,16 @@ def _freeze(world: World) -> World:
     return world
 
 
+def _make_folder(folder: Path) -> None:
+    """The world cache folder, made 0700 like the kernel cache beside it (which refuses a shared root)."""
+    from hexplan.kernels import CacheError, cache_root, private_folder
+
+    try:
+        private_folder(folder, cache_root())
+    except CacheError:
+        pass  # worlds are plain arrays, loaded without pickles: a shared folder is the user's choice
+
+
 def build_world(arena: Arena, cache: bool = True) -> World:
     """The world of ``arena``, from the in-memory or on-disk cache when its content hash is known."""
     key = arena.world_key()
@@ -118,7 +128,7 @@ def build_world(arena: Arena, cache: bool = True) -> World:
         world = compute_world(arena)
         if path is not None:
             try:
-                path.parent.mkdir(parents=True, exist_ok=True)
+                _make_folder(path.parent)
                 tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
                 np.savez(tmp, **{name: getattr(world, name) for name in _ARRAYS})
                 os.replace(tmp, path)

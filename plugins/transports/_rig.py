@@ -37,7 +37,7 @@ import numpy as np
 from hexplan.components import Problem
 from hexplan_plugins.transports import _protocol as proto
 from hexplan_plugins.transports._clock import ClockedWorld
-from hexplan_plugins.transports._link import KEY_USER, config_endpoints, default_key_file, open_session, rig_password, session_config
+from hexplan_plugins.transports._link import KEY_USER, check_endpoint, config_endpoints, default_key_file, open_session, rig_password, session_config
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
@@ -159,6 +159,8 @@ class RigEmulator:
         self.tracking_dt = 1.0 / tracking_hz
         self.heartbeat_dt = 1.0 / heartbeat_hz
         self.agent_timeout = agent_timeout
+        if listen is not None:  # a bad endpoint is refused before any key file is made
+            check_endpoint(listen, allow_remote or config_file is not None, "--listen")
         auth = None
         if config_file is None:  # authenticated by default: agents log in with the key file's password
             self.key_file = Path(key_file) if key_file else default_key_file(rig)
