@@ -74,8 +74,9 @@ def test_twenty_tlppo_episodes_against_the_rig_emulator(tmp_path):
     assert counts["faults"]["episodes"] == 20
     finished = [line for line in rig.lines if line.startswith("episode ")]
     assert len(finished) == 20
-    # the rig and the agent agree on every outcome
+    # the rig and the agent agree on every outcome and every step count (none one short)
     assert [line.split(": ")[1].split()[0] for line in finished] == [e["outcome"] for e in ends]
+    assert [int(line.split(" after ")[1].split()[0]) for line in finished] == [e["steps"] for e in ends]
 
 
 @pytest.mark.slow
