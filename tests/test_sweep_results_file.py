@@ -14,7 +14,6 @@ from pathlib import Path
 import pytest
 from test_sweep_support import shortest_path_chunk, write_arena
 
-from hexplan.cli import main
 from hexplan.components import Budget
 from hexplan.sweep import ResultsLocked, ResultsWriter, SweepSpec, parse_results, read_results, record_key, run_sweep, summarize
 from hexplan_plugins.executors.local import LocalExecutor
