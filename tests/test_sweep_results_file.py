@@ -154,3 +154,14 @@ def test_kill_9_of_a_sweep_leaves_no_worker_behind(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs (POSIX)")
+def test_results_files_must_be_regular_files(tmp_path):
+    fifo = tmp_path / "fifo.jsonl"
+    os.mkfifo(fifo)
+    for path in (fifo, Path("/dev/null")):
+        with pytest.raises(Exception, match="regular file"):
+            ResultsWriter(path)
+        with pytest.raises(Exception, match="regular file"):
+            read_results(path)  # opened without blocking, refused on the open descriptor
