@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 import threading
@@ -66,7 +67,7 @@ def test_forged_messages_from_another_local_process_are_counted_and_never_obeyed
     sent = {"n": 0}
     try:
         # a process without the rig's key cannot even join the link
-        with pytest.raises(Exception):
+        with pytest.raises(zenoh.ZError):
             zenoh.open(session_config("client", connect=[rig.endpoint]))
         # one with the key (the same user) can publish anything, but knows no session token
         password = rig_password(default_key_file("rig"))
@@ -230,3 +231,45 @@ def test_forged_and_late_messages_never_touch_the_current_episode(agent):
     assert agent.session_token == "s1" and agent.counts["forged"] == 3
     agent._on_sample(sample(k.episode, ended(1, "s1", 4, 3, {"late_commands": 1})))
     assert agent.ended is not None and agent.rig_counts == {"late_commands": 1}
+
+
+def _openssl(*args: str, cwd: Path) -> None:
+    subprocess.run(["openssl", *args], cwd=cwd, check=True, capture_output=True, timeout=60)
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command to make test certificates")
+def test_a_configuration_file_with_a_tls_endpoint_listens_on_tls(tmp_path):
+    from hexplan_plugins.transports._rig_process import free_endpoint
+
+    _openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out", "ca.pem", "-days", "2",
+             "-subj", "/CN=hexplan-test-ca", "-addext", "basicConstraints=critical,CA:TRUE", "-addext", "keyUsage=critical,keyCertSign",
+             cwd=tmp_path)
+    _openssl("req", "-newkey", "rsa:2048", "-nodes", "-keyout", "rig.key", "-out", "rig.csr", "-subj", "/CN=localhost", cwd=tmp_path)
+    (tmp_path / "ext.cnf").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=CA:FALSE\nextendedKeyUsage=serverAuth\n")
+    _openssl("x509", "-req", "-in", "rig.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial", "-out", "rig.pem",
+             "-days", "2", "-extfile", "ext.cnf", cwd=tmp_path)
+    port = free_endpoint().rsplit(":", 1)[1]
+    (tmp_path / "rig.json5").write_text(f'{{ mode: "peer", listen: {{ endpoints: ["tls/localhost:{port}"] }}, transport: {{ link: {{ tls: '
+                                        f'{{ listen_private_key: "{tmp_path}/rig.key", listen_certificate: "{tmp_path}/rig.pem" }} }} }} }}')
+    (tmp_path / "agent.json5").write_text(f'{{ mode: "client", connect: {{ endpoints: ["tls/localhost:{port}"] }}, transport: {{ link: '
+                                          f'{{ tls: {{ root_ca_certificate: "{tmp_path}/ca.pem" }} }} }} }}')
+    # no --listen: the file's TLS endpoint is the one, not the tcp/127.0.0.1:7447 default
+    rig = subprocess.Popen([sys.executable, "-m", "hexplan", "rig", str(ARENA), "--zenoh-config", str(tmp_path / "rig.json5"),
+                            "--time-scale", "10"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        first = rig.stderr.readline()
+        assert f"listening on tls/localhost:{port}" in first, first + rig.stderr.read()
+        log = tmp_path / "run.jsonl"
+        done = subprocess.run([sys.executable, "-m", "hexplan", "run", str(ARENA), "--planner", "shortest-path", "--episodes", "2",
+                               "--transport", "zenoh", "--transport-opt", f"zenoh_config={tmp_path / 'agent.json5'}",
+                               "--json", "--quiet", "--log", str(log)], capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        assert [r["outcome"] != "interrupted" for r in ends(log)] == [True, True]
+        # and a plain (non-TLS) session finds no rig there
+        import zenoh
+
+        with pytest.raises(zenoh.ZError):
+            zenoh.open(session_config("client", connect=[f"tcp/127.0.0.1:{port}"])).close()
+    finally:
+        rig.terminate()
+        rig.communicate(timeout=20)
