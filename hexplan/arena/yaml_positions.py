@@ -17,12 +17,15 @@ import yaml
 from yaml.constructor import ConstructorError, SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from hexplan.errors import ConfigError, Issue
+from hexplan.errors import ConfigError, InputError, Issue
 
 #: Deeper nesting than this is not an arena file (and would exhaust Python's recursion).
 MAX_DEPTH = 64
 #: Values after alias expansion: guards against "billion laughs" documents.
 MAX_VALUES = 2_000_000
+#: The largest arena file read: the largest shipped one is under 2 KB; an obstacle list of every cell
+#: of the largest layout (radius 60) is about 80 KB.
+MAX_FILE_BYTES = 4 * 1024 * 1024
 
 _MAP_TAG = "tag:yaml.org,2002:map"
 _SEQ_TAG = "tag:yaml.org,2002:seq"
@@ -312,15 +315,22 @@ def parse_yaml(text: str, file: str) -> Any:
 
 def read_yaml(path: str | Path, label: str | None = None) -> Any:
     """:func:`parse_yaml` of the file at ``path``, named ``label`` (default: the path) in messages."""
+    from hexplan.io import read_regular_file
+
     file = label or str(path)
+    p = Path(path)
     try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise ConfigError([make_issue(file, 0, 0, "", "no such file")]) from None
-    except IsADirectoryError:
-        raise ConfigError([make_issue(file, 0, 0, "", "is a directory, not an arena file")]) from None
-    except OSError as exc:
-        raise ConfigError([make_issue(file, 0, 0, "", f"cannot read: {exc.strerror or exc}")]) from None
+        if not p.exists():
+            raise ConfigError([make_issue(file, 0, 0, "", "no such file")])
+        if p.is_dir():
+            raise ConfigError([make_issue(file, 0, 0, "", "is a directory, not an arena file")])
+        data = read_regular_file(p, MAX_FILE_BYTES, "an arena file")
+    except (OSError, ValueError) as exc:
+        raise ConfigError([make_issue(file, 0, 0, "", f"cannot read: {getattr(exc, 'strerror', None) or exc}")]) from None
+    except InputError as exc:
+        # the reader names the path itself; the issue names it once, as the user gave it
+        reason = str(exc).split(": ", 1)[-1]
+        raise ConfigError([make_issue(file, 0, 0, "", reason)]) from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
