@@ -20,7 +20,7 @@ _ARRAYS = (
 )
 _memory: dict[str, World] = {}
 #: Bumped whenever an algorithm's output changes, so that stale disk caches are never read.
-CACHE_VERSION = 4
+CACHE_VERSION = 5
 
 
 def cache_dir() -> Path | None:
