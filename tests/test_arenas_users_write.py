@@ -118,7 +118,9 @@ def test_the_deadline_forces_the_shortest_path(stall_file):
     world = build_world(load_arena(stall_file))
     start, goal = int(world.start), int(world.goal)
     d = int(world.distance[start, goal])
-    assert deadline_move(world, Observation(150 - d - 1, start), 150) is None
+    assert deadline_move(world, Observation(150 - d - 2, start), 150) is None
+    # one step of slack left: a step away would make the goal unreachable, so the shortest path is taken
+    assert deadline_move(world, Observation(150 - d - 1, start), 150) == int(world.next_hop[start, goal])
     assert deadline_move(world, Observation(150 - d, start), 150) == int(world.next_hop[start, goal])
 
 
@@ -326,3 +328,56 @@ def test_importing_the_open_world_does_not_make_every_cell_an_lppo(tmp_path, cap
     assert rc == 0 and "selects all 331 free cells" in err
     world = build_world(load_arena(path))
     assert 2 < len(world.lppo) < 331 and np.all(world.derivative_product[world.lppo[1:-1]] > 0)
+
+
+# -- hexplan bench arenas ----------------------------------------------------------------------------
+
+
+def test_one_sided_fisher_test():
+    from hexplan.cli.commands.bench_arenas import one_sided_worse
+
+    # values of scipy.stats.fisher_exact(..., alternative="less")
+    assert one_sided_worse(0, 100, 3, 100) == pytest.approx(0.1231155779, rel=1e-9)
+    assert one_sided_worse(10, 100, 30, 100) == pytest.approx(0.000325205354, rel=1e-6)
+    assert one_sided_worse(90, 100, 30, 100) > 0.999
+    assert one_sided_worse(0, 0, 3, 100) == 1.0
+
+
+def test_the_suite_draws_every_variant_and_is_seeded():
+    from hexplan.arena.generate import FAMILIES, suite
+
+    a, b = suite(60, seed=3), suite(60, seed=3)
+    assert [x.doc for x in a] == [x.doc for x in b]
+    assert [x.doc for x in suite(60, seed=4)] != [x.doc for x in a]
+    docs = [x.doc for x in a]
+    assert {x.family for x in a} == set(FAMILIES)
+    assert {d["rules"] for d in docs} == {"paper", "cellworld-2022"}
+    assert {(d["lppo"]["centrality"], d["lppo"]["select"], d["lppo"]["options"]) for d in docs} == {
+        (c, s, o) for c in ("truncated", "eigenvector") for s in ("top-k", "percent", "threshold") for o in ("unblocked", "visible")}
+    radii = [d["layout"]["radius"] for d in docs]
+    speeds = [d["predator"]["speed"] for d in docs]
+    densities = [x.density for x in a]
+    assert 5 <= min(radii) and max(radii) <= 20 and 0.4 <= min(speeds) and max(speeds) <= 1.5
+    assert 0.05 <= min(densities) and max(densities) <= 0.40
+
+
+def test_bench_arenas_runs_resumes_and_reports(tmp_path, capsys):
+    out = tmp_path / "bench.jsonl"
+    args = ["bench", "arenas", "--count", "2", "--episodes", "2", "--workers", "0", "--out", str(out),
+            "--markdown", str(tmp_path / "t.md"), "--plot", str(tmp_path / "g.png"), "--json"]
+    rc, stdout, _ = run_cli(capsys, *args)
+    report = json.loads(stdout)
+    assert rc == 0 and len(report["arenas"]) == 2
+    for entry in report["arenas"]:
+        for planner in ("tlppo", "pomcp", "shortest-path"):
+            assert entry[planner]["n"] == 2 and 0.0 <= entry[planner]["interval"][0] <= entry[planner]["interval"][1] <= 1.0
+    lines = out.read_text().splitlines()
+    assert len(lines) == 1 + 2 * 3 * 2  # header, then one record per episode
+    table = (tmp_path / "t.md").read_text()
+    assert "bench-000-fill" in table and "mean gain over the shortest path" in table
+    assert (tmp_path / "g.png").stat().st_size > 0
+    rc, stdout, err = run_cli(capsys, *args)  # everything is there: nothing is played again
+    assert rc == 0 and "12 episodes already in" in err and "; 0 to play" in err
+    assert json.loads(stdout)["arenas"] == report["arenas"]
+    rc, _, err = run_cli(capsys, *[a if a != "2" else "3" for a in args])
+    assert rc != 0 and "other settings" in err

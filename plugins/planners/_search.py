@@ -130,15 +130,17 @@ def forced_move(world, observation: Observation, max_steps: int, waiting: Waitin
 
 
 def deadline_move(world, observation: Observation, max_steps: int) -> int | None:
-    """The first step of the shortest path to the goal when no other move can reach it in time, else ``None``.
+    """The first step of the shortest path to the goal when the goal is about to fall out of reach, else ``None``.
 
-    With as many steps left as the goal is away, every other move ends the episode in a timeout, a
-    failure: the shortest path is then the only move that can still succeed, whatever the belief.
+    A move changes the distance to the goal by at most one while the steps left fall by one, so with
+    ``d`` hops to go and ``L`` steps left, any move keeps the goal reachable while ``d <= L - 2``. From
+    ``d >= L - 1`` on, only the shortest path is sure to (a step away would need ``d + 2`` steps): it
+    is then taken whatever the belief, since every timeout is a failure.
     """
     prey = int(observation.prey)
     left = max_steps - int(observation.step)
     to_goal = int(world.distance[prey, world.goal])
-    if prey == world.goal or to_goal < 0 or to_goal < left:
+    if prey == world.goal or to_goal < 0 or to_goal < left - 1:
         return None
     return fallback_move(world, prey)
 

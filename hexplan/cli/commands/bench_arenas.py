@@ -8,7 +8,7 @@ stream to a JSON-lines file as chunks finish, so an interrupted run resumes wher
 
 Reported per arena: survival with its Wilson interval, timeouts and *stalls* (episodes in which the
 prey waited ``--stall-steps`` steps or more with no predator in view and no progress to the goal), and
-the one-sided p-value of "TLPPO survives less than the shortest path" (a two-proportion z-test). Over
+the one-sided p-value of "TLPPO survives less than the shortest path" (Fisher's exact test). Over
 the suite: TLPPO's mean gain over the shortest path with its 95% interval (normal approximation over
 arenas), and how many arenas it is significantly worse on, at 5%.
 """
@@ -119,16 +119,18 @@ def _read_results(path: Path) -> tuple[dict[str, Any] | None, list[dict[str, Any
 
 
 def one_sided_worse(s_a: int, n_a: int, s_b: int, n_b: int) -> float:
-    """p-value of "a survives less than b": one-sided two-proportion z-test, pooled (1.0 when undefined)."""
+    """p-value of "a survives less than b": Fisher's exact test, one-sided (1.0 when either is empty).
+
+    Exact, so it holds at the small counts of hard arenas (3 of 100 against 0 of 100), where a
+    normal approximation calls chance a difference.
+    """
     if n_a == 0 or n_b == 0:
         return 1.0
-    pa, pb = s_a / n_a, s_b / n_b
-    pooled = (s_a + s_b) / (n_a + n_b)
-    se = math.sqrt(pooled * (1 - pooled) * (1 / n_a + 1 / n_b))
-    if se == 0:
-        return 1.0 if pa >= pb else 0.0
-    z = (pa - pb) / se
-    return 0.5 * (1.0 + math.erf(z / math.sqrt(2.0)))
+    total, successes = n_a + n_b, s_a + s_b
+    denominator = math.comb(total, n_a)
+    tail = sum(math.comb(successes, x) * math.comb(total - successes, n_a - x)
+               for x in range(max(0, successes - n_b), s_a + 1))
+    return min(1.0, tail / denominator)
 
 
 def analyse(rows: list[dict[str, Any]], records: list[dict[str, Any]], stall_steps: int) -> dict[str, Any]:
