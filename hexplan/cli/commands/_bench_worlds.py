@@ -55,9 +55,11 @@ def bench_worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[t
         stderr.print(f"[yellow]skipped:[/yellow] the lab's 21_05 world (no reference data at {reference_dir()})")
     else:
         out.append(("21_05", lab))
-    cluttered = _REPO / "arenas" / "cluttered.yaml"
+    from hexplan.shipped import arenas_dir
+
+    cluttered = (arenas_dir() or _REPO / "arenas") / "cluttered.yaml"
     if cluttered.exists():
         out.append(("cluttered", load_arena(cluttered, overrides)))
     else:
-        stderr.print("[yellow]skipped:[/yellow] arenas/cluttered.yaml (not in this checkout)")
+        stderr.print("[yellow]skipped:[/yellow] the shipped cluttered arena (not in this installation)")
     return out

@@ -23,7 +23,6 @@ import typer
 
 from hexplan.cli.app import bench_app, stderr
 
-DEFAULT_ARENA = Path(__file__).resolve().parents[3] / "arenas" / "cluttered.yaml"
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -86,7 +85,7 @@ def _deadlines(arena: Path, transport: str, branches: int, decisions: int, optio
 
 @bench_app.command("transport")
 def bench_transport(
-    arena: Path = typer.Option(DEFAULT_ARENA, "--arena", help="Arena file."),
+    arena: Optional[Path] = typer.Option(None, "--arena", help="Arena file (default: the shipped cluttered arena)."),
     decisions: int = typer.Option(1000, "--decisions", min=1, help="Decisions per measurement."),
     branches: int = typer.Option(1000, "--branches", min=1, help="TLPPO branches per decision."),
     only: Optional[str] = typer.Option(None, "--only", help="overhead, sim-realtime or zenoh (default: all three)."),
@@ -94,7 +93,10 @@ def bench_transport(
 ) -> None:
     """Transport overhead per decision over Zenoh (p50/p99), and TLPPO deadline misses in real time."""
     from hexplan.errors import HexplanError, InputError
+    from hexplan.shipped import shipped_arena
 
+    if arena is None:
+        arena = shipped_arena("cluttered")
     if not arena.is_file():
         raise InputError(f"{arena}: no such arena file")
     parts = ("overhead", "sim-realtime", "zenoh")
