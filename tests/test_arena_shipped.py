@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import jsonschema  # a dev dependency: these tests run, never skip the file
 import pytest
 import yaml
 
@@ -103,9 +104,6 @@ def test_schema_lists_installed_components(capsys):
     assert "reactive" in schema["properties"]["predator"]["properties"]["plugin"]["enum"]
     reactive = schema["properties"]["plugins"]["properties"]["reactive"]
     assert reactive["properties"]["tries"]["type"] == "integer"
-
-
-jsonschema = pytest.importorskip("jsonschema")
 
 
 @pytest.fixture(scope="module")

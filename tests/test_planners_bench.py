@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import random
 import textwrap
 
 import numpy as np
@@ -15,7 +16,8 @@ from hexplan.cli.commands.bench_planners import _pomdp_py_problem
 from hexplan.rng import stream
 from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, make_game
 
-pomdp_py = pytest.importorskip("pomdp_py")
+# pomdp_py is a dev dependency: the comparison's tests run, never skip the file
+import pomdp_py  # noqa: E402,F401
 
 
 @pytest.fixture(scope="module")
@@ -61,10 +63,19 @@ def test_pomdp_py_model_agrees_with_the_kernels_when_the_predator_pursues(proble
 
 
 def test_pomdp_py_plans_a_valid_move(problem):
+    """pomdp_py's answer is a legal move, and next to the goal with the predator far away it takes the goal."""
     model = _pomdp_py_problem(problem, horizon=10, discount=0.99, exploration=1.0)
     w = problem.world
-    states = np.array([[int(w.free_cells[-1])] * 2] * 50, np.int32)
-    assert model.plan(int(w.start), states, 30) > 0.0
+    goal = int(w.goal)
+    prey = next(int(c) for c in w.neighbours[goal] if c >= 0 and w.distance[c, goal] == 1)
+    far = int(w.free_cells[np.argmax(w.distance[prey, w.free_cells])])
+    states = np.array([[far, far]] * 50, np.int32)
+    random.seed(3)
+    for _ in range(3):
+        cell, ms = model.decide(prey, states, 100)
+        assert cell in {prey} | {int(c) for c in w.neighbours[prey] if c >= 0}
+        assert cell == goal
+        assert ms > 0.0
 
 
 def test_bench_command_runs_on_a_given_arena(problem, tmp_path, capsys):

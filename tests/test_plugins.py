@@ -80,8 +80,6 @@ def test_third_party_package_installed_from_a_folder_adds_a_planner(tmp_path):
     arena = tmp_path / "open.yaml"
     arena.write_text("name: open\n")
     played = hexplan("run", str(arena), "--planner", "greedy", "--episodes", "2", "--seed", "1", "--json", env=env)
-    if "No such command 'run'" in played.stderr:
-        pytest.skip("hexplan run is not available yet")
     assert played.returncode == 0, played.stderr
     assert json.loads(played.stdout)["episodes"] == 2
 

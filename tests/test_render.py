@@ -70,7 +70,17 @@ def test_unknown_episode_format_and_missing_file(log, tmp_path, capsys):
 
 
 def test_a_log_cut_mid_line_still_renders(log, tmp_path):
-    cut = tmp_path / "cut.jsonl"
-    text = log.read_text()
-    cut.write_text(text[: len(text) - 25])  # a run killed while writing its last record
+    """A run killed while writing a record: the picture is that of every complete record before the cut."""
+    lines = log.read_text().splitlines(keepends=True)
+    last0 = max(i for i, line in enumerate(lines) if json.loads(line).get("episode") == 0 and json.loads(line)["type"] == "step")
+    cut, whole = tmp_path / "cut.jsonl", tmp_path / "whole.jsonl"
+    cut.write_text("".join(lines[:last0]) + lines[last0][: len(lines[last0]) // 2])
+    whole.write_text("".join(lines[:last0]))
     assert main(["render", str(cut), "--out", str(tmp_path / "cut.png"), "--episode", "0"]) == 0
+    assert main(["render", str(whole), "--out", str(tmp_path / "whole.png"), "--episode", "0"]) == 0
+    assert main(["render", str(log), "--out", str(tmp_path / "full.png"), "--episode", "0"]) == 0
+    with Image.open(tmp_path / "cut.png") as a, Image.open(tmp_path / "whole.png") as b, Image.open(tmp_path / "full.png") as c:
+        cut_px, whole_px, full_px = (im.convert("RGB").tobytes() for im in (a, b, c))
+        assert len(a.convert("RGB").getcolors(maxcolors=1 << 20)) > 20  # a drawing, not a blank canvas
+    assert cut_px == whole_px  # the partial line is dropped, nothing else
+    assert cut_px != full_px  # and the picture really is of the records before the cut

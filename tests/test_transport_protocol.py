@@ -75,13 +75,27 @@ def test_every_kind_of_corruption_the_emulator_injects_is_rejected():
     assert rejected == 200
 
 
+REASONS = {"not-json", "not-utf8", "not-object", "duplicate-field", "version", "unknown-type", "unexpected-type",
+           "schema", "too-large", "cell-range"}
+
+# random bytes, and valid payloads with random bytes spliced in (so that some are still JSON, some valid)
+payloads = st.binary(max_size=600) | st.builds(
+    lambda at, junk, cut: (lambda p: p[: at % (len(p) + 1)] + junk + p[at % (len(p) + 1) + cut:])(proto.encode(tracking())),
+    st.integers(0, 400), st.binary(max_size=8), st.integers(0, 4))
+
+
 @settings(max_examples=300, deadline=None)
-@given(st.binary(max_size=600))
+@given(payloads)
 def test_random_bytes_never_raise_anything_but_protocol_errors(data):
+    """Anything is either rejected with one of the documented reasons or a valid message that round-trips."""
     try:
-        proto.decode(data, cells=331)
-    except proto.ProtocolError:
-        pass
+        msg = proto.decode(data, cells=331)
+    except proto.ProtocolError as err:
+        assert err.reason in REASONS, err
+        return
+    assert msg["type"] in proto.SCHEMAS and msg["v"] == proto.VERSION
+    assert proto.check(msg) == msg
+    assert proto.decode(proto.encode(msg), cells=331) == msg
 
 
 json_values = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=8),

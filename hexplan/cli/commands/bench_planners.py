@@ -167,17 +167,22 @@ def _pomdp_py_problem(problem, horizon: int, discount: float, exploration: float
         def rollout(self, state, history=None):
             return random.choice(actions_of[state.prey])
 
-    def plan(prey: int, states: np.ndarray, sims: int) -> float:
+    def decide(prey: int, states: np.ndarray, sims: int) -> tuple[int, float]:
+        """pomdp_py's POMCP from the belief ``states``: the cell it moves the prey to, and its milliseconds."""
         particles = pomdp_py.Particles([S(prey, int(s[0]), int(s[1])) for s in states])
         policy = Policy()
         agent = pomdp_py.Agent(particles, policy, Transition(), Obs(), Reward())
         planner = pomdp_py.POMCP(max_depth=horizon, discount_factor=discount, num_sims=sims,
                                  exploration_const=exploration, rollout_policy=policy)
         t0 = time.perf_counter()
-        planner.plan(agent)
-        return (time.perf_counter() - t0) * 1000.0
+        action = planner.plan(agent)
+        ms = (time.perf_counter() - t0) * 1000.0
+        return (prey if action.k == 6 else nbrs[prey][action.k]), ms
 
-    return SimpleNamespace(plan=plan, State=S, Move=Move, transition=Transition(), observation=Obs(), reward=Reward(), policy=Policy())
+    def plan(prey: int, states: np.ndarray, sims: int) -> float:
+        return decide(prey, states, sims)[1]
+
+    return SimpleNamespace(plan=plan, decide=decide, State=S, Move=Move, transition=Transition(), observation=Obs(), reward=Reward(), policy=Policy())
 
 
 def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, Any] | None:
