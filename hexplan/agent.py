@@ -22,20 +22,24 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import IO, Any, Callable, Iterable, Sequence
 
 import numpy as np
 
 from hexplan.arena import Arena, load_arena, parse_overrides
-from hexplan.components import BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
+from hexplan.components import NO_CELL, BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
 from hexplan.stats import percentile, wilson_interval
 
 #: Keys whose values are wall-clock measurements: the only fields that differ between two runs with
 #: the same seed (see :func:`strip_timing`).
 TIMING_FIELDS = frozenset({"ms", "update_ms", "elapsed_s", "started", "time", "planner_ms", "decision_ms",
                            "ms_p50", "ms_p99", "ms_max", "ms_mean", "episodes_per_s"})
+
+#: The budget of :meth:`Agent.warm_up`'s throwaway decision (capped: it only has to run the code once).
+WARM_UP_BRANCHES = 8
+WARM_UP_MS = 20.0
 
 #: How many of the belief's most probable cells a step record keeps (for heat maps in ``render``).
 BELIEF_TOP = 24
@@ -164,6 +168,15 @@ def run_header(problem: Problem, planner: str, budget: Budget, filter: str, tran
 
 # -- one episode ----------------------------------------------------------------------------------------
 
+def without_truth(observation: Observation) -> Observation:
+    """``observation`` as planners and filters receive it: the true predator cell removed (:data:`NO_CELL`).
+
+    Only the log keeps the truth; a plugin that tried to read it would see -1, so what a planner decides
+    depends on what the prey sees alone (the replay test in tests/test_replay.py holds the agent to it).
+    """
+    return observation if observation.truth == NO_CELL else replace(observation, truth=NO_CELL)
+
+
 @dataclass
 class Agent:
     """A planner and a belief filter acting in a transport's world (see the module docstring)."""
@@ -189,7 +202,7 @@ class Agent:
         try:
             obs = self.transport.start_episode(index, ep_seed)
             self._last_update_ms = 0.0
-            self.belief.reset(obs, belief_rng)
+            self.belief.reset(without_truth(obs), belief_rng)
             self.planner.reset(planner_rng)
             while not obs.done:
                 budget = self._budget()
@@ -198,7 +211,7 @@ class Agent:
                     # tracking missing or old (real-time transports): hold instead of planning on a stale world
                     decision = Decision(cell=obs.prey, info={"hold": "stale"})
                 else:
-                    decision = self.planner.decide(obs, self.belief, budget, planner_rng)
+                    decision = self.planner.decide(without_truth(obs), self.belief, budget, planner_rng)
                 ms = (time.perf_counter() - t0) * 1000.0
                 decision_ms.append(ms)
                 branches.append(int(decision.branches))
@@ -208,7 +221,7 @@ class Agent:
                 obs = self.transport.act(decision)
                 if not obs.done and not obs.stale:
                     t1 = time.perf_counter()
-                    self.belief.update(obs, belief_rng)
+                    self.belief.update(without_truth(obs), belief_rng)
                     self._last_update_ms = (time.perf_counter() - t1) * 1000.0
                 if self.on_step is not None:
                     self.on_step(index, obs.step)
@@ -225,14 +238,20 @@ class Agent:
     def warm_up(self) -> None:
         """One throwaway decision and belief update (own seed, nothing logged) before any episode.
 
-        Real-time transports (``transport.realtime``) start their clock at :meth:`Transport.start_episode`;
-        without this, the first decision would pay for compiling the planner's and filter's kernels.
+        Without it the first decision of a run would pay for compiling (or loading from numba's cache)
+        the planner's and filter's kernels: seconds counted as decision time, and on a real-time
+        transport's clock (which starts at :meth:`Transport.start_episode`) missed deadlines. Every
+        transport, lockstep included, gets it. The budget is cut to a few branches or milliseconds: the
+        code compiled is the same. Episodes reset both components, so decisions do not change.
         """
         rng = np.random.default_rng(0)
         start = int(self.problem.world.start)
+        b = self.budget
+        budget = Budget(branches=None if b.branches is None else min(b.branches, WARM_UP_BRANCHES),
+                        ms=None if b.ms is None else min(b.ms, WARM_UP_MS))
         self.belief.reset(Observation(step=0, prey=start), rng)
         self.planner.reset(rng)
-        decision = self.planner.decide(Observation(step=0, prey=start), self.belief, self.budget, rng)
+        decision = self.planner.decide(Observation(step=0, prey=start), self.belief, budget, rng)
         self.belief.update(Observation(step=1, prey=int(decision.cell)), rng)
 
     _last_update_ms = 0.0  # the belief update that led to the observation being decided on
@@ -302,6 +321,19 @@ class Session:
         self.transport = make_transport(transport, self.problem, transport_options)
         self.labels = {"planner": planner, "budget_branches": self.budget.branches, "budget_ms": self.budget.ms,
                        "filter": filter, "transport": transport, **(labels or {})}
+        self.warm_s: float | None = None  # how long warm_up() took, once it has run
+
+    def warm_up(self) -> float:
+        """Run the planner and filter once before any episode (see :meth:`Agent.warm_up`); its seconds.
+
+        :meth:`play` calls it first; a caller may call it earlier (``hexplan run`` does, to announce a
+        first compilation before its progress bar starts). Only the first call does anything.
+        """
+        if self.warm_s is None:
+            t0 = time.perf_counter()
+            Agent(self.problem, self.planner, self.belief, self.transport, self.budget).warm_up()
+            self.warm_s = time.perf_counter() - t0
+        return self.warm_s
 
     def play(self, seed: int, indices: Iterable[int], log: str | Path | IO[str] | EpisodeLog | None = None,
              on_step: Callable[[int, int], None] | None = None,
@@ -316,8 +348,7 @@ class Session:
             if log is not None:
                 n = self.names
                 log.write(run_header(self.problem, n["planner"], self.budget, n["filter"], n["transport"], seed, self.overrides))
-            if getattr(self.transport, "realtime", False):
-                agent.warm_up()  # a world on a clock does not wait for compilation
+            self.warm_up()  # compile time is not decision time, in any transport
             for index in indices:
                 result = agent.run_episode(int(index), seed)
                 results.append(result)

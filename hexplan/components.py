@@ -40,7 +40,8 @@ class Observation:
     :data:`NO_CELL`. ``done``/``outcome``: the episode ended (``goal``, ``capture``, ``timeout`` or
     ``interrupted``). ``stale``: the tracking behind this observation is missing or old (real-time
     transports). ``time``: seconds since the episode started. ``truth``: the true predator cell, only
-    for logs and never for planners (-1 when the transport does not know it).
+    for logs (-1 when the transport does not know it): the agent sets it to -1 in what it hands to
+    planners and filters (:func:`hexplan.agent.without_truth`).
     """
 
     step: int
