@@ -1,0 +1,49 @@
+"""``hexplan warmup``: compile the kernels once, before the first run needs them (CI, installers)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from hexplan.cli.app import app, stderr
+
+
+@app.command("warmup")
+def warmup_command(
+    planners: list[str] = typer.Option([], "--planner", "-p", help="Planner to compile (repeatable; default: every installed planner)."),
+    filters: list[str] = typer.Option([], "--filter", help="Belief filter to compile (repeatable; default: every installed filter)."),
+    arena: Optional[Path] = typer.Option(None, "--arena", help="Arena whose predator to compile with (default: a small arena with the reactive predator)."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout: what was compiled and how long it took."),
+) -> None:
+    """Compile the planners', filters' and predator's numba kernels now; later runs load them from the disk cache."""
+    from hexplan.arena import load_arena
+    from hexplan.plugins import registry
+    from hexplan.warmup import where_cached, warm_up
+
+    reg = registry()
+    planners = planners or reg.names("planner")
+    filters = filters or reg.names("filter")
+    for name in planners:
+        reg.get("planner", name)
+    for name in filters:
+        reg.get("filter", name)
+    loaded = load_arena(arena) if arena is not None else None
+    predator = loaded.predator.plugin if loaded is not None else "reactive"
+    say = lambda text: stderr.print(text, markup=False, highlight=False, soft_wrap=True)  # noqa: E731
+    say(f"hexplan warmup: compiling the kernels of planners {', '.join(planners)}, filters {', '.join(filters)} "
+        f"and predator {predator}. This is done once per machine (and after an upgrade): the compiled code is "
+        f"cached in {where_cached()}.")
+    t0 = time.perf_counter()
+    done = warm_up(planners, filters, loaded, on_start=lambda p, f: say(f"  {p} with {f}..."))
+    total = time.perf_counter() - t0
+    for c in done:
+        say(f"  {c.planner} with {c.filter} ({c.predator}): {c.seconds:.1f} s")
+    say(f"done in {total:.1f} s")
+    if as_json:
+        typer.echo(json.dumps({"seconds": round(total, 3), "cache": where_cached(),
+                               "compiled": [{"planner": c.planner, "filter": c.filter, "predator": c.predator,
+                                             "seconds": round(c.seconds, 3)} for c in done]}))
