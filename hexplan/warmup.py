@@ -67,12 +67,12 @@ class CompileNotice:
         self._timer.start()
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, kind: object, *exc: object) -> None:
         with self._lock:
             self._done = True
         self._timer.cancel()
         self.seconds = time.perf_counter() - self._t0
-        if self.announced:
+        if self.announced and kind is None:
             self.say(f"compiled in {self.seconds:.1f} s; later runs load it from the cache")
 
 

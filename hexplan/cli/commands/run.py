@@ -80,7 +80,17 @@ def run_command(
         options["listen"] = listen
     the_budget = make_budget(budget, budget_ms)
     loaded = load_arena(arena, overrides)
-    session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
+    from hexplan.warmup import CompileNotice
+
+    notice = CompileNotice(f"the kernels of {planner}, {belief} and {loaded.predator.plugin}",
+                           lambda text: stderr.print(text, markup=False, highlight=False, soft_wrap=True))
+    with notice:  # building the world and the first decision compile (or load) the kernels, before any clock starts
+        session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
+        try:
+            session.warm_up()
+        except BaseException:
+            session.close()
+            raise
     episode_log = None
     if log is not None:
         try:
