@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 from hexplan.arena.model import Arena
 from hexplan.arena.params import build_params
 from hexplan.components import Problem
+from hexplan.errors import HexplanWarning
 from hexplan.plugins import registry
 from hexplan.world import build_world
 
@@ -22,8 +24,46 @@ def make_component(kind: str, name: str, arena: Arena, *args: Any) -> Any:
     return component.factory(*args[:1], params, *args[1:])
 
 
+#: The arena's ``predator.*`` keys the core applies itself, whatever the plugin: through the world's
+#: ``destination_cells`` and ``spawn_cells`` (see :class:`hexplan.WorldArrays`).
+CORE_PREDATOR_KEYS = ("plugin", "candidates", "spawn")
+
+#: The keys only the predator's own kernels can apply: a plugin says which it honours with
+#: ``register(..., rules=(...))``.
+PLUGIN_PREDATOR_KEYS = ("destinations", "speed", "randomness")
+
+
+def ignored_predator_keys(arena: Arena, honoured: tuple[str, ...] | None) -> list[str]:
+    """The ``predator.*`` keys ``arena`` sets away from its rule preset that a plugin honouring ``honoured``
+    (None: it did not say) would ignore."""
+    from dataclasses import fields
+
+    from hexplan.arena.model import PredatorRule
+    from hexplan.arena.presets import PRESETS
+
+    preset = PRESETS.get(arena.rules, {}).get("predator", {})
+    defaults = {f.name: f.default for f in fields(PredatorRule) if f.name in PLUGIN_PREDATOR_KEYS}
+    honoured = honoured or ()
+    return [k for k in PLUGIN_PREDATOR_KEYS
+            if k not in honoured and getattr(arena.predator, k) != preset.get(k, defaults[k])]
+
+
 def make_problem(arena: Arena) -> Problem:
-    """The world of ``arena`` and its predator's generative model (from the predator plugin)."""
+    """The world of ``arena`` and its predator's generative model (from the predator plugin).
+
+    A predator plugin gets the whole arena and reads its ``predator:`` rules itself; when the arena sets
+    one the plugin has not declared it honours, a :class:`hexplan.errors.HexplanWarning` says so
+    rather than let ``--set predator.speed=2`` pass silently.
+    """
     world = build_world(arena)
-    predator = make_component("predator", arena.predator.plugin, arena, arena)
+    name = arena.predator.plugin
+    predator = make_component("predator", name, arena, arena)
+    honoured = registry().get("predator", name).rules
+    ignored = ignored_predator_keys(arena, honoured)
+    if ignored:
+        said = f"it honours {', '.join(honoured)} only" if honoured else \
+            "it does not declare which it honours (register(..., rules=...))" if honoured is None else "it honours none"
+        warnings.warn(HexplanWarning(
+            f"the predator plugin {name!r} ignores {', '.join(f'predator.{k}={getattr(arena.predator, k)!r}' for k in ignored)}: "
+            f"{said}"), stacklevel=2)
     return Problem(arena=arena, world=world, predator=predator)

@@ -49,9 +49,14 @@ class UnknownComponent(HexplanError):
 
     exit_code = 2
 
-    def __init__(self, kind: str, name: str, available: Iterable[str]):
+    def __init__(self, kind: str, name: str, available: Iterable[str], hint: str = ""):
         self.kind, self.name, self.available = kind, name, sorted(available)
-        super().__init__(f"unknown {kind} {name!r}{did_you_mean(name, self.available)}; available: {', '.join(self.available) or '(none)'}")
+        super().__init__(f"unknown {kind} {name!r}{did_you_mean(name, self.available)}; available: "
+                         f"{', '.join(self.available) or '(none)'}{hint}")
+
+
+class HexplanWarning(UserWarning):
+    """Something the user should know that does not stop the run (the CLI prints it as one stderr line)."""
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:

@@ -19,7 +19,11 @@ def register_planners(register):
 
 @hookspec
 def register_predators(register):
-    """Register predator policies: ``factory(arena, params) -> PredatorModel``."""
+    """Register predator policies: ``factory(arena, params) -> PredatorModel``.
+
+    ``register(..., rules=("speed", ...))`` names the arena's ``predator.*`` keys the model honours (of
+    ``destinations``, ``speed``, ``randomness``); the core warns when an arena sets one it does not.
+    """
 
 
 @hookspec

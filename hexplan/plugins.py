@@ -11,7 +11,7 @@ import os
 import traceback
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import pluggy
 
@@ -32,6 +32,7 @@ class Component:
     params_type: type | None
     help: str
     plugin: str
+    rules: tuple[str, ...] | None = None  # predators: the arena's predator.* keys the model honours (None: undeclared)
 
 
 @dataclass(frozen=True)
@@ -53,13 +54,30 @@ class Registry:
     manager: pluggy.PluginManager
     plugins: list[PluginInfo] = field(default_factory=list)
     components: dict[str, dict[str, Component]] = field(default_factory=lambda: {k: {} for k in KINDS})
+    excluded: list[str] = field(default_factory=list)  # entry points not loaded (HEXPLAN_LOAD/DISABLE_PLUGINS)
 
     def get(self, kind: str, name: str) -> Component:
-        """The component ``name`` of ``kind``; :class:`UnknownComponent` lists the available ones."""
+        """The component ``name`` of ``kind``; :class:`UnknownComponent` lists the available ones and says
+        which plugins failed to load or were left out, since the name may be one of theirs."""
         try:
             return self.components[kind][name]
         except KeyError:
-            raise UnknownComponent(kind, name, self.components[kind]) from None
+            raise UnknownComponent(kind, name, self.components[kind], self.missing_hint(name)) from None
+
+    def missing_hint(self, name: str) -> str:
+        """Why a component called ``name`` may be missing: plugins that failed to load or were not loaded."""
+        parts = []
+        same = [p for p in self.failures if p.name == name]
+        if same:
+            parts.append(f"plugin {name!r} from {same[0].distribution} failed to load: {same[0].error}")
+        elif self.failures:
+            parts.append(f"plugins that failed to load: {', '.join(p.name for p in self.failures)} (see `hexplan plugins`)")
+        if name in self.excluded:
+            parts.append(f"plugin {name!r} is installed but not loaded (--plugins/--disable-plugins, "
+                         "HEXPLAN_LOAD_PLUGINS/HEXPLAN_DISABLE_PLUGINS)")
+        elif self.excluded:
+            parts.append(f"installed but not loaded: {', '.join(self.excluded)} (--plugins/--disable-plugins)")
+        return "".join(f"; {p}" for p in parts)
 
     def names(self, kind: str) -> list[str]:
         return sorted(self.components[kind])
@@ -85,7 +103,11 @@ def load_registry() -> Registry:
     seen: set[str] = set()
     selected = _selected([e.name for e in eps])
     for ep in eps:
-        if ep.name in seen or ep.name not in selected:
+        if ep.name in seen:
+            continue
+        if ep.name not in selected:
+            if ep.name not in registry.excluded:
+                registry.excluded.append(ep.name)
             continue
         seen.add(ep.name)
         dist = ep.dist.name if ep.dist else "?"
@@ -119,8 +141,10 @@ def _collect(registry: Registry, pm: pluggy.PluginManager, module: Any, plugin: 
     staged: list[Component] = []
 
     def registrar(kind: str):
-        def register(name: str, factory: Callable[..., Any], params: type | None = None, help: str = "") -> None:
-            staged.append(Component(kind, name, factory, params, help or (factory.__doc__ or "").strip().split("\n")[0], plugin))
+        def register(name: str, factory: Callable[..., Any], params: type | None = None, help: str = "",
+                     rules: Iterable[str] | None = None) -> None:
+            staged.append(Component(kind, name, factory, params, help or (factory.__doc__ or "").strip().split("\n")[0], plugin,
+                                    None if rules is None else tuple(rules)))
         return register
 
     for kind in KINDS:

@@ -75,14 +75,38 @@ def _plugin_flags(argv: list[str]) -> list[str]:
     return rest
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one literal line on stderr (no source line, no markup)."""
+    stderr.print(f"warning: {message}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _report_plugin_failures() -> None:
+    """One stderr line per plugin that failed to load, whatever the command (the others still work)."""
+    from hexplan.plugins import registry
+
+    for p in registry().failures:
+        stderr.print(f"warning: plugin {p.name!r} from {p.distribution} failed to load: {p.error}",
+                     markup=False, highlight=False, soft_wrap=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the CLI; user errors print one message per line and exit with their status."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = _show_warning
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         argv = _plugin_flags(list(sys.argv[1:] if argv is None else argv))
         from hexplan.plugins import reset_registry
 
         reset_registry()
         _load_commands()
+        _report_plugin_failures()
         status = app(args=argv, standalone_mode=False)
         # without standalone mode click returns typer.Exit's code and 130 for Ctrl-C instead of exiting
         if isinstance(status, int) and not isinstance(status, bool) and status != 0:

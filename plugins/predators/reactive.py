@@ -157,4 +157,5 @@ def build(arena, params: ReactiveParams) -> PredatorModel:
 
 @hookimpl
 def register_predators(register):
-    register("reactive", build, params=ReactiveParams, help="The paper's robot: pursue when seen, else wander to random (hidden or visible) cells.")
+    register("reactive", build, params=ReactiveParams, rules=("destinations", "speed", "randomness"),
+             help="The paper's robot: pursue when seen, else wander to random (hidden or visible) cells.")

@@ -6,7 +6,7 @@ import json
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.app import app
 from hexplan.plugins import registry
 
 
@@ -25,10 +25,12 @@ def plugins_command(as_json: bool = typer.Option(False, "--json", help="One JSON
     from rich.console import Console
     from rich.table import Table
 
+    from rich.text import Text
+
     table = Table("plugin", "distribution", "version", "provides")
     for p in reg.plugins:
-        provides = ", ".join(f"{k} {n}" for k, n in p.components) if not p.error else f"[red]failed: {p.error}[/red]"
-        table.add_row(p.name, p.distribution, p.version, provides)
+        # plugin metadata and errors are third-party text: shown literally, never as rich markup
+        provides = Text(", ".join(f"{k} {n}" for k, n in p.components)) if not p.error else Text(f"failed: {p.error}", style="red")
+        table.add_row(Text(p.name), Text(p.distribution), Text(p.version), provides)
     Console().print(table)
-    for p in reg.failures:
-        stderr.print(f"[yellow]warning:[/yellow] plugin {p.name!r} from {p.distribution} failed to load: {p.error}")
+    # failures are also reported on stderr by every command (hexplan.cli.app)
