@@ -39,7 +39,8 @@ class GreedyPlanner:
             threat = world.distance[moves, observation.predator].astype(float)
             score = np.where(threat < self.params.safety, score - 100.0 + threat, score)
         best = moves[int(np.argmax(score))]
-        return hexplan.Decision(cell=best, branches=len(moves), elapsed_ms=(time.perf_counter() - t0) * 1e3)
+        # no sampled branches: it scores its moves once (a Decision's branches are what the budget counts)
+        return hexplan.Decision(cell=best, branches=0, elapsed_ms=(time.perf_counter() - t0) * 1e3)
 
 
 @hexplan.hookimpl
