@@ -21,7 +21,7 @@ from hexplan.components import (
 from hexplan.errors import ConfigError, HexplanError, Issue, UnknownComponent
 from hexplan.grid import HexGrid
 from hexplan.hookspecs import hookimpl
-from hexplan.world import World, WorldArrays, build_world
+from hexplan.world import World, WorldArrays
 
 __version__ = "0.1.0"
 
@@ -30,3 +30,12 @@ __all__ = [
     "HexplanError", "Issue", "NO_CELL", "Observation", "Planner", "PredatorModel", "Problem", "Transition", "Transport",
     "UnknownComponent", "World", "WorldArrays", "build_world", "hookimpl", "load_arena",
 ]
+
+
+def __getattr__(name: str):
+    # build_world compiles numba kernels: importing hexplan (and so every command's start) does not load numba
+    if name == "build_world":
+        from hexplan.world import build_world
+
+        return build_world
+    raise AttributeError(f"module 'hexplan' has no attribute {name!r}")

@@ -224,8 +224,26 @@ def _imports(template: types.ModuleType, source: str) -> list[str]:
             base = importlib.util.resolve_name("." * node.level + (node.module or ""), template.__package__) if node.level else node.module
             if base:
                 found.append(base)
-                found += [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in sys.modules]
+                for a in node.names:
+                    if f"{base}.{a.name}" in sys.modules:
+                        found.append(f"{base}.{a.name}")
+                    else:  # a kernel re-exported by ``base`` (hexplan.rules.captured): hash where it is defined
+                        home = _home(sys.modules.get(base), a.name)
+                        if home and home != base:
+                            found.append(home)
     return found
+
+
+def _home(module: types.ModuleType | None, name: str) -> str | None:
+    """The module that defines the kernel ``name`` of ``module`` (None for constants and non-kernels)."""
+    if module is None:
+        return None
+    try:
+        obj = getattr(module, name)
+    except AttributeError:
+        return None
+    func = getattr(obj, "py_func", None)
+    return getattr(func, "__module__", None) if func is not None else None
 
 
 def _digest(template: types.ModuleType, source: str, names: dict[str, tuple[str, str, bool]]) -> str:

@@ -2,15 +2,17 @@
 
 Kernels cannot take a ``numpy.random.Generator``, and numba's own ``np.random`` is global state. A
 stream here is a ``uint64[2]`` array (xoroshiro128+) seeded from a Generator, passed to every kernel
-and advanced in place, so that a run is reproducible from its seed.
+and advanced in place, so that a run is reproducible from its seed. Inside numba code draw with
+:func:`uniform` (a float in [0, 1)) and :func:`integer` (an int in [0, n)); never with ``np.random``.
 """
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
-_MASK = np.uint64(0xFFFFFFFFFFFFFFFF)
+#: The kernels (numba), in :mod:`hexplan._rng_kernels`: imported on first use, so that importing this
+#: module for :func:`stream` does not load numba.
+KERNELS = ("next_u64", "uniform", "integer")
 
 
 def stream(rng: np.random.Generator) -> np.ndarray:
@@ -19,30 +21,9 @@ def stream(rng: np.random.Generator) -> np.ndarray:
     return s
 
 
-@numba.njit(cache=True, inline="always")
-def _rotl(x, k):
-    return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
+def __getattr__(name: str):
+    if name in KERNELS:
+        from hexplan import _rng_kernels
 
-
-@numba.njit(cache=True)
-def next_u64(s):
-    """Advance the stream and return 64 random bits."""
-    s0 = s[0]
-    s1 = s[1]
-    result = s0 + s1
-    s1 ^= s0
-    s[0] = _rotl(s0, 24) ^ s1 ^ (s1 << np.uint64(16))
-    s[1] = _rotl(s1, 37)
-    return result
-
-
-@numba.njit(cache=True)
-def uniform(s):
-    """A float in [0, 1)."""
-    return (next_u64(s) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@numba.njit(cache=True)
-def integer(s, n):
-    """An int in [0, n)."""
-    return int(uniform(s) * n)
+        return getattr(_rng_kernels, name)
+    raise AttributeError(f"module 'hexplan.rng' has no attribute {name!r}")

@@ -23,7 +23,7 @@ import numpy as np
 from hexplan.components import NO_CELL, Observation, Problem
 from hexplan.errors import HexplanError
 from hexplan.rng import stream
-from hexplan.rules import capture_args, captured
+from hexplan.rules import capture_args
 
 
 class InvalidMove(HexplanError):
@@ -53,6 +53,9 @@ class LockstepWorld:
         self.capture = capture_args(problem.capture)
         self.max_steps = int(problem.max_steps)
         self.goal = int(problem.world.goal)
+        from hexplan.rules import captured  # numba: when a world is built, not when the module loads
+
+        self._captured = captured
         self.predator_state = np.zeros(self.model.state_size, dtype=np.int32)
         self.prey = int(problem.world.start)
         self.steps = 0
@@ -76,7 +79,7 @@ class LockstepWorld:
 
     def is_captured(self) -> bool:
         code, radius, los = self.capture
-        return bool(captured(self.w, self.prey, self.predator, code, radius, los))
+        return bool(self._captured(self.w, self.prey, self.predator, code, radius, los))
 
     def legal_moves(self, cell: int | None = None) -> np.ndarray:
         """Cells the prey may move to from ``cell`` (default: its own): itself and its free neighbours."""

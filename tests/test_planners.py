@@ -470,14 +470,16 @@ def test_oracle_diagnostic_belief_is_the_simulators_state(tmp_path):
         obstacles: [{line: [[0, -4], [0, 4]]}]
         """))
     session = variants.session_for(str(path), "oracle", 20, "paper")
+    session.warm_up()  # its throwaway decision comes before any episode: nothing true to compare with
     world = session.transport.world
     checked = []
     decide = session.planner.decide
 
     def checking(observation, belief, budget, rng):
         states = belief.sample(5, rng)
-        assert (states == world.predator_state).all() and states[0, 0] == observation.truth
-        assert belief.probabilities()[observation.truth] == 1.0
+        assert observation.truth == -1  # planners never receive the truth: the oracle reads the simulator
+        assert (states == world.predator_state).all()
+        assert belief.probabilities()[world.predator_state[0]] == 1.0
         checked.append(observation.step)
         return decide(observation, belief, budget, rng)
 

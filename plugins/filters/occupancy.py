@@ -32,8 +32,6 @@ import numpy as np
 from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
-from hexplan_plugins.filters import _kernels
-from hexplan_plugins.filters._kernels import kernels_for
 from hexplan_plugins.filters.particle import consistent_cells
 
 
@@ -60,6 +58,8 @@ class OccupancyFilter:
         self.params = params
         self.w = problem.world.arrays()
         self.model = problem.predator
+        from hexplan_plugins.filters._kernels import kernels_for  # numba: when a filter is built, not at start-up
+
         self.kernels = kernels_for(problem.predator)
         self.capture = capture_args(problem.capture)
         self.size = len(self.w.positions)
@@ -87,6 +87,8 @@ class OccupancyFilter:
 
         Done at construction (where the exact turn, if any, was built for the world); cheap to repeat.
         """
+        from hexplan_plugins.filters import _kernels
+
         _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture)
 
     # -- the protocol ----------------------------------------------------------------------------

@@ -30,8 +30,6 @@ import numpy as np
 from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
-from hexplan_plugins.filters import _kernels
-from hexplan_plugins.filters._kernels import kernels_for
 
 
 @dataclass(frozen=True)
@@ -67,6 +65,8 @@ class ParticleFilter:
         self.params = params
         self.w = problem.world.arrays()
         self.model = problem.predator
+        from hexplan_plugins.filters._kernels import kernels_for  # numba: when a filter is built, not at start-up
+
         self.kernels = kernels_for(problem.predator)
         self.capture = capture_args(problem.capture)
         self.n = int(params.particles)
@@ -81,6 +81,8 @@ class ParticleFilter:
 
     def warm_up(self) -> None:
         """Compile (or load) every kernel an update can call, refills included; cheap to repeat."""
+        from hexplan_plugins.filters import _kernels
+
         _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture)
 
     # -- the protocol ----------------------------------------------------------------------------

@@ -254,7 +254,6 @@ def register_commands(cli):
     import typer
 
     from hexplan.arena import load_arena, parse_overrides
-    from hexplan.world import build_world
 
     @cli.importers.command("cellworld")
     def import_cellworld(
@@ -282,6 +281,8 @@ def register_commands(cli):
         set_: list[str] = typer.Option([], "--set", help="Override an arena key: key.path=value (repeatable)."),
     ) -> None:
         """Export an arena and its precomputed world in the lab's formats and file names."""
+        from hexplan.world import build_world  # numba: only when a world is built, not at start-up
+
         arena = load_arena(arena_file, parse_overrides(set_))
         world = build_world(arena)
         world_name = name or default_world_name(arena.name)

@@ -27,9 +27,8 @@ import numpy as np
 from hexplan import Budget, Decision, Observation, Problem, hookimpl
 from hexplan.rng import stream
 
-from . import _pomcp_kernels
-from ._pomcp_kernels import ACTIONS
-from ._search import STAY, check_discount, check_positive, fallback_move, horizon_for, make_game, run_anytime, search_kernels
+# the search modules import numba: imported when a planner is built or its parameters checked, so
+# that loading the plugin (every command does) stays quick
 
 Rollout = Literal["random", "goal"]
 ROLLOUTS = get_args(Rollout)
@@ -50,6 +49,8 @@ class PomcpParams:
     discount: float | None = None
 
     def __post_init__(self) -> None:
+        from ._search import check_discount, check_positive
+
         check_positive(self.exploration, "exploration", strict=False)
         check_positive(self.horizon, "horizon")
         if self.rollout not in ROLLOUTS:
@@ -60,14 +61,15 @@ class PomcpParams:
 class HistoryTree:
     """Preallocated, growable arrays of a POMCP tree (history nodes and observation entries)."""
 
-    def __init__(self, nodes: int = 4096):
+    def __init__(self, actions: int, nodes: int = 4096):
+        self.actions = actions
         self._alloc(nodes)
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
         new = {
             "h_prey": np.zeros(nodes, np.int32), "h_visits": np.zeros(nodes, np.int64),
-            "a_n": np.zeros((nodes, ACTIONS), np.int64), "a_q": np.zeros((nodes, ACTIONS), np.float64),
-            "a_head": np.full((nodes, ACTIONS), -1, np.int64),
+            "a_n": np.zeros((nodes, self.actions), np.int64), "a_q": np.zeros((nodes, self.actions), np.float64),
+            "a_head": np.full((nodes, self.actions), -1, np.int64),
             "o_obs": np.zeros(nodes, np.int32), "o_node": np.zeros(nodes, np.int64), "o_next": np.full(nodes, -1, np.int64),
         }
         if keep is not None:
@@ -100,12 +102,15 @@ class Pomcp:
     """POMCP over a :class:`hexplan.Problem`; see the module docstring."""
 
     def __init__(self, problem: Problem, params: PomcpParams):
+        from . import _pomcp_kernels
+        from ._search import make_game, search_kernels
+
         self.problem = problem
         self.params = params
         self.world = problem.world
         self.game = make_game(problem, discount=params.discount)
         self.kernels = search_kernels(_pomcp_kernels, self.game)
-        self.tree = HistoryTree()
+        self.tree = HistoryTree(_pomcp_kernels.ACTIONS)
         self._rollout = ROLLOUTS.index(params.rollout)
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -113,6 +118,8 @@ class Pomcp:
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The valid move with the most visits at the root (ties: higher mean return)."""
+        from ._search import STAY, fallback_move, horizon_for, run_anytime
+
         prey = int(observation.prey)
         w = self.world
         if prey == w.goal:
@@ -133,7 +140,7 @@ class Pomcp:
         sims, elapsed = run_anytime(run, budget)
         visits = tree.a["a_n"][0].copy()
         q = tree.a["a_q"][0].copy()
-        targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(ACTIONS)])
+        targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(tree.actions)])
         valid = targets >= 0
         if not valid.any() or visits[valid].max() == 0:
             return Decision(cell=fallback_move(w, prey), branches=sims, elapsed_ms=elapsed)

@@ -25,7 +25,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numba
 import numpy as np
 import typer
 
@@ -34,23 +33,17 @@ from hexplan.cli.app import bench_app, stderr
 _CHILD = """
 import json, sys, time
 t0 = time.perf_counter()
-from hexplan.cli.commands.bench_world import bench_arena, numba_probe
-from hexplan.world import compute_world
+from hexplan.cli.commands.bench_world import bench_arena
 arena = bench_arena(json.loads(sys.argv[1]))
 t1 = time.perf_counter()
+from hexplan.cli.commands._numba_probe import numba_probe
+from hexplan.world import compute_world
 numba_probe(1)
 t2 = time.perf_counter()
 compute_world(arena)
 t3 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "numba_start_s": t2 - t1, "build_s": t3 - t2}))
 """
-
-
-@numba.njit(cache=True)
-def numba_probe(x):
-    """A trivial cached kernel: its first call in a process measures numba's own start-up (loading
-    its code generator), which every process running any hexplan kernel pays once."""
-    return x + 1
 
 
 def bench_arena(spec: dict):
