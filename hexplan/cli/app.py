@@ -44,10 +44,19 @@ def _load_commands() -> None:
 _commands_added: list[bool] = []
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from hexplan import __version__
+
+        typer.echo(f"hexplan {__version__}")
+        raise typer.Exit(0)
+
+
 @app.callback()
 def _root(
     plugins: str = typer.Option(None, "--plugins", metavar="NAMES", help="Load only these plugins (comma-separated entry-point names; '' for none). Same as HEXPLAN_LOAD_PLUGINS."),
     no_plugins: str = typer.Option(None, "--disable-plugins", metavar="NAMES", help="Do not load these plugins. Same as HEXPLAN_DISABLE_PLUGINS."),
+    version: bool = typer.Option(False, "--version", is_eager=True, callback=_print_version, help="Print hexplan's version and exit."),
 ) -> None:
     """Real-time strategic planning in hexagonal predator-prey arenas."""
 
