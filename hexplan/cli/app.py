@@ -102,8 +102,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point: run the CLI; user errors print one message per line and exit with their status."""
     import warnings
 
+    from hexplan.errors import HexplanWarning
+
     with warnings.catch_warnings():
-        warnings.simplefilter("default")
+        warnings.simplefilter("default", HexplanWarning)
         warnings.showwarning = _show_warning
         return _main(argv)
 
