@@ -99,3 +99,26 @@ def test_a_broken_plugin_is_reported_and_the_rest_still_work(tmp_path):
     assert "broken" in table.stderr and "broken-hexplan-plugin" in table.stderr and "Traceback" not in table.stderr
     # other commands are unaffected
     assert hexplan("--help", env=env).returncode == 0
+
+
+def test_every_command_reports_a_failed_plugin_once_and_unknown_names_say_why(tmp_path):
+    make_broken_plugin(tmp_path)
+    env = {"PYTHONPATH": str(tmp_path)}
+    arena = tmp_path / "open.yaml"
+    arena.write_text("name: open\n")
+    line = "warning: plugin 'broken' from broken-hexplan-plugin failed to load: RuntimeError: this plugin is broken on purpose"
+    valid = hexplan("validate", str(arena), env=env)
+    assert valid.returncode == 0 and [x for x in valid.stderr.splitlines() if x.startswith("warning:")][0].startswith(line)
+    assert valid.stderr.count("failed to load") == 1
+    played = hexplan("run", str(arena), "-p", "broken", "-n", "1", "-q", env=env)
+    assert played.returncode == 2 and "Traceback" not in played.stderr
+    assert "unknown planner 'broken'" in played.stderr and "plugin 'broken' from broken-hexplan-plugin failed to load" in played.stderr
+
+
+def test_an_unknown_name_says_which_plugins_were_left_out(tmp_path):
+    arena = tmp_path / "open.yaml"
+    arena.write_text("name: open\n")
+    done = hexplan("--plugins", "tlppo,reactive,sim,particle", "run", str(arena), "-p", "shortest-path", "-n", "1", "-q")
+    assert done.returncode == 2
+    assert "unknown planner 'shortest-path'" in done.stderr
+    assert "plugin 'shortest-path' is installed but not loaded (--plugins/--disable-plugins" in done.stderr
