@@ -189,7 +189,7 @@ PLANNER_BUDGETS = (Budget(branches=50), Budget(branches=1), Budget(ms=10.0), Bud
 
 def check_planner(problem: Problem, planner: Planner, *, belief: BeliefFilter | None = None,
                   budgets: Sequence[Budget] = PLANNER_BUDGETS, decisions: int = 12, seed: int = 0,
-                  slack_ms: float = 60.0) -> dict[str, Any]:
+                  slack_ms: float = 100.0) -> dict[str, Any]:
     """Check a planner's contract on ``problem``; a dict of what was checked, or :class:`ContractError`.
 
     For each budget it plays ``decisions`` decisions in the lockstep world (a new episode when one

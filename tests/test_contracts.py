@@ -76,7 +76,7 @@ class Wanderer:
             return Decision(cell=int(self.problem.world.goal))
         if self.ignore_clock and budget.ms is not None:
             import time
-            time.sleep((budget.ms + 200) / 1000)
+            time.sleep((budget.ms + 300) / 1000)
         moves = legal_moves(self.problem, observation.prey)
         r = self.global_rng if self.unseeded else rng
         return Decision(cell=int(r.choice(moves)))
