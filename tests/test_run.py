@@ -245,3 +245,17 @@ def test_episode_seeds_are_63_bit_and_distinct():
     seeds = {episode_seed(s, i) for s in range(3) for i in range(200)}
     assert len(seeds) == 600 and all(0 <= x < 2**63 for x in seeds)
     assert isinstance(np.random.SeedSequence(episode_seed(0, 0)).entropy, int)
+
+
+def test_the_fault_line_shows_only_counters_that_are_not_zero(capsys):
+    from hexplan.cli.commands.run import _print_summary
+
+    report = {"budget": {"branches": 10, "ms": None}, "interval": [0.1, 0.9], "arena": "a", "rules": "paper", "planner": "p",
+              "filter": "f", "transport": "t", "seed": 0, "survival": 0.5, "survived": 1, "episodes": 2, "captures": 1,
+              "timeouts": 0, "interrupted": 0, "ms_p50": 1.0, "ms_p99": 2.0, "decisions": 9, "log": None,
+              "faults": {"late": 0, "lost": 2, "malformed": 0}}
+    _print_summary(report)
+    lines = capsys.readouterr().out.splitlines()
+    assert [line for line in lines if line.startswith("faults")] == ["faults  lost 2"]
+    _print_summary({**report, "faults": {"late": 0}})
+    assert not any(line.startswith("faults") for line in capsys.readouterr().out.splitlines())

@@ -174,8 +174,9 @@ def _print_summary(r: dict[str, Any]) -> None:
         f"captures  {r['captures']}   timeouts  {r['timeouts']}" + (f"   interrupted  {r['interrupted']}" if r["interrupted"] else ""),
         f"decision time  p50 {_fmt_ms(r['ms_p50'])}   p99 {_fmt_ms(r['ms_p99'])}   ({r['decisions']} decisions)",
     ]
-    if r["faults"]:
-        lines.append("faults  " + "   ".join(f"{k} {v}" for k, v in sorted(r["faults"].items())))
+    faults = {k: v for k, v in r["faults"].items() if v}  # counters that stayed at zero say nothing
+    if faults:
+        lines.append("faults  " + "   ".join(f"{k} {v}" for k, v in sorted(faults.items())))
     if r["log"]:
         lines.append(f"log  {r['log']}")
     typer.echo("\n".join(lines))
