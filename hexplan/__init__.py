@@ -1,6 +1,8 @@
 """hexplan: real-time strategic planning in hexagonal predator-prey arenas.
 
-The public API a plugin author may use is what this module names; everything else may move.
+The public API a plugin author may use is what this module names, with :mod:`hexplan.rng` and
+:mod:`hexplan.rules` (for kernels) and :mod:`hexplan.testing` (contract checks for a plugin's tests);
+everything else may move.
 """
 
 from hexplan.arena import Arena, load_arena
