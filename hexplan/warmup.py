@@ -90,18 +90,21 @@ def warm_up(planners: Iterable[str], filters: Iterable[str], arena=None,
             on_start: Callable[[str, str], None] | None = None) -> list[Compiled]:
     """Compile the kernels of ``planners`` and ``filters`` with ``arena``'s predator (default a small arena).
 
-    Every planner is run with the first filter and every other filter with the first planner: one
-    decision, one belief update and one lockstep step each, which is what compiles (or loads) their
-    kernels and the predator's. ``on_start(planner, filter)`` is called before each pairing.
+    The world is computed once without its cache (the world-building kernels), then every planner is
+    run with the first filter and every other filter with the first planner: one decision, one belief
+    update and one lockstep step each, which is what compiles (or loads) their kernels and the predator's. ``on_start(planner, filter)`` is called before each pairing.
     """
     from hexplan.agent import Session
     from hexplan.components import Decision
     from hexplan.testing import make_problem
 
+    from hexplan.world import compute_world
+
     planners, filters = list(planners), list(filters)
     if not planners or not filters:
         return []
     problem = make_problem(arena if arena is not None else WARM_UP_ARENA)
+    compute_world(problem.arena)  # the world's own kernels (paths, visibility, LPPO), which a cached world skips
     pairs = [(p, filters[0]) for p in planners] + [(planners[0], f) for f in filters[1:]]
     done = []
     for planner, belief in pairs:
