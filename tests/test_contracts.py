@@ -4,12 +4,13 @@ components that break them."""
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 import pytest
 from test_small_arena_support import OBSTACLES, RULES
 
-from hexplan import Decision
+from hexplan import Budget, Decision, Observation
 from hexplan.testing import (ContractError, FixedBelief, ScriptedBelief, check_filter, check_planner, check_predator,
                              check_transport, legal_moves, make, make_problem)
 
@@ -75,7 +76,6 @@ class Wanderer:
         if self.illegal:
             return Decision(cell=int(self.problem.world.goal))
         if self.ignore_clock and budget.ms is not None:
-            import time
             time.sleep((budget.ms + 300) / 1000)
         moves = legal_moves(self.problem, observation.prey)
         r = self.global_rng if self.unseeded else rng
@@ -92,14 +92,9 @@ def test_check_planner_catches_illegal_moves_ignored_clocks_and_hidden_randomnes
     with pytest.raises(ContractError, match="not a legal move"):
         check_planner(paper, Wanderer(paper, illegal=True), decisions=2)
     with pytest.raises(ContractError, match="must stop when its time is up"):
-        check_planner(paper, Wanderer(paper, ignore_clock=True), budgets=[Budget_ms(5.0)], decisions=2)
+        check_planner(paper, Wanderer(paper, ignore_clock=True), budgets=[Budget(ms=5.0)], decisions=2)
     with pytest.raises(ContractError, match="same seed gave different decisions"):
         check_planner(paper, Wanderer(paper, unseeded=True), decisions=8)
-
-
-def Budget_ms(ms):
-    from hexplan import Budget
-    return Budget(ms=ms)
 
 
 def test_check_predator_catches_a_transition_that_disagrees_with_the_kernels(paper):
@@ -134,8 +129,6 @@ def test_scripted_beliefs_follow_their_script(paper):
     cells = [int(c) for c in paper.world.free_cells[:3]]
     belief = ScriptedBelief(paper, [[cells[0]], [cells[1]], [cells[2]]])
     rng = np.random.default_rng(0)
-    from hexplan import Observation
-
     obs = Observation(step=0, prey=int(paper.world.start))
     seen = []
     belief.reset(obs, rng)
