@@ -6,7 +6,7 @@ import json
 
 import typer
 
-from hexplan.cli.app import app, plain_console, say
+from hexplan.cli.app import app, plain_console
 from hexplan.plugins import registry
 
 
@@ -27,8 +27,8 @@ def plugins_command(as_json: bool = typer.Option(False, "--json", help="One JSON
 
     table = Table("plugin", "distribution", "version", "provides")
     for p in reg.plugins:
+        # plugin metadata and errors are third-party text: shown literally, never as rich markup
         provides = Text(", ".join(f"{k} {n}" for k, n in p.components)) if not p.error else Text(f"failed: {p.error}", style="red")
         table.add_row(Text(p.name), Text(p.distribution), Text(p.version), provides)
     plain_console().print(table)
-    for p in reg.failures:
-        say("warning", f"plugin {p.name!r} from {p.distribution} failed to load: {p.error}")
+    # failures are also reported on stderr by every command (hexplan.cli.app)
