@@ -31,13 +31,9 @@ import numpy as np
 
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import stream
-from hexplan.world.lppo import tlppo_options
 
-from . import _tlppo_kernels
-from ._search import (
-    check_discount, check_patience, check_positive, decision_rewards, fallback_move, forced_move, horizon_for, make_game, run_anytime,
-    search_kernels,
-)
+# the search's modules import numba: they are imported when a planner is built or its parameters are
+# checked, so that loading the plugin (every command does) stays quick
 
 Rollout = Literal["goal", "options", "none"]
 ROLLOUTS = get_args(Rollout)
@@ -94,6 +90,8 @@ class TlppoParams:
     patience: int = 20
 
     def __post_init__(self) -> None:
+        from ._search import check_discount, check_patience, check_positive
+
         check_positive(self.exploration, "exploration", strict=False)
         check_positive(self.horizon, "horizon")
         if self.rollout not in ROLLOUTS:
@@ -209,6 +207,11 @@ class Tlppo:
         self.problem = problem
         self.params = params
         self.world = problem.world
+        from hexplan.world.lppo import tlppo_options
+
+        from . import _tlppo_kernels
+        from ._search import make_game, search_kernels
+
         self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward,
                               params.timeout_reward)
         self.kernels = search_kernels(_tlppo_kernels, self.game)
@@ -294,6 +297,8 @@ class Tlppo:
         prior = int(self.params.prior)
         if prior == 0:
             return
+        from ._search import decision_rewards, horizon_for
+
         a, m = store.a, int(store.a["node_nedge"][0])
         steps_left = horizon_for(observation, self.params.horizon, self.problem.max_steps)
         rewards = decision_rewards(self.game, observation, steps_left, self.problem.max_steps, self.params.horizon_value)
@@ -309,6 +314,8 @@ class Tlppo:
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The first step towards the best root option (see ``TlppoParams.choose``)."""
+        from ._search import decision_rewards, fallback_move, forced_move, horizon_for, run_anytime
+
         prey = int(observation.prey)
         w = self.world
         if prey == w.goal or len(self.options(prey)) == 0:
@@ -369,6 +376,7 @@ def build(problem: Problem, params: TlppoParams) -> Tlppo:
 def arena_warnings(arena, world, warn):
     """Dead ends of the options graph of ``plugins.tlppo.options``, when it overrides the arena's rule."""
     from hexplan.lint import options_warning
+    from hexplan.world.lppo import tlppo_options
 
     rule = (arena.plugins.get("tlppo") or {}).get("options", "arena")
     if rule not in ("unblocked", "visible") or rule == arena.lppo.options:
