@@ -20,7 +20,7 @@ import numpy as np
 
 from hexplan import rng as kernel_rng
 from hexplan.components import NO_CELL, Observation, Problem
-from hexplan.rules import capture_args, captured
+from hexplan.rules import capture_args
 
 LATE_POLICIES = ("hold", "heading")
 
@@ -145,6 +145,8 @@ class ClockedWorld:
 
     def _caught(self) -> bool:
         code, radius, los = self.capture
+        from hexplan.rules import captured  # numba's: loaded when a clocked world first checks, not with the plugin
+
         return bool(captured(self.w, self.prey, int(self.state[0]), code, radius, los))
 
     def sees_predator(self, prey: int, predator: int) -> bool:
