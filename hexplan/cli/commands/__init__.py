@@ -12,3 +12,4 @@ from hexplan.cli.commands import bench_planners  # noqa: F401
 from hexplan.cli.commands import lppo  # noqa: F401
 from hexplan.cli.commands import bench_transport  # noqa: F401
 from hexplan.cli.commands import bench_filters  # noqa: F401
+from hexplan.cli.commands import bench_gym  # noqa: F401
