@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import gymnasium
@@ -57,3 +58,13 @@ def test_make_vec_and_seed_lists():
         vec.reset(seed=[1, 2])
     with pytest.raises(ValueError):
         ArenaVectorEnv(2, ARENA, belief="occupancy")
+
+
+def test_the_bench_command_prints_every_case(capsys):
+    from hexplan.cli import main
+
+    assert main(["bench", "gym", "--arena", ARENA, "--steps", "200", "--envs", "8", "--repeats", "1", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    cases = [c["case"] for c in report["cases"]]
+    assert cases == ["lockstep world", "ArenaEnv", "gymnasium.make", "ArenaVectorEnv x8"]
+    assert all(c["best"] > 0 and c["median"] > 0 for c in report["cases"])
