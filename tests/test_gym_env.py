@@ -240,3 +240,14 @@ def test_bad_arguments_are_clear_errors():
         ArenaEnv(ARENA, render_mode="human")
     with pytest.raises(gymnasium.error.ResetNeeded):
         ArenaEnv(ARENA).step(6)
+
+
+def test_stepping_past_the_end_needs_a_reset():
+    env = ArenaEnv(ARENA, overrides={"episode.max_steps": 3})
+    env.reset(seed=0)
+    ends = [env.step(6)[3] for _ in range(3)]
+    assert ends == [False, False, True] and env.outcome == "timeout"  # the predator spawns far from the start
+    with pytest.raises(gymnasium.error.ResetNeeded, match="the episode ended"):
+        env.step(6)
+    env.reset()
+    env.step(6)

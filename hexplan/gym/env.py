@@ -89,6 +89,7 @@ class ArenaEnv(gymnasium.Env):
         self._go = np.zeros(1, dtype=bool)
         self._action = np.zeros(1, dtype=np.int64)
         self._trail: list[tuple[int, int, bool]] = []
+        self._ended = False
         self._painter = None
 
     # -- the gymnasium API ---------------------------------------------------------------------------
@@ -113,14 +114,16 @@ class ArenaEnv(gymnasium.Env):
             self._belief_rng = component_rng(self.episode_seed, 2)
             self._filter.reset(self._observation_record(), self._belief_rng)
         self._trail = [(int(rows.prey[0]), int(rows.state[0, 0]), bool(rows.seen[0] >= 0))]
+        self._ended = False
         info = {"run_seed": self._run_seed, "episode": self._episode, "episode_seed": self.episode_seed,
                 "action_mask": self.action_masks()}
         return self._obs(), info
 
     def step(self, action):
         rows = self.rows
-        if self.episode_seed is None:
-            raise gymnasium.error.ResetNeeded("call reset() before step()")
+        if self.episode_seed is None or self._ended:
+            raise gymnasium.error.ResetNeeded("call reset() before step()" if self.episode_seed is None else
+                                              f"the episode ended ({self.outcome}): call reset() before step()")
         self._action[0] = int(action)
         rows.step(self._action, self._go)
         outcome = OUTCOME_NAMES[int(rows.outcome[0])]
@@ -130,6 +133,7 @@ class ArenaEnv(gymnasium.Env):
         info: dict[str, Any] = {"invalid_action": bool(rows.invalid[0]), "action_mask": self.action_masks()}
         if outcome is not None:
             info["outcome"] = outcome
+            self._ended = True
         return (self._obs(), float(rows.reward[0]), outcome in ("goal", "capture"), outcome == "timeout", info)
 
     def action_masks(self) -> np.ndarray:
