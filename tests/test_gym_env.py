@@ -26,7 +26,8 @@ PRESETS = ("paper", "cellworld-2022")
 
 @pytest.fixture(scope="module", params=PRESETS)
 def env(request):
-    return ArenaEnv(ARENA, rules=request.param)
+    # made through gymnasium.make so that the checker also tries the render modes the spec declares
+    return gymnasium.make(ENV_ID, arena=ARENA, rules=request.param).unwrapped
 
 
 def direction(world, prey: int, cell: int) -> int:
