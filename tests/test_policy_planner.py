@@ -98,3 +98,16 @@ def test_a_policy_competes_in_a_sweep_like_any_planner(capsys, tmp_path):
                  "--set", "plugins.policy.path=gym_scripted:wander", "--set", "episode.max_steps=40"]) == 0
     replay = json.loads(capsys.readouterr().out)
     assert [r["outcome"] for r in replay["results"]] == [r["outcome"] for r in sorted(episodes, key=lambda r: r["index"])]
+
+
+def test_a_model_trained_on_another_grid_is_refused_with_its_shapes(capsys, tmp_path):
+    sb3_contrib = pytest.importorskip("sb3_contrib", reason="sb3-contrib (the rl extra) is not installed")
+    small = tmp_path / "small.yaml"
+    small.write_text("name: small\nlayout: {radius: 4}\nstart: [-8, 0]\ngoal: [8, 0]\n")
+    model = sb3_contrib.MaskablePPO("MlpPolicy", CellFeatures(ArenaEnv(str(small))), n_steps=32, batch_size=32,
+                                    policy_kwargs={"net_arch": [8]}, device="cpu")
+    path = tmp_path / "small.zip"
+    model.save(path)
+    status, _, err = run(capsys, "-n", "1", "--set", f"plugins.policy.path={path}")
+    message = " ".join(err.split())
+    assert status == 2 and "expects observations of shape (185,)" in message and "trained on another arena" in message
