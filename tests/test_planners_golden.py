@@ -24,7 +24,9 @@ options rollouts run to the horizon). Both planners also gained ``patience`` (on
 path after 20 unseen steps without progress) and ``horizon_value`` (a horizon short of the episode's
 end worth the free run to the goal): the POMCP cases set ``horizon_value=zero`` and ``patience=0`` and
 match the digests above (``pomcp-occupancy-fast`` its digest from before issue 8), and
-``pomcp-particle-default`` records the new default.
+``pomcp-particle-default`` records the new default. ``pomcp-particle`` was recorded again when the
+deadline rule moved one step earlier (a step away with one step of slack had made the goal
+unreachable): it is the one case whose episode runs into the deadline.
 
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
@@ -81,7 +83,7 @@ GOLDEN = {
     "tlppo-particle-prior": "79e9c3eb81bb0a09cd5a5e6e",
     "tlppo-particle-default": "455ea87d844b18aa70421faf",
     "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
-    "pomcp-particle": "1b0da4ed6a5d44ceb0c4eb3a",
+    "pomcp-particle": "5878187e67e2f4740468af41",
     "pomcp-particle-default": "e2a8b2845a57f1fa5d612642",
     "tlppo-occupancy-options": "6e82cc3d0b259997c7b3d280",
     "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",
