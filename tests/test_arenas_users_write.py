@@ -381,3 +381,27 @@ def test_bench_arenas_runs_resumes_and_reports(tmp_path, capsys):
     assert json.loads(stdout)["arenas"] == report["arenas"]
     rc, _, err = run_cli(capsys, *[a if a != "2" else "3" for a in args])
     assert rc != 0 and "other settings" in err
+
+
+def test_tlppo_leaves_the_shortest_path_only_for_a_better_value(tmp_path):
+    from hexplan import Budget
+    from hexplan.assemble import make_problem
+    from hexplan.testing import FixedBelief
+    from hexplan_plugins.planners.tlppo import Tlppo, TlppoParams
+
+    problem = make_problem(load_arena(Path(__file__).parents[1] / "arenas" / "cluttered.yaml"))
+    w = problem.world
+    prey = int(w.start)
+    # the predator believed to stand a few cells down the shortest path: straight on is a capture
+    hidden = w.path(prey, int(w.goal))[4]
+    on_path = lambda cell: w.distance[cell, w.goal] == w.distance[prey, w.goal] - 1  # noqa: E731
+    # a margin no estimate can beat: every decision is a step along a shortest path to the goal
+    strict = Tlppo(problem, TlppoParams(detour_margin=1e9))
+    for seed in range(5):
+        d = strict.decide(Observation(0, prey), FixedBelief(problem, [hidden]), Budget(branches=100), np.random.default_rng(seed))
+        assert on_path(d.cell), d
+    # without the margin the same searches leave the path (a wait or a detour) at least once
+    free = Tlppo(problem, TlppoParams(detour_margin=0.0))
+    cells = [free.decide(Observation(0, prey), FixedBelief(problem, [hidden]), Budget(branches=100), np.random.default_rng(s)).cell
+             for s in range(20)]
+    assert not all(on_path(c) for c in cells)

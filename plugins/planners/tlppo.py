@@ -65,6 +65,8 @@ class TlppoParams:
     ``horizon_value``: what a simulation cut off by a horizon shorter than the episode is worth:
     ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``; at the episode's end it is
     the timeout reward either way.
+    ``detour_margin``: a root option off the shortest path to the goal (a detour, or a wait) is chosen
+    only if its value beats the best option on that path by more than this (reward units; 0: off).
     ``prior``: virtual visits each new option starts with, at the return of walking there and on to
     the goal with no predator (0: options start unvisited and are each tried once first). A prior
     makes few branches go to the options that are short ways to the goal and spends the rest
@@ -88,6 +90,7 @@ class TlppoParams:
     prior: int = 3
     horizon_value: Literal["free-run", "zero"] = "free-run"
     patience: int = 20
+    detour_margin: float = 1.0
 
     def __post_init__(self) -> None:
         from ._search import check_discount, check_patience, check_positive
@@ -113,6 +116,7 @@ class TlppoParams:
         if self.horizon_value not in ("free-run", "zero"):
             raise ValueError(f"horizon_value must be free-run or zero, got {self.horizon_value!r}")
         check_patience(self.patience)
+        check_positive(self.detour_margin, "detour_margin", strict=False)
 
 
 @dataclass(frozen=True)
@@ -308,6 +312,17 @@ class Tlppo:
                                                          steps_left, rewards)
         a["node_visits"][0] = prior * m
 
+    def _prefer_the_shortest_path(self, prey: int, targets: np.ndarray, q: np.ndarray, tried: np.ndarray, best: int) -> int:
+        """``best``, unless it leaves the shortest path to the goal without beating the best option on it
+        by ``detour_margin``: then that option (the shortest path is the fallback a search must beat)."""
+        d = self.world.distance
+        goal = self.world.goal
+        on_path = tried & (targets != prey) & (d[prey, targets] + d[targets, goal] == d[prey, goal])
+        if not on_path.any() or on_path[best]:
+            return best
+        default = int(np.flatnonzero(on_path)[np.argmax(q[on_path])])
+        return best if q[best] > q[default] + self.params.detour_margin else default
+
     def _root_targets(self, prey: int, carried: int) -> np.ndarray:
         own = self.options(prey)
         return own if (own == carried).any() else np.append(own, np.int32(carried)).astype(np.int32)
@@ -352,6 +367,8 @@ class Tlppo:
             best = int(np.lexsort((-q, -visits))[0])
         else:
             best = int(np.flatnonzero(eligible)[np.argmax(q[eligible])])
+        if self.params.detour_margin > 0:
+            best = self._prefer_the_shortest_path(prey, targets, q, visits > 0, best)
         if carried is not None and self.params.commit > 0:
             (same,) = np.flatnonzero(targets == carried.target)
             if eligible[same] and q[same] >= q[best] - self.params.commit:
