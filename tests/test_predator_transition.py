@@ -12,6 +12,7 @@ from hexplan_plugins.predators import reactive
 from test_small_arena_support import RULES, problem_for
 
 from hexplan import Transition
+from hexplan.arena.presets import LEGACY_CELLWORLD
 from hexplan.rules import capture_args, capture_mask, captured
 
 
@@ -21,9 +22,8 @@ def transition_of(problem):
 
 
 @numba.njit(cache=True)
-def draw_turns(w, params, cell, prey, code, radius, los, rng, ends):
+def draw_turns(w, params, cell, prey, code, radius, los, rng, ends, state):
     """``ends[m]``: where the m-th turn from a state placed at ``cell`` ends, by the kernels (-1: a capture)."""
-    state = np.zeros(2, dtype=np.int32)
     for m in range(ends.shape[0]):
         if captured(w, prey, cell, code, radius, los):
             ends[m] = -1
@@ -41,7 +41,19 @@ def draw_turns(w, params, cell, prey, code, radius, los, rng, ends):
         ends[m] = out
 
 
-@pytest.mark.parametrize("rules", RULES)
+# the turn form (issue 9): the lab's 2022 rules, today's cellworld-2022 rules, and mixed forms
+TURN_RULES = [
+    ("rules=cellworld-2022", *LEGACY_CELLWORLD),
+    ("rules=cellworld-2022", "predator.exploration_speed=1.5", "predator.pursuit_speed=1.5"),  # fast_10_randomness
+    ("rules=cellworld-2022", "predator.exploration_speed=0.17", "predator.pursuit_speed=0.35",
+     "predator.randomness=0"),  # slow_0_randomness
+    ("predator.speed=1.5", "predator.randomness=0.3", "predator.randomness_per=turn"),  # re-targets each sub-step
+    ("predator.exploration_speed=0.6", "predator.pursuit_speed=2", "predator.randomness=0.2",
+     "predator.targeting=turn", "predator.own_cell=included"),  # random sub-steps, fixed destination
+]
+
+
+@pytest.mark.parametrize("rules", RULES + TURN_RULES)
 def test_the_exact_turn_is_what_the_kernels_sample(tmp_path, rules):
     problem = problem_for(tmp_path, *rules)
     t = transition_of(problem)
@@ -55,7 +67,8 @@ def test_the_exact_turn_is_what_the_kernels_sample(tmp_path, rules):
     for prey in rng.choice(t.cells, 3, replace=False):
         for cell in rng.choice(t.cells, 8, replace=False):
             ends = np.zeros(draws, dtype=np.int32)
-            draw_turns(w, m.params, int(cell), int(prey), code, radius, los, stream, ends)
+            draw_turns(w, m.params, int(cell), int(prey), code, radius, los, stream, ends,
+                       np.zeros(m.state_size, dtype=np.int32))
             kept = ends[ends >= 0]
             sampled = np.bincount(kept, minlength=t.size) / draws
             exact = t.row(int(cell), int(prey))
@@ -68,7 +81,7 @@ def test_the_exact_turn_is_what_the_kernels_sample(tmp_path, rules):
     assert pursued > 0  # some rows were pursuits, not only wandering
 
 
-@pytest.mark.parametrize("rules", RULES)
+@pytest.mark.parametrize("rules", RULES + TURN_RULES[1:2])
 def test_cached_prey_free_rows_equal_the_rows_with_the_prey(tmp_path, rules):
     problem = problem_for(tmp_path, *rules)
     t = transition_of(problem)

@@ -93,19 +93,39 @@ class PredatorRule:
     """The robot predator (the paper's Algorithm 1), as used by the ``reactive`` plugin.
 
     ``destinations``: where it wanders when it does not see the prey: ``"hidden"`` cells not visible to
-    it (the paper) or ``"visible"`` ones (the lab's 2022 simulator). ``speed``: cells per prey step; the
-    fractional part is the probability of one more step. ``randomness``: probability of a uniformly
-    random move instead of the planned one. ``candidates``: which cells may be destinations:
-    ``"free"`` or ``"open"`` (free cells whose 6 neighbours are free: the lab's
-    ``predator_destinations``).
+    it (the paper) or ``"visible"`` ones (the lab's 2022 simulator). ``candidates``: which cells may be
+    destinations: ``"free"`` or ``"open"`` (free cells whose 6 neighbours are free: the lab's
+    ``predator_destinations``). ``own_cell``: whether its own cell is in that pool (``"included"``, the
+    lab's 2022 simulator: drawing it means idling one turn) or not.
+
+    ``speed``: cells per prey step; the fractional part is the probability of one more step.
+    ``exploration_speed`` and ``pursuit_speed`` (0: ``speed``) replace it while wandering and while
+    pursuing, as the lab's 2022 simulator had them; real-time transports use ``speed``.
+
+    ``randomness``: the probability of a uniformly random move among the 6 neighbour offsets (a wall:
+    it stays). ``randomness_per``: ``"step"``, each sub-step after the speed draw; or ``"turn"``, the
+    lab's 2022 rule: the whole turn is one random move, whatever the speed, and its state is unchanged.
+    ``targeting``: ``"step"``, it re-targets (pursues a prey it sees, draws a destination on arrival)
+    before every sub-step; or ``"turn"``, the lab's 2022 rule: destination and behaviour are chosen at
+    the start of the turn and kept for all its sub-steps, then updated to the prey's cell if it sees the
+    prey after moving. See docs/arena-dsl.md ("The predator's turn").
     """
 
     plugin: str = "reactive"
     destinations: Literal["hidden", "visible"] = "hidden"
     candidates: Literal["free", "open"] = "free"
+    own_cell: Literal["excluded", "included"] = "excluded"
     speed: float = 1.0
+    exploration_speed: float = 0.0
+    pursuit_speed: float = 0.0
     randomness: float = 0.0
+    randomness_per: Literal["step", "turn"] = "step"
+    targeting: Literal["step", "turn"] = "step"
     spawn: SpawnRule = field(default_factory=SpawnRule)
+
+    def speeds(self) -> tuple[float, float]:
+        """``(exploration, pursuit)`` speeds, each ``speed`` when not set."""
+        return (self.exploration_speed or self.speed, self.pursuit_speed or self.speed)
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,9 @@
 ``paper``: as Espinosa et al. describe the task. ``cellworld-2022``: as the lab's 2022 simulator
 behaved (see the reference README). The paper does not give the robot's speed; ``paper`` uses the
 lab's 2022 value (0.4 cells per prey step) so that the two presets differ only where the sources do.
-``cellworld-2022`` also sees with the lab's tiles (``visibility.tiles: lab``), as its simulator did.
+``cellworld-2022`` also sees with the lab's tiles (``visibility.tiles: lab``) and computes the LPPO set
+as its simulations did; ``LEGACY_CELLWORLD`` restores the rules that preset had before it matched the
+simulator rule for rule (issue 9).
 Keys a preset does not name take the defaults of :mod:`hexplan.arena.model`.
 """
 
@@ -21,13 +23,29 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
     "cellworld-2022": {
         "visibility": {"tiles": "lab"},
-        "predator": {"destinations": "visible", "candidates": "open", "speed": 0.4, "randomness": 0.1,
+        # the LPPO set the 2022 simulations computed in memory (depth 3; the stored files are depth 1),
+        # with no extra forward options
+        "lppo": {"centrality": "truncated", "depth": 3, "product": "absolute", "select": "top-k", "k": 33,
+                 "endpoints": True, "options": "unblocked", "zero_products": "keep", "forward": False},
+        # slow_10_randomness: the whole turn is random one time in ten; otherwise a destination the
+        # robot sees (its own cell included), fixed for the turn, at 0.4 cells per prey step
+        "predator": {"destinations": "visible", "candidates": "free", "own_cell": "included", "speed": 0.4,
+                     "exploration_speed": 0.4, "pursuit_speed": 0.4, "randomness": 0.1,
+                     "randomness_per": "turn", "targeting": "turn",
                      "spawn": {"rule": "cellworld", "min_distance": 0.5}},
         "capture": {"rule": "same-cell", "radius": 0.0, "line_of_sight": False},
         "rewards": {"step": -0.1, "discount": 0.99, "capture": -10.0, "goal": 10.0, "timeout": -10.0},
         "episode": {"max_steps": 150},
     },
 }
+
+#: ``--set`` overrides that give ``cellworld-2022`` the rules it had before issue 9: randomness per
+#: sub-step, re-targeting every sub-step, destinations among the open cells (its own excluded), and the
+#: model's LPPO defaults (zero products skipped, forward options).
+LEGACY_CELLWORLD: tuple[str, ...] = (
+    "predator.candidates=open", "predator.own_cell=excluded", "predator.randomness_per=step",
+    "predator.targeting=step", "lppo.zero_products=skip", "lppo.forward=true",
+)
 
 
 def deep_merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:

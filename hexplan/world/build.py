@@ -40,8 +40,9 @@ def destination_candidates(grid: HexGrid, free: np.ndarray, candidates: str) -> 
     return np.flatnonzero(free).astype(np.int32)
 
 
-def spawn_candidates(arena: Arena, grid: HexGrid, free: np.ndarray, visible: np.ndarray, destinations: np.ndarray) -> np.ndarray:
-    """Cells the predator may spawn in, by the arena's spawn rule (see :class:`SpawnRule`)."""
+def spawn_candidates(arena: Arena, grid: HexGrid, free: np.ndarray, visible: np.ndarray, open_cells: np.ndarray) -> np.ndarray:
+    """Cells the predator may spawn in, by the arena's spawn rule (see :class:`SpawnRule`); ``open_cells``:
+    the free cells whose 6 neighbours are free, that the ``cellworld`` rule draws from."""
     rule = arena.predator.spawn
     hidden = free & ~visible[arena.start]
     if rule.rule == "cells":
@@ -50,7 +51,7 @@ def spawn_candidates(arena: Arena, grid: HexGrid, free: np.ndarray, visible: np.
         canon = grid.canonical_positions
         far = np.hypot(*(canon - canon[arena.start]).T) > rule.min_distance
         mask = np.zeros(grid.size, dtype=bool)
-        mask[destinations] = True
+        mask[open_cells] = True
         return np.flatnonzero(mask & far & hidden).astype(np.int32)
     # The paper: hidden from the prey's entrance, in the third of the arena furthest from it. A third
     # of the arena's area: the third of all cells (free or not) furthest from the entrance in metres.
@@ -88,7 +89,8 @@ def compute_world(arena: Arena) -> World:
     options_ptr, options_idx, forward = lppo_mod.tlppo_options(lppo, distance, next_hop, visible, free, rule.options,
                                                                arena.goal if rule.forward else None)
     destinations = destination_candidates(grid, free, arena.predator.candidates)
-    spawn = spawn_candidates(arena, grid, free, visible, destinations)
+    # the lab's spawn rule draws from the open cells whatever the destination pool (spawn_locations_old)
+    spawn = spawn_candidates(arena, grid, free, visible, destination_candidates(grid, free, "open"))
     return _freeze(World(
         key=arena.world_key(), grid=grid, free=free, neighbours=neighbours, distance=distance,
         next_hop=next_hop, visible=visible, centrality=centrality, derivative_product=product,

@@ -4,8 +4,9 @@ The occupancy filter needs, for every cell c with mass, the distribution of wher
 c (``place``) ends after one turn. Sampling the kernels costs ~1 us a draw and a fresh table per prey
 cell; for this predator the distribution is a short enumeration of its kernels' branches instead: the
 destination (uniform over the candidates ``pick_destination`` accepts, or the prey when seen), the
-number of sub-steps (``moves``: whole or whole + 1), each sub-step's random move (probability
-``randomness``, one of six, a wall meaning stay) or next hop. A row depends on the prey only through
+number of sub-steps (whole or whole + 1 of the speed of its behaviour), each sub-step's random move
+(probability ``randomness``, one of six, a wall meaning stay) or next hop; in the turn form, a random
+turn (one random move) and a destination kept for the whole turn (``targeting: turn``). A row depends on the prey only through
 pursuit and captures, so rows of cells out of the prey's influence are cached per world.
 
 This module repeats the rules of :mod:`hexplan_plugins.predators.reactive`'s kernels in another form:
@@ -19,22 +20,32 @@ import numba
 import numpy as np
 
 from hexplan.rules import capture_mask, captured
-from hexplan_plugins.predators.reactive import DESTINATIONS, RANDOMNESS, SPEED, VISIBLE
+from hexplan_plugins.predators.reactive import (
+    DESTINATIONS, OWN_CELL, PURSUIT_SPEED, RANDOM_TURN, RANDOMNESS, SPEED, TARGET_TURN, VISIBLE,
+)
 
-RULE_WHOLE, RULE_FRAC, RULE_RANDOMNESS, RULE_VISIBLE = 0, 1, 2, 3
+(RULE_WHOLE, RULE_FRAC, RULE_RANDOMNESS, RULE_VISIBLE, RULE_PURSUIT_WHOLE, RULE_PURSUIT_FRAC, RULE_RANDOM_TURN,
+ RULE_TARGET_TURN, RULE_OWN_CELL) = range(9)
 
 
 def rules_of(params: np.ndarray) -> np.ndarray:
-    """``[whole, frac, randomness, visible]`` of the reactive predator's parameter array."""
+    """``[whole, frac, randomness, visible, pursuit whole, pursuit frac, random turn, target turn, own
+    cell]`` of the reactive predator's parameter array (whole and frac: of the exploration speed)."""
     speed = float(params[SPEED])
-    whole = int(speed)
+    pursuit = float(params[PURSUIT_SPEED]) if len(params) > PURSUIT_SPEED else speed
     visible = 1.0 if int(params[DESTINATIONS]) == VISIBLE else 0.0
-    return np.array([whole, speed - whole, float(params[RANDOMNESS]), visible], dtype=np.float64)
+    flags = [float(params[i]) if len(params) > i else 0.0 for i in (RANDOM_TURN, TARGET_TURN, OWN_CELL)]
+    return np.array([int(speed), speed - int(speed), float(params[RANDOMNESS]), visible,
+                     int(pursuit), pursuit - int(pursuit), *flags], dtype=np.float64)
 
 
 def reach_of(rules: np.ndarray) -> int:
-    """The most sub-steps one turn can take under ``rules``."""
-    return int(rules[RULE_WHOLE]) + (1 if rules[RULE_FRAC] > 0 else 0)
+    """The most sub-steps (so cells) one turn can take under ``rules``."""
+    most = max(int(rules[RULE_WHOLE]) + (1 if rules[RULE_FRAC] > 0 else 0),
+               int(rules[RULE_PURSUIT_WHOLE]) + (1 if rules[RULE_PURSUIT_FRAC] > 0 else 0))
+    if rules[RULE_RANDOM_TURN] > 0 and rules[RULE_RANDOMNESS] > 0:
+        most = max(most, 1)
+    return most
 
 
 class ReactiveTransition:
@@ -109,14 +120,14 @@ class ReactiveTransition:
 
 
 @numba.njit(cache=True)
-def _destinations(w, want_visible, x, out):
+def _destinations(w, want_visible, own_cell, x, out):
     """The destinations ``pick_destination`` draws uniformly from at ``x`` (a multiset), into ``out``."""
     cands = w.destination_cells
     n = 0
     if cands.shape[0] > 0:
         for i in range(cands.shape[0]):
             d = cands[i]
-            if d != x and w.distance[x, d] > 0 and w.visible[x, d] == want_visible:
+            if (own_cell and d == x) or (d != x and w.distance[x, d] > 0 and w.visible[x, d] == want_visible):
                 out[n] = d
                 n += 1
         if n == 0:
@@ -153,19 +164,44 @@ def exact_row(w, rules, c, prey, code, radius, los, scratch, touched, stack_i, s
     ``touched``; returns how many. Mass that a capture ends (at the start or after any sub-step) is
     left out, as the sampled tables drop those draws.
     """
-    whole = int(rules[RULE_WHOLE])
-    frac = rules[RULE_FRAC]
     r = rules[RULE_RANDOMNESS]
     want_visible = rules[RULE_VISIBLE] > 0.5
+    own_cell = rules[RULE_OWN_CELL] > 0.5
+    target_turn = rules[RULE_TARGET_TURN] > 0.5
     n = 0
     if prey >= 0 and captured(w, prey, c, code, radius, los):
         return 0
+    planned = 1.0
+    if rules[RULE_RANDOM_TURN] > 0.5:
+        # the whole turn is one random move with probability r; sub-steps are never random
+        for k in range(6):
+            nxt = w.neighbours[c, k]
+            if nxt < 0:
+                nxt = c
+            if r <= 0.0 or (prey >= 0 and captured(w, prey, nxt, code, radius, los)):
+                continue
+            if scratch[nxt] == 0.0:
+                touched[n] = nxt
+                n += 1
+            scratch[nxt] += r / 6.0
+        planned = 1.0 - r
+        r = 0.0
+    # the speed of the behaviour the turn starts with: a placed state pursues a prey it sees
+    if prey >= 0 and w.visible[c, prey]:
+        whole = int(rules[RULE_PURSUIT_WHOLE])
+        frac = rules[RULE_PURSUIT_FRAC]
+    else:
+        whole = int(rules[RULE_WHOLE])
+        frac = rules[RULE_FRAC]
+    kept = 1 if target_turn else 0  # whether a sub-step keeps the destination for the next one
     top = 0
+    if planned <= 0.0:
+        return n
     # d == c: the first sub-step picks a destination (or pursues), as after ``place``
     if frac < 1.0:
-        top = _push(stack_i, stack_w, top, c, c, whole, 0, 1.0 - frac)
+        top = _push(stack_i, stack_w, top, c, c, whole, 0, planned * (1.0 - frac))
     if frac > 0.0:
-        top = _push(stack_i, stack_w, top, c, c, whole + 1, 0, frac)
+        top = _push(stack_i, stack_w, top, c, c, whole + 1, 0, planned * frac)
     while top > 0:
         top -= 1
         x = stack_i[top, 0]
@@ -183,7 +219,7 @@ def exact_row(w, rules, c, prey, code, radius, los, scratch, touched, stack_i, s
             if prey >= 0 and w.visible[x, prey]:
                 d = prey
             elif d == x or d < 0 or w.distance[x, d] < 0:
-                m = _destinations(w, want_visible, x, choice)
+                m = _destinations(w, want_visible, own_cell, x, choice)
                 share = weight / m
                 for i in range(m):
                     top = _push(stack_i, stack_w, top, x, choice[i], j, 1, share)
@@ -206,7 +242,7 @@ def exact_row(w, rules, c, prey, code, radius, los, scratch, touched, stack_i, s
                 share = weight * r / 6.0
             if prey >= 0 and captured(w, prey, nxt, code, radius, los):
                 continue
-            top = _push(stack_i, stack_w, top, nxt, d, j - 1, 0, share)
+            top = _push(stack_i, stack_w, top, nxt, d, j - 1, kept, share)
     return n
 
 

@@ -2,14 +2,22 @@
 
 If it sees the prey it heads to the last cell where it saw it; otherwise to a random destination,
 drawn from the destination candidates that it cannot see (``destinations: hidden``, the paper) or that
-it can see (``visible``, the lab's 2022 simulator), and a new one each time it arrives. With
-probability ``randomness`` a sub-step is a random move instead; ``speed`` is in cells per prey step,
-its fractional part the probability of one more cell. All rules come from the arena's ``predator:``
-section (see :class:`hexplan.arena.model.PredatorRule`).
+it can see (``visible``, the lab's 2022 simulator), and a new one each time it arrives. ``speed`` is in
+cells per prey step, its fractional part the probability of one more cell. All rules come from the
+arena's ``predator:`` section (see :class:`hexplan.arena.model.PredatorRule`).
+
+Two forms of turn. With ``randomness_per: step``, ``targeting: step`` and one speed (the sub-step
+form), ``moves`` draws the number of sub-steps and each ``step`` re-targets, then moves at random with
+probability ``randomness`` or one hop. Otherwise (the turn form, which the lab's 2022 simulator needs)
+the turn's decisions are taken at its first sub-step and kept in the state: ``moves`` returns the most
+sub-steps a turn can take (``REACH``), and the first ``step`` of a turn draws a random turn (one random
+move, ``randomness_per: turn``) or the turn's behaviour, destination (``targeting: turn``) and number of
+hops at the speed of that behaviour; the later sub-steps carry them out and the last one ends the turn.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -19,8 +27,13 @@ from hexplan import PredatorModel, hookimpl
 from hexplan.rng import integer, uniform
 
 HIDDEN, VISIBLE = 0, 1
-# params layout
-SPEED, RANDOMNESS, DESTINATIONS, TRIES = 0, 1, 2, 3
+EXPLORING, PURSUING = 0, 1
+# params layout: SPEED is the exploration speed (the only one in the sub-step form)
+SPEED, RANDOMNESS, DESTINATIONS, TRIES, PURSUIT_SPEED, RANDOM_TURN, TARGET_TURN, OWN_CELL, REACH, TURN_FORM = range(10)
+# state layout: cell, destination, and in the turn form: behaviour, sub-step of the turn, hops planned
+# for this turn (RANDOM_MOVE: the turn is one random move)
+CELL, DESTINATION, BEHAVIOUR, SUBSTEP, PLANNED = range(5)
+RANDOM_MOVE = -1
 
 
 @dataclass(frozen=True)
@@ -34,21 +47,34 @@ class ReactiveParams:
 def spawn(w, params, prey, rng, state):
     cells = w.spawn_cells if w.spawn_cells.shape[0] > 0 else w.free_cells
     c = cells[integer(rng, cells.shape[0])]
-    state[0] = c
+    state[CELL] = c
     # destination == cell: the first sub-step draws a destination (or pursues a visible prey)
-    state[1] = c
+    state[DESTINATION] = c
+    if params[TURN_FORM] > 0.0:
+        state[BEHAVIOUR] = EXPLORING
+        state[SUBSTEP] = 0
+        state[PLANNED] = 0
 
 
 @numba.njit(cache=True)
-def moves(params, rng):
-    speed = params[SPEED]
+def hops(speed, rng):
+    """``int(speed)`` hops, plus one with probability ``speed - int(speed)``."""
     whole = int(speed)
     return whole + (1 if uniform(rng) < speed - whole else 0)
 
 
 @numba.njit(cache=True)
-def _qualifies(w, cell, d, want_visible):
-    return d != cell and w.distance[cell, d] > 0 and w.visible[cell, d] == want_visible
+def moves(params, rng):
+    if params[TURN_FORM] > 0.0:
+        return int(params[REACH])  # the first sub-step of the turn draws how many of them move
+    return hops(params[SPEED], rng)
+
+
+@numba.njit(cache=True)
+def _qualifies(w, cell, d, want_visible, own_cell):
+    if d == cell:
+        return own_cell
+    return w.distance[cell, d] > 0 and w.visible[cell, d] == want_visible
 
 
 @numba.njit(cache=True)
@@ -72,19 +98,20 @@ def _any_reachable(w, pool, cell, rng):
 def _pick_from(w, params, cands, cell, rng):
     n = cands.shape[0]
     want_visible = params[DESTINATIONS] == VISIBLE
+    own_cell = params[OWN_CELL] > 0.0
     for _ in range(int(params[TRIES])):
         d = cands[integer(rng, n)]
-        if _qualifies(w, cell, d, want_visible):
+        if _qualifies(w, cell, d, want_visible, own_cell):
             return d
     count = 0
     for i in range(n):
-        if _qualifies(w, cell, cands[i], want_visible):
+        if _qualifies(w, cell, cands[i], want_visible, own_cell):
             count += 1
     if count > 0:
         k = integer(rng, count)
         for i in range(n):
             d = cands[i]
-            if _qualifies(w, cell, d, want_visible):
+            if _qualifies(w, cell, d, want_visible, own_cell):
                 if k == 0:
                     return d
                 k -= 1
@@ -94,7 +121,8 @@ def _pick_from(w, params, cands, cell, rng):
 
 @numba.njit(cache=True)
 def pick_destination(w, params, cell, rng):
-    """A destination candidate that ``cell`` sees (``visible``) or does not (``hidden``), reachable.
+    """A destination candidate that ``cell`` sees (``visible``) or does not (``hidden``), reachable
+    (or ``cell`` itself, with ``own_cell: included``).
 
     Rejection sampling first (cheap when many qualify), then an exact uniform draw among those that
     qualify; when none does, any reachable candidate, then any reachable free cell; a cell with no
@@ -109,32 +137,98 @@ def pick_destination(w, params, cell, rng):
 
 
 @numba.njit(cache=True)
-def step(w, params, state, prey, rng):
-    cell = state[0]
+def retarget(w, params, state, prey, rng):
+    """Pursue a prey it sees; else a fresh destination when it has none, stands on it or cannot reach it."""
+    cell = state[CELL]
     if prey >= 0 and w.visible[cell, prey]:
-        state[1] = prey
-    elif state[1] == cell or state[1] < 0 or w.distance[cell, state[1]] < 0:
-        state[1] = pick_destination(w, params, cell, rng)
-    if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
-        nxt = w.neighbours[cell, integer(rng, 6)]
-        if nxt < 0:
-            return 0  # a random move into a wall: the robot stays
-    else:
-        nxt = w.next_hop[cell, state[1]]
-        if nxt < 0 or nxt == cell:
-            return 0
-    state[0] = nxt
+        state[DESTINATION] = prey
+        return PURSUING
+    if state[DESTINATION] == cell or state[DESTINATION] < 0 or w.distance[cell, state[DESTINATION]] < 0:
+        state[DESTINATION] = pick_destination(w, params, cell, rng)
+        return EXPLORING
+    return -1  # unchanged
+
+
+@numba.njit(cache=True)
+def _go(w, state, nxt):
+    if nxt < 0 or nxt == state[CELL]:
+        return 0  # a random move into a wall, or no way on: the robot stays
+    state[CELL] = nxt
     return 1
 
 
 @numba.njit(cache=True)
+def step(w, params, state, prey, rng):
+    if params[TURN_FORM] > 0.0:
+        return turn_step(w, params, state, prey, rng)
+    cell = state[CELL]
+    retarget(w, params, state, prey, rng)
+    if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
+        return _go(w, state, w.neighbours[cell, integer(rng, 6)])
+    return _go(w, state, w.next_hop[cell, state[DESTINATION]])
+
+
+@numba.njit(cache=True)
+def turn_step(w, params, state, prey, rng):
+    """One sub-step of the turn form (see the module docstring); the last of the turn's ``REACH``
+    sub-steps closes it: with ``targeting: turn`` a prey seen from where it ended is pursued."""
+    i = state[SUBSTEP]
+    r = params[RANDOMNESS]
+    random_turn = params[RANDOM_TURN] > 0.0
+    target_turn = params[TARGET_TURN] > 0.0
+    if i == 0:
+        if random_turn and r > 0.0 and uniform(rng) < r:
+            state[PLANNED] = RANDOM_MOVE
+        else:
+            behaviour = retarget(w, params, state, prey, rng)
+            if behaviour >= 0:
+                state[BEHAVIOUR] = behaviour
+            speed = params[PURSUIT_SPEED] if state[BEHAVIOUR] == PURSUING else params[SPEED]
+            state[PLANNED] = hops(speed, rng)
+    moved = 0
+    planned = state[PLANNED]
+    if planned == RANDOM_MOVE:
+        if i == 0:
+            moved = _go(w, state, w.neighbours[state[CELL], integer(rng, 6)])
+    elif i < planned:
+        if not target_turn and i > 0:
+            behaviour = retarget(w, params, state, prey, rng)
+            if behaviour >= 0:
+                state[BEHAVIOUR] = behaviour
+        cell = state[CELL]
+        if not random_turn and r > 0.0 and uniform(rng) < r:
+            moved = _go(w, state, w.neighbours[cell, integer(rng, 6)])
+        else:
+            moved = _go(w, state, w.next_hop[cell, state[DESTINATION]])
+    i += 1
+    if i >= int(params[REACH]):
+        i = 0
+        if target_turn and planned != RANDOM_MOVE and prey >= 0 and w.visible[state[CELL], prey]:
+            state[DESTINATION] = prey
+            state[BEHAVIOUR] = PURSUING
+    state[SUBSTEP] = i
+    return moved
+
+
+@numba.njit(cache=True)
 def place(w, params, cell, prey, rng, state):
-    """A plausible state at ``cell``: pursuing a prey it sees, else heading to a fresh destination."""
-    state[0] = cell
+    """A plausible state at ``cell``: pursuing a prey it sees, else heading to a fresh destination
+    (in the turn form: none yet, so that its next turn draws one, as after a spawn)."""
+    state[CELL] = cell
+    if params[TURN_FORM] > 0.0:
+        state[SUBSTEP] = 0
+        state[PLANNED] = 0
+        if prey >= 0 and w.visible[cell, prey]:
+            state[DESTINATION] = prey
+            state[BEHAVIOUR] = PURSUING
+        else:
+            state[DESTINATION] = cell
+            state[BEHAVIOUR] = EXPLORING
+        return
     if prey >= 0 and w.visible[cell, prey]:
-        state[1] = prey
+        state[DESTINATION] = prey
     else:
-        state[1] = pick_destination(w, params, cell, rng)
+        state[DESTINATION] = pick_destination(w, params, cell, rng)
 
 
 def transition(model: PredatorModel, w, capture):
@@ -147,11 +241,22 @@ def transition(model: PredatorModel, w, capture):
     return ReactiveTransition(w, model.params, capture)
 
 
+def parameters(rule, tries: int) -> tuple[np.ndarray, int]:
+    """The kernels' parameter array for an arena's ``predator:`` rule, and the state size it needs."""
+    exploration, pursuit = rule.speeds()
+    random_turn = rule.randomness_per == "turn"
+    target_turn = rule.targeting == "turn"
+    turn_form = random_turn or target_turn or exploration != pursuit
+    reach = max(math.ceil(exploration), math.ceil(pursuit), 1 if random_turn and rule.randomness > 0 else 0)
+    p = np.array([exploration, rule.randomness, VISIBLE if rule.destinations == "visible" else HIDDEN, tries,
+                  pursuit, random_turn, target_turn, rule.own_cell == "included", reach, turn_form], dtype=np.float64)
+    return p, (5 if turn_form else 2)
+
+
 def build(arena, params: ReactiveParams) -> PredatorModel:
     """The reactive predator for ``arena``'s ``predator:`` rules."""
-    rule = arena.predator
-    p = np.array([rule.speed, rule.randomness, VISIBLE if rule.destinations == "visible" else HIDDEN, params.tries], dtype=np.float64)
-    return PredatorModel(name="reactive", params=p, state_size=2, spawn=spawn, step=step, moves=moves, place=place,
+    p, size = parameters(arena.predator, params.tries)
+    return PredatorModel(name="reactive", params=p, state_size=size, spawn=spawn, step=step, moves=moves, place=place,
                          transition=transition)
 
 
