@@ -64,7 +64,7 @@ def test_imported_arena_carries_the_labs_rules(exported_21_05):
     lp = arena.lppo
     assert (lp.centrality, lp.depth, lp.product, lp.select, lp.k, lp.endpoints, lp.options) == (
         "truncated", 1, "absolute", "top-k", 33, True, "unblocked")
-    assert arena.predator.candidates == "open"
+    assert arena.predator.candidates == "free"  # the 2022 simulator draws from every cell it sees (the preset)
     assert (arena.predator.spawn.rule, arena.predator.spawn.min_distance) == ("cellworld", 0.5)
     assert arena.spacing == pytest.approx(0.1096875)
     # the rest of the 2022 preset comes with `rules: cellworld-2022`

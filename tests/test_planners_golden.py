@@ -26,6 +26,10 @@ end worth the free run to the goal): the POMCP cases set ``horizon_value=zero`` 
 match the digests above (``pomcp-occupancy-fast`` its digest from before issue 8), and
 ``pomcp-particle-default`` records the new default.
 
+Issue 9 made ``cellworld-2022`` the lab's 2022 simulator rule for rule (the predator's turn, its
+destination pool, the LPPO set): the two ``cellworld-2022`` cases set ``LEGACY_CELLWORLD``, the rules
+that preset had before, and match their old digests.
+
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
 """
@@ -40,6 +44,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from hexplan.arena.presets import LEGACY_CELLWORLD
 
 # 13 x 13 cells around a radius-6 hex with a few clusters: small enough for fast episodes, cluttered
 # enough that the prey loses and regains sight of the predator
@@ -66,9 +72,10 @@ CASES = {
     "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
     "pomcp-particle-default": ("paper", "pomcp", "particle", (), 2, 100),
     "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0",
-                                                                          "plugins.tlppo.min_share=0.1"), 1, 120),
+                                                                          "plugins.tlppo.min_share=0.1", *LEGACY_CELLWORLD), 1, 120),
     "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
-                                  ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0"), 1, 80),
+                                  ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0",
+                                   *LEGACY_CELLWORLD), 1, 80),
     "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
                                 ("plugins.pomcp.rollout=goal", "predator.speed=1.5", "predator.randomness=0.2",
                                  "plugins.occupancy.exact=false"), 3, 100),

@@ -24,6 +24,7 @@ import numpy as np
 from hexplan import hookimpl
 from hexplan.errors import HexplanError, did_you_mean
 from hexplan.grid import NEIGHBOUR_OFFSETS, HexGrid
+from hexplan.world.build import destination_candidates
 from hexplan.world.model import World
 
 #: The lab's configuration name for the radius-10 layout; other radii get ``hexplan_r<R>``.
@@ -36,7 +37,7 @@ LAB_RULES: dict[str, dict[str, Any]] = {
     "paths": {"tie": "euclidean"},
     "lppo": {"centrality": "truncated", "depth": 1, "product": "absolute", "select": "top-k", "k": 33,
              "endpoints": True, "options": "unblocked", "zero_products": "keep"},
-    "predator": {"candidates": "open", "spawn": {"rule": "cellworld", "min_distance": 0.5}},
+    "predator": {"spawn": {"rule": "cellworld", "min_distance": 0.5}},
 }
 
 
@@ -147,8 +148,8 @@ def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str, lp
         "# centrality: one step of the lab's power iteration (free-neighbour counts), |derivatives|,",
         "# distinct product values downward until 33 cells, plus start and goal",
         f"lppo: {flow(lppo or LAB_RULES['lppo'])}",
-        "# destinations: free cells with 6 free neighbours; spawn: those farther than 0.5 canonical",
-        "# units from the start and hidden from it (the lab's spawn_locations_old)",
+        "# spawn: free cells with 6 free neighbours (the lab's predator_destinations) farther than 0.5",
+        "# canonical units from the start and hidden from it (the lab's spawn_locations_old)",
         f"predator: {flow(LAB_RULES['predator'])}",
     ]
     return "\n".join(lines) + "\n"
@@ -214,6 +215,9 @@ def imported_world(folder: Path, world: str) -> tuple[str, list[str]]:
             notes.append(f"Checked at import: {message}.")
     else:
         notes.append(f"The lab stores no LPPO file for {world}: nothing was checked against one.")
+    notes.append("The lab's 2022 simulations computed their LPPO set in memory with depth 3 (rules: cellworld-2022);"
+                 " this file keeps the stored files' rule so that export reproduces them: --set lppo.depth=3 plays as"
+                 " those simulations did.")
     return arena_yaml(world, obstacles, spacing, str(folder), lppo, notes), warnings
 
 
@@ -281,7 +285,9 @@ def export_world(world: World, out: Path, name: str) -> list[Path]:
         out / "cell_group" / f"{config}.{name}.lppo": world.lppo.tolist(),
         # the lab's name for the spawn set of its 2022 simulations (its `spawn_locations` is a later, other set)
         out / "cell_group" / f"{config}.{name}.spawn_locations_old": world.spawn_cells.tolist(),
-        out / "cell_group" / f"{config}.{name}.predator_destinations": world.destination_cells.tolist(),
+        # the lab's file is the open cells, whatever pool the arena's predator draws its destinations from
+        out / "cell_group" / f"{config}.{name}.predator_destinations": destination_candidates(
+            world.grid, world.free, "open").tolist(),
         out / "graph" / f"{config}.{name}.cell_visibility": [np.flatnonzero(visible[i]).tolist() for i in range(world.size)],
         out / "graph" / f"{config}.{name}.options": _rows(world.options_ptr, world.options_idx),
         out / "paths" / f"{config}.{name}.astar": astar_table(world),
