@@ -19,6 +19,7 @@ replays on its own, in any process and any order. See docs/episodes.md for the l
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -312,7 +313,8 @@ class Session:
         self.budget = Budget(branches=budget) if isinstance(budget, int) else budget
         self.overrides = list(overrides)
         self.names = {"planner": planner, "filter": filter, "transport": transport}
-        self.problem = make_problem(arena)
+        # the budget travels with the problem: a filter may size itself by it (Problem.budget)
+        self.problem = dataclasses.replace(make_problem(arena), budget=self.budget)
         self.planner = make_planner(planner, self.problem)
         self.belief = make_filter(filter, self.problem)
         self.transport = make_transport(transport, self.problem, transport_options)

@@ -122,12 +122,15 @@ class Problem:
     """Everything a planner or filter may know: the world, the predator model and the rules.
 
     Kernels take the capture rule as arguments: ``hexplan.rules.capture_args(problem.capture)``
-    (see :func:`hexplan.rules.captured`).
+    (see :func:`hexplan.rules.captured`). ``budget``: the run's planning budget when the problem was
+    built for a run (:class:`hexplan.agent.Session`), else None; for components whose own size follows
+    the planner's budget, as the lab's particle counts did (``plugins.particle.count: lab-2022``).
     """
 
     arena: Arena
     world: World
     predator: PredatorModel
+    budget: Budget | None = None
 
     @property
     def capture(self) -> CaptureRule:

@@ -5,6 +5,10 @@ A plugin registers its parameters as a dataclass (``register(name, factory, para
 says, checking each value against the field's annotation and naming the file position of every
 offending key. Supported annotations: ``bool``, ``int``, ``float`` (an integer is accepted), ``str``,
 ``Literal[...]``, ``X | None``, ``tuple[X, ...]``/``list[X]``, nested dataclasses and ``Any``.
+
+A dataclass with a ``PROFILES`` class attribute (``{name: {key: value}}``) and a ``profile`` field takes
+named parameter sets: ``profile: lab-2022`` fills the keys the profile names, and every key the section
+sets itself still wins over the profile's.
 """
 
 from __future__ import annotations
@@ -120,6 +124,15 @@ def _fill(cls: type, raw: dict[str, Any], path: str, arena: Any, issues: list[Is
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     kwargs: dict[str, Any] = {}
     before = len(issues)
+    profiles = getattr(cls, "PROFILES", None)
+    if isinstance(profiles, dict) and "profile" in fields and "profile" in raw:
+        name = raw["profile"]
+        if not isinstance(name, str) or name not in profiles:
+            sub = f"{path}.profile"
+            hint = did_you_mean(name, list(profiles)) if isinstance(name, str) else ""
+            issues.append(make_issue(*_where(arena, sub), sub, f"expected one of {', '.join(profiles)}; got {_shown(name)}{hint}"))
+            return None
+        raw = {**profiles[name], **raw}  # the section's own keys override the profile's
     for key, value in raw.items():
         sub = f"{path}.{key}"
         if key not in fields:

@@ -82,12 +82,13 @@ def decision_rewards(game: Game, observation: Observation, horizon: int, max_ste
 
     When that horizon is the episode's end, ``[4]`` is the timeout reward (a timeout is a failure).
     When it cuts the episode short, ``horizon_value`` says what lies beyond: ``"zero"`` (nothing, Silver
-    and Veness's rule) or ``"free-run"`` (``[5] = 1``: the return of walking on to the goal with no
+    and Veness's rule), ``"free-run"`` (``[5] = 1``: the return of walking on to the goal with no
     predator, so that a search whose horizon is shorter than the way to the goal still tells moves
-    towards it from moves away).
+    towards it from moves away) or ``"timeout"`` (the timeout reward wherever the horizon falls: the
+    lab's 2022 "incompleteness" reward).
     """
     rewards = game.rewards.copy()
-    if observation.step + horizon >= max_steps:
+    if observation.step + horizon >= max_steps or horizon_value == "timeout":
         rewards[4] = game.timeout
     elif horizon_value == "free-run":
         rewards[5] = 1.0
@@ -113,15 +114,17 @@ def end_value(w, cell, rewards):
     return rewards[4]
 
 
-def forced_move(world, observation: Observation, max_steps: int, waiting: Waiting, patience: int) -> tuple[int, str] | None:
+def forced_move(world, observation: Observation, max_steps: int, waiting: Waiting, patience: int,
+                deadline: bool = True) -> tuple[int, str] | None:
     """The shortest path's next cell, and why, when the search must not choose; else ``None``.
 
-    ``"deadline"``: no other move can reach the goal in time (:func:`deadline_move`). ``"patience"``:
+    ``"deadline"`` (unless ``deadline`` is False, as in the lab's 2022 planners): no other move can
+    reach the goal in time (:func:`deadline_move`). ``"patience"``:
     the prey has waited ``patience`` steps with no predator in view and no progress (``waiting`` counts
     them; 0 turns this off): one step of progress, after which the search chooses again.
     """
     run = waiting.see(observation)
-    cell = deadline_move(world, observation, max_steps)
+    cell = deadline_move(world, observation, max_steps) if deadline else None
     if cell is not None:
         return cell, "deadline"
     if patience > 0 and run >= patience and int(observation.prey) != world.goal:
@@ -225,6 +228,11 @@ def check_positive(value: float, name: str, strict: bool = True) -> None:
 def check_patience(value: int) -> None:
     if not isinstance(value, int) or value < 0:
         raise ValueError(f"patience must be a whole number of steps >= 0 (0: off), got {value!r}")
+
+
+def check_choice(value: str, name: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
 
 
 def check_discount(value: float | None) -> None:

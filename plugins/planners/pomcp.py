@@ -20,7 +20,7 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import ClassVar, Literal, get_args
 
 import numpy as np
 
@@ -28,10 +28,11 @@ from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import stream
 
 from . import _pomcp_kernels
+from ._lab import LabSearch, flat_options
 from ._pomcp_kernels import ACTIONS
 from ._search import (
-    STAY, check_discount, check_patience, check_positive, decision_rewards, fallback_move, forced_move, horizon_for, make_game, run_anytime,
-    search_kernels,
+    STAY, check_choice, check_discount, check_patience, check_positive, decision_rewards, fallback_move, forced_move, horizon_for,
+    make_game, run_anytime, search_kernels,
 )
 
 Rollout = Literal["random", "goal"]
@@ -51,23 +52,51 @@ class PomcpParams:
     move look alike and the prey dithers (docs/planners.md).
     ``patience``: steps the prey may wait with no predator in view and no progress to the goal before
     it takes one step of the shortest path (0: no limit). Waiting is a choice; waiting forever is not.
+    ``deadline``: take the shortest path when no other move can reach the goal in time.
+
+    ``search``: ``"hexplan"`` (Silver & Veness's tree of histories, this module) or ``"lab-2022"``: the
+    lab's "flat" POMCP, its TLPPO search (:mod:`._lab`) with every free cell an LPPO and the
+    6-neighbour moves as options, no wait; it reads ``exploration``, ``horizon``, ``backup``,
+    ``choose``, ``horizon_value``, ``patience``, ``deadline`` and ``discount``. ``backup`` and ``choose``
+    as for ``tlppo`` (``choose``: ``"visits"``, the most visited move, is this module's rule and the
+    only one its own search has).
+
+    ``profile``: a named parameter set that the keys the arena or ``--set`` gives still override.
+    ``lab-2022`` (:attr:`PROFILES`): the lab's flat POMCP, with its 50-step horizon, incompleteness
+    reward (the arena's timeout reward, -10 under both presets), same-value backup, UCB1 with c = 1,
+    its final choice, no patience and no deadline rule.
     """
+
+    PROFILES: ClassVar[dict[str, dict]] = {
+        "default": {},
+        "lab-2022": {"search": "lab-2022", "horizon": 50, "exploration": 1.0, "backup": "same", "choose": "ucb1",
+                     "patience": 0, "horizon_value": "timeout", "deadline": False, "discount": 0.99},
+    }
 
     exploration: float = 5.0
     horizon: int = 50
     rollout: Rollout = "random"
     discount: float | None = None
-    horizon_value: Literal["free-run", "zero"] = "free-run"
+    horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
     patience: int = 20
+    deadline: bool = True
+    search: Literal["hexplan", "lab-2022"] = "hexplan"
+    backup: Literal["discounted", "same"] = "discounted"
+    choose: Literal["visits", "value", "ucb1"] = "visits"
+    profile: Literal["default", "lab-2022"] = "default"
 
     def __post_init__(self) -> None:
+        check_choice(self.search, "search", ("hexplan", "lab-2022"))
+        check_choice(self.backup, "backup", ("discounted", "same"))
+        check_choice(self.choose, "choose", ("visits", "value", "ucb1"))
+        if self.search == "hexplan" and (self.backup == "same" or self.choose != "visits"):
+            raise ValueError("backup: same and choose: value or ucb1 are rules of the lab's search: set search: lab-2022")
         check_positive(self.exploration, "exploration", strict=False)
         check_positive(self.horizon, "horizon")
         if self.rollout not in ROLLOUTS:
             raise ValueError(f"rollout must be one of {', '.join(ROLLOUTS)}, got {self.rollout!r}")
         check_discount(self.discount)
-        if self.horizon_value not in ("free-run", "zero"):
-            raise ValueError(f"horizon_value must be free-run or zero, got {self.horizon_value!r}")
+        check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_patience(self.patience)
 
 
@@ -122,18 +151,23 @@ class Pomcp:
         self.tree = HistoryTree()
         self._rollout = ROLLOUTS.index(params.rollout)
         self._waiting = Waiting(self.world)
+        self._lab = LabSearch(problem, params, *flat_options(self.world), self.game) if params.search == "lab-2022" else None
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start counting the prey's waiting afresh (every decision searches a fresh tree from the belief)."""
         self._waiting.reset()
+        if self._lab is not None:
+            self._lab.reset()
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The valid move with the most visits at the root (ties: higher mean return)."""
+        if self._lab is not None:
+            return self._lab.decide(observation, belief, budget, rng)
         prey = int(observation.prey)
         w = self.world
         if prey == w.goal:
             return Decision(cell=prey, info={"reason": "at goal"})
-        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience)
+        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience, self.params.deadline)
         if forced is not None:
             return Decision(cell=forced[0], info={"reason": forced[1]})
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)

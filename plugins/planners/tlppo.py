@@ -25,7 +25,7 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import ClassVar, Literal, get_args
 
 import numpy as np
 
@@ -34,9 +34,10 @@ from hexplan.rng import stream
 from hexplan.world.lppo import tlppo_options
 
 from . import _tlppo_kernels
+from ._lab import LabSearch
 from ._search import (
-    check_discount, check_patience, check_positive, decision_rewards, fallback_move, forced_move, horizon_for, make_game, run_anytime,
-    search_kernels,
+    check_choice, check_discount, check_patience, check_positive, decision_rewards, fallback_move, forced_move, horizon_for,
+    make_game, run_anytime, search_kernels,
 )
 
 Rollout = Literal["goal", "options", "none"]
@@ -73,13 +74,38 @@ class TlppoParams:
     the goal with no predator (0: options start unvisited and are each tried once first). A prior
     makes few branches go to the options that are short ways to the goal and spends the rest
     checking them against the belief's predators.
+    ``deadline``: take the shortest path when no other move can reach the goal in time (the lab's
+    planner had no such rule).
+
+    ``search``: ``"hexplan"`` (this module's search) or ``"lab-2022"``: the lab's 2022 search
+    (:mod:`._lab`): open-loop over target cells, descending whenever the prey reaches its target,
+    ``horizon`` time steps and no rollout beyond them, then the ``horizon_value``; it reads
+    ``exploration``, ``horizon``, ``backup``, ``choose``, ``horizon_value``, ``patience``, ``deadline``,
+    ``options`` and the rewards. ``backup`` (lab search): ``"same"`` (the lab's: the simulation's total
+    return averaged into every edge of its path) or ``"discounted"`` (each edge the return from its own
+    descent on). ``choose`` adds ``"ucb1"`` (lab search: the lab's final choice, UCB1 with its
+    exploration term, so an unvisited option wins: a bug of its program).
+
+    ``profile``: a named parameter set; the keys the arena or ``--set`` gives still override it.
+    ``lab-2022`` (:attr:`PROFILES`) is the lab's 2022 TLPPO as ``../shared/reference/lab-2022.md`` states
+    it: its search with a 50-step horizon and the incompleteness reward -10, same-value backup, UCB1
+    with c = 1 and ties at random, its final choice, no prior, no patience, no deadline rule, and its
+    rewards ("reward2"). Its belief is the particle filter's own ``lab-2022`` profile.
     """
+
+    PROFILES: ClassVar[dict[str, dict]] = {
+        "default": {},
+        "lab-2022": {"search": "lab-2022", "horizon": 50, "rollout": "none", "exploration": 1.0, "backup": "same",
+                     "choose": "ucb1", "prior": 0, "patience": 0, "horizon_value": "timeout", "deadline": False,
+                     "reuse": 0.0, "commit": 0.0, "step_reward": -0.1, "discount": 0.99, "capture_reward": -10.0,
+                     "goal_reward": 10.0, "timeout_reward": -10.0},
+    }
 
     exploration: float = 1.0
     horizon: int = 150
     rollout: Rollout = "goal"
     options: Literal["arena", "unblocked", "visible"] = "arena"
-    choose: Literal["value", "visits"] = "value"
+    choose: Literal["value", "visits", "ucb1"] = "value"
     min_visits: int | None = None
     min_share: float = 0.5
     step_reward: float | None = None
@@ -90,18 +116,25 @@ class TlppoParams:
     reuse: float = 0.0
     commit: float = 0.0
     prior: int = 3
-    horizon_value: Literal["free-run", "zero"] = "free-run"
+    horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
     patience: int = 20
+    deadline: bool = True
+    search: Literal["hexplan", "lab-2022"] = "hexplan"
+    backup: Literal["discounted", "same"] = "discounted"
+    profile: Literal["default", "lab-2022"] = "default"
 
     def __post_init__(self) -> None:
+        check_choice(self.search, "search", ("hexplan", "lab-2022"))
+        check_choice(self.backup, "backup", ("discounted", "same"))
+        if self.search == "hexplan" and (self.backup == "same" or self.choose == "ucb1"):
+            raise ValueError("backup: same and choose: ucb1 are rules of the lab's search: set search: lab-2022")
         check_positive(self.exploration, "exploration", strict=False)
         check_positive(self.horizon, "horizon")
         if self.rollout not in ROLLOUTS:
             raise ValueError(f"rollout must be one of {', '.join(ROLLOUTS)}, got {self.rollout!r}")
         if self.options not in ("arena", "unblocked", "visible"):
             raise ValueError(f"options must be arena, unblocked or visible, got {self.options!r}")
-        if self.choose not in ("value", "visits"):
-            raise ValueError(f"choose must be value or visits, got {self.choose!r}")
+        check_choice(self.choose, "choose", ("value", "visits", "ucb1"))
         if self.min_visits is not None:
             check_positive(self.min_visits, "min_visits")
         if not 0.0 < self.min_share <= 1.0:
@@ -112,8 +145,7 @@ class TlppoParams:
         check_positive(self.commit, "commit", strict=False)
         if self.prior < 0:
             raise ValueError(f"prior must be >= 0, got {self.prior!r}")
-        if self.horizon_value not in ("free-run", "zero"):
-            raise ValueError(f"horizon_value must be free-run or zero, got {self.horizon_value!r}")
+        check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_patience(self.patience)
 
 
@@ -229,6 +261,7 @@ class Tlppo:
         self._rollout = ROLLOUTS.index(params.rollout)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
+        self._lab = LabSearch(problem, params, self.opt_ptr, self.opt_idx, self.game) if params.search == "lab-2022" else None
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
@@ -242,6 +275,8 @@ class Tlppo:
         """Forget the previous episode's last decision (what ``reuse`` and ``commit`` carry) and its waiting."""
         self._last = None
         self._waiting.reset()
+        if self._lab is not None:
+            self._lab.reset()
 
     def _root(self, observation: Observation) -> _Carry | None:
         """Set up the tree's root for ``observation``; the previous decision when it carries over.
@@ -309,11 +344,13 @@ class Tlppo:
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The first step towards the best root option (see ``TlppoParams.choose``)."""
+        if self._lab is not None:
+            return self._lab.decide(observation, belief, budget, rng)
         prey = int(observation.prey)
         w = self.world
         if prey == w.goal or len(self.options(prey)) == 0:
             return Decision(cell=fallback_move(w, prey), info={"reason": "no options"})
-        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience)
+        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience, self.params.deadline)
         if forced is not None:
             self._last = None
             return Decision(cell=forced[0], info={"reason": forced[1]})
