@@ -89,3 +89,37 @@ def turn_outcomes(w, params, cells, prey, state_size, code, radius, los, rng, en
                     break
             ends[i, m] = out
     return most
+
+
+@numba.njit(cache=True)
+def replay(w, params, origin, from_spawn, spawn_prey, history, code, radius, los, rng, out, start, attempts):
+    """Fill rows ``start ..`` of ``out`` with states that replay ``history`` unseen; returns the rows filled.
+
+    Each of at most ``attempts`` tries starts from ``origin`` (the last sighting's state) or, with
+    ``from_spawn``, a fresh spawn (the prey at ``spawn_prey``), then plays one predator turn per prey
+    cell of ``history``; it is rejected as soon as the predator catches or sees the prey (the lab's
+    2022 refill).
+    """
+    filled = start
+    tries = 0
+    state = np.empty(out.shape[1], dtype=np.int32)
+    while filled < out.shape[0] and tries < attempts:
+        tries += 1
+        if from_spawn:
+            predator_spawn(w, params, spawn_prey, rng, state)
+        else:
+            for k in range(state.shape[0]):
+                state[k] = origin[k]
+        ok = True
+        for h in range(history.shape[0]):
+            p = history[h]
+            for _ in range(predator_moves(params, rng)):
+                predator_step(w, params, state, p, rng)
+            if captured(w, p, state[0], code, radius, los) or w.visible[p, state[0]]:
+                ok = False
+                break
+        if ok:
+            for k in range(state.shape[0]):
+                out[filled, k] = state[k]
+            filled += 1
+    return filled

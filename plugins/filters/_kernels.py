@@ -49,6 +49,7 @@ class Kernels(NamedTuple):
     place_many: Any
     propagate: Any
     turn_outcomes: Any
+    replay: Any
 
 
 def kernels_for(model) -> Kernels:
@@ -61,15 +62,17 @@ def kernels_for(model) -> Kernels:
 
     bound = bind(_batch, predator_spawn=model.spawn, predator_step=model.step, predator_moves=model.moves,
                  predator_place=model.place or place_everywhere)
-    return Kernels(bound.spawn_many, bound.place_many, bound.propagate, bound.turn_outcomes)
+    return Kernels(bound.spawn_many, bound.place_many, bound.propagate, bound.turn_outcomes, bound.replay)
 
 
-def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: tuple[int, float, bool]) -> None:
+def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: tuple[int, float, bool],
+            replay: bool = False) -> None:
     """Compile every loop of ``kernels`` for world ``w`` now, with the argument types filters pass.
 
     The types are the filters' own (Python ``int``/``bool``/``float`` scalars, C-contiguous int32 state
     arrays, a uint64[2] stream); a world whose arrays differ in read-only flags or dtypes gets its own
     specialisation here, not in its first episode. Cheap when already compiled (one call each).
+    ``replay``: also the lab's history refill (only the particle filter's ``lab-2022`` updates call it).
     """
     code, radius, los = int(capture[0]), float(capture[1]), bool(capture[2])
     rng = np.ones(2, dtype=np.uint64)
@@ -82,6 +85,9 @@ def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: t
         kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive)
     kernels.turn_outcomes(w, params, np.array([cell], dtype=np.int32), cell, int(state_size), code, radius, los, rng,
                           np.zeros((1, 1), dtype=np.int32))
+    if replay:
+        kernels.replay(w, params, states[0].copy(), True, cell, np.zeros(1, dtype=np.int32), code, radius, los, rng,
+                       states, 0, 1)
 
 
 def signatures(kernels: Kernels) -> int:

@@ -17,13 +17,25 @@ transports) only rules out captures.
 
 The batch loops are compiled for the model at construction (:meth:`ParticleFilter.warm_up`), the
 refill path's included, so that no update of an episode waits for numba.
+
+``updates: lab-2022`` follows the lab's 2022 simulator instead (``../shared/reference/lab-2022.md``, "The
+belief"): a sighting replaces every particle by the observed state (at the predator's cell, heading for
+the prey's); unseen, the survivors are kept as they are (no resampling) and the set is refilled to
+its size with at most ``attempts`` tries, each replaying every prey cell since the last sighting (or
+a fresh spawn when never seen) and rejected as soon as the predator would see the prey; the episode's
+first update advances the spawned particles by one turn with the prey at the start. The set may end
+smaller than its size, or empty; :meth:`ParticleFilter.sample` then returns no state and the planners
+take the shortest path. The lab also updated its particles right after the prey's move, when the
+prey may see the predator before its turn; observations come once per step here, so that update has
+no counterpart. ``count: lab-2022`` ties the particles and attempts to the run's branch budget
+(:attr:`hexplan.Problem.budget`) by the lab's table (:func:`lab_counts`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -38,10 +50,41 @@ from hexplan_plugins.filters._kernels import kernels_for
 class ParticleParams:
     """``particles``: how many predator states. ``rejuvenate``: fraction of the particles replaced by
     fresh consistent ones at each update (robustness to a predator that differs from its model; 0 in
-    simulation, where the model is exact)."""
+    simulation, where the model is exact).
+
+    ``updates``: ``"hexplan"`` (the module docstring's rules) or ``"lab-2022"`` (the lab's). ``count``:
+    ``"fixed"`` (``particles`` and ``attempts``) or ``"lab-2022"`` (both from the run's branch budget,
+    :func:`lab_counts`; ``particles`` and ``attempts`` when the run has no branch budget).
+    ``attempts``: refill tries of the lab's updates (0: as many as ``particles``).
+    ``profile``: ``lab-2022`` sets ``updates`` and ``count`` to the lab's; keys given still win.
+    """
+
+    PROFILES: ClassVar[dict[str, dict]] = {
+        "default": {},
+        "lab-2022": {"updates": "lab-2022", "count": "lab-2022", "rejuvenate": 0.0},
+    }
 
     particles: int = 1000
     rejuvenate: float = 0.0
+    updates: Literal["hexplan", "lab-2022"] = "hexplan"
+    count: Literal["fixed", "lab-2022"] = "fixed"
+    attempts: int = 0
+    profile: Literal["default", "lab-2022"] = "default"
+
+
+def lab_counts(branches: int) -> tuple[int, int]:
+    """``(max_particles, attempts)`` of the lab's 2022 simulator for a budget of ``branches`` simulations.
+
+    Its table: 5 -> (5, 5); 10-100 -> (10, N); 200-50,000 -> (N/10, N); 100,000 and more -> (5,000,
+    50,000). Budgets between its rows follow the nearest rule: below 10, N and N; up to 100, 10;
+    above, N/10 up to 5,000; attempts N up to 50,000.
+    """
+    n = int(branches)
+    if n < 10:
+        return max(n, 1), max(n, 1)
+    if n <= 100:
+        return 10, n
+    return min(max(10, n // 10), 5000), min(n, 50_000)
 
 
 def consistent_cells(w, prey: int, seen: int, condition: bool, capture: tuple[int, float, bool]) -> np.ndarray:
@@ -70,10 +113,20 @@ class ParticleFilter:
         self.kernels = kernels_for(problem.predator)
         self.capture = capture_args(problem.capture)
         self.n = int(params.particles)
+        self.attempts = int(params.attempts) or self.n
+        branches = problem.budget.branches if problem.budget is not None else None
+        if params.count == "lab-2022" and branches is not None:
+            self.n, self.attempts = lab_counts(branches)
+            if params.attempts:
+                self.attempts = int(params.attempts)
+        self.lab = params.updates == "lab-2022"
+        self.count = self.n  # particles held (the lab's updates may hold fewer)
+        self._history: list[int] = []  # lab: prey cells since the last sighting
+        self._origin: np.ndarray | None = None  # lab: the state at the last sighting (None: never seen)
         self.states = np.zeros((self.n, self.model.state_size), dtype=np.int32)
         self._alive = np.zeros(self.n, dtype=np.bool_)
         self._stream = np.ones(2, dtype=np.uint64)
-        self.prey = int(problem.world.start)
+        self.prey = self.world_start = int(problem.world.start)
         self.kept = self.n
         self.refills = 0
         self.depleted = False
@@ -81,7 +134,7 @@ class ParticleFilter:
 
     def warm_up(self) -> None:
         """Compile (or load) every kernel an update can call, refills included; cheap to repeat."""
-        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture)
+        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab)
 
     # -- the protocol ----------------------------------------------------------------------------
 
@@ -91,25 +144,38 @@ class ParticleFilter:
         self.prey = int(observation.prey)
         m = self.model
         self.kernels.spawn_many(self.w, m.params, int(self.prey), self._stream, self.states)
+        if self.lab:
+            self.count = self.n
+            self._history, self._origin = [], None
+            # the lab's first step: a null prey move and a predator turn
+            self._lab_condition(observation, rng)
+            return
         self._condition(observation, rng, advance=False)
 
     def update(self, observation: Observation, rng: np.random.Generator) -> None:
         self.prey = int(observation.prey)
         if observation.done:
             return  # the episode is over: nothing left to believe
+        if self.lab:
+            self._lab_condition(observation, rng)
+            return
         self._condition(observation, rng, advance=True)
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        return self.states[rng.integers(0, self.n, size=n)].copy()
+        """``n`` states drawn uniformly from the particles held (none when the lab's updates lost them all)."""
+        if self.count == 0:
+            return np.zeros((0, self.model.state_size), dtype=np.int32)
+        return self.states[rng.integers(0, self.count, size=n)].copy()
 
     def probabilities(self) -> np.ndarray:
-        return np.bincount(self.states[:, 0], minlength=len(self.w.positions)) / self.n
+        counts = np.bincount(self.states[: self.count, 0], minlength=len(self.w.positions))
+        return counts / max(self.count, 1)
 
     def summary(self) -> dict[str, Any]:
         p = self.probabilities()
         nz = p[p > 0]
         best = int(np.argmax(p))
-        return {"particles": self.n, "kept": int(self.kept), "depleted": self.depleted, "refills": self.refills,
+        return {"particles": self.n, "held": int(self.count), "kept": int(self.kept), "depleted": self.depleted, "refills": self.refills,
                 "entropy": round(float(-(nz * np.log2(nz)).sum()) + 0.0, 4), "map": best, "p_map": round(float(p[best]), 4)}
 
     # -- internals -------------------------------------------------------------------------------
@@ -134,6 +200,36 @@ class ParticleFilter:
         if fresh > 0:
             self.states[:fresh] = self._fresh(fresh, seen, condition, rng)
 
+    def _lab_condition(self, observation: Observation, rng: np.random.Generator) -> None:
+        """The lab's update at the prey's turn (see the module docstring)."""
+        m = self.model
+        code, radius, los = self.capture
+        seen = int(observation.predator)
+        if observation.stale:
+            return  # no fresh sighting or absence to condition on: the lab's rig never had one
+        if seen >= 0:
+            self._history = []
+            self.kernels.place_many(self.w, m.params, np.full(self.n, seen, dtype=np.int32), int(self.prey),
+                                    self._stream, self.states)
+            self._origin = self.states[0].copy()
+            self.count = self.kept = self.n
+            self.depleted = False
+            return
+        self._history.append(int(self.prey))
+        held = self.states[: self.count]
+        alive = self._alive[: self.count]
+        self.kept = int(self.kernels.propagate(self.w, m.params, held, int(self.prey), -1, True, True, code, radius, los,
+                                               self._stream, alive))
+        survivors = np.flatnonzero(alive)
+        self.states[: self.kept] = held[survivors]
+        origin = self._origin if self._origin is not None else self.states[0].copy()
+        start = int(self.world_start)
+        self.count = int(self.kernels.replay(self.w, m.params, origin, self._origin is None, start,
+                                             np.array(self._history, dtype=np.int32), code, radius, los, self._stream,
+                                             self.states, self.kept, self.attempts))
+        self.depleted = self.count == 0
+        self.refills += self.count > self.kept
+
     def _fresh(self, n: int, seen: int, condition: bool, rng: np.random.Generator) -> np.ndarray:
         cells = consistent_cells(self.w, self.prey, seen, condition, self.capture)
         chosen = cells[rng.integers(0, len(cells), size=n)].astype(np.int32)
@@ -148,6 +244,8 @@ def build(problem: Problem, params: ParticleParams) -> ParticleFilter:
     where = problem.arena.source or "<arena>"
     if not isinstance(params.particles, int) or params.particles < 1:
         issues.append(Issue(where, 0, 0, "plugins.particle.particles", f"must be an integer >= 1, got {params.particles!r}"))
+    if not isinstance(params.attempts, int) or params.attempts < 0:
+        issues.append(Issue(where, 0, 0, "plugins.particle.attempts", f"must be an integer >= 0, got {params.attempts!r}"))
     if not isinstance(params.rejuvenate, (int, float)) or not 0.0 <= params.rejuvenate <= 1.0:
         issues.append(Issue(where, 0, 0, "plugins.particle.rejuvenate", f"must be within [0, 1], got {params.rejuvenate!r}"))
     if issues:
