@@ -28,7 +28,8 @@ match the digests above (``pomcp-occupancy-fast`` its digest from before issue 8
 
 Issue 9 made ``cellworld-2022`` the lab's 2022 simulator rule for rule (the predator's turn, its
 destination pool, the LPPO set): the two ``cellworld-2022`` cases set ``LEGACY_CELLWORLD``, the rules
-that preset had before, and match their old digests.
+that preset had before, and match their old digests. ``tlppo-lab-2022`` and ``pomcp-lab-2022`` record
+the lab's planners and belief (their ``lab-2022`` profiles) under the new preset.
 
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
@@ -81,6 +82,11 @@ CASES = {
                                  "plugins.occupancy.exact=false"), 3, 100),
     "pomcp-occupancy-fast": ("paper", "pomcp", "occupancy", ("predator.speed=1.5", "predator.randomness=0.2",
                                                               "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 3, 100),
+    # issue 9: the lab's 2022 planners and belief under the lab's rules
+    "tlppo-lab-2022": ("cellworld-2022", "tlppo", "particle", ("plugins.tlppo.profile=lab-2022",
+                                                              "plugins.particle.profile=lab-2022"), 2, 100),
+    "pomcp-lab-2022": ("cellworld-2022", "pomcp", "particle", ("plugins.pomcp.profile=lab-2022",
+                                                              "plugins.particle.profile=lab-2022"), 2, 100),
 }
 
 GOLDEN = {
@@ -94,6 +100,8 @@ GOLDEN = {
     "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",
     "pomcp-occupancy-sampled": "ad72842bc312cbe5e09522a3",
     "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",
+    "tlppo-lab-2022": "d3e00580c9fca3cb186b7b47",
+    "pomcp-lab-2022": "03b9ed943ec2ee74021eebe0",
 }
 
 
