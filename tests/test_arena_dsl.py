@@ -50,7 +50,8 @@ def test_cellworld_preset_and_key_by_key_overrides(tmp_path):
     arena = load_arena(write(tmp_path, "rules: cellworld-2022\npredator: {randomness: 0.25}\n"))
     assert arena.rules == "cellworld-2022"
     assert arena.predator.randomness == 0.25  # the file's key wins over the preset ...
-    assert arena.predator.destinations == "visible" and arena.predator.candidates == "open"  # ... the rest stays
+    assert arena.predator.destinations == "visible" and arena.predator.candidates == "free"  # ... the rest stays
+    assert (arena.predator.randomness_per, arena.predator.targeting, arena.predator.own_cell) == ("turn", "turn", "included")
     assert arena.capture.rule == "same-cell" and arena.predator.spawn.rule == "cellworld"
     assert arena.visibility.tiles == "lab"
     assert arena.rewards == type(arena.rewards)(step=-0.1, discount=0.99, capture=-10.0, goal=10.0)

@@ -20,7 +20,9 @@ from hexplan.world.lppo import tlppo_options
 
 # A radius-6 maze: three walls from alternate edges. Under `visible`, the start's only LPPO in view is
 # itself, so with `forward: false` TLPPO's only option there is to wait. The predator barely moves and
-# starts in the far corner: any waiting is a stall, not evasion.
+# starts in the far corner: any waiting is a stall, not evasion. (Since issue 9 `cellworld-2022` takes
+# the lab's LPPO keys, without forward options, and random turns, which move even a 0.01-speed robot one
+# turn in ten: the file asks for forward options and random sub-steps, as before.)
 STALL = """\
     name: stall
     rules: cellworld-2022
@@ -29,8 +31,8 @@ STALL = """\
       - line: [[-6, -6], [-6, 2]]
       - line: [[0, 6], [0, -2]]
       - line: [[6, -6], [6, 2]]
-    lppo: {select: top-k, k: 4, options: visible}
-    predator: {speed: 0.01, spawn: {rule: cells, cells: [[6, 6]]}}
+    lppo: {select: top-k, k: 4, options: visible, forward: true}
+    predator: {speed: 0.01, randomness_per: step, spawn: {rule: cells, cells: [[6, 6]]}}
 """
 
 
@@ -150,8 +152,7 @@ def warnings_of(err: str) -> list[str]:
 
 
 def test_warnings_are_located_and_exit_0_unless_strict(tmp_path, capsys):
-    path = write(tmp_path, STALL.replace("lppo: {select: top-k, k: 4, options: visible}",
-                                         "lppo: {select: top-k, k: 4, options: visible, forward: false}"))
+    path = write(tmp_path, STALL.replace("options: visible, forward: true", "options: visible, forward: false"))
     rc, _, err = run_cli(capsys, "validate", str(path))
     lines = warnings_of(err)
     assert rc == 0 and lines

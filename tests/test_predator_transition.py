@@ -44,7 +44,7 @@ def draw_turns(w, params, cell, prey, code, radius, los, rng, ends, state):
 # the turn form (issue 9): the lab's 2022 rules, today's cellworld-2022 rules, and mixed forms
 TURN_RULES = [
     ("rules=cellworld-2022", *LEGACY_CELLWORLD),
-    ("rules=cellworld-2022", "predator.exploration_speed=1.5", "predator.pursuit_speed=1.5"),  # fast_10_randomness
+    ("rules=cellworld-2022", "predator.speed=1.5"),  # fast_10_randomness
     ("rules=cellworld-2022", "predator.exploration_speed=0.17", "predator.pursuit_speed=0.35",
      "predator.randomness=0"),  # slow_0_randomness
     ("predator.speed=1.5", "predator.randomness=0.3", "predator.randomness_per=turn"),  # re-targets each sub-step

@@ -98,7 +98,10 @@ def test_paper_preset(tmp_path):
 
 def test_cellworld_2022_preset(tmp_path):
     a = load_arena(write(tmp_path, "name: c\nlayout: {radius: 3}\nrules: cellworld-2022\n"))
-    assert (a.predator.destinations, a.predator.candidates, a.predator.speed, a.predator.randomness) == ("visible", "open", 0.4, 0.1)
+    assert (a.predator.destinations, a.predator.candidates, a.predator.speed, a.predator.randomness) == ("visible", "free", 0.4, 0.1)
+    # the lab's 2022 turn (issue 9): a random turn, a destination kept for the turn, its own cell drawable
+    assert (a.predator.randomness_per, a.predator.targeting, a.predator.own_cell, a.predator.speeds()) == (
+        "turn", "turn", "included", (0.4, 0.4))
     assert a.predator.spawn.rule == "cellworld" and a.predator.spawn.min_distance == 0.5
     assert a.capture.rule == "same-cell"
     r = a.rewards

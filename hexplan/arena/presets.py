@@ -28,9 +28,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "lppo": {"centrality": "truncated", "depth": 3, "product": "absolute", "select": "top-k", "k": 33,
                  "endpoints": True, "options": "unblocked", "zero_products": "keep", "forward": False},
         # slow_10_randomness: the whole turn is random one time in ten; otherwise a destination the
-        # robot sees (its own cell included), fixed for the turn, at 0.4 cells per prey step
+        # robot sees (its own cell included), fixed for the turn, at 0.4 cells per prey step (exploring
+        # and pursuing alike: the speeds are left at 0, which means `speed`, so --set predator.speed works)
         "predator": {"destinations": "visible", "candidates": "free", "own_cell": "included", "speed": 0.4,
-                     "exploration_speed": 0.4, "pursuit_speed": 0.4, "randomness": 0.1,
+                     "randomness": 0.1,
                      "randomness_per": "turn", "targeting": "turn",
                      "spawn": {"rule": "cellworld", "min_distance": 0.5}},
         "capture": {"rule": "same-cell", "radius": 0.0, "line_of_sight": False},
