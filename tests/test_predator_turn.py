@@ -181,3 +181,19 @@ def test_the_preset_is_the_labs_and_the_old_rules_stay_reachable(tmp_path):
     assert old.predator.state_size == 2 and old.predator.params[reactive.TURN_FORM] == 0.0
     # the sub-step form reads only the first four parameters, as before the turn form existed
     assert old.predator.params[:4].tolist() == [0.4, 0.1, reactive.VISIBLE, 64]
+
+
+@pytest.mark.parametrize("checked", ["hop", "turn"])
+def test_capture_checked_after_each_hop_or_where_the_turn_ends(tmp_path, checked):
+    """The engine checks capture after each sub-step: under ``checked: turn`` the robot's whole turn is
+    one sub-step (two hops in one call), so only the cell where it ends is checked."""
+    p = problem_for(tmp_path, "rules=cellworld-2022", "predator.speed=2", "predator.randomness=0",
+                    f"capture.checked={checked}")
+    m, w = p.predator, p.world.arrays()
+    centre, far = interior_cell(p)
+    rng = stream(np.random.default_rng(9))
+    assert m.moves(m.params, rng) == (1 if checked == "turn" else 2)
+    state = fresh_state(p, centre, far)
+    hops = [m.step(w, m.params, state, -1, rng) for _ in range(m.moves(m.params, rng))]
+    assert hops == ([2] if checked == "turn" else [1, 1])
+    assert w.distance[centre, state[reactive.CELL]] == 2

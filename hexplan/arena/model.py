@@ -141,11 +141,16 @@ class CaptureRule:
 
     ``"same-cell"``: they share a cell. ``"radius"``: their centres are within ``radius`` cells
     (in units of the cell spacing) and, if ``line_of_sight``, the predator sees the prey.
+    ``checked``: when the predator's turn is checked: after each ``"hop"``, or only where the ``"turn"``
+    ends (the lab's 2022 simulator; the prey's own move is checked either way). The engine checks
+    after each of the predator's sub-steps; under ``"turn"`` the ``reactive`` predator plays its whole
+    turn as one sub-step.
     """
 
     rule: Literal["same-cell", "radius"] = "radius"
     radius: float = 2.5
     line_of_sight: bool = True
+    checked: Literal["hop", "turn"] = "hop"
 
 
 @dataclass(frozen=True)

@@ -34,18 +34,19 @@ PRESETS: dict[str, dict[str, Any]] = {
                      "randomness": 0.1,
                      "randomness_per": "turn", "targeting": "turn",
                      "spawn": {"rule": "cellworld", "min_distance": 0.5}},
-        "capture": {"rule": "same-cell", "radius": 0.0, "line_of_sight": False},
+        # capture where the robot's turn ends (and after the prey's move), never mid-turn
+        "capture": {"rule": "same-cell", "radius": 0.0, "line_of_sight": False, "checked": "turn"},
         "rewards": {"step": -0.1, "discount": 0.99, "capture": -10.0, "goal": 10.0, "timeout": -10.0},
         "episode": {"max_steps": 150},
     },
 }
 
 #: ``--set`` overrides that give ``cellworld-2022`` the rules it had before issue 9: randomness per
-#: sub-step, re-targeting every sub-step, destinations among the open cells (its own excluded), and the
-#: model's LPPO defaults (zero products skipped, forward options).
+#: sub-step, re-targeting every sub-step, destinations among the open cells (its own excluded), capture
+#: checked after each hop, and the model's LPPO defaults (zero products skipped, forward options).
 LEGACY_CELLWORLD: tuple[str, ...] = (
     "predator.candidates=open", "predator.own_cell=excluded", "predator.randomness_per=step",
-    "predator.targeting=step", "lppo.zero_products=skip", "lppo.forward=true",
+    "predator.targeting=step", "lppo.zero_products=skip", "lppo.forward=true", "capture.checked=hop",
 )
 
 

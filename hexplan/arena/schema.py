@@ -154,6 +154,7 @@ HELP: dict[str, str] = {
     "capture.rule": "same-cell, or radius: centres within radius cell spacings.",
     "capture.radius": "Capture distance of the radius rule.",
     "capture.line_of_sight": "The radius rule also needs the predator to see the prey.",
+    "capture.checked": "hop: the predator's turn is checked after each hop; turn: only where the turn ends (the lab's 2022 simulator).",
     "rewards": "Rewards the planners optimise.",
     "rewards.step": "Reward per prey step.",
     "rewards.discount": "Discount factor per step.",

@@ -21,20 +21,21 @@ import numpy as np
 
 from hexplan.rules import capture_mask, captured
 from hexplan_plugins.predators.reactive import (
-    DESTINATIONS, OWN_CELL, PURSUIT_SPEED, RANDOM_TURN, RANDOMNESS, SPEED, TARGET_TURN, VISIBLE,
+    DESTINATIONS, OWN_CELL, PURSUIT_SPEED, RANDOM_TURN, RANDOMNESS, SPEED, TARGET_TURN, VISIBLE, WHOLE_TURN,
 )
 
 (RULE_WHOLE, RULE_FRAC, RULE_RANDOMNESS, RULE_VISIBLE, RULE_PURSUIT_WHOLE, RULE_PURSUIT_FRAC, RULE_RANDOM_TURN,
- RULE_TARGET_TURN, RULE_OWN_CELL) = range(9)
+ RULE_TARGET_TURN, RULE_OWN_CELL, RULE_END_CAPTURE) = range(10)
 
 
 def rules_of(params: np.ndarray) -> np.ndarray:
     """``[whole, frac, randomness, visible, pursuit whole, pursuit frac, random turn, target turn, own
-    cell]`` of the reactive predator's parameter array (whole and frac: of the exploration speed)."""
+    cell, capture at the turn's end]`` of the reactive predator's parameter array (whole and frac: of
+    the exploration speed)."""
     speed = float(params[SPEED])
     pursuit = float(params[PURSUIT_SPEED]) if len(params) > PURSUIT_SPEED else speed
     visible = 1.0 if int(params[DESTINATIONS]) == VISIBLE else 0.0
-    flags = [float(params[i]) if len(params) > i else 0.0 for i in (RANDOM_TURN, TARGET_TURN, OWN_CELL)]
+    flags = [float(params[i]) if len(params) > i else 0.0 for i in (RANDOM_TURN, TARGET_TURN, OWN_CELL, WHOLE_TURN)]
     return np.array([int(speed), speed - int(speed), float(params[RANDOMNESS]), visible,
                      int(pursuit), pursuit - int(pursuit), *flags], dtype=np.float64)
 
@@ -168,6 +169,7 @@ def exact_row(w, rules, c, prey, code, radius, los, scratch, touched, stack_i, s
     want_visible = rules[RULE_VISIBLE] > 0.5
     own_cell = rules[RULE_OWN_CELL] > 0.5
     target_turn = rules[RULE_TARGET_TURN] > 0.5
+    end_capture = rules[RULE_END_CAPTURE] > 0.5  # only where the turn ends: its last planned hop
     n = 0
     if prey >= 0 and captured(w, prey, c, code, radius, los):
         return 0
@@ -240,7 +242,7 @@ def exact_row(w, rules, c, prey, code, radius, los, scratch, touched, stack_i, s
                 if nxt < 0:
                     nxt = x
                 share = weight * r / 6.0
-            if prey >= 0 and captured(w, prey, nxt, code, radius, los):
+            if prey >= 0 and (j == 1 or not end_capture) and captured(w, prey, nxt, code, radius, los):
                 continue
             top = _push(stack_i, stack_w, top, nxt, d, j - 1, kept, share)
     return n

@@ -13,6 +13,8 @@ the turn's decisions are taken at its first sub-step and kept in the state: ``mo
 sub-steps a turn can take (``REACH``), and the first ``step`` of a turn draws a random turn (one random
 move, ``randomness_per: turn``) or the turn's behaviour, destination (``targeting: turn``) and number of
 hops at the speed of that behaviour; the later sub-steps carry them out and the last one ends the turn.
+With ``capture.checked: turn`` (``WHOLE_TURN``) ``moves`` returns 1 and that one sub-step plays all of
+them, so that the engine, which checks capture after each sub-step, checks only where the turn ends.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from hexplan.rng import integer, uniform
 HIDDEN, VISIBLE = 0, 1
 EXPLORING, PURSUING = 0, 1
 # params layout: SPEED is the exploration speed (the only one in the sub-step form)
-SPEED, RANDOMNESS, DESTINATIONS, TRIES, PURSUIT_SPEED, RANDOM_TURN, TARGET_TURN, OWN_CELL, REACH, TURN_FORM = range(10)
+(SPEED, RANDOMNESS, DESTINATIONS, TRIES, PURSUIT_SPEED, RANDOM_TURN, TARGET_TURN, OWN_CELL, REACH, TURN_FORM,
+ WHOLE_TURN) = range(11)
 # state layout: cell, destination, and in the turn form: behaviour, sub-step of the turn, hops planned
 # for this turn (RANDOM_MOVE: the turn is one random move)
 CELL, DESTINATION, BEHAVIOUR, SUBSTEP, PLANNED = range(5)
@@ -65,6 +68,8 @@ def hops(speed, rng):
 
 @numba.njit(cache=True)
 def moves(params, rng):
+    if params[WHOLE_TURN] > 0.0:
+        return 1
     if params[TURN_FORM] > 0.0:
         return int(params[REACH])  # the first sub-step of the turn draws how many of them move
     return hops(params[SPEED], rng)
@@ -170,6 +175,17 @@ def step(w, params, state, prey, rng):
 
 @numba.njit(cache=True)
 def turn_step(w, params, state, prey, rng):
+    """One sub-step of the turn form, or with ``WHOLE_TURN`` all ``REACH`` of them (cells moved)."""
+    if params[WHOLE_TURN] > 0.0:
+        moved = 0
+        for _ in range(int(params[REACH])):
+            moved += turn_substep(w, params, state, prey, rng)
+        return moved
+    return turn_substep(w, params, state, prey, rng)
+
+
+@numba.njit(cache=True)
+def turn_substep(w, params, state, prey, rng):
     """One sub-step of the turn form (see the module docstring); the last of the turn's ``REACH``
     sub-steps closes it: with ``targeting: turn`` a prey seen from where it ended is pursued."""
     i = state[SUBSTEP]
@@ -241,21 +257,23 @@ def transition(model: PredatorModel, w, capture):
     return ReactiveTransition(w, model.params, capture)
 
 
-def parameters(rule, tries: int) -> tuple[np.ndarray, int]:
-    """The kernels' parameter array for an arena's ``predator:`` rule, and the state size it needs."""
+def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, int]:
+    """The kernels' parameter array for an arena's ``predator:`` rule, and the state size it needs;
+    ``whole_turn``: the turn is one sub-step (``capture.checked: turn``)."""
     exploration, pursuit = rule.speeds()
     random_turn = rule.randomness_per == "turn"
     target_turn = rule.targeting == "turn"
-    turn_form = random_turn or target_turn or exploration != pursuit
+    turn_form = random_turn or target_turn or exploration != pursuit or whole_turn
     reach = max(math.ceil(exploration), math.ceil(pursuit), 1 if random_turn and rule.randomness > 0 else 0)
     p = np.array([exploration, rule.randomness, VISIBLE if rule.destinations == "visible" else HIDDEN, tries,
-                  pursuit, random_turn, target_turn, rule.own_cell == "included", reach, turn_form], dtype=np.float64)
+                  pursuit, random_turn, target_turn, rule.own_cell == "included", reach, turn_form, whole_turn],
+                 dtype=np.float64)
     return p, (5 if turn_form else 2)
 
 
 def build(arena, params: ReactiveParams) -> PredatorModel:
     """The reactive predator for ``arena``'s ``predator:`` rules."""
-    p, size = parameters(arena.predator, params.tries)
+    p, size = parameters(arena.predator, params.tries, arena.capture.checked == "turn")
     return PredatorModel(name="reactive", params=p, state_size=size, spawn=spawn, step=step, moves=moves, place=place,
                          transition=transition)
 
