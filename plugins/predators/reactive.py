@@ -2,10 +2,19 @@
 
 If it sees the prey it heads to the last cell where it saw it; otherwise to a random destination,
 drawn from the destination candidates that it cannot see (``destinations: hidden``, the paper) or that
-it can see (``visible``, the lab's 2022 simulator), and a new one each time it arrives. With
-probability ``randomness`` a sub-step is a random move instead; ``speed`` is in cells per prey step,
-its fractional part the probability of one more cell. All rules come from the arena's ``predator:``
-section (see :class:`hexplan.arena.model.PredatorRule`).
+it can see (``visible``, the lab's 2022 simulator), and a new one each time it arrives. ``speed`` is in
+cells per prey step, its fractional part the probability of one more cell. All rules come from the
+arena's ``predator:`` section (see :class:`hexplan.arena.model.PredatorRule`).
+
+Two forms of turn. With ``randomness_per: step``, ``targeting: step`` and one speed (the sub-step
+form), ``moves`` draws the number of sub-steps and each ``step`` re-targets, then moves at random with
+probability ``randomness`` or one hop. Otherwise (the turn form, which the lab's 2022 simulator needs)
+the turn's decisions are taken at its first sub-step and kept in the state: ``moves`` returns the most
+sub-steps a turn can take (``REACH``), and the first ``step`` of a turn draws a random turn (one random
+move, ``randomness_per: turn``) or the turn's behaviour, destination (``targeting: turn``) and number of
+hops at the speed of that behaviour; the later sub-steps carry them out and the last one ends the turn.
+With ``capture.checked: turn`` (``WHOLE_TURN``) ``moves`` returns 1 and that one sub-step plays all of
+them, so that the engine, which checks capture after each sub-step, checks only where the turn ends.
 
 The numba kernels are in :mod:`hexplan_plugins.predators._reactive_kernels`, imported when a model is
 built (or a kernel is asked of this module: ``reactive.step``), so that loading the plugin, which every
@@ -14,6 +23,7 @@ command does, does not import numba.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,8 +31,14 @@ import numpy as np
 from hexplan import PredatorModel, hookimpl
 
 HIDDEN, VISIBLE = 0, 1
-# params layout
-SPEED, RANDOMNESS, DESTINATIONS, TRIES = 0, 1, 2, 3
+EXPLORING, PURSUING = 0, 1
+# params layout: SPEED is the exploration speed (the only one in the sub-step form)
+(SPEED, RANDOMNESS, DESTINATIONS, TRIES, PURSUIT_SPEED, RANDOM_TURN, TARGET_TURN, OWN_CELL, REACH, TURN_FORM,
+ WHOLE_TURN) = range(11)
+# state layout: cell, destination, and in the turn form: behaviour, sub-step of the turn, hops planned
+# for this turn (RANDOM_MOVE: the turn is one random move)
+CELL, DESTINATION, BEHAVIOUR, SUBSTEP, PLANNED = range(5)
+RANDOM_MOVE = -1
 
 
 @dataclass(frozen=True)
@@ -44,24 +60,39 @@ def transition(model: PredatorModel, w, capture):
     return ReactiveTransition(w, model.params, capture)
 
 
+def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, int]:
+    """The kernels' parameter array for an arena's ``predator:`` rule, and the state size it needs;
+    ``whole_turn``: the turn is one sub-step (``capture.checked: turn``)."""
+    exploration, pursuit = rule.speeds()
+    random_turn = rule.randomness_per == "turn"
+    target_turn = rule.targeting == "turn"
+    turn_form = random_turn or target_turn or exploration != pursuit or whole_turn
+    reach = max(math.ceil(exploration), math.ceil(pursuit), 1 if random_turn and rule.randomness > 0 else 0)
+    p = np.array([exploration, rule.randomness, VISIBLE if rule.destinations == "visible" else HIDDEN, tries,
+                  pursuit, random_turn, target_turn, rule.own_cell == "included", reach, turn_form, whole_turn],
+                 dtype=np.float64)
+    return p, (5 if turn_form else 2)
+
+
 def build(arena, params: ReactiveParams) -> PredatorModel:
     """The reactive predator for ``arena``'s ``predator:`` rules."""
     from hexplan_plugins.predators._reactive_kernels import moves, place, spawn, step
 
-    rule = arena.predator
-    p = np.array([rule.speed, rule.randomness, VISIBLE if rule.destinations == "visible" else HIDDEN, params.tries], dtype=np.float64)
-    return PredatorModel(name="reactive", params=p, state_size=2, spawn=spawn, step=step, moves=moves, place=place,
+    p, size = parameters(arena.predator, params.tries, arena.capture.checked == "turn")
+    return PredatorModel(name="reactive", params=p, state_size=size, spawn=spawn, step=step, moves=moves, place=place,
                          transition=transition)
 
 
 @hookimpl
 def register_predators(register):
-    register("reactive", build, params=ReactiveParams, rules=("destinations", "speed", "randomness"),
+    register("reactive", build, params=ReactiveParams,
+             rules=("destinations", "speed", "randomness", "randomness_per", "targeting", "own_cell", "exploration_speed",
+                    "pursuit_speed"),
              help="The paper's robot: pursue when seen, else wander to random (hidden or visible) cells.")
 
 
 #: The kernels, by name, for callers that take them from this module (tests, numba code).
-KERNELS = ("spawn", "moves", "step", "place", "pick_destination")
+KERNELS = ("spawn", "moves", "step", "place", "pick_destination", "hops", "retarget", "turn_step", "turn_substep")
 
 
 def __getattr__(name: str):
