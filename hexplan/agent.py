@@ -257,6 +257,8 @@ class Agent:
             record["time"] = round(obs.time, 4)
         if decision.info:
             record["info"] = decision.info
+        if obs.meta:
+            record["tracking"] = obs.meta
         return record
 
     def _result(self, index: int, ep_seed: int, obs: Observation | None, outcome: str, decision_ms: list[float],

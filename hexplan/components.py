@@ -40,7 +40,9 @@ class Observation:
     :data:`NO_CELL`. ``done``/``outcome``: the episode ended (``goal``, ``capture``, ``timeout`` or
     ``interrupted``). ``stale``: the tracking behind this observation is missing or old (real-time
     transports). ``time``: seconds since the episode started. ``truth``: the true predator cell, only
-    for logs and never for planners (-1 when the transport does not know it).
+    for logs and never for planners (-1 when the transport does not know it). ``meta``: the transport's
+    own facts about this step, copied into the episode log as they are (e.g. a tracker's frame number,
+    time stamp and heading); planners do not read it.
     """
 
     step: int
@@ -51,6 +53,7 @@ class Observation:
     stale: bool = False
     time: float = 0.0
     truth: int = NO_CELL
+    meta: dict[str, Any] | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,561 @@
+"""The ``habitat`` transport: hexplan's agent in the lab's habitat, over the lab's tcp-messages services.
+
+The agent's process talks to the lab's services directly (docs/habitat.md): the experiment service
+starts and finishes the experiment and its episodes and reports captures; the tracking service
+broadcasts every camera frame's steps; the prey's destinations go to the prey controller, or to
+``hexplan habitat guard`` in front of it, which stops the robot when this process dies or falls silent.
+
+Real time without a tick. A *decision is due* at the first tracking frame on which the prey's nearest
+free cell differs from the one the last decision was made in, or, if it has not moved, one step time
+(``period``: cell spacing over the prey's speed, 144 ms) after the last one was due. The *deadline* is
+one step time after the frame that made the decision due. A decision in time is sent at once; a late
+one (counted) is still sent if it is a legal move from where the prey is by then, else dropped
+(counted), as ``sim-realtime`` does; an illegal one (not the prey's cell or a free neighbour) is never
+sent. If decisions stay late for ``stop_after`` seconds, or tracking is lost for ``tracking_timeout``,
+the prey is told to stop and the episode ends ``interrupted``. A step with no prey frame for
+``stale_ms`` is *stale*: the agent holds and nothing is sent.
+
+Observations: the prey is the nearest free cell of its tracked location; the predator is its nearest
+free cell only if its step is at most ``predator_frames`` frames older than the prey's (it is absent
+while its frames are lost) and hexplan's line of sight joins the two cells; time is the tracker's
+stamp less the episode's first. Outcomes: ``capture`` when the experiment service broadcasts a
+``capture`` during the episode, ``goal`` when the prey's cell is the goal, ``timeout`` after
+``max_steps`` step times, ``interrupted`` otherwise. Every step's frame number, time stamp and heading
+go to the episode log (``tracking`` in each step record).
+
+Every request has a timeout; nothing waits forever.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from dataclasses import dataclass, replace
+from typing import Any
+
+from hexplan import hookimpl
+from hexplan.components import NO_CELL, Decision, Observation, Problem
+from hexplan.errors import ConfigError, HexplanError, Issue
+from hexplan_plugins.habitat._cells import Cells
+from hexplan_plugins.habitat._wire import Connection, Message, WireError
+from hexplan_plugins.transports._link import is_loopback
+
+
+@dataclass(frozen=True)
+class HabitatParams:
+    """The agent's side of the habitat (``plugins.habitat.<key>`` or ``hexplan run -o key=value``).
+
+    ``host``: where the services run (loopback unless ``allow_remote``); ``tracking_port``,
+    ``experiment_port``: the lab's services (4510, 4540); ``prey_port``: the prey guard, or the prey
+    controller itself (no guard: nobody stops the robot if this process dies). ``throughput``: frames per
+    second asked of the tracking service. ``time_scale``: tracker seconds per wall second (1 with a real
+    habitat; > 1 only against a fake one run faster). ``request_timeout``, ``start_timeout``: wall
+    seconds for a request's answer and for the prey to appear at the start. ``stale_ms``,
+    ``stop_after``, ``tracking_timeout``, ``resend_s``: tracker time, see the module docstring
+    (``resend_s`` must stay below the lab's 5 s expiry). ``heartbeat_s``: wall seconds between pings to
+    the guard. ``prefix``, ``suffix``, ``subject``, ``occlusions``, ``duration``: the experiment's record
+    (``occlusions`` defaults to the arena's name; ``duration`` in minutes).
+    """
+
+    host: str = "127.0.0.1"
+    tracking_port: int = 4510
+    experiment_port: int = 4540
+    prey_port: int = 4591
+    allow_remote: bool = False
+    throughput: float = 90.0
+    time_scale: float = 1.0
+    request_timeout: float = 2.0
+    start_timeout: float = 10.0
+    stale_ms: float = 100.0
+    stop_after: float = 1.0
+    tracking_timeout: float = 3.0
+    resend_s: float = 2.0
+    heartbeat_s: float = 0.2
+    predator_frames: int = 1
+    prefix: str = "hexplan"
+    suffix: str = ""
+    subject: str = "hexplan"
+    occlusions: str = ""
+    duration: int = 60
+
+
+NUMBERS = ("throughput", "time_scale", "request_timeout", "start_timeout", "stale_ms", "stop_after",
+           "tracking_timeout", "resend_s", "heartbeat_s")
+
+
+def check_params(p: HabitatParams) -> None:
+    where = "plugins.habitat"
+    issues = []
+    for name in ("tracking_port", "experiment_port", "prey_port"):
+        v = getattr(p, name)
+        if type(v) is not int or not 1 <= v <= 65535:
+            issues.append(Issue("--set", 0, 0, f"{where}.{name}", f"must be a port 1-65535, got {v!r}"))
+    for name in NUMBERS:
+        v = getattr(p, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            issues.append(Issue("--set", 0, 0, f"{where}.{name}", f"must be a number > 0, got {v!r}"))
+    if type(p.predator_frames) is not int or p.predator_frames < 0:
+        issues.append(Issue("--set", 0, 0, f"{where}.predator_frames", "must be an integer >= 0"))
+    if isinstance(p.resend_s, (int, float)) and p.resend_s >= 5.0:
+        issues.append(Issue("--set", 0, 0, f"{where}.resend_s", "must be below the lab's 5 s destination expiry"))
+    if not isinstance(p.host, str) or not p.host:
+        issues.append(Issue("--set", 0, 0, f"{where}.host", "must be a host name or address"))
+    elif not p.allow_remote and not is_loopback(p.host):
+        issues.append(Issue("--set", 0, 0, f"{where}.host", f"{p.host} is not a loopback address: set allow_remote=true "
+                            "(the lab's services have no authentication; see docs/habitat.md)"))
+    if issues:
+        raise ConfigError(issues)
+
+
+def parse_step(body: str) -> dict[str, Any] | None:
+    """A tracking Step from its JSON body, or None if it is not one."""
+    try:
+        step = json.loads(body)
+        x, y = step["location"]["x"], step["location"]["y"]
+        frame, stamp = step["frame"], step["time_stamp"]
+        rotation = step.get("rotation", 0.0)
+        name = step["agent_name"]
+    except (ValueError, KeyError, TypeError, RecursionError):
+        return None
+    numbers = (x, y, stamp, rotation)
+    if not isinstance(name, str) or type(frame) is not int or frame < 0 or \
+            not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in numbers):
+        return None
+    return {"agent": name, "frame": frame, "time_stamp": float(stamp), "x": float(x), "y": float(y), "rotation": float(rotation)}
+
+
+class _PreyLink:
+    """The connection to the prey guard or controller, reconnected on demand (counted)."""
+
+    def __init__(self, host: str, port: int, timeout: float, counts: dict[str, int], on_message):
+        self.host, self.port, self.timeout = host, port, timeout
+        self.counts = counts
+        self.on_message = on_message
+        self.lock = threading.Lock()
+        self.conn: Connection | None = None
+
+    def _connection(self) -> Connection:
+        if self.conn is None or self.conn.closed.is_set():
+            had = self.conn is not None
+            self.conn = Connection.connect(self.host, self.port, self.timeout, on_message=self.on_message, name="habitat-prey")
+            if had:
+                self.counts["prey_reconnects"] += 1
+        return self.conn
+
+    def post(self, header: str, body: str = "") -> bool:
+        with self.lock:
+            for attempt in range(2):
+                try:
+                    self._connection().post(header, body)
+                    return True
+                except WireError:
+                    continue
+        return False
+
+    def request(self, header: str, body: str = "", attempts: int = 3) -> Message | None:
+        with self.lock:
+            for attempt in range(attempts):
+                try:
+                    return self._connection().request(header, body, self.timeout)
+                except WireError:
+                    continue
+        return None
+
+    def close(self) -> None:
+        with self.lock:
+            if self.conn is not None:
+                self.conn.close()
+
+
+class HabitatTransport:
+    """The agent's end of the lab's habitat (see the module docstring)."""
+
+    realtime = True  # the agent warms its planner up before the first episode
+
+    def __init__(self, problem: Problem, params: HabitatParams):
+        self.problem = problem
+        self.params = params
+        self.cells = Cells(problem)
+        world = problem.world
+        self.visible = world.visible
+        self.distance = world.distance
+        self.start_cell, self.goal = int(world.start), int(world.goal)
+        self.period = problem.arena.spacing / problem.arena.prey.speed_mps
+        self.max_time = problem.max_steps * self.period
+        self.scale = float(params.time_scale)
+        self.cond = threading.Condition()
+        self.counts = self._zero()
+        self.totals = self._zero()
+        self.latencies: list[tuple[float, float]] = []  # (frame -> destination sent, planner's own) ms
+        self.prey_step: dict[str, Any] | None = None
+        self.predator_step: dict[str, Any] | None = None
+        self.episode_frames: dict[str, list[int]] = {}
+        self.active = False
+        self.capture_frame: int | None = None
+        self.finished_elsewhere = False
+        self.experiment_name: str | None = None
+        self.destination: int | None = None
+        self.sent_at = 0.0
+        self.last: Observation | None = None
+        self.closing = threading.Event()
+        self.tracking: Connection | None = None
+        self.experiment: Connection | None = None
+        self.prey = _PreyLink(params.host, params.prey_port, params.request_timeout, self.counts, self._on_prey_reply)
+        self._connect_services()
+        if self.prey.request("!ping", attempts=1) is None:
+            self.close()
+            raise HexplanError(f"no prey guard or controller answers at {params.host}:{params.prey_port}: "
+                               "start `hexplan habitat guard` (docs/habitat.md) or set prey_port")
+        self.beater = threading.Thread(target=self._heartbeats, name="habitat-heartbeat", daemon=True)
+        self.beater.start()
+
+    @staticmethod
+    def _zero() -> dict[str, int]:
+        return {k: 0 for k in ("frames_lost", "predator_frames_lost", "malformed", "stale", "late_decisions",
+                               "dropped_decisions", "illegal_decisions", "resends", "prey_reconnects", "prey_refused",
+                               "tracking_reconnects", "stop_sent", "stop_failed", "finish_failed", "start_failed",
+                               "interrupted", "throughput_unanswered")}
+
+    # --- links ----------------------------------------------------------------------------------
+    def _connect_services(self) -> None:
+        p = self.params
+        try:
+            self._connect_tracking()
+            self.experiment = Connection.connect(p.host, p.experiment_port, p.request_timeout, on_message=self._on_experiment,
+                                                 name="habitat-experiment")
+            self.experiment.request("!subscribe", timeout=p.request_timeout)
+        except WireError as exc:
+            self.close()
+            raise HexplanError(f"the habitat's services do not answer at {p.host} (tracking {p.tracking_port}, "
+                               f"experiment {p.experiment_port}): {exc}; see docs/habitat.md for the order to start them") from None
+
+    def _connect_tracking(self) -> None:
+        p = self.params
+        conn = Connection.connect(p.host, p.tracking_port, p.request_timeout, on_message=self._on_tracking, name="habitat-tracking")
+        conn.request("!subscribe", timeout=p.request_timeout)
+        self.tracking = conn
+        try:
+            answer = conn.request("set_throughput", json.dumps(float(p.throughput)), timeout=min(p.request_timeout, 0.5))
+            if answer.body != "success":
+                self.counts["throughput_unanswered"] += 1
+        except WireError:
+            # the lab's Python tracking server has no such route and never answers: every frame comes
+            self.counts["throughput_unanswered"] += 1
+
+    def _on_prey_reply(self, message: Message) -> None:
+        if message.header == "set_destination_response" and message.body != "success":
+            with self.cond:
+                self.counts["prey_refused"] += 1
+
+    def _on_tracking(self, message: Message) -> None:
+        if not message.header.endswith("_step"):
+            return
+        received = time.perf_counter()
+        step = parse_step(message.body)
+        with self.cond:
+            if step is None or step["agent"] not in ("prey", "predator") or message.header != f"{step['agent']}_step":
+                self.counts["malformed"] += 1
+                return
+            current = self.prey_step if step["agent"] == "prey" else self.predator_step
+            if current is not None and step["frame"] <= current["frame"]:
+                return  # overtaken by a newer frame
+            step["cell"] = self.cells.nearest(step["x"], step["y"])
+            step["wall"] = received
+            if self.active:
+                self.episode_frames.setdefault(step["agent"], []).append(step["frame"])
+            if step["agent"] == "prey":
+                self.prey_step = step
+            else:
+                self.predator_step = step
+            self.cond.notify_all()
+
+    def _on_experiment(self, message: Message) -> None:
+        with self.cond:
+            if message.header == "capture" and self.active:
+                try:
+                    frame = int(json.loads(message.body))
+                except (ValueError, TypeError):
+                    self.counts["malformed"] += 1
+                    return
+                if self.capture_frame is None:
+                    self.capture_frame = frame
+            elif message.header == "episode_finished" and self.active:
+                self.finished_elsewhere = True  # the guard or an operator ended it
+            self.cond.notify_all()
+
+    def _heartbeats(self) -> None:
+        p = self.params
+        while not self.closing.wait(p.heartbeat_s):
+            self.prey.post("!ping")
+            with self.cond:
+                resend = self.active and self.destination is not None and \
+                    time.perf_counter() - self.sent_at >= p.resend_s / self.scale
+                cell = self.destination
+            if resend:
+                self._send_destination(cell)
+                with self.cond:
+                    self.counts["resends"] += 1
+            if self.tracking is not None and self.tracking.closed.is_set() and not self.closing.is_set():
+                try:
+                    self._connect_tracking()
+                    with self.cond:
+                        self.counts["tracking_reconnects"] += 1
+                except WireError:
+                    pass
+
+    def _send_destination(self, cell: int) -> bool:
+        ok = self.prey.post("set_destination", json.dumps(self.cells.coordinates_of(cell)))
+        with self.cond:
+            self.destination, self.sent_at = cell, time.perf_counter()
+        return ok
+
+    def _experiment_request(self, header: str, body: dict[str, Any] | str) -> Message | None:
+        p = self.params
+        text = body if isinstance(body, str) else json.dumps(body)
+        for attempt in range(2):
+            try:
+                if self.experiment is None or self.experiment.closed.is_set():
+                    self.experiment = Connection.connect(p.host, p.experiment_port, p.request_timeout,
+                                                         on_message=self._on_experiment, name="habitat-experiment")
+                    self.experiment.request("!subscribe", timeout=p.request_timeout)
+                return self.experiment.request(header, text, timeout=p.request_timeout)
+            except WireError:
+                continue
+        return None
+
+    # --- episodes -------------------------------------------------------------------------------
+    def _start_experiment(self) -> None:
+        p = self.params
+        suffix = p.suffix or time.strftime("%H%M%S")
+        answer = self._experiment_request("start_experiment", {
+            "prefix": p.prefix, "suffix": suffix,
+            "world": {"world_configuration": "hexagonal", "world_implementation": "canonical",
+                      "occlusions": p.occlusions or self.problem.arena.name},
+            "subject_name": p.subject, "duration": int(p.duration), "rewards_cells": [], "rewards_orientations": []})
+        try:
+            self.experiment_name = str(json.loads(answer.body)["experiment_name"]) if answer is not None else None
+        except (ValueError, KeyError, TypeError):
+            self.experiment_name = None
+        if self.experiment_name is None:
+            raise HexplanError(f"the experiment service at {p.host}:{p.experiment_port} did not start an experiment")
+
+    def start_episode(self, index: int, seed: int) -> Observation:
+        with self.cond:
+            self._count_lost()
+            for k, v in self.counts.items():
+                self.totals[k] += v
+                self.counts[k] = 0
+        if self.experiment_name is None:
+            self._start_experiment()
+        request = {"experiment_name": self.experiment_name, "rewards_sequence": []}
+        answer = self._experiment_request("start_episode", request)
+        if answer is not None and answer.body != "success":
+            # an episode left open (an agent that died before the guard finished it): close it and go on
+            self._experiment_request("finish_episode", "")
+            answer = self._experiment_request("start_episode", request)
+        self.episode = index
+        asked = time.perf_counter()  # the habitat was reset before this answer came (docs/habitat.md)
+        with self.cond:
+            self.active = answer is not None and answer.body == "success"
+            self.capture_frame, self.finished_elsewhere, self.destination = None, False, None
+            self.episode_frames = {}
+            if not self.active:
+                self.counts["start_failed"] += 1
+                self.last = Observation(step=0, prey=self.start_cell, done=True, outcome="interrupted", stale=True)
+                return self.last
+            fresh = lambda: self.prey_step is not None and self.prey_step["wall"] > asked and self.prey_step["cell"] == self.start_cell  # noqa: E731
+            self.cond.wait_for(fresh, timeout=self.params.start_timeout)
+            first = self.prey_step if fresh() else None
+        if first is None:
+            self.counts["start_failed"] += 1
+            self._end("interrupted")
+            self.last = Observation(step=0, prey=self.start_cell, done=True, outcome="interrupted", stale=True)
+            return self.last
+        with self.cond:
+            self.t0, self.frame0 = first["time_stamp"], first["frame"]
+            self.on_time = first["time_stamp"]
+            self.episode_frames = {"prey": [first["frame"]]}
+            self.due = first
+            self.step = 0
+            self.sent_ms: float | None = None
+            self.handed_at = time.perf_counter()
+            self.last = self._observe(first)
+        return self.last
+
+    def _observe(self, prey: dict[str, Any], stale: bool = False) -> Observation:
+        pred = self.predator_step
+        fresh_predator = pred is not None and pred["frame"] >= prey["frame"] - self.params.predator_frames
+        truth = pred["cell"] if fresh_predator else NO_CELL
+        seen = truth if truth >= 0 and self.visible[prey["cell"], truth] else NO_CELL
+        meta = {"frame": prey["frame"], "time_stamp": round(prey["time_stamp"], 6), "heading": round(prey["rotation"], 3),
+                "x": round(prey["x"], 6), "y": round(prey["y"], 6)}
+        if fresh_predator:
+            meta["predator_frame"] = pred["frame"]
+        if self.sent_ms is not None:
+            meta["sent_ms"] = round(self.sent_ms, 4)  # the previous decision: its frame -> destination sent
+            self.sent_ms = None
+        return Observation(step=self.step, prey=prey["cell"], predator=seen if not stale else NO_CELL,
+                           stale=stale, time=max(0.0, prey["time_stamp"] - self.t0), truth=truth if not stale else NO_CELL,
+                           meta=meta)
+
+    def deadline_ms(self) -> float | None:
+        with self.cond:
+            if self.last is None or self.last.done:
+                return None
+            if self.last.stale:
+                return max(0.0, self.params.stale_ms / self.scale)
+            due_wall = self.due["wall"]
+        return max(0.0, (due_wall + self.period / self.scale - time.perf_counter()) * 1000.0)
+
+    def act(self, decision: Decision) -> Observation:
+        last = self.last
+        if last is None or last.done:
+            raise RuntimeError("act() with no episode running")
+        now = time.perf_counter()
+        with self.cond:
+            due = self.due
+            current = self.prey_step["cell"] if self.prey_step is not None else last.prey
+            latest_time = self.prey_step["time_stamp"] if self.prey_step is not None else due["time_stamp"]
+        late = not last.stale and now > due["wall"] + self.period / self.scale
+        cell = int(decision.cell)
+        if not (last.stale and cell == last.prey):
+            # in time: a move from the cell it was decided in; late: from where the prey is by now
+            origin = current if late else last.prey
+            legal = 0 <= cell < self.cells.free.shape[0] and bool(self.cells.free[cell]) and \
+                (cell == origin or self.distance[origin, cell] == 1)
+            if legal:
+                self._send_destination(cell)
+                sent = (time.perf_counter() - due["wall"]) * 1000.0
+                self.sent_ms = sent
+                self.latencies.append((sent, float(decision.elapsed_ms)))
+            else:
+                self.counts["dropped_decisions" if late else "illegal_decisions"] += 1
+        if late:
+            self.counts["late_decisions"] += 1
+            if latest_time - self.on_time > self.params.stop_after:
+                return self._interrupt(last, "decisions late")
+        else:
+            self.on_time = latest_time
+        return self._next(last)
+
+    def _next(self, last: Observation) -> Observation:
+        """Wait for the next decision's frame, the episode's end, or staleness."""
+        p = self.params
+        stale_after = p.stale_ms / 1000.0 / self.scale
+        lost = None
+        with self.cond:
+            due = self.due
+            while True:
+                prey = self.prey_step
+                outcome = "capture" if self.capture_frame is not None else "interrupted" if self.finished_elsewhere else None
+                newer = prey is not None and prey["frame"] > due["frame"]
+                if outcome is None and newer:
+                    if prey["cell"] == self.goal:
+                        outcome = "goal"
+                    elif prey["time_stamp"] - self.t0 >= self.max_time:
+                        outcome = "timeout"
+                if outcome is not None:
+                    self.step += 1
+                    self.last = replace(self._observe(prey if newer else due), done=True, outcome=outcome)
+                    break
+                if newer and (prey["cell"] != due["cell"] or prey["time_stamp"] - due["time_stamp"] >= self.period - 1e-9):
+                    return self._hand_over(prey)
+                now = time.perf_counter()
+                heard = prey["wall"] if prey is not None else due["wall"]
+                if (now - heard) * self.scale >= p.tracking_timeout:
+                    lost = "tracking lost"
+                    break
+                # a stale step when nothing new came for stale_ms, then one every stale_ms while it lasts
+                mark = max(heard, self.handed_at) if last.stale else heard
+                remaining = mark + stale_after - now
+                if remaining <= 0:
+                    self.counts["stale"] += 1
+                    return self._hand_over(prey or due, stale=True)
+                self.cond.wait(timeout=remaining)
+        if lost is not None:
+            return self._interrupt(last, lost)
+        self._end(self.last.outcome)
+        return self.last
+
+    def _hand_over(self, prey: dict[str, Any], stale: bool = False) -> Observation:
+        """The observation at which the next decision is due (called holding ``cond``)."""
+        self.step += 1
+        if not stale:
+            self.due = prey
+        self.handed_at = time.perf_counter()
+        self.last = self._observe(prey, stale=stale)
+        return self.last
+
+    def _interrupt(self, last: Observation, reason: str) -> Observation:
+        with self.cond:
+            self.counts["interrupted"] += 1
+            self.step += 1
+            self.last = replace(last, step=self.step, done=True, outcome="interrupted", stale=True, predator=NO_CELL,
+                                truth=NO_CELL, meta={**(last.meta or {}), "reason": reason})
+        self._end("interrupted")
+        return self.last
+
+    def _end(self, outcome: str) -> None:
+        """Stop the prey robot and finish the episode on the experiment service (both with timeouts)."""
+        with self.cond:
+            self.active = False
+            self.destination = None
+        answer = self.prey.request("stop")
+        with self.cond:
+            self.counts["stop_sent" if answer is not None else "stop_failed"] += 1
+        if not self.finished_elsewhere:
+            answer = self._experiment_request("finish_episode", "")
+            if answer is None or answer.body != "success":
+                with self.cond:
+                    self.counts["finish_failed"] += 1
+
+    def _count_lost(self) -> None:
+        for agent, key in (("prey", "frames_lost"), ("predator", "predator_frames_lost")):
+            frames = self.episode_frames.get(agent)
+            if frames:
+                self.counts[key] = max(0, max(frames) - min(frames) + 1 - len(set(frames)))
+
+    def faults(self) -> dict[str, int]:
+        """This episode's counters (frames lost are the gaps in the tracker's frame numbers)."""
+        with self.cond:
+            self._count_lost()
+            return dict(self.counts)
+
+    def close(self) -> None:
+        self.closing.set()
+        if self.active:
+            self._end("interrupted")
+        if self.experiment_name is not None:
+            self._experiment_request("finish_experiment", {"experiment_name": self.experiment_name})
+        for conn in (self.tracking, self.experiment):
+            if conn is not None:
+                conn.close()
+        self.prey.close()
+
+
+def build(problem: Problem, params: HabitatParams | None, options: Any = None) -> HabitatTransport:
+    """The ``habitat`` transport; ``options`` (``hexplan run -o key=value``) override ``params``."""
+    params = params or HabitatParams()
+    unknown = sorted(set(options or {}) - set(HabitatParams.__dataclass_fields__) - {"connect", "listen"})
+    if unknown:
+        raise ConfigError([Issue("--transport-opt", 0, 0, k, f"not a habitat option (known: {', '.join(HabitatParams.__dataclass_fields__)})")
+                           for k in unknown])
+    overrides = {k: v for k, v in (options or {}).items() if k in HabitatParams.__dataclass_fields__ and v is not None}
+    params = replace(params, **overrides)
+    check_params(params)
+    return HabitatTransport(problem, params)
+
+
+@hookimpl
+def register_transports(register):
+    register("habitat", build, params=HabitatParams,
+             help="The lab's habitat: tracking, experiment and prey controller over tcp-messages.")
+
+
+@hookimpl
+def register_commands(cli):
+    from hexplan_plugins.habitat.cli import add_habitat_commands
+
+    add_habitat_commands(cli.root)
