@@ -57,7 +57,11 @@ class PreyGuard:
             for attempt in range(2):
                 try:
                     if self.upstream is None or self.upstream.closed.is_set():
+                        lost = self.upstream is not None
                         self.upstream = Connection.connect(self.host, self.prey_port, self.timeout, name="guard-prey")
+                        if lost:
+                            self.counts["upstream_reconnects"] += 1
+                            self._record("prey controller back")
                     return self.upstream.request(header, body, self.timeout)
                 except WireError:
                     continue
@@ -125,7 +129,9 @@ class PreyGuard:
             except WireError:
                 finished = False
             self.counts["episodes_finished"] += finished
-        self._record("interrupted", reason=reason, prey_stopped=answer is not None, episode_finished=finished)
+        # an agent that leaves between episodes is no fault, but the robot is stopped all the same
+        self._record("interrupted" if episode_open else "agent gone", reason=reason, prey_stopped=answer is not None,
+                     episode_finished=finished)
 
     # --- the loop -------------------------------------------------------------------------------
     def stop(self) -> None:
@@ -176,12 +182,7 @@ class PreyGuard:
             return
         with self.lock:
             destination = self.destination if self.agent is not None else None
-        try:
-            with self.upstream_lock:
-                self.upstream = Connection.connect(self.host, self.prey_port, self.timeout, name="guard-prey")
-        except WireError:
-            return
-        self.counts["upstream_reconnects"] += 1
-        resent = destination is not None and self._to_prey("set_destination", destination) is not None
+        if destination is None:
+            return  # reconnected on the next request
+        resent = self._to_prey("set_destination", destination) is not None  # reconnects (counted) if it can
         self.counts["resent"] += resent
-        self._record("prey controller back", resent=resent)
