@@ -321,9 +321,14 @@ class Server:
     def close(self) -> None:
         self.running = False
         try:
+            self.listener.shutdown(socket.SHUT_RDWR)  # wakes the blocked accept(); close() alone would not
+        except OSError:
+            pass
+        try:
             self.listener.close()
         except OSError:
             pass
+        self.acceptor.join(timeout=1.0)
         with self.guard:
             conns = list(self.connections)
             self.connections.clear()

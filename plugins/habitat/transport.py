@@ -394,7 +394,8 @@ class HabitatTransport:
         if fresh_predator:
             meta["predator_frame"] = pred["frame"]
         if self.sent_ms is not None:
-            meta["sent_ms"] = round(self.sent_ms, 4)  # the previous decision: its frame -> destination sent
+            # the previous decision: its frame's arrival -> destination sent, and act() -> sent
+            meta["sent_ms"], meta["send_ms"] = round(self.sent_ms, 4), round(self.send_ms, 4)
             self.sent_ms = None
         return Observation(step=self.step, prey=prey["cell"], predator=seen if not stale else NO_CELL,
                            stale=stale, time=max(0.0, prey["time_stamp"] - self.t0), truth=truth if not stale else NO_CELL,
@@ -427,8 +428,9 @@ class HabitatTransport:
                 (cell == origin or self.distance[origin, cell] == 1)
             if legal:
                 self._send_destination(cell)
-                sent = (time.perf_counter() - due["wall"]) * 1000.0
-                self.sent_ms = sent
+                done = time.perf_counter()
+                sent = (done - due["wall"]) * 1000.0
+                self.sent_ms, self.send_ms = sent, (done - now) * 1000.0
                 self.latencies.append((sent, float(decision.elapsed_ms)))
             else:
                 self.counts["dropped_decisions" if late else "illegal_decisions"] += 1
@@ -484,8 +486,9 @@ class HabitatTransport:
         self.step += 1
         if not stale:
             self.due = prey
-        self.handed_at = time.perf_counter()
         self.last = self._observe(prey, stale=stale)
+        self.handed_at = time.perf_counter()
+        self.last.meta["handover_ms"] = round((self.handed_at - prey["wall"]) * 1000.0, 4)  # frame's arrival -> the agent has it
         return self.last
 
     def _interrupt(self, last: Observation, reason: str) -> Observation:

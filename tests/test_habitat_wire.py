@@ -1,0 +1,251 @@
+"""The habitat's pieces in one process: tcp-messages framing (checked against the lab's own parser),
+cells and coordinates, the prey guard's dead man's switch, and the transport's decision rules against
+in-process stand-in services."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from hexplan.arena import load_arena
+from hexplan.assemble import make_problem
+from hexplan.components import NO_CELL, Decision
+from hexplan_plugins.habitat._cells import Cells
+from hexplan_plugins.habitat._wire import PART_BODY, Connection, Decoder, Message, Server, WireError, encode
+from hexplan_plugins.habitat.bench import free_ports
+from hexplan_plugins.habitat.guard import PreyGuard
+from hexplan_plugins.habitat.transport import HabitatParams, HabitatTransport, parse_step
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return make_problem(load_arena(ROOT / "arenas" / "cellworld-2022.yaml"))
+
+
+# --- framing -----------------------------------------------------------------------------------------
+
+def test_long_bodies_travel_in_parts_and_arrive_whole_from_any_split():
+    body = json.dumps({"data": "x" * 2500})
+    data = encode(Message("big", body, "id-1"))
+    assert data.count(b"\0") == len(body) // PART_BODY + 1
+    assert len(encode(Message("edge", "y" * PART_BODY, "e"))[:-1].split(b"\0")) == 2  # the lab's rule: 1024 chars take two parts
+    decoder = Decoder()
+    out = []
+    for i in range(len(data)):
+        out.extend(decoder.feed(data[i:i + 1]))
+    assert out == [Message("big", body, "id-1")] and decoder.malformed == 0
+
+
+def test_garbage_is_counted_and_dropped():
+    decoder = Decoder()
+    good = encode(Message("ok", "1", "a"))
+    out = decoder.feed(b"not json\0" + b'{"header": 1, "body": "", "id": ""}\0' + b'{"header":"h","body":"b","id":"i","seq":5,"parts":2}\0' + good)
+    assert out == [Message("ok", "1", "a")] and decoder.malformed == 3
+    decoder.feed(b"z" * (2 << 20))  # no terminator in sight
+    assert decoder.malformed == 4 and decoder.feed(good) == [Message("ok", "1", "a")]
+
+
+def test_the_lab_parser_reads_our_parts_and_we_read_its():
+    message_module = pytest.importorskip("tcp_messages.message", reason="the lab's tcp-messages is not installed")
+    body = json.dumps({"frame": 3, "text": "é" * 1500})
+    parts = encode(Message("prey_step", body, "abc")).split(b"\0")[:-1]
+    lab_parts = message_module.MessageParts()
+    for raw in parts:
+        lab_parts.append(message_module.MessagePart.parse(raw.decode()))
+    joined = lab_parts.join()
+    assert (joined.header, joined.body, joined.id) == ("prey_step", body, "abc")
+    theirs = message_module.MessageParts(message_module.Message("capture", "17"))
+    decoded = Decoder().feed(b"".join(str(p).encode() + b"\0" for p in theirs))
+    assert [(m.header, m.body) for m in decoded] == [("capture", "17")]
+
+
+def test_requests_answer_or_time_out_and_broadcasts_reach_subscribers():
+    server = Server("127.0.0.1", 0, {"echo": lambda body, conn: body, "silent": lambda body, conn: None})
+    try:
+        got = []
+        client = Connection.connect("127.0.0.1", server.port, 1.0, on_message=got.append)
+        assert client.request("echo", "hello", timeout=1.0).body == "hello"
+        assert client.request("!ping", timeout=1.0).body == "success"
+        assert client.request("!subscribe", timeout=1.0).body == "success"
+        server.broadcast("news", "42")
+        t0 = time.monotonic()
+        with pytest.raises(WireError, match="no answer"):
+            client.request("silent", "", timeout=0.2)
+        assert time.monotonic() - t0 < 2.0
+        deadline = time.monotonic() + 2
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert [(m.header, m.body) for m in got] == [("news", "42")]
+        client.close()
+    finally:
+        server.close()
+    with pytest.raises(WireError, match="cannot connect"):
+        Connection.connect("127.0.0.1", server.port, 0.5)
+
+
+# --- cells and steps ---------------------------------------------------------------------------------
+
+def test_cells_coordinates_and_nearest_free_cell(problem):
+    cells = Cells(problem)
+    assert cells.spacing == pytest.approx(0.046875) and cells.metres == pytest.approx(2.34, rel=1e-3)
+    start = int(problem.world.start)
+    assert cells.coordinates_of(start) == {"x": -20, "y": 0} and cells.cell_of({"x": -20, "y": 0}) == start
+    assert cells.cell_of({"x": 1, "y": 0}) == -1 and cells.cell_of({"x": "a"}) == -1
+    obstacle = int(problem.arena.obstacles[0])
+    ox, oy = cells.xy[obstacle]
+    assert cells.nearest(ox, oy) != obstacle and cells.free[cells.nearest(ox, oy)]
+    for cell in cells.free_ids[::17]:
+        x, y = cells.xy[cell]
+        assert cells.nearest(x + 0.01, y - 0.01) == cell
+
+
+def test_parse_step_takes_steps_and_nothing_else():
+    good = {"time_stamp": 1.5, "agent_name": "prey", "frame": 7, "location": {"x": 0.5, "y": 0.4}, "rotation": 90, "data": ""}
+    assert parse_step(json.dumps(good))["frame"] == 7
+    for bad in ("", "[]", json.dumps({**good, "frame": "7"}), json.dumps({**good, "location": {"x": float("nan"), "y": 0}}),
+                json.dumps({**good, "frame": -1}), json.dumps({**good, "location": None}), json.dumps({**good, "agent_name": 3})):
+        assert parse_step(bad) is None
+
+
+# --- the guard ---------------------------------------------------------------------------------------
+
+def test_guard_stops_the_robot_when_the_agent_falls_silent(tmp_path):
+    calls = []
+    prey = Server("127.0.0.1", 0, {"set_destination": lambda body, conn: calls.append(("set", body)) or True,
+                                   "stop": lambda body, conn: calls.append(("stop", body)) or True})
+    guard_port, experiment_port = free_ports(2)
+    guard = PreyGuard(port=guard_port, prey_port=prey.port, experiment_port=experiment_port, agent_timeout=0.3,
+                      request_timeout=0.5, log=tmp_path / "guard.jsonl", say=lambda line: None)
+    up = threading.Event()
+    thread = threading.Thread(target=guard.serve, kwargs={"ready": up.set}, daemon=True)
+    thread.start()
+    try:
+        assert up.wait(5)
+        checker = Connection.connect("127.0.0.1", guard_port, 1.0)
+        assert checker.request("!ping", timeout=1.0).body == "success"
+        checker.close()  # a pre-flight check comes and goes: no agent, no trip
+        time.sleep(0.5)
+        assert guard.counts["trips"] == 0 and calls == []
+        agent = Connection.connect("127.0.0.1", guard_port, 1.0)
+        assert agent.request("set_destination", '{"x": 2, "y": 0}', timeout=1.0).body == "success"
+        time.sleep(0.8)  # then silence
+        assert calls == [("set", '{"x": 2, "y": 0}'), ("stop", "")]
+        assert guard.counts["trips"] == 1 and guard.counts["stops_sent"] == 1
+        events = [json.loads(line) for line in (tmp_path / "guard.jsonl").read_text().splitlines()]
+        assert events[-1]["event"] == "agent gone" and events[-1]["prey_stopped"] is True
+        agent.close()
+    finally:
+        guard.stop()
+        thread.join(5)
+        prey.close()
+
+
+# --- the transport's rules against stand-in services --------------------------------------------------
+
+class StandIns:
+    """Tracking, experiment and prey services in this process; frames are sent by the test."""
+
+    def __init__(self, problem):
+        self.cells = Cells(problem)
+        self.frame = 0
+        self.stamp = 0.0
+        self.destinations: list[int] = []
+        self.stops = 0
+        self.tracking = Server("127.0.0.1", 0, {})
+        self.experiment = Server("127.0.0.1", 0, {
+            "start_experiment": lambda body, conn: {"experiment_name": "x_t"},
+            "start_episode": lambda body, conn: self.experiment.broadcast("episode_started", "x_t") or True,
+            "finish_episode": lambda body, conn: self.experiment.broadcast("episode_finished", "x_t") or True,
+            "finish_experiment": lambda body, conn: True})
+        self.prey = Server("127.0.0.1", 0, {
+            "set_destination": lambda body, conn: self.destinations.append(self.cells.cell_of(json.loads(body))) or True,
+            "stop": lambda body, conn: setattr(self, "stops", self.stops + 1) or True})
+
+    def options(self, **extra):
+        return HabitatParams(tracking_port=self.tracking.port, experiment_port=self.experiment.port, prey_port=self.prey.port,
+                             request_timeout=0.5, start_timeout=2.0, throughput=30.0, **extra)
+
+    def frames(self, prey_cell: int, predator_cell: int | None, n: int = 1, dt: float = 1 / 90) -> None:
+        for _ in range(n):
+            self.frame += 1
+            self.stamp += dt
+            for name, cell in (("predator", predator_cell), ("prey", prey_cell)):
+                if cell is None:
+                    continue
+                x, y = self.cells.xy[cell]
+                self.tracking.broadcast(f"{name}_step", json.dumps({"time_stamp": self.stamp, "agent_name": name, "frame": self.frame,
+                                                                    "location": {"x": x, "y": y}, "rotation": 0.0, "data": ""}))
+            time.sleep(0.002)
+
+    def close(self):
+        for s in (self.tracking, self.experiment, self.prey):
+            s.close()
+
+
+def feed_until(stand, transport, prey, predator, cond, limit=400):
+    for _ in range(limit):
+        if cond():
+            return
+        stand.frames(prey, predator)
+
+
+def test_transport_rules_illegal_late_capture_and_stop(problem):
+    stand = StandIns(problem)
+    transport = None
+    try:
+        transport = HabitatTransport(problem, stand.options(stop_after=0.2))
+        assert transport.counts["throughput_unanswered"] == 1  # the stand-in, like the lab's Python server, has no such route
+        start, goal = int(problem.world.start), int(problem.world.goal)
+        w = problem.world
+        neighbour = next(int(c) for c in range(w.size) if w.free[c] and w.distance[start, c] == 1)
+        result = {}
+        thread = threading.Thread(target=lambda: result.setdefault("obs", transport.start_episode(0, 1)), daemon=True)
+        thread.start()
+        feed_until(stand, transport, start, goal, lambda: not thread.is_alive())
+        obs = result["obs"]
+        assert obs.prey == start and obs.step == 0 and obs.meta["frame"] == stand.frame
+        assert obs.predator in (NO_CELL, goal) and obs.truth == goal
+        # an illegal decision (a cell two away) is never sent; the next step comes one step time later
+        far = next(int(c) for c in range(w.size) if w.free[c] and w.distance[start, c] == 2)
+        stepper = threading.Thread(target=lambda: result.__setitem__("obs", transport.act(Decision(cell=far))), daemon=True)
+        stepper.start()
+        feed_until(stand, transport, start, goal, lambda: not stepper.is_alive())
+        assert transport.counts["illegal_decisions"] == 1 and stand.destinations == []
+        assert result["obs"].step == 1 and result["obs"].time >= transport.period - 1e-6
+        # a legal decision in time is sent at once; the prey entering the new cell makes the next one due
+        stepper = threading.Thread(target=lambda: result.__setitem__("obs", transport.act(Decision(cell=neighbour))), daemon=True)
+        stepper.start()
+        feed_until(stand, transport, neighbour, goal, lambda: not stepper.is_alive())
+        assert stand.destinations == [neighbour] and result["obs"].prey == neighbour
+        # late decisions for longer than stop_after: the prey is told to stop, the episode is interrupted
+        stand.frames(neighbour, goal, n=40)
+        time.sleep(transport.period + 0.05)
+        for _ in range(4):
+            if result["obs"].done:
+                break
+            stand.frames(neighbour, goal, n=30)
+            stepper = threading.Thread(target=lambda: result.__setitem__("obs", transport.act(Decision(cell=neighbour))), daemon=True)
+            stepper.start()
+            feed_until(stand, transport, neighbour, goal, lambda: not stepper.is_alive())
+            time.sleep(transport.period + 0.05)
+        assert result["obs"].done and result["obs"].outcome == "interrupted"
+        assert transport.counts["late_decisions"] >= 1 and transport.counts["interrupted"] == 1 and stand.stops >= 1
+        # a capture broadcast during the next episode ends it as a capture
+        thread = threading.Thread(target=lambda: result.__setitem__("obs", transport.start_episode(1, 2)), daemon=True)
+        thread.start()
+        feed_until(stand, transport, start, goal, lambda: not thread.is_alive())
+        stepper = threading.Thread(target=lambda: result.__setitem__("obs", transport.act(Decision(cell=start))), daemon=True)
+        stepper.start()
+        stand.experiment.broadcast("capture", str(stand.frame))
+        feed_until(stand, transport, start, goal, lambda: not stepper.is_alive())
+        assert result["obs"].done and result["obs"].outcome == "capture"
+    finally:
+        if transport is not None:
+            transport.close()
+        stand.close()
