@@ -15,6 +15,19 @@ from hexplan.errors import HexplanError
 from hexplan_plugins.habitat._wire import wait_for_port
 
 
+MAX_FILE = 256 << 20  # bytes of a log or experiment file this module will read
+
+
+def read_bounded(path: Path, cap: int = MAX_FILE) -> str:
+    """The text of ``path``, a regular file of at most ``cap`` bytes (HexplanError otherwise)."""
+    if not path.is_file():
+        raise HexplanError(f"{path}: not a regular file")
+    size = path.stat().st_size
+    if size > cap:
+        raise HexplanError(f"{path}: {size} bytes, more than the {cap} this reads")
+    return path.read_text(encoding="utf-8")
+
+
 def free_ports(n: int) -> list[int]:
     """``n`` distinct loopback ports nobody listens on right now."""
     socks, ports = [], []
@@ -109,7 +122,7 @@ class Habitat:
         """The experiment files the experiment service wrote (parsed)."""
         out = []
         for path in sorted((self.workdir / "experiments").glob("*_experiment.json")):
-            out.append(json.loads(path.read_text()))
+            out.append(json.loads(read_bounded(path)))
         return out
 
     def stop(self) -> dict[str, dict[str, Any]]:

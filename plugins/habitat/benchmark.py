@@ -59,7 +59,7 @@ def run_bench(arena: Path, planner: str, budget: int, episodes: int, seed: int, 
               compare: bool, workdir: Path, sets: list[str]) -> dict[str, Any]:
     from hexplan.agent import Session, summarize
     from hexplan.arena import parse_overrides
-    from hexplan_plugins.habitat.bench import Habitat
+    from hexplan_plugins.habitat.bench import Habitat, read_bounded
 
     overrides = parse_overrides(sets)
     workdir.mkdir(parents=True, exist_ok=True)
@@ -69,7 +69,7 @@ def run_bench(arena: Path, planner: str, budget: int, episodes: int, seed: int, 
                      overrides=overrides) as session:
             results = session.play(seed, range(episodes), log=log)
         reports = habitat.stop()
-    records = [json.loads(line) for line in log.read_text().splitlines()]
+    records = [json.loads(line) for line in read_bounded(log).splitlines()]
     report: dict[str, Any] = {
         "arena": str(arena), "planner": planner, "budget": budget, "episodes": episodes, "seed": seed, "time_scale": time_scale,
         "workdir": str(workdir), "habitat": {**summarize(results), "faults": _faults(results), "latency": latency(records)},

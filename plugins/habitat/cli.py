@@ -38,6 +38,12 @@ def _positive(**values: float) -> None:
         raise ConfigError(issues)
 
 
+def _ports(**ports: int) -> None:
+    issues = [Issue(f"--{k.replace('_', '-')}", 0, 0, str(v), "must be a port 1-65535") for k, v in ports.items() if not 1 <= v <= 65535]
+    if issues:
+        raise ConfigError(issues)
+
+
 def _problem(arena_path: Path, sets: list[str]):
     from hexplan.arena.load import load_arena, parse_overrides
     from hexplan.assemble import make_problem
@@ -66,6 +72,7 @@ def add_habitat_commands(root: typer.Typer) -> None:
         if service not in SERVICES:
             raise ConfigError([Issue("SERVICE", 0, 0, service, f"expected one of {', '.join(SERVICES)}")])
         _check_host(host, allow_remote)
+        _ports(port=port)
         serve_lab(service, host, port, logs)
 
     @habitat.command("fake")
@@ -93,6 +100,7 @@ def add_habitat_commands(root: typer.Typer) -> None:
         from hexplan_plugins.habitat.fake import FakeFaults, FakeHabitat
 
         _check_host(host, allow_remote)
+        _ports(tracking_port=tracking_port, experiment_port=experiment_port, prey_port=prey_port, predator_port=predator_port)
         _positive(fps=fps, time_scale=time_scale)
         if not 0.0 <= frame_loss <= 1.0:
             raise ConfigError([Issue("--frame-loss", 0, 0, str(frame_loss), "a probability in [0, 1]")])
@@ -126,6 +134,7 @@ def add_habitat_commands(root: typer.Typer) -> None:
         from hexplan_plugins.habitat.guard import PreyGuard
 
         _check_host(host, allow_remote)
+        _ports(port=port, prey_port=prey_port, experiment_port=experiment_port)
         _positive(agent_timeout=agent_timeout, request_timeout=request_timeout)
         guard = PreyGuard(host=host, port=port, prey_port=prey_port, experiment_port=experiment_port,
                           agent_timeout=agent_timeout, request_timeout=request_timeout, log=log)
@@ -152,6 +161,7 @@ def add_habitat_commands(root: typer.Typer) -> None:
         from hexplan_plugins.habitat.preflight import preflight
 
         _check_host(host, allow_remote)
+        _ports(tracking_port=tracking_port, experiment_port=experiment_port, prey_port=prey_port, predator_port=predator_port)
         _positive(seconds=seconds, timeout=timeout)
         report = preflight(host, {"tracking": tracking_port, "experiment": experiment_port, "prey": prey_port,
                                   "predator": predator_port}, seconds, timeout)
