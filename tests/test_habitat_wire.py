@@ -199,7 +199,7 @@ def test_transport_rules_illegal_late_capture_and_stop(problem):
     stand = StandIns(problem)
     transport = None
     try:
-        transport = HabitatTransport(problem, stand.options(stop_after=0.2))
+        transport = HabitatTransport(problem, stand.options(stop_after=0.2, resend_s=0.3))
         assert transport.counts["throughput_unanswered"] == 1  # the stand-in, like the lab's Python server, has no such route
         start, goal = int(problem.world.start), int(problem.world.goal)
         w = problem.world
@@ -223,6 +223,9 @@ def test_transport_rules_illegal_late_capture_and_stop(problem):
         stepper.start()
         feed_until(stand, transport, neighbour, goal, lambda: not stepper.is_alive())
         assert stand.destinations == [neighbour] and result["obs"].prey == neighbour
+        # the destination is sent again before the controller's expiry, with no decision in between
+        time.sleep(0.7)
+        assert stand.destinations.count(neighbour) >= 2 and transport.counts["resends"] >= 1
         # late decisions for longer than stop_after: the prey is told to stop, the episode is interrupted
         stand.frames(neighbour, goal, n=40)
         time.sleep(transport.period + 0.05)
