@@ -48,7 +48,8 @@ class Child:
 
     def __init__(self, name: str, args: list[str], ready_word: str = "listening", env: dict[str, str] | None = None):
         self.name = name
-        self.proc = subprocess.Popen([sys.executable, "-m", "hexplan", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        # -P: the current folder is not put first on sys.path (a stray file there cannot shadow a module)
+        self.proc = subprocess.Popen([sys.executable, "-P", "-m", "hexplan", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, env=env)
         self.lines: list[str] = []
         self.up = threading.Event()
@@ -65,7 +66,7 @@ class Child:
     def wait(self, timeout: float = 60.0) -> "Child":
         if not self.up.wait(timeout) or self.proc.poll() is not None:
             self.stop()
-            raise HexplanError(f"{self.name} did not start: " + " / ".join(self.lines[-5:]))
+            raise HexplanError(f"{self.name} did not start: " + " / ".join(self.lines[-12:]))
         return self
 
     def stop(self, timeout: float = 20.0) -> dict[str, Any]:
@@ -91,6 +92,7 @@ class Habitat:
         self.ports = {"tracking": tracking, "experiment": experiment, "guard": guard, "prey": prey, "predator": predator}
         self.workdir = Path(workdir)
         self.children: list[Child] = []
+        self.reports: dict[str, dict[str, Any]] = {}
         logs = str(self.workdir / "experiments")
         try:
             # the lab's servers first, then what connects to them (each group starts side by side)
@@ -116,7 +118,6 @@ class Habitat:
             self.stop()
             raise
         self.options = {"tracking_port": tracking, "experiment_port": experiment, "prey_port": guard, "time_scale": time_scale}
-        self.reports: dict[str, dict[str, Any]] = {}
 
     def experiments(self) -> list[dict[str, Any]]:
         """The experiment files the experiment service wrote (parsed)."""
