@@ -169,7 +169,8 @@ def add_habitat_commands(root: typer.Typer) -> None:
         if not report["ok"]:
             raise typer.Exit(1)
 
-    @habitat.command("bench")
+    bench_group = next((g.typer_instance for g in root.registered_groups if g.name == "bench"), None)
+
     def bench_command(
         arena_path: Path = typer.Argument(..., help="Arena file."),
         planner: str = typer.Option("tlppo", "--planner", "-p"),
@@ -191,3 +192,7 @@ def add_habitat_commands(root: typer.Typer) -> None:
         folder = workdir or Path(tempfile.mkdtemp(prefix="hexplan-habitat-"))
         report: dict[str, Any] = run_bench(arena_path, planner, budget, episodes, seed, time_scale, belief, compare, folder, sets)
         typer.echo(json.dumps(report, indent=1))
+
+    habitat.command("bench")(bench_command)
+    if bench_group is not None:  # also as `hexplan bench habitat`, beside the other benchmarks
+        bench_group.command("habitat")(bench_command)
