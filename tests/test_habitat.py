@@ -60,7 +60,9 @@ def test_twenty_tlppo_episodes_in_the_fake_habitat(tmp_path):
 
     episodes = 20
     with Habitat(ARENA, tmp_path, time_scale=6.0, seed=3, fake_flags=("--fps", "30")) as habitat:
-        with Session(ARENA, "tlppo", 100, transport="habitat", transport_options=habitat.options) as session:
+        # generous limits: a loaded machine may stall a process for a while, and that is not what this tests
+        options = {**habitat.options, "stop_after": 5.0, "tracking_timeout": 10.0}
+        with Session(ARENA, "tlppo", 100, transport="habitat", transport_options=options) as session:
             results = session.play(5, range(episodes), log=tmp_path / "run.jsonl")
         reports = habitat.stop()
         experiments = habitat.experiments()
@@ -106,7 +108,8 @@ def test_faults_tracker_stall_prey_restart_and_agent_killed(tmp_path):
              "--prey-restart-episode", "1", "--prey-restart-at", "0.3", "--prey-restart-for", "0.4")
     log = tmp_path / "run.jsonl"
     with Habitat(ARENA, tmp_path, time_scale=4.0, seed=1, fake_flags=flags, agent_timeout=1.0) as habitat:
-        opts = [f"-o{k}={v}" for k, v in habitat.options.items()]
+        # the 2 s stall must stay a stall, not a lost tracker (tracking_timeout is habitat seconds)
+        opts = [f"-o{k}={v}" for k, v in {**habitat.options, "stop_after": 5.0, "tracking_timeout": 8.0}.items()]
         agent = subprocess.Popen([sys.executable, "-m", "hexplan", "run", str(ARENA), "-p", "tlppo", "-b", "100", "-n", "3",
                                   "--seed", "2", "-t", "habitat", *opts, "--log", str(log), "--quiet"],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

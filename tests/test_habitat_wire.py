@@ -252,3 +252,27 @@ def test_transport_rules_illegal_late_capture_and_stop(problem):
         if transport is not None:
             transport.close()
         stand.close()
+
+
+# --- the commands' bad input -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("args, code, message", [
+    (["run", "ARENA", "-p", "tlppo", "-t", "habitat", "-o", "bogus=1", "-q"], 2, "not a habitat option"),
+    (["run", "ARENA", "-p", "tlppo", "-t", "habitat", "-o", "host=10.0.0.1", "-q"], 2, "not a loopback address"),
+    (["run", "ARENA", "-p", "tlppo", "-t", "habitat", "-o", "resend_s=6", "-q"], 2, "5 s destination expiry"),
+    (["run", "ARENA", "-p", "tlppo", "-t", "habitat", "-o", "tracking_port=FREE", "-q"], 1, "do not answer"),
+    (["habitat", "lab", "tracking", "--port", "70000"], 2, "must be a port"),
+    (["habitat", "lab", "nothing", "--port", "4510"], 2, "expected one of"),
+    (["habitat", "guard", "--host", "0.0.0.0"], 2, "every interface"),
+    (["habitat", "fake", "nope.yaml"], 2, "arena file not found"),
+    (["habitat", "fake", "ARENA", "--frame-loss", "2"], 2, "a probability"),
+    (["bench", "habitat", "nope.yaml"], 2, "arena file not found"),
+])
+def test_bad_input_is_a_message_and_an_exit_status(capsys, args, code, message):
+    from hexplan.cli import main
+
+    free = str(free_ports(1)[0])
+    argv = [str(ROOT / "arenas" / "cellworld-2022.yaml") if a == "ARENA" else a.replace("FREE", free) for a in args]
+    assert main(argv) == code
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
