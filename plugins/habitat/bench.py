@@ -95,12 +95,10 @@ class Habitat:
         self.reports: dict[str, dict[str, Any]] = {}
         logs = str(self.workdir / "experiments")
         try:
-            # the lab's servers first, then what connects to them (each group starts side by side)
+            # all four side by side: the fake and the guard wait for the lab's servers to come up
             servers = [Child(f"lab {service} server", ["habitat", "lab", service, "--port", str(self.ports[service]), "--logs", logs])
                        for service in ("tracking", "experiment")]
             self.children.extend(servers)
-            for child in servers:
-                child.wait()
             self.fake = Child("fake habitat", ["habitat", "fake", str(arena), "--tracking-port", str(tracking),
                                                "--experiment-port", str(experiment), "--prey-port", str(prey),
                                                "--predator-port", str(predator), "--time-scale", str(time_scale),
@@ -109,8 +107,8 @@ class Habitat:
                                               "--experiment-port", str(experiment), "--agent-timeout", str(agent_timeout),
                                               "--log", str(self.workdir / "guard.jsonl")])
             self.children.extend([self.fake, self.guard])
-            self.fake.wait()
-            self.guard.wait()
+            for child in self.children:
+                child.wait()
             for port in self.ports.values():
                 if not wait_for_port("127.0.0.1", port, 10.0):
                     raise HexplanError(f"nothing listens on 127.0.0.1:{port}")

@@ -226,11 +226,21 @@ class FakeHabitat:
         except WireError:
             self.say(f"fake habitat: could not report {header} to the experiment service")
 
-    def _connect(self) -> None:
+    def _connect(self, wait: float) -> None:
+        """Connect to the tracking and experiment services, trying for ``wait`` seconds (they may be starting)."""
         h = self.host
-        self.tracker = Connection.connect(h, self.ports["tracking"], 2.0, name="fake-tracker")
-        self.experiment = Connection.connect(h, self.ports["experiment"], 2.0, on_message=self._on_experiment, name="fake-experiment")
-        self.experiment.request("!subscribe", timeout=2.0)
+        give_up = time.monotonic() + wait
+        while True:
+            try:
+                if self.tracker is None:
+                    self.tracker = Connection.connect(h, self.ports["tracking"], 2.0, name="fake-tracker")
+                self.experiment = Connection.connect(h, self.ports["experiment"], 2.0, on_message=self._on_experiment,
+                                                     name="fake-experiment")
+                self.experiment.request("!subscribe", timeout=2.0)
+                return
+            except WireError:
+                if time.monotonic() >= give_up or self.stopping.wait(0.1):
+                    raise
 
     def _send_steps(self) -> None:
         stamp = round(self.time, 6)
@@ -256,11 +266,17 @@ class FakeHabitat:
     def stop(self) -> None:
         self.stopping.set()
 
-    def serve(self, ready: Callable[[], None] | None = None) -> dict[str, Any]:
-        """Run until :meth:`stop`; returns the counters and events."""
+    def serve(self, ready: Callable[[], None] | None = None, connect_wait: float = 30.0) -> dict[str, Any]:
+        """Run until :meth:`stop`; returns the counters and events. ``connect_wait``: seconds to wait for
+        the tracking and experiment services to come up."""
         self._open_prey()
         self.predator_server = Server(self.host, self.ports["predator"], self._predator_routes(), name="fake-predator")
-        self._connect()
+        try:
+            self._connect(connect_wait)
+        except WireError:
+            self.prey_server.close()
+            self.predator_server.close()
+            raise
         if ready is not None:
             ready()
         dt = 1.0 / self.fps

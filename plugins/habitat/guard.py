@@ -141,10 +141,10 @@ class PreyGuard:
         self.server = Server(self.host, self.port, {"set_destination": self._set_destination, "stop": self._stop},
                              on_disconnect=self._disconnected, on_message=self._heard, name="guard")
         if not self._subscribe_experiment():
-            self.say(f"guard: no experiment service at {self.host}:{self.experiment_port} yet; trying again every second")
+            self.say(f"guard: no experiment service at {self.host}:{self.experiment_port} yet; trying again every 0.2 s")
         if ready is not None:
             ready()
-        next_try = time.perf_counter() + 1.0
+        next_try = time.perf_counter() + 0.2
         try:
             while not self.stopping.wait(0.05):
                 with self.lock:
@@ -153,7 +153,7 @@ class PreyGuard:
                     self._trip(f"agent silent for {self.agent_timeout:g} s")
                 self._watch_upstream()
                 if (self.experiment is None or self.experiment.closed.is_set()) and time.perf_counter() >= next_try:
-                    next_try = time.perf_counter() + 1.0
+                    next_try = time.perf_counter() + 0.2
                     self._subscribe_experiment()
         finally:
             self.server.close()
