@@ -57,9 +57,16 @@ def episodes_of(records: list[dict]) -> dict[int, dict]:
 @needs_lab
 def test_twenty_tlppo_episodes_in_the_fake_habitat(tmp_path):
     from hexplan_plugins.habitat.bench import Habitat
+    from hexplan_plugins.habitat.preflight import preflight
 
     episodes = 20
     with Habitat(ARENA, tmp_path, time_scale=6.0, seed=3, fake_flags=("--fps", "30")) as habitat:
+        # the pre-flight check sees every service and the tracking, and does not arm the guard
+        ports = habitat.ports
+        check = preflight("127.0.0.1", {"tracking": ports["tracking"], "experiment": ports["experiment"], "prey": ports["guard"],
+                                        "predator": ports["predator"]}, 0.3, 2.0)
+        assert check["ok"], check
+        assert check["tracking"]["prey"]["steps"] > 0 and check["tracking"]["predator"]["steps"] > 0
         # generous limits: a loaded machine may stall a process for a while, and that is not what this tests
         options = {**habitat.options, "stop_after": 5.0, "tracking_timeout": 10.0}
         with Session(ARENA, "tlppo", 100, transport="habitat", transport_options=options) as session:
@@ -96,6 +103,7 @@ def test_twenty_tlppo_episodes_in_the_fake_habitat(tmp_path):
     assert goals and all(ep["end"]["prey"] == records[0]["arena"]["goal"] for ep in goals)
     # destinations went out, within the lab's 5 s expiry
     assert fake["counts"]["destinations"] > 0 and fake["counts"]["destinations_expired"] == 0
+    assert reports["prey guard"]["guard"]["trips"] <= 1  # at most the agent leaving at the end, never the check
 
 
 @needs_lab
@@ -105,9 +113,11 @@ def test_faults_tracker_stall_prey_restart_and_agent_killed(tmp_path):
     from hexplan_plugins.habitat.bench import Habitat
 
     flags = ("--fps", "45", "--stall-episode", "0", "--stall-at", "0.3", "--stall-for", "2.0",
-             "--prey-restart-episode", "1", "--prey-restart-at", "0.3", "--prey-restart-for", "0.4")
+             "--prey-restart-episode", "1", "--prey-restart-at", "0.3", "--prey-restart-for", "1.0")
     log = tmp_path / "run.jsonl"
-    with Habitat(ARENA, tmp_path, time_scale=4.0, seed=1, fake_flags=flags, agent_timeout=1.0) as habitat:
+    # twice real time: 180 steps a wall second, well within what the lab's tracking server relays without
+    # a backlog (a backlog would hide part of the stall from the agent)
+    with Habitat(ARENA, tmp_path, time_scale=2.0, seed=1, fake_flags=flags, agent_timeout=1.0) as habitat:
         # the 2 s stall must stay a stall, not a lost tracker (tracking_timeout is habitat seconds)
         opts = [f"-o{k}={v}" for k, v in {**habitat.options, "stop_after": 5.0, "tracking_timeout": 8.0}.items()]
         agent = subprocess.Popen([sys.executable, "-m", "hexplan", "run", str(ARENA), "-p", "tlppo", "-b", "100", "-n", "3",
@@ -143,12 +153,15 @@ def test_faults_tracker_stall_prey_restart_and_agent_killed(tmp_path):
     # the stall: stale steps counted, the agent held, the episode went on to an outcome
     assert stall["outcome"] in ("goal", "capture", "timeout")
     assert stall["faults"]["stale"] >= 5 and stall["stale_steps"] >= 5
+    assert stall["faults"]["frames_lost"] >= reports["fake habitat"]["counts"]["frames_stalled"] > 0  # every stalled frame counted
     assert all(s["decision"] == s["prey"] for s in eps[0]["steps"] if s.get("stale"))
     # the restart: counted by the fake, the guard reconnected, the episode reached an outcome
     assert eps[1]["end"]["outcome"] in ("goal", "capture", "timeout")
     fake = reports["fake habitat"]
     guard = reports["prey guard"]["guard"]
     assert fake["counts"]["prey_restarts"] == 1 and guard["upstream_reconnects"] >= 1
+    # destinations sent while it was down were answered "fail" by the guard and counted on both sides
+    assert guard["unanswered"] >= 1 and eps[1]["end"]["faults"]["prey_refused"] >= 1
     assert fake["counts"]["frames_stalled"] > 0
     # the kill: the prey robot was told to stop during episode 2, and the guard closed the episode
     stops = [e for e in fake["events"] if e["event"] == "prey_stop" and e["episode"] == 2 and e["running"]]
