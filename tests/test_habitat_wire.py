@@ -89,6 +89,26 @@ def test_requests_answer_or_time_out_and_broadcasts_reach_subscribers():
         Connection.connect("127.0.0.1", server.port, 0.5)
 
 
+def test_a_peer_that_stops_reading_cannot_block_a_sender_forever():
+    import socket
+
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen(1)
+    try:
+        sock = socket.create_connection(listener.getsockname(), timeout=1.0)
+        conn = Connection(sock, send_timeout=0.3)
+        peer, _ = listener.accept()  # accepted, never read
+        t0 = time.monotonic()
+        with pytest.raises(WireError):
+            for _ in range(10_000):
+                conn.post("flood", "x" * 1000)
+        assert time.monotonic() - t0 < 5.0 and conn.closed.is_set()
+        peer.close()
+    finally:
+        listener.close()
+
+
 # --- cells and steps ---------------------------------------------------------------------------------
 
 def test_cells_coordinates_and_nearest_free_cell(problem):

@@ -26,6 +26,7 @@ PART_BODY = 1024
 MAX_MESSAGE = 1 << 20  # bytes a message (all its parts) may take before it is dropped
 MAX_PARTS = MAX_MESSAGE // PART_BODY
 MAX_PENDING = 64  # partial messages kept per connection
+SEND_TIMEOUT = 5.0  # seconds a send may wait for a peer that does not read
 
 
 class WireError(ConnectionError):
@@ -118,14 +119,18 @@ class Connection:
     """
 
     def __init__(self, sock: socket.socket, on_message: Callable[[Message], None] | None = None,
-                 on_close: Callable[[], None] | None = None, name: str = "tcp-messages", start: bool = True):
+                 on_close: Callable[[], None] | None = None, name: str = "tcp-messages", start: bool = True,
+                 send_timeout: float = SEND_TIMEOUT):
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        sock.settimeout(None)
+        # a peer that stops reading must not block a sender forever: a send that cannot finish in
+        # send_timeout closes the connection (reads just wake up that often and go on waiting)
+        sock.settimeout(send_timeout)
         self.sock = sock
         self.on_message = on_message
         self.on_close = on_close
         self.decoder = Decoder()
-        self.lock = threading.Lock()
+        self.lock = threading.Lock()  # guards waiting
+        self.send_lock = threading.Lock()  # one message's parts go out together
         self.waiting: dict[str, list[Any]] = {}
         self.closed = threading.Event()
         self.reader = threading.Thread(target=self._read, name=name, daemon=True)
@@ -150,14 +155,17 @@ class Connection:
 
     def send(self, message: Message) -> None:
         data = encode(message)
-        with self.lock:
+        failure = None
+        with self.send_lock:
             if self.closed.is_set():
                 raise WireError("connection closed")
             try:
                 self.sock.sendall(data)
-            except OSError as exc:
-                self._shut()
-                raise WireError(f"send failed: {exc}") from None
+            except OSError as exc:  # socket.timeout included: the peer stopped reading
+                failure = exc
+        if failure is not None:
+            self._shut()
+            raise WireError(f"send failed: {failure or 'timed out'}")
 
     def post(self, header: str, body: str = "") -> str:
         """Send a message without waiting for its answer; returns its id."""
@@ -183,7 +191,10 @@ class Connection:
     def _read(self) -> None:
         try:
             while True:
-                data = self.sock.recv(65536)
+                try:
+                    data = self.sock.recv(65536)
+                except socket.timeout:
+                    continue
                 if not data:
                     break
                 for message in self.decoder.feed(data):
