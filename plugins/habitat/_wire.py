@@ -9,7 +9,8 @@ the header ``<header>_response``; its body is ``"success"``, ``"fail"`` or JSON.
 Why not the lab's own client: it polls every socket with a 1 ms timeout, starts a thread per message,
 and a zero timeout means "wait forever" (docs/habitat.md lists the defects). Here one reader thread per
 connection splits the byte stream on NUL (a part may arrive in pieces), every request has a timeout,
-and anything that is not a well-formed part is counted and dropped, never executed.
+a send that the peer does not read within :data:`SEND_TIMEOUT` closes the connection, and anything
+that is not a well-formed part is counted and dropped, never executed.
 """
 
 from __future__ import annotations
