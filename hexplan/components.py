@@ -40,9 +40,10 @@ class Observation:
     :data:`NO_CELL`. ``done``/``outcome``: the episode ended (``goal``, ``capture``, ``timeout`` or
     ``interrupted``). ``stale``: the tracking behind this observation is missing or old (real-time
     transports). ``time``: seconds since the episode started. ``truth``: the true predator cell, only
-    for logs and never for planners (-1 when the transport does not know it). ``meta``: the transport's
-    own facts about this step, copied into the episode log as they are (e.g. a tracker's frame number,
-    time stamp and heading); planners do not read it.
+    for logs (-1 when the transport does not know it): the agent sets it to -1 in what it hands to
+    planners and filters (:func:`hexplan.agent.without_truth`). ``meta``: the
+    transport's own facts about this step, copied into the episode log as they are (e.g. a tracker's
+    frame number, time stamp and heading); planners do not read it.
     """
 
     step: int
@@ -167,7 +168,11 @@ class BeliefFilter(Protocol):
 
 @runtime_checkable
 class Planner(Protocol):
-    """Chooses the prey's next cell. Must answer with its best action so far when the budget ends."""
+    """Chooses the prey's next cell. Must answer with its best action so far when the budget ends.
+
+    Optionally, ``setup() -> dict`` says what the planner made of the problem when it was built (e.g.
+    options it added); a run's log header and ``hexplan run`` report it.
+    """
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start an episode."""

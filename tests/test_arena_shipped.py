@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import jsonschema  # a dev dependency: these tests run, never skip the file
 import pytest
 import yaml
 
@@ -62,7 +63,8 @@ def test_validate_json_reports_each_file(tmp_path, capsys):
     assert rc == 2 and report["ok"] is False
     ok, failed = report["files"]
     assert ok["ok"] and ok["obstacles"] == 0 and ok["cells"] == 331
-    assert failed["issues"] == [{"file": str(bad), "line": 1, "col": 11, "path": "lppo.k", "message": "must be >= 1, got 0"}]
+    assert failed["issues"] == [{"file": str(bad), "line": 1, "col": 11, "path": "lppo.k", "message": "must be >= 1, got 0",
+                                 "level": "error"}]
 
 
 def test_validate_applies_overrides_to_every_file(capsys):
@@ -103,9 +105,6 @@ def test_schema_lists_installed_components(capsys):
     assert "reactive" in schema["properties"]["predator"]["properties"]["plugin"]["enum"]
     reactive = schema["properties"]["plugins"]["properties"]["reactive"]
     assert reactive["properties"]["tries"]["type"] == "integer"
-
-
-jsonschema = pytest.importorskip("jsonschema")
 
 
 @pytest.fixture(scope="module")

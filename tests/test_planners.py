@@ -240,9 +240,10 @@ def test_tlppo_options_rule_override(walled_problem):
     visible = Tlppo(walled_problem, TlppoParams(options="visible"))
     arena_rule = Tlppo(walled_problem, TlppoParams())
     assert arena_rule.params.options == "arena"
+    added = {(int(c), int(o)) for c, o in visible.forward_options}
     for c in w.free_cells:
         opts = visible.options(int(c))
-        assert all(w.visible[c, o] or o == c for o in opts)
+        assert all(w.visible[c, o] or o == c or (int(c), int(o)) in added for o in opts)
         assert np.array_equal(arena_rule.options(int(c)), w.options(int(c)))
     assert any(not np.array_equal(visible.options(int(c)), w.options(int(c))) for c in w.free_cells)
 
@@ -261,7 +262,8 @@ def test_tlppo_rollouts(walled_problem, rollout):
 def test_tlppo_prior_is_the_predator_free_return(walled_problem):
     w = walled_problem.world
     planner = Tlppo(walled_problem, TlppoParams(prior=2))
-    step, gamma, _, goal = planner.game.rewards
+    step, gamma, _, goal, end, cut = planner.game.rewards
+    assert end == 0.0 and cut == 0.0  # each decision sets what a horizon is worth (decision_rewards)
     prey = int(w.start)
     for target in planner.options(prey):
         d = (1 if target == prey else int(w.distance[prey, target])) + int(w.distance[target, w.goal])
@@ -470,14 +472,16 @@ def test_oracle_diagnostic_belief_is_the_simulators_state(tmp_path):
         obstacles: [{line: [[0, -4], [0, 4]]}]
         """))
     session = variants.session_for(str(path), "oracle", 20, "paper")
+    session.warm_up()  # its throwaway decision comes before any episode: nothing true to compare with
     world = session.transport.world
     checked = []
     decide = session.planner.decide
 
     def checking(observation, belief, budget, rng):
         states = belief.sample(5, rng)
-        assert (states == world.predator_state).all() and states[0, 0] == observation.truth
-        assert belief.probabilities()[observation.truth] == 1.0
+        assert observation.truth == -1  # planners never receive the truth: the oracle reads the simulator
+        assert (states == world.predator_state).all()
+        assert belief.probabilities()[world.predator_state[0]] == 1.0
         checked.append(observation.step)
         return decide(observation, belief, budget, rng)
 

@@ -12,6 +12,22 @@ short"): the recorded TLPPO cases set ``prior=0`` (the old default) and still ma
 is unchanged; ``tlppo-particle-default`` (the new default) and ``tlppo-particle-reuse-commit`` were
 recorded when the prior, ``reuse`` and ``commit`` were added.
 
+Issue 8 (arenas users write) changed three things: a simulation that reaches the episode's end is
+valued at ``rewards.timeout`` (a timeout is a failure), a planner takes the shortest path when no other
+move can reach the goal in time, and TLPPO's value choice counts only options with at least half the
+most visited one's visits (``min_share``, was a tenth). With ``min_share=0.1`` the TLPPO cases above
+still match their old digests (``tlppo-particle-prior`` is the old default), so the first two changes
+leave them alone; ``tlppo-particle-default`` was re-recorded for the new ``min_share``. Two cases did
+change and were re-recorded: ``pomcp-particle`` (its 50-step horizon reaches the episode's end near
+the end of an episode, where the timeout value now counts) and ``tlppo-occupancy-options`` (its
+options rollouts run to the horizon). Both planners also gained ``patience`` (one step of the shortest
+path after 20 unseen steps without progress) and ``horizon_value`` (a horizon short of the episode's
+end worth the free run to the goal): the POMCP cases set ``horizon_value=zero`` and ``patience=0`` and
+match the digests above (``pomcp-occupancy-fast`` its digest from before issue 8), and
+``pomcp-particle-default`` records the new default. ``pomcp-particle`` was recorded again when the
+deadline rule moved one step earlier (a step away with one step of slack had made the goal
+unreachable): it is the one case whose episode runs into the deadline.
+
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
 """
@@ -44,25 +60,32 @@ ARENA = """
 
 # name: (rules, planner, filter, overrides, episodes, branches)
 CASES = {
-    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0",), 2, 100),
+    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1"), 2, 100),
+    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.tlppo.min_share=0.1",), 2, 100),
     "tlppo-particle-default": ("paper", "tlppo", "particle", (), 2, 100),
-    "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1"), 2, 100),
-    "pomcp-particle": ("paper", "pomcp", "particle", (), 2, 100),
-    "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0"), 1, 120),
+    "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
+                                                                   "plugins.tlppo.min_share=0.1"), 2, 100),
+    "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
+    "pomcp-particle-default": ("paper", "pomcp", "particle", (), 2, 100),
+    "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0",
+                                                                          "plugins.tlppo.min_share=0.1"), 1, 120),
     "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
                                   ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0"), 1, 80),
     "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
                                 ("plugins.pomcp.rollout=goal", "predator.speed=1.5", "predator.randomness=0.2",
                                  "plugins.occupancy.exact=false"), 3, 100),
-    "pomcp-occupancy-fast": ("paper", "pomcp", "occupancy", ("predator.speed=1.5", "predator.randomness=0.2"), 3, 100),
+    "pomcp-occupancy-fast": ("paper", "pomcp", "occupancy", ("predator.speed=1.5", "predator.randomness=0.2",
+                                                              "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 3, 100),
 }
 
 GOLDEN = {
     "tlppo-particle": "2605cbb17d6aaff82b25d689",
-    "tlppo-particle-default": "79e9c3eb81bb0a09cd5a5e6e",
+    "tlppo-particle-prior": "79e9c3eb81bb0a09cd5a5e6e",
+    "tlppo-particle-default": "455ea87d844b18aa70421faf",
     "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
-    "pomcp-particle": "ddbdeb28ec05c1659c85a2b6",
-    "tlppo-occupancy-options": "073d8139a267df23eadebc97",
+    "pomcp-particle": "5878187e67e2f4740468af41",
+    "pomcp-particle-default": "e2a8b2845a57f1fa5d612642",
+    "tlppo-occupancy-options": "6e82cc3d0b259997c7b3d280",
     "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",
     "pomcp-occupancy-sampled": "ad72842bc312cbe5e09522a3",
     "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",

@@ -22,16 +22,22 @@ ROOT = Path(__file__).resolve().parents[1]
 ARENA = ROOT / "arenas" / "open.yaml"
 
 
+@pytest.fixture(autouse=True)
+def keys(tmp_path, monkeypatch):
+    """Rig key files of this test only (the rig and the agents started here inherit the variable)."""
+    monkeypatch.setenv("HEXPLAN_RIG_KEYS", str(tmp_path / "keys"))
+
+
 def Rig(*flags: str) -> RigProcess:
     """``hexplan rig`` on the test arena in a subprocess, up once it says it listens."""
     return RigProcess(ARENA, *flags, start_timeout=60)
 
 
-def run_agent(endpoint: str, episodes: int, log: Path, *extra: str) -> dict:
+def run_agent(endpoint: str, episodes: int, log: Path, *extra: str, status: int = 0) -> dict:
     cmd = [sys.executable, "-m", "hexplan", "run", str(ARENA), "--planner", "tlppo", "--budget", "100", "--episodes", str(episodes),
            "--seed", "7", "--transport", "zenoh", "--connect", endpoint, "--json", "--quiet", "--log", str(log), *extra]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
-    assert done.returncode == 0, done.stderr
+    assert done.returncode == status, done.stderr
     return json.loads(done.stdout)
 
 
@@ -68,8 +74,9 @@ def test_twenty_tlppo_episodes_against_the_rig_emulator(tmp_path):
     assert counts["faults"]["episodes"] == 20
     finished = [line for line in rig.lines if line.startswith("episode ")]
     assert len(finished) == 20
-    # the rig and the agent agree on every outcome
+    # the rig and the agent agree on every outcome and every step count (none one short)
     assert [line.split(": ")[1].split()[0] for line in finished] == [e["outcome"] for e in ends]
+    assert [int(line.split(" after ")[1].split()[0]) for line in finished] == [e["steps"] for e in ends]
 
 
 @pytest.mark.slow
@@ -77,7 +84,8 @@ def test_loss_jitter_and_a_disconnect_leave_every_episode_with_an_outcome(tmp_pa
     rig = Rig("--time-scale", "4", "--loss", "0.05", "--jitter", "50", "--malformed", "0.02",
               "--disconnect-at", "2", "--disconnect-for", "4", "--seed", "3")
     try:
-        report = run_agent(rig.endpoint, 5, tmp_path / "faults.jsonl")
+        # an interrupted episode makes the run exit 3 (docs/cli.md), with the log and summary complete
+        report = run_agent(rig.endpoint, 5, tmp_path / "faults.jsonl", status=3)
     finally:
         counts = rig.stop()
     ends = check_log(tmp_path / "faults.jsonl", 5)

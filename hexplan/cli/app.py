@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import typer
 from rich.console import Console
+from rich.text import Text
 
 from hexplan.errors import HexplanError
 
@@ -19,7 +20,19 @@ app.add_typer(import_app, name="import")
 app.add_typer(bench_app, name="bench")
 app.add_typer(export_app, name="export")
 
-stderr = Console(stderr=True)
+# User text (file names, keys, values) reaches this console: nothing in it may be read as rich markup
+# ("[/b]"), an emoji code (":100:") or highlighted. Styled labels go through :func:`say`.
+stderr = Console(stderr=True, markup=False, emoji=False, highlight=False)
+
+
+def plain_console(**options) -> Console:
+    """A console for tables of user text on stdout: no markup, emoji or highlighting (see ``stderr``)."""
+    return Console(markup=False, emoji=False, highlight=False, **options)
+
+
+def say(label: str, text: str, style: str = "yellow") -> None:
+    """One message on stderr: ``label:`` in ``style``, then ``text`` exactly as given."""
+    stderr.print(Text.assemble((f"{label}:", style), " ", text), soft_wrap=True)
 
 
 @dataclass(frozen=True)
@@ -44,10 +57,19 @@ def _load_commands() -> None:
 _commands_added: list[bool] = []
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from hexplan import __version__
+
+        typer.echo(f"hexplan {__version__}")
+        raise typer.Exit(0)
+
+
 @app.callback()
 def _root(
     plugins: str = typer.Option(None, "--plugins", metavar="NAMES", help="Load only these plugins (comma-separated entry-point names; '' for none). Same as HEXPLAN_LOAD_PLUGINS."),
     no_plugins: str = typer.Option(None, "--disable-plugins", metavar="NAMES", help="Do not load these plugins. Same as HEXPLAN_DISABLE_PLUGINS."),
+    version: bool = typer.Option(False, "--version", is_eager=True, callback=_print_version, help="Print hexplan's version and exit."),
 ) -> None:
     """Real-time strategic planning in hexagonal predator-prey arenas."""
 
@@ -75,21 +97,47 @@ def _plugin_flags(argv: list[str]) -> list[str]:
     return rest
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one literal line on stderr (no source line, no markup)."""
+    stderr.print(f"warning: {message}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _report_plugin_failures() -> None:
+    """One stderr line per plugin that failed to load, whatever the command (the others still work)."""
+    from hexplan.plugins import registry
+
+    for p in registry().failures:
+        stderr.print(f"warning: plugin {p.name!r} from {p.distribution} failed to load: {p.error}",
+                     markup=False, highlight=False, soft_wrap=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the CLI; user errors print one message per line and exit with their status."""
+    import warnings
+
+    from hexplan.errors import HexplanWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", HexplanWarning)
+        warnings.showwarning = _show_warning
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         argv = _plugin_flags(list(sys.argv[1:] if argv is None else argv))
         from hexplan.plugins import reset_registry
 
         reset_registry()
         _load_commands()
+        _report_plugin_failures()
         status = app(args=argv, standalone_mode=False)
         # without standalone mode click returns typer.Exit's code and 130 for Ctrl-C instead of exiting
         if isinstance(status, int) and not isinstance(status, bool) and status != 0:
             return status
     except HexplanError as exc:
         for line in str(exc).splitlines():
-            stderr.print(f"[red]error:[/red] {line}", markup=True, highlight=False, soft_wrap=True)
+            say("error", line, "red")
         return exc.exit_code
     except typer.Exit as exc:
         return exc.exit_code

@@ -21,7 +21,7 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic, overload
 
-from hexplan import Budget, Observation, Problem
+from hexplan import Budget, Observation, Problem, Waiting
 from hexplan.kernels import bind
 
 STAY = 6  # action index of "stay" after the 6 neighbour directions
@@ -36,7 +36,8 @@ class Game:
     w: object
     pparams: np.ndarray
     capture: tuple[int, float, bool]
-    rewards: np.ndarray  # step, discount, capture, goal
+    rewards: np.ndarray  # step, discount, capture, goal, end, cut (see :func:`decision_rewards`)
+    timeout: float  # the value of reaching the episode's end (the arena's ``rewards.timeout``)
     state_size: int
     turn: ModuleType
 
@@ -57,7 +58,7 @@ def search_kernels(template: ModuleType, game: Game) -> ModuleType:
 
 
 def make_game(problem: Problem, step: float | None = None, discount: float | None = None,
-              capture: float | None = None, goal: float | None = None) -> Game:
+              capture: float | None = None, goal: float | None = None, timeout: float | None = None) -> Game:
     """The kernel arguments of ``problem``; any reward given here replaces the arena's."""
     from hexplan.rules import capture_args
 
@@ -67,10 +68,81 @@ def make_game(problem: Problem, step: float | None = None, discount: float | Non
         r.discount if discount is None else discount,
         r.capture if capture is None else capture,
         r.goal if goal is None else goal,
+        0.0, 0.0,
     ], dtype=np.float64)
     pm = problem.predator
     return Game(problem.world.arrays(), np.ascontiguousarray(pm.params, dtype=np.float64),
-                capture_args(problem.capture), rewards, int(pm.state_size), turn_kernels(pm))
+                capture_args(problem.capture), rewards, float(r.timeout if timeout is None else timeout),
+                int(pm.state_size), turn_kernels(pm))
+
+
+def decision_rewards(game: Game, observation: Observation, horizon: int, max_steps: int, horizon_value: str = "zero") -> np.ndarray:
+    """The rewards of one decision's search: ``game.rewards`` with what a simulation gets when it reaches
+    the horizon with neither goal nor capture (:func:`end_value`).
+
+    When that horizon is the episode's end, ``[4]`` is the timeout reward (a timeout is a failure).
+    When it cuts the episode short, ``horizon_value`` says what lies beyond: ``"zero"`` (nothing, Silver
+    and Veness's rule) or ``"free-run"`` (``[5] = 1``: the return of walking on to the goal with no
+    predator, so that a search whose horizon is shorter than the way to the goal still tells moves
+    towards it from moves away).
+    """
+    rewards = game.rewards.copy()
+    if observation.step + horizon >= max_steps:
+        rewards[4] = game.timeout
+    elif horizon_value == "free-run":
+        rewards[5] = 1.0
+    return rewards
+
+
+@numba.njit(cache=True, inline="always")
+def free_run(w, cell, rewards):
+    """The discounted return of walking from ``cell`` to the goal with no predator (0 if unreachable)."""
+    d = w.distance[cell, w.goal]
+    if d < 0:
+        return 0.0
+    step, gamma = rewards[0], rewards[1]
+    value = step * d if gamma == 1.0 else step * (1.0 - gamma ** d) / (1.0 - gamma)
+    return value + gamma ** max(d - 1, 0) * rewards[3]
+
+
+@numba.njit(cache=True, inline="always")
+def end_value(w, cell, rewards):
+    """What a simulation that reaches the horizon at ``cell`` gets (see :func:`decision_rewards`)."""
+    if rewards[5] != 0.0:
+        return free_run(w, cell, rewards)
+    return rewards[4]
+
+
+def forced_move(world, observation: Observation, max_steps: int, waiting: Waiting, patience: int) -> tuple[int, str] | None:
+    """The shortest path's next cell, and why, when the search must not choose; else ``None``.
+
+    ``"deadline"``: no other move can reach the goal in time (:func:`deadline_move`). ``"patience"``:
+    the prey has waited ``patience`` steps with no predator in view and no progress (``waiting`` counts
+    them; 0 turns this off): one step of progress, after which the search chooses again.
+    """
+    run = waiting.see(observation)
+    cell = deadline_move(world, observation, max_steps)
+    if cell is not None:
+        return cell, "deadline"
+    if patience > 0 and run >= patience and int(observation.prey) != world.goal:
+        return fallback_move(world, int(observation.prey)), "patience"
+    return None
+
+
+def deadline_move(world, observation: Observation, max_steps: int) -> int | None:
+    """The first step of the shortest path to the goal when the goal is about to fall out of reach, else ``None``.
+
+    A move changes the distance to the goal by at most one while the steps left fall by one, so with
+    ``d`` hops to go and ``L`` steps left, any move keeps the goal reachable while ``d <= L - 2``. From
+    ``d >= L - 1`` on, only the shortest path is sure to (a step away would need ``d + 2`` steps): it
+    is then taken whatever the belief, since every timeout is a failure.
+    """
+    prey = int(observation.prey)
+    left = max_steps - int(observation.step)
+    to_goal = int(world.distance[prey, world.goal])
+    if prey == world.goal or to_goal < 0 or to_goal < left - 1:
+        return None
+    return fallback_move(world, prey)
 
 
 @intrinsic
@@ -150,6 +222,11 @@ def check_positive(value: float, name: str, strict: bool = True) -> None:
     """
     if not (value > 0 if strict else value >= 0) or not math.isfinite(value):
         raise ValueError(f"{name} must be {'> 0' if strict else '>= 0'}, got {value!r}")
+
+
+def check_patience(value: int) -> None:
+    if not isinstance(value, int) or value < 0:
+        raise ValueError(f"patience must be a whole number of steps >= 0 (0: off), got {value!r}")
 
 
 def check_discount(value: float | None) -> None:

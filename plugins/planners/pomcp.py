@@ -24,12 +24,11 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from hexplan import Budget, Decision, Observation, Problem, hookimpl
+from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import stream
 
-from . import _pomcp_kernels
-from ._pomcp_kernels import ACTIONS
-from ._search import STAY, check_discount, check_positive, fallback_move, horizon_for, make_game, run_anytime, search_kernels
+# the search modules import numba: imported when a planner is built or its parameters checked, so
+# that loading the plugin (every command does) stays quick
 
 Rollout = Literal["random", "goal"]
 ROLLOUTS = get_args(Rollout)
@@ -42,32 +41,46 @@ class PomcpParams:
     ``exploration``: UCB1 constant in reward units. ``horizon``: steps simulated ahead (capped by the
     steps left). ``rollout``: ``"random"`` (uniform valid moves, Silver & Veness's default) or
     ``"goal"`` (the shortest path to the goal). ``discount``: replaces the arena's in the search when set.
+    ``horizon_value``: what a simulation cut off by the horizon (not by the episode's end, which counts
+    as a timeout) is worth: ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``
+    (Silver & Veness). With ``"zero"`` and random rollouts, a goal farther than the horizon makes every
+    move look alike and the prey dithers (docs/planners.md).
+    ``patience``: steps the prey may wait with no predator in view and no progress to the goal before
+    it takes one step of the shortest path (0: no limit). Waiting is a choice; waiting forever is not.
     """
 
     exploration: float = 5.0
     horizon: int = 50
     rollout: Rollout = "random"
     discount: float | None = None
+    horizon_value: Literal["free-run", "zero"] = "free-run"
+    patience: int = 20
 
     def __post_init__(self) -> None:
+        from ._search import check_discount, check_patience, check_positive
+
         check_positive(self.exploration, "exploration", strict=False)
         check_positive(self.horizon, "horizon")
         if self.rollout not in ROLLOUTS:
             raise ValueError(f"rollout must be one of {', '.join(ROLLOUTS)}, got {self.rollout!r}")
         check_discount(self.discount)
+        if self.horizon_value not in ("free-run", "zero"):
+            raise ValueError(f"horizon_value must be free-run or zero, got {self.horizon_value!r}")
+        check_patience(self.patience)
 
 
 class HistoryTree:
     """Preallocated, growable arrays of a POMCP tree (history nodes and observation entries)."""
 
-    def __init__(self, nodes: int = 4096):
+    def __init__(self, actions: int, nodes: int = 4096):
+        self.actions = actions
         self._alloc(nodes)
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
         new = {
             "h_prey": np.zeros(nodes, np.int32), "h_visits": np.zeros(nodes, np.int64),
-            "a_n": np.zeros((nodes, ACTIONS), np.int64), "a_q": np.zeros((nodes, ACTIONS), np.float64),
-            "a_head": np.full((nodes, ACTIONS), -1, np.int64),
+            "a_n": np.zeros((nodes, self.actions), np.int64), "a_q": np.zeros((nodes, self.actions), np.float64),
+            "a_head": np.full((nodes, self.actions), -1, np.int64),
             "o_obs": np.zeros(nodes, np.int32), "o_node": np.zeros(nodes, np.int64), "o_next": np.full(nodes, -1, np.int64),
         }
         if keep is not None:
@@ -100,24 +113,35 @@ class Pomcp:
     """POMCP over a :class:`hexplan.Problem`; see the module docstring."""
 
     def __init__(self, problem: Problem, params: PomcpParams):
+        from . import _pomcp_kernels
+        from ._search import make_game, search_kernels
+
         self.problem = problem
         self.params = params
         self.world = problem.world
         self.game = make_game(problem, discount=params.discount)
         self.kernels = search_kernels(_pomcp_kernels, self.game)
-        self.tree = HistoryTree()
+        self.tree = HistoryTree(_pomcp_kernels.ACTIONS)
         self._rollout = ROLLOUTS.index(params.rollout)
+        self._waiting = Waiting(self.world)
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Nothing is carried between decisions: every decision searches a fresh tree from the belief."""
+        """Start counting the prey's waiting afresh (every decision searches a fresh tree from the belief)."""
+        self._waiting.reset()
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The valid move with the most visits at the root (ties: higher mean return)."""
+        from ._search import STAY, decision_rewards, fallback_move, forced_move, horizon_for, run_anytime
+
         prey = int(observation.prey)
         w = self.world
         if prey == w.goal:
             return Decision(cell=prey, info={"reason": "at goal"})
+        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience)
+        if forced is not None:
+            return Decision(cell=forced[0], info={"reason": forced[1]})
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
+        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
         g = self.game
         code, radius, los = g.capture
         tree = self.tree
@@ -127,13 +151,13 @@ class Pomcp:
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return self.kernels.simulate(g.w, g.pparams, code, radius, los, g.rewards, states, prey, horizon,
+            return self.kernels.simulate(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
                                          float(self.params.exploration), self._rollout, *tree.args(), kernel_rng)
 
         sims, elapsed = run_anytime(run, budget)
         visits = tree.a["a_n"][0].copy()
         q = tree.a["a_q"][0].copy()
-        targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(ACTIONS)])
+        targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(tree.actions)])
         valid = targets >= 0
         if not valid.any() or visits[valid].max() == 0:
             return Decision(cell=fallback_move(w, prey), branches=sims, elapsed_ms=elapsed)

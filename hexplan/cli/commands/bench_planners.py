@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import typer
 
-from hexplan.cli.app import bench_app, stderr
+from hexplan.cli.app import bench_app, say, stderr
 from hexplan.cli.commands._bench_worlds import bench_worlds
 
 DEFAULT_BUDGETS = "100,1000,10000"
@@ -167,17 +167,22 @@ def _pomdp_py_problem(problem, horizon: int, discount: float, exploration: float
         def rollout(self, state, history=None):
             return random.choice(actions_of[state.prey])
 
-    def plan(prey: int, states: np.ndarray, sims: int) -> float:
+    def decide(prey: int, states: np.ndarray, sims: int) -> tuple[int, float]:
+        """pomdp_py's POMCP from the belief ``states``: the cell it moves the prey to, and its milliseconds."""
         particles = pomdp_py.Particles([S(prey, int(s[0]), int(s[1])) for s in states])
         policy = Policy()
         agent = pomdp_py.Agent(particles, policy, Transition(), Obs(), Reward())
         planner = pomdp_py.POMCP(max_depth=horizon, discount_factor=discount, num_sims=sims,
                                  exploration_const=exploration, rollout_policy=policy)
         t0 = time.perf_counter()
-        planner.plan(agent)
-        return (time.perf_counter() - t0) * 1000.0
+        action = planner.plan(agent)
+        ms = (time.perf_counter() - t0) * 1000.0
+        return (prey if action.k == 6 else nbrs[prey][action.k]), ms
 
-    return SimpleNamespace(plan=plan, State=S, Move=Move, transition=Transition(), observation=Obs(), reward=Reward(), policy=Policy())
+    def plan(prey: int, states: np.ndarray, sims: int) -> float:
+        return decide(prey, states, sims)[1]
+
+    return SimpleNamespace(plan=plan, decide=decide, State=S, Move=Move, transition=Transition(), observation=Obs(), reward=Reward(), policy=Policy())
 
 
 def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, Any] | None:
@@ -185,7 +190,7 @@ def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, An
     try:
         import pomdp_py  # noqa: F401
     except ImportError:
-        stderr.print("[yellow]skipped:[/yellow] pomdp_py comparison (pip install -e '.[dev]')")
+        say("skipped", "pomdp_py comparison (pip install -e '.[dev]')")
         return None
     from hexplan.agent import make_filter, make_planner
     from hexplan.assemble import make_problem
@@ -197,7 +202,7 @@ def _compare_pomdp_py(arena, sims: int, repeats: int, seed: int) -> dict[str, An
     discount = float(ours.game.rewards[1])
     model = _pomdp_py_problem(problem, params.horizon, discount, params.exploration)
     if model is None:
-        stderr.print(f"[yellow]skipped:[/yellow] pomdp_py comparison (predator {problem.predator.name!r} has no Python model)")
+        say("skipped", f"pomdp_py comparison (predator {problem.predator.name!r} has no Python model)")
         return None
     belief = make_filter("particle", problem)
     rng = np.random.default_rng(seed)

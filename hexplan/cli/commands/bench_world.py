@@ -25,32 +25,25 @@ import tempfile
 import time
 from pathlib import Path
 
-import numba
 import numpy as np
 import typer
 
-from hexplan.cli.app import bench_app, stderr
+from hexplan.cli.app import bench_app, plain_console, stderr
 
 _CHILD = """
 import json, sys, time
 t0 = time.perf_counter()
-from hexplan.cli.commands.bench_world import bench_arena, numba_probe
-from hexplan.world import compute_world
+from hexplan.cli.commands.bench_world import bench_arena
 arena = bench_arena(json.loads(sys.argv[1]))
 t1 = time.perf_counter()
+from hexplan.cli.commands._numba_probe import numba_probe
+from hexplan.world import compute_world
 numba_probe(1)
 t2 = time.perf_counter()
 compute_world(arena)
 t3 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "numba_start_s": t2 - t1, "build_s": t3 - t2}))
 """
-
-
-@numba.njit(cache=True)
-def numba_probe(x):
-    """A trivial cached kernel: its first call in a process measures numba's own start-up (loading
-    its code generator), which every process running any hexplan kernel pays once."""
-    return x + 1
 
 
 def bench_arena(spec: dict):
@@ -157,7 +150,6 @@ def bench_world(
     if as_json:
         typer.echo(json.dumps({"cases": rows, "targets": targets, "cpu_count": os.cpu_count()}, indent=2))
         return
-    from rich.console import Console
     from rich.table import Table
 
     def ms(v: float | None) -> str:
@@ -168,7 +160,7 @@ def bench_world(
     for r in rows:
         table.add_row(r["case"], str(r["cells"]), str(r["obstacles"]), ms(r.get("first_ever_s")), ms(r["numba_start_s"]), ms(r["fresh_process_s"]),
                       ms(r["warm_process_s"]), ms(r["cached_memory_s"]), ms(r["cached_disk_s"]))
-    Console().print(table)
+    plain_console().print(table)
     typer.echo("targets: radius 10 <= 200 ms cold and <= 20 ms cached; radius 30 <= 10,000 ms cold. "
                "'first ever' compiles every kernel (numba's start-up included); 'fresh proc.' is a new process "
                "with compiled kernels cached, after numba's start-up; 'warm proc.' the computation alone. "

@@ -49,6 +49,10 @@ def make_budget(branches: int | None, ms: float | None):
     return Budget(branches=branches, ms=ms)
 
 
+#: Exit status of a run that finished with interrupted episodes (docs/cli.md).
+INTERRUPTED_EPISODES = 3
+
+
 @app.command("run")
 def run_command(
     arena: Path = typer.Argument(..., help="Arena file (YAML).", show_default=False),
@@ -80,7 +84,18 @@ def run_command(
         options["listen"] = listen
     the_budget = make_budget(budget, budget_ms)
     loaded = load_arena(arena, overrides)
-    session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
+    from hexplan.warmup import CompileNotice
+
+    notice = CompileNotice(f"the kernels of {planner}, {belief} and {loaded.predator.plugin}",
+                           lambda text: stderr.print(text, markup=False, highlight=False, soft_wrap=True))
+    with notice:  # building the world and the first decision compile (or load) the kernels, before any clock starts
+        session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
+        try:
+            session.warm_up()
+        except BaseException:
+            session.close()
+            raise
+    _print_warnings(session)
     episode_log = None
     if log is not None:
         try:
@@ -129,7 +144,7 @@ def run_command(
         "budget": {"branches": the_budget.branches, "ms": the_budget.ms}, "filter": belief, "transport": transport,
         "seed": seed, "first_episode": first, "requested": episodes, **summary,
         "faults": _total_faults(results), "log": str(log) if log is not None else None,
-        "results": [{k: r[k] for k in ("episode", "seed", "outcome", "steps", "ms_p50", "ms_p99")} for r in results],
+        "results": [{k: r[k] for k in ("episode", "seed", "outcome", "steps", "longest_wait", "ms_p50", "ms_p99")} for r in results],
     }
     if as_json:
         typer.echo(json.dumps(report, default=str))
@@ -138,6 +153,29 @@ def run_command(
     if interrupted:
         stderr.print(f"interrupted after {len(results)} of {episodes} episodes" + (f"; the log {log} is complete up to here" if log else ""))
         raise typer.Exit(130)
+    cut = [r["episode"] for r in results if r["outcome"] == "interrupted"]
+    if cut:
+        # the link was lost or the rig stopped the episode: the run is not the experiment asked for
+        stderr.print(f"{len(cut)} of {len(results)} episodes were interrupted (episodes {', '.join(map(str, cut[:10]))}"
+                     f"{', ...' if len(cut) > 10 else ''}): see their fault counters" + (f" in {log}" if log else ""),
+                     highlight=False, markup=False, soft_wrap=True)
+        raise typer.Exit(INTERRUPTED_EPISODES)
+
+
+def _print_warnings(session: Any) -> None:
+    """The arena's warnings (as ``hexplan validate`` gives them) and what the planner added, once, on stderr."""
+    from hexplan.agent import planner_setup
+    from hexplan.lint import arena_warnings, cell_list
+
+    problem = session.problem
+    warnings = arena_warnings(problem.arena, problem.world)
+    for w in warnings:
+        stderr.print(str(w), soft_wrap=True)
+    added = planner_setup(session.planner).get("forward_options")
+    if added and not any("lppo.forward added" in w.message for w in warnings):
+        cells = sorted({int(c) for c, _ in added})
+        stderr.print(f"note: {session.names['planner']} added a way forward to the goal at {len(cells)} cells "
+                     f"({cell_list(cells)}); the log's header lists them (planner_setup.forward_options)", soft_wrap=True)
 
 
 def _total_faults(results: list[dict[str, Any]]) -> dict[str, int]:
@@ -164,8 +202,9 @@ def _print_summary(r: dict[str, Any]) -> None:
         f"captures  {r['captures']}   timeouts  {r['timeouts']}" + (f"   interrupted  {r['interrupted']}" if r["interrupted"] else ""),
         f"decision time  p50 {_fmt_ms(r['ms_p50'])}   p99 {_fmt_ms(r['ms_p99'])}   ({r['decisions']} decisions)",
     ]
-    if r["faults"]:
-        lines.append("faults  " + "   ".join(f"{k} {v}" for k, v in sorted(r["faults"].items())))
+    faults = {k: v for k, v in r["faults"].items() if v}  # counters that stayed at zero say nothing
+    if faults:
+        lines.append("faults  " + "   ".join(f"{k} {v}" for k, v in sorted(faults.items())))
     if r["log"]:
         lines.append(f"log  {r['log']}")
     typer.echo("\n".join(lines))
