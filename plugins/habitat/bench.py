@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from hexplan.errors import HexplanError
+from hexplan.io import read_regular_file
 from hexplan_plugins.habitat._wire import wait_for_port
 
 
@@ -19,13 +20,8 @@ MAX_FILE = 256 << 20  # bytes of a log or experiment file this module will read
 
 
 def read_bounded(path: Path, cap: int = MAX_FILE) -> str:
-    """The text of ``path``, a regular file of at most ``cap`` bytes (HexplanError otherwise)."""
-    if not path.is_file():
-        raise HexplanError(f"{path}: not a regular file")
-    size = path.stat().st_size
-    if size > cap:
-        raise HexplanError(f"{path}: {size} bytes, more than the {cap} this reads")
-    return path.read_text(encoding="utf-8")
+    """The text of ``path``, a regular file of at most ``cap`` bytes (an input error otherwise)."""
+    return read_regular_file(path, cap, "habitat file").decode("utf-8")
 
 
 def free_ports(n: int) -> list[int]:
