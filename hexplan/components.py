@@ -41,7 +41,9 @@ class Observation:
     ``interrupted``). ``stale``: the tracking behind this observation is missing or old (real-time
     transports). ``time``: seconds since the episode started. ``truth``: the true predator cell, only
     for logs (-1 when the transport does not know it): the agent sets it to -1 in what it hands to
-    planners and filters (:func:`hexplan.agent.without_truth`).
+    planners and filters (:func:`hexplan.agent.without_truth`). ``meta``: the
+    transport's own facts about this step, copied into the episode log as they are (e.g. a tracker's
+    frame number, time stamp and heading); planners do not read it.
     """
 
     step: int
@@ -52,6 +54,7 @@ class Observation:
     stale: bool = False
     time: float = 0.0
     truth: int = NO_CELL
+    meta: dict[str, Any] | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
