@@ -153,7 +153,7 @@ def warnings_of(err: str) -> list[str]:
 
 
 def test_warnings_are_located_and_exit_0_unless_strict(tmp_path, capsys):
-    path = write(tmp_path, STALL.replace("options: visible, forward: true", "options: visible, forward: false"))
+    path = write(tmp_path, STALL.replace("options: visible}", "options: visible, forward: false}"))
     rc, _, err = run_cli(capsys, "validate", str(path))
     lines = warnings_of(err)
     assert rc == 0 and lines
