@@ -175,7 +175,7 @@ def test_the_preset_is_the_labs_and_the_old_rules_stay_reachable(tmp_path):
     rule = p.arena.predator
     assert (rule.randomness_per, rule.targeting, rule.own_cell, rule.candidates, rule.speeds(), rule.randomness) == (
         "turn", "turn", "included", "free", (0.4, 0.4), 0.1)
-    assert (p.arena.lppo.depth, p.arena.lppo.forward, p.arena.lppo.zero_products) == (3, False, "keep")
+    assert (p.arena.lppo.depth, p.arena.lppo.forward, p.arena.lppo.zero_products) == (3, True, "keep")  # forward: hexplan's guarantee, kept
     assert p.predator.state_size == 5 and p.predator.params[reactive.TURN_FORM] == 1.0
     old = problem_for(tmp_path, "rules=cellworld-2022", *LEGACY_CELLWORLD)
     assert old.predator.state_size == 2 and old.predator.params[reactive.TURN_FORM] == 0.0
