@@ -19,6 +19,23 @@ NO_CELL = -1  # the predator is not seen / no cell
 
 OUTCOMES = ("goal", "capture", "timeout", "interrupted")
 
+#: The largest budget a command line or sweep may ask for (docs/cli.md, "Input limits"): beyond
+#: them a planner's preallocated tree (one node per branch) or a wait would outgrow any machine.
+MAX_BUDGET_BRANCHES = 10_000_000
+MAX_BUDGET_MS = 3_600_000.0
+
+
+def budget_problems(branches: Any, ms: Any) -> list[str]:
+    """Why ``branches``/``ms`` (either may be ``None``) cannot make a user's budget; empty when they can."""
+    import math
+
+    problems = []
+    if branches is not None and not (isinstance(branches, int) and 1 <= branches <= MAX_BUDGET_BRANCHES):
+        problems.append(f"branches must be a whole number from 1 to {MAX_BUDGET_BRANCHES:,}, got {branches}")
+    if ms is not None and not (isinstance(ms, (int, float)) and math.isfinite(ms) and 0 < ms <= MAX_BUDGET_MS):
+        problems.append(f"milliseconds must be positive and at most {MAX_BUDGET_MS:,.0f}, got {ms}")
+    return problems
+
 
 @dataclass(frozen=True)
 class Budget:

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from hexplan.components import Budget, EpisodeTask
+from hexplan.components import MAX_BUDGET_BRANCHES, Budget, EpisodeTask, budget_problems
 from hexplan.errors import HexplanError
 
 ChunkFn = Callable[[list[EpisodeTask]], list[dict[str, Any]]]
@@ -135,7 +135,9 @@ def _parse_count(text: str) -> int | None:
     if not m:
         return None
     value = float(m.group(1)) * {"": 1, "k": 1_000, "m": 1_000_000}[m.group(2).lower()]
-    return int(value) if value == int(value) and value >= 1 else None
+    if not 1 <= value <= MAX_BUDGET_BRANCHES or value != int(value):  # also refuses inf from 400 digits
+        return None
+    return int(value)
 
 
 def parse_budgets(text: str) -> tuple[Budget, ...]:
@@ -160,7 +162,7 @@ def parse_budgets(text: str) -> tuple[Budget, ...]:
             a, _, b = item.partition("..")
             lo, hi = _parse_count(a), _parse_count(b)
             if lo is None or hi is None or lo > hi:
-                raise SweepError(f"--budgets: {item!r} is not a range A..B of branch counts with A <= B")
+                raise SweepError(f"--budgets: {item!r} is not a range A..B of branch counts with 1 <= A <= B <= {MAX_BUDGET_BRANCHES:,}")
             new = [Budget(branches=lo)] + [Budget(branches=v) for v in _series_between(lo, hi)] + ([Budget(branches=hi)] if hi > lo else [])
         else:
             new = [_parse_budget_item(item)]
@@ -193,7 +195,10 @@ def _parse_budget_item(item: str) -> Budget:
         if ms is None or not ms > 0:
             raise SweepError(f"--budgets: {item!r}: a time is written like 150ms")
     if branches_text and branches is None:
-        raise SweepError(f"--budgets: {item!r} is not a positive whole number of branches (or 150ms, or A..B)")
+        raise SweepError(f"--budgets: {item!r} is not a whole number of branches from 1 to {MAX_BUDGET_BRANCHES:,} (or 150ms, or A..B)")
+    problems = budget_problems(branches, ms)
+    if problems:
+        raise SweepError(f"--budgets: {item!r}: {'; '.join(problems)}")
     return Budget(branches=branches, ms=ms)
 
 

@@ -29,12 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
+from hexplan import Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
 from hexplan_plugins.filters import _kernels
 from hexplan_plugins.filters._kernels import kernels_for
-from hexplan_plugins.filters.particle import consistent_cells
+from hexplan_plugins.filters.particle import check_count, consistent_cells
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,20 @@ class OccupancyParams:
     cache: int = 512
     spawn_samples: int = 4096
     exact: bool = True
+
+    def __post_init__(self) -> None:
+        for name, most in (("samples", MAX_SAMPLES), ("cache", MAX_CACHE), ("spawn_samples", MAX_SAMPLES)):
+            check_count(getattr(self, name), name, most)
+        if isinstance(self.mix, bool) or not isinstance(self.mix, (int, float)) or not 0.0 <= self.mix <= 1.0:
+            raise ValueError(f"mix must be within [0, 1], got {self.mix!r}")
+        if not isinstance(self.exact, bool):
+            raise ValueError(f"exact must be true or false, got {self.exact!r}")
+
+
+#: Upper limits of the occupancy filter's counts (docs/cli.md, "Input limits"): kernel draws per cell
+#: (one table is cells x samples) and move tables kept.
+MAX_SAMPLES = 100_000
+MAX_CACHE = 100_000
 
 
 class OccupancyFilter:
@@ -194,19 +208,6 @@ class OccupancyFilter:
 
 def build(problem: Problem, params: OccupancyParams) -> OccupancyFilter:
     """A probability over cells, moved by the predator's per-cell move distribution (exact when the model has a ``transition``)."""
-    issues = []
-    where = problem.arena.source or "<arena>"
-    for key, ok, want in (
-        ("samples", isinstance(params.samples, int) and params.samples >= 1, "an integer >= 1"),
-        ("mix", isinstance(params.mix, (int, float)) and 0.0 <= params.mix <= 1.0, "within [0, 1]"),
-        ("cache", isinstance(params.cache, int) and params.cache >= 1, "an integer >= 1"),
-        ("spawn_samples", isinstance(params.spawn_samples, int) and params.spawn_samples >= 1, "an integer >= 1"),
-        ("exact", isinstance(params.exact, bool), "true or false"),
-    ):
-        if not ok:
-            issues.append(Issue(where, 0, 0, f"plugins.occupancy.{key}", f"must be {want}, got {getattr(params, key)!r}"))
-    if issues:
-        raise ConfigError(issues)
     return OccupancyFilter(problem, params)
 
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
+from hexplan import Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
 from hexplan_plugins.filters import _kernels
@@ -42,6 +42,22 @@ class ParticleParams:
 
     particles: int = 1000
     rejuvenate: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_count(self.particles, "particles", MAX_PARTICLES)
+        if isinstance(self.rejuvenate, bool) or not isinstance(self.rejuvenate, (int, float)) or not 0.0 <= self.rejuvenate <= 1.0:
+            raise ValueError(f"rejuvenate must be within [0, 1], got {self.rejuvenate!r}")
+
+
+#: The most particles a filter may hold (docs/cli.md, "Input limits"): each is a predator state of a
+#: few int32, copied at each resampling; a million is already far beyond what a decision can use.
+MAX_PARTICLES = 1_000_000
+
+
+def check_count(value: object, name: str, most: int) -> None:
+    """A ``ValueError`` (a located issue, via the params dataclass) unless ``value`` is an int in [1, most]."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= most:
+        raise ValueError(f"{name} must be a whole number from 1 to {most:,}, got {value!r}")
 
 
 def consistent_cells(w, prey: int, seen: int, condition: bool, capture: tuple[int, float, bool]) -> np.ndarray:
@@ -144,14 +160,6 @@ class ParticleFilter:
 
 def build(problem: Problem, params: ParticleParams) -> ParticleFilter:
     """Particles of the predator's state, propagated with its kernels, rejected on contradiction."""
-    issues = []
-    where = problem.arena.source or "<arena>"
-    if not isinstance(params.particles, int) or params.particles < 1:
-        issues.append(Issue(where, 0, 0, "plugins.particle.particles", f"must be an integer >= 1, got {params.particles!r}"))
-    if not isinstance(params.rejuvenate, (int, float)) or not 0.0 <= params.rejuvenate <= 1.0:
-        issues.append(Issue(where, 0, 0, "plugins.particle.rejuvenate", f"must be within [0, 1], got {params.rejuvenate!r}"))
-    if issues:
-        raise ConfigError(issues)
     return ParticleFilter(problem, params)
 
 

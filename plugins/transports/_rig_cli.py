@@ -29,7 +29,7 @@ def add_rig_command(root: typer.Typer) -> None:
         disconnect_at: Optional[float] = typer.Option(None, "--disconnect-at", help="Drop the link S world seconds after the first episode starts."),
         disconnect_for: float = typer.Option(0.0, "--disconnect-for", help="How long the link stays down, world seconds."),
         malformed: float = typer.Option(0.0, "--malformed", help="Probability that an outgoing message is corrupted."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the fault and noise stream (episodes are seeded by the agent)."),
+        seed: int = typer.Option(0, "--seed", min=0, help="Seed of the fault and noise stream (episodes are seeded by the agent)."),
         tracking_hz: float = typer.Option(30.0, "--tracking-hz", help="Tracking rate, Hz of world time (plus one at every prey step)."),
         agent_timeout: float = typer.Option(1.0, "--agent-timeout", help="Wall seconds without a word from the agent before its episode is interrupted."),
         zenoh_config: Optional[Path] = typer.Option(None, "--zenoh-config", help="Zenoh configuration file (TLS, user/password; see docs/rig.md); its endpoints, scouting and auth replace the defaults."),

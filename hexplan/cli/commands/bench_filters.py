@@ -87,7 +87,7 @@ def bench_filters(
     filters: list[str] = typer.Option(list(DEFAULT_FILTERS), "--filter", "-f", help="Filter(s) to time (repeatable)."),
     episodes: int = typer.Option(40, "--episodes", "-n", min=1, help="Episodes per world and filter."),
     sample_n: int = typer.Option(1000, "--sample", min=1, help="States drawn by each timed sample() (TLPPO at 1,000 branches draws about this many)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the episodes (the same for every filter)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the episodes (the same for every filter)."),
     set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable), e.g. plugins.occupancy.exact=false."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:

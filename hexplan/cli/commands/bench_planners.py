@@ -231,7 +231,7 @@ def bench_planners(
     pomdp_py_repeats: int = typer.Option(3, "--pomdp-py-repeats", min=1, help="Decisions timed in the pomdp_py comparison."),
     no_pomdp_py: bool = typer.Option(False, "--no-pomdp-py", help="Skip the pomdp_py comparison."),
     set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable)."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = typer.Option(0, "--seed", min=0),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Branches/s, decision p50/p99 at several budgets and episodes/s of TLPPO and POMCP; POMCP vs pomdp_py."""

@@ -35,13 +35,10 @@ def parse_options(pairs: list[str], flag: str = "--transport-opt") -> dict[str, 
 
 def make_budget(branches: int | None, ms: float | None):
     """A :class:`Budget` from ``--budget`` and ``--budget-ms`` (100 branches when neither is given)."""
-    from hexplan.components import Budget
+    from hexplan.components import Budget, budget_problems
 
-    issues = []
-    if branches is not None and branches < 1:
-        issues.append(Issue("--budget", 0, 0, "", f"branches must be at least 1, got {branches}"))
-    if ms is not None and not ms > 0:
-        issues.append(Issue("--budget-ms", 0, 0, "", f"milliseconds must be positive, got {ms}"))
+    issues = [Issue("--budget", 0, 0, "", m) for m in budget_problems(branches, None)]
+    issues += [Issue("--budget-ms", 0, 0, "", m) for m in budget_problems(None, ms)]
     if issues:
         raise ConfigError(issues)
     if branches is None and ms is None:
@@ -58,7 +55,7 @@ def run_command(
     arena: Path = typer.Argument(..., help="Arena file (YAML).", show_default=False),
     planner: str = typer.Option(..., "--planner", "-p", help="Planner name (see `hexplan plugins`)."),
     episodes: int = typer.Option(10, "--episodes", "-n", min=1, help="Number of episodes."),
-    seed: int = typer.Option(0, "--seed", help="Run seed: episode i is seeded from (seed, i) alone."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Run seed: episode i is seeded from (seed, i) alone."),
     first: int = typer.Option(0, "--first-episode", min=0, help="Index of the first episode (replay episode k alone with --first-episode k -n 1)."),
     budget: Optional[int] = typer.Option(None, "--budget", "-b", help="Branches per decision (default 100 when --budget-ms is not given)."),
     budget_ms: Optional[float] = typer.Option(None, "--budget-ms", help="Milliseconds per decision (with --budget: whichever ends first)."),

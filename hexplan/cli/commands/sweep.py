@@ -80,7 +80,7 @@ def sweep_command(
     budgets: str = typer.Option("5,10,...,1000", "--budgets", "-b", help="Comma-separated budgets: 100, 20k, 150ms, 1000/150ms, "
                                 "A..B (the 1-2-5 series) or '...' between two counts (5,10,...,200000)."),
     episodes: int = typer.Option(100, "--episodes", "-n", help="Episodes per planner × budget × variant."),
-    seed: int = typer.Option(0, "--seed", help="Sweep seed; every episode's seed derives from it and the episode's key."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Sweep seed; every episode's seed derives from it and the episode's key."),
     variants: list[str] = typer.Option([], "--variant", help="NAME or NAME:key=value,key=value (arena overrides); repeat for several."),
     sets: list[str] = typer.Option([], "--set", help="key.path=value for the arena or a plugin, applied to every variant."),
     filter_name: str = typer.Option("particle", "--filter", help="Belief filter plugin (a variant may choose its own with filter=NAME)."),
