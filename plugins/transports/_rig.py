@@ -35,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 
 from hexplan.components import Problem
+from hexplan.limits import out_of_range
 from hexplan_plugins.transports import _protocol as proto
 from hexplan_plugins.transports._clock import ClockedWorld
 from hexplan_plugins.transports._link import KEY_USER, check_endpoint, config_endpoints, default_key_file, open_session, rig_password, session_config
@@ -59,18 +60,22 @@ class LinkFaults:
 
     def problems(self) -> list[tuple[str, str]]:
         out = []
-        for name in ("loss", "malformed"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                out.append((f"--{name}", f"a probability in [0, 1], got {v}"))
-        for name in ("delay_ms", "jitter_ms", "disconnect_for"):
-            if getattr(self, name) < 0:
-                out.append((f"--{name.removesuffix('_ms').replace('_', '-')}", "must be >= 0"))
-        if self.disconnect_at is not None and self.disconnect_at < 0:
-            out.append(("--disconnect-at", "must be >= 0"))
+        for flag, value, high in (("--loss", self.loss, 1.0), ("--malformed", self.malformed, 1.0),
+                                  ("--delay", self.delay_ms, MAX_LINK_DELAY_MS), ("--jitter", self.jitter_ms, MAX_LINK_DELAY_MS),
+                                  ("--disconnect-for", self.disconnect_for, MAX_WORLD_SECONDS),
+                                  ("--disconnect-at", self.disconnect_at, MAX_WORLD_SECONDS)):
+            problem = None if value is None else out_of_range(value, 0.0, high)
+            if problem:
+                out.append((flag, problem))
         if self.disconnect_for > 0 and self.disconnect_at is None:
             out.append(("--disconnect-for", "needs --disconnect-at"))
         return out
+
+
+#: Upper limits of the emulator's fault settings (docs/cli.md, "Input limits"): a minute of delay per
+#: message, a day of world time before or during a disconnection.
+MAX_LINK_DELAY_MS = 60_000.0
+MAX_WORLD_SECONDS = 86_400.0
 
 
 def corrupt(payload: bytes, rng: np.random.Generator) -> bytes:

@@ -12,6 +12,15 @@ from typing import Optional
 import typer
 
 from hexplan.errors import ConfigError, Issue
+from hexplan.limits import out_of_range
+
+#: Upper limits of ``hexplan rig``'s rates and times (docs/cli.md, "Input limits"): the emulator's
+#: loop runs at the tracking rate, and faster than a thousand world seconds per wall second it
+#: would only measure its own overhead.
+MAX_TIME_SCALE = 1_000.0
+MAX_TRACKING_HZ = 1_000.0
+MAX_AGENT_TIMEOUT_S = 3_600.0
+MAX_NOISE_M = 10.0
 
 
 def add_rig_command(root: typer.Typer) -> None:
@@ -52,11 +61,11 @@ def add_rig_command(root: typer.Typer) -> None:
             issues.append(Issue("--late", 0, 0, "", f"expected one of {', '.join(LATE_POLICIES)}"))
         if not RIG_NAME.fullmatch(rig):
             issues.append(Issue("--rig", 0, 0, "", "1-64 letters, digits, '_' or '-'"))
-        for flag, v in (("--time-scale", time_scale), ("--tracking-hz", tracking_hz), ("--agent-timeout", agent_timeout)):
-            if not v > 0:
-                issues.append(Issue(flag, 0, 0, "", "must be > 0"))
-        if noise < 0:
-            issues.append(Issue("--noise", 0, 0, "", "must be >= 0"))
+        for flag, v, low, high in (("--time-scale", time_scale, 0.0, MAX_TIME_SCALE), ("--tracking-hz", tracking_hz, 0.0, MAX_TRACKING_HZ),
+                                   ("--agent-timeout", agent_timeout, 0.0, MAX_AGENT_TIMEOUT_S), ("--noise", noise, None, MAX_NOISE_M)):
+            problem = out_of_range(v, low or 0.0, high, exclude_low=low is not None)
+            if problem:
+                issues.append(Issue(flag, 0, 0, "", problem))
         if not arena_path.is_file():
             issues.append(Issue(str(arena_path), 0, 0, "", "arena file not found"))
         if issues:

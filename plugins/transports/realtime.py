@@ -18,6 +18,7 @@ from typing import Any, Literal
 from hexplan import hookimpl
 from hexplan.components import Decision, Observation, Problem
 from hexplan.errors import ConfigError, Issue
+from hexplan.limits import out_of_range
 from hexplan_plugins.transports._clock import LATE_POLICIES, ClockedWorld
 
 
@@ -31,6 +32,19 @@ class RealtimeParams:
     time_scale: float = 1.0
     late: Literal["hold", "heading"] = "hold"
     margin_ms: float = 1.0
+
+    def __post_init__(self) -> None:
+        # a ValueError here is a located issue (plugins.sim-realtime in the file, --set or --transport-opt)
+        for name, low, high in (("time_scale", 0.0, MAX_TIME_SCALE), ("margin_ms", None, MAX_MARGIN_MS)):
+            problem = out_of_range(getattr(self, name), low or 0.0, high, exclude_low=low is not None)
+            if problem:
+                raise ValueError(f"{name}: {problem}")
+
+
+#: Upper limits (docs/cli.md, "Input limits"): faster than a thousand world seconds per wall second
+#: no planner can keep up; a margin beyond a minute leaves no step any time.
+MAX_TIME_SCALE = 1_000.0
+MAX_MARGIN_MS = 60_000.0
 
 
 def check_params(params: RealtimeParams, section: str) -> None:

@@ -34,6 +34,7 @@ from typing import Any, Literal
 from hexplan import hookimpl
 from hexplan.components import NO_CELL, Decision, Observation, Problem
 from hexplan.errors import ConfigError, HexplanError, Issue
+from hexplan.limits import out_of_range
 from hexplan_plugins.transports import _protocol as proto
 from hexplan_plugins.transports._link import KEY_USER, MODES, default_key_file, open_session, parse_endpoint, rig_password, session_config
 
@@ -74,6 +75,20 @@ class ZenohParams:
     backoff_initial: float = 0.05
     backoff_max: float = 2.0
 
+    def __post_init__(self) -> None:
+        # a ValueError here is a located issue (plugins.zenoh in the file, --set or --transport-opt)
+        for name, high in (("stale_ms", MAX_LINK_MS), ("margin_ms", MAX_LINK_MS), ("link_timeout", MAX_LINK_SECONDS),
+                           ("start_timeout", MAX_LINK_SECONDS), ("backoff_initial", MAX_LINK_SECONDS), ("backoff_max", MAX_LINK_SECONDS)):
+            problem = out_of_range(getattr(self, name), 0.0, high)
+            if problem:
+                raise ValueError(f"{name}: {problem}")
+
+
+#: Upper limits of the link's times (docs/cli.md, "Input limits"): beyond an hour a timer is a hang,
+#: and an infinite one overflows ``threading.Condition.wait``.
+MAX_LINK_SECONDS = 3_600.0
+MAX_LINK_MS = 3_600_000.0
+
 
 def _check(params: ZenohParams) -> None:
     issues = []
@@ -84,10 +99,6 @@ def _check(params: ZenohParams) -> None:
         issues.append(Issue("--set", 0, 0, f"{where}.rig", "1-64 letters, digits, '_' or '-'"))
     if params.agent and not proto.WORD.fullmatch(str(params.agent)):
         issues.append(Issue("--set", 0, 0, f"{where}.agent", "1-64 letters, digits or _ . : -"))
-    for name in ("stale_ms", "link_timeout", "start_timeout", "margin_ms", "backoff_initial", "backoff_max"):
-        v = getattr(params, name)
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
-            issues.append(Issue("--set", 0, 0, f"{where}.{name}", f"must be a number >= 0, got {v!r}"))
     if issues:
         raise ConfigError(issues)
     if params.connect:

@@ -9,12 +9,15 @@ from typing import Any, Optional
 import typer
 
 from hexplan.cli.app import app, stderr
-from hexplan.errors import ConfigError, HexplanError, Issue
+from hexplan.errors import ConfigError, HexplanError, Issue, did_you_mean
 
 
 def parse_options(pairs: list[str], flag: str = "--transport-opt") -> dict[str, Any]:
-    """``key=value`` pairs (values parsed as YAML) -> a dict; every malformed pair reported at once."""
-    import yaml
+    """``key=value`` pairs -> a dict; every malformed pair reported at once.
+
+    Values are read as ``--set`` values are (YAML 1.2 numbers, bounded depth and aliases).
+    """
+    from hexplan.arena.yaml_positions import parse_yaml, plain
 
     out: dict[str, Any] = {}
     issues = []
@@ -25,12 +28,44 @@ def parse_options(pairs: list[str], flag: str = "--transport-opt") -> dict[str, 
             issues.append(Issue(flag, 0, 0, pair, "expected key=value"))
             continue
         try:
-            out[key] = yaml.safe_load(text) if text.strip() else None
-        except yaml.YAMLError:
-            issues.append(Issue(flag, 0, 0, key, f"the value {text!r} is not YAML"))
+            out[key] = plain(parse_yaml(text, flag)) if text.strip() else None
+        except ConfigError as exc:
+            problem = exc.issues[0].message if exc.issues else "not valid YAML"
+            issues.append(Issue(flag, 0, 0, key, f"the value {text!r}: {problem}"))
     if issues:
         raise ConfigError(issues)
     return out
+
+
+def check_transport_options(transport: str, options: dict[str, Any], flags: dict[str, str]) -> None:
+    """Every option must be a parameter of the transport (its params dataclass), of the right type.
+
+    ``flags`` names where each key came from (``--connect``, ``--listen``; others ``--transport-opt``).
+    Options override ``plugins.<transport>`` and are checked as that section is, one key at a time.
+    """
+    import dataclasses
+    from types import SimpleNamespace
+
+    from hexplan.arena.params import build_params
+    from hexplan.plugins import registry
+
+    params_type = registry().get("transport", transport).params_type
+    if params_type is None or not dataclasses.is_dataclass(params_type):
+        return  # a transport without declared parameters takes its options as it likes
+    fields = [f.name for f in dataclasses.fields(params_type) if f.init]
+    issues = []
+    for key, value in options.items():
+        flag = flags.get(key, "--transport-opt")
+        if key not in fields:
+            issues.append(Issue(flag, 0, 0, key, f"the {transport} transport has no option {key!r}{did_you_mean(key, fields)}; "
+                                                f"it takes: {', '.join(fields) or '(none)'}"))
+            continue
+        try:
+            build_params(params_type, {key: value}, transport, SimpleNamespace(source=flag, locations={}))
+        except ConfigError as exc:
+            issues.extend(Issue(flag, 0, 0, key, i.message.removeprefix(f"{key}: ")) for i in exc.issues)
+    if issues:
+        raise ConfigError(issues)
 
 
 def make_budget(branches: int | None, ms: float | None):
@@ -79,6 +114,7 @@ def run_command(
         options["connect"] = connect
     if listen is not None:
         options["listen"] = listen
+    check_transport_options(transport, options, {k: f"--{k}" for k, v in (("connect", connect), ("listen", listen)) if v is not None})
     the_budget = make_budget(budget, budget_ms)
     loaded = load_arena(arena, overrides)
     session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
