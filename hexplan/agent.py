@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +31,7 @@ import numpy as np
 
 from hexplan.arena import Arena, load_arena, parse_overrides
 from hexplan.components import BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
+from hexplan.errors import HexplanError
 from hexplan.stats import percentile, wilson_interval
 from hexplan.waiting import Waiting
 
@@ -88,30 +90,53 @@ def make_filter(name: str, problem: Problem) -> BeliefFilter:
 
 # -- the log ------------------------------------------------------------------------------------------
 
+class LogWriteError(HexplanError):
+    """The episode log cannot be written (a full disk, ``/dev/full``): the run stops (exit status 2);
+    every record written before is in the file, flushed."""
+
+    exit_code = 2
+
+
 class EpisodeLog:
     """A JSON-lines episode log, each record written and flushed at once (Ctrl-C loses nothing)."""
 
     def __init__(self, target: str | Path | IO[str]):
+        self.name = str(target) if isinstance(target, (str, Path)) else getattr(target, "name", "the log")
         if isinstance(target, (str, Path)):
-            self._file: IO[str] = open(target, "w", encoding="utf-8")
+            self._file: IO[str] = _open_for_writing(target)
             self._owned = True
         else:
             self._file = target
             self._owned = False
 
     def write(self, record: dict[str, Any]) -> None:
-        self._file.write(json.dumps(record, separators=(",", ":"), default=_jsonable) + "\n")
-        self._file.flush()
+        try:
+            self._file.write(json.dumps(record, separators=(",", ":"), default=_jsonable) + "\n")
+            self._file.flush()
+        except OSError as exc:
+            raise LogWriteError(f"{self.name}: cannot write the log: {exc.strerror or exc}") from None
 
     def close(self) -> None:
         if self._owned:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError:  # the failed write already said so; what was flushed stays
+                pass
 
     def __enter__(self) -> "EpisodeLog":
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _open_for_writing(path: str | Path) -> IO[str]:
+    """``open(path, "w")`` that cannot hang: a FIFO without a reader is an error (ENXIO), not a wait."""
+    import fcntl
+
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NONBLOCK | os.O_CLOEXEC, 0o666)
+    fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) & ~os.O_NONBLOCK)
+    return os.fdopen(fd, "w", encoding="utf-8")
 
 
 def _jsonable(value: Any) -> Any:

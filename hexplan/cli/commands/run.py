@@ -9,7 +9,7 @@ from typing import Any, Optional
 import typer
 
 from hexplan.cli.app import app, stderr
-from hexplan.errors import ConfigError, HexplanError, Issue, did_you_mean
+from hexplan.errors import ConfigError, Issue, did_you_mean
 
 
 def parse_options(pairs: list[str], flag: str = "--transport-opt") -> dict[str, Any]:
@@ -105,7 +105,7 @@ def run_command(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Play episodes of a planner on an arena; print survival (95% Wilson interval), outcomes and decision times."""
-    from hexplan.agent import EpisodeLog, Session, summarize
+    from hexplan.agent import EpisodeLog, LogWriteError, Session, summarize
     from hexplan.arena import load_arena, parse_overrides
 
     overrides = parse_overrides(sets)
@@ -125,7 +125,7 @@ def run_command(
             episode_log = EpisodeLog(log)
         except OSError as exc:
             session.close()
-            raise HexplanError(f"{log}: cannot write the log: {exc.strerror or exc}") from None
+            raise LogWriteError(f"{log}: cannot write the log: {exc.strerror or exc}") from None
 
     results: list[dict[str, Any]] = []
     progress = None
@@ -148,12 +148,15 @@ def run_command(
             progress.update(task, advance=1, status=f"goal {outcomes['goal']} capture {outcomes['capture']} timeout {outcomes['timeout']}")
 
     interrupted = False
+    log_failed: LogWriteError | None = None
     try:
         if progress is not None:
             progress.start()
         session.play(seed, range(first, first + episodes), episode_log, on_step, on_episode)
     except KeyboardInterrupt:
         interrupted = True
+    except LogWriteError as exc:  # the summary of the finished episodes is still printed
+        log_failed = exc
     finally:
         if progress is not None:
             progress.stop()
@@ -173,6 +176,8 @@ def run_command(
         typer.echo(json.dumps(report, default=str))
     else:
         _print_summary(report)
+    if log_failed is not None:
+        raise log_failed
     if interrupted:
         stderr.print(f"interrupted after {len(results)} of {episodes} episodes" + (f"; the log {log} is complete up to here" if log else ""))
         raise typer.Exit(130)
