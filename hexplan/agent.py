@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +31,7 @@ import numpy as np
 from hexplan.arena import Arena, load_arena, parse_overrides
 from hexplan.components import BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
 from hexplan.errors import HexplanError
+from hexplan.io import open_for_writing
 from hexplan.stats import percentile, wilson_interval
 from hexplan.waiting import Waiting
 
@@ -103,7 +103,7 @@ class EpisodeLog:
     def __init__(self, target: str | Path | IO[str]):
         self.name = str(target) if isinstance(target, (str, Path)) else getattr(target, "name", "the log")
         if isinstance(target, (str, Path)):
-            self._file: IO[str] = _open_for_writing(target)
+            self._file: IO[str] = open_for_writing(target)
             self._owned = True
         else:
             self._file = target
@@ -128,15 +128,6 @@ class EpisodeLog:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _open_for_writing(path: str | Path) -> IO[str]:
-    """``open(path, "w")`` that cannot hang: a FIFO without a reader is an error (ENXIO), not a wait."""
-    import fcntl
-
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NONBLOCK | os.O_CLOEXEC, 0o666)
-    fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) & ~os.O_NONBLOCK)
-    return os.fdopen(fd, "w", encoding="utf-8")
 
 
 def _jsonable(value: Any) -> Any:

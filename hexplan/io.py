@@ -1,10 +1,14 @@
-"""Bounded reads of regular files: nothing hexplan reads can be a device, a FIFO or unbounded."""
+"""Bounded reads of regular files: nothing hexplan reads can be a device, a FIFO or unbounded.
+
+And writes that cannot hang: :func:`open_for_writing`.
+"""
 
 from __future__ import annotations
 
 import os
 import stat
 from pathlib import Path
+from typing import IO
 
 from hexplan.errors import InputError
 
@@ -39,3 +43,17 @@ def read_regular_file(path: str | Path, max_bytes: int, what: str = "file") -> b
         raise InputError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
     finally:
         os.close(fd)
+
+
+def open_for_writing(path: str | Path) -> IO[str]:
+    """``open(path, "w", encoding="utf-8")`` that cannot hang: a FIFO without a reader is an ``OSError``
+    (ENXIO) instead of a wait forever. Devices such as ``/dev/null`` still work."""
+    import fcntl
+
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0), 0o666)
+    try:
+        fcntl.fcntl(fd, fcntl.F_SETFL, fcntl.fcntl(fd, fcntl.F_GETFL) & ~os.O_NONBLOCK)
+        return os.fdopen(fd, "w", encoding="utf-8")
+    except BaseException:
+        os.close(fd)
+        raise

@@ -22,8 +22,9 @@ from typing import Any
 import numpy as np
 
 from hexplan import hookimpl
-from hexplan.errors import HexplanError, did_you_mean
+from hexplan.errors import HexplanError, InputError, did_you_mean
 from hexplan.grid import NEIGHBOUR_OFFSETS, HexGrid
+from hexplan.io import open_for_writing, read_regular_file
 from hexplan.world.model import World
 
 #: The lab's configuration name for the radius-10 layout; other radii get ``hexplan_r<R>``.
@@ -46,20 +47,77 @@ class CellworldError(HexplanError):
     exit_code = 2
 
 
+#: The largest cellworld file read (docs/cli.md, "Input limits"): the lab's biggest, a world's
+#: ``paths/*.astar``, is a few MB; a file linked to ``/dev/zero`` or grown without bound is refused.
+MAX_CELLWORLD_FILE_BYTES = 64 * 1024 * 1024
+
+#: A world name as the lab writes them (``21_05``): it becomes part of file names and of the arena's name.
+WORLD_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
+
+
 def _read_json(path: Path) -> Any:
     try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise CellworldError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CellworldError(f"{path}: cannot be read: {exc}") from None
+        data = read_regular_file(path, MAX_CELLWORLD_FILE_BYTES, "cellworld file")
+    except InputError as exc:
+        if not path.exists() and not path.is_symlink():
+            raise CellworldError(f"{path}: no such file") from None
+        raise CellworldError(str(exc)) from None
+    try:
+        return json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise CellworldError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     except json.JSONDecodeError as exc:
         raise CellworldError(f"{path}:{exc.lineno}:{exc.colno}: not JSON: {exc.msg}") from None
+    except RecursionError:
+        raise CellworldError(f"{path}: not a cellworld file: nested too deeply") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise CellworldError(f"{path}: not a cellworld file: {exc}") from None
+
+
+def _shape_error(path: Path, where: str, expected: str) -> CellworldError:
+    return CellworldError(f"{path}: {where}: expected {expected}")
+
+
+def _cell_ids(path: Path, data: Any, size: int) -> list[int]:
+    """``data`` as a list of cell ids ``0..size-1``, else a :class:`CellworldError` naming the first bad item."""
+    if not isinstance(data, list):
+        raise _shape_error(path, "(the whole file)", f"a list of cell ids 0..{size - 1}")
+    for i, v in enumerate(data):
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < size:
+            raise _shape_error(path, f"[{i}]", f"a cell id 0..{size - 1}, got {_short(v)}")
+    return data
+
+
+def _point(path: Path, data: Any, where: str) -> tuple[float, float]:
+    """``{"x": number, "y": number}`` with finite numbers, else a :class:`CellworldError` at ``where``."""
+    if not isinstance(data, dict):
+        raise _shape_error(path, where, f'{{"x": number, "y": number}}, got {_short(data)}')
+    out = []
+    for axis in ("x", "y"):
+        v = data.get(axis)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise _shape_error(path, f"{where}.{axis}", f"a finite number, got {_short(v)}")
+        out.append(float(v))
+    return out[0], out[1]
+
+
+def _short(value: Any) -> str:
+    text = repr(value) if isinstance(value, float) else json.dumps(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def check_world_name(name: str, flag: str) -> str:
+    """``name`` if it is a world name (letters, digits, ``_ . -``, no ``..``): it is used in file names."""
+    if not WORLD_NAME.fullmatch(name) or ".." in name:
+        raise CellworldError(f"{flag} {name!r}: a world name is 1-100 letters, digits, '_', '.' or '-' "
+                             "(no path separators, no '..')")
+    return name
 
 
 def _write_json(path: Path, data: Any) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, separators=(",", ":")) + "\n")
+    with open_for_writing(path) as f:
+        f.write(json.dumps(data, separators=(",", ":")) + "\n")
 
 
 def configuration_name(radius: int) -> str:
@@ -80,7 +138,7 @@ def check_layout(folder: Path) -> HexGrid:
     try:
         coords = [(int(c["x"]), int(c["y"])) for c in config["cell_coordinates"]]
         pattern = [(int(c["x"]), int(c["y"])) for c in config["connection_pattern"]]
-    except (KeyError, TypeError, ValueError):
+    except (KeyError, TypeError, ValueError, OverflowError):
         raise CellworldError(f"{folder / 'world_configuration' / LAB_CONFIGURATION}: not a cellworld world configuration") from None
     if coords != [tuple(map(int, c)) for c in grid.coordinates] or pattern != list(NEIGHBOUR_OFFSETS):
         raise CellworldError(f"{folder}: its '{LAB_CONFIGURATION}' configuration is not the 331-cell layout hexplan knows")
@@ -95,10 +153,7 @@ def read_occlusions(folder: Path, world: str, size: int = 331) -> list[int]:
         if not names:
             raise CellworldError(f"{folder}: not a cellworld_data checkout (no cell_group/{LAB_CONFIGURATION}.*.occlusions)")
         raise CellworldError(f"no world {world!r} in {folder}{did_you_mean(world, names)}; {len(names)} worlds, e.g. {', '.join(names[:5])}")
-    ids = _read_json(path)
-    if not isinstance(ids, list) or not all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < size for i in ids):
-        raise CellworldError(f"{path}: expected a list of cell ids 0..{size - 1}")
-    return sorted(set(ids))
+    return sorted(set(_cell_ids(path, _read_json(path), size)))
 
 
 def lab_spacing(folder: Path) -> float:
@@ -106,9 +161,21 @@ def lab_spacing(folder: Path) -> float:
     path = folder / "world_implementation" / f"{LAB_CONFIGURATION}.mice"
     if not path.exists():
         return LAB_SPACING_M
-    locs = _read_json(path)["cell_locations"]
+    data = _read_json(path)
+    locs = data.get("cell_locations") if isinstance(data, dict) else None
+    if not isinstance(locs, list) or len(locs) < 5:
+        raise _shape_error(path, "cell_locations", "a list of the 331 cells' {x, y} locations")
     # cells 0 (-20, 0) and 4 (-18, 0) are east-west neighbours
-    return float(round(math.hypot(locs[4]["x"] - locs[0]["x"], locs[4]["y"] - locs[0]["y"]), 10))
+    (x0, y0), (x4, y4) = _point(path, locs[0], "cell_locations[0]"), _point(path, locs[4], "cell_locations[4]")
+    spacing = float(round(math.hypot(x4 - x0, y4 - y0), 10))
+    if not (math.isfinite(spacing) and 0 < spacing <= MAX_SPACING_M):
+        raise CellworldError(f"{path}: cell_locations[0], [4]: neighbours {spacing:g} m apart; expected a spacing "
+                             f"in (0, {MAX_SPACING_M:g}] m")
+    return spacing
+
+
+#: The widest cell spacing an imported layout may have: a hundred metres between neighbours is no lab arena.
+MAX_SPACING_M = 100.0
 
 
 def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str, lppo: dict[str, Any] | None = None,
@@ -130,7 +197,7 @@ def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str, lp
         return "{" + ", ".join(parts) + "}"
 
     lines = [
-        f"# The MacIver lab's cellworld world {world}, imported by `hexplan import cellworld` from {source}.",
+        f"# The MacIver lab's cellworld world {world}, imported by `hexplan import cellworld` from {_one_line(source)}.",
         "# The rules below are the lab's 2022 rules as its code states them (the reference README).",
         *(f"# {note}" for note in notes),
         f"name: cellworld-{world}",
@@ -154,6 +221,11 @@ def arena_yaml(world: str, obstacles: list[int], spacing: float, source: str, lp
     return "\n".join(lines) + "\n"
 
 
+def _one_line(text: str) -> str:
+    """``text`` with control characters (a newline in a folder name) escaped: it goes into a comment."""
+    return re.sub(r"[\x00-\x1f\x7f]", lambda m: f"\\x{ord(m.group()):02x}", text)
+
+
 def import_world(folder: Path, world: str) -> str:
     """The arena file text of ``world`` from the cellworld_data checkout ``folder``."""
     return imported_world(folder, world)[0]
@@ -173,6 +245,7 @@ def imported_world(folder: Path, world: str) -> tuple[str, list[str]]:
     from hexplan.world import build_world
 
     folder = Path(folder)
+    check_world_name(world, "--world")
     if not folder.is_dir():
         raise CellworldError(f"{folder}: no such folder")
     grid = check_layout(folder)
@@ -202,7 +275,7 @@ def imported_world(folder: Path, world: str) -> tuple[str, list[str]]:
         notes.append(message)
     stored_path = folder / "cell_group" / f"{LAB_CONFIGURATION}.{world}.lppo"
     if stored_path.is_file():
-        stored = sorted(int(c) for c in _read_json(stored_path))
+        stored = sorted(_cell_ids(stored_path, _read_json(stored_path), grid.size))
         ours = cells.tolist()
         if ours == stored:
             notes.append(f"Checked at import: these rules give the stored {stored_path.name} ({len(stored)} cells).")
@@ -328,7 +401,8 @@ def register_commands(cli):
             return
         try:
             output.parent.mkdir(parents=True, exist_ok=True)
-            output.write_text(text)
+            with open_for_writing(output) as f:
+                f.write(text)
         except OSError as exc:
             raise CellworldError(f"{output}: cannot write: {exc.strerror or exc}") from None
         typer.echo(f"wrote {output}", err=True)
@@ -343,7 +417,7 @@ def register_commands(cli):
         """Export an arena and its precomputed world in the lab's formats and file names."""
         arena = load_arena(arena_file, parse_overrides(set_))
         world = build_world(arena)
-        world_name = name or default_world_name(arena.name)
+        world_name = check_world_name(name, "--name") if name is not None else default_world_name(arena.name)
         try:
             written = export_world(world, out, world_name)
         except OSError as exc:
