@@ -31,7 +31,7 @@ def budget_problems(branches: Any, ms: Any) -> list[str]:
 
     problems = []
     if branches is not None and not (isinstance(branches, int) and 1 <= branches <= MAX_BUDGET_BRANCHES):
-        problems.append(f"branches must be a whole number from 1 to {MAX_BUDGET_BRANCHES:,}, got {branches}")
+        problems.append(f"branches must be at least 1 and at most {MAX_BUDGET_BRANCHES:,}, got {branches}")
     if ms is not None and not (isinstance(ms, (int, float)) and math.isfinite(ms) and 0 < ms <= MAX_BUDGET_MS):
         problems.append(f"milliseconds must be positive and at most {MAX_BUDGET_MS:,.0f}, got {ms}")
     return problems

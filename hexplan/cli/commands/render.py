@@ -51,12 +51,70 @@ class Replay:
         return [s.get("seen", -1) >= 0 for s in self.steps] + ([False] if self.end is not None else [])
 
 
+#: The largest episode log ``hexplan render`` reads (docs/cli.md, "Input limits"): a thousand
+#: episodes of the paper's arena log about 60 MB.
+MAX_LOG_BYTES = 256 * 1024 * 1024
+
+
+def _int_in(value: Any, low: int, high: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and low <= value < high
+
+
+def _check_header(path: Path, number: int, header: dict[str, Any]) -> None:
+    """The arena of a run header as the painter uses it: radius, spacing, start, goal and cell lists."""
+    from hexplan.arena.schema import MAX_RADIUS
+
+    a = header.get("arena")
+    problem = None
+    if not isinstance(a, dict):
+        problem = "arena", "expected a mapping"
+    elif not _int_in(a.get("radius"), 1, MAX_RADIUS + 1):
+        problem = "arena.radius", f"expected a whole number from 1 to {MAX_RADIUS}"
+    elif isinstance(a.get("spacing"), bool) or not isinstance(a.get("spacing"), (int, float)) or not 0 < a["spacing"] < 1e6:
+        problem = "arena.spacing", "expected a positive number of metres"
+    else:
+        n = 3 * a["radius"] * (a["radius"] + 1) + 1
+        for key in ("start", "goal"):
+            if not _int_in(a.get(key), 0, n):
+                problem = f"arena.{key}", f"expected a cell id 0..{n - 1}"
+        for key in ("obstacles", "lppo"):
+            if not isinstance(a.get(key, []), list) or not all(_int_in(c, 0, n) for c in a.get(key, [])):
+                problem = f"arena.{key}", f"expected a list of cell ids 0..{n - 1}"
+    if problem is not None:
+        raise ConfigError([Issue(str(path), number, 1, problem[0], f"{problem[1]} (not a `hexplan run --log` header)")])
+
+
+def _check_record(path: Path, number: int, record: dict[str, Any], cells: int) -> None:
+    """A step or end record as the painter uses it: cells in range, a belief of ``[cell, p]`` pairs."""
+    problem = None
+    if record["type"] == "step" and not _int_in(record.get("step"), 0, 1 << 62):
+        problem = "step", "expected a step number"
+    elif not _int_in(record.get("prey", -1 if record["type"] == "end" else None), -1, cells):
+        problem = "prey", f"expected a cell id 0..{cells - 1}"
+    elif not _int_in(record.get("predator", -1), -1, cells) or not _int_in(record.get("seen", -1), -1, cells):
+        problem = "predator", f"expected a cell id 0..{cells - 1} or -1"
+    elif record["type"] == "step" and record.get("prey", -1) < 0:
+        problem = "prey", f"expected a cell id 0..{cells - 1}"
+    else:
+        belief = record.get("belief") or {}
+        top = belief.get("top", []) if isinstance(belief, dict) else None
+        if not isinstance(top, list) or not all(isinstance(t, list) and len(t) == 2 and _int_in(t[0], 0, cells)
+                                                and isinstance(t[1], (int, float)) and not isinstance(t[1], bool)
+                                                and math.isfinite(t[1]) for t in top):
+            problem = "belief.top", "expected a list of [cell, probability] pairs"
+    if problem is not None:
+        raise ConfigError([Issue(str(path), number, 1, problem[0], problem[1])])
+
+
 def read_replay(path: Path, episode: int | None = None) -> Replay:
     """Episode ``episode`` (default: the first in the file) of the log at ``path``."""
+    from hexplan.io import read_regular_file
+
+    data = read_regular_file(path, MAX_LOG_BYTES, "the log")
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the log: {exc.strerror or exc}") from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: the log is not UTF-8 text (byte {exc.start})") from None
     header = None
     chosen: Replay | None = None
     episodes: list[int] = []
@@ -69,10 +127,14 @@ def read_replay(path: Path, episode: int | None = None) -> Replay:
             if number == len(text.splitlines()):
                 break  # a run killed mid-write leaves a partial last line: the rest is good
             raise ConfigError([Issue(str(path), number, exc.colno, "", f"not a JSON line: {exc.msg}")]) from None
+        except (RecursionError, ValueError) as exc:  # nested too deeply; an integer of more than 4300 digits
+            problem = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
+            raise ConfigError([Issue(str(path), number, 1, "", f"not a log record: {problem}")]) from None
         if not isinstance(record, dict):
             raise ConfigError([Issue(str(path), number, 1, "", "a log record is a JSON object")])
         kind = record.get("type")
         if kind == "run":
+            _check_header(path, number, record)
             header = record
             continue
         if kind not in ("step", "end"):
@@ -85,6 +147,8 @@ def read_replay(path: Path, episode: int | None = None) -> Replay:
                 raise ConfigError([Issue(str(path), number, 1, "", "episode records before the run header: not a `hexplan run --log` file")])
             chosen = Replay(header, ep)
         if chosen is not None and ep == chosen.episode:
+            radius = header["arena"]["radius"]  # type: ignore[index]
+            _check_record(path, number, record, 3 * radius * (radius + 1) + 1)
             if kind == "step":
                 chosen.steps.append(record)
             else:
