@@ -102,19 +102,22 @@ def _read_results(path: Path) -> tuple[dict[str, Any] | None, list[dict[str, Any
         return None, []
     if not path.is_file():
         raise HexplanError(f"{path}: not a regular file")
+    from hexplan.io import read_regular_file
+    from hexplan.sweep import MAX_RESULTS_BYTES
+
     header, records = None, []
-    with open(path, encoding="utf-8") as f:
-        for line in f:
-            try:
-                r = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # a line cut by an interruption: its chunk is played again
-            if not isinstance(r, dict):
-                continue
-            if r.get("record") == "bench-arenas":
-                header = header or r
-            elif r.get("record") == "episode":
-                records.append(r)
+    data = read_regular_file(path, MAX_RESULTS_BYTES, "results file")
+    for line in data.decode("utf-8", errors="replace").splitlines():
+        try:
+            r = json.loads(line)
+        except (json.JSONDecodeError, RecursionError, ValueError):
+            continue  # a line cut by an interruption: its chunk is played again
+        if not isinstance(r, dict):
+            continue
+        if r.get("record") == "bench-arenas":
+            header = header or r
+        elif r.get("record") == "episode":
+            records.append(r)
     return header, records
 
 
