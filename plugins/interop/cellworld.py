@@ -152,7 +152,7 @@ def read_occlusions(folder: Path, world: str, size: int = 331) -> list[int]:
         names = available_worlds(folder)
         if not names:
             raise CellworldError(f"{folder}: not a cellworld_data checkout (no cell_group/{LAB_CONFIGURATION}.*.occlusions)")
-        raise CellworldError(f"no world {world!r} in {folder}{did_you_mean(world, names)}; {len(names)} worlds, e.g. {', '.join(names[:5])}")
+        raise CellworldError(f"--world {world!r}: no such world in {folder}{did_you_mean(world, names)}; {len(names)} worlds, e.g. {', '.join(names[:5])}")
     return sorted(set(_cell_ids(path, _read_json(path), size)))
 
 

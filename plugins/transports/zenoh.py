@@ -33,7 +33,7 @@ from typing import Any, Literal
 
 from hexplan import hookimpl
 from hexplan.components import NO_CELL, Decision, Observation, Problem
-from hexplan.errors import ConfigError, HexplanError, Issue
+from hexplan.errors import HexplanError
 from hexplan.limits import out_of_range
 from hexplan_plugins.transports import _protocol as proto
 from hexplan_plugins.transports._link import KEY_USER, MODES, default_key_file, open_session, parse_endpoint, rig_password, session_config
@@ -77,6 +77,12 @@ class ZenohParams:
 
     def __post_init__(self) -> None:
         # a ValueError here is a located issue (plugins.zenoh in the file, --set or --transport-opt)
+        if self.mode not in MODES:
+            raise ValueError(f"mode: must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if not proto.RIG_NAME.fullmatch(str(self.rig)):
+            raise ValueError(f"rig: 1-64 letters, digits, '_' or '-', got {self.rig!r}")
+        if self.agent and not proto.WORD.fullmatch(str(self.agent)):
+            raise ValueError(f"agent: 1-64 letters, digits or _ . : -, got {self.agent!r}")
         for name, high in (("stale_ms", MAX_LINK_MS), ("margin_ms", MAX_LINK_MS), ("link_timeout", MAX_LINK_SECONDS),
                            ("start_timeout", MAX_LINK_SECONDS), ("backoff_initial", MAX_LINK_SECONDS), ("backoff_max", MAX_LINK_SECONDS)):
             problem = out_of_range(getattr(self, name), 0.0, high)
@@ -91,16 +97,7 @@ MAX_LINK_MS = 3_600_000.0
 
 
 def _check(params: ZenohParams) -> None:
-    issues = []
-    where = "plugins.zenoh"
-    if params.mode not in MODES:
-        issues.append(Issue("--set", 0, 0, f"{where}.mode", f"must be one of {', '.join(MODES)}"))
-    if not proto.RIG_NAME.fullmatch(str(params.rig)):
-        issues.append(Issue("--set", 0, 0, f"{where}.rig", "1-64 letters, digits, '_' or '-'"))
-    if params.agent and not proto.WORD.fullmatch(str(params.agent)):
-        issues.append(Issue("--set", 0, 0, f"{where}.agent", "1-64 letters, digits or _ . : -"))
-    if issues:
-        raise ConfigError(issues)
+    """What the params dataclass cannot check alone: the endpoint's syntax and whether it is local."""
     if params.connect:
         parse_endpoint(params.connect, "--connect")
 
