@@ -333,10 +333,13 @@ def _resolve(module: str, qualname: str, path: str | None = None) -> Any:
 
 def _write_once(path: Path, text: str) -> None:
     """Write ``path`` atomically unless it already holds ``text`` (its timestamp keys numba's cache)."""
+    from hexplan.errors import InputError
+    from hexplan.io import read_regular_file
+
     try:
-        if path.read_text(encoding="utf-8") == text:
+        if read_regular_file(path, len(text.encode("utf-8")), "bound kernel module").decode("utf-8") == text:
             return
-    except (OSError, UnicodeDecodeError):
+    except (InputError, UnicodeDecodeError):  # absent, another size, not a regular file: (re)write it
         pass
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp")
@@ -344,7 +347,11 @@ def _write_once(path: Path, text: str) -> None:
     try:
         os.link(tmp, path)  # create-if-absent: a copy another process just wrote is left alone
     except FileExistsError:
-        if path.read_text(encoding="utf-8") != text:  # a damaged or foreign file: replace it
+        try:
+            same = read_regular_file(path, len(text.encode("utf-8")), "bound kernel module").decode("utf-8") == text
+        except (InputError, UnicodeDecodeError):
+            same = False
+        if not same:  # a damaged or foreign file: replace it
             os.replace(tmp, path)
     except OSError:  # no hard links here
         os.replace(tmp, path)

@@ -88,6 +88,7 @@ class Case:
     kind: str
     files: dict[str, str] = field(default_factory=dict)  # relative path -> text to write before the run
     links: dict[str, str] = field(default_factory=dict)  # relative path -> special file it stands for
+    salt: int | None = None  # which mutation of the good episode log (render cases)
 
 
 class Workspace:
@@ -159,9 +160,11 @@ def cases(draw) -> Case:
     if kind == "run-zenoh":
         key, bad = draw(st.sampled_from(ZENOH_BAD))
         argv = ["run", arena, "-p", "shortest-path", "-q", "-n", "1", "-t", "zenoh", "-o", f"{key}={bad}"]
+        other = [k for k in ZENOH_FLOATS if k != key]  # a second option, never one that overrides the bad one
         if draw(st.booleans()):
-            argv += ["-o", f"{draw(st.sampled_from(ZENOH_FLOATS))}={draw(st.sampled_from(['0.5', '1', '.nan']))}"]
-        return Case(argv, ["--transport-opt", "-o"], kind)
+            argv += ["-o", f"{draw(st.sampled_from(other))}={draw(st.sampled_from(['0.5', '1', '.nan']))}"]
+        # -o connect=X is --connect X (hexplan run merges the flag into the options): either name locates it
+        return Case(argv, ["--transport-opt", "-o"] + (["--connect"] if key == "connect" else []), kind)
     if kind == "sweep":
         argv = ["sweep", arena, "-p", "shortest-path", "-n", "1", "--workers", "0", "--no-progress", "--out", "{dir}/out.jsonl",
                 "--budgets", draw(st.sampled_from(BUDGETS))]
@@ -192,7 +195,8 @@ def cases(draw) -> Case:
         return Case(["rig", arena, f"{flag}={bad}" if bad.startswith("-") else flag, *([] if bad.startswith("-") else [bad])],
                     [flag], kind)
     if kind == "render":
-        return Case(["render", "{dir}/log.jsonl", "--out", "{dir}/x.png"], ["{dir}/log.jsonl"], kind, {"log.jsonl": "{log}"})
+        return Case(["render", "{dir}/log.jsonl", "--out", "{dir}/x.png"], ["{dir}/log.jsonl"], kind, {"log.jsonl": "{log}"},
+                    salt=draw(st.integers(0, 10 ** 6)))
     if kind == "import":
         target = draw(st.sampled_from(CELLWORLD_FILES))
         if draw(st.integers(0, 4)) == 0:
@@ -268,6 +272,7 @@ def run_case(ws: Workspace, case: Case, case_dir: Path, timeout_s: float = 30.0,
         path = case_dir / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         if text == "{log}":
+            salt = salt if case.salt is None else case.salt
             text = _mutate_log(ws, salt, HOSTILE[salt % len(HOSTILE)])
         path.write_text(text, encoding="utf-8", errors="surrogatepass")
     for rel, special in case.links.items():
@@ -301,14 +306,16 @@ def run_case(ws: Workspace, case: Case, case_dir: Path, timeout_s: float = 30.0,
 
 
 def located(status: int | None, err: str, sources: list[str]) -> bool:
-    """An exit-2 message names where the bad input came from: a flag of ``sources`` (``--set``,
-    ``--budget-ms``...), or a file of ``sources`` (with ``:line:col``, or a key path, or a whole-file
-    reason). Other statuses need no position."""
+    """An exit-2 message names where the bad input came from: a ``file:line:col``, a flag of ``sources``
+    (``--set``, ``--budget-ms``...), or a file of ``sources`` (with a key path, or a whole-file reason:
+    not a regular file, too big, not UTF-8). Other statuses need no position."""
     if status != 2:
         return True
     errors = [line for line in err.splitlines() if line.strip()]
     if not errors:
         return False
+    if re.search(r"\S:[1-9]\d*:\d+: ", err):  # file:line:col, where an override made the file's own value wrong
+        return True
     for source in sources:
         if source.startswith("-"):
             if re.search(rf"(^|[\s'\"]){re.escape(source)}\b", err) or (source == "-o" and "--transport-opt" in err):

@@ -113,6 +113,21 @@ def _make_folder(folder: Path) -> None:
         pass  # worlds are plain arrays, loaded without pickles: a shared folder is the user's choice
 
 
+#: The largest cached world read back (docs/cli.md, "Input limits"): a radius-60 world is ~300 MB.
+MAX_CACHE_ENTRY_BYTES = 1 << 30
+
+
+def _cache_entry_ok(path: Path) -> bool:
+    """A cache entry is read only if it is a regular file of at most :data:`MAX_CACHE_ENTRY_BYTES`."""
+    import stat
+
+    try:
+        info = os.stat(path)
+    except OSError:
+        return False
+    return stat.S_ISREG(info.st_mode) and info.st_size <= MAX_CACHE_ENTRY_BYTES
+
+
 def build_world(arena: Arena, cache: bool = True) -> World:
     """The world of ``arena``, from the in-memory or on-disk cache when its content hash is known."""
     key = arena.world_key()
@@ -121,7 +136,7 @@ def build_world(arena: Arena, cache: bool = True) -> World:
     folder = cache_dir() if cache else None
     path = folder / f"{key}-v{CACHE_VERSION}.npz" if folder else None
     world = None
-    if path is not None and path.exists():
+    if path is not None and _cache_entry_ok(path):
         try:
             with np.load(path) as data:
                 arrays = {name: data[name] for name in _ARRAYS}

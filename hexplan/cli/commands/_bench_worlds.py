@@ -11,6 +11,9 @@ from hexplan.cli.app import say
 from hexplan.errors import InputError
 from hexplan.io import read_regular_file
 
+#: The largest occlusions file read when the cellworld importer is unavailable (a lab world's is ~1 KB).
+MAX_OCCLUSIONS_BYTES = 1 << 20
+
 _REPO = Path(__file__).resolve().parents[3]
 
 
@@ -33,7 +36,7 @@ def lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]]):
     except Exception as exc:  # the interop plugin may be absent or broken: the occlusions with lab rules
         say("note", f"cellworld import unavailable ({type(exc).__name__}: {exc}); using the occlusions with lab settings")
         text = (f"name: cellworld-{world}\nrules: cellworld-2022\nstart: 0\ngoal: 330\n"
-                f"obstacles: {list(json.loads(read_regular_file(occlusions, 1 << 20, 'occlusions file')))}\nvisibility: {{tiles: lab}}\n"
+                f"obstacles: {list(json.loads(read_regular_file(occlusions, MAX_OCCLUSIONS_BYTES, 'occlusions file')))}\nvisibility: {{tiles: lab}}\n"
                 "predator: {candidates: open, spawn: {rule: cellworld, min_distance: 0.5}}\n")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"cellworld-{world}.yaml"

@@ -1,0 +1,95 @@
+"""The large CLI fuzz run of issue 13: N generated hostile command lines, in-process, counted.
+
+    python docs/scripts/fuzz_cli.py --examples 10000 [--timeout 30] [--seed 0]
+
+Cases come from ``tests/fuzz_cli_cases.py`` (the same generator as tests/test_cli_fuzz.py), drawn by
+hypothesis; each runs ``hexplan.cli.main`` in this process under a wall-clock alarm. Prints the counts
+docs/fuzzing.md records: tracebacks, hangs, exits by status, exit-2 messages without a position, files
+written outside their folder, peak memory, and the slowest cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from hypothesis import HealthCheck, given, seed, settings  # noqa: E402
+
+from fuzz_cli_cases import Workspace, cases, run_case  # noqa: E402
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--examples", type=int, default=10_000)
+    parser.add_argument("--timeout", type=float, default=30.0, help="wall seconds before a case counts as a hang")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--show", type=int, default=5, help="failing cases printed per kind of failure")
+    args = parser.parse_args()
+
+    counts: collections.Counter[str] = collections.Counter()
+    by_kind: collections.Counter[str] = collections.Counter()
+    seconds_by_kind: collections.Counter[str] = collections.Counter()
+    failures: dict[str, list[str]] = collections.defaultdict(list)
+    slowest: list[tuple[float, list[str]]] = []
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        ws = Workspace(Path(tmp))
+        salt = iter(range(10 ** 9))
+
+        @seed(args.seed)
+        @settings(max_examples=args.examples, deadline=None, database=None, phases=["generate"],
+                  suppress_health_check=list(HealthCheck))
+        @given(case=cases())
+        def one(case):
+            got = run_case(ws, case, ws.root / "cases" / "c", args.timeout, next(salt))
+            counts["cases"] += 1
+            by_kind[case.kind] += 1
+            seconds_by_kind[case.kind] += got.seconds
+            counts[f"exit {got.status}"] += 1
+            slowest.append((got.seconds, case.argv))
+            slowest.sort(key=lambda t: -t[0])
+            del slowest[5:]
+            for name, bad in (("traceback", got.traceback), ("hang", got.hang), ("exit-2 without position", not got.located),
+                              ("exit outside {0, 2}", got.status not in (0, 2)), ("wrote outside its folder", got.escaped_to is not None)):
+                if bad:
+                    counts[name] += 1
+                    if len(failures[name]) < args.show:
+                        failures[name].append(f"{case.argv!r} -> {got.status}: {got.err.strip()[-400:]}")
+            if counts["cases"] % 500 == 0:
+                print(f"... {counts['cases']} cases, {time.perf_counter() - started:.0f} s", file=sys.stderr, flush=True)
+
+        one()
+    elapsed = time.perf_counter() - started
+    exits = {k: v for k, v in sorted(counts.items()) if k.startswith("exit ")}
+    report = {
+        "cases": counts["cases"], "seconds": round(elapsed, 1), "tracebacks": counts["traceback"], "hangs": counts["hang"],
+        "exits": exits, "exit_2_without_position": counts["exit-2 without position"],
+        "wrote_outside_folder": counts["wrote outside its folder"],
+        "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "cases_by_kind": dict(sorted(by_kind.items())),
+        "seconds_by_kind": {k: round(v, 1) for k, v in sorted(seconds_by_kind.items())},
+        "slowest": [[round(s, 2), argv] for s, argv in slowest],
+    }
+    print(json.dumps({k: v for k, v in report.items() if k != "slowest"}, indent=1))
+    print("slowest cases:")
+    for s, argv in slowest:
+        print(f"  {s:.2f} s  {' '.join(argv)[:200]}")
+    for name, shown in failures.items():
+        print(f"\n{name}:")
+        for line in shown:
+            print("  " + line)
+    bad = counts["traceback"] + counts["hang"] + counts["exit-2 without position"] + counts["wrote outside its folder"]
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
