@@ -161,9 +161,11 @@ def test_same_seed_same_world(arena_file):
 
 def test_bad_parameters_are_config_errors(arena_file):
     problem = problem_for(arena_file)
-    for params in (RealtimeParams(time_scale=0), RealtimeParams(late="wander"), RealtimeParams(margin_ms=-1)):
-        with pytest.raises(ConfigError):
-            build(problem, params, {})
+    # the params dataclass refuses out-of-range numbers itself (a located issue when read from a file or --set)
+    for make in (lambda: RealtimeParams(time_scale=0), lambda: RealtimeParams(late="wander"), lambda: RealtimeParams(margin_ms=-1),
+                 lambda: RealtimeParams(time_scale=float("inf")), lambda: RealtimeParams(margin_ms=float("nan"))):
+        with pytest.raises((ConfigError, ValueError)):
+            build(problem, make(), {})
 
 
 def test_runs_through_the_agent_loop(arena_file):

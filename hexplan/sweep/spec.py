@@ -195,7 +195,7 @@ def _parse_budget_item(item: str) -> Budget:
         if ms is None or not ms > 0:
             raise SweepError(f"--budgets: {item!r}: a time is written like 150ms")
     if branches_text and branches is None:
-        raise SweepError(f"--budgets: {item!r} is not a whole number of branches from 1 to {MAX_BUDGET_BRANCHES:,} (or 150ms, or A..B)")
+        raise SweepError(f"--budgets: {item!r} is not a positive whole number of branches (at most {MAX_BUDGET_BRANCHES:,}; or 150ms, or A..B)")
     problems = budget_problems(branches, ms)
     if problems:
         raise SweepError(f"--budgets: {item!r}: {'; '.join(problems)}")
