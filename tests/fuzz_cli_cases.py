@@ -124,7 +124,7 @@ def _flag_value(flags: list[tuple[str, str]]):
 def cases(draw) -> Case:
     """One hostile command line of any of the classes of issue 13 (see the module docstring)."""
     kind = draw(st.sampled_from(["run", "run", "run-transport", "run-zenoh", "sweep", "validate", "lppo", "rig",
-                                 "render", "import", "export"]))
+                                 "render", "import", "export", "plot"]))
     text = st.text(st.characters(codec="utf-8"), max_size=12)
     value = st.one_of(st.sampled_from(HOSTILE), st.sampled_from(GENTLE), text)
     arena = "{arena}"
@@ -195,8 +195,15 @@ def cases(draw) -> Case:
         return Case(["rig", arena, f"{flag}={bad}" if bad.startswith("-") else flag, *([] if bad.startswith("-") else [bad])],
                     [flag], kind)
     if kind == "render":
-        return Case(["render", "{dir}/log.jsonl", "--out", "{dir}/x.png"], ["{dir}/log.jsonl"], kind, {"log.jsonl": "{log}"},
-                    salt=draw(st.integers(0, 10 ** 6)))
+        fps = draw(st.sampled_from([[], [], ["--fps", "nan"], ["--fps", "inf"], ["--fps", "0"], ["--fps", "1e400"], ["--fps", "12"]]))
+        out = draw(st.sampled_from(["x.png", "x.png", "x.gif", "x.bmp"]))
+        return Case(["render", "{dir}/log.jsonl", "--out", f"{{dir}}/{out}", *fps], ["{dir}/log.jsonl", "--fps", "--out"], kind,
+                    {"log.jsonl": "{log}"}, salt=draw(st.integers(0, 10 ** 6)))
+    if kind == "plot":
+        flags = []
+        for flag in draw(st.lists(st.sampled_from(["--level", "--deadline-ms"]), min_size=1, max_size=2)):
+            flags += [flag, draw(st.sampled_from(["nan", "inf", "-1", "0", "1e400", "0.5", "100", "x"]))]
+        return Case(["plot", "{dir}/none.jsonl", "--table", *flags], ["--level", "--deadline-ms", "{dir}/none.jsonl"], kind)
     if kind == "import":
         target = draw(st.sampled_from(CELLWORLD_FILES))
         if draw(st.integers(0, 4)) == 0:
@@ -326,7 +333,7 @@ def located(status: int | None, err: str, sources: list[str]) -> bool:
 
 
 #: What a case may write in its own folder; anything else there, or beside it, escaped its ``--out``.
-EXPECTED = {"log.jsonl", "a.yaml", "out.jsonl", "mutant.yaml", "x.png", "cellworld", "export"}
+EXPECTED = {"log.jsonl", "a.yaml", "out.jsonl", "mutant.yaml", "x.png", "x.gif", "cellworld", "export"}
 
 
 def escaped(case_dir: Path) -> Path | None:

@@ -141,6 +141,10 @@ def bench_world(
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Time world precomputation, cold and cached, for radius 10 (331 cells) and radius 30 (2,791 cells)."""
+    if not 0.0 <= density <= 0.9:  # click's range lets nan through
+        from hexplan.errors import ConfigError, Issue
+
+        raise ConfigError([Issue("--density", 0, 0, "", f"must be within [0, 0.9], got {density}")])
     cases = [("radius 10", {"radius": 10, "density": density, "seed": 1}),
              ("radius 30", {"radius": 30, "density": density, "seed": 1})]
     for f in arena_files:

@@ -183,6 +183,8 @@ def plot_command(
         raise SweepError("nothing to do: give --out FILE (and/or --table, --json, --markdown)")
     if not 0 < level <= 1:
         raise SweepError(f"--level must be in (0, 1], not {level}")
+    if not 0 < deadline_ms <= 3_600_000:  # also refuses nan
+        raise SweepError(f"--deadline-ms must be in (0, 3600000], not {deadline_ms}")
     summary = load_summary(results, level, deadline_ms, variant)
     if out is not None:
         try:

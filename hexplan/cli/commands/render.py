@@ -257,6 +257,8 @@ class Painter:
 def render(log: Path, out: Path, episode: int | None = None, fps: float = 6.0, dpi: int = 100) -> int:
     """Write ``out`` (.png: last frame; .gif: every step) for an episode of ``log``; the number of frames."""
     suffix = out.suffix.lower()
+    if not 0.1 <= fps <= 100:  # click's range lets nan through
+        raise ConfigError([Issue("--fps", 0, 0, "", f"must be within [0.1, 100], got {fps}")])
     if suffix not in FORMATS:
         raise ConfigError([Issue("--out", 0, 0, "", f"{out}: the format is chosen by the suffix: one of {', '.join(FORMATS)}")])
     replay = read_replay(log, episode)
