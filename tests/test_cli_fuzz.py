@@ -5,6 +5,7 @@ fast; ``HEXPLAN_FUZZ_EXAMPLES=N`` runs more, and docs/scripts/fuzz_cli.py runs (
 from __future__ import annotations
 
 import os
+import re
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -86,25 +87,40 @@ def test_a_malformed_cellworld_folder_is_a_located_error(workspace):
 
 
 def test_a_log_that_fails_mid_run_keeps_what_was_written(workspace, monkeypatch):
-    from hexplan.agent import EpisodeLog
+    import json
 
-    written = []
-    real = EpisodeLog.write
+    import hexplan.agent
 
-    def write(self, record):
-        if record.get("type") == "run" or record.get("episode") == 0:
-            written.append(record)
-            return real(self, record)
-        raise OSError(28, "No space left on device")
+    class FillsUp:
+        """The log file of a disk that fills up once episode 0 is written."""
 
-    monkeypatch.setattr(EpisodeLog, "write", write)
+        def __init__(self, inner):
+            self.inner, self.name, self.lines = inner, inner.name, 0
+
+        def write(self, text):
+            record = json.loads(text)
+            if record.get("type") != "run" and record.get("episode") != 0:
+                raise OSError(28, "No space left on device")
+            self.lines += 1
+            return self.inner.write(text)
+
+        def flush(self):
+            self.inner.flush()
+
+        def close(self):
+            self.inner.close()
+
+    opened = []
+    real = hexplan.agent.open_for_writing
+    monkeypatch.setattr(hexplan.agent, "open_for_writing", lambda path: opened.append(FillsUp(real(path))) or opened[-1])
     case_dir = workspace.root / "cases" / "c"
     got = run_case(workspace, Case(["run", "{arena}", "-p", "shortest-path", "-q", "-n", "3", "--log", "{dir}/log.jsonl"],
                                    ["{dir}/log.jsonl"], "listed"), case_dir)
-    assert got.status == 2 and "cannot write the log: No space left on device" in got.err, got.err
+    assert got.status == 2 and "cannot write the log: No space left on device" in got.err and not got.traceback, got.err
     lines = (case_dir / "log.jsonl").read_text().splitlines()
-    assert len(lines) == len(written) and len(lines) > 2  # the header and every record of episode 0, flushed
-    assert "(1/1)" in got.out  # the finished episode's summary is still printed
+    assert len(lines) == opened[0].lines and len(lines) > 2  # the header and every record of episode 0, flushed
+    assert [json.loads(line)["type"] for line in lines][-1] == "end"
+    assert re.search(r"survival .*\([01]/1\)", got.out), got.out  # the finished episode's summary is still printed
 
 
 def test_render_refuses_hostile_logs(workspace):
