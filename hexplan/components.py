@@ -57,7 +57,10 @@ class Observation:
     :data:`NO_CELL`. ``done``/``outcome``: the episode ended (``goal``, ``capture``, ``timeout`` or
     ``interrupted``). ``stale``: the tracking behind this observation is missing or old (real-time
     transports). ``time``: seconds since the episode started. ``truth``: the true predator cell, only
-    for logs and never for planners (-1 when the transport does not know it).
+    for logs (-1 when the transport does not know it): the agent sets it to -1 in what it hands to
+    planners and filters (:func:`hexplan.agent.without_truth`). ``meta``: the
+    transport's own facts about this step, copied into the episode log as they are (e.g. a tracker's
+    frame number, time stamp and heading); planners do not read it.
     """
 
     step: int
@@ -68,6 +71,7 @@ class Observation:
     stale: bool = False
     time: float = 0.0
     truth: int = NO_CELL
+    meta: dict[str, Any] | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -139,12 +143,15 @@ class Problem:
     """Everything a planner or filter may know: the world, the predator model and the rules.
 
     Kernels take the capture rule as arguments: ``hexplan.rules.capture_args(problem.capture)``
-    (see :func:`hexplan.rules.captured`).
+    (see :func:`hexplan.rules.captured`). ``budget``: the run's planning budget when the problem was
+    built for a run (:class:`hexplan.agent.Session`), else None; for components whose own size follows
+    the planner's budget, as the lab's particle counts did (``plugins.particle.count: lab-2022``).
     """
 
     arena: Arena
     world: World
     predator: PredatorModel
+    budget: Budget | None = None
 
     @property
     def capture(self) -> CaptureRule:

@@ -20,7 +20,8 @@ from hexplan.world.lppo import tlppo_options
 
 # A radius-6 maze: three walls from alternate edges. Under `visible`, the start's only LPPO in view is
 # itself, so with `forward: false` TLPPO's only option there is to wait. The predator barely moves and
-# starts in the far corner: any waiting is a stall, not evasion.
+# starts in the far corner: any waiting is a stall, not evasion. (Since issue 9 `cellworld-2022` has
+# random turns, which move even a 0.01-speed robot one turn in ten: the file asks for random sub-steps.)
 STALL = """\
     name: stall
     rules: cellworld-2022
@@ -30,7 +31,7 @@ STALL = """\
       - line: [[0, 6], [0, -2]]
       - line: [[6, -6], [6, 2]]
     lppo: {select: top-k, k: 4, options: visible}
-    predator: {speed: 0.01, spawn: {rule: cells, cells: [[6, 6]]}}
+    predator: {speed: 0.01, randomness_per: step, spawn: {rule: cells, cells: [[6, 6]]}}
 """
 
 
@@ -118,7 +119,9 @@ def test_the_deadline_forces_the_shortest_path(stall_file):
     world = build_world(load_arena(stall_file))
     start, goal = int(world.start), int(world.goal)
     d = int(world.distance[start, goal])
-    assert deadline_move(world, Observation(150 - d - 1, start), 150) is None
+    assert deadline_move(world, Observation(150 - d - 2, start), 150) is None
+    # one step of slack left: a step away would make the goal unreachable, so the shortest path is taken
+    assert deadline_move(world, Observation(150 - d - 1, start), 150) == int(world.next_hop[start, goal])
     assert deadline_move(world, Observation(150 - d, start), 150) == int(world.next_hop[start, goal])
 
 
@@ -150,8 +153,7 @@ def warnings_of(err: str) -> list[str]:
 
 
 def test_warnings_are_located_and_exit_0_unless_strict(tmp_path, capsys):
-    path = write(tmp_path, STALL.replace("lppo: {select: top-k, k: 4, options: visible}",
-                                         "lppo: {select: top-k, k: 4, options: visible, forward: false}"))
+    path = write(tmp_path, STALL.replace("options: visible, forward: true", "options: visible, forward: false"))
     rc, _, err = run_cli(capsys, "validate", str(path))
     lines = warnings_of(err)
     assert rc == 0 and lines
@@ -326,3 +328,80 @@ def test_importing_the_open_world_does_not_make_every_cell_an_lppo(tmp_path, cap
     assert rc == 0 and "selects all 331 free cells" in err
     world = build_world(load_arena(path))
     assert 2 < len(world.lppo) < 331 and np.all(world.derivative_product[world.lppo[1:-1]] > 0)
+
+
+# -- hexplan bench arenas ----------------------------------------------------------------------------
+
+
+def test_one_sided_fisher_test():
+    from hexplan.cli.commands.bench_arenas import one_sided_worse
+
+    # values of scipy.stats.fisher_exact(..., alternative="less")
+    assert one_sided_worse(0, 100, 3, 100) == pytest.approx(0.1231155779, rel=1e-9)
+    assert one_sided_worse(10, 100, 30, 100) == pytest.approx(0.000325205354, rel=1e-6)
+    assert one_sided_worse(90, 100, 30, 100) > 0.999
+    assert one_sided_worse(0, 0, 3, 100) == 1.0
+
+
+def test_the_suite_draws_every_variant_and_is_seeded():
+    from hexplan.arena.generate import FAMILIES, suite
+
+    a, b = suite(60, seed=3), suite(60, seed=3)
+    assert [x.doc for x in a] == [x.doc for x in b]
+    assert [x.doc for x in suite(60, seed=4)] != [x.doc for x in a]
+    docs = [x.doc for x in a]
+    assert {x.family for x in a} == set(FAMILIES)
+    assert {d["rules"] for d in docs} == {"paper", "cellworld-2022"}
+    assert {(d["lppo"]["centrality"], d["lppo"]["select"], d["lppo"]["options"]) for d in docs} == {
+        (c, s, o) for c in ("truncated", "eigenvector") for s in ("top-k", "percent", "threshold") for o in ("unblocked", "visible")}
+    radii = [d["layout"]["radius"] for d in docs]
+    speeds = [d["predator"]["speed"] for d in docs]
+    densities = [x.density for x in a]
+    assert 5 <= min(radii) and max(radii) <= 20 and 0.4 <= min(speeds) and max(speeds) <= 1.5
+    assert 0.05 <= min(densities) and max(densities) <= 0.40
+
+
+def test_bench_arenas_runs_resumes_and_reports(tmp_path, capsys):
+    out = tmp_path / "bench.jsonl"
+    args = ["bench", "arenas", "--count", "2", "--episodes", "2", "--workers", "0", "--out", str(out),
+            "--markdown", str(tmp_path / "t.md"), "--plot", str(tmp_path / "g.png"), "--json"]
+    rc, stdout, _ = run_cli(capsys, *args)
+    report = json.loads(stdout)
+    assert rc == 0 and len(report["arenas"]) == 2
+    for entry in report["arenas"]:
+        for planner in ("tlppo", "pomcp", "shortest-path"):
+            assert entry[planner]["n"] == 2 and 0.0 <= entry[planner]["interval"][0] <= entry[planner]["interval"][1] <= 1.0
+    lines = out.read_text().splitlines()
+    assert len(lines) == 1 + 2 * 3 * 2  # header, then one record per episode
+    table = (tmp_path / "t.md").read_text()
+    assert "bench-000-fill" in table and "mean gain over the shortest path" in table
+    assert (tmp_path / "g.png").stat().st_size > 0
+    rc, stdout, err = run_cli(capsys, *args)  # everything is there: nothing is played again
+    assert rc == 0 and "12 episodes already in" in err and "; 0 to play" in err
+    assert json.loads(stdout)["arenas"] == report["arenas"]
+    rc, _, err = run_cli(capsys, *[a if a != "2" else "3" for a in args])
+    assert rc != 0 and "other settings" in err
+
+
+def test_tlppo_leaves_the_shortest_path_only_for_a_better_value(tmp_path):
+    from hexplan import Budget
+    from hexplan.assemble import make_problem
+    from hexplan.testing import FixedBelief
+    from hexplan_plugins.planners.tlppo import Tlppo, TlppoParams
+
+    problem = make_problem(load_arena(Path(__file__).parents[1] / "arenas" / "cluttered.yaml"))
+    w = problem.world
+    prey = int(w.start)
+    # the predator believed to stand a few cells down the shortest path: straight on is a capture
+    hidden = w.path(prey, int(w.goal))[4]
+    on_path = lambda cell: w.distance[cell, w.goal] == w.distance[prey, w.goal] - 1  # noqa: E731
+    # a margin no estimate can beat: every decision is a step along a shortest path to the goal
+    strict = Tlppo(problem, TlppoParams(detour_margin=1e9))
+    for seed in range(5):
+        d = strict.decide(Observation(0, prey), FixedBelief(problem, [hidden]), Budget(branches=100), np.random.default_rng(seed))
+        assert on_path(d.cell), d
+    # without the margin the same searches leave the path (a wait or a detour) at least once
+    free = Tlppo(problem, TlppoParams(detour_margin=0.0))
+    cells = [free.decide(Observation(0, prey), FixedBelief(problem, [hidden]), Budget(branches=100), np.random.default_rng(s)).cell
+             for s in range(20)]
+    assert not all(on_path(c) for c in cells)

@@ -24,7 +24,16 @@ options rollouts run to the horizon). Both planners also gained ``patience`` (on
 path after 20 unseen steps without progress) and ``horizon_value`` (a horizon short of the episode's
 end worth the free run to the goal): the POMCP cases set ``horizon_value=zero`` and ``patience=0`` and
 match the digests above (``pomcp-occupancy-fast`` its digest from before issue 8), and
-``pomcp-particle-default`` records the new default.
+``pomcp-particle-default`` records the new default. ``pomcp-particle`` was recorded again when the
+deadline rule moved one step earlier (a step away with one step of slack had made the goal
+unreachable): it is the one case whose episode runs into the deadline. TLPPO's ``detour_margin``
+(default 1) came last: the TLPPO cases set it to 0 and still match, and ``tlppo-particle-default``
+was recorded again.
+
+Issue 9 made ``cellworld-2022`` the lab's 2022 simulator rule for rule (the predator's turn, its
+destination pool, the LPPO set): the two ``cellworld-2022`` cases set ``LEGACY_CELLWORLD``, the rules
+that preset had before, and match their old digests. ``tlppo-lab-2022`` and ``pomcp-lab-2022`` record
+the lab's planners and belief (their ``lab-2022`` profiles) under the new preset.
 
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
@@ -40,6 +49,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from hexplan.arena.presets import LEGACY_CELLWORLD
 
 # 13 x 13 cells around a radius-6 hex with a few clusters: small enough for fast episodes, cluttered
 # enough that the prey loses and regains sight of the predator
@@ -58,35 +69,44 @@ ARENA = """
 
 # name: (rules, planner, filter, overrides, episodes, branches)
 CASES = {
-    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1"), 2, 100),
-    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.tlppo.min_share=0.1",), 2, 100),
+    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0"), 2, 100),
+    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0",), 2, 100),
     "tlppo-particle-default": ("paper", "tlppo", "particle", (), 2, 100),
     "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
-                                                                   "plugins.tlppo.min_share=0.1"), 2, 100),
+                                                                   "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0"), 2, 100),
     "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
     "pomcp-particle-default": ("paper", "pomcp", "particle", (), 2, 100),
     "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0",
-                                                                          "plugins.tlppo.min_share=0.1"), 1, 120),
+                                                                          "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0",
+                                                                          *LEGACY_CELLWORLD), 1, 120),
     "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
-                                  ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0"), 1, 80),
+                                  ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0",
+                                   "plugins.tlppo.detour_margin=0", *LEGACY_CELLWORLD), 1, 80),
     "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
                                 ("plugins.pomcp.rollout=goal", "predator.speed=1.5", "predator.randomness=0.2",
                                  "plugins.occupancy.exact=false"), 3, 100),
     "pomcp-occupancy-fast": ("paper", "pomcp", "occupancy", ("predator.speed=1.5", "predator.randomness=0.2",
                                                               "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 3, 100),
+    # issue 9: the lab's 2022 planners and belief under the lab's rules
+    "tlppo-lab-2022": ("cellworld-2022", "tlppo", "particle", ("plugins.tlppo.profile=lab-2022",
+                                                              "plugins.particle.profile=lab-2022"), 2, 100),
+    "pomcp-lab-2022": ("cellworld-2022", "pomcp", "particle", ("plugins.pomcp.profile=lab-2022",
+                                                              "plugins.particle.profile=lab-2022"), 2, 100),
 }
 
 GOLDEN = {
     "tlppo-particle": "2605cbb17d6aaff82b25d689",
     "tlppo-particle-prior": "79e9c3eb81bb0a09cd5a5e6e",
-    "tlppo-particle-default": "455ea87d844b18aa70421faf",
+    "tlppo-particle-default": "01637ef08f0757656a8f17d5",
     "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
-    "pomcp-particle": "1b0da4ed6a5d44ceb0c4eb3a",
+    "pomcp-particle": "5878187e67e2f4740468af41",
     "pomcp-particle-default": "e2a8b2845a57f1fa5d612642",
     "tlppo-occupancy-options": "6e82cc3d0b259997c7b3d280",
     "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",
     "pomcp-occupancy-sampled": "ad72842bc312cbe5e09522a3",
     "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",
+    "tlppo-lab-2022": "d3e00580c9fca3cb186b7b47",
+    "pomcp-lab-2022": "03b9ed943ec2ee74021eebe0",
 }
 
 

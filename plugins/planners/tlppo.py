@@ -25,19 +25,15 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import ClassVar, Literal, get_args
 
 import numpy as np
 
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import stream
-from hexplan.world.lppo import tlppo_options
 
-from . import _tlppo_kernels
-from ._search import (
-    check_discount, check_patience, check_positive, decision_rewards, fallback_move, forced_move, horizon_for, make_game, run_anytime,
-    search_kernels,
-)
+# the search's modules import numba: they are imported when a planner is built or its parameters are
+# checked, so that loading the plugin (every command does) stays quick
 
 Rollout = Literal["goal", "options", "none"]
 ROLLOUTS = get_args(Rollout)
@@ -69,17 +65,44 @@ class TlppoParams:
     ``horizon_value``: what a simulation cut off by a horizon shorter than the episode is worth:
     ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``; at the episode's end it is
     the timeout reward either way.
+    ``detour_margin``: a root option off the shortest path to the goal (a detour, or a wait) is chosen
+    only if its value beats the best option on that path by more than this (reward units; 0: off).
     ``prior``: virtual visits each new option starts with, at the return of walking there and on to
     the goal with no predator (0: options start unvisited and are each tried once first). A prior
     makes few branches go to the options that are short ways to the goal and spends the rest
     checking them against the belief's predators.
+    ``deadline``: take the shortest path when no other move can reach the goal in time (the lab's
+    planner had no such rule).
+
+    ``search``: ``"hexplan"`` (this module's search) or ``"lab-2022"``: the lab's 2022 search
+    (:mod:`._lab`): open-loop over target cells, descending whenever the prey reaches its target,
+    ``horizon`` time steps and no rollout beyond them, then the ``horizon_value``; it reads
+    ``exploration``, ``horizon``, ``backup``, ``choose``, ``horizon_value``, ``patience``, ``deadline``,
+    ``options`` and the rewards. ``backup`` (lab search): ``"same"`` (the lab's: the simulation's total
+    return averaged into every edge of its path) or ``"discounted"`` (each edge the return from its own
+    descent on). ``choose`` adds ``"ucb1"`` (lab search: the lab's final choice, UCB1 with its
+    exploration term, so an unvisited option wins: a bug of its program).
+
+    ``profile``: a named parameter set; the keys the arena or ``--set`` gives still override it.
+    ``lab-2022`` (:attr:`PROFILES`) is the lab's 2022 TLPPO as ``../shared/reference/lab-2022.md`` states
+    it: its search with a 50-step horizon and the incompleteness reward -10, same-value backup, UCB1
+    with c = 1 and ties at random, its final choice, no prior, no patience, no deadline rule, and its
+    rewards ("reward2"). Its belief is the particle filter's own ``lab-2022`` profile.
     """
+
+    PROFILES: ClassVar[dict[str, dict]] = {
+        "default": {},
+        "lab-2022": {"search": "lab-2022", "horizon": 50, "rollout": "none", "exploration": 1.0, "backup": "same",
+                     "choose": "ucb1", "prior": 0, "patience": 0, "horizon_value": "timeout", "deadline": False, "detour_margin": 0.0,
+                     "reuse": 0.0, "commit": 0.0, "step_reward": -0.1, "discount": 0.99, "capture_reward": -10.0,
+                     "goal_reward": 10.0, "timeout_reward": -10.0},
+    }
 
     exploration: float = 1.0
     horizon: int = 150
     rollout: Rollout = "goal"
     options: Literal["arena", "unblocked", "visible"] = "arena"
-    choose: Literal["value", "visits"] = "value"
+    choose: Literal["value", "visits", "ucb1"] = "value"
     min_visits: int | None = None
     min_share: float = 0.5
     step_reward: float | None = None
@@ -90,18 +113,28 @@ class TlppoParams:
     reuse: float = 0.0
     commit: float = 0.0
     prior: int = 3
-    horizon_value: Literal["free-run", "zero"] = "free-run"
+    horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
     patience: int = 20
+    detour_margin: float = 1.0
+    deadline: bool = True
+    search: Literal["hexplan", "lab-2022"] = "hexplan"
+    backup: Literal["discounted", "same"] = "discounted"
+    profile: Literal["default", "lab-2022"] = "default"
 
     def __post_init__(self) -> None:
+        from ._search import check_choice, check_discount, check_patience, check_positive
+
+        check_choice(self.search, "search", ("hexplan", "lab-2022"))
+        check_choice(self.backup, "backup", ("discounted", "same"))
+        if self.search == "hexplan" and (self.backup == "same" or self.choose == "ucb1"):
+            raise ValueError("backup: same and choose: ucb1 are rules of the lab's search: set search: lab-2022")
         check_positive(self.exploration, "exploration", strict=False)
         check_positive(self.horizon, "horizon")
         if self.rollout not in ROLLOUTS:
             raise ValueError(f"rollout must be one of {', '.join(ROLLOUTS)}, got {self.rollout!r}")
         if self.options not in ("arena", "unblocked", "visible"):
             raise ValueError(f"options must be arena, unblocked or visible, got {self.options!r}")
-        if self.choose not in ("value", "visits"):
-            raise ValueError(f"choose must be value or visits, got {self.choose!r}")
+        check_choice(self.choose, "choose", ("value", "visits", "ucb1"))
         if self.min_visits is not None:
             check_positive(self.min_visits, "min_visits")
         if not 0.0 < self.min_share <= 1.0:
@@ -112,9 +145,9 @@ class TlppoParams:
         check_positive(self.commit, "commit", strict=False)
         if self.prior < 0:
             raise ValueError(f"prior must be >= 0, got {self.prior!r}")
-        if self.horizon_value not in ("free-run", "zero"):
-            raise ValueError(f"horizon_value must be free-run or zero, got {self.horizon_value!r}")
+        check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_patience(self.patience)
+        check_positive(self.detour_margin, "detour_margin", strict=False)
 
 
 @dataclass(frozen=True)
@@ -209,6 +242,11 @@ class Tlppo:
         self.problem = problem
         self.params = params
         self.world = problem.world
+        from hexplan.world.lppo import tlppo_options
+
+        from . import _tlppo_kernels
+        from ._search import make_game, search_kernels
+
         self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward,
                               params.timeout_reward)
         self.kernels = search_kernels(_tlppo_kernels, self.game)
@@ -229,6 +267,11 @@ class Tlppo:
         self._rollout = ROLLOUTS.index(params.rollout)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
+        self._lab = None
+        if params.search == "lab-2022":
+            from ._lab import LabSearch
+
+            self._lab = LabSearch(problem, params, self.opt_ptr, self.opt_idx, self.game)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
@@ -242,6 +285,8 @@ class Tlppo:
         """Forget the previous episode's last decision (what ``reuse`` and ``commit`` carry) and its waiting."""
         self._last = None
         self._waiting.reset()
+        if self._lab is not None:
+            self._lab.reset()
 
     def _root(self, observation: Observation) -> _Carry | None:
         """Set up the tree's root for ``observation``; the previous decision when it carries over.
@@ -294,6 +339,8 @@ class Tlppo:
         prior = int(self.params.prior)
         if prior == 0:
             return
+        from ._search import decision_rewards, horizon_for
+
         a, m = store.a, int(store.a["node_nedge"][0])
         steps_left = horizon_for(observation, self.params.horizon, self.problem.max_steps)
         rewards = decision_rewards(self.game, observation, steps_left, self.problem.max_steps, self.params.horizon_value)
@@ -303,17 +350,32 @@ class Tlppo:
                                                          steps_left, rewards)
         a["node_visits"][0] = prior * m
 
+    def _prefer_the_shortest_path(self, prey: int, targets: np.ndarray, q: np.ndarray, tried: np.ndarray, best: int) -> int:
+        """``best``, unless it leaves the shortest path to the goal without beating the best option on it
+        by ``detour_margin``: then that option (the shortest path is the fallback a search must beat)."""
+        d = self.world.distance
+        goal = self.world.goal
+        on_path = tried & (targets != prey) & (d[prey, targets] + d[targets, goal] == d[prey, goal])
+        if not on_path.any() or on_path[best]:
+            return best
+        default = int(np.flatnonzero(on_path)[np.argmax(q[on_path])])
+        return best if q[best] > q[default] + self.params.detour_margin else default
+
     def _root_targets(self, prey: int, carried: int) -> np.ndarray:
         own = self.options(prey)
         return own if (own == carried).any() else np.append(own, np.int32(carried)).astype(np.int32)
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The first step towards the best root option (see ``TlppoParams.choose``)."""
+        if self._lab is not None:
+            return self._lab.decide(observation, belief, budget, rng)
+        from ._search import decision_rewards, fallback_move, forced_move, horizon_for, run_anytime
+
         prey = int(observation.prey)
         w = self.world
         if prey == w.goal or len(self.options(prey)) == 0:
             return Decision(cell=fallback_move(w, prey), info={"reason": "no options"})
-        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience)
+        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience, self.params.deadline)
         if forced is not None:
             self._last = None
             return Decision(cell=forced[0], info={"reason": forced[1]})
@@ -345,6 +407,8 @@ class Tlppo:
             best = int(np.lexsort((-q, -visits))[0])
         else:
             best = int(np.flatnonzero(eligible)[np.argmax(q[eligible])])
+        if self.params.detour_margin > 0:
+            best = self._prefer_the_shortest_path(prey, targets, q, visits > 0, best)
         if carried is not None and self.params.commit > 0:
             (same,) = np.flatnonzero(targets == carried.target)
             if eligible[same] and q[same] >= q[best] - self.params.commit:
@@ -369,6 +433,7 @@ def build(problem: Problem, params: TlppoParams) -> Tlppo:
 def arena_warnings(arena, world, warn):
     """Dead ends of the options graph of ``plugins.tlppo.options``, when it overrides the arena's rule."""
     from hexplan.lint import options_warning
+    from hexplan.world.lppo import tlppo_options
 
     rule = (arena.plugins.get("tlppo") or {}).get("options", "arena")
     if rule not in ("unblocked", "visible") or rule == arena.lppo.options:

@@ -13,3 +13,6 @@ from hexplan.cli.commands import lppo  # noqa: F401
 from hexplan.cli.commands import bench_transport  # noqa: F401
 from hexplan.cli.commands import bench_filters  # noqa: F401
 from hexplan.cli.commands import bench_arenas  # noqa: F401
+from hexplan.cli.commands import warmup  # noqa: F401
+from hexplan.cli.commands import bench_startup  # noqa: F401
+from hexplan.cli.commands import bench_gym  # noqa: F401

@@ -59,9 +59,11 @@ def bench_worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[t
         say("skipped", f"the lab's 21_05 world (no reference data at {reference_dir()})")
     else:
         out.append(("21_05", lab))
-    cluttered = _REPO / "arenas" / "cluttered.yaml"
+    from hexplan.shipped import arenas_dir
+
+    cluttered = (arenas_dir() or _REPO / "arenas") / "cluttered.yaml"
     if cluttered.exists():
         out.append(("cluttered", load_arena(cluttered, overrides)))
     else:
-        say("skipped", "arenas/cluttered.yaml (not in this checkout)")
+        say("skipped", "the shipped cluttered arena (not in this installation)")
     return out

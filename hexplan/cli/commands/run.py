@@ -117,7 +117,17 @@ def run_command(
     check_transport_options(transport, options, {k: f"--{k}" for k, v in (("connect", connect), ("listen", listen)) if v is not None})
     the_budget = make_budget(budget, budget_ms)
     loaded = load_arena(arena, overrides)
-    session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
+    from hexplan.warmup import CompileNotice
+
+    notice = CompileNotice(f"the kernels of {planner}, {belief} and {loaded.predator.plugin}",
+                           lambda text: stderr.print(text, markup=False, highlight=False, soft_wrap=True))
+    with notice:  # building the world and the first decision compile (or load) the kernels, before any clock starts
+        session = Session(loaded, planner, the_budget, filter=belief, transport=transport, transport_options=options, overrides=overrides)
+        try:
+            session.warm_up()
+        except BaseException:
+            session.close()
+            raise
     _print_warnings(session)
     episode_log = None
     if log is not None:
@@ -230,8 +240,9 @@ def _print_summary(r: dict[str, Any]) -> None:
         f"captures  {r['captures']}   timeouts  {r['timeouts']}" + (f"   interrupted  {r['interrupted']}" if r["interrupted"] else ""),
         f"decision time  p50 {_fmt_ms(r['ms_p50'])}   p99 {_fmt_ms(r['ms_p99'])}   ({r['decisions']} decisions)",
     ]
-    if r["faults"]:
-        lines.append("faults  " + "   ".join(f"{k} {v}" for k, v in sorted(r["faults"].items())))
+    faults = {k: v for k, v in r["faults"].items() if v}  # counters that stayed at zero say nothing
+    if faults:
+        lines.append("faults  " + "   ".join(f"{k} {v}" for k, v in sorted(faults.items())))
     if r["log"]:
         lines.append(f"log  {r['log']}")
     typer.echo("\n".join(lines))
