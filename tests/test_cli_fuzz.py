@@ -70,7 +70,7 @@ def test_unknown_transport_options_are_errors_with_suggestions(workspace):
     assert got.status == 2 and "did you mean 'start_timeout'?" in got.err, got.err
     got = run_case(workspace, Case(["run", "{arena}", "-p", "shortest-path", "-q", "-o", "x=1"], ["--transport-opt"], "listed"),
                    workspace.root / "cases" / "c")
-    assert got.status == 2 and "the sim transport has no option 'x'" in got.err, got.err
+    assert got.status == 2 and "x: not a sim option; it takes: (none)" in got.err, got.err
 
 
 def test_a_malformed_cellworld_folder_is_a_located_error(workspace):

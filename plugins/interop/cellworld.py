@@ -25,7 +25,6 @@ from hexplan import hookimpl
 from hexplan.errors import HexplanError, InputError, did_you_mean
 from hexplan.grid import NEIGHBOUR_OFFSETS, HexGrid
 from hexplan.io import open_for_writing, read_regular_file
-from hexplan.world.build import destination_candidates
 from hexplan.world.model import World
 
 #: The lab's configuration name for the radius-10 layout; other radii get ``hexplan_r<R>``.
@@ -350,6 +349,8 @@ def export_world(world: World, out: Path, name: str) -> list[Path]:
     ``world_configuration/<C>`` and ``world_implementation/<C>.{canonical,mice}``, where ``C`` is
     ``hexagonal`` for radius 10 (the lab's own layout) and ``hexplan_r<R>`` otherwise.
     """
+    from hexplan.world.build import destination_candidates  # numba: only when a world is exported, not at start-up
+
     out = Path(out)
     config = configuration_name(world.grid.radius)
     visible = world.visible

@@ -57,7 +57,7 @@ def check_transport_options(transport: str, options: dict[str, Any], flags: dict
     for key, value in options.items():
         flag = flags.get(key, "--transport-opt")
         if key not in fields:
-            issues.append(Issue(flag, 0, 0, key, f"the {transport} transport has no option {key!r}{did_you_mean(key, fields)}; "
+            issues.append(Issue(flag, 0, 0, key, f"not a {transport} option{did_you_mean(key, fields)}; "
                                                 f"it takes: {', '.join(fields) or '(none)'}"))
             continue
         try:
