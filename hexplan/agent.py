@@ -31,6 +31,8 @@ import numpy as np
 
 from hexplan.arena import Arena, load_arena, parse_overrides
 from hexplan.components import NO_CELL, BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
+from hexplan.errors import HexplanError
+from hexplan.io import open_for_writing
 from hexplan.stats import percentile, wilson_interval
 from hexplan.waiting import Waiting
 
@@ -93,24 +95,38 @@ def make_filter(name: str, problem: Problem) -> BeliefFilter:
 
 # -- the log ------------------------------------------------------------------------------------------
 
+class LogWriteError(HexplanError):
+    """The episode log cannot be written (a full disk, ``/dev/full``): the run stops (exit status 2);
+    every record written before is in the file, flushed."""
+
+    exit_code = 2
+
+
 class EpisodeLog:
     """A JSON-lines episode log, each record written and flushed at once (Ctrl-C loses nothing)."""
 
     def __init__(self, target: str | Path | IO[str]):
+        self.name = str(target) if isinstance(target, (str, Path)) else getattr(target, "name", "the log")
         if isinstance(target, (str, Path)):
-            self._file: IO[str] = open(target, "w", encoding="utf-8")
+            self._file: IO[str] = open_for_writing(target)
             self._owned = True
         else:
             self._file = target
             self._owned = False
 
     def write(self, record: dict[str, Any]) -> None:
-        self._file.write(json.dumps(record, separators=(",", ":"), default=_jsonable) + "\n")
-        self._file.flush()
+        try:
+            self._file.write(json.dumps(record, separators=(",", ":"), default=_jsonable) + "\n")
+            self._file.flush()
+        except OSError as exc:
+            raise LogWriteError(f"{self.name}: cannot write the log: {exc.strerror or exc}") from None
 
     def close(self) -> None:
         if self._owned:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError:  # the failed write already said so; what was flushed stays
+                pass
 
     def __enter__(self) -> "EpisodeLog":
         return self

@@ -39,7 +39,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from hexplan import ConfigError, Issue, Observation, Problem, hookimpl
+from hexplan import Observation, Problem, hookimpl
 from hexplan.rng import stream
 from hexplan.rules import capture_args, capture_mask
 
@@ -69,6 +69,13 @@ class ParticleParams:
     attempts: int = 0
     profile: Literal["default", "lab-2022"] = "default"
 
+    def __post_init__(self) -> None:
+        check_count(self.particles, "particles", MAX_PARTICLES)
+        if self.attempts != 0:
+            check_count(self.attempts, "attempts (or 0)", MAX_ATTEMPTS)
+        if isinstance(self.rejuvenate, bool) or not isinstance(self.rejuvenate, (int, float)) or not 0.0 <= self.rejuvenate <= 1.0:
+            raise ValueError(f"rejuvenate must be within [0, 1], got {self.rejuvenate!r}")
+
 
 def lab_counts(branches: int) -> tuple[int, int]:
     """``(max_particles, attempts)`` of the lab's 2022 simulator for a budget of ``branches`` simulations.
@@ -83,6 +90,19 @@ def lab_counts(branches: int) -> tuple[int, int]:
     if n <= 100:
         return 10, n
     return min(max(10, n // 10), 5000), min(n, 50_000)
+
+
+#: The most particles a filter may hold (docs/cli.md, "Input limits"): each is a predator state of a
+#: few int32, copied at each resampling; a million is already far beyond what a decision can use.
+MAX_PARTICLES = 1_000_000
+#: The most refill tries of the lab's updates (its own table stops at 50,000).
+MAX_ATTEMPTS = 10_000_000
+
+
+def check_count(value: object, name: str, most: int) -> None:
+    """A ``ValueError`` (a located issue, via the params dataclass) unless ``value`` is an int in [1, most]."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= most:
+        raise ValueError(f"{name} must be a whole number from 1 to {most:,}, got {value!r}")
 
 
 def consistent_cells(w, prey: int, seen: int, condition: bool, capture: tuple[int, float, bool]) -> np.ndarray:
@@ -242,16 +262,6 @@ class ParticleFilter:
 
 def build(problem: Problem, params: ParticleParams) -> ParticleFilter:
     """Particles of the predator's state, propagated with its kernels, rejected on contradiction."""
-    issues = []
-    where = problem.arena.source or "<arena>"
-    if not isinstance(params.particles, int) or params.particles < 1:
-        issues.append(Issue(where, 0, 0, "plugins.particle.particles", f"must be an integer >= 1, got {params.particles!r}"))
-    if not isinstance(params.attempts, int) or params.attempts < 0:
-        issues.append(Issue(where, 0, 0, "plugins.particle.attempts", f"must be an integer >= 0, got {params.attempts!r}"))
-    if not isinstance(params.rejuvenate, (int, float)) or not 0.0 <= params.rejuvenate <= 1.0:
-        issues.append(Issue(where, 0, 0, "plugins.particle.rejuvenate", f"must be within [0, 1], got {params.rejuvenate!r}"))
-    if issues:
-        raise ConfigError(issues)
     return ParticleFilter(problem, params)
 
 

@@ -102,19 +102,22 @@ def _read_results(path: Path) -> tuple[dict[str, Any] | None, list[dict[str, Any
         return None, []
     if not path.is_file():
         raise HexplanError(f"{path}: not a regular file")
+    from hexplan.io import read_regular_file
+    from hexplan.sweep import MAX_RESULTS_BYTES
+
     header, records = None, []
-    with open(path, encoding="utf-8") as f:
-        for line in f:
-            try:
-                r = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # a line cut by an interruption: its chunk is played again
-            if not isinstance(r, dict):
-                continue
-            if r.get("record") == "bench-arenas":
-                header = header or r
-            elif r.get("record") == "episode":
-                records.append(r)
+    data = read_regular_file(path, MAX_RESULTS_BYTES, "results file")
+    for line in data.decode("utf-8", errors="replace").splitlines():
+        try:
+            r = json.loads(line)
+        except (json.JSONDecodeError, RecursionError, ValueError):
+            continue  # a line cut by an interruption: its chunk is played again
+        if not isinstance(r, dict):
+            continue
+        if r.get("record") == "bench-arenas":
+            header = header or r
+        elif r.get("record") == "episode":
+            records.append(r)
     return header, records
 
 
@@ -247,11 +250,11 @@ def bench_arenas(
     out: Path = typer.Option(Path("bench-arenas.jsonl"), "--out", help="Results file (JSON lines; a rerun resumes it)."),
     arenas_dir: Optional[Path] = typer.Option(None, "--arenas-dir", help="Where the suite's arena files go (default: beside --out)."),
     count: int = typer.Option(60, "--count", min=1, help="Arenas in the suite."),
-    suite_seed: int = typer.Option(0, "--suite-seed", help="Seed of the suite's arenas."),
+    suite_seed: int = typer.Option(0, "--suite-seed", min=0, help="Seed of the suite's arenas."),
     episodes: int = typer.Option(100, "--episodes", "-n", min=1, help="Episodes per planner and arena."),
     pomcp_episodes: Optional[int] = typer.Option(None, "--pomcp-episodes", min=1, help="Episodes of POMCP per arena (default: --episodes); it is the slowest."),
     sets: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", help="Override a key of every arena (repeatable), e.g. plugins.particle.particles=250."),
-    seed: int = typer.Option(0, "--seed", help="Run seed of the episodes."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Run seed of the episodes."),
     budget: int = typer.Option(100, "--budget", "-b", min=1, help="Branches per decision of TLPPO and POMCP."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (default: one per core; 0: this process)."),
     stall_steps: int = typer.Option(30, "--stall-steps", min=1, help="A wait this long, unseen and without progress, is a stall."),

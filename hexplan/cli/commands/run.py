@@ -9,12 +9,15 @@ from typing import Any, Optional
 import typer
 
 from hexplan.cli.app import app, stderr
-from hexplan.errors import ConfigError, HexplanError, Issue
+from hexplan.errors import ConfigError, Issue, did_you_mean
 
 
 def parse_options(pairs: list[str], flag: str = "--transport-opt") -> dict[str, Any]:
-    """``key=value`` pairs (values parsed as YAML) -> a dict; every malformed pair reported at once."""
-    import yaml
+    """``key=value`` pairs -> a dict; every malformed pair reported at once.
+
+    Values are read as ``--set`` values are (YAML 1.2 numbers, bounded depth and aliases).
+    """
+    from hexplan.arena.yaml_positions import parse_yaml, plain
 
     out: dict[str, Any] = {}
     issues = []
@@ -25,23 +28,52 @@ def parse_options(pairs: list[str], flag: str = "--transport-opt") -> dict[str, 
             issues.append(Issue(flag, 0, 0, pair, "expected key=value"))
             continue
         try:
-            out[key] = yaml.safe_load(text) if text.strip() else None
-        except yaml.YAMLError:
-            issues.append(Issue(flag, 0, 0, key, f"the value {text!r} is not YAML"))
+            out[key] = plain(parse_yaml(text, flag)) if text.strip() else None
+        except ConfigError as exc:
+            problem = exc.issues[0].message if exc.issues else "not valid YAML"
+            issues.append(Issue(flag, 0, 0, key, f"the value {text!r}: {problem}"))
     if issues:
         raise ConfigError(issues)
     return out
 
 
+def check_transport_options(transport: str, options: dict[str, Any], flags: dict[str, str]) -> None:
+    """Every option must be a parameter of the transport (its params dataclass), of the right type.
+
+    ``flags`` names where each key came from (``--connect``, ``--listen``; others ``--transport-opt``).
+    Options override ``plugins.<transport>`` and are checked as that section is, one key at a time.
+    """
+    import dataclasses
+    from types import SimpleNamespace
+
+    from hexplan.arena.params import build_params
+    from hexplan.plugins import registry
+
+    params_type = registry().get("transport", transport).params_type
+    if params_type is None or not dataclasses.is_dataclass(params_type):
+        return  # a transport without declared parameters takes its options as it likes
+    fields = [f.name for f in dataclasses.fields(params_type) if f.init]
+    issues = []
+    for key, value in options.items():
+        flag = flags.get(key, "--transport-opt")
+        if key not in fields:
+            issues.append(Issue(flag, 0, 0, key, f"not a {transport} option{did_you_mean(key, fields)}; "
+                                                f"it takes: {', '.join(fields) or '(none)'}"))
+            continue
+        try:
+            build_params(params_type, {key: value}, transport, SimpleNamespace(source=flag, locations={}))
+        except ConfigError as exc:
+            issues.extend(Issue(flag, 0, 0, key, i.message.removeprefix(f"{key}: ")) for i in exc.issues)
+    if issues:
+        raise ConfigError(issues)
+
+
 def make_budget(branches: int | None, ms: float | None):
     """A :class:`Budget` from ``--budget`` and ``--budget-ms`` (100 branches when neither is given)."""
-    from hexplan.components import Budget
+    from hexplan.components import Budget, budget_problems
 
-    issues = []
-    if branches is not None and branches < 1:
-        issues.append(Issue("--budget", 0, 0, "", f"branches must be at least 1, got {branches}"))
-    if ms is not None and not ms > 0:
-        issues.append(Issue("--budget-ms", 0, 0, "", f"milliseconds must be positive, got {ms}"))
+    issues = [Issue("--budget", 0, 0, "", m) for m in budget_problems(branches, None)]
+    issues += [Issue("--budget-ms", 0, 0, "", m) for m in budget_problems(None, ms)]
     if issues:
         raise ConfigError(issues)
     if branches is None and ms is None:
@@ -58,7 +90,7 @@ def run_command(
     arena: Path = typer.Argument(..., help="Arena file (YAML).", show_default=False),
     planner: str = typer.Option(..., "--planner", "-p", help="Planner name (see `hexplan plugins`)."),
     episodes: int = typer.Option(10, "--episodes", "-n", min=1, help="Number of episodes."),
-    seed: int = typer.Option(0, "--seed", help="Run seed: episode i is seeded from (seed, i) alone."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Run seed: episode i is seeded from (seed, i) alone."),
     first: int = typer.Option(0, "--first-episode", min=0, help="Index of the first episode (replay episode k alone with --first-episode k -n 1)."),
     budget: Optional[int] = typer.Option(None, "--budget", "-b", help="Branches per decision (default 100 when --budget-ms is not given)."),
     budget_ms: Optional[float] = typer.Option(None, "--budget-ms", help="Milliseconds per decision (with --budget: whichever ends first)."),
@@ -73,7 +105,7 @@ def run_command(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Play episodes of a planner on an arena; print survival (95% Wilson interval), outcomes and decision times."""
-    from hexplan.agent import EpisodeLog, Session, summarize
+    from hexplan.agent import EpisodeLog, LogWriteError, Session, summarize
     from hexplan.arena import load_arena, parse_overrides
 
     overrides = parse_overrides(sets)
@@ -82,6 +114,7 @@ def run_command(
         options["connect"] = connect
     if listen is not None:
         options["listen"] = listen
+    check_transport_options(transport, options, {k: f"--{k}" for k, v in (("connect", connect), ("listen", listen)) if v is not None})
     the_budget = make_budget(budget, budget_ms)
     loaded = load_arena(arena, overrides)
     from hexplan.warmup import CompileNotice
@@ -102,7 +135,7 @@ def run_command(
             episode_log = EpisodeLog(log)
         except OSError as exc:
             session.close()
-            raise HexplanError(f"{log}: cannot write the log: {exc.strerror or exc}") from None
+            raise LogWriteError(f"{log}: cannot write the log: {exc.strerror or exc}") from None
 
     results: list[dict[str, Any]] = []
     progress = None
@@ -125,12 +158,15 @@ def run_command(
             progress.update(task, advance=1, status=f"goal {outcomes['goal']} capture {outcomes['capture']} timeout {outcomes['timeout']}")
 
     interrupted = False
+    log_failed: LogWriteError | None = None
     try:
         if progress is not None:
             progress.start()
         session.play(seed, range(first, first + episodes), episode_log, on_step, on_episode)
     except KeyboardInterrupt:
         interrupted = True
+    except LogWriteError as exc:  # the summary of the finished episodes is still printed
+        log_failed = exc
     finally:
         if progress is not None:
             progress.stop()
@@ -150,6 +186,8 @@ def run_command(
         typer.echo(json.dumps(report, default=str))
     else:
         _print_summary(report)
+    if log_failed is not None:
+        raise log_failed
     if interrupted:
         stderr.print(f"interrupted after {len(results)} of {episodes} episodes" + (f"; the log {log} is complete up to here" if log else ""))
         raise typer.Exit(130)
