@@ -492,7 +492,7 @@ def replay(records: Iterable[dict[str, Any]], planner: Planner, belief: BeliefFi
     ``episode``, ``step``, ``logged`` and ``replayed`` (cells), ``logged_belief`` and ``replayed_belief``
     (the step record's belief summary and top cells).
     """
-    from hexplan.agent import belief_top, component_rng, episode_seed
+    from hexplan.agent import _jsonable, belief_top, component_rng, episode_seed
 
     records = list(records)
     header = next((r for r in records if r.get("type") == "run"), None)
@@ -520,15 +520,5 @@ def replay(records: Iterable[dict[str, Any]], planner: Planner, belief: BeliefFi
             out.append({"episode": index, "step": obs.step, "logged": int(r["decision"]), "replayed": cell,
                         "logged_belief": r.get("belief"),
                         "replayed_belief": json.loads(json.dumps({**belief.summary(), "top": belief_top(belief.probabilities())},
-                                                                 default=_plain))})
+                                                                 default=_jsonable))})
     return out
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return str(value)
