@@ -20,6 +20,7 @@ from hexplan.rng import stream
 
 from . import _lab_kernels
 from ._search import decision_rewards, fallback_move, forced_move, make_game, run_anytime
+from ._store import carried_over
 
 BACKUPS = ("same", "discounted")
 CHOICES = ("ucb1", "visits", "value")
@@ -45,16 +46,12 @@ class TargetTree:
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
         edges = nodes * self.max_options
-        new = {
+        self.a = carried_over({
             "node_cell": np.zeros(nodes, np.int32), "node_edge0": np.zeros(nodes, np.int64),
             "node_nedge": np.full(nodes, -1, np.int32), "node_visits": np.zeros(nodes, np.int64),
             "edge_target": np.zeros(edges, np.int32), "edge_child": np.full(edges, -1, np.int64),
             "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64),
-        }
-        if keep is not None:
-            for k, v in keep.items():
-                new[k][: len(v)] = v
-        self.a = new
+        }, keep)
         self.capacity = nodes
 
     def clear(self, root_cell: int) -> None:

@@ -27,6 +27,8 @@ import numpy as np
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import stream
 
+from ._store import carried_over
+
 # the search modules import numba: imported when a planner is built or its parameters checked, so
 # that loading the plugin (every command does) stays quick
 
@@ -105,16 +107,12 @@ class HistoryTree:
         self._alloc(nodes)
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
-        new = {
+        self.a = carried_over({
             "h_prey": np.zeros(nodes, np.int32), "h_visits": np.zeros(nodes, np.int64),
             "a_n": np.zeros((nodes, self.actions), np.int64), "a_q": np.zeros((nodes, self.actions), np.float64),
             "a_head": np.full((nodes, self.actions), -1, np.int64),
             "o_obs": np.zeros(nodes, np.int32), "o_node": np.zeros(nodes, np.int64), "o_next": np.full(nodes, -1, np.int64),
-        }
-        if keep is not None:
-            for k, v in keep.items():
-                new[k][: len(v)] = v
-        self.a = new
+        }, keep)
         self.capacity = nodes
 
     def clear(self, root_cell: int) -> None:

@@ -32,6 +32,8 @@ import numpy as np
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import stream
 
+from ._store import carried_over
+
 # the search's modules import numba: they are imported when a planner is built or its parameters are
 # checked, so that loading the plugin (every command does) stays quick
 
@@ -172,17 +174,13 @@ class TreeStore:
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
         edges = nodes * self.max_options
-        new = {
+        self.a = carried_over({
             "node_cell": np.zeros(nodes, np.int32), "node_time": np.zeros(nodes, np.int32),
             "node_edge0": np.zeros(nodes, np.int64), "node_nedge": np.full(nodes, -1, np.int32),
             "node_visits": np.zeros(nodes, np.int64),
             "edge_target": np.zeros(edges, np.int32), "edge_child": np.full(edges, -1, np.int64),
             "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64),
-        }
-        if keep is not None:
-            for k, v in keep.items():
-                new[k][: len(v)] = v
-        self.a = new
+        }, keep)
         self.capacity = nodes
 
     def clear(self, root_cell: int) -> None:
