@@ -107,6 +107,16 @@ class PredatorModel:
     arguments, see :func:`hexplan.rules.capture_args`), for filters over cells; see :class:`Transition`.
     It returns None when ``model``'s kernels are not the ones it describes (a model built with
     :func:`dataclasses.replace` of ``step``, ``moves`` or ``place``), and filters then sample the kernels.
+
+    ``table(model, w) -> int32 array | None`` (optional, plain Python) with ``table_step(table, params,
+    state, prey, rng) -> int`` (optional kernel): a sub-step drawn from exactly the distribution of
+    ``step``'s, reading the world only through ``table``, a 1-D int32 array that ``table`` builds once per
+    world in a layout of the model's own (for ``reactive``: next hops, sight and each cell's destination
+    candidates listed, where ``step`` draws them by rejection sampling). Loops over many states (the
+    particle filter's batch) call it instead of ``step``: a kernel that receives ``w`` pays reference-count
+    calls for each of its arrays at every call, which costs more than a sub-step. Its random stream may
+    differ from ``step``'s. ``table`` returns None when it cannot serve (the model's form, a world too
+    large for the table, kernels replaced as for ``transition``), and ``step`` is used.
     """
 
     name: str
@@ -117,6 +127,8 @@ class PredatorModel:
     moves: Callable[..., int]
     place: Callable[..., None] | None = None
     transition: Callable[..., "Transition | None"] | None = None
+    table: Callable[..., np.ndarray | None] | None = None
+    table_step: Callable[..., int] | None = None
 
 
 @runtime_checkable

@@ -11,47 +11,71 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rules import captured
-from hexplan_plugins.filters._kernels import consistent
+from hexplan.views import borrowed, borrowed_world
+from hexplan_plugins.filters._kernels import Sight, consistent
 
 predator_spawn = slot("PredatorModel.spawn")
 predator_step = slot("PredatorModel.step")
 predator_moves = slot("PredatorModel.moves")
 predator_place = slot("PredatorModel.place, or _kernels.place_everywhere")
+predator_table_step = slot("PredatorModel.table_step, or _kernels.no_table_step")
 
 
 @numba.njit(cache=True)
 def spawn_many(w, params, prey, rng, states):
     """``spawn`` into every row of ``states``."""
+    _spawn_many(borrowed_world(w), borrowed(params), prey, borrowed(rng), borrowed(states))
+
+@numba.njit(cache=True)
+def _spawn_many(w, params, prey, rng, states):
     for i in range(states.shape[0]):
         predator_spawn(w, params, prey, rng, states[i])
 
 @numba.njit(cache=True)
 def place_many(w, params, cells, prey, rng, states):
     """``place`` row ``i`` of ``states`` at ``cells[i]``."""
+    _place_many(borrowed_world(w), borrowed(params), borrowed(cells), prey, borrowed(rng), borrowed(states))
+
+@numba.njit(cache=True)
+def _place_many(w, params, cells, prey, rng, states):
     for i in range(states.shape[0]):
         predator_place(w, params, cells[i], prey, rng, states[i])
 
 @numba.njit(cache=True)
-def propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive):
+def propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive, table):
     """Advance every state by one predator turn and flag those consistent with the observation.
 
     The prey has just moved to ``prey``. A state is rejected when the prey's move put it within reach
     (a capture), when any of its ``moves`` sub-steps catches the prey, or when it ends inconsistent
     with what was seen (:func:`consistent`). ``advance=False`` only checks. Returns the survivors.
+    A non-empty ``table`` (the model's :attr:`~hexplan.PredatorModel.table` for ``w``) moves the states
+    with ``table_step`` instead of ``step``: the same distribution, another random stream.
     """
+    return _propagate(borrowed_world(w), borrowed(params), borrowed(states), prey, seen, advance, condition, code, radius,
+                      los, borrowed(rng), borrowed(alive), borrowed(table))
+
+@numba.njit(cache=True)
+def _propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive, table):
+    # the capture rule and the observation read two of the world's arrays: a tuple of those two is
+    # passed per call, not the world's eleven (each array of an argument costs reference-count calls)
+    sight = Sight(w.positions, w.visible)
+    tabled = table.shape[0] > 0
     kept = 0
     for i in range(states.shape[0]):
         s = states[i]
-        ok = not captured(w, prey, s[0], code, radius, los)
+        ok = not captured(sight, prey, s[0], code, radius, los)
         if ok and advance:
             k = predator_moves(params, rng)
             for _ in range(k):
-                predator_step(w, params, s, prey, rng)
-                if captured(w, prey, s[0], code, radius, los):
+                if tabled:
+                    predator_table_step(table, params, s, prey, rng)
+                else:
+                    predator_step(w, params, s, prey, rng)
+                if captured(sight, prey, s[0], code, radius, los):
                     ok = False
                     break
         if ok:
-            ok = consistent(w, s[0], prey, seen, condition, code, radius, los)
+            ok = consistent(sight, s[0], prey, seen, condition, code, radius, los)
         alive[i] = ok
         if ok:
             kept += 1
@@ -67,6 +91,11 @@ def turn_outcomes(w, params, cells, prey, state_size, code, radius, los, rng, en
     where it starts whatever the state, so the (costly) placement is skipped.
     """
     state = np.zeros(state_size, dtype=np.int32)
+    return _turn_outcomes(borrowed_world(w), borrowed(params), borrowed(cells), prey, code, radius, los, borrowed(rng),
+                          borrowed(ends), borrowed(state))
+
+@numba.njit(cache=True)
+def _turn_outcomes(w, params, cells, prey, code, radius, los, rng, ends, state):
     most = 0
     for i in range(cells.shape[0]):
         c = cells[i]
@@ -100,9 +129,14 @@ def replay(w, params, origin, from_spawn, spawn_prey, history, code, radius, los
     cell of ``history``; it is rejected as soon as the predator catches or sees the prey (the lab's
     2022 refill).
     """
+    state = np.empty(out.shape[1], dtype=np.int32)
+    return _replay(borrowed_world(w), borrowed(params), borrowed(origin), from_spawn, spawn_prey, borrowed(history), code,
+                   radius, los, borrowed(rng), borrowed(out), start, attempts, borrowed(state))
+
+@numba.njit(cache=True)
+def _replay(w, params, origin, from_spawn, spawn_prey, history, code, radius, los, rng, out, start, attempts, state):
     filled = start
     tries = 0
-    state = np.empty(out.shape[1], dtype=np.int32)
     while filled < out.shape[0] and tries < attempts:
         tries += 1
         if from_spawn:

@@ -19,6 +19,17 @@ from hexplan.kernels import bind
 from hexplan.rules import captured
 
 
+class Sight(NamedTuple):
+    """What :func:`hexplan.rules.captured` and :func:`consistent` read of a world, as a kernel argument.
+
+    Defined here, in an importable module, not in a bound template: numba's disk cache of ``captured``
+    records the argument types it was compiled for, and a later process must be able to import them.
+    """
+
+    positions: np.ndarray
+    visible: np.ndarray
+
+
 @numba.njit(cache=True)
 def place_everywhere(w, params, cell, prey, rng, state):
     """Fallback ``place`` for predator models without one: every element of the state is ``cell``."""
@@ -27,8 +38,16 @@ def place_everywhere(w, params, cell, prey, rng, state):
 
 
 @numba.njit(cache=True)
+def no_table_step(table, params, state, prey, rng):
+    """The ``table_step`` of predator models without one: never called (their table is empty)."""
+    return 0
+
+
+@numba.njit(cache=True)
 def consistent(w, cell, prey, seen, condition, code, radius, los):
     """Whether a predator at ``cell`` fits what the prey at ``prey`` saw, the episode going on.
+
+    ``w``: the world's arrays, or any tuple with its ``positions`` and ``visible``.
 
     Not a capture; and, when ``condition`` (the observation is fresh): at ``seen`` if the prey saw the
     predator, else out of the prey's sight.
@@ -40,6 +59,25 @@ def consistent(w, cell, prey, seen, condition, code, radius, los):
     if seen >= 0:
         return cell == seen
     return not w.visible[prey, cell]
+
+
+#: The table of a predator model without one (``propagate`` then calls its ``step``).
+NO_TABLE = np.zeros(0, dtype=np.int32)
+
+
+def model_table(model, w) -> np.ndarray:
+    """``model``'s :attr:`~hexplan.PredatorModel.table` for world ``w`` as ``propagate`` takes it
+    (:data:`NO_TABLE` when it has none, or none for this world)."""
+    if model.table is None or model.table_step is None:
+        return NO_TABLE
+    table = model.table(model, w)
+    if table is None:
+        return NO_TABLE
+    table = np.ascontiguousarray(table)
+    if table.dtype != np.int32 or table.ndim != 1:
+        raise TypeError(f"predator model {model.name!r}: table() must return a 1-D int32 array or None, got "
+                        f"{table.dtype}[{table.ndim}-D]")
+    return table
 
 
 class Kernels(NamedTuple):
@@ -61,18 +99,20 @@ def kernels_for(model) -> Kernels:
     from hexplan_plugins.filters import _batch
 
     bound = bind(_batch, predator_spawn=model.spawn, predator_step=model.step, predator_moves=model.moves,
-                 predator_place=model.place or place_everywhere)
+                 predator_place=model.place or place_everywhere,
+                 predator_table_step=model.table_step or no_table_step)
     return Kernels(bound.spawn_many, bound.place_many, bound.propagate, bound.turn_outcomes, bound.replay)
 
 
 def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: tuple[int, float, bool],
-            replay: bool = False) -> None:
+            replay: bool = False, table: np.ndarray | None = None) -> None:
     """Compile every loop of ``kernels`` for world ``w`` now, with the argument types filters pass.
 
     The types are the filters' own (Python ``int``/``bool``/``float`` scalars, C-contiguous int32 state
     arrays, a uint64[2] stream); a world whose arrays differ in read-only flags or dtypes gets its own
     specialisation here, not in its first episode. Cheap when already compiled (one call each).
     ``replay``: also the lab's history refill (only the particle filter's ``lab-2022`` updates call it).
+    ``table``: the predator model's table for ``w`` (:func:`model_table`), whose step is warmed up too.
     """
     code, radius, los = int(capture[0]), float(capture[1]), bool(capture[2])
     rng = np.ones(2, dtype=np.uint64)
@@ -81,8 +121,10 @@ def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: t
     kernels.spawn_many(w, params, cell, rng, states)
     kernels.place_many(w, params, np.array([cell], dtype=np.int32), cell, rng, states)
     alive = np.zeros(1, dtype=np.bool_)
+    tables = [NO_TABLE] + ([table] if table is not None and table.shape[0] > 0 else [])
     for advance in (False, True):
-        kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive)
+        for table in tables:
+            kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive, table)
     kernels.turn_outcomes(w, params, np.array([cell], dtype=np.int32), cell, int(state_size), code, radius, los, rng,
                           np.zeros((1, 1), dtype=np.int32))
     if replay:

@@ -55,6 +55,10 @@ class ParticleParams:
     :func:`lab_counts`; ``particles`` and ``attempts`` when the run has no branch budget).
     ``attempts``: refill tries of the lab's updates (0: as many as ``particles``).
     ``profile``: ``lab-2022`` sets ``updates`` and ``count`` to the lab's; keys given still win.
+    ``step``: how the particles move: ``"table"`` with the predator model's ``table_step`` where it has
+    one for the world (:attr:`hexplan.PredatorModel.table`: the same distribution, about ten times
+    faster), else with its ``step``; ``"kernel"`` always with ``step`` (the random stream of hexplan
+    before the table, for replaying older runs).
     """
 
     PROFILES: ClassVar[dict[str, dict]] = {
@@ -68,6 +72,7 @@ class ParticleParams:
     count: Literal["fixed", "lab-2022"] = "fixed"
     attempts: int = 0
     profile: Literal["default", "lab-2022"] = "default"
+    step: Literal["table", "kernel"] = "kernel"
 
     def __post_init__(self) -> None:
         check_count(self.particles, "particles", MAX_PARTICLES)
@@ -128,9 +133,10 @@ class ParticleFilter:
         self.params = params
         self.w = problem.world.arrays()
         self.model = problem.predator
-        from hexplan_plugins.filters._kernels import kernels_for  # numba: when a filter is built, not at start-up
+        from hexplan_plugins.filters._kernels import NO_TABLE, kernels_for, model_table  # numba: when built, not at start-up
 
         self.kernels = kernels_for(problem.predator)
+        self.table = model_table(problem.predator, self.w) if params.step == "table" else NO_TABLE
         self.capture = capture_args(problem.capture)
         self.n = int(params.particles)
         self.attempts = int(params.attempts) or self.n
@@ -156,7 +162,8 @@ class ParticleFilter:
         """Compile (or load) every kernel an update can call, refills included; cheap to repeat."""
         from hexplan_plugins.filters import _kernels
 
-        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab)
+        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab,
+                         table=self.table)
 
     # -- the protocol ----------------------------------------------------------------------------
 
@@ -209,7 +216,7 @@ class ParticleFilter:
         seen = int(observation.predator)
         # plain Python scalars: the types the loops were compiled for at construction
         self.kept = int(self.kernels.propagate(self.w, m.params, self.states, int(self.prey), seen, bool(advance),
-                                               bool(condition), code, radius, los, self._stream, self._alive))
+                                               bool(condition), code, radius, los, self._stream, self._alive, self.table))
         self.depleted = self.kept == 0
         if self.depleted:
             self.refills += 1
@@ -241,7 +248,7 @@ class ParticleFilter:
         held = self.states[: self.count]
         alive = self._alive[: self.count]
         self.kept = int(self.kernels.propagate(self.w, m.params, held, int(self.prey), -1, True, True, code, radius, los,
-                                               self._stream, alive))
+                                               self._stream, alive, self.table))
         survivors = np.flatnonzero(alive)
         self.states[: self.kept] = held[survivors]
         origin = self._origin if self._origin is not None else self.states[0].copy()

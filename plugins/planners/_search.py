@@ -18,11 +18,10 @@ from typing import Callable
 
 import numba
 import numpy as np
-from numba import types
-from numba.extending import intrinsic, overload
 
 from hexplan import Budget, Observation, Problem, Waiting
 from hexplan.kernels import bind
+from hexplan.views import borrowed, borrowed_world  # noqa: F401  (the planners' kernels import them from here)
 
 STAY = 6  # action index of "stay" after the 6 neighbour directions
 ONGOING, GOAL, CAPTURE = 0, 1, 2
@@ -146,53 +145,6 @@ def deadline_move(world, observation: Observation, max_steps: int) -> int | None
     if prey == world.goal or to_goal < 0 or to_goal < left - 1:
         return None
     return fallback_move(world, prey)
-
-
-@intrinsic
-def _data_pointer(typingctx, arr):
-    """The data pointer of ``arr`` as a ``void*``."""
-    if not isinstance(arr, types.Array):
-        return None
-
-    def codegen(context, builder, signature, args):
-        ary = context.make_array(arr)(context, builder, args[0])
-        return builder.bitcast(ary.data, context.get_value_type(types.voidptr))
-
-    return types.voidptr(arr), codegen
-
-
-def borrowed(x):
-    """A view of array ``x`` that numba does not reference-count (other values are returned as they are).
-
-    Every array a kernel receives carries a reference count that numba adjusts, atomically, each time a
-    function is passed or reads it; in a search that calls small kernels millions of times per second
-    that bookkeeping costs more than the work (about 3x here). A view made by ``numba.carray`` from the
-    data pointer has no owner to count. It is valid only while the original is alive, so views are
-    made at a kernel's entry from its own arguments and never returned.
-    """
-
-
-@overload(borrowed, inline="always")
-def _borrowed(x):
-    if isinstance(x, types.Array):
-        def impl(x):
-            return numba.carray(_data_pointer(x), x.shape, x.dtype)
-        return impl
-    return lambda x: x
-
-
-def borrowed_world(w):
-    """:func:`borrowed` applied to every field of a ``WorldArrays`` (or any named tuple)."""
-
-
-@overload(borrowed_world)
-def _borrowed_world(w):
-    if not isinstance(w, types.BaseNamedTuple):
-        return None
-    fields = ", ".join(f"borrowed(w[{i}])" for i in range(len(w)))
-    scope = {"borrowed": borrowed, "cls": w.instance_class}
-    exec(f"def impl(w):\n    return cls({fields})\n", scope)  # one line per tuple type, built once
-    return scope["impl"]
 
 
 @numba.njit(cache=True, inline="always")

@@ -60,6 +60,18 @@ def transition(model: PredatorModel, w, capture):
     return ReactiveTransition(w, model.params, capture)
 
 
+def table(model: PredatorModel, w) -> np.ndarray | None:
+    """The table ``table_step`` reads for world ``w`` (:mod:`._reactive_table`), or None when ``model``
+    does not run this plugin's kernels or its form or the world's size has no table."""
+    from hexplan_plugins.predators import _reactive_kernels as k
+
+    if not (model.step is k.step and model.moves is k.moves and model.place is k.place):
+        return None
+    from hexplan_plugins.predators._reactive_table import build_table
+
+    return build_table(w, model.params)
+
+
 def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, int]:
     """The kernels' parameter array for an arena's ``predator:`` rule, and the state size it needs;
     ``whole_turn``: the turn is one sub-step (``capture.checked: turn``)."""
@@ -77,10 +89,11 @@ def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, 
 def build(arena, params: ReactiveParams) -> PredatorModel:
     """The reactive predator for ``arena``'s ``predator:`` rules."""
     from hexplan_plugins.predators._reactive_kernels import moves, place, spawn, step
+    from hexplan_plugins.predators._reactive_table import table_step
 
     p, size = parameters(arena.predator, params.tries, arena.capture.checked == "turn")
     return PredatorModel(name="reactive", params=p, state_size=size, spawn=spawn, step=step, moves=moves, place=place,
-                         transition=transition)
+                         transition=transition, table=table, table_step=table_step)
 
 
 @hookimpl
