@@ -108,15 +108,18 @@ class PredatorModel:
     It returns None when ``model``'s kernels are not the ones it describes (a model built with
     :func:`dataclasses.replace` of ``step``, ``moves`` or ``place``), and filters then sample the kernels.
 
-    ``table(model, w) -> int32 array | None`` (optional, plain Python) with ``table_step(table, params,
-    state, prey, rng) -> int`` (optional kernel): a sub-step drawn from exactly the distribution of
-    ``step``'s, reading the world only through ``table``, a 1-D int32 array that ``table`` builds once per
-    world in a layout of the model's own (for ``reactive``: next hops, sight and each cell's destination
-    candidates listed, where ``step`` draws them by rejection sampling). Loops over many states (the
-    particle filter's batch) call it instead of ``step``: a kernel that receives ``w`` pays reference-count
-    calls for each of its arrays at every call, which costs more than a sub-step. Its random stream may
-    differ from ``step``'s. ``table`` returns None when it cannot serve (the model's form, a world too
-    large for the table, kernels replaced as for ``transition``), and ``step`` is used.
+    ``table(model, w) -> int32 array | None`` (optional, plain Python) with ``table_turns(table, params,
+    states, prey, rng, stop, alive)`` (optional kernel): one turn (``moves`` sub-steps of ``step``) of
+    every row of ``states`` whose ``alive`` is set, reading the world only through ``table``, a 1-D int32
+    array that ``table`` builds once per world in a layout of the model's own (for ``reactive``: next
+    hops, sight and each cell's destination candidates listed, where ``step`` draws them by rejection
+    sampling); a state that reaches a cell flagged in ``stop`` (bool per cell) after a sub-step ends its
+    turn there with ``alive`` cleared. The turns must follow exactly the distribution of ``moves`` and
+    ``step``; the random stream may differ. Loops over many states (the particle filter) call it once
+    per batch instead of ``step`` per state: a kernel call pays reference-count calls for each array it
+    receives (``w`` holds eleven), which costs more than a sub-step. ``table`` returns None when it
+    cannot serve (the model's form, a world too large for a table, kernels replaced as for
+    ``transition``), and ``step`` is used.
     """
 
     name: str
@@ -128,7 +131,7 @@ class PredatorModel:
     place: Callable[..., None] | None = None
     transition: Callable[..., "Transition | None"] | None = None
     table: Callable[..., np.ndarray | None] | None = None
-    table_step: Callable[..., int] | None = None
+    table_turns: Callable[..., None] | None = None
 
 
 @runtime_checkable

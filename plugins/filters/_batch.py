@@ -18,7 +18,7 @@ predator_spawn = slot("PredatorModel.spawn")
 predator_step = slot("PredatorModel.step")
 predator_moves = slot("PredatorModel.moves")
 predator_place = slot("PredatorModel.place, or _kernels.place_everywhere")
-predator_table_step = slot("PredatorModel.table_step, or _kernels.no_table_step")
+predator_table_turns = slot("PredatorModel.table_turns, or _kernels.no_table_turns")
 
 
 @numba.njit(cache=True)
@@ -49,7 +49,8 @@ def propagate(w, params, states, prey, seen, advance, condition, code, radius, l
     (a capture), when any of its ``moves`` sub-steps catches the prey, or when it ends inconsistent
     with what was seen (:func:`consistent`). ``advance=False`` only checks. Returns the survivors.
     A non-empty ``table`` (the model's :attr:`~hexplan.PredatorModel.table` for ``w``) moves the states
-    with ``table_step`` instead of ``step``: the same distribution, another random stream.
+    with one call of ``table_turns`` instead of ``step`` per state: the same distribution, another
+    random stream.
     """
     return _propagate(borrowed_world(w), borrowed(params), borrowed(states), prey, seen, advance, condition, code, radius,
                       los, borrowed(rng), borrowed(alive), borrowed(table))
@@ -57,25 +58,40 @@ def propagate(w, params, states, prey, seen, advance, condition, code, radius, l
 @numba.njit(cache=True)
 def _propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive, table):
     # the capture rule and the observation read two of the world's arrays: a tuple of those two is
-    # passed per call, not the world's eleven (each array of an argument costs reference-count calls)
+    # passed, not the world's eleven (each array of an argument costs reference-count calls per call)
     sight = Sight(w.positions, w.visible)
+    cells = w.positions.shape[0]
     tabled = table.shape[0] > 0
+    # with more states than cells (or a table), both tests are read from per-cell masks made once
+    masked = tabled or states.shape[0] >= cells
+    caught = np.zeros(cells if masked else 0, dtype=np.bool_)
+    fits = np.zeros(cells if masked else 0, dtype=np.bool_)
+    for c in range(caught.shape[0]):
+        caught[c] = captured(sight, prey, c, code, radius, los)
+        fits[c] = consistent(sight, c, prey, seen, condition, code, radius, los)
+    if tabled:
+        for i in range(states.shape[0]):
+            alive[i] = not caught[states[i, 0]]
+        if advance:
+            predator_table_turns(table, params, states, prey, rng, caught, alive)
+        kept = 0
+        for i in range(states.shape[0]):
+            alive[i] = alive[i] and fits[states[i, 0]]
+            kept += alive[i]
+        return kept
     kept = 0
     for i in range(states.shape[0]):
         s = states[i]
-        ok = not captured(sight, prey, s[0], code, radius, los)
+        ok = not (caught[s[0]] if masked else captured(sight, prey, s[0], code, radius, los))
         if ok and advance:
             k = predator_moves(params, rng)
             for _ in range(k):
-                if tabled:
-                    predator_table_step(table, params, s, prey, rng)
-                else:
-                    predator_step(w, params, s, prey, rng)
-                if captured(sight, prey, s[0], code, radius, los):
+                predator_step(w, params, s, prey, rng)
+                if caught[s[0]] if masked else captured(sight, prey, s[0], code, radius, los):
                     ok = False
                     break
         if ok:
-            ok = consistent(sight, s[0], prey, seen, condition, code, radius, los)
+            ok = fits[s[0]] if masked else consistent(sight, s[0], prey, seen, condition, code, radius, los)
         alive[i] = ok
         if ok:
             kept += 1

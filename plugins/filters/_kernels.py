@@ -16,7 +16,9 @@ import numba
 import numpy as np
 
 from hexplan.kernels import bind
+from hexplan.rng import integer
 from hexplan.rules import captured
+from hexplan.views import borrowed
 
 
 class Sight(NamedTuple):
@@ -38,9 +40,44 @@ def place_everywhere(w, params, cell, prey, rng, state):
 
 
 @numba.njit(cache=True)
-def no_table_step(table, params, state, prey, rng):
-    """The ``table_step`` of predator models without one: never called (their table is empty)."""
-    return 0
+def gather_rows(states, rows, scratch):
+    """``states[:] = states[rows]`` (``scratch``: a buffer of ``states``' shape): numpy's fancy indexing of
+    a few int32 columns costs ten times this loop."""
+    for i in range(rows.shape[0]):
+        r = rows[i]
+        for k in range(states.shape[1]):
+            scratch[i, k] = states[r, k]
+    for i in range(rows.shape[0]):
+        for k in range(states.shape[1]):
+            states[i, k] = scratch[i, k]
+
+
+@numba.njit(cache=True)
+def resample(states, alive, kept, rng, scratch, survivors):
+    """Rows of ``states`` drawn uniformly, with replacement, from the ``kept`` rows that ``alive`` flags,
+    with the kernel stream ``rng`` (``scratch``: a buffer of ``states``' shape, ``survivors``: of its length)."""
+    _resample(borrowed(states), borrowed(alive), kept, borrowed(rng), borrowed(scratch), borrowed(survivors))
+
+
+@numba.njit(cache=True)
+def _resample(states, alive, kept, rng, scratch, survivors):
+    j = 0
+    for i in range(alive.shape[0]):
+        if alive[i]:
+            survivors[j] = i
+            j += 1
+    for i in range(states.shape[0]):
+        r = survivors[integer(rng, kept)]
+        for k in range(states.shape[1]):
+            scratch[i, k] = states[r, k]
+    for i in range(states.shape[0]):
+        for k in range(states.shape[1]):
+            states[i, k] = scratch[i, k]
+
+
+@numba.njit(cache=True)
+def no_table_turns(table, params, states, prey, rng, stop, alive):
+    """The ``table_turns`` of predator models without one: never called (their table is empty)."""
 
 
 @numba.njit(cache=True)
@@ -68,7 +105,7 @@ NO_TABLE = np.zeros(0, dtype=np.int32)
 def model_table(model, w) -> np.ndarray:
     """``model``'s :attr:`~hexplan.PredatorModel.table` for world ``w`` as ``propagate`` takes it
     (:data:`NO_TABLE` when it has none, or none for this world)."""
-    if model.table is None or model.table_step is None:
+    if model.table is None or model.table_turns is None:
         return NO_TABLE
     table = model.table(model, w)
     if table is None:
@@ -100,7 +137,7 @@ def kernels_for(model) -> Kernels:
 
     bound = bind(_batch, predator_spawn=model.spawn, predator_step=model.step, predator_moves=model.moves,
                  predator_place=model.place or place_everywhere,
-                 predator_table_step=model.table_step or no_table_step)
+                 predator_table_turns=model.table_turns or no_table_turns)
     return Kernels(bound.spawn_many, bound.place_many, bound.propagate, bound.turn_outcomes, bound.replay)
 
 
@@ -125,6 +162,8 @@ def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: t
     for advance in (False, True):
         for table in tables:
             kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive, table)
+    gather_rows(states, np.zeros(1, dtype=np.int64), states.copy())
+    resample(states, np.ones(1, dtype=np.bool_), 1, rng, states.copy(), np.zeros(1, dtype=np.int64))
     kernels.turn_outcomes(w, params, np.array([cell], dtype=np.int32), cell, int(state_size), code, radius, los, rng,
                           np.zeros((1, 1), dtype=np.int32))
     if replay:

@@ -55,10 +55,10 @@ class ParticleParams:
     :func:`lab_counts`; ``particles`` and ``attempts`` when the run has no branch budget).
     ``attempts``: refill tries of the lab's updates (0: as many as ``particles``).
     ``profile``: ``lab-2022`` sets ``updates`` and ``count`` to the lab's; keys given still win.
-    ``step``: how the particles move: ``"table"`` with the predator model's ``table_step`` where it has
-    one for the world (:attr:`hexplan.PredatorModel.table`: the same distribution, about ten times
-    faster), else with its ``step``; ``"kernel"`` always with ``step`` (the random stream of hexplan
-    before the table, for replaying older runs).
+    ``step``: how the particles move: ``"table"`` with the predator model's ``table_turns`` where it has
+    one for the world (:attr:`hexplan.PredatorModel.table`: the same distribution, faster; survivors
+    are then resampled with the kernel stream too), else with its ``step``; ``"kernel"`` always with
+    ``step`` (the random stream of hexplan before the table, for replaying older runs).
     """
 
     PROFILES: ClassVar[dict[str, dict]] = {
@@ -72,7 +72,7 @@ class ParticleParams:
     count: Literal["fixed", "lab-2022"] = "fixed"
     attempts: int = 0
     profile: Literal["default", "lab-2022"] = "default"
-    step: Literal["table", "kernel"] = "kernel"
+    step: Literal["table", "kernel"] = "table"
 
     def __post_init__(self) -> None:
         check_count(self.particles, "particles", MAX_PARTICLES)
@@ -133,10 +133,11 @@ class ParticleFilter:
         self.params = params
         self.w = problem.world.arrays()
         self.model = problem.predator
-        from hexplan_plugins.filters._kernels import NO_TABLE, kernels_for, model_table  # numba: when built, not at start-up
+        from hexplan_plugins.filters import _kernels  # numba: when a filter is built, not at start-up
 
-        self.kernels = kernels_for(problem.predator)
-        self.table = model_table(problem.predator, self.w) if params.step == "table" else NO_TABLE
+        self._gather, self._resample = _kernels.gather_rows, _kernels.resample
+        self.kernels = _kernels.kernels_for(problem.predator)
+        self.table = _kernels.model_table(problem.predator, self.w) if params.step == "table" else _kernels.NO_TABLE
         self.capture = capture_args(problem.capture)
         self.n = int(params.particles)
         self.attempts = int(params.attempts) or self.n
@@ -150,6 +151,8 @@ class ParticleFilter:
         self._history: list[int] = []  # lab: prey cells since the last sighting
         self._origin: np.ndarray | None = None  # lab: the state at the last sighting (None: never seen)
         self.states = np.zeros((self.n, self.model.state_size), dtype=np.int32)
+        self._scratch = np.zeros_like(self.states)
+        self._survivors = np.zeros(self.n, dtype=np.int64)
         self._alive = np.zeros(self.n, dtype=np.bool_)
         self._stream = np.ones(2, dtype=np.uint64)
         self.prey = self.world_start = int(problem.world.start)
@@ -222,9 +225,13 @@ class ParticleFilter:
             self.refills += 1
             self.states[:] = self._fresh(self.n, seen, condition, rng)
             return
-        survivors = np.flatnonzero(self._alive)
-        if self.kept < self.n:
-            self.states[:] = self.states[survivors[rng.integers(0, self.kept, size=self.n)]]
+        if self.table.shape[0]:
+            # the table's stream already differs from ``step``'s: the kernel stream resamples too (faster)
+            if self.kept < self.n:
+                self._resample(self.states, self._alive, self.kept, self._stream, self._scratch, self._survivors)
+        elif self.kept < self.n:
+            survivors = np.flatnonzero(self._alive)
+            self._gather(self.states, survivors[rng.integers(0, self.kept, size=self.n)], self._scratch)
         fresh = int(math.floor(self.params.rejuvenate * self.n))
         if fresh > 0:
             self.states[:fresh] = self._fresh(fresh, seen, condition, rng)

@@ -61,7 +61,7 @@ def transition(model: PredatorModel, w, capture):
 
 
 def table(model: PredatorModel, w) -> np.ndarray | None:
-    """The table ``table_step`` reads for world ``w`` (:mod:`._reactive_table`), or None when ``model``
+    """The table ``table_turns`` reads for world ``w`` (:mod:`._reactive_table`), or None when ``model``
     does not run this plugin's kernels or its form or the world's size has no table."""
     from hexplan_plugins.predators import _reactive_kernels as k
 
@@ -89,11 +89,11 @@ def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, 
 def build(arena, params: ReactiveParams) -> PredatorModel:
     """The reactive predator for ``arena``'s ``predator:`` rules."""
     from hexplan_plugins.predators._reactive_kernels import moves, place, spawn, step
-    from hexplan_plugins.predators._reactive_table import table_step
+    from hexplan_plugins.predators._reactive_table import table_turns
 
     p, size = parameters(arena.predator, params.tries, arena.capture.checked == "turn")
     return PredatorModel(name="reactive", params=p, state_size=size, spawn=spawn, step=step, moves=moves, place=place,
-                         transition=transition, table=table, table_step=table_step)
+                         transition=transition, table=table, table_turns=table_turns)
 
 
 @hookimpl
