@@ -176,7 +176,7 @@ def test_exact_is_a_checked_parameter(tmp_path):
 def test_bench_filters_prints_json_for_an_arena(tmp_path, capsys):
     path = tmp_path / "arena.yaml"
     path.write_text(f"name: filt\nlayout: {{radius: 5}}\nobstacles: {OBSTACLES}\n")
-    assert main(["bench", "filters", "--arena", str(path), "-n", "2", "--sample", "50", "--json"]) == 0
+    assert main(["bench", "filters", "--arena", str(path), "-n", "2", "--sample", "50", "--no-reference", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     rows = {r["filter"]: r for r in out["rows"]}
     assert set(rows) == {"particle", "occupancy"}

@@ -35,6 +35,14 @@ destination pool, the LPPO set): the two ``cellworld-2022`` cases set ``LEGACY_C
 that preset had before, and match their old digests. ``tlppo-lab-2022`` and ``pomcp-lab-2022`` record
 the lab's planners and belief (their ``lab-2022`` profiles) under the new preset.
 
+Issue 14 gave the particle filter the predator's table turns (``plugins.particle.step: table``, the
+default where the predator has a table: the paper's sub-step form): the same distribution, another
+random stream (tests/test_filters_table.py). The ``paper`` particle cases above set
+``plugins.particle.step=kernel`` and match their old digests, so the borrowed views and per-cell masks
+of the batch loop changed nothing; ``tlppo-particle-table`` and ``pomcp-particle-table`` record the
+new default. ``tlppo-particle-rejuvenate`` (its legacy rules are the sub-step form) sets the kernel step
+too; the other ``cellworld-2022`` cases have no table (the turn form) and are unchanged as they are.
+
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
 """
@@ -69,24 +77,27 @@ ARENA = """
 
 # name: (rules, planner, filter, overrides, episodes, branches)
 CASES = {
-    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0"), 2, 100),
-    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0",), 2, 100),
-    "tlppo-particle-default": ("paper", "tlppo", "particle", (), 2, 100),
-    "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
+    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0"), 2, 100),
+    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0",), 2, 100),
+    "tlppo-particle-default": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel",), 2, 100),
+    "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
                                                                    "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0"), 2, 100),
-    "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
-    "pomcp-particle-default": ("paper", "pomcp", "particle", (), 2, 100),
+    "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.particle.step=kernel", "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
+    "pomcp-particle-default": ("paper", "pomcp", "particle", ("plugins.particle.step=kernel",), 2, 100),
     "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0",
                                                                           "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0",
                                                                           *LEGACY_CELLWORLD), 1, 120),
     "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
-                                  ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0",
+                                  ("plugins.particle.step=kernel", "plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0",
                                    "plugins.tlppo.detour_margin=0", *LEGACY_CELLWORLD), 1, 80),
     "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
                                 ("plugins.pomcp.rollout=goal", "predator.speed=1.5", "predator.randomness=0.2",
                                  "plugins.occupancy.exact=false"), 3, 100),
     "pomcp-occupancy-fast": ("paper", "pomcp", "occupancy", ("predator.speed=1.5", "predator.randomness=0.2",
                                                               "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 3, 100),
+    # issue 14: the particle filter's default table turns (the cases above keep its kernel step)
+    "tlppo-particle-table": ("paper", "tlppo", "particle", (), 2, 100),
+    "pomcp-particle-table": ("paper", "pomcp", "particle", (), 2, 100),
     # issue 9: the lab's 2022 planners and belief under the lab's rules
     "tlppo-lab-2022": ("cellworld-2022", "tlppo", "particle", ("plugins.tlppo.profile=lab-2022",
                                                               "plugins.particle.profile=lab-2022"), 2, 100),
@@ -105,6 +116,8 @@ GOLDEN = {
     "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",
     "pomcp-occupancy-sampled": "ad72842bc312cbe5e09522a3",
     "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",
+    "tlppo-particle-table": "e328378142d93680329063a7",
+    "pomcp-particle-table": "d385f76662735669edaf00b4",
     "tlppo-lab-2022": "d3e00580c9fca3cb186b7b47",
     "pomcp-lab-2022": "03b9ed943ec2ee74021eebe0",
 }
