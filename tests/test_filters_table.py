@@ -209,3 +209,21 @@ def test_the_permutation_test_tells_different_distributions_apart():
     strata = np.zeros(8, dtype=int)
     assert permutation_tv(np.array(same[:8]), np.array(same[8:]), strata, rng)[2] > 0.01
     assert permutation_tv(np.array(same[:8]), np.array(other), strata, rng)[2] < 0.01
+
+
+def test_bench_filters_times_episodes_before_and_after(tmp_path, capsys):
+    path = tmp_path / "arena.yaml"
+    path.write_text(f"name: filt\nrules: paper\nlayout: {{radius: 5}}\nobstacles: {OBSTACLES}\n")
+    assert main(["bench", "filters", "--arena", str(path), "-n", "1", "-f", "particle", "--no-reference",
+                 "--episode-runs", "2", "--episode-budget", "10", "--json"]) == 0
+    e = json.loads(capsys.readouterr().out)["episodes"]
+    assert e["before"] == "plugins.particle.step=kernel" and e["episodes"] == 2 and e["budget"] == 10
+    for k in ("before", "after"):
+        assert e["cpu_s"][k] > 0 and e["steps"][k] > 0 and 0 <= e["survived"][k] <= 2
+    assert e["speedup"] == pytest.approx(e["cpu_s"]["before"] / e["cpu_s"]["after"])
+
+
+def test_bench_filters_rejects_a_missing_before_interpreter(tmp_path, capsys):
+    assert main(["bench", "filters", "--before-python", str(tmp_path / "nope"), "--episode-runs", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "nope" in err and "Traceback" not in err

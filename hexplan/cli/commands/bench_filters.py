@@ -184,11 +184,12 @@ def _print_episodes(e: dict[str, Any]) -> None:
     typer.echo("")
     typer.echo(f"episodes: {e['planner']} at {e['budget']} branches, particle filter, on {e['arena']}; {e['episodes']} "
                "episodes each, alternating (median process CPU s per episode)")
-    typer.echo(f"  before ({e['before']}): {e['cpu_s']['before']:.4f} s cpu, {e['wall_s']['before']:.4f} s wall, "
-               f"survived {e['survived']['before']}/{e['episodes']}")
-    typer.echo(f"  after  ({e['after']}): {e['cpu_s']['after']:.4f} s cpu, {e['wall_s']['after']:.4f} s wall, "
-               f"survived {e['survived']['after']}/{e['episodes']}")
-    typer.echo(f"  before/after: {e['speedup']:.2f}x (target: >= 2, episode time halves)")
+    for k in ("before", "after"):
+        typer.echo(f"  {k:<6} ({e[k]}): {e['cpu_s'][k]:.4f} s cpu, {e['wall_s'][k]:.4f} s wall, "
+                   f"{e['cpu_ms_per_step'][k]:.3f} ms cpu per step, survived {e['survived'][k]}/{e['episodes']}")
+    per_step = e["cpu_ms_per_step"]["before"] / max(e["cpu_ms_per_step"]["after"], 1e-12)
+    typer.echo(f"  before/after: {e['speedup']:.2f}x per episode (median), {per_step:.2f}x per step "
+               "(target: >= 2, episode time halves)")
 
 
 # -- the particle filter against a plain numpy implementation of the same update --------------------------
@@ -444,21 +445,33 @@ def compare_episodes(path: Path, planner: str, budget: int, episodes: int, seed:
     """
     import subprocess
     import sys
+    import tempfile
+
+    path = Path(path).resolve()
+    # ``-c`` puts the working folder first on sys.path: run the workers elsewhere, so that each imports
+    # its own install of hexplan, not this checkout's
+    neutral = tempfile.gettempdir()
 
     def start(python: str, extra: list[tuple[str, Any]]) -> subprocess.Popen:
         args = [python, "-c", EPISODE_WORKER, str(path), planner, str(budget), str(seed), json.dumps([list(o) for o in overrides + extra])]
-        proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                cwd=neutral)
         ready = proc.stdout.readline()
         if not ready:
             err = proc.stderr.read()[-2000:]
-            raise RuntimeError(f"the episode worker ({python}) stopped before it was ready:\n{err}")
+            raise InputError(f"the episode worker ({python}) stopped before it was ready:\n{err}")
         return proc
 
-    workers = {"before": start(before_python or sys.executable, [] if before_python else before_set),
-               "after": start(sys.executable, [])}
+    workers = {"before": start(before_python or sys.executable, [] if before_python else before_set)}
+    try:
+        workers["after"] = start(sys.executable, [])
+    except InputError:
+        workers["before"].kill()
+        raise
     cpu: dict[str, list[float]] = {"before": [], "after": []}
     wall: dict[str, list[float]] = {"before": [], "after": []}
     survived = {"before": 0, "after": 0}
+    steps = {"before": 0, "after": 0}
     try:
         for i in range(episodes):
             for name in (("before", "after") if i % 2 == 0 else ("after", "before")):
@@ -467,11 +480,12 @@ def compare_episodes(path: Path, planner: str, budget: int, episodes: int, seed:
                 proc.stdin.flush()
                 line = proc.stdout.readline()
                 if not line:
-                    raise RuntimeError(f"the {name} worker stopped:\n{proc.stderr.read()[-2000:]}")
+                    raise InputError(f"the {name} worker stopped:\n{proc.stderr.read()[-2000:]}")
                 got = json.loads(line)
                 cpu[name].append(got["cpu"])
                 wall[name].append(got["wall"])
                 survived[name] += got["survived"]
+                steps[name] += int(got.get("steps") or 0)
     finally:
         for proc in workers.values():
             proc.stdin.close()
@@ -483,4 +497,5 @@ def compare_episodes(path: Path, planner: str, budget: int, episodes: int, seed:
     return {"planner": planner, "budget": budget, "episodes": episodes,
             "before": before_python or " ".join(f"{k}={v}" for k, v in before_set), "after": sys.executable,
             "cpu_s": med, "wall_s": {k: float(np.median(v)) for k, v in wall.items()}, "survived": survived,
+            "steps": steps, "cpu_ms_per_step": {k: 1000.0 * sum(cpu[k]) / max(steps[k], 1) for k in cpu},
             "speedup": med["before"] / med["after"] if med["after"] > 0 else None}
