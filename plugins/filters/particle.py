@@ -2,8 +2,10 @@
 
 Each particle is a predator state (for ``reactive``: cell and destination), so the filter tracks
 what the predator is heading for, not just where it is. An update moves every particle through one
-predator turn with the predator plugin's own kernels (one batched numba call) and rejects those
-that contradict what the prey saw:
+predator turn with the predator plugin's own kernels (one batched numba call; where the model has a
+table turn for the world, :attr:`hexplan.PredatorModel.table`, with that: the same distribution in one
+call for the whole batch, ``step: kernel`` to keep ``step``) and rejects those that contradict what the
+prey saw:
 
 - the prey saw the predator at X: the particle must be at X;
 - the prey did not see it: the particle must be out of the prey's sight;
