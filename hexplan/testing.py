@@ -265,7 +265,8 @@ def check_predator(problem: Problem, *, pairs: int = 6, draws: int = 2000, steps
     stream gives the same draws. When the model has a ``transition``, its one-turn distribution is
     compared with ``draws`` turns sampled from the kernels at ``pairs`` (predator, prey) cells: every
     end cell the kernels reach must have positive probability, and the total variation must be within
-    sampling error.
+    sampling error. When it has a ``table`` for the world, ``draws`` turns of ``table_turns`` are
+    compared with as many of ``moves`` and ``step`` the same way (two samples: twice the error).
     """
     from hexplan.rng import stream
     from hexplan.rules import capture_args, capture_mask
@@ -278,7 +279,7 @@ def check_predator(problem: Problem, *, pairs: int = 6, draws: int = 2000, steps
     free = np.zeros(world.size, dtype=bool)
     free[w.free_cells] = True
     spawnable = w.spawn_cells if len(w.spawn_cells) else w.free_cells
-    report: dict[str, Any] = {"spawns": 0, "steps": 0, "moves_max": 0, "transition": None}
+    report: dict[str, Any] = {"spawns": 0, "steps": 0, "moves_max": 0, "transition": None, "table": None}
 
     def walk(seed_words: int) -> list[int]:
         s = stream(np.random.default_rng(seed_words))
@@ -318,9 +319,11 @@ def check_predator(problem: Problem, *, pairs: int = 6, draws: int = 2000, steps
         for cell in rng.choice(w.free_cells, min(20, len(w.free_cells)), replace=False):
             m.place(w, m.params, int(cell), int(world.start), s, state)
             _require(int(state[0]) == int(cell), f"place(cell={cell}) put the predator on {state[0]}")
+    capture = capture_args(problem.capture)
+    if m.table is not None and m.table_turns is not None:
+        report["table"] = _check_table_turns(problem, pairs, draws, rng)
     if m.transition is None:
         return report
-    capture = capture_args(problem.capture)
     t = m.transition(m, w, capture)
     if t is None:
         report["transition"] = "declined"
@@ -360,6 +363,59 @@ def check_predator(problem: Problem, *, pairs: int = 6, draws: int = 2000, steps
         compared.append({"predator": cell, "prey": prey, "tv": round(float(tv), 4), "tolerance": round(float(tolerance), 4)})
     report["transition"] = compared
     return report
+
+
+def _check_table_turns(problem: Problem, pairs: int, draws: int, rng: np.random.Generator) -> Any:
+    """``PredatorModel.table_turns`` against ``moves`` and ``step`` (see :func:`check_predator`)."""
+    from hexplan.rng import stream
+    from hexplan.rules import capture_args, capture_mask
+
+    m, world = problem.predator, problem.world
+    w = world.arrays()
+    table = m.table(m, w)
+    if table is None:
+        return "declined"
+    _require(isinstance(table, np.ndarray) and table.dtype == np.int32 and table.ndim == 1,
+             "PredatorModel.table must return a 1-D int32 array (or None)")
+    table = np.ascontiguousarray(table)
+    capture = capture_args(problem.capture)
+    free = np.zeros(world.size, dtype=bool)
+    free[w.free_cells] = True
+    s = stream(rng)
+    compared = []
+    for _ in range(pairs):
+        prey, cell = (int(c) for c in rng.choice(w.free_cells, 2, replace=False))
+        caught = capture_mask(w, prey, *capture)
+        if caught[cell]:
+            continue
+        states = np.zeros((draws, m.state_size), dtype=np.int32)
+        state = np.zeros(m.state_size, dtype=np.int32)
+        by_step = np.zeros(world.size)
+        for i in range(draws):
+            if m.place is not None:
+                m.place(w, m.params, cell, prey, s, state)
+            else:
+                state[:] = cell
+            states[i] = state
+            for _ in range(m.moves(m.params, s)):
+                m.step(w, m.params, state, prey, s)
+                if caught[state[0]]:
+                    break
+            else:
+                by_step[state[0]] += 1
+        alive = np.ones(draws, dtype=np.bool_)
+        m.table_turns(table, m.params, states, prey, s, caught, alive)
+        _require(np.all(free[states[:, 0]]), "table_turns moved a predator onto a cell that is not free")
+        _require(not np.any(alive & caught[states[:, 0]]), "table_turns left a state on a flagged (stop) cell alive")
+        by_table = np.bincount(states[alive, 0], minlength=world.size).astype(float)
+        a, b = by_step / draws, by_table / draws
+        tv = 0.5 * np.abs(a - b).sum()
+        pooled = (a + b) / 2
+        tolerance = 2.0 * np.sqrt(2.0 * pooled * (1 - pooled) / draws).sum() + 4.0 / draws
+        _require(tv <= tolerance, f"predator {cell}, prey {prey}: table_turns and step differ by total variation "
+                                  f"{tv:.4f} over {draws} turns each (sampling error allows {tolerance:.4f})")
+        compared.append({"predator": cell, "prey": prey, "tv": round(float(tv), 4), "tolerance": round(float(tolerance), 4)})
+    return compared
 
 
 # -- filters ---------------------------------------------------------------------------------------------

@@ -37,6 +37,22 @@ def test_builtin_planners_keep_the_planner_contract(problem, name):
 def test_the_reactive_predator_keeps_its_kernels_and_transition_in_agreement(problem):
     report = check_predator(problem)
     assert report["steps"] == 400 and len(report["transition"]) == 6
+    from hexplan_plugins.predators.reactive import TURN_FORM
+
+    # its table turns (the sub-step form only) against its step
+    assert report["table"] == "declined" if problem.predator.params[TURN_FORM] > 0 else len(report["table"]) > 0
+
+
+def test_check_predator_catches_table_turns_that_disagree_with_step(paper):
+    import numba
+
+    @numba.njit
+    def frozen(table, params, states, prey, rng, stop, alive):
+        pass  # never moves: a turn of speed 0.4 moves 40% of the time
+
+    m = paper.predator
+    with pytest.raises(ContractError, match="table_turns and step differ"):
+        check_predator(dataclasses.replace(paper, predator=dataclasses.replace(m, table_turns=frozen)), pairs=4)
 
 
 @pytest.mark.parametrize("name", ["particle", "occupancy"])
