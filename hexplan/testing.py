@@ -342,16 +342,9 @@ def check_predator(problem: Problem, *, pairs: int = 6, draws: int = 2000, steps
         for _ in range(draws):
             if caught[cell]:
                 continue
-            if m.place is not None:
-                m.place(w, m.params, cell, prey, s, state)
-            else:
-                state[:] = cell
-            for _ in range(m.moves(m.params, s)):
-                m.step(w, m.params, state, prey, s)
-                if caught[state[0]]:
-                    break
-            else:
-                ends[state[0]] += 1
+            end = _kernel_turn(m, w, cell, prey, s, state, caught)
+            if end >= 0:
+                ends[end] += 1
         sampled = ends / draws
         reached = np.flatnonzero(ends)
         _require(np.all(exact[reached] > 0), f"predator {cell}, prey {prey}: the kernels reach cells "
@@ -363,6 +356,23 @@ def check_predator(problem: Problem, *, pairs: int = 6, draws: int = 2000, steps
         compared.append({"predator": cell, "prey": prey, "tv": round(float(tv), 4), "tolerance": round(float(tolerance), 4)})
     report["transition"] = compared
     return report
+
+
+def _kernel_turn(m, w, cell: int, prey: int, s: np.ndarray, state: np.ndarray, caught: np.ndarray,
+                 placed: np.ndarray | None = None) -> int:
+    """One turn of ``moves`` and ``step`` from a state ``place``d at ``cell`` (a copy of it into ``placed``):
+    the cell it ends on, -1 when a sub-step ends on a ``caught`` cell."""
+    if m.place is not None:
+        m.place(w, m.params, cell, prey, s, state)
+    else:
+        state[:] = cell
+    if placed is not None:
+        placed[:] = state
+    for _ in range(m.moves(m.params, s)):
+        m.step(w, m.params, state, prey, s)
+        if caught[state[0]]:
+            return -1
+    return int(state[0])
 
 
 def _check_table_turns(problem: Problem, pairs: int, draws: int, rng: np.random.Generator) -> Any:
@@ -392,17 +402,9 @@ def _check_table_turns(problem: Problem, pairs: int, draws: int, rng: np.random.
         state = np.zeros(m.state_size, dtype=np.int32)
         by_step = np.zeros(world.size)
         for i in range(draws):
-            if m.place is not None:
-                m.place(w, m.params, cell, prey, s, state)
-            else:
-                state[:] = cell
-            states[i] = state
-            for _ in range(m.moves(m.params, s)):
-                m.step(w, m.params, state, prey, s)
-                if caught[state[0]]:
-                    break
-            else:
-                by_step[state[0]] += 1
+            end = _kernel_turn(m, w, cell, prey, s, state, caught, placed=states[i])
+            if end >= 0:
+                by_step[end] += 1
         alive = np.ones(draws, dtype=np.bool_)
         m.table_turns(table, m.params, states, prey, s, caught, alive)
         _require(np.all(free[states[:, 0]]), "table_turns moved a predator onto a cell that is not free")
