@@ -28,8 +28,8 @@ from hexplan_plugins.predators.reactive import (
     CELL, DESTINATION, DESTINATIONS, OWN_CELL, RANDOMNESS, SPEED, TURN_FORM, VISIBLE,
 )
 
-#: The largest table built (int32 entries, 4 bytes each): sight as bits and next hops as 16-bit halves
-#: (cells x cells / 32 and / 2 entries) and the lists; a world too large for it keeps ``step``.
+#: The largest table built (int32 entries, 4 bytes each: 64 MB): sight as bits and next hops as 16-bit
+#: halves (cells x cells / 32 and / 2 entries) and the lists; a world too large for it keeps ``step``.
 MAX_ENTRIES = 16_000_000
 #: Next hops are stored in 16 bits: worlds of more cells keep ``step``.
 MAX_CELLS = 65_535
@@ -44,7 +44,8 @@ def build_table(w, params: np.ndarray) -> np.ndarray | None:
     or a world whose next hops and distances disagree on what is reachable).
 
     Sight is one bit per pair of cells and next hops 16 bits each (0xFFFF: unreachable), so that the
-    table of a lab world (331 cells) is 0.3 MB and stays in the cache beside the particles.
+    table of a lab world (331 cells) is 0.5 MB, most of it the lists; ``arenas/large.yaml`` (2,791
+    cells) has 38 MB, and about 3,600 cells reach :data:`MAX_ENTRIES`.
     """
     if params[TURN_FORM] > 0.0:
         return None
