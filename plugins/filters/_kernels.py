@@ -42,7 +42,7 @@ def place_everywhere(w, params, cell, prey, rng, state):
 @numba.njit(cache=True)
 def gather_rows(states, rows, scratch):
     """``states[:] = states[rows]`` (``scratch``: a buffer of ``states``' shape): numpy's fancy indexing of
-    a few int32 columns costs ten times this loop."""
+    rows of a few int32 columns is slow (1.2 ms for 100,000 rows of two, ten times one int64 column)."""
     for i in range(rows.shape[0]):
         r = rows[i]
         for k in range(states.shape[1]):
@@ -149,7 +149,7 @@ def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: t
     arrays, a uint64[2] stream); a world whose arrays differ in read-only flags or dtypes gets its own
     specialisation here, not in its first episode. Cheap when already compiled (one call each).
     ``replay``: also the lab's history refill (only the particle filter's ``lab-2022`` updates call it).
-    ``table``: the predator model's table for ``w`` (:func:`model_table`), whose step is warmed up too.
+    ``table``: the predator model's table for ``w`` (:func:`model_table`), whose turns are warmed up too.
     """
     code, radius, los = int(capture[0]), float(capture[1]), bool(capture[2])
     rng = np.ones(2, dtype=np.uint64)
@@ -160,8 +160,8 @@ def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: t
     alive = np.zeros(1, dtype=np.bool_)
     tables = [NO_TABLE] + ([table] if table is not None and table.shape[0] > 0 else [])
     for advance in (False, True):
-        for table in tables:
-            kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive, table)
+        for each in tables:
+            kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive, each)
     gather_rows(states, np.zeros(1, dtype=np.int64), states.copy())
     resample(states, np.ones(1, dtype=np.bool_), 1, rng, states.copy(), np.zeros(1, dtype=np.int64))
     kernels.turn_outcomes(w, params, np.array([cell], dtype=np.int32), cell, int(state_size), code, radius, los, rng,
