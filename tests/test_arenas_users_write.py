@@ -80,7 +80,8 @@ def test_forward_options_also_when_the_goal_is_no_lppo(stall_file):
 
 def test_tlppo_stalled_here_and_no_longer_does(stall_file):
     old = run_episodes(stall_file, "tlppo", 100, seed=0, episodes=2,
-                       overrides=parse_overrides(["lppo.forward=false", "plugins.tlppo.patience=0"]))
+                       overrides=parse_overrides(["lppo.forward=false", "plugins.tlppo.patience=0",
+                                                 "plugins.tlppo.shortest_path_arm=false"]))
     # it waits at the start until the last moment the goal can still be reached (the deadline rule)
     assert all(r["longest_wait"] >= 100 for r in old)
     new = run_episodes(stall_file, "tlppo", 100, seed=0, episodes=2)

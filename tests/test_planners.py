@@ -222,17 +222,42 @@ def test_tree_grows_past_its_first_allocation(walled_problem):
 
 # -- TLPPO specifics ----------------------------------------------------------------------------------
 
-def test_tlppo_root_actions_are_the_cells_options(walled_problem):
+@pytest.mark.parametrize("arm", [False, True])
+def test_tlppo_root_actions_are_the_cells_options(walled_problem, arm):
+    """The root's options are the cell's own, plus the goal itself with the shortest path's arm."""
     w = walled_problem.world
-    planner = Tlppo(walled_problem, TlppoParams())
+    planner = Tlppo(walled_problem, TlppoParams(shortest_path_arm=arm))
     rng = np.random.default_rng(7)
     for prey in (int(w.start), int(w.free_cells[len(w.free_cells) // 3])):
         d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=400), rng)
         targets, visits, _ = planner.tree.root_edges()
-        assert sorted(targets.tolist()) == sorted(w.options(prey).tolist())
+        own = w.options(prey).tolist()
+        assert sorted(targets.tolist()) == sorted(own + ([int(w.goal)] if arm and int(w.goal) not in own else []))
         assert visits.sum() == 400 + planner.params.prior * len(targets)  # branches and the prior's virtual visits
         option = d.info["option"]
         assert d.cell == (prey if option == prey else int(w.next_hop[prey, option]))
+
+
+def test_tlppo_shortest_path_arm_is_the_fallback(walled_problem):
+    """A first step off the shortest path is taken only when its option beats the arm by the margin."""
+    w = walled_problem.world
+    planner = Tlppo(walled_problem, TlppoParams(detour_margin=1.0))
+    prey, goal = int(w.start), int(w.goal)
+    step = int(w.next_hop[prey, goal])
+    targets = np.array([prey, goal], np.int32)
+    tried = np.ones(2, bool)
+    # waiting (target == prey) looks better, but not by the margin: the arm wins
+    assert planner._prefer_the_shortest_path(prey, targets, np.array([5.0, 4.5]), tried, 0) == 1
+    # by more than the margin: the wait stands
+    assert planner._prefer_the_shortest_path(prey, targets, np.array([5.0, 3.5]), tried, 0) == 0
+    # an option whose first step is the shortest path's needs no margin
+    other = [int(c) for c in w.free_cells if int(c) not in (prey, goal) and int(w.next_hop[prey, int(c)]) == step]
+    assert other, "the walled arena has cells behind the shortest path's first step"
+    targets = np.array([other[-1], goal], np.int32)
+    assert planner._prefer_the_shortest_path(prey, targets, np.array([5.0, 4.9]), tried, 0) == 0
+    # the arm untried: no fallback to prefer
+    assert planner._prefer_the_shortest_path(prey, np.array([prey, goal], np.int32), np.array([5.0, 4.5]),
+                                             np.array([True, False]), 0) == 0
 
 
 def test_tlppo_options_rule_override(walled_problem):

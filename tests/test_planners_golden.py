@@ -28,7 +28,9 @@ match the digests above (``pomcp-occupancy-fast`` its digest from before issue 8
 deadline rule moved one step earlier (a step away with one step of slack had made the goal
 unreachable): it is the one case whose episode runs into the deadline. TLPPO's ``detour_margin``
 (default 1) came last: the TLPPO cases set it to 0 and still match, and ``tlppo-particle-default``
-was recorded again.
+was recorded again. Then TLPPO's root gained the shortest path's own arm (``shortest_path_arm``, the
+goal as one more option, the fallback a detour must beat): the TLPPO cases set it off and match, and
+``tlppo-particle-default`` was recorded again.
 
 Issue 9 made ``cellworld-2022`` the lab's 2022 simulator rule for rule (the predator's turn, its
 destination pool, the LPPO set): the two ``cellworld-2022`` cases set ``LEGACY_CELLWORLD``, the rules
@@ -69,19 +71,19 @@ ARENA = """
 
 # name: (rules, planner, filter, overrides, episodes, branches)
 CASES = {
-    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0"), 2, 100),
-    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0",), 2, 100),
+    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false"), 2, 100),
+    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false",), 2, 100),
     "tlppo-particle-default": ("paper", "tlppo", "particle", (), 2, 100),
     "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
-                                                                   "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0"), 2, 100),
+                                                                   "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false"), 2, 100),
     "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
     "pomcp-particle-default": ("paper", "pomcp", "particle", (), 2, 100),
     "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0",
-                                                                          "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0",
+                                                                          "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false",
                                                                           *LEGACY_CELLWORLD), 1, 120),
     "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
                                   ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0",
-                                   "plugins.tlppo.detour_margin=0", *LEGACY_CELLWORLD), 1, 80),
+                                   "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false", *LEGACY_CELLWORLD), 1, 80),
     "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
                                 ("plugins.pomcp.rollout=goal", "predator.speed=1.5", "predator.randomness=0.2",
                                  "plugins.occupancy.exact=false"), 3, 100),
@@ -97,7 +99,7 @@ CASES = {
 GOLDEN = {
     "tlppo-particle": "2605cbb17d6aaff82b25d689",
     "tlppo-particle-prior": "79e9c3eb81bb0a09cd5a5e6e",
-    "tlppo-particle-default": "01637ef08f0757656a8f17d5",
+    "tlppo-particle-default": "1da616ed7c09ac81876fb032",
     "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
     "pomcp-particle": "5878187e67e2f4740468af41",
     "pomcp-particle-default": "e2a8b2845a57f1fa5d612642",

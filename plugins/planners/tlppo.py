@@ -69,6 +69,11 @@ class TlppoParams:
     the timeout reward either way.
     ``detour_margin``: a root option off the shortest path to the goal (a detour, or a wait) is chosen
     only if its value beats the best option on that path by more than this (reward units; 0: off).
+    ``shortest_path_arm``: the root gets the goal itself as one more option (unless it has it), whose
+    branches walk the shortest path all the way: the fallback's own value, estimated by the same
+    search. A first step other than the shortest path's must then beat that arm by ``detour_margin``
+    (in place of the best on-path option): with few branches, a route through LPPOs (open, well-seen
+    cells) looked as good as the shortest path and was not, against a fast predator in clutter.
     ``prior``: virtual visits each new option starts with, at the return of walking there and on to
     the goal with no predator (0: options start unvisited and are each tried once first). A prior
     makes few branches go to the options that are short ways to the goal and spends the rest
@@ -96,7 +101,7 @@ class TlppoParams:
         "default": {},
         "lab-2022": {"search": "lab-2022", "horizon": 50, "rollout": "none", "exploration": 1.0, "backup": "same",
                      "choose": "ucb1", "prior": 0, "patience": 0, "horizon_value": "timeout", "deadline": False, "detour_margin": 0.0,
-                     "reuse": 0.0, "commit": 0.0, "step_reward": -0.1, "discount": 0.99, "capture_reward": -10.0,
+                     "shortest_path_arm": False, "reuse": 0.0, "commit": 0.0, "step_reward": -0.1, "discount": 0.99, "capture_reward": -10.0,
                      "goal_reward": 10.0, "timeout_reward": -10.0},
     }
 
@@ -118,6 +123,7 @@ class TlppoParams:
     horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
     patience: int = 20
     detour_margin: float = 1.0
+    shortest_path_arm: bool = True
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
@@ -259,9 +265,10 @@ class Tlppo:
         self.opt_idx = np.ascontiguousarray(idx, dtype=np.int32)
         max_options = int(np.diff(self.opt_ptr).max()) if len(self.opt_ptr) > 1 else 1
         carries = params.reuse > 0 or params.commit > 0
-        # a carried option may be one more than the root cell's own
-        self.tree = TreeStore(max_options + carries)
-        self._spare = TreeStore(max_options + carries) if params.reuse > 0 else None
+        # a carried option and the shortest path's arm may each be one more than the root cell's own
+        extra = carries + bool(params.shortest_path_arm)
+        self.tree = TreeStore(max_options + extra)
+        self._spare = TreeStore(max_options + extra) if params.reuse > 0 else None
         self._rollout = ROLLOUTS.index(params.rollout)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
@@ -295,7 +302,7 @@ class Tlppo:
         prey = int(observation.prey)
         last, self._last = self._last, None
         if last is None or last.step + 1 != observation.step or last.cell != prey:
-            self.tree.clear(prey)
+            self._fresh_root(prey, observation)
             return None
         walking = prey != last.target
         if self.params.reuse > 0:
@@ -329,8 +336,18 @@ class Tlppo:
             self.tree.set_root(prey, self._root_targets(prey, last.target))
             self._prime_root(self.tree, observation)
         else:
-            self.tree.clear(prey)
+            self._fresh_root(prey, observation)
         return last if walking else None
+
+    def _fresh_root(self, prey: int, observation: Observation) -> None:
+        """A root with no statistics: left for the search to expand, unless the shortest path's arm
+        must be added to the cell's own options."""
+        targets = self._root_targets(prey)
+        if len(targets) == len(self.options(prey)):
+            self.tree.clear(prey)
+        else:
+            self.tree.set_root(prey, targets)
+            self._prime_root(self.tree, observation)
 
     def _prime_root(self, store: TreeStore, observation: Observation) -> None:
         """Give a root set up here (not by the search) the prior the search gives the options it expands."""
@@ -349,19 +366,32 @@ class Tlppo:
         a["node_visits"][0] = prior * m
 
     def _prefer_the_shortest_path(self, prey: int, targets: np.ndarray, q: np.ndarray, tried: np.ndarray, best: int) -> int:
-        """``best``, unless it leaves the shortest path to the goal without beating the best option on it
-        by ``detour_margin``: then that option (the shortest path is the fallback a search must beat)."""
+        """``best``, unless it leaves the shortest path to the goal without beating the fallback by
+        ``detour_margin``: then the fallback (the shortest path is what a search must beat). The fallback
+        is the shortest path's arm when the root has one (``shortest_path_arm``), else the best option
+        on a shortest path."""
         d = self.world.distance
         goal = self.world.goal
+        if self.params.shortest_path_arm:
+            arm = np.flatnonzero(tried & (targets == goal))
+            step = self.world.next_hop[prey, goal]
+            if len(arm) == 0 or targets[best] != prey and self.world.next_hop[prey, targets[best]] == step:
+                return best
+            return best if q[best] > q[arm[0]] + self.params.detour_margin else int(arm[0])
         on_path = tried & (targets != prey) & (d[prey, targets] + d[targets, goal] == d[prey, goal])
         if not on_path.any() or on_path[best]:
             return best
         default = int(np.flatnonzero(on_path)[np.argmax(q[on_path])])
         return best if q[best] > q[default] + self.params.detour_margin else default
 
-    def _root_targets(self, prey: int, carried: int) -> np.ndarray:
-        own = self.options(prey)
-        return own if (own == carried).any() else np.append(own, np.int32(carried)).astype(np.int32)
+    def _root_targets(self, prey: int, carried: int | None = None) -> np.ndarray:
+        """The root's options: the cell's own, the carried option and the shortest path's arm."""
+        targets = self.options(prey)
+        extra = [c for c in (carried, self.world.goal if self.params.shortest_path_arm else None)
+                 if c is not None and c != prey and not (targets == c).any()]
+        if not extra:
+            return targets
+        return np.append(targets, np.array(list(dict.fromkeys(extra)), np.int32)).astype(np.int32)
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The first step towards the best root option (see ``TlppoParams.choose``)."""
