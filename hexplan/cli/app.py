@@ -67,7 +67,7 @@ def _print_version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    plugins: str = typer.Option(None, "--plugins", metavar="NAMES", help="Load only these plugins (comma-separated entry-point names; '' for none). Same as HEXPLAN_LOAD_PLUGINS."),
+    plugins: str = typer.Option(None, "--plugins", metavar="NAMES", help="Load only these plugins (entry-point names: repeat, or a comma list; '' for none). Same as HEXPLAN_LOAD_PLUGINS."),
     no_plugins: str = typer.Option(None, "--disable-plugins", metavar="NAMES", help="Do not load these plugins. Same as HEXPLAN_DISABLE_PLUGINS."),
     version: bool = typer.Option(False, "--version", is_eager=True, callback=_print_version, help="Print hexplan's version and exit."),
 ) -> None:
@@ -80,6 +80,7 @@ def _plugin_flags(argv: list[str]) -> list[str]:
     Plugins add commands, so which plugins load must be known before the command line is parsed.
     """
     flags = {"--plugins": "HEXPLAN_LOAD_PLUGINS", "--disable-plugins": "HEXPLAN_DISABLE_PLUGINS"}
+    given: dict[str, list[str]] = {}
     rest: list[str] = []
     i = 0
     while i < len(argv):
@@ -90,7 +91,9 @@ def _plugin_flags(argv: list[str]) -> list[str]:
                 if i + 1 >= len(argv):
                     raise HexplanError(f"{name} needs a value")
                 value, i = argv[i + 1], i + 1
-            os.environ[flags[name]] = value
+            # repeated, each a comma list, like every list option (docs/cli.md, "Conventions")
+            given.setdefault(name, []).append(value)
+            os.environ[flags[name]] = ",".join(given[name])
         else:
             rest.append(arg)
         i += 1

@@ -117,12 +117,19 @@ class LocalExecutor:
             return
         abandoned = any(not f.done() for f in self._running)
         processes = list(getattr(self._pool, "_processes", {}).values()) if abandoned else []
+        manager = getattr(self._pool, "_executor_manager_thread", None)
         self._pool.shutdown(wait=not abandoned, cancel_futures=True)
         for p in processes:
             if p.is_alive():
                 p.terminate()
         for p in processes:
             p.join(timeout=5)
+        # The pool's manager thread closes its wake-up pipe once it sees the workers gone; at exit,
+        # concurrent.futures writes to that pipe without a lock (Python 3.11), and a write racing the
+        # close printed "OSError: [Errno 9] Bad file descriptor" after a Ctrl-C. Once the thread has
+        # ended, the pipe is marked closed and never written to.
+        if manager is not None and manager.is_alive():
+            manager.join(timeout=10)
         self._running.clear()
         self._pool = None
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import signal
 import sys
 import tempfile
 import threading
@@ -12,15 +11,11 @@ from typing import Any, Optional
 
 import typer
 
+from hexplan.cli.options import KEY_VALUE
+from hexplan.cli.signals import StopOnSignals
 from hexplan.errors import ConfigError, HexplanError, Issue
 
 LOOPBACK = "127.0.0.1"
-
-
-def _on_signals(stop) -> None:
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, lambda *a: stop())
-        signal.signal(signal.SIGINT, lambda *a: stop())
 
 
 def _check_host(host: str, allow_remote: bool) -> None:
@@ -44,13 +39,21 @@ def _ports(**ports: int) -> None:
         raise ConfigError(issues)
 
 
-def _problem(arena_path: Path, sets: list[str]):
+def _problem(arena: Path, sets: list[str]):
     from hexplan.arena.load import load_arena, parse_overrides
     from hexplan.assemble import make_problem
 
-    if not arena_path.is_file():
-        raise ConfigError([Issue(str(arena_path), 0, 0, "", "arena file not found")])
-    return make_problem(load_arena(arena_path, parse_overrides(sets)))
+    if not arena.is_file():
+        raise ConfigError([Issue(str(arena), 0, 0, "", "arena file not found")])
+    return make_problem(load_arena(arena, parse_overrides(sets)))
+
+
+def _serve(server: Any, what: str, ready: Any) -> Any:
+    """``server.serve(ready=ready)``, a refused port reported as one message."""
+    try:
+        return server.serve(ready=ready)
+    except ConnectionError as exc:
+        raise HexplanError(f"{what}: {exc}") from None
 
 
 def add_habitat_commands(root: typer.Typer) -> None:
@@ -73,11 +76,14 @@ def add_habitat_commands(root: typer.Typer) -> None:
             raise ConfigError([Issue("SERVICE", 0, 0, service, f"expected one of {', '.join(SERVICES)}")])
         _check_host(host, allow_remote)
         _ports(port=port)
-        serve_lab(service, host, port, logs)
+        done = threading.Event()
+        with StopOnSignals(done.set) as signals:
+            serve_lab(service, host, port, logs, done)
+        signals.exit_status()
 
     @habitat.command("fake")
     def fake_command(
-        arena_path: Path = typer.Argument(..., help="Arena file (the one the agent runs)."),
+        arena: Path = typer.Argument(..., help="Arena file (the one the agent runs)."),
         tracking_port: int = typer.Option(4510, "--tracking-port"),
         experiment_port: int = typer.Option(4540, "--experiment-port"),
         prey_port: int = typer.Option(4592, "--prey-port", help="Port of the fake prey controller."),
@@ -85,7 +91,7 @@ def add_habitat_commands(root: typer.Typer) -> None:
         host: str = typer.Option(LOOPBACK, "--host"),
         fps: float = typer.Option(90.0, "--fps", help="Camera frames per second of habitat time."),
         time_scale: float = typer.Option(1.0, "--time-scale", help="Habitat seconds per wall second (> 1: faster, for tests)."),
-        seed: int = typer.Option(0, "--seed", help="Seed: episode k's predator from (seed, k); frame loss from its own stream."),
+        seed: int = typer.Option(0, "--seed", min=0, help="Seed: episode k's predator from (seed, k); frame loss from its own stream."),
         frame_loss: float = typer.Option(0.05, "--frame-loss", help="Probability that a frame is lost."),
         stall_episode: Optional[int] = typer.Option(None, "--stall-episode", help="Episode (0-based) in which the tracker stalls."),
         stall_at: float = typer.Option(0.5, "--stall-at", help="Seconds into that episode."),
@@ -94,7 +100,7 @@ def add_habitat_commands(root: typer.Typer) -> None:
         prey_restart_at: float = typer.Option(0.5, "--prey-restart-at"),
         prey_restart_for: float = typer.Option(0.3, "--prey-restart-for", help="How long it is down, seconds."),
         allow_remote: bool = typer.Option(False, "--allow-remote"),
-        sets: list[str] = typer.Option([], "--set", help="Override an arena or plugin parameter: key.path=value."),
+        sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter: key.path=value."),
     ) -> None:
         """A fake habitat: tracker (90 fps, 5% frames lost), robot predator and prey robot with their controllers."""
         from hexplan_plugins.habitat.fake import FakeFaults, FakeHabitat
@@ -106,18 +112,16 @@ def add_habitat_commands(root: typer.Typer) -> None:
             raise ConfigError([Issue("--frame-loss", 0, 0, str(frame_loss), "a probability in [0, 1]")])
         if min(stall_at, stall_for, prey_restart_at, prey_restart_for) < 0:
             raise ConfigError([Issue("--stall-at/--stall-for/--prey-restart-*", 0, 0, "", "must be >= 0")])
-        problem = _problem(arena_path, sets)
+        problem = _problem(arena, sets)
         faults = FakeFaults(frame_loss=frame_loss, stall_episode=stall_episode, stall_at=stall_at, stall_for=stall_for,
                             prey_restart_episode=prey_restart_episode, prey_restart_at=prey_restart_at, prey_restart_for=prey_restart_for)
         fake = FakeHabitat(problem, host=host, tracking_port=tracking_port, experiment_port=experiment_port, prey_port=prey_port,
                            predator_port=predator_port, fps=fps, time_scale=time_scale, seed=seed, faults=faults)
-        _on_signals(fake.stop)
-        try:
-            report = fake.serve(ready=lambda: print(f"fake habitat listening: prey controller {host}:{prey_port}, predator controller "
-                                                    f"{host}:{predator_port} (world {problem.world.key})", file=sys.stderr, flush=True))
-        except ConnectionError as exc:
-            raise HexplanError(f"fake habitat: {exc}") from None
+        with StopOnSignals(fake.stop) as signals:
+            report = _serve(fake, "fake habitat", lambda: print(f"fake habitat listening: prey controller {host}:{prey_port}, predator controller "
+                                                                f"{host}:{predator_port} (world {problem.world.key})", file=sys.stderr, flush=True))
         typer.echo(json.dumps(report))
+        signals.exit_status()
 
     @habitat.command("guard")
     def guard_command(
@@ -138,13 +142,11 @@ def add_habitat_commands(root: typer.Typer) -> None:
         _positive(agent_timeout=agent_timeout, request_timeout=request_timeout)
         guard = PreyGuard(host=host, port=port, prey_port=prey_port, experiment_port=experiment_port,
                           agent_timeout=agent_timeout, request_timeout=request_timeout, log=log)
-        _on_signals(guard.stop)
-        try:
-            counts = guard.serve(ready=lambda: print(f"guard listening on {host}:{port} for prey controller {host}:{prey_port}",
-                                                     file=sys.stderr, flush=True))
-        except ConnectionError as exc:
-            raise HexplanError(f"guard: {exc}") from None
+        with StopOnSignals(guard.stop) as signals:
+            counts = _serve(guard, "guard", lambda: print(f"guard listening on {host}:{port} for prey controller {host}:{prey_port}",
+                                                          file=sys.stderr, flush=True))
         typer.echo(json.dumps({"guard": counts}))
+        signals.exit_status()
 
     @habitat.command("check")
     def check_command(
@@ -172,25 +174,25 @@ def add_habitat_commands(root: typer.Typer) -> None:
     bench_group = next((g.typer_instance for g in root.registered_groups if g.name == "bench"), None)
 
     def bench_command(
-        arena_path: Path = typer.Argument(..., help="Arena file."),
+        arena: Path = typer.Argument(..., help="Arena file."),
         planner: str = typer.Option("tlppo", "--planner", "-p"),
         budget: int = typer.Option(1000, "--budget", "-b", help="Branches per decision."),
         episodes: int = typer.Option(20, "--episodes", "-n", min=1),
-        seed: int = typer.Option(0, "--seed"),
+        seed: int = typer.Option(0, "--seed", min=0),
         time_scale: float = typer.Option(1.0, "--time-scale", help="Habitat seconds per wall second (1: real time)."),
-        belief: str = typer.Option("particle", "--filter"),
+        belief: str = typer.Option("particle", "--filter", "-f"),
         compare: bool = typer.Option(False, "--compare", help="Also play the same episodes on sim-realtime."),
         workdir: Optional[Path] = typer.Option(None, "--workdir", help="Where logs and experiment files go (default: a temporary folder)."),
-        sets: list[str] = typer.Option([], "--set", help="Override an arena or plugin parameter: key.path=value."),
+        sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter: key.path=value."),
     ) -> None:
         """Play episodes in a fake habitat behind the lab's servers; print frame-to-destination latency and survival."""
         from hexplan_plugins.habitat.benchmark import run_bench
 
         _positive(time_scale=time_scale)
-        if not arena_path.is_file():
-            raise ConfigError([Issue(str(arena_path), 0, 0, "", "arena file not found")])
+        if not arena.is_file():
+            raise ConfigError([Issue(str(arena), 0, 0, "", "arena file not found")])
         folder = workdir or Path(tempfile.mkdtemp(prefix="hexplan-habitat-"))
-        report: dict[str, Any] = run_bench(arena_path, planner, budget, episodes, seed, time_scale, belief, compare, folder, sets)
+        report: dict[str, Any] = run_bench(arena, planner, budget, episodes, seed, time_scale, belief, compare, folder, sets)
         typer.echo(json.dumps(report, indent=1))
 
     habitat.command("bench")(bench_command)

@@ -17,7 +17,6 @@ Only this module imports the lab's packages (the ``habitat-lab`` extra); nothing
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import threading
 from pathlib import Path
@@ -60,13 +59,9 @@ def start_lab_server(service: str, host: str, port: int, logs: Path | None = Non
     return server
 
 
-def serve_lab(service: str, host: str, port: int, logs: Path | None = None) -> None:
-    """Run the lab's server until SIGTERM/SIGINT (the ``hexplan habitat lab`` command)."""
+def serve_lab(service: str, host: str, port: int, logs: Path | None, done: threading.Event) -> None:
+    """Run the lab's server until ``done`` is set (by SIGTERM or Ctrl-C in ``hexplan habitat lab``)."""
     server = start_lab_server(service, host, port, logs)
-    done = threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, lambda *a: done.set())
-        signal.signal(signal.SIGINT, lambda *a: done.set())
     print(f"lab {service} server listening on {host}:{port}", file=sys.stderr, flush=True)
     done.wait()
     server.running = False  # its accept loop polls this flag; stop() would wait on the lab's thread

@@ -17,7 +17,7 @@ import json
 import math
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
@@ -389,16 +389,21 @@ def register_commands(cli):
     import typer
 
     from hexplan.arena import load_arena, parse_overrides
+    from hexplan.cli.options import KEY_VALUE, merge_old, old_spelling
 
     @cli.importers.command("cellworld")
     def import_cellworld(
         folder: Path = typer.Argument(..., help="A cellworld_data checkout (for example ../shared/reference/cellworld_data)."),
-        world: str = typer.Option(..., "--world", "-w", help="World name, such as 21_05 (the paper's experiments)."),
-        output: Path = typer.Option(None, "--output", "-o", help="Arena file to write (default: stdout)."),
+        world: Optional[str] = typer.Option(None, "--world", help="World name, such as 21_05 (the paper's experiments). [required]", show_default=False),
+        world_old: Optional[str] = old_spelling("-w", "--world"),
+        output: Optional[Path] = typer.Option(None, "--out", "-o", "--output", help="Arena file to write (default: stdout)."),
     ) -> None:
         """Import a cellworld world as an arena file carrying the lab's rules."""
         from hexplan.cli.app import say
 
+        world = merge_old(world, world_old, "-w", "--world")
+        if world is None:
+            raise typer.BadParameter("missing: the name of the world to import, such as 21_05", param_hint="'--world'")
         text, warnings = imported_world(folder, world)
         for message in warnings:
             say("warning", message)
@@ -415,17 +420,17 @@ def register_commands(cli):
 
     @cli.exporters.command("cellworld")
     def export_cellworld(
-        arena_file: Path = typer.Argument(..., help="Arena file."),
-        out: Path = typer.Option(..., "--out", help="Folder to write (the cellworld_data layout)."),
+        arena: Path = typer.Argument(..., help="Arena file."),
+        out: Path = typer.Option(..., "--out", "-o", help="Folder to write (the cellworld_data layout)."),
         name: str = typer.Option(None, "--name", help="World name in the file names (default: from the arena's name)."),
-        set_: list[str] = typer.Option([], "--set", help="Override an arena key: key.path=value (repeatable)."),
+        set_: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena key: key.path=value (repeatable)."),
     ) -> None:
         """Export an arena and its precomputed world in the lab's formats and file names."""
         from hexplan.world import build_world  # numba: only when a world is built, not at start-up
 
-        arena = load_arena(arena_file, parse_overrides(set_))
-        world = build_world(arena)
-        world_name = check_world_name(name, "--name") if name is not None else default_world_name(arena.name)
+        loaded = load_arena(arena, parse_overrides(set_))
+        world = build_world(loaded)
+        world_name = check_world_name(name, "--name") if name is not None else default_world_name(loaded.name)
         try:
             written = export_world(world, out, world_name)
         except OSError as exc:

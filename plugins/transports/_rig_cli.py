@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import json
-import signal
 import sys
-import threading
 from pathlib import Path
 from typing import Optional
 
 import typer
 
+from hexplan.cli.options import KEY_VALUE
+from hexplan.cli.signals import StopOnSignals
 from hexplan.errors import ConfigError, Issue
 from hexplan.limits import out_of_range
 
@@ -26,7 +26,7 @@ MAX_NOISE_M = 10.0
 def add_rig_command(root: typer.Typer) -> None:
     @root.command("rig")
     def rig_command(
-        arena_path: Path = typer.Argument(..., help="Arena file (the same one the agent runs)."),
+        arena: Path = typer.Argument(..., help="Arena file (the same one the agent runs)."),
         listen: Optional[str] = typer.Option(None, "--listen", help="Zenoh endpoint to listen on (default tcp/127.0.0.1:7447, or the --zenoh-config file's; loopback unless --allow-remote or --zenoh-config)."),
         rig: str = typer.Option("rig", "--rig", help="Rig name in the key expressions hexplan/<rig>/..."),
         time_scale: float = typer.Option(1.0, "--time-scale", help="World seconds per wall second (> 1: faster than real time)."),
@@ -45,7 +45,7 @@ def add_rig_command(root: typer.Typer) -> None:
         key_file: Optional[Path] = typer.Option(None, "--key", help="The rig's key file (agents log in with it; made 0600 if absent). Default ~/.config/hexplan/rig-keys/<rig>.key."),
         allow_remote: bool = typer.Option(False, "--allow-remote", help="Permit a non-loopback --listen endpoint."),
         lockstep: bool = typer.Option(False, "--lockstep", help="Step as soon as a command arrives (measures the link alone)."),
-        sets: list[str] = typer.Option([], "--set", help="Override an arena or plugin parameter: key.path=value."),
+        sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter: key.path=value."),
     ) -> None:
         """Emulate a rig: a simulated robot predator and tracked prey, speaking docs/protocol.md over Zenoh."""
         from hexplan.arena.load import load_arena, parse_overrides
@@ -66,28 +66,22 @@ def add_rig_command(root: typer.Typer) -> None:
             problem = out_of_range(v, low or 0.0, high, exclude_low=low is not None)
             if problem:
                 issues.append(Issue(flag, 0, 0, "", problem))
-        if not arena_path.is_file():
-            issues.append(Issue(str(arena_path), 0, 0, "", "arena file not found"))
+        if not arena.is_file():
+            issues.append(Issue(str(arena), 0, 0, "", "arena file not found"))
         if issues:
             raise ConfigError(issues)
-        arena = load_arena(arena_path, parse_overrides(sets))
-        problem = make_problem(arena)
+        problem = make_problem(load_arena(arena, parse_overrides(sets)))
         emulator = RigEmulator(problem, listen, rig=rig, time_scale=time_scale, noise_m=noise, late=late, faults=faults,
                                seed=seed, tracking_hz=tracking_hz, agent_timeout=agent_timeout,
                                config_file=str(zenoh_config) if zenoh_config else None, allow_remote=allow_remote,
                                lockstep=lockstep, key_file=str(key_file) if key_file else None)
-
-        def on_signal(signum, frame):
-            emulator.stop()
-
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGTERM, on_signal)
-            signal.signal(signal.SIGINT, on_signal)
 
         def ready() -> None:
             auth = f"key {emulator.key_file}" if emulator.key_file is not None else f"auth from {zenoh_config}"
             print(f"rig {rig!r} listening on {emulator.listen} (world {problem.world.key}, time scale {time_scale:g}, {auth})",
                   file=sys.stderr, flush=True)
 
-        counts = emulator.serve(ready=ready)
+        with StopOnSignals(emulator.stop) as signals:
+            counts = emulator.serve(ready=ready)
         typer.echo(json.dumps({"rig": rig, "faults": counts}))
+        signals.exit_status()

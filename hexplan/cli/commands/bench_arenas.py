@@ -247,7 +247,7 @@ def plot(report: dict[str, Any], path: Path) -> None:
 
 @bench_app.command("arenas")
 def bench_arenas(
-    out: Path = typer.Option(Path("bench-arenas.jsonl"), "--out", help="Results file (JSON lines; a rerun resumes it)."),
+    out: Path = typer.Option(Path("bench-arenas.jsonl"), "--out", "-o", help="Results file (JSON lines; a rerun resumes it)."),
     arenas_dir: Optional[Path] = typer.Option(None, "--arenas-dir", help="Where the suite's arena files go (default: beside --out)."),
     count: int = typer.Option(60, "--count", min=1, help="Arenas in the suite."),
     suite_seed: int = typer.Option(0, "--suite-seed", min=0, help="Seed of the suite's arenas."),
@@ -256,11 +256,12 @@ def bench_arenas(
     sets: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", help="Override a key of every arena (repeatable), e.g. plugins.particle.particles=250."),
     seed: int = typer.Option(0, "--seed", min=0, help="Run seed of the episodes."),
     budget: int = typer.Option(100, "--budget", "-b", min=1, help="Branches per decision of TLPPO and POMCP."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (default: one per core; 0: this process)."),
+    workers: Optional[int] = typer.Option(None, "--workers", "-w", help="Worker processes (default: one per core; 0: this process)."),
     stall_steps: int = typer.Option(30, "--stall-steps", min=1, help="A wait this long, unseen and without progress, is a stall."),
     markdown_out: Optional[Path] = typer.Option(None, "--markdown", help="Also write the table as Markdown."),
     plot_out: Optional[Path] = typer.Option(None, "--plot", help="Also write the gain-against-density figure (PNG, PDF or SVG)."),
     as_json: bool = typer.Option(False, "--json", help="The report as one JSON object on stdout."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress bar on stderr."),
 ) -> None:
     """Survival of TLPPO, POMCP and the shortest path on a generated suite of arenas (resumable)."""
     from hexplan.components import Budget, EpisodeTask
@@ -297,7 +298,7 @@ def bench_arenas(
                 writer.write([{"record": "bench-arenas", **settings, "planners": list(PLANNERS)}])
             from rich.progress import Progress
 
-            with Progress(console=stderr, transient=True) as progress:
+            with Progress(console=stderr, transient=True, disable=quiet) as progress:
                 task = progress.add_task("episodes", total=total)
                 for results in executor.map(_run_chunk, chunks):
                     writer.write({"record": "episode", **r} for r in results)

@@ -21,6 +21,7 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import bench_app, stderr
+from hexplan.cli.options import KEY_VALUE, split_commas
 from hexplan.cli.commands._bench_worlds import bench_worlds
 
 DEFAULT_FILTERS = ("particle", "occupancy")
@@ -83,12 +84,12 @@ def time_filter(arena, name: str, episodes: int, seed: int, sample_n: int) -> di
 
 @bench_app.command("filters")
 def bench_filters(
-    arena: list[Path] = typer.Option([], "--arena", help="Arena file(s) to bench instead of the lab's 21_05 world and arenas/cluttered.yaml."),
-    filters: list[str] = typer.Option(list(DEFAULT_FILTERS), "--filter", "-f", help="Filter(s) to time (repeatable)."),
+    arena: list[Path] = typer.Option([], "--arena", callback=split_commas, help="Arena file(s) to bench instead of the lab's 21_05 world and arenas/cluttered.yaml."),
+    filters: list[str] = typer.Option(list(DEFAULT_FILTERS), "--filter", "-f", callback=split_commas, help="Filter(s) to time (repeatable, or a comma list)."),
     episodes: int = typer.Option(40, "--episodes", "-n", min=1, help="Episodes per world and filter."),
     sample_n: int = typer.Option(1000, "--sample", min=1, help="States drawn by each timed sample() (TLPPO at 1,000 branches draws about this many)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the episodes (the same for every filter)."),
-    set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable), e.g. plugins.occupancy.exact=false."),
+    set_: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="key.path=value override for the arenas (repeatable), e.g. plugins.occupancy.exact=false."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Time belief-filter updates (p50/p99/max, wall and CPU) and samples over shortest-path episodes."""

@@ -26,6 +26,7 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import bench_app, stderr
+from hexplan.cli.options import split_commas
 from hexplan.cli.commands._bench_worlds import bench_worlds
 from hexplan.errors import HexplanError
 
@@ -90,7 +91,7 @@ def measure(arena, steps: int, envs: int, repeats: int, seed: int = 0) -> list[d
 
 @bench_app.command("gym")
 def bench_gym(
-    arenas: list[Path] = typer.Option([], "--arena", help="Arena files (repeatable; default: the lab's 21_05 if its data is present, and cluttered)."),
+    arenas: list[Path] = typer.Option([], "--arena", callback=split_commas, help="Arena files (repeatable; default: the lab's 21_05 if its data is present, and cluttered)."),
     steps: int = typer.Option(50_000, "--steps", min=100, help="Steps per timing of a single env (the batch takes ten times as many)."),
     envs: int = typer.Option(64, "--envs", min=1, help="Rows of the vector env."),
     repeats: int = typer.Option(3, "--repeats", min=1, help="Timings per case (best and median printed)."),

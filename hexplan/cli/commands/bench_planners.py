@@ -22,6 +22,7 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import bench_app, say, stderr
+from hexplan.cli.options import KEY_VALUE, split_commas
 from hexplan.cli.commands._bench_worlds import bench_worlds
 
 DEFAULT_BUDGETS = "100,1000,10000"
@@ -227,15 +228,15 @@ def _fmt(x: Any, spec: str) -> str:
 
 @bench_app.command("planners")
 def bench_planners(
-    arena: list[Path] = typer.Option([], "--arena", help="Arena file(s) to bench instead of the lab's 21_05 world and arenas/cluttered.yaml."),
-    budgets: str = typer.Option(DEFAULT_BUDGETS, "--budgets", help="Comma-separated branch budgets."),
-    planners: str = typer.Option("tlppo,pomcp", "--planners", help="Comma-separated planner names."),
+    arena: list[Path] = typer.Option([], "--arena", callback=split_commas, help="Arena file(s) to bench instead of the lab's 21_05 world and arenas/cluttered.yaml."),
+    budgets: list[str] = typer.Option([DEFAULT_BUDGETS], "--budget", "--budgets", "-b", callback=split_commas, help="Branch budgets (repeat, or a comma list)."),
+    planners: list[str] = typer.Option(["tlppo,pomcp"], "--planner", "--planners", "-p", callback=split_commas, help="Planner names (repeat, or a comma list)."),
     decisions: int = typer.Option(200, "--decisions", min=1, help="Decisions timed per planner and budget (a quarter above 1,000 branches)."),
     max_episodes: int = typer.Option(50, "--max-episodes", min=1, help="At most this many episodes per planner and budget."),
     pomdp_py_sims: int = typer.Option(1000, "--pomdp-py-sims", min=1, help="Simulations per decision in the pomdp_py comparison."),
     pomdp_py_repeats: int = typer.Option(3, "--pomdp-py-repeats", min=1, help="Decisions timed in the pomdp_py comparison."),
     no_pomdp_py: bool = typer.Option(False, "--no-pomdp-py", help="Skip the pomdp_py comparison."),
-    set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable)."),
+    set_: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="key.path=value override for the arenas (repeatable)."),
     seed: int = typer.Option(0, "--seed", min=0),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
@@ -243,6 +244,7 @@ def bench_planners(
     from hexplan.arena import parse_overrides
     from hexplan.errors import ConfigError, Issue
 
+    budgets, planners = ",".join(budgets), ",".join(planners)  # the lists as one comma list, as before
     try:
         budget_list = [int(b) for b in budgets.split(",") if b.strip()]
     except ValueError:

@@ -29,6 +29,7 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import bench_app, plain_console, stderr
+from hexplan.cli.options import split_commas
 
 _CHILD = """
 import json, sys, time
@@ -127,7 +128,7 @@ def measure(spec: dict, repeats: int, first_ever: bool) -> dict:
 
 @bench_app.command("world")
 def bench_world(
-    arena_files: list[Path] = typer.Option([], "--arena", help="Also time these arena files (repeatable)."),
+    arena_files: list[Path] = typer.Option([], "--arena", callback=split_commas, help="Also time these arena files (repeatable)."),
     repeats: int = typer.Option(5, "--repeats", min=1, help="Repeats per timing (the median is printed)."),
     density: float = typer.Option(0.11, "--density", min=0.0, max=0.9, help="Obstacle density of the random arenas (21_05 has 0.11)."),
     first_ever: bool = typer.Option(True, "--first-ever/--no-first-ever", help="Also time a build with an empty numba cache (compiles every kernel)."),

@@ -11,6 +11,7 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import app, plain_console, stderr
+from hexplan.cli.options import KEY_VALUE
 from hexplan.errors import HexplanError
 
 
@@ -116,8 +117,8 @@ def plot_lppo(arena: Any, world: Any, path: Path) -> None:
 
 @app.command("lppo")
 def lppo_command(
-    arena_file: Path = typer.Argument(..., help="Arena file (YAML)."),
-    set_: list[str] = typer.Option([], "--set", help="Override an arena key: key.path=value (repeatable)."),
+    arena: Path = typer.Argument(..., help="Arena file (YAML)."),
+    set_: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena key: key.path=value (repeatable)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
     plot: Path = typer.Option(None, "--plot", help="Also write a figure (PNG, PDF or SVG): arena and LPPOs, centrality, derivative product."),
     every_cell: bool = typer.Option(False, "--all", help="List every free cell (centrality, product, LPPO or not), to choose a threshold."),
@@ -127,10 +128,10 @@ def lppo_command(
     from hexplan.lint import arena_warnings
     from hexplan.world import build_world
 
-    arena = load_arena(arena_file, parse_overrides(set_))
-    world = build_world(arena)
+    loaded = load_arena(arena, parse_overrides(set_))
+    world = build_world(loaded)
     rows = lppo_rows(world, world.free_cells if every_cell else None)
-    warnings = arena_warnings(arena, world)
+    warnings = arena_warnings(loaded, world)
     for w in warnings:
         stderr.print(str(w), soft_wrap=True)
     added_at = sorted({int(c) for c, _ in world.forward_options.tolist()})
@@ -138,14 +139,14 @@ def lppo_command(
         if plot.suffix.lower() not in (".png", ".pdf", ".svg"):
             raise HexplanError(f"{plot}: --plot writes .png, .pdf or .svg files")
         try:
-            plot_lppo(arena, world, plot)
+            plot_lppo(loaded, world, plot)
         except OSError as exc:
             raise HexplanError(f"{plot}: cannot write: {exc.strerror or exc}") from None
         stderr.print(f"wrote {plot}", highlight=False)
-    rule = arena.lppo
+    rule = loaded.lppo
     if as_json:
         typer.echo(json.dumps({
-            "arena": arena.name, "cells": world.size, "free": int(world.free.sum()),
+            "arena": loaded.name, "cells": world.size, "free": int(world.free.sum()),
             "rule": {"centrality": rule.centrality, "depth": rule.depth, "product": rule.product, "select": rule.select,
                      "k": rule.k, "threshold": rule.threshold, "percent": rule.percent, "endpoints": rule.endpoints,
                      "options": rule.options, "zero_products": rule.zero_products, "forward": rule.forward},
@@ -162,7 +163,7 @@ def lppo_command(
     centrality = "eigenvector" if rule.centrality == "eigenvector" else f"truncated depth {rule.depth}"
     forward = f"; a way forward added at {len(added_at)} cells" if added_at else ""
     table = Table("cell", "x", "y", "centrality", "product", "LPPO", "options", "added",
-                  title=f"{arena.name}: {len(world.lppo)} LPPOs ({centrality}, {rule.product} product, {how}"
+                  title=f"{loaded.name}: {len(world.lppo)} LPPOs ({centrality}, {rule.product} product, {how}"
                         f"{', start and goal added' if rule.endpoints else ''}; options rule {rule.options}{forward})")
     for r in rows:
         table.add_row(str(r["cell"]), str(r["x"]), str(r["y"]), f"{r['centrality']:.6g}", f"{r['product']:.6g}",

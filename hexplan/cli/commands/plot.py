@@ -15,6 +15,7 @@ from typing import Any, Optional, Sequence
 import typer
 
 from hexplan.cli.app import app, stderr
+from hexplan.cli.options import split_commas
 from hexplan.sweep import DEADLINE_MS, MICE_SURVIVAL
 
 PAPER_BRANCHES = {"tlppo": 100, "pomcp": 175_000}  # branches each needs for the mice's survival in the paper
@@ -173,7 +174,7 @@ def plot_command(
     table: bool = typer.Option(False, "--table", help="Also print the summary table on stdout."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
     markdown: bool = typer.Option(False, "--markdown", help="Print the summary as a Markdown table on stdout."),
-    variant: list[str] = typer.Option([], "--variant", help="Only this variant's points (repeatable; '-' for the unnamed one)."),
+    variant: list[str] = typer.Option([], "--variant", callback=split_commas, help="Only these variants' points (repeatable or a comma list; '-' for the unnamed one)."),
 ) -> None:
     """Plot survival and decision time against branches, and survival in real time, from sweep results."""
     from hexplan.cli.commands.sweep import markdown_table, print_summary

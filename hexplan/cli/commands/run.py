@@ -9,6 +9,7 @@ from typing import Any, Optional
 import typer
 
 from hexplan.cli.app import app, stderr
+from hexplan.cli.options import KEY_VALUE, merge_old, old_spelling
 from hexplan.errors import ConfigError, Issue, did_you_mean
 
 
@@ -94,22 +95,23 @@ def run_command(
     first: int = typer.Option(0, "--first-episode", min=0, help="Index of the first episode (replay episode k alone with --first-episode k -n 1)."),
     budget: Optional[int] = typer.Option(None, "--budget", "-b", help="Branches per decision (default 100 when --budget-ms is not given)."),
     budget_ms: Optional[float] = typer.Option(None, "--budget-ms", help="Milliseconds per decision (with --budget: whichever ends first)."),
-    belief: str = typer.Option("particle", "--filter", help="Belief filter name."),
+    belief: str = typer.Option("particle", "--filter", "-f", help="Belief filter name."),
     transport: str = typer.Option("sim", "--transport", "-t", help="Transport name (sim: lockstep simulation)."),
     connect: Optional[str] = typer.Option(None, "--connect", metavar="ENDPOINT", help="Endpoint for the transport to connect to (e.g. tcp/127.0.0.1:7447)."),
     listen: Optional[str] = typer.Option(None, "--listen", metavar="ENDPOINT", help="Endpoint for the transport to listen on."),
-    transport_opts: list[str] = typer.Option([], "--transport-opt", "-o", metavar="KEY=VALUE", help="Option for the transport (repeatable; value parsed as YAML)."),
-    sets: list[str] = typer.Option([], "--set", metavar="KEY=VALUE", help="Override an arena or plugin parameter (repeatable), e.g. rules=cellworld-2022, plugins.particle.particles=500."),
+    transport_opts: list[str] = typer.Option([], "--transport-opt", "-O", metavar=KEY_VALUE, help="Option for the transport (repeatable; value parsed as YAML)."),
+    transport_opts_old: list[str] = old_spelling("-o", "--transport-opt", []),
+    sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter (repeatable), e.g. rules=cellworld-2022, plugins.particle.particles=500."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout instead of the text summary."),
     log: Optional[Path] = typer.Option(None, "--log", metavar="FILE", help="JSON-lines episode log, one record per step, flushed as it goes."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress bar."),
 ) -> None:
     """Play episodes of a planner on an arena; print survival (95% Wilson interval), outcomes and decision times."""
     from hexplan.agent import EpisodeLog, LogWriteError, Session, summarize
     from hexplan.arena import load_arena, parse_overrides
 
     overrides = parse_overrides(sets)
-    options = parse_options(transport_opts)
+    options = parse_options(merge_old(transport_opts, transport_opts_old, "-o", "--transport-opt"))
     if connect is not None:
         options["connect"] = connect
     if listen is not None:

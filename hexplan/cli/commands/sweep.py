@@ -10,6 +10,7 @@ from typing import Any, Optional
 import typer
 
 from hexplan.cli.app import app, plain_console, stderr
+from hexplan.cli.options import KEY_VALUE, split_commas
 
 
 def summary_table(rows: list[dict[str, Any]], title: str | None = None):
@@ -76,21 +77,22 @@ def print_summary(summary: dict[str, Any], as_json: bool) -> None:
 @app.command("sweep")
 def sweep_command(
     arena: Path = typer.Argument(..., help="Arena YAML file (must be readable at the same path by every worker)."),
-    planners: list[str] = typer.Option(..., "--planner", "-p", help="A planner to sweep; repeat for several."),
-    budgets: str = typer.Option("5,10,...,1000", "--budgets", "-b", help="Comma-separated budgets: 100, 20k, 150ms, 1000/150ms, "
-                                "A..B (the 1-2-5 series) or '...' between two counts (5,10,...,200000)."),
+    planners: list[str] = typer.Option(..., "--planner", "-p", callback=split_commas, help="Planners to sweep: repeat, or a comma list."),
+    budgets: list[str] = typer.Option(["5,10,...,1000"], "--budget", "--budgets", "-b", callback=split_commas,
+                                      help="Budgets, repeated or a comma list: 100, 20k, 150ms, 1000/150ms, "
+                                      "A..B (the 1-2-5 series) or '...' between two counts (5,10,...,200000)."),
     episodes: int = typer.Option(100, "--episodes", "-n", help="Episodes per planner × budget × variant."),
     seed: int = typer.Option(0, "--seed", min=0, help="Sweep seed; every episode's seed derives from it and the episode's key."),
-    variants: list[str] = typer.Option([], "--variant", help="NAME or NAME:key=value,key=value (arena overrides); repeat for several."),
-    sets: list[str] = typer.Option([], "--set", help="key.path=value for the arena or a plugin, applied to every variant."),
-    filter_name: str = typer.Option("particle", "--filter", help="Belief filter plugin (a variant may choose its own with filter=NAME)."),
+    variants: list[str] = typer.Option([], "--variant", metavar="NAME[:KEY=VALUE,...]", help="NAME or NAME:key=value,key=value (arena overrides); repeat for several."),
+    sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="key.path=value for the arena or a plugin, applied to every variant."),
+    filter_name: str = typer.Option("particle", "--filter", "-f", help="Belief filter plugin (a variant may choose its own with filter=NAME)."),
     executor_name: str = typer.Option("local", "--executor", "-x", help="Executor plugin: local (process pool) or dask."),
     workers: Optional[int] = typer.Option(None, "--workers", "-w", help="Worker processes (default: one per core; local 0: in this process)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask: address of a running scheduler (e.g. tcp://host:8786)."),
     out: Path = typer.Option(..., "--out", "-o", help="Results file (JSON lines); rerunning with the same file resumes."),
     chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Episodes per chunk (default: fewer for larger budgets)."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
-    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar on stderr."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress bar on stderr."),
 ) -> None:
     """Run episodes over planners × budgets × variants; stream them to --out; print survival per point.
 
@@ -111,14 +113,14 @@ def sweep_command(
     base = parse_sets(sets)
     parse_overrides(f"{k}={v}" for k, v in base)
     spec = SweepSpec(
-        arena_path=str(arena), planners=tuple(planners), budgets=parse_budgets(budgets), episodes=episodes, seed=seed,
+        arena_path=str(arena), planners=tuple(planners), budgets=parse_budgets(",".join(budgets)), episodes=episodes, seed=seed,
         variants=tuple(parse_variant(v) for v in variants) or (Variant(""),), overrides=base, filter=filter_name,
     )
     for name in {filter_name} | {v.filter for v in spec.variants if v.filter}:
         registry().get("filter", name)
     raw_params = _executor_params(arena, base, executor_name)
     executor = make_executor(executor_name, {"workers": workers, "scheduler": scheduler}, raw_params)
-    progress = None if no_progress else _Progress()
+    progress = None if quiet else _Progress()
     # batch systems (SLURM at the end of a job's time) stop jobs with SIGTERM: stop as on Ctrl-C
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:

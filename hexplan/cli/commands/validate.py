@@ -9,13 +9,14 @@ import typer
 
 from hexplan.arena.load import load_arena, parse_overrides
 from hexplan.cli.app import app, stderr
+from hexplan.cli.options import KEY_VALUE
 from hexplan.errors import ConfigError, InputError, Issue
 
 
 @app.command("validate")
 def validate_command(
     arenas: list[Path] = typer.Argument(..., help="Arena files (YAML).", show_default=False),
-    set_: list[str] = typer.Option([], "--set", help="Override a key for every file: key.path=value (repeatable)."),
+    set_: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override a key for every file: key.path=value (repeatable)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout: each file's outcome, issues and warnings."),
     strict: bool = typer.Option(False, "--strict", help="Warnings fail too: exit 2 when any file has one."),
     warnings: bool = typer.Option(True, "--warnings/--no-warnings", help="Check valid arenas for what would make a run go wrong (builds their worlds)."),

@@ -10,12 +10,13 @@ from typing import Optional
 import typer
 
 from hexplan.cli.app import app, stderr
+from hexplan.cli.options import split_commas
 
 
 @app.command("warmup")
 def warmup_command(
-    planners: list[str] = typer.Option([], "--planner", "-p", help="Planner to compile (repeatable; default: every installed planner)."),
-    filters: list[str] = typer.Option([], "--filter", help="Belief filter to compile (repeatable; default: every installed filter)."),
+    planners: list[str] = typer.Option([], "--planner", "-p", callback=split_commas, help="Planner to compile (repeatable or a comma list; default: every installed planner)."),
+    filters: list[str] = typer.Option([], "--filter", "-f", callback=split_commas, help="Belief filter to compile (repeatable or a comma list; default: every installed filter)."),
     arena: Optional[Path] = typer.Option(None, "--arena", help="Arena whose predator to compile with (default: a small arena with the reactive predator)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout: what was compiled and how long it took."),
 ) -> None:

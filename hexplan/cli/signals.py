@@ -1,0 +1,52 @@
+"""How long-running servers (``hexplan rig``, ``hexplan habitat ...``) stop: cleanly, with Ctrl-C's exit status.
+
+A server stops on SIGTERM or Ctrl-C the same way (its counters are printed, its sockets closed), but
+a Ctrl-C still ends the command with status 130, as every other command does (docs/cli.md); a
+SIGTERM, the ordinary way to stop a service, ends it with 0.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from typing import Any, Callable
+
+#: Exit status after Ctrl-C (128 + SIGINT), the shells' convention.
+INTERRUPTED = 130
+
+
+class StopOnSignals:
+    """Within ``with``, SIGINT and SIGTERM call ``stop`` (once each signal) instead of raising.
+
+    ``interrupted`` tells afterwards whether it was a Ctrl-C; the previous handlers come back on exit.
+    Outside the main thread (tests calling the command in a thread) signals cannot be caught: nothing
+    is installed.
+    """
+
+    def __init__(self, stop: Callable[[], Any]):
+        self._stop = stop
+        self._previous: dict[int, Any] = {}
+        self.interrupted = False
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        if signum == signal.SIGINT:
+            self.interrupted = True
+        self._stop()
+
+    def __enter__(self) -> "StopOnSignals":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+    def exit_status(self) -> None:
+        """Raise ``typer.Exit(130)`` if a Ctrl-C stopped the server (call after its report is printed)."""
+        if self.interrupted:
+            import typer
+
+            raise typer.Exit(INTERRUPTED)
