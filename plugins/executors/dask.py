@@ -8,6 +8,9 @@ its plugins and read the arena file at the same path (a shared file system).
 
 from __future__ import annotations
 
+import signal
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 from itertools import islice
 from typing import Any, Callable, Iterator
@@ -47,6 +50,25 @@ def dashboard_address(dashboard: str | None) -> str:
     return text
 
 
+@contextmanager
+def _children_ignore_ctrl_c() -> Iterator[None]:
+    """Worker processes started inside inherit an ignored SIGINT.
+
+    Ctrl-C reaches the whole process group: dask's workers would each print a KeyboardInterrupt
+    traceback and cancellation warnings while the sweep is already stopping them. As with the local
+    executor's workers, the parent alone decides; a Ctrl-C during the cluster's start-up waits for it.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        if previous is not None:  # None: a handler installed outside Python, left as it is
+            signal.signal(signal.SIGINT, previous)
+
+
 class DaskExecutor:
     """Submits chunks to a dask cluster; :meth:`map` yields each chunk's results as it finishes."""
 
@@ -62,11 +84,12 @@ class DaskExecutor:
             else:
                 if params.workers is not None and params.workers < 1:
                     raise HexplanError(f"executor dask: workers must be at least 1, not {params.workers}")
-                self._cluster = LocalCluster(n_workers=params.workers, threads_per_worker=params.threads_per_worker, processes=True,
-                                             memory_limit=params.memory_limit,
-                                             # dask's HTTP server binds even without a dashboard: a free loopback port,
-                                             # never a clash and never reachable from the network unless asked
-                                             dashboard_address=dashboard_address(params.dashboard))
+                with _children_ignore_ctrl_c():
+                    self._cluster = LocalCluster(n_workers=params.workers, threads_per_worker=params.threads_per_worker, processes=True,
+                                                 memory_limit=params.memory_limit,
+                                                 # dask's HTTP server binds even without a dashboard: a free loopback port,
+                                                 # never a clash and never reachable from the network unless asked
+                                                 dashboard_address=dashboard_address(params.dashboard))
                 self._client = Client(self._cluster)
         except OSError as exc:
             self._close_cluster()
