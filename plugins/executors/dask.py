@@ -50,6 +50,13 @@ def dashboard_address(dashboard: str | None) -> str:
     return text
 
 
+def _quiet_worker_logs() -> None:
+    """On a worker of our local cluster that is about to be stopped: only errors from dask from now on."""
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+
+
 @contextmanager
 def _children_ignore_ctrl_c() -> Iterator[None]:
     """Worker processes started inside inherit an ignored SIGINT.
@@ -122,9 +129,21 @@ class DaskExecutor:
                     pending.add(f)
                 yield result
         finally:
-            if self._futures:
-                self._client.cancel(self._futures)
-                self._futures = []
+            self._cancel_pending()
+
+    def _cancel_pending(self) -> None:
+        """Cancel the chunks still queued or running (an interrupted sweep)."""
+        if not self._futures:
+            return
+        if self._cluster is not None:
+            # our own workers log a warning per cancelled chunk; a Ctrl-C has already said what stopped.
+            # A shared cluster's workers (--scheduler) are not ours to reconfigure.
+            try:
+                self._client.run(_quiet_worker_logs)
+            except Exception:  # noqa: BLE001  (a worker gone already: nothing left to quieten)
+                pass
+        self._client.cancel(self._futures)
+        self._futures = []
 
     def _close_cluster(self) -> None:
         if self._cluster is not None:
@@ -132,9 +151,7 @@ class DaskExecutor:
             self._cluster = None
 
     def close(self) -> None:
-        if self._futures:
-            self._client.cancel(self._futures)
-            self._futures = []
+        self._cancel_pending()
         self._client.close()
         self._close_cluster()
 

@@ -191,7 +191,8 @@ def run_command(
     if log_failed is not None:
         raise log_failed
     if interrupted:
-        stderr.print(f"interrupted after {len(results)} of {episodes} episodes" + (f"; the log {log} is complete up to here" if log else ""))
+        stderr.print(f"interrupted after {len(results)} of {episodes} episodes" + (f"; the log {log} is complete up to here" if log else ""),
+                     highlight=False, soft_wrap=True)
         raise typer.Exit(130)
     cut = [r["episode"] for r in results if r["outcome"] == "interrupted"]
     if cut:

@@ -1,0 +1,119 @@
+"""Ctrl-C ends every kind of command with status 130 and no traceback (docs/cli.md, "Conventions").
+
+Each command runs in its own process group and gets SIGINT as a terminal's Ctrl-C sends it: to the
+whole group, worker processes included. (``sweep`` on the local executor: tests/test_sweep_cli.py.)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from test_sweep_support import write_arena
+
+from hexplan.sweep import read_results
+
+
+class Command:
+    """``hexplan ARGS`` in a new process group, SIGINT at its default (a background shell ignores it)."""
+
+    def __init__(self, *args: str):
+        self.proc = subprocess.Popen([sys.executable, "-m", "hexplan", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, start_new_session=True,
+                                     preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        self.err: list[str] = []
+        self._said = threading.Condition()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.proc.stderr:
+            with self._said:
+                self.err.append(line)
+                self._said.notify_all()
+        with self._said:
+            self._said.notify_all()
+
+    def wait_for(self, ready, timeout: float = 120.0) -> None:
+        deadline = time.monotonic() + timeout
+        while not ready():
+            assert self.proc.poll() is None, f"ended early ({self.proc.returncode}): {''.join(self.err)}"
+            assert time.monotonic() < deadline, f"never got ready: {''.join(self.err)}"
+            with self._said:
+                self._said.wait(0.1)
+
+    def said(self, text: str) -> bool:
+        return any(text in line for line in self.err)
+
+    def ctrl_c(self, timeout: float = 60.0) -> tuple[int, str, str]:
+        os.killpg(self.proc.pid, signal.SIGINT)
+        try:
+            out = self.proc.stdout.read()
+            self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            raise
+        time.sleep(0.2)  # the reader thread takes the last lines
+        return self.proc.returncode, out, "".join(self.err)
+
+
+def clean(err: str) -> bool:
+    return not any(word in err for word in ("Traceback", "Exception ignored", "Errno", "WARNING", "KeyboardInterrupt"))
+
+
+def test_run(tmp_path):
+    arena, log = write_arena(tmp_path), tmp_path / "log.jsonl"
+    cmd = Command("run", str(arena), "-p", "shortest-path", "-n", "100000", "-q", "--log", str(log))
+    cmd.wait_for(lambda: log.exists() and log.read_text().count('"outcome"') >= 2)
+    code, _, err = cmd.ctrl_c()
+    assert code == 130 and clean(err), err
+    assert "interrupted after" in err and f"the log {log} is complete up to here" in err
+
+
+def test_sweep_on_dask_prints_nothing_from_its_workers(tmp_path):
+    pytest.importorskip("distributed", reason="the dask executor needs the [dask] extra")
+    arena, out = write_arena(tmp_path), tmp_path / "r.jsonl"
+    cmd = Command("sweep", str(arena), "-p", "shortest-path", "-b", "5,10", "-n", "2000", "--chunk-size", "1",
+                  "-x", "dask", "-w", "1", "-o", str(out), "-q")
+    cmd.wait_for(lambda: out.exists() and len(read_results(out)[2]) >= 3)
+    code, _, err = cmd.ctrl_c()
+    assert code == 130 and clean(err), err
+    assert "rerun the same command to resume" in err
+
+
+def test_rig(tmp_path):
+    from hexplan_plugins.transports._rig_process import free_endpoint
+
+    arena = write_arena(tmp_path)
+    cmd = Command("rig", str(arena), "--listen", free_endpoint(), "--key", str(tmp_path / "rig.key"))
+    cmd.wait_for(lambda: cmd.said("listening on"))
+    code, out, err = cmd.ctrl_c()
+    assert code == 130 and clean(err), err
+    assert json.loads(out.strip().splitlines()[-1])["rig"] == "rig"  # the counters are still printed
+
+
+def test_habitat_fake(tmp_path):
+    from hexplan_plugins.habitat.bench import free_ports
+
+    arena = write_arena(tmp_path)
+    ports = free_ports(4)
+    cmd = Command("habitat", "fake", str(arena), *[f"--{name}-port={port}" for name, port in
+                                                   zip(("tracking", "experiment", "prey", "predator"), ports)])
+    cmd.wait_for(lambda: cmd.said("fake habitat listening"))
+    code, out, err = cmd.ctrl_c()
+    assert code == 130 and clean(err), err
+    assert "counts" in json.loads(out.strip().splitlines()[-1])
+
+
+def test_sigterm_still_stops_a_server_with_status_0(tmp_path):
+    from hexplan_plugins.transports._rig_process import RigProcess
+
+    rig = RigProcess(write_arena(tmp_path), "--key", str(tmp_path / "rig.key"))
+    report = rig.stop()  # SIGTERM
+    assert rig.proc.returncode == 0 and report["rig"] == "rig"
