@@ -98,17 +98,35 @@ def test_rig(tmp_path):
     assert json.loads(out.strip().splitlines()[-1])["rig"] == "rig"  # the counters are still printed
 
 
-def test_habitat_fake(tmp_path):
+def _lab_installed() -> bool:
+    try:
+        import cellworld_experiment_service  # noqa: F401
+        import cellworld_tracking  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(not _lab_installed(), reason="the lab's servers are not installed: pip install -e '.[dev]'")
+def test_habitat_servers(tmp_path):
     from hexplan_plugins.habitat.bench import free_ports
 
     arena = write_arena(tmp_path)
-    ports = free_ports(4)
-    cmd = Command("habitat", "fake", str(arena), *[f"--{name}-port={port}" for name, port in
-                                                   zip(("tracking", "experiment", "prey", "predator"), ports)])
-    cmd.wait_for(lambda: cmd.said("fake habitat listening"))
-    code, out, err = cmd.ctrl_c()
-    assert code == 130 and clean(err), err
-    assert "counts" in json.loads(out.strip().splitlines()[-1])
+    tracking, experiment, prey, predator, guard = free_ports(5)
+    lab = [Command("habitat", "lab", service, "--port", str(port), "--logs", str(tmp_path / "experiments"))
+           for service, port in (("tracking", tracking), ("experiment", experiment))]
+    for server in lab:
+        server.wait_for(lambda: server.said("server listening"))
+    fake = Command("habitat", "fake", str(arena), "--tracking-port", str(tracking), "--experiment-port", str(experiment),
+                   "--prey-port", str(prey), "--predator-port", str(predator))
+    fake.wait_for(lambda: fake.said("fake habitat listening"))
+    prey_guard = Command("habitat", "guard", "--port", str(guard), "--prey-port", str(prey), "--experiment-port", str(experiment))
+    prey_guard.wait_for(lambda: prey_guard.said("guard listening"))
+    for name, server in (("guard", prey_guard), ("fake", fake), ("lab", lab[0]), ("lab", lab[1])):
+        code, out, err = server.ctrl_c()
+        assert code == 130 and clean(err), (name, err)
+        if name != "lab":
+            assert out.strip().splitlines()[-1].startswith("{"), (name, out)  # its counters are still printed
 
 
 def test_sigterm_still_stops_a_server_with_status_0(tmp_path):

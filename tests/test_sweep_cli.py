@@ -97,6 +97,8 @@ def test_ctrl_c_stops_quickly_keeps_every_finished_episode_and_resumes(tmp_path,
         raise
     assert proc.returncode == 130, err
     assert "rerun the same command to resume" in err and "Traceback" not in err
+    # concurrent.futures' exit hook once wrote to a pipe its manager thread was closing (Python 3.11)
+    assert "Exception ignored" not in err and "Bad file descriptor" not in err, err
     saved = read_results(out)[2]
     assert 3 <= len(saved) < 4000
     assert out.read_text().endswith("\n")
