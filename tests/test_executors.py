@@ -83,3 +83,25 @@ def test_the_local_dask_cluster_serves_its_dashboard_on_loopback_only():
     finally:
         executor.close()
     assert bound and all(host in ("127.0.0.1", "::1") for host in bound), bound
+
+
+def _sleep_then_echo(xs):
+    import time
+
+    time.sleep(30)
+    return xs
+
+
+def test_closing_an_interrupted_local_pool_leaves_no_pipe_for_the_exit_hook():
+    # concurrent.futures' exit hook writes to the pool's wake-up pipe without a lock (Python 3.11); a
+    # close racing that write printed "OSError: [Errno 9] Bad file descriptor" after a Ctrl-C. The pool
+    # is closed only once its manager thread has closed the pipe, so the hook finds it marked closed.
+    from hexplan_plugins.executors.local import LocalExecutor
+
+    executor = LocalExecutor(workers=1, start_method="fork")
+    pool = executor._get_pool()
+    executor._running.add(pool.submit(_sleep_then_echo, [3]))  # a chunk still running: the pool is abandoned
+    manager, wakeup = pool._executor_manager_thread, pool._executor_manager_thread_wakeup
+    assert manager is not None and manager.is_alive()
+    executor.close()
+    assert not manager.is_alive() and wakeup._closed
