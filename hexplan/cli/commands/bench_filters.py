@@ -21,8 +21,8 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import bench_app, stderr
-from hexplan.cli.options import KEY_VALUE, split_commas
 from hexplan.cli.commands._bench_worlds import bench_worlds
+from hexplan.cli.options import KEY_VALUE, split_commas
 
 DEFAULT_FILTERS = ("particle", "occupancy")
 

@@ -26,8 +26,8 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import bench_app, stderr
-from hexplan.cli.options import split_commas
 from hexplan.cli.commands._bench_worlds import bench_worlds
+from hexplan.cli.options import split_commas
 from hexplan.errors import HexplanError
 
 

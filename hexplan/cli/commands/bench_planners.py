@@ -22,8 +22,8 @@ import numpy as np
 import typer
 
 from hexplan.cli.app import bench_app, say, stderr
-from hexplan.cli.options import KEY_VALUE, split_commas
 from hexplan.cli.commands._bench_worlds import bench_worlds
+from hexplan.cli.options import KEY_VALUE, split_commas
 
 DEFAULT_BUDGETS = "100,1000,10000"
 def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes: int, seed: int) -> dict[str, Any]:
