@@ -104,7 +104,10 @@ def test_ctrl_c_stops_quickly_keeps_every_finished_episode_and_resumes(tmp_path,
     assert out.read_text().endswith("\n")
     # resume a smaller grid: the first 300 episodes of budget 5
     done_cheap = sum(r["budget"] == "5" and r["index"] < 300 for r in saved)
-    rerun = subprocess.run(cmd[:-3] + ["--out", str(out), "--no-progress", "--budgets", "5", "-n", "300", "--json"],
+    # (a repeated --budgets adds to the list: the rerun names its budgets once)
+    smaller = [a for a in cmd[:-3] if a != "5,10"]
+    smaller.remove("--budgets")
+    rerun = subprocess.run(smaller + ["--out", str(out), "--no-progress", "--budgets", "5", "-n", "300", "--json"],
                            capture_output=True, text=True, timeout=120)
     assert rerun.returncode == 0, rerun.stderr
     assert f"{300 - done_cheap} episodes run" in rerun.stderr and f"{done_cheap} already in" in rerun.stderr
