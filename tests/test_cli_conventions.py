@@ -72,6 +72,23 @@ def test_a_short_flag_means_one_option_and_an_option_has_one_short_flag():
     assert not uneven, f"an option has different short flags in different commands: {uneven}"
 
 
+#: Two clashes older than the conventions, kept because scripts use both meanings (docs/cli.md).
+KNOWN_KIND_CLASHES = {"--plugins", "--markdown"}
+
+
+def test_a_long_option_is_a_switch_everywhere_or_takes_a_value_everywhere():
+    root = typer.main.get_command(app_module.app)
+    kinds: dict[str, set[bool]] = {}
+    for cmd in [root, *COMMANDS.values()]:
+        for p in options(cmd):
+            for long in longs(p) + [o for o in p.secondary_opts if o.startswith("--")]:
+                kinds.setdefault(long, set()).add(bool(p.is_flag))
+    clashes = {long for long, k in kinds.items() if len(k) > 1}
+    assert clashes == KNOWN_KIND_CLASHES, f"an option is a switch in one command and takes a value in another: {clashes}"
+    text = (ROOT / "docs" / "cli.md").read_text()
+    assert all(f"`{long}`" in text.split("### Old spellings", 1)[1] for long in KNOWN_KIND_CLASHES)
+
+
 def test_the_shared_spellings():
     expected = {"--out": ["-o"], "--quiet": ["-q"], "--planner": ["-p"], "--budget": ["-b"], "--filter": ["-f"],
                 "--episodes": ["-n"], "--workers": ["-w"], "--transport": ["-t"], "--transport-opt": ["-O"]}
