@@ -13,12 +13,24 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
 from test_sweep_support import write_arena
 
 from hexplan.sweep import read_results
+
+
+STARTED: list[subprocess.Popen] = []
+
+
+@pytest.fixture(autouse=True)
+def _no_process_left():
+    yield
+    while STARTED:  # a test that failed half-way leaves no server behind
+        proc = STARTED.pop()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
 
 
 class Command:
@@ -28,23 +40,28 @@ class Command:
         self.proc = subprocess.Popen([sys.executable, "-m", "hexplan", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, start_new_session=True,
                                      preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        STARTED.append(self.proc)
+        self.out: list[str] = []
         self.err: list[str] = []
         self._said = threading.Condition()
-        threading.Thread(target=self._read, daemon=True).start()
+        self._readers = [threading.Thread(target=self._read, args=(stream, lines), daemon=True)
+                         for stream, lines in ((self.proc.stdout, self.out), (self.proc.stderr, self.err))]
+        for reader in self._readers:
+            reader.start()
 
-    def _read(self) -> None:
-        for line in self.proc.stderr:
+    def _read(self, stream, lines: list[str]) -> None:
+        for line in stream:
             with self._said:
-                self.err.append(line)
+                lines.append(line)
                 self._said.notify_all()
-        with self._said:
-            self._said.notify_all()
 
     def wait_for(self, ready, timeout: float = 120.0) -> None:
         deadline = time.monotonic() + timeout
         while not ready():
             assert self.proc.poll() is None, f"ended early ({self.proc.returncode}): {''.join(self.err)}"
-            assert time.monotonic() < deadline, f"never got ready: {''.join(self.err)}"
+            if time.monotonic() > deadline:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                raise AssertionError(f"never got ready: {''.join(self.err)}")
             with self._said:
                 self._said.wait(0.1)
 
@@ -54,13 +71,13 @@ class Command:
     def ctrl_c(self, timeout: float = 60.0) -> tuple[int, str, str]:
         os.killpg(self.proc.pid, signal.SIGINT)
         try:
-            out = self.proc.stdout.read()
             self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             os.killpg(self.proc.pid, signal.SIGKILL)
             raise
-        time.sleep(0.2)  # the reader thread takes the last lines
-        return self.proc.returncode, out, "".join(self.err)
+        for reader in self._readers:  # the pipes close once every process of the group has gone
+            reader.join(timeout=timeout)
+        return self.proc.returncode, "".join(self.out), "".join(self.err)
 
 
 def clean(err: str) -> bool:
