@@ -93,6 +93,16 @@ def test_run(tmp_path):
     assert "interrupted after" in err and f"the log {log} is complete up to here" in err
 
 
+def test_a_command_with_no_handler_of_its_own_says_interrupted(tmp_path):
+    arena = write_arena(tmp_path)
+    cmd = Command("bench", "planners", "--arena", str(arena), "-p", "tlppo", "-b", "100", "--decisions", "1000000",
+                  "--max-episodes", "1000000", "--no-pomdp-py")
+    cmd.wait_for(lambda: cmd.said("at 100 branches"))
+    code, _, err = cmd.ctrl_c()
+    assert code == 130 and clean(err), err
+    assert err.rstrip().endswith("interrupted"), err
+
+
 def test_sweep_on_dask_prints_nothing_from_its_workers(tmp_path):
     pytest.importorskip("distributed", reason="the dask executor needs the [dask] extra")
     arena, out = write_arena(tmp_path), tmp_path / "r.jsonl"

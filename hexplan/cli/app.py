@@ -134,8 +134,11 @@ def _main(argv: list[str] | None) -> int:
         reset_registry()
         _load_commands()
         _report_plugin_failures()
-        status = app(args=argv, standalone_mode=False)
-        # without standalone mode click returns typer.Exit's code and 130 for Ctrl-C instead of exiting
+        # invoked here rather than through typer's main(), which turns Ctrl-C into a silent exit 130:
+        # a command interrupted without saying so gets the one "interrupted" line below
+        command = typer.main.get_command(app)
+        with command.make_context("hexplan", argv) as ctx:
+            status = command.invoke(ctx)
         if isinstance(status, int) and not isinstance(status, bool) and status != 0:
             return status
     except HexplanError as exc:

@@ -132,7 +132,7 @@ def sweep_command(
             progress.stop()
         saved = len(read_results(out)[2]) if out.exists() else 0
         stderr.print(f"interrupted: {saved} episodes are in {out}; rerun the same command to resume", highlight=False, soft_wrap=True)
-        raise  # the CLI's boundary turns it into exit status 130
+        raise typer.Exit(130) from None
     finally:
         signal.signal(signal.SIGTERM, previous)
         if progress:
