@@ -8,6 +8,9 @@ its plugins and read the arena file at the same path (a shared file system).
 
 from __future__ import annotations
 
+import signal
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 from itertools import islice
 from typing import Any, Callable, Iterator
@@ -47,6 +50,32 @@ def dashboard_address(dashboard: str | None) -> str:
     return text
 
 
+def _quiet_worker_logs() -> None:
+    """On a worker of our local cluster that is about to be stopped: only errors from dask from now on."""
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+
+
+@contextmanager
+def _children_ignore_ctrl_c() -> Iterator[None]:
+    """Worker processes started inside inherit an ignored SIGINT.
+
+    Ctrl-C reaches the whole process group: dask's workers would each print a KeyboardInterrupt
+    traceback and cancellation warnings while the sweep is already stopping them. As with the local
+    executor's workers, the parent alone decides; a Ctrl-C during the cluster's start-up waits for it.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        if previous is not None:  # None: a handler installed outside Python, left as it is
+            signal.signal(signal.SIGINT, previous)
+
+
 class DaskExecutor:
     """Submits chunks to a dask cluster; :meth:`map` yields each chunk's results as it finishes."""
 
@@ -62,11 +91,12 @@ class DaskExecutor:
             else:
                 if params.workers is not None and params.workers < 1:
                     raise HexplanError(f"executor dask: workers must be at least 1, not {params.workers}")
-                self._cluster = LocalCluster(n_workers=params.workers, threads_per_worker=params.threads_per_worker, processes=True,
-                                             memory_limit=params.memory_limit,
-                                             # dask's HTTP server binds even without a dashboard: a free loopback port,
-                                             # never a clash and never reachable from the network unless asked
-                                             dashboard_address=dashboard_address(params.dashboard))
+                with _children_ignore_ctrl_c():
+                    self._cluster = LocalCluster(n_workers=params.workers, threads_per_worker=params.threads_per_worker, processes=True,
+                                                 memory_limit=params.memory_limit,
+                                                 # dask's HTTP server binds even without a dashboard: a free loopback port,
+                                                 # never a clash and never reachable from the network unless asked
+                                                 dashboard_address=dashboard_address(params.dashboard))
                 self._client = Client(self._cluster)
         except OSError as exc:
             self._close_cluster()
@@ -99,9 +129,21 @@ class DaskExecutor:
                     pending.add(f)
                 yield result
         finally:
-            if self._futures:
-                self._client.cancel(self._futures)
-                self._futures = []
+            self._cancel_pending()
+
+    def _cancel_pending(self) -> None:
+        """Cancel the chunks still queued or running (an interrupted sweep)."""
+        if not self._futures:
+            return
+        if self._cluster is not None:
+            # our own workers log a warning per cancelled chunk; a Ctrl-C has already said what stopped.
+            # A shared cluster's workers (--scheduler) are not ours to reconfigure.
+            try:
+                self._client.run(_quiet_worker_logs)
+            except Exception:  # noqa: BLE001  (a worker gone already: nothing left to quieten)
+                pass
+        self._client.cancel(self._futures)
+        self._futures = []
 
     def _close_cluster(self) -> None:
         if self._cluster is not None:
@@ -109,9 +151,7 @@ class DaskExecutor:
             self._cluster = None
 
     def close(self) -> None:
-        if self._futures:
-            self._client.cancel(self._futures)
-            self._futures = []
+        self._cancel_pending()
         self._client.close()
         self._close_cluster()
 
