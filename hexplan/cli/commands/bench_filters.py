@@ -98,7 +98,7 @@ def bench_filters(
     set_: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="key.path=value override for the arenas (repeatable), e.g. plugins.occupancy.exact=false."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
     reference: bool = typer.Option(True, "--reference/--no-reference", help="Also time the particle filter's update against a plain numpy implementation of it, and compare their distributions."),
-    particles: list[int] = typer.Option(list(REFERENCE_SIZES), "--particles", min=1, max=1_000_000, help="Particle counts of the numpy comparison (repeatable)."),
+    particles: list[str] = typer.Option([str(n) for n in REFERENCE_SIZES], "--particles", callback=split_commas, help="Particle counts of the numpy comparison (1 to 1,000,000; repeatable, or a comma list)."),
     repeats: int = typer.Option(4, "--repeats", min=1, help="Rounds of the numpy comparison (each: three episodes' updates per filter, interleaved)."),
     episode_runs: int = typer.Option(0, "--episode-runs", min=0, help="Also time this many whole episodes (TLPPO, particle filter), before against after, interleaved (0: skip)."),
     episode_budget: int = typer.Option(100, "--episode-budget", min=1, help="Branches per decision of the timed episodes."),
@@ -113,6 +113,11 @@ def bench_filters(
         registry().get("filter", name)  # an unknown name is a user error listing the available ones
     if before_python is not None and not before_python.is_file():
         raise InputError(f"--before-python {before_python}: no such file")
+    sizes = []
+    for text in particles:
+        if not text.isdigit() or not 1 <= int(text) <= 1_000_000:
+            raise InputError(f"--particles {text}: not a whole number from 1 to 1,000,000")
+        sizes.append(int(text))
     overrides = parse_overrides(set_)
     worlds = bench_worlds(list(arena), overrides)
     rows = []
@@ -124,7 +129,7 @@ def bench_filters(
     if reference:
         for label, a in worlds:
             stderr.print(f"particle filter against numpy on {label} ...")
-            compared += [{"world": label, **r} for r in compare_reference(a, tuple(particles), repeats, seed)]
+            compared += [{"world": label, **r} for r in compare_reference(a, tuple(sizes), repeats, seed)]
     timed_episodes = None
     if episode_runs:
         from hexplan.shipped import arenas_dir
