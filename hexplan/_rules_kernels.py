@@ -7,7 +7,7 @@ import numba
 from hexplan.rules import SAME_CELL
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def captured(w, prey, predator, code, radius, line_of_sight):
     """Whether a predator at ``predator`` catches a prey at ``prey`` (``w``: WorldArrays)."""
     if predator < 0:

@@ -35,7 +35,7 @@ workers) share them.
 A bound module's functions are kernels like any other and may be bound into a further template
 (a planner's search into the simulated turn that calls the predator). A kernel that is not a
 module-level function importable by its module and qualified name (defined in a test, in a closure or
-in ``__main__``), or ``HEXPLAN_CACHE=off``, or a cache folder that cannot be written, gives a module
+in ``__main__``), or ``HEXPLAN_KERNELS=off``, or a cache folder that cannot be written, gives a module
 compiled in memory from the same source instead: the same code, compiled once per process.
 
 The cache folder is private to its user (:func:`private_folder`): numba unpickles the index files it
@@ -93,21 +93,29 @@ _memory_count = 0
 
 
 def cache_dir() -> Path | None:
-    """Where bound copies live: ``$HEXPLAN_CACHE/kernels``, else ``kernels`` beside the world cache
-    (``~/.cache/hexplan/kernels``); None when ``HEXPLAN_CACHE=off``."""
-    from hexplan.world.build import cache_dir as world_cache_dir
+    """Where bound copies live: ``$HEXPLAN_KERNELS``, else ``~/.cache/hexplan/kernels``; None when
+    ``HEXPLAN_KERNELS=off``.
 
-    env = os.environ.get("HEXPLAN_CACHE")
+    Compiled code is the user's, not a run's: ``HEXPLAN_CACHE`` (where worlds go) does not move it, so
+    that a process pointed at a fresh world cache still loads every kernel compiled before.
+    """
+    env = os.environ.get("HEXPLAN_KERNELS")
     if env == "off":
         return None
-    if env:
-        return Path(env) / "kernels"
-    worlds = world_cache_dir()
-    return worlds.parent / "kernels" if worlds is not None else None
+    return Path(env) if env else Path.home() / ".cache" / "hexplan" / "kernels"
+
+
+def kernels_root() -> Path | None:
+    """The folder the kernel cache's privacy is checked from (:func:`private_folder`): ``$HEXPLAN_KERNELS``
+    itself, else ``~/.cache/hexplan``; None when ``HEXPLAN_KERNELS=off``."""
+    env = os.environ.get("HEXPLAN_KERNELS")
+    if env == "off":
+        return None
+    return Path(env) if env else Path.home() / ".cache" / "hexplan"
 
 
 def cache_root() -> Path | None:
-    """The folder every hexplan cache lives under: ``$HEXPLAN_CACHE``, else ``~/.cache/hexplan``."""
+    """The folder the world cache lives under: ``$HEXPLAN_CACHE``, else ``~/.cache/hexplan``."""
     env = os.environ.get("HEXPLAN_CACHE")
     if env == "off":
         return None
@@ -148,8 +156,8 @@ def private_folder(folder: Path, root: Path | None = None) -> None:
         if problem is not None:
             raise CacheError(
                 f"kernel cache folder {path} {problem}: numba unpickles the index files it keeps there, so whoever can "
-                f"write it can run code as you. Use a private folder (chmod 700 {path}, owned by you), point HEXPLAN_CACHE "
-                "at one, or set HEXPLAN_CACHE=off to compile in memory (docs/sweeps.md).")
+                f"write it can run code as you. Use a private folder (chmod 700 {path}, owned by you), point HEXPLAN_KERNELS "
+                "at one, or set HEXPLAN_KERNELS=off to compile in memory (docs/sweeps.md).")
 
 
 class Slot:
@@ -225,7 +233,7 @@ def _bind(template: types.ModuleType, kernels: dict[str, Any]) -> types.ModuleTy
     folder = folder.absolute() if folder is not None else None  # other bound files name it: no cwd in it
     reason = None
     if folder is None:
-        reason = "HEXPLAN_CACHE=off"
+        reason = "HEXPLAN_KERNELS=off"
     else:
         lost = sorted(name for name, (_, _, ok) in names.items() if not ok)
         if lost:
@@ -237,7 +245,7 @@ def _bind(template: types.ModuleType, kernels: dict[str, Any]) -> types.ModuleTy
         text = source.rstrip("\n") + "\n" + _header(template, names)
         try:
             # numba keeps its index next to the copy: both must be ours alone (CacheError goes through)
-            private_folder(folder / "__pycache__", cache_root())
+            private_folder(folder / "__pycache__", kernels_root())
             _write_once(path, text)
             return _import(f"{template.__name__}__bound_{digest}", path, template, names, digest)
         except (OSError, ImportError) as exc:

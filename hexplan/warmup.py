@@ -32,7 +32,7 @@ def where_cached() -> str:
 
     folder = cache_dir()
     numba = os.environ.get("NUMBA_CACHE_DIR")
-    parts = [f"{folder}" if folder is not None else "memory only (HEXPLAN_CACHE=off)",
+    parts = [f"{folder}" if folder is not None else "memory only (HEXPLAN_KERNELS=off)",
              f"numba's cache ({numba})" if numba else "numba's __pycache__ folders"]
     return " and ".join(parts)
 

@@ -15,6 +15,7 @@ and what its prey knows: ``seen[i]`` (the predator's cell, -1 unseen), ``last_se
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rules import captured
@@ -85,7 +86,7 @@ def step_row(w, pparams, code, radius, los, rewards, max_steps, i, action, strea
     else:
         k = predator_moves(pparams, streams[i])
         for _ in range(k):
-            predator_step(w, pparams, state[i], nxt, streams[i])
+            predator_step(w, pparams, state[i], np.int64(nxt), streams[i])
             if captured(w, nxt, state[i, 0], code, radius, los):
                 outcome[i] = CAPTURE
                 break

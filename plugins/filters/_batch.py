@@ -29,7 +29,7 @@ def spawn_many(w, params, prey, rng, states):
 def place_many(w, params, cells, prey, rng, states):
     """``place`` row ``i`` of ``states`` at ``cells[i]``."""
     for i in range(states.shape[0]):
-        predator_place(w, params, cells[i], prey, rng, states[i])
+        predator_place(w, params, np.int64(cells[i]), prey, rng, states[i])
 
 @numba.njit(cache=True)
 def propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive):
@@ -80,7 +80,7 @@ def turn_outcomes(w, params, cells, prey, state_size, code, radius, los, rng, en
                 most = k
             out = c
             if k > 0:
-                predator_place(w, params, c, prey, rng, state)
+                predator_place(w, params, np.int64(c), prey, rng, state)
             for _ in range(k):
                 predator_step(w, params, state, prey, rng)
                 out = state[0]
@@ -114,7 +114,7 @@ def replay(w, params, origin, from_spawn, spawn_prey, history, code, radius, los
         for h in range(history.shape[0]):
             p = history[h]
             for _ in range(predator_moves(params, rng)):
-                predator_step(w, params, state, p, rng)
+                predator_step(w, params, state, np.int64(p), rng)
             if captured(w, p, state[0], code, radius, los) or w.visible[p, state[0]]:
                 ok = False
                 break

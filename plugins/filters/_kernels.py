@@ -19,14 +19,14 @@ from hexplan.kernels import bind
 from hexplan.rules import captured
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def place_everywhere(w, params, cell, prey, rng, state):
     """Fallback ``place`` for predator models without one: every element of the state is ``cell``."""
     for i in range(state.shape[0]):
         state[i] = cell
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def consistent(w, cell, prey, seen, condition, code, radius, los):
     """Whether a predator at ``cell`` fits what the prey at ``prey`` saw, the episode going on.
 
@@ -66,25 +66,31 @@ def kernels_for(model) -> Kernels:
 
 
 def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: tuple[int, float, bool],
-            replay: bool = False) -> None:
+            replay: bool = False, loops: tuple[str, ...] = ("spawn_many", "place_many", "propagate", "turn_outcomes")) -> None:
     """Compile every loop of ``kernels`` for world ``w`` now, with the argument types filters pass.
 
     The types are the filters' own (Python ``int``/``bool``/``float`` scalars, C-contiguous int32 state
     arrays, a uint64[2] stream); a world whose arrays differ in read-only flags or dtypes gets its own
     specialisation here, not in its first episode. Cheap when already compiled (one call each).
     ``replay``: also the lab's history refill (only the particle filter's ``lab-2022`` updates call it).
+    ``loops``: the others a filter calls (each is a compile of the predator's kernels around it: a first
+    run compiles only those its filter needs).
     """
     code, radius, los = int(capture[0]), float(capture[1]), bool(capture[2])
     rng = np.ones(2, dtype=np.uint64)
     cell = int(w.free_cells[0]) if w.free_cells.shape[0] else 0
     states = np.zeros((1, int(state_size)), dtype=np.int32)
-    kernels.spawn_many(w, params, cell, rng, states)
-    kernels.place_many(w, params, np.array([cell], dtype=np.int32), cell, rng, states)
-    alive = np.zeros(1, dtype=np.bool_)
-    for advance in (False, True):
-        kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive)
-    kernels.turn_outcomes(w, params, np.array([cell], dtype=np.int32), cell, int(state_size), code, radius, los, rng,
-                          np.zeros((1, 1), dtype=np.int32))
+    if "spawn_many" in loops:
+        kernels.spawn_many(w, params, cell, rng, states)
+    if "place_many" in loops:
+        kernels.place_many(w, params, np.array([cell], dtype=np.int32), cell, rng, states)
+    if "propagate" in loops:
+        alive = np.zeros(1, dtype=np.bool_)
+        for advance in (False, True):
+            kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive)
+    if "turn_outcomes" in loops:
+        kernels.turn_outcomes(w, params, np.array([cell], dtype=np.int32), cell, int(state_size), code, radius, los, rng,
+                              np.zeros((1, 1), dtype=np.int32))
     if replay:
         kernels.replay(w, params, states[0].copy(), True, cell, np.zeros(1, dtype=np.int32), code, radius, los, rng,
                        states, 0, 1)

@@ -103,7 +103,8 @@ class OccupancyFilter:
         """
         from hexplan_plugins.filters import _kernels
 
-        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture)
+        loops = ("spawn_many", "place_many") + (() if self.exact else ("turn_outcomes",))
+        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, loops=loops)
 
     # -- the protocol ----------------------------------------------------------------------------
 

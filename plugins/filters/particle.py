@@ -156,7 +156,8 @@ class ParticleFilter:
         """Compile (or load) every kernel an update can call, refills included; cheap to repeat."""
         from hexplan_plugins.filters import _kernels
 
-        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab)
+        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab,
+                         loops=("spawn_many", "place_many", "propagate"))
 
     # -- the protocol ----------------------------------------------------------------------------
 

@@ -136,7 +136,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, c
                 if nxt >= 0:
                     prey = nxt
             for _k in range(predator_moves(pparams, rng)):
-                predator_step(w, pparams, state, prey, rng)
+                predator_step(w, pparams, state, np.int64(prey), rng)
             value += g * r
             g *= gamma
         if not stopped:

@@ -19,7 +19,7 @@ from typing import Callable
 import numba
 import numpy as np
 from numba import types
-from numba.extending import intrinsic, overload
+from numba.extending import intrinsic
 
 from hexplan import Budget, Observation, Problem, Waiting
 from hexplan.kernels import bind
@@ -95,7 +95,7 @@ def decision_rewards(game: Game, observation: Observation, horizon: int, max_ste
     return rewards
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def free_run(w, cell, rewards):
     """The discounted return of walking from ``cell`` to the goal with no predator (0 if unreachable)."""
     d = w.distance[cell, w.goal]
@@ -106,7 +106,7 @@ def free_run(w, cell, rewards):
     return value + gamma ** max(d - 1, 0) * rewards[3]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def end_value(w, cell, rewards):
     """What a simulation that reaches the horizon at ``cell`` gets (see :func:`decision_rewards`)."""
     if rewards[5] != 0.0:
@@ -148,54 +148,52 @@ def deadline_move(world, observation: Observation, max_steps: int) -> int | None
     return fallback_move(world, prey)
 
 
+def _unowned(context, builder, typ, value):
+    """``value`` of numba type ``typ``: an array as a view with no owner (a null meminfo and parent, the
+    same numba type), anything else as it is (a new reference, as an intrinsic returns)."""
+    if not isinstance(typ, types.Array):
+        context.nrt.incref(builder, typ, value)
+        return value
+    src = context.make_array(typ)(context, builder, value)
+    view = context.make_array(typ)(context, builder)
+    context.populate_array(view, data=src.data, shape=src.shape, strides=src.strides, itemsize=src.itemsize,
+                           meminfo=None, parent=None)
+    return view._getvalue()
+
+
 @intrinsic
-def _data_pointer(typingctx, arr):
-    """The data pointer of ``arr`` as a ``void*``."""
-    if not isinstance(arr, types.Array):
-        return None
-
-    def codegen(context, builder, signature, args):
-        ary = context.make_array(arr)(context, builder, args[0])
-        return builder.bitcast(ary.data, context.get_value_type(types.voidptr))
-
-    return types.voidptr(arr), codegen
-
-
-def borrowed(x):
+def borrowed(typingctx, x):
     """A view of array ``x`` that numba does not reference-count (other values are returned as they are).
 
     Every array a kernel receives carries a reference count that numba adjusts, atomically, each time a
     function is passed or reads it; in a search that calls small kernels millions of times per second
-    that bookkeeping costs more than the work (about 3x here). A view made by ``numba.carray`` from the
-    data pointer has no owner to count. It is valid only while the original is alive, so views are
-    made at a kernel's entry from its own arguments and never returned.
+    that bookkeeping costs more than the work (about 3x here). A view without an owner has nothing to
+    count. It is valid only while the original is alive, so views are made at a kernel's entry from its
+    own arguments and never returned. The view has the original's exact numba type (dtype, layout,
+    read-only flag), so that a kernel called with views and with the arrays themselves (the predator's,
+    from a planner and from a filter) compiles once. An intrinsic, not an overload: nothing is compiled
+    for it on its own.
     """
+    def codegen(context, builder, signature, args):
+        return _unowned(context, builder, x, args[0])
+
+    return x(x), codegen
 
 
-@overload(borrowed, inline="always")
-def _borrowed(x):
-    if isinstance(x, types.Array):
-        def impl(x):
-            return numba.carray(_data_pointer(x), x.shape, x.dtype)
-        return impl
-    return lambda x: x
-
-
-def borrowed_world(w):
+@intrinsic
+def borrowed_world(typingctx, w):
     """:func:`borrowed` applied to every field of a ``WorldArrays`` (or any named tuple)."""
-
-
-@overload(borrowed_world)
-def _borrowed_world(w):
-    if not isinstance(w, types.BaseNamedTuple):
+    if not isinstance(w, types.BaseTuple):
         return None
-    fields = ", ".join(f"borrowed(w[{i}])" for i in range(len(w)))
-    scope = {"borrowed": borrowed, "cls": w.instance_class}
-    exec(f"def impl(w):\n    return cls({fields})\n", scope)  # one line per tuple type, built once
-    return scope["impl"]
+
+    def codegen(context, builder, signature, args):
+        fields = [_unowned(context, builder, t, builder.extract_value(args[0], i)) for i, t in enumerate(w)]
+        return context.make_tuple(builder, w, fields)
+
+    return w(w), codegen
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def step_reward(outcome, discount_so_far, rewards):
     """The discounted reward of one step that ended in ``outcome``."""
     r = rewards[0]

@@ -18,7 +18,7 @@ play_step = slot("_turn.play_step, bound to the predator")
 goal_rollout = slot("_turn.goal_rollout, bound to the predator")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng):
     """Walk the shortest path ``prey -> target`` (one step of staying if they are equal).
 
@@ -39,7 +39,7 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
             return prey, t, total, g, out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng):
     """Discounted return of random options (no waits where there is a choice) until the horizon (then
     its end value, :func:`~hexplan_plugins.planners._search.end_value`)."""
@@ -52,7 +52,7 @@ def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewa
         target = opt_idx[a + integer(rng, b - a)]
         if target == prey and b - a > 1:
             target = opt_idx[a + integer(rng, b - a)]
-        prey, t, r, df, out = walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng)
+        prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code, radius, los, rewards, rng)
         total += g * r
         g *= df
         if out != ONGOING:
@@ -60,7 +60,7 @@ def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewa
     return total + g * end_value(w, prey, rewards)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def free_run_value(w, cell, target, steps_left, rewards):
     """The return of walking ``cell -> target -> goal`` with no predator within ``steps_left`` steps.
 
@@ -77,13 +77,13 @@ def free_run_value(w, cell, target, steps_left, rewards):
     return _cost(step, gamma, steps_left) + gamma ** steps_left * end
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _cost(step, gamma, steps):
     """The discounted sum of ``steps`` step rewards."""
     return step * steps if gamma == 1.0 else step * (1.0 - gamma ** steps) / (1.0 - gamma)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx,
            w, rewards, steps_left, prior):
     """Give ``node`` its cell's options; with ``prior`` > 0 each starts with that many virtual visits
@@ -96,7 +96,7 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
         edge_child[e0 + k] = -1
         if prior > 0:
             edge_n[e0 + k] = prior
-            edge_q[e0 + k] = free_run_value(w, cell, opt_idx[a + k], steps_left, rewards)
+            edge_q[e0 + k] = free_run_value(w, np.int64(cell), np.int64(opt_idx[a + k]), np.int64(steps_left), rewards)
         else:
             edge_n[e0 + k] = 0
             edge_q[e0 + k] = 0.0
@@ -105,7 +105,7 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
     counts[1] = e0 + (b - a)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, counts, rng):
@@ -127,7 +127,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                    borrowed(rng), borrowed(path_edge), borrowed(path_node), borrowed(path_r), borrowed(path_df), borrowed(state))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
             opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
             edge_target, edge_child, edge_n, edge_q, counts, rng, path_edge, path_node, path_r, path_df, state):
@@ -142,11 +142,11 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
         leaf = 0.0
         while True:
             if node_nedge[node] < 0:
-                expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx,
-                       w, rewards, horizon - t, prior)
+                expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr,
+                       opt_idx, w, rewards, np.int64(horizon - t), prior)
             m = node_nedge[node]
             if m == 0:
-                leaf = goal_rollout(w, pparams, state, prey, horizon - t, code, radius, los, rewards, rng)
+                leaf = goal_rollout(w, pparams, state, np.int64(prey), np.int64(horizon - t), code, radius, los, rewards, rng)
                 break
             e0 = node_edge0[node]
             # UCB1; untried options first, from a random offset so that ties do not favour list order
@@ -164,7 +164,7 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
                     best_score = score
                     best = e
             target = edge_target[best]
-            prey, t, r, df, out = walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng)
+            prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code, radius, los, rewards, rng)
             path_edge[levels] = best
             path_node[levels] = node
             path_r[levels] = r
@@ -186,9 +186,10 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
                 edge_child[best] = child
                 node_visits[child] += 1
                 if rollout == 0:
-                    leaf = goal_rollout(w, pparams, state, prey, horizon - t, code, radius, los, rewards, rng)
+                    leaf = goal_rollout(w, pparams, state, np.int64(prey), np.int64(horizon - t), code, radius, los, rewards, rng)
                 elif rollout == 1:
-                    leaf = options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng)
+                    leaf = options_rollout(w, pparams, state, np.int64(prey), np.int64(t), horizon, code, radius, los, rewards, opt_ptr,
+                                           opt_idx, rng)
                 break
             node = child
         g = leaf
@@ -201,7 +202,7 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
     return n_branches
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def copy_subtree(src_cell, src_time, src_edge0, src_nedge, src_visits, src_target, src_child, src_n, src_q,
                  dst_cell, dst_time, dst_edge0, dst_nedge, dst_visits, dst_target, dst_child, dst_n, dst_q,
                  dst_counts, src_node, dst_node, keep, stack):

@@ -10,6 +10,7 @@ moves (reaching the goal ends the episode, then capture is checked), then the pr
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rules import captured
@@ -19,7 +20,7 @@ predator_step = slot("PredatorModel.step")
 predator_moves = slot("PredatorModel.moves")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def play_step(w, pparams, state, prey, nxt, code, radius, los, rng):
     """One episode step: the prey goes ``prey -> nxt``, then the predator's sub-steps.
 
@@ -31,13 +32,13 @@ def play_step(w, pparams, state, prey, nxt, code, radius, los, rng):
         return CAPTURE
     k = predator_moves(pparams, rng)
     for _ in range(k):
-        predator_step(w, pparams, state, nxt, rng)
+        predator_step(w, pparams, state, np.int64(nxt), rng)
         if captured(w, nxt, state[0], code, radius, los):
             return CAPTURE
     return ONGOING
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def goal_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng):
     """Discounted return of walking the shortest path to the goal for at most ``steps`` steps (the
     horizon: then its end value is added, :func:`~hexplan_plugins.planners._search.end_value`)."""
@@ -47,7 +48,7 @@ def goal_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng
         nxt = w.next_hop[prey, w.goal]
         if nxt < 0:
             nxt = prey
-        out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
+        out = play_step(w, pparams, state, prey, np.int64(nxt), code, radius, los, rng)
         total += step_reward(out, g, rewards)
         if out != ONGOING:
             return total

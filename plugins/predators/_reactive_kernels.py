@@ -7,6 +7,7 @@ planned hops]`` in the turn form; ``params`` is the array :func:`~hexplan_plugin
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 from hexplan.rng import integer, uniform
 from hexplan_plugins.predators.reactive import (
@@ -15,7 +16,7 @@ from hexplan_plugins.predators.reactive import (
 )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def spawn(w, params, prey, rng, state):
     cells = w.spawn_cells if w.spawn_cells.shape[0] > 0 else w.free_cells
     c = cells[integer(rng, cells.shape[0])]
@@ -28,14 +29,14 @@ def spawn(w, params, prey, rng, state):
         state[PLANNED] = 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def hops(speed, rng):
     """``int(speed)`` hops, plus one with probability ``speed - int(speed)``."""
     whole = int(speed)
     return whole + (1 if uniform(rng) < speed - whole else 0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def moves(params, rng):
     if params[WHOLE_TURN] > 0.0:
         return 1
@@ -44,14 +45,14 @@ def moves(params, rng):
     return hops(params[SPEED], rng)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _qualifies(w, cell, d, want_visible, own_cell):
     if d == cell:
         return own_cell
     return w.distance[cell, d] > 0 and w.visible[cell, d] == want_visible
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _any_reachable(w, pool, cell, rng):
     count = 0
     for i in range(pool.shape[0]):
@@ -68,7 +69,7 @@ def _any_reachable(w, pool, cell, rng):
     return -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def _pick_from(w, params, cands, cell, rng):
     n = cands.shape[0]
     want_visible = params[DESTINATIONS] == VISIBLE
@@ -93,7 +94,7 @@ def _pick_from(w, params, cands, cell, rng):
     return _any_reachable(w, cands, cell, rng)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def pick_destination(w, params, cell, rng):
     """A destination candidate that ``cell`` sees (``visible``) or does not (``hidden``), reachable
     (or ``cell`` itself, with ``own_cell: included``).
@@ -110,7 +111,7 @@ def pick_destination(w, params, cell, rng):
     return d if d >= 0 else cell
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def retarget(w, params, state, prey, rng):
     """Pursue a prey it sees; else a fresh destination when it has none, stands on it or cannot reach it."""
     cell = state[CELL]
@@ -118,12 +119,12 @@ def retarget(w, params, state, prey, rng):
         state[DESTINATION] = prey
         return PURSUING
     if state[DESTINATION] == cell or state[DESTINATION] < 0 or w.distance[cell, state[DESTINATION]] < 0:
-        state[DESTINATION] = pick_destination(w, params, cell, rng)
+        state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
         return EXPLORING
     return -1  # unchanged
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _go(w, state, nxt):
     if nxt < 0 or nxt == state[CELL]:
         return 0  # a random move into a wall, or no way on: the robot stays
@@ -131,7 +132,7 @@ def _go(w, state, nxt):
     return 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def step(w, params, state, prey, rng):
     if params[TURN_FORM] > 0.0:
         return turn_step(w, params, state, prey, rng)
@@ -142,7 +143,7 @@ def step(w, params, state, prey, rng):
     return _go(w, state, w.next_hop[cell, state[DESTINATION]])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def turn_step(w, params, state, prey, rng):
     """One sub-step of the turn form, or with ``WHOLE_TURN`` all ``REACH`` of them (cells moved)."""
     if params[WHOLE_TURN] > 0.0:
@@ -153,7 +154,7 @@ def turn_step(w, params, state, prey, rng):
     return turn_substep(w, params, state, prey, rng)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def turn_substep(w, params, state, prey, rng):
     """One sub-step of the turn form (see the module docstring); the last of the turn's ``REACH``
     sub-steps closes it: with ``targeting: turn`` a prey seen from where it ended is pursued."""
@@ -195,7 +196,7 @@ def turn_substep(w, params, state, prey, rng):
     return moved
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def place(w, params, cell, prey, rng, state):
     """A plausible state at ``cell``: pursuing a prey it sees, else heading to a fresh destination
     (in the turn form: none yet, so that its next turn draws one, as after a spawn)."""
@@ -213,4 +214,4 @@ def place(w, params, cell, prey, rng, state):
     if prey >= 0 and w.visible[cell, prey]:
         state[DESTINATION] = prey
     else:
-        state[DESTINATION] = pick_destination(w, params, cell, rng)
+        state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
