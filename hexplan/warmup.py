@@ -118,3 +118,63 @@ def warm_up(planners: Iterable[str], filters: Iterable[str], arena=None,
                 session.transport.act(Decision(cell=int(obs.prey)))
         done.append(Compiled(planner, belief, problem.arena.predator.plugin, time.perf_counter() - t0))
     return done
+
+
+class CompileCount:
+    """A context manager counting numba's compiles in this process: ``with CompileCount() as c: ...``.
+
+    ``c.names`` maps each compiled function (``module.qualname``) to how many times it was compiled
+    (a kernel compiled for a second set of argument types counts twice; a kernel loaded from the disk
+    cache does not count); ``c.total`` is their sum. Nested compiles (a kernel's callees) count too.
+    """
+
+    def __init__(self) -> None:
+        from collections import Counter
+
+        self.names: Counter[str] = Counter()
+
+    @property
+    def total(self) -> int:
+        return sum(self.names.values())
+
+    def __enter__(self) -> "CompileCount":
+        from numba.core import event
+
+        names = self.names
+
+        class _Listener(event.Listener):
+            def on_start(self, ev) -> None:
+                func = ev.data["dispatcher"].py_func
+                names[f"{func.__module__}.{func.__qualname__}"] += 1
+
+            def on_end(self, ev) -> None:
+                pass
+
+        self._listener = _Listener()
+        event.register("numba:compile", self._listener)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        from numba.core import event
+
+        event.unregister("numba:compile", self._listener)
+
+
+def signatures(prefixes: tuple[str, ...] = ("hexplan", "hexplan_plugins")) -> dict[str, list[str]]:
+    """Every compiled kernel of the loaded modules named under ``prefixes`` (bound copies included) and
+    the argument types it was compiled for: ``{"module.name": ["(int64, ...)", ...]}``.
+
+    A kernel should have one: a second is a compile that uniform argument types would have saved.
+    """
+    import sys
+
+    from numba.core.dispatcher import Dispatcher
+
+    found: dict[str, list[str]] = {}
+    for name, module in list(sys.modules.items()):
+        if module is None or not name.split(".")[0] in prefixes:
+            continue
+        for attr, value in list(vars(module).items()):
+            if isinstance(value, Dispatcher) and value.py_func.__module__ == name and value.signatures:
+                found[f"{name}.{attr}"] = [str(s) for s in value.signatures]
+    return found

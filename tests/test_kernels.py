@@ -1,5 +1,5 @@
 """hexplan.kernels.bind: bound templates on disk, loaded from numba's cache by a second process; the
-in-memory fallbacks (kernels that are not importable, HEXPLAN_CACHE=off, an unusable folder); slots."""
+in-memory fallbacks (kernels that are not importable, HEXPLAN_KERNELS=off, an unusable folder); slots."""
 
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ def modules(tmp_path, monkeypatch):
     folder = tmp_path / "src"
     folder.mkdir()
     monkeypatch.syspath_prepend(str(folder))
-    monkeypatch.setenv("HEXPLAN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("HEXPLAN_KERNELS", str(tmp_path / "cache" / "kernels"))
     made = []
 
     def make(**sources):
@@ -179,26 +179,31 @@ def test_kernels_that_cannot_be_imported_are_bound_in_memory(modules, tmp_path):
 
 def test_cache_off_and_unusable_folders_compile_in_memory(modules, tmp_path, monkeypatch):
     m = modules(pred=PREDATOR, template=TEMPLATE)
-    monkeypatch.setenv("HEXPLAN_CACHE", "off")
+    monkeypatch.setenv("HEXPLAN_KERNELS", "off")
     assert kernels.cache_dir() is None
     off = bind(m["template"], f=m["pred"].double)
-    assert off.__hexplan_binding__.path is None and off.__hexplan_binding__.reason == "HEXPLAN_CACHE=off"
+    assert off.__hexplan_binding__.path is None and off.__hexplan_binding__.reason == "HEXPLAN_KERNELS=off"
     assert list(off.apply(np.array([3], dtype=np.int64))) == [7]
     blocked = tmp_path / "a-file"
     blocked.write_text("not a folder")
-    monkeypatch.setenv("HEXPLAN_CACHE", str(blocked))
+    monkeypatch.setenv("HEXPLAN_KERNELS", str(blocked))
     other = bind(m["template"], f=m["pred"].triple)
     assert other.__hexplan_binding__.path is None and "unusable" in other.__hexplan_binding__.reason
     assert list(other.apply(np.array([3], dtype=np.int64))) == [10]
 
 
-def test_cache_folder_is_beside_the_worlds(monkeypatch, tmp_path):
-    from hexplan.world.build import cache_dir as world_cache_dir
-
-    monkeypatch.setenv("HEXPLAN_CACHE", str(tmp_path))
-    assert kernels.cache_dir() == tmp_path / "kernels"
-    monkeypatch.delenv("HEXPLAN_CACHE")
-    assert kernels.cache_dir() == world_cache_dir().parent / "kernels"
+def test_the_kernel_folder_is_the_users_whatever_hexplan_cache_says(monkeypatch, tmp_path):
+    monkeypatch.delenv("HEXPLAN_KERNELS", raising=False)
+    default = Path.home() / ".cache" / "hexplan" / "kernels"
+    for world_cache in (str(tmp_path / "worlds"), "off", None):
+        if world_cache is None:
+            monkeypatch.delenv("HEXPLAN_CACHE", raising=False)
+        else:
+            monkeypatch.setenv("HEXPLAN_CACHE", world_cache)
+        assert kernels.cache_dir() == default
+        assert kernels.kernels_root() == default.parent
+    monkeypatch.setenv("HEXPLAN_KERNELS", str(tmp_path / "k"))
+    assert kernels.cache_dir() == kernels.kernels_root() == tmp_path / "k"
 
 
 def test_slots_must_be_bound_exactly(modules):
@@ -245,27 +250,28 @@ def test_a_copy_is_written_once_and_a_damaged_one_replaced(tmp_path):
 def test_a_relative_cache_folder_is_named_absolutely(modules, tmp_path, monkeypatch):
     m = modules(pred=PREDATOR, template=TEMPLATE)
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("HEXPLAN_CACHE", "relative-cache")
+    monkeypatch.setenv("HEXPLAN_KERNELS", "relative-cache")
     bound = bind(m["template"], f=m["pred"].double)
     assert bound.__hexplan_binding__.path.is_absolute()
-    assert bound.__hexplan_binding__.path.parent == tmp_path / "relative-cache" / "kernels"
+    assert bound.__hexplan_binding__.path.parent == tmp_path / "relative-cache"
 
 
 def test_the_cache_folder_is_made_private_and_a_shared_one_is_refused(modules, tmp_path, monkeypatch):
     m = modules(pred=PREDATOR, template=TEMPLATE)
     root = tmp_path / "fresh-cache"
-    monkeypatch.setenv("HEXPLAN_CACHE", str(root))
+    monkeypatch.setenv("HEXPLAN_KERNELS", str(root / "kernels"))
     bound = bind(m["template"], f=m["pred"].double)
     assert bound.__hexplan_binding__.path is not None
-    for folder in (root, root / "kernels", root / "kernels" / "__pycache__"):
+    for folder in (root / "kernels", root / "kernels" / "__pycache__"):
         assert folder.stat().st_mode & 0o077 == 0, f"{folder} is {folder.stat().st_mode:o}"
     shared = tmp_path / "shared-cache"
     (shared / "kernels").mkdir(parents=True)
-    for mode, place in ((0o775, shared / "kernels"), (0o777, shared)):
+    (shared / "kernels" / "__pycache__").mkdir()
+    for mode, place in ((0o775, shared / "kernels"), (0o777, shared / "kernels" / "__pycache__")):
         os.chmod(shared / "kernels", 0o700)
-        os.chmod(shared, 0o700)
+        os.chmod(shared / "kernels" / "__pycache__", 0o700)
         os.chmod(place, mode)
-        monkeypatch.setenv("HEXPLAN_CACHE", str(shared))
+        monkeypatch.setenv("HEXPLAN_KERNELS", str(shared / "kernels"))
         with pytest.raises(kernels.CacheError, match="writable by .*chmod 700"):
             bind(m["template"], f=m["pred"].triple)
     assert not list((shared / "kernels").glob("*.py"))  # nothing was written into it
@@ -285,7 +291,7 @@ def test_a_shared_cache_is_an_input_error_on_the_command_line(tmp_path):
     os.chmod(shared, 0o777)
     arena = tmp_path / "a.yaml"
     arena.write_text("name: small\nlayout: {radius: 4}\n")
-    env = {**os.environ, "HEXPLAN_CACHE": str(shared)}
+    env = {**os.environ, "HEXPLAN_KERNELS": str(shared)}
     done = subprocess.run([sys.executable, "-m", "hexplan", "run", str(arena), "--planner", "tlppo", "--budget", "5",
                            "--episodes", "1", "--quiet"], capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 2, done.stderr
@@ -297,9 +303,9 @@ def test_a_fresh_cache_under_a_permissive_umask_is_still_private(tmp_path):
     root = tmp_path / "fresh"
     arena = tmp_path / "a.yaml"
     arena.write_text("name: small\nlayout: {radius: 4}\n")
-    env = {**os.environ, "HEXPLAN_CACHE": str(root)}
+    env = {**os.environ, "HEXPLAN_CACHE": str(root / "worlds"), "HEXPLAN_KERNELS": str(root / "kernels")}
     done = subprocess.run([sys.executable, "-m", "hexplan", "run", str(arena), "--planner", "tlppo", "--budget", "5",
                            "--episodes", "1", "--quiet"], capture_output=True, text=True, env=env, timeout=300, umask=0o002)
     assert done.returncode == 0, done.stderr
-    folders = [root, root / "kernels"] + [p for p in root.rglob("*") if p.is_dir()]
+    folders = [root / "worlds", root / "kernels"] + [p for p in root.rglob("*") if p.is_dir()]
     assert all(f.stat().st_mode & 0o077 == 0 for f in folders), [(str(f), oct(f.stat().st_mode)) for f in folders]

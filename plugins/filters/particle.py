@@ -188,7 +188,7 @@ class ParticleFilter:
         """``n`` states drawn uniformly from the particles held (none when the lab's updates lost them all)."""
         if self.count == 0:
             return np.zeros((0, self.model.state_size), dtype=np.int32)
-        return self.states[rng.integers(0, self.count, size=n)].copy()
+        return self.states[rng.integers(0, self.count, size=n)]  # fancy indexing copies already
 
     def probabilities(self) -> np.ndarray:
         counts = np.bincount(self.states[: self.count, 0], minlength=len(self.w.positions))

@@ -15,7 +15,7 @@ from hexplan.rng import integer
 from hexplan_plugins.planners._search import ONGOING, borrowed, borrowed_world, end_value, step_reward
 
 play_step = slot("_turn.play_step, bound to the predator")
-goal_rollout = slot("_turn.goal_rollout, bound to the predator")
+goal_rollout = slot("_turn.goal_rollout, bound to the predator (unused: the search walks to the goal itself)")
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
@@ -30,6 +30,8 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
     g = 1.0
     while True:
         nxt = target if target == prey else w.next_hop[prey, target]
+        if nxt < 0:
+            nxt = prey  # unreachable (only the goal can be): the prey stays
         out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
         total += step_reward(out, g, rewards)
         g *= rewards[1]
@@ -140,13 +142,14 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
         t = 0
         levels = 0
         leaf = 0.0
+        roll = -1  # the rollout that values the leaf (-1: none, ``leaf`` is its value)
         while True:
             if node_nedge[node] < 0:
                 expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr,
                        opt_idx, w, rewards, np.int64(horizon - t), prior)
             m = node_nedge[node]
             if m == 0:
-                leaf = goal_rollout(w, pparams, state, np.int64(prey), np.int64(horizon - t), code, radius, los, rewards, rng)
+                roll = 0
                 break
             e0 = node_edge0[node]
             # UCB1; untried options first, from a random offset so that ties do not favour list order
@@ -185,13 +188,18 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
                 node_visits[child] = 0
                 edge_child[best] = child
                 node_visits[child] += 1
-                if rollout == 0:
-                    leaf = goal_rollout(w, pparams, state, np.int64(prey), np.int64(horizon - t), code, radius, los, rewards, rng)
-                elif rollout == 1:
-                    leaf = options_rollout(w, pparams, state, np.int64(prey), np.int64(t), horizon, code, radius, los, rewards, opt_ptr,
-                                           opt_idx, rng)
+                roll = rollout
                 break
             node = child
+        # one call site per rollout: each is a compile of the predator's kernels into this search
+        if roll == 0:
+            # the shortest path to the goal is a walk to it, cut by the horizon (then its end value)
+            end, _, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(w.goal), np.int64(t), horizon, code, radius,
+                                      los, rewards, rng)
+            leaf = r if out != ONGOING else r + df * end_value(w, end, rewards)
+        elif roll == 1:
+            leaf = options_rollout(w, pparams, state, np.int64(prey), np.int64(t), horizon, code, radius, los, rewards, opt_ptr,
+                                   opt_idx, rng)
         g = leaf
         for lv in range(levels - 1, -1, -1):
             g = path_r[lv] + path_df[lv] * g

@@ -24,6 +24,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar, Literal, get_args
 
@@ -348,15 +349,20 @@ class Tlppo:
                                                          steps_left, rewards)
         a["node_visits"][0] = prior * m
 
-    def _prefer_the_shortest_path(self, prey: int, targets: np.ndarray, q: np.ndarray, tried: np.ndarray, best: int) -> int:
+    def _prefer_the_shortest_path(self, prey: int, targets: list[int], q: list[float], tried: list[bool], best: int) -> int:
         """``best``, unless it leaves the shortest path to the goal without beating the best option on it
-        by ``detour_margin``: then that option (the shortest path is the fallback a search must beat)."""
+        by ``detour_margin``: then that option (the shortest path is the fallback a search must beat).
+
+        Plain lists: a root has a handful of options, where numpy's per-call cost is most of the time.
+        """
         d = self.world.distance
         goal = self.world.goal
-        on_path = tried & (targets != prey) & (d[prey, targets] + d[targets, goal] == d[prey, goal])
-        if not on_path.any() or on_path[best]:
+        to_goal = int(d[prey, goal])
+        via = (d[prey, targets].astype(np.int64) + d[targets, goal]).tolist()
+        on_path = [tried[i] and targets[i] != prey and via[i] == to_goal for i in range(len(targets))]
+        if not any(on_path) or on_path[best]:
             return best
-        default = int(np.flatnonzero(on_path)[np.argmax(q[on_path])])
+        default = max((i for i in range(len(targets)) if on_path[i]), key=q.__getitem__)  # the first best, as argmax
         return best if q[best] > q[default] + self.params.detour_margin else default
 
     def _root_targets(self, prey: int, carried: int) -> np.ndarray:
@@ -394,24 +400,29 @@ class Tlppo:
                                        kernel_rng)
 
         branches, elapsed = run_anytime(run, budget)
-        targets, visits, q = tree.root_edges()
+        targets_a, visits_a, q_a = tree.root_edges()
+        # plain lists from here: a root has a handful of options, where numpy's per-call cost dominates
+        targets, q = targets_a.tolist(), q_a.tolist()
         # the prior's virtual visits are not evidence: only branches count towards the choice
-        visits = np.maximum(visits - self.params.prior, 0)
-        if len(targets) == 0 or visits.max() == 0:
+        prior = self.params.prior
+        visits = [max(v - prior, 0) for v in visits_a.tolist()]
+        most = max(visits, default=0)
+        if most == 0:
             return Decision(cell=fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
-        floor = self.params.min_visits or max(1, int(np.ceil(visits.max() * self.params.min_share)))
-        eligible = visits >= min(floor, visits.max())
+        floor = min(self.params.min_visits or max(1, math.ceil(most * self.params.min_share)), most)
+        eligible = [v >= floor for v in visits]
+        order = range(len(targets))
         if self.params.choose == "visits":
-            best = int(np.lexsort((-q, -visits))[0])
+            best = min(order, key=lambda i: (-visits[i], -q[i]))  # most visits, then value, then the first
         else:
-            best = int(np.flatnonzero(eligible)[np.argmax(q[eligible])])
+            best = max((i for i in order if eligible[i]), key=q.__getitem__)  # the first of the best values
         if self.params.detour_margin > 0:
-            best = self._prefer_the_shortest_path(prey, targets, q, visits > 0, best)
+            best = self._prefer_the_shortest_path(prey, targets, q, [v > 0 for v in visits], best)
         if carried is not None and self.params.commit > 0:
-            (same,) = np.flatnonzero(targets == carried.target)
+            same = targets.index(carried.target)
             if eligible[same] and q[same] >= q[best] - self.params.commit:
-                best = int(same)
-        target = int(targets[best])
+                best = same
+        target = targets[best]
         cell = prey if target == prey else int(w.next_hop[prey, target])
         if self.params.reuse > 0 or self.params.commit > 0:
             e = int(tree.a["node_edge0"][0]) + best

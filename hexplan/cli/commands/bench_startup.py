@@ -4,14 +4,18 @@ Every measurement is a fresh ``python -m hexplan ...`` process, timed by the wal
 
 1. ``--help``, ``plugins`` and ``validate`` (median of ``--repeats``), and whether each imported numba;
 2. ``import hexplan`` alone;
-3. a first-ever ``hexplan run`` (empty numba and hexplan caches in a temporary folder) and the same run
-   again with those caches filled (a warm start): wall time, and the run's slowest decision.
+3. a first-ever ``hexplan run`` (empty numba, kernel and world caches in a temporary folder), the same
+   run again with those caches filled (a warm start), and once more with a new, empty world cache
+   (``HEXPLAN_CACHE``) and the same compiled code: wall time, the process's CPU time (user + system,
+   of the child), how many kernels numba compiled in it (:class:`hexplan.warmup.CompileCount`; a later
+   process should compile none), and the run's slowest decision.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -28,10 +32,23 @@ _PROBE = ("import sys, time; t0 = time.perf_counter(); from hexplan.cli import m
           "print('\\nPROBE', 'numba' in sys.modules, time.perf_counter() - t0, code)")
 
 
+_COUNTED = ("import sys; from hexplan.warmup import CompileCount; counter = CompileCount().__enter__(); "
+            "from hexplan.cli import main; code = main(sys.argv[1:]); "
+            "sys.stderr.write('\\nCOMPILES %d\\n' % counter.total); sys.exit(code)")
+
+
 def _timed(args: list[str], env: dict[str, str] | None = None) -> tuple[float, subprocess.CompletedProcess]:
     t0 = time.perf_counter()
     done = subprocess.run(args, capture_output=True, text=True, env={**os.environ, **(env or {})}, timeout=1800)
     return time.perf_counter() - t0, done
+
+
+def _cpu_timed(args: list[str], env: dict[str, str]) -> tuple[float, float, subprocess.CompletedProcess]:
+    """Wall seconds, CPU seconds (user + system of the child) and the finished process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    wall, done = _timed(args, env)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), done
 
 
 def _command(argv: list[str], repeats: int) -> dict[str, Any]:
@@ -64,17 +81,24 @@ def bench_startup(
     report["import_hexplan"] = {"wall_s_median": round(statistics.median(walls), 3), "imports_numba": probe.stdout.strip() == "True"}
     if first_run:
         with tempfile.TemporaryDirectory(prefix="hexplan-first-run-") as tmp:
-            env = {"NUMBA_CACHE_DIR": str(Path(tmp) / "numba"), "HEXPLAN_CACHE": str(Path(tmp) / "hexplan")}
-            run = [sys.executable, "-m", "hexplan", "run", str(arena), "-p", planner, "-n", "1", "-q", "--json"]
-            for label in ("first_run", "warm_start"):
+            env = {"NUMBA_CACHE_DIR": str(Path(tmp) / "numba"), "HEXPLAN_CACHE": str(Path(tmp) / "worlds"),
+                   "HEXPLAN_KERNELS": str(Path(tmp) / "kernels")}
+            run = [sys.executable, "-c", _COUNTED, "run", str(arena), "-p", planner, "-n", "1", "-q", "--json"]
+            for label in ("first_run", "warm_start", "new_world_cache"):
+                if label == "new_world_cache":
+                    env["HEXPLAN_CACHE"] = str(Path(tmp) / "other-worlds")
                 stderr.print(f"timing {label.replace('_', ' ')}: hexplan run {arena.name} -p {planner} -n 1 ...", markup=False, highlight=False)
-                wall, done = _timed(run, env)
+                wall, cpu, done = _cpu_timed(run, env)
                 if done.returncode != 0:
                     stderr.print(done.stderr, markup=False, highlight=False)
                     raise typer.Exit(1)
                 result = json.loads(done.stdout)
-                report[label] = {"wall_s": round(wall, 2), "ms_max": result["ms_max"], "ms_p99": result["ms_p99"],
+                counted = [x for x in done.stderr.splitlines() if x.startswith("COMPILES ")]
+                report[label] = {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+                                 "compiles": int(counted[-1].split()[1]) if counted else None,
+                                 "ms_max": result["ms_max"], "ms_p99": result["ms_p99"],
                                  "notice": [x for x in done.stderr.splitlines() if x.startswith(("compiling", "compiled"))]}
+            report["load_average"] = [round(x, 2) for x in os.getloadavg()]
     if as_json:
         typer.echo(json.dumps(report))
         return
@@ -84,8 +108,11 @@ def bench_startup(
     i = report["import_hexplan"]
     label = 'python -c "import hexplan"'
     lines.append(f"{label:<40} {i['wall_s_median']:>9.3f} {'':>7}  {'imported' if i['imports_numba'] else 'not imported'}")
-    for label in ("first_run", "warm_start"):
+    for label in ("first_run", "warm_start", "new_world_cache"):
         if label in report:
             r = report[label]
-            lines.append(f"{label.replace('_', ' ')} ({planner}, 1 episode): {r['wall_s']:.1f} s wall, slowest decision {r['ms_max']} ms, p99 {r['ms_p99']} ms")
+            lines.append(f"{label.replace('_', ' ')} ({planner}, 1 episode): {r['wall_s']:.1f} s wall, {r['cpu_s']:.1f} CPU-s, "
+                         f"{r['compiles']} kernels compiled, slowest decision {r['ms_max']} ms, p99 {r['ms_p99']} ms")
+    if "load_average" in report:
+        lines.append(f"load average {' '.join(map(str, report['load_average']))} ({os.cpu_count()} cores)")
     typer.echo("\n".join(lines))
