@@ -185,8 +185,10 @@ class TreeStore:
         self.capacity = nodes
 
     def clear(self, root_cell: int) -> None:
-        self.counts = np.zeros(2, np.int64)
+        if not hasattr(self, "counts"):
+            self.counts = np.zeros(2, np.int64)
         self.counts[0] = 1
+        self.counts[1] = 0
         a = self.a
         a["node_cell"][0] = root_cell
         a["node_time"][0] = 0
@@ -243,8 +245,10 @@ class Tlppo:
         self.world = problem.world
         from hexplan.world.lppo import tlppo_options
 
-        from . import _tlppo_kernels
+        from . import _search, _tlppo_kernels
         from ._search import make_game, search_kernels
+
+        self._search = _search  # numba's module, imported here: decide() reads its helpers from it
 
         self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward,
                               params.timeout_reward)
@@ -373,7 +377,9 @@ class Tlppo:
         """The first step towards the best root option (see ``TlppoParams.choose``)."""
         if self._lab is not None:
             return self._lab.decide(observation, belief, budget, rng)
-        from ._search import decision_rewards, fallback_move, forced_move, horizon_for, run_anytime
+        s = self._search
+        decision_rewards, fallback_move, forced_move, horizon_for, run_anytime = (
+            s.decision_rewards, s.fallback_move, s.forced_move, s.horizon_for, s.run_anytime)
 
         prey = int(observation.prey)
         w = self.world
