@@ -41,27 +41,6 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
             return prey, t, total, g, out
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng):
-    """Discounted return of random options (no waits where there is a choice) until the horizon (then
-    its end value, :func:`~hexplan_plugins.planners._search.end_value`)."""
-    total = 0.0
-    g = 1.0
-    while t < horizon:
-        a, b = opt_ptr[prey], opt_ptr[prey + 1]
-        if b == a:
-            return total
-        target = opt_idx[a + integer(rng, b - a)]
-        if target == prey and b - a > 1:
-            target = opt_idx[a + integer(rng, b - a)]
-        prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code, radius, los, rewards, rng)
-        total += g * r
-        g *= df
-        if out != ONGOING:
-            return total
-    return total + g * end_value(w, prey, rewards)
-
-
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def free_run_value(w, cell, target, steps_left, rewards):
     """The return of walking ``cell -> target -> goal`` with no predator within ``steps_left`` steps.
@@ -121,18 +100,17 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
     path_node = np.empty(depth_cap, dtype=np.int64)
     path_r = np.empty(depth_cap, dtype=np.float64)
     path_df = np.empty(depth_cap, dtype=np.float64)
-    state = np.empty(states.shape[1], dtype=np.int32)
-    return _search(borrowed_world(w), borrowed(pparams), code, radius, los, borrowed(rewards), borrowed(states),
-                   root_cell, horizon, exploration, rollout, prior, borrowed(opt_ptr), borrowed(opt_idx), borrowed(node_cell),
-                   borrowed(node_time), borrowed(node_edge0), borrowed(node_nedge), borrowed(node_visits),
-                   borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q), borrowed(counts),
-                   borrowed(rng), borrowed(path_edge), borrowed(path_node), borrowed(path_r), borrowed(path_df), borrowed(state))
-
-
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
-            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
-            edge_target, edge_child, edge_n, edge_q, counts, rng, path_edge, path_node, path_r, path_df, state):
+    scratch = np.empty(states.shape[1], dtype=np.int32)
+    # views numba does not reference-count (see borrowed), of the same types: the kernels the loop calls
+    # see no reference counts, and no second function is compiled to receive them. The arguments are
+    # kept alive by the caller, ``scratch`` by its use at the end (a view does not own its data).
+    state = borrowed(scratch)
+    w, pparams, rewards, states, rng = borrowed_world(w), borrowed(pparams), borrowed(rewards), borrowed(states), borrowed(rng)
+    opt_ptr, opt_idx, counts = borrowed(opt_ptr), borrowed(opt_idx), borrowed(counts)
+    node_cell, node_time, node_edge0, node_nedge, node_visits = (borrowed(node_cell), borrowed(node_time),
+                                                                 borrowed(node_edge0), borrowed(node_nedge),
+                                                                 borrowed(node_visits))
+    edge_target, edge_child, edge_n, edge_q = borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q)
     n_branches = states.shape[0]
     for b in range(n_branches):
         for k in range(states.shape[1]):
@@ -191,15 +169,32 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
                 roll = rollout
                 break
             node = child
-        # one call site per rollout: each is a compile of the predator's kernels into this search
-        if roll == 0:
-            # the shortest path to the goal is a walk to it, cut by the horizon (then its end value)
-            end, _, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(w.goal), np.int64(t), horizon, code, radius,
-                                      los, rewards, rng)
-            leaf = r if out != ONGOING else r + df * end_value(w, end, rewards)
-        elif roll == 1:
-            leaf = options_rollout(w, pparams, state, np.int64(prey), np.int64(t), horizon, code, radius, los, rewards, opt_ptr,
-                                   opt_idx, rng)
+        if roll >= 0:
+            # the rollout that values the leaf: a walk to the goal (``roll`` 0: cut by the horizon) or
+            # walks to random options (1: no waits where there is a choice) until the horizon, then its
+            # end value. One walk call site for both: each site compiles the predator's kernels again.
+            total = 0.0
+            gr = 1.0
+            ended = False
+            while t < horizon:
+                if roll == 0:
+                    target = w.goal
+                else:
+                    lo, hi = opt_ptr[prey], opt_ptr[prey + 1]
+                    if hi == lo:
+                        ended = True  # no option to walk to: the return so far, without an end value
+                        break
+                    target = opt_idx[lo + integer(rng, hi - lo)]
+                    if target == prey and hi - lo > 1:
+                        target = opt_idx[lo + integer(rng, hi - lo)]
+                prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code,
+                                           radius, los, rewards, rng)
+                total += gr * r
+                gr *= df
+                if out != ONGOING:
+                    ended = True
+                    break
+            leaf = total if ended else total + gr * end_value(w, prey, rewards)
         g = leaf
         for lv in range(levels - 1, -1, -1):
             g = path_r[lv] + path_df[lv] * g
@@ -207,7 +202,7 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
             edge_n[e] += 1
             edge_q[e] += (g - edge_q[e]) / edge_n[e]
             node_visits[path_node[lv]] += 1
-    return n_branches
+    return n_branches + 0 * scratch.shape[0]
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
