@@ -39,7 +39,7 @@ def place_many(w, params, cells, prey, rng, states):
 @numba.njit(cache=True)
 def _place_many(w, params, cells, prey, rng, states):
     for i in range(states.shape[0]):
-        predator_place(w, params, cells[i], prey, rng, states[i])
+        predator_place(w, params, np.int64(cells[i]), prey, rng, states[i])
 
 @numba.njit(cache=True)
 def propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive, table):
@@ -125,7 +125,7 @@ def _turn_outcomes(w, params, cells, prey, code, radius, los, rng, ends, state):
                 most = k
             out = c
             if k > 0:
-                predator_place(w, params, c, prey, rng, state)
+                predator_place(w, params, np.int64(c), prey, rng, state)
             for _ in range(k):
                 predator_step(w, params, state, prey, rng)
                 out = state[0]
@@ -164,7 +164,7 @@ def _replay(w, params, origin, from_spawn, spawn_prey, history, code, radius, lo
         for h in range(history.shape[0]):
             p = history[h]
             for _ in range(predator_moves(params, rng)):
-                predator_step(w, params, state, p, rng)
+                predator_step(w, params, state, np.int64(p), rng)
             if captured(w, p, state[0], code, radius, los) or w.visible[p, state[0]]:
                 ok = False
                 break

@@ -32,7 +32,7 @@ class Sight(NamedTuple):
     visible: np.ndarray
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def place_everywhere(w, params, cell, prey, rng, state):
     """Fallback ``place`` for predator models without one: every element of the state is ``cell``."""
     for i in range(state.shape[0]):
@@ -80,7 +80,7 @@ def no_table_turns(table, params, states, prey, rng, stop, alive):
     """The ``table_turns`` of predator models without one: never called (their table is empty)."""
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def consistent(w, cell, prey, seen, condition, code, radius, los):
     """Whether a predator at ``cell`` fits what the prey at ``prey`` saw, the episode going on.
 
@@ -142,7 +142,8 @@ def kernels_for(model) -> Kernels:
 
 
 def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: tuple[int, float, bool],
-            replay: bool = False, table: np.ndarray | None = None) -> None:
+            replay: bool = False, table: np.ndarray | None = None,
+            loops: tuple[str, ...] = ("spawn_many", "place_many", "propagate", "turn_outcomes")) -> None:
     """Compile every loop of ``kernels`` for world ``w`` now, with the argument types filters pass.
 
     The types are the filters' own (Python ``int``/``bool``/``float`` scalars, C-contiguous int32 state
@@ -150,22 +151,28 @@ def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: t
     specialisation here, not in its first episode. Cheap when already compiled (one call each).
     ``replay``: also the lab's history refill (only the particle filter's ``lab-2022`` updates call it).
     ``table``: the predator model's table for ``w`` (:func:`model_table`), whose turns are warmed up too.
+    ``loops``: the others a filter calls (each is a compile of the predator's kernels around it: a first
+    run compiles only those its filter needs).
     """
     code, radius, los = int(capture[0]), float(capture[1]), bool(capture[2])
     rng = np.ones(2, dtype=np.uint64)
     cell = int(w.free_cells[0]) if w.free_cells.shape[0] else 0
     states = np.zeros((1, int(state_size)), dtype=np.int32)
-    kernels.spawn_many(w, params, cell, rng, states)
-    kernels.place_many(w, params, np.array([cell], dtype=np.int32), cell, rng, states)
-    alive = np.zeros(1, dtype=np.bool_)
-    tables = [NO_TABLE] + ([table] if table is not None and table.shape[0] > 0 else [])
-    for advance in (False, True):
-        for each in tables:
-            kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive, each)
-    gather_rows(states, np.zeros(1, dtype=np.int64), states.copy())
-    resample(states, np.ones(1, dtype=np.bool_), 1, rng, states.copy(), np.zeros(1, dtype=np.int64))
-    kernels.turn_outcomes(w, params, np.array([cell], dtype=np.int32), cell, int(state_size), code, radius, los, rng,
-                          np.zeros((1, 1), dtype=np.int32))
+    if "spawn_many" in loops:
+        kernels.spawn_many(w, params, cell, rng, states)
+    if "place_many" in loops:
+        kernels.place_many(w, params, np.array([cell], dtype=np.int32), cell, rng, states)
+    if "propagate" in loops:
+        alive = np.zeros(1, dtype=np.bool_)
+        tables = [NO_TABLE] + ([table] if table is not None and table.shape[0] > 0 else [])
+        for advance in (False, True):
+            for each in tables:
+                kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive, each)
+        gather_rows(states, np.zeros(1, dtype=np.int64), states.copy())
+        resample(states, np.ones(1, dtype=np.bool_), 1, rng, states.copy(), np.zeros(1, dtype=np.int64))
+    if "turn_outcomes" in loops:
+        kernels.turn_outcomes(w, params, np.array([cell], dtype=np.int32), cell, int(state_size), code, radius, los, rng,
+                              np.zeros((1, 1), dtype=np.int32))
     if replay:
         kernels.replay(w, params, states[0].copy(), True, cell, np.zeros(1, dtype=np.int32), code, radius, los, rng,
                        states, 0, 1)

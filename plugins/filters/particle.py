@@ -168,7 +168,7 @@ class ParticleFilter:
         from hexplan_plugins.filters import _kernels
 
         _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab,
-                         table=self.table)
+                         table=self.table, loops=("spawn_many", "place_many", "propagate"))
 
     # -- the protocol ----------------------------------------------------------------------------
 
@@ -199,7 +199,7 @@ class ParticleFilter:
         """``n`` states drawn uniformly from the particles held (none when the lab's updates lost them all)."""
         if self.count == 0:
             return np.zeros((0, self.model.state_size), dtype=np.int32)
-        return self.states[rng.integers(0, self.count, size=n)].copy()
+        return self.states[rng.integers(0, self.count, size=n)]  # fancy indexing copies already
 
     def probabilities(self) -> np.ndarray:
         counts = np.bincount(self.states[: self.count, 0], minlength=len(self.w.positions))

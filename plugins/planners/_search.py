@@ -94,7 +94,7 @@ def decision_rewards(game: Game, observation: Observation, horizon: int, max_ste
     return rewards
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def free_run(w, cell, rewards):
     """The discounted return of walking from ``cell`` to the goal with no predator (0 if unreachable)."""
     d = w.distance[cell, w.goal]
@@ -105,7 +105,7 @@ def free_run(w, cell, rewards):
     return value + gamma ** max(d - 1, 0) * rewards[3]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def end_value(w, cell, rewards):
     """What a simulation that reaches the horizon at ``cell`` gets (see :func:`decision_rewards`)."""
     if rewards[5] != 0.0:
@@ -147,7 +147,7 @@ def deadline_move(world, observation: Observation, max_steps: int) -> int | None
     return fallback_move(world, prey)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def step_reward(outcome, discount_so_far, rewards):
     """The discounted reward of one step that ended in ``outcome``."""
     r = rewards[0]

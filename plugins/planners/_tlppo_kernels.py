@@ -15,10 +15,10 @@ from hexplan.rng import integer
 from hexplan_plugins.planners._search import ONGOING, borrowed, borrowed_world, end_value, step_reward
 
 play_step = slot("_turn.play_step, bound to the predator")
-goal_rollout = slot("_turn.goal_rollout, bound to the predator")
+goal_rollout = slot("_turn.goal_rollout, bound to the predator (unused: the search walks to the goal itself)")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng):
     """Walk the shortest path ``prey -> target`` (one step of staying if they are equal).
 
@@ -30,6 +30,8 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
     g = 1.0
     while True:
         nxt = target if target == prey else w.next_hop[prey, target]
+        if nxt < 0:
+            nxt = prey  # unreachable (only the goal can be): the prey stays
         out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
         total += step_reward(out, g, rewards)
         g *= rewards[1]
@@ -39,28 +41,7 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
             return prey, t, total, g, out
 
 
-@numba.njit(cache=True)
-def options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng):
-    """Discounted return of random options (no waits where there is a choice) until the horizon (then
-    its end value, :func:`~hexplan_plugins.planners._search.end_value`)."""
-    total = 0.0
-    g = 1.0
-    while t < horizon:
-        a, b = opt_ptr[prey], opt_ptr[prey + 1]
-        if b == a:
-            return total
-        target = opt_idx[a + integer(rng, b - a)]
-        if target == prey and b - a > 1:
-            target = opt_idx[a + integer(rng, b - a)]
-        prey, t, r, df, out = walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng)
-        total += g * r
-        g *= df
-        if out != ONGOING:
-            return total
-    return total + g * end_value(w, prey, rewards)
-
-
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def free_run_value(w, cell, target, steps_left, rewards):
     """The return of walking ``cell -> target -> goal`` with no predator within ``steps_left`` steps.
 
@@ -77,13 +58,13 @@ def free_run_value(w, cell, target, steps_left, rewards):
     return _cost(step, gamma, steps_left) + gamma ** steps_left * end
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _cost(step, gamma, steps):
     """The discounted sum of ``steps`` step rewards."""
     return step * steps if gamma == 1.0 else step * (1.0 - gamma ** steps) / (1.0 - gamma)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx,
            w, rewards, steps_left, prior):
     """Give ``node`` its cell's options; with ``prior`` > 0 each starts with that many virtual visits
@@ -96,7 +77,7 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
         edge_child[e0 + k] = -1
         if prior > 0:
             edge_n[e0 + k] = prior
-            edge_q[e0 + k] = free_run_value(w, cell, opt_idx[a + k], steps_left, rewards)
+            edge_q[e0 + k] = free_run_value(w, np.int64(cell), np.int64(opt_idx[a + k]), np.int64(steps_left), rewards)
         else:
             edge_n[e0 + k] = 0
             edge_q[e0 + k] = 0.0
@@ -105,7 +86,7 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
     counts[1] = e0 + (b - a)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, counts, rng):
@@ -119,18 +100,17 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
     path_node = np.empty(depth_cap, dtype=np.int64)
     path_r = np.empty(depth_cap, dtype=np.float64)
     path_df = np.empty(depth_cap, dtype=np.float64)
-    state = np.empty(states.shape[1], dtype=np.int32)
-    return _search(borrowed_world(w), borrowed(pparams), code, radius, los, borrowed(rewards), borrowed(states),
-                   root_cell, horizon, exploration, rollout, prior, borrowed(opt_ptr), borrowed(opt_idx), borrowed(node_cell),
-                   borrowed(node_time), borrowed(node_edge0), borrowed(node_nedge), borrowed(node_visits),
-                   borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q), borrowed(counts),
-                   borrowed(rng), borrowed(path_edge), borrowed(path_node), borrowed(path_r), borrowed(path_df), borrowed(state))
-
-
-@numba.njit(cache=True)
-def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
-            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
-            edge_target, edge_child, edge_n, edge_q, counts, rng, path_edge, path_node, path_r, path_df, state):
+    scratch = np.empty(states.shape[1], dtype=np.int32)
+    # views numba does not reference-count (see borrowed), of the same types: the kernels the loop calls
+    # see no reference counts, and no second function is compiled to receive them. The arguments are
+    # kept alive by the caller, ``scratch`` by its use at the end (a view does not own its data).
+    state = borrowed(scratch)
+    w, pparams, rewards, states, rng = borrowed_world(w), borrowed(pparams), borrowed(rewards), borrowed(states), borrowed(rng)
+    opt_ptr, opt_idx, counts = borrowed(opt_ptr), borrowed(opt_idx), borrowed(counts)
+    node_cell, node_time, node_edge0, node_nedge, node_visits = (borrowed(node_cell), borrowed(node_time),
+                                                                 borrowed(node_edge0), borrowed(node_nedge),
+                                                                 borrowed(node_visits))
+    edge_target, edge_child, edge_n, edge_q = borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q)
     n_branches = states.shape[0]
     for b in range(n_branches):
         for k in range(states.shape[1]):
@@ -140,13 +120,14 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
         t = 0
         levels = 0
         leaf = 0.0
+        roll = -1  # the rollout that values the leaf (-1: none, ``leaf`` is its value)
         while True:
             if node_nedge[node] < 0:
-                expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx,
-                       w, rewards, horizon - t, prior)
+                expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr,
+                       opt_idx, w, rewards, np.int64(horizon - t), prior)
             m = node_nedge[node]
             if m == 0:
-                leaf = goal_rollout(w, pparams, state, prey, horizon - t, code, radius, los, rewards, rng)
+                roll = 0
                 break
             e0 = node_edge0[node]
             # UCB1; untried options first, from a random offset so that ties do not favour list order
@@ -164,7 +145,7 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
                     best_score = score
                     best = e
             target = edge_target[best]
-            prey, t, r, df, out = walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng)
+            prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code, radius, los, rewards, rng)
             path_edge[levels] = best
             path_node[levels] = node
             path_r[levels] = r
@@ -185,12 +166,35 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
                 node_visits[child] = 0
                 edge_child[best] = child
                 node_visits[child] += 1
-                if rollout == 0:
-                    leaf = goal_rollout(w, pparams, state, prey, horizon - t, code, radius, los, rewards, rng)
-                elif rollout == 1:
-                    leaf = options_rollout(w, pparams, state, prey, t, horizon, code, radius, los, rewards, opt_ptr, opt_idx, rng)
+                roll = rollout
                 break
             node = child
+        if roll >= 0:
+            # the rollout that values the leaf: a walk to the goal (``roll`` 0: cut by the horizon) or
+            # walks to random options (1: no waits where there is a choice) until the horizon, then its
+            # end value. One walk call site for both: each site compiles the predator's kernels again.
+            total = 0.0
+            gr = 1.0
+            ended = False
+            while t < horizon:
+                if roll == 0:
+                    target = w.goal
+                else:
+                    lo, hi = opt_ptr[prey], opt_ptr[prey + 1]
+                    if hi == lo:
+                        ended = True  # no option to walk to: the return so far, without an end value
+                        break
+                    target = opt_idx[lo + integer(rng, hi - lo)]
+                    if target == prey and hi - lo > 1:
+                        target = opt_idx[lo + integer(rng, hi - lo)]
+                prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code,
+                                           radius, los, rewards, rng)
+                total += gr * r
+                gr *= df
+                if out != ONGOING:
+                    ended = True
+                    break
+            leaf = total if ended else total + gr * end_value(w, prey, rewards)
         g = leaf
         for lv in range(levels - 1, -1, -1):
             g = path_r[lv] + path_df[lv] * g
@@ -198,10 +202,10 @@ def _search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, 
             edge_n[e] += 1
             edge_q[e] += (g - edge_q[e]) / edge_n[e]
             node_visits[path_node[lv]] += 1
-    return n_branches
+    return n_branches + 0 * scratch.shape[0]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def copy_subtree(src_cell, src_time, src_edge0, src_nedge, src_visits, src_target, src_child, src_n, src_q,
                  dst_cell, dst_time, dst_edge0, dst_nedge, dst_visits, dst_target, dst_child, dst_n, dst_q,
                  dst_counts, src_node, dst_node, keep, stack):

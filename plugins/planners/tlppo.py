@@ -24,6 +24,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar, Literal, get_args
 
@@ -190,8 +191,10 @@ class TreeStore:
         self.capacity = nodes
 
     def clear(self, root_cell: int) -> None:
-        self.counts = np.zeros(2, np.int64)
+        if not hasattr(self, "counts"):
+            self.counts = np.zeros(2, np.int64)
         self.counts[0] = 1
+        self.counts[1] = 0
         a = self.a
         a["node_cell"][0] = root_cell
         a["node_time"][0] = 0
@@ -248,8 +251,10 @@ class Tlppo:
         self.world = problem.world
         from hexplan.world.lppo import tlppo_options
 
-        from . import _tlppo_kernels
+        from . import _search, _tlppo_kernels
         from ._search import make_game, search_kernels
+
+        self._search = _search  # numba's module, imported here: decide() reads its helpers from it
 
         self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward,
                               params.timeout_reward)
@@ -365,23 +370,28 @@ class Tlppo:
                                                          steps_left, rewards)
         a["node_visits"][0] = prior * m
 
-    def _prefer_the_shortest_path(self, prey: int, targets: np.ndarray, q: np.ndarray, tried: np.ndarray, best: int) -> int:
+    def _prefer_the_shortest_path(self, prey: int, targets: list[int], q: list[float], tried: list[bool], best: int) -> int:
         """``best``, unless it leaves the shortest path to the goal without beating the fallback by
         ``detour_margin``: then the fallback (the shortest path is what a search must beat). The fallback
         is the shortest path's arm when the root has one (``shortest_path_arm``), else the best option
-        on a shortest path."""
+        on a shortest path.
+
+        Plain lists: a root has a handful of options, where numpy's per-call cost is most of the time.
+        """
         d = self.world.distance
         goal = self.world.goal
         if self.params.shortest_path_arm:
-            arm = np.flatnonzero(tried & (targets == goal))
-            step = self.world.next_hop[prey, goal]
-            if len(arm) == 0 or targets[best] != prey and self.world.next_hop[prey, targets[best]] == step:
+            arm = [i for i in range(len(targets)) if tried[i] and targets[i] == goal]
+            hop = self.world.next_hop
+            if not arm or targets[best] != prey and hop[prey, targets[best]] == hop[prey, goal]:
                 return best
-            return best if q[best] > q[arm[0]] + self.params.detour_margin else int(arm[0])
-        on_path = tried & (targets != prey) & (d[prey, targets] + d[targets, goal] == d[prey, goal])
-        if not on_path.any() or on_path[best]:
+            return best if q[best] > q[arm[0]] + self.params.detour_margin else arm[0]
+        to_goal = int(d[prey, goal])
+        via = (d[prey, targets].astype(np.int64) + d[targets, goal]).tolist()
+        on_path = [tried[i] and targets[i] != prey and via[i] == to_goal for i in range(len(targets))]
+        if not any(on_path) or on_path[best]:
             return best
-        default = int(np.flatnonzero(on_path)[np.argmax(q[on_path])])
+        default = max((i for i in range(len(targets)) if on_path[i]), key=q.__getitem__)  # the first best, as argmax
         return best if q[best] > q[default] + self.params.detour_margin else default
 
     def _root_targets(self, prey: int, carried: int | None = None) -> np.ndarray:
@@ -397,7 +407,9 @@ class Tlppo:
         """The first step towards the best root option (see ``TlppoParams.choose``)."""
         if self._lab is not None:
             return self._lab.decide(observation, belief, budget, rng)
-        from ._search import decision_rewards, fallback_move, forced_move, horizon_for, run_anytime
+        s = self._search
+        decision_rewards, fallback_move, forced_move, horizon_for, run_anytime = (
+            s.decision_rewards, s.fallback_move, s.forced_move, s.horizon_for, s.run_anytime)
 
         prey = int(observation.prey)
         w = self.world
@@ -424,24 +436,29 @@ class Tlppo:
                                        kernel_rng)
 
         branches, elapsed = run_anytime(run, budget)
-        targets, visits, q = tree.root_edges()
+        targets_a, visits_a, q_a = tree.root_edges()
+        # plain lists from here: a root has a handful of options, where numpy's per-call cost dominates
+        targets, q = targets_a.tolist(), q_a.tolist()
         # the prior's virtual visits are not evidence: only branches count towards the choice
-        visits = np.maximum(visits - self.params.prior, 0)
-        if len(targets) == 0 or visits.max() == 0:
+        prior = self.params.prior
+        visits = [max(v - prior, 0) for v in visits_a.tolist()]
+        most = max(visits, default=0)
+        if most == 0:
             return Decision(cell=fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
-        floor = self.params.min_visits or max(1, int(np.ceil(visits.max() * self.params.min_share)))
-        eligible = visits >= min(floor, visits.max())
+        floor = min(self.params.min_visits or max(1, math.ceil(most * self.params.min_share)), most)
+        eligible = [v >= floor for v in visits]
+        order = range(len(targets))
         if self.params.choose == "visits":
-            best = int(np.lexsort((-q, -visits))[0])
+            best = min(order, key=lambda i: (-visits[i], -q[i]))  # most visits, then value, then the first
         else:
-            best = int(np.flatnonzero(eligible)[np.argmax(q[eligible])])
+            best = max((i for i in order if eligible[i]), key=q.__getitem__)  # the first of the best values
         if self.params.detour_margin > 0:
-            best = self._prefer_the_shortest_path(prey, targets, q, visits > 0, best)
+            best = self._prefer_the_shortest_path(prey, targets, q, [v > 0 for v in visits], best)
         if carried is not None and self.params.commit > 0:
-            (same,) = np.flatnonzero(targets == carried.target)
+            same = targets.index(carried.target)
             if eligible[same] and q[same] >= q[best] - self.params.commit:
-                best = int(same)
-        target = int(targets[best])
+                best = same
+        target = targets[best]
         cell = prey if target == prey else int(w.next_hop[prey, target])
         if self.params.reuse > 0 or self.params.commit > 0:
             e = int(tree.a["node_edge0"][0]) + best
