@@ -116,51 +116,80 @@ def _nearest_cell(px, py, lookup, radius):
 
 
 @numba.njit(cache=True, nogil=True)
+def _corridor_row(a, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps, vis, tested):
+    """Pairs ``(a, b > a)`` of :func:`_visibility_corridor`, each against only the tiles near its segment."""
+    n = centres.shape[0]
+    if not free[a]:
+        return
+    vis[a, a] = True
+    ax, ay = centres[a, 0], centres[a, 1]
+    for b in range(a + 1, n):
+        if not free[b]:
+            continue
+        bx, by = centres[b, 0], centres[b, 1]
+        pair = a * n + b
+        length = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
+        samples = int(math.ceil(length / step)) + 1
+        blocked = False
+        last = -2
+        for i in range(samples):
+            t = i / (samples - 1)
+            c = _nearest_cell(ax + t * (bx - ax), ay + t * (by - ay), lookup, radius)
+            if c == last or c < 0:
+                continue
+            last = c
+            for j in range(near_ptr[c], near_ptr[c + 1]):
+                k = near_idx[j]
+                if tested[k] == pair:
+                    continue
+                tested[k] = pair
+                o_x, o_y = verts[k, 6, 0], verts[k, 6, 1]
+                if _blocked(ax, ay, bx, by, o_x, o_y, verts[k, :6], reach, eps):
+                    blocked = True
+                    break
+            if blocked:
+                break
+        if not blocked:
+            vis[a, b] = True
+            vis[b, a] = True
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
 def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps):
-    """Each pair against only the obstacle tiles near its segment.
+    """Each pair against only the obstacle tiles near its segment, rows spread over all cores.
 
     The segment is sampled every ``step`` at most; the obstacles whose tiles can meet it are among those
     listed near the cell containing some sample (``near_ptr``/``near_idx``, built with a radius that
-    covers ``reach + step / 2`` plus the farthest point of a cell from its centre).
+    covers ``reach + step / 2`` plus the farthest point of a cell from its centre). Row ``a`` tests the
+    pairs ``(a, b > a)``, so rows shorten down the table: each parallel task takes row ``i`` and row
+    ``n - 1 - i``, an equal share. Every pair is decided by one task alone and writes its own two
+    entries, so the result does not depend on the number of threads or their order.
     """
     n = centres.shape[0]
     vis = np.zeros((n, n), dtype=np.bool_)
-    tested = np.full(verts.shape[0], -1, dtype=np.int64)
-    for a in range(n):
-        if not free[a]:
-            continue
-        vis[a, a] = True
-        ax, ay = centres[a, 0], centres[a, 1]
-        for b in range(a + 1, n):
-            if not free[b]:
-                continue
-            bx, by = centres[b, 0], centres[b, 1]
-            pair = a * n + b
-            length = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
-            samples = int(math.ceil(length / step)) + 1
-            blocked = False
-            last = -2
-            for i in range(samples):
-                t = i / (samples - 1)
-                c = _nearest_cell(ax + t * (bx - ax), ay + t * (by - ay), lookup, radius)
-                if c == last or c < 0:
-                    continue
-                last = c
-                for j in range(near_ptr[c], near_ptr[c + 1]):
-                    k = near_idx[j]
-                    if tested[k] == pair:
-                        continue
-                    tested[k] = pair
-                    o_x, o_y = verts[k, 6, 0], verts[k, 6, 1]
-                    if _blocked(ax, ay, bx, by, o_x, o_y, verts[k, :6], reach, eps):
-                        blocked = True
-                        break
-                if blocked:
-                    break
-            if not blocked:
-                vis[a, b] = True
-                vis[b, a] = True
+    for i in numba.prange((n + 1) // 2):
+        tested = np.full(verts.shape[0], -1, dtype=np.int64)
+        _corridor_row(i, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps, vis, tested)
+        if n - 1 - i != i:
+            _corridor_row(n - 1 - i, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps, vis, tested)
     return vis
+
+
+def _near_obstacles(centres: np.ndarray, obstacles: np.ndarray, within: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each cell, the obstacles (indices into ``obstacles``) whose centres are within ``within``, as
+    CSR arrays in increasing index order; computed in blocks of cells to bound the temporaries."""
+    n = len(centres)
+    counts = np.zeros(n, dtype=np.int64)
+    parts = []
+    block = 512
+    for c0 in range(0, n, block):
+        d2 = ((centres[c0:c0 + block, None, :] - obstacles[None, :, :]) ** 2).sum(axis=2)
+        near = d2 <= within * within
+        counts[c0:c0 + block] = near.sum(axis=1)
+        parts.append(np.nonzero(near)[1].astype(np.int64))
+    near_ptr = np.zeros(n + 1, dtype=np.int64)
+    near_ptr[1:] = np.cumsum(counts)
+    return near_ptr, (np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64))
 
 
 def visibility_matrix(
@@ -195,7 +224,7 @@ def visibility_matrix(
         by ``method="corridor"``; without them the all-obstacles method is used.
     method : {"corridor", "all"}
         ``"corridor"`` tests each pair only against the tiles near its segment (about ``O(N^2 L)`` for
-        segments of ``L`` cells); ``"all"`` against every tile (``O(N^2 M)`` for ``M`` obstacles). Both
+        segments of ``L`` cells), on all cores (numba's threads, ``NUMBA_NUM_THREADS``); ``"all"`` against every tile (``O(N^2 M)`` for ``M`` obstacles). Both
         give the same matrix; ``"all"`` is the reference the tests compare with.
 
     Returns
@@ -225,11 +254,7 @@ def visibility_matrix(
     lookup = np.full((4 * radius + 1, 2 * radius + 1), -1, dtype=np.int64)
     lookup[coordinates[:, 0] + 2 * radius, coordinates[:, 1] + radius] = np.arange(len(coordinates))
     oc = centres[obstacle_ids]
-    d2 = ((centres[:, None, :] - oc[None, :, :]) ** 2).sum(axis=2) if len(oc) else np.zeros((len(centres), 0))
-    near = d2 <= near_radius * near_radius
-    near_ptr = np.zeros(len(centres) + 1, dtype=np.int64)
-    near_ptr[1:] = np.cumsum(near.sum(axis=1))
-    near_idx = np.nonzero(near)[1].astype(np.int64)
+    near_ptr, near_idx = _near_obstacles(centres, oc, near_radius)
     # verts[k, 6] carries tile k's centre for the kernel's cheap distance test
     packed = np.concatenate([verts, oc[:, None, :]], axis=1) if len(oc) else np.zeros((0, 7, 2))
     return _visibility_corridor(centres, free, lookup, int(radius), near_ptr, near_idx, np.ascontiguousarray(packed), reach, step, eps)

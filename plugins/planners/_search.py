@@ -23,6 +23,7 @@ from numba.extending import intrinsic, overload
 
 from hexplan import Budget, Observation, Problem, Waiting
 from hexplan.kernels import bind
+from hexplan.world.routes import path_distance
 
 STAY = 6  # action index of "stay" after the 6 neighbour directions
 ONGOING, GOAL, CAPTURE = 0, 1, 2
@@ -98,7 +99,7 @@ def decision_rewards(game: Game, observation: Observation, horizon: int, max_ste
 @numba.njit(cache=True, inline="always")
 def free_run(w, cell, rewards):
     """The discounted return of walking from ``cell`` to the goal with no predator (0 if unreachable)."""
-    d = w.distance[cell, w.goal]
+    d = path_distance(w, cell, w.goal)
     if d < 0:
         return 0.0
     step, gamma = rewards[0], rewards[1]

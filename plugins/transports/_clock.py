@@ -21,6 +21,7 @@ import numpy as np
 from hexplan import rng as kernel_rng
 from hexplan.components import NO_CELL, Observation, Problem
 from hexplan.rules import capture_args
+from hexplan.world.routes import path_next, reachable
 
 LATE_POLICIES = ("hold", "heading")
 
@@ -78,7 +79,7 @@ class ClockedWorld:
 
         Returns False, changing nothing, for a cell that is off the arena, an obstacle or unreachable.
         """
-        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or self.w.distance[self.prey, cell] < 0:
+        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or not reachable(self.w, self.prey, cell):
             return False
         self.target = int(cell)
         self.fresh = True
@@ -112,7 +113,7 @@ class ClockedWorld:
         self.step += 1
         before = self.prey
         if self.fresh or self.prey != self.target:
-            nxt = int(self.w.next_hop[self.prey, self.target])
+            nxt = int(path_next(self.w, self.prey, self.target))
             if nxt >= 0:
                 self.prey = nxt
         else:

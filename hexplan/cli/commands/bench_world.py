@@ -45,6 +45,27 @@ t3 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "numba_start_s": t2 - t1, "build_s": t3 - t2}))
 """
 
+# A fresh process building a large world as a user's first run does: computed, written to an empty
+# world cache, then its kernel view made (``World.arrays()``, what the planners and predators read).
+# Kernels are compiled beforehand on a small arena, so compilation is not counted.
+_LARGE_CHILD = """
+import json, os, resource, sys, time
+from pathlib import Path
+spec, cache = json.loads(sys.argv[1]), sys.argv[2]
+from hexplan.cli.commands.bench_world import bench_arena
+from hexplan.world import build, build_world
+build_world(bench_arena({"radius": 4, "density": 0.1, "seed": 1}), cache=False).arrays()
+arena = bench_arena(spec)
+c0, t0 = time.process_time(), time.perf_counter()
+world = build_world(arena)
+world.arrays()
+t1, c1 = time.perf_counter(), time.process_time()
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+files = [p for p in Path(cache).rglob("*.npz")]
+print(json.dumps({"cells": int(world.size), "build_s": t1 - t0, "cpu_s": c1 - c0, "peak_rss_bytes": peak,
+                  "cache_bytes": sum(p.stat().st_size for p in files)}))
+"""
+
 
 def bench_arena(spec: dict):
     """The arena a benchmark case describes: ``{"file": path}`` or a seeded random one.
@@ -71,6 +92,21 @@ def bench_arena(spec: dict):
 
 def _child(spec: dict, env: dict[str, str]) -> dict:
     done = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(spec)], capture_output=True, text=True, env=env, timeout=900)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "benchmark child failed")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def measure_large(spec: dict, source: str | None = None) -> dict:
+    """A fresh process's build of ``spec``'s world (see ``_LARGE_CHILD``): wall and CPU seconds, peak RSS,
+    world-cache bytes. ``source``: run that source tree instead (``PYTHONPATH``), to compare with another
+    version of hexplan in the same run."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "HEXPLAN_CACHE": cache}
+        if source is not None:
+            env["PYTHONPATH"] = source
+        cmd = [sys.executable, "-c", _LARGE_CHILD, json.dumps(spec), cache]
+        done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
     if done.returncode != 0:
         raise RuntimeError(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "benchmark child failed")
     return json.loads(done.stdout.strip().splitlines()[-1])
