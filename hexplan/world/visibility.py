@@ -61,15 +61,22 @@ def _segment_hits_convex(px, py, qx, qy, verts, eps):
 
 
 @numba.njit(cache=True, nogil=True)
-def _blocked(ax, ay, bx, by, ox, oy, verts, reach, eps):
-    """Whether the tile ``verts`` (centre o) meets segment a-b; a cheap distance test first."""
+def _blocked(ax, ay, bx, by, ox, oy, verts, reach, eps, inner=-1.0):
+    """Whether the tile ``verts`` (centre o) meets segment a-b; cheap distance tests first.
+
+    A segment farther than ``reach`` from o misses the tile; one nearer than ``inner`` (a radius inside
+    the tile's inscribed circle, -1: no such shortcut) meets it; only those in between are clipped.
+    """
     dx, dy = bx - ax, by - ay
     seg2 = dx * dx + dy * dy
     t = ((ox - ax) * dx + (oy - ay) * dy) / seg2 if seg2 > 0.0 else 0.0
     t = min(1.0, max(0.0, t))
     cx, cy = ax + t * dx - ox, ay + t * dy - oy
-    if cx * cx + cy * cy > reach * reach:
+    d2 = cx * cx + cy * cy
+    if d2 > reach * reach:
         return False
+    if d2 < inner * inner and inner > 0.0:
+        return True
     return _segment_hits_convex(ax, ay, bx, by, verts, eps)
 
 
@@ -116,18 +123,23 @@ def _nearest_cell(px, py, lookup, radius):
 
 
 @numba.njit(cache=True, nogil=True)
-def _corridor_row(a, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps, vis, tested):
+def _corridor_row(a, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps, vis, tested):
     """Pairs ``(a, b > a)`` of :func:`_visibility_corridor`, each against only the tiles near its segment."""
     n = centres.shape[0]
     if not free[a]:
         return
     vis[a, a] = True
     ax, ay = centres[a, 0], centres[a, 1]
+    hint = -1  # the tile that blocked the last pair: cells in id order are neighbours, often behind it too
     for b in range(a + 1, n):
         if not free[b]:
             continue
         bx, by = centres[b, 0], centres[b, 1]
         pair = a * n + b
+        if hint >= 0:
+            if _blocked(ax, ay, bx, by, verts[hint, 6, 0], verts[hint, 6, 1], verts[hint, :6], reach, eps, inner):
+                continue
+            tested[hint] = pair
         length = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
         samples = int(math.ceil(length / step)) + 1
         blocked = False
@@ -144,8 +156,9 @@ def _corridor_row(a, centres, free, lookup, radius, near_ptr, near_idx, verts, r
                     continue
                 tested[k] = pair
                 o_x, o_y = verts[k, 6, 0], verts[k, 6, 1]
-                if _blocked(ax, ay, bx, by, o_x, o_y, verts[k, :6], reach, eps):
+                if _blocked(ax, ay, bx, by, o_x, o_y, verts[k, :6], reach, eps, inner):
                     blocked = True
+                    hint = k
                     break
             if blocked:
                 break
@@ -155,7 +168,7 @@ def _corridor_row(a, centres, free, lookup, radius, near_ptr, near_idx, verts, r
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
-def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps):
+def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps):
     """Each pair against only the obstacle tiles near its segment, rows spread over all cores.
 
     The segment is sampled every ``step`` at most; the obstacles whose tiles can meet it are among those
@@ -169,9 +182,9 @@ def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, vert
     vis = np.zeros((n, n), dtype=np.bool_)
     for i in numba.prange((n + 1) // 2):
         tested = np.full(verts.shape[0], -1, dtype=np.int64)
-        _corridor_row(i, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps, vis, tested)
+        _corridor_row(i, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps, vis, tested)
         if n - 1 - i != i:
-            _corridor_row(n - 1 - i, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps, vis, tested)
+            _corridor_row(n - 1 - i, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps, vis, tested)
     return vis
 
 
@@ -257,4 +270,8 @@ def visibility_matrix(
     near_ptr, near_idx = _near_obstacles(centres, oc, near_radius)
     # verts[k, 6] carries tile k's centre for the kernel's cheap distance test
     packed = np.concatenate([verts, oc[:, None, :]], axis=1) if len(oc) else np.zeros((0, 7, 2))
-    return _visibility_corridor(centres, free, lookup, int(radius), near_ptr, near_idx, np.ascontiguousarray(packed), reach, step, eps)
+    # a segment within the inscribed circle's radius (tile_radius * sqrt 3 / 2) meets the tile, whether
+    # grown or shrunk by eps: with a margin far above rounding, those pairs skip the clipping
+    inner = tile_radius * math.sqrt(3.0) / 2.0 - 1e-6
+    return _visibility_corridor(centres, free, lookup, int(radius), near_ptr, near_idx, np.ascontiguousarray(packed), reach, inner,
+                                step, eps)
