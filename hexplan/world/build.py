@@ -74,6 +74,11 @@ def all_pairs(cells: int, limit: int | None = None) -> bool:
     return cells <= (ALL_PAIRS_LIMIT if limit is None else limit)
 
 
+def arena_cells(arena: Arena) -> int:
+    """The cells of ``arena``'s layout (free or not): ``3 R (R + 1) + 1`` for radius ``R``."""
+    return 3 * arena.radius * (arena.radius + 1) + 1
+
+
 def _routes(world: World) -> World:
     """``world`` with an empty route store in place of its tables (a large world's form)."""
     routes = Routes(world.neighbours, world.component, world.tie_positions, world.tie,
@@ -193,7 +198,9 @@ def build_world(arena: Arena, cache: bool = True) -> World:
     if cache and key in _memory:
         return _memory[key]
     folder = cache_dir() if cache else None
-    path = folder / f"{key}-v{CACHE_VERSION}.npz" if folder else None
+    # a large world's entry holds no tables: another name, so that a changed limit never reads the wrong layout
+    form = "" if all_pairs(arena_cells(arena)) else "-routes"
+    path = folder / f"{key}-v{CACHE_VERSION}{form}.npz" if folder else None
     world = None
     if path is not None and _cache_entry_ok(path):
         try:
