@@ -115,3 +115,21 @@ def test_golden_episodes_unchanged_on_routes_on_demand(tmp_path, monkeypatch, ca
     assert played and all(w.routes is not None for w in played)  # the episodes ran on routes on demand
     assert decisions > 10
     assert digest == GOLDEN[case]
+
+
+@pytest.mark.parametrize("within", [1.0, 1.655, 2.3])
+def test_near_obstacle_lists_equal_the_dense_distances(within):
+    """The visibility's per-cell obstacle lists, built box by box, equal a dense distance test's."""
+    from hexplan.grid import HexGrid
+    from hexplan.world.visibility import _near_obstacles
+
+    grid = HexGrid(7)
+    rng = np.random.default_rng(11)
+    ids = np.sort(rng.choice(grid.size, 30, replace=False)).astype(np.int64)
+    centres = grid.positions / grid.spacing
+    lookup = np.full((4 * 7 + 1, 2 * 7 + 1), -1, dtype=np.int64)
+    lookup[grid.coordinates[:, 0] + 14, grid.coordinates[:, 1] + 7] = np.arange(grid.size)
+    near = ((centres[:, None, :] - centres[ids][None, :, :]) ** 2).sum(axis=2) <= within * within
+    ptr, idx = _near_obstacles(centres, np.ascontiguousarray(grid.coordinates, dtype=np.int64), ids, lookup, 7, within)
+    assert np.array_equal(np.diff(ptr), near.sum(axis=1))
+    assert np.array_equal(idx, np.nonzero(near)[1])

@@ -188,21 +188,41 @@ def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, vert
     return vis
 
 
-def _near_obstacles(centres: np.ndarray, obstacles: np.ndarray, within: float) -> tuple[np.ndarray, np.ndarray]:
-    """For each cell, the obstacles (indices into ``obstacles``) whose centres are within ``within``, as
-    CSR arrays in increasing index order; computed in blocks of cells to bound the temporaries."""
-    n = len(centres)
-    counts = np.zeros(n, dtype=np.int64)
-    parts = []
-    block = 512
-    for c0 in range(0, n, block):
-        d2 = ((centres[c0:c0 + block, None, :] - obstacles[None, :, :]) ** 2).sum(axis=2)
-        near = d2 <= within * within
-        counts[c0:c0 + block] = near.sum(axis=1)
-        parts.append(np.nonzero(near)[1].astype(np.int64))
-    near_ptr = np.zeros(n + 1, dtype=np.int64)
-    near_ptr[1:] = np.cumsum(counts)
-    return near_ptr, (np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64))
+@numba.njit(cache=True, nogil=True)
+def _near_obstacles(centres, coordinates, obstacle_ids, lookup, radius, within):
+    """For each cell, the obstacles (indices into ``obstacle_ids``) whose centres are within ``within``
+    of its centre, as CSR arrays in increasing index order. Each obstacle visits only the cells of its
+    bounding box in doubled coordinates (x steps half a spacing, y steps sqrt 3 / 2)."""
+    n = centres.shape[0]
+    reach_x = int(math.ceil(within / 0.5))
+    reach_y = int(math.ceil(within / (math.sqrt(3.0) / 2.0)))
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for rnd in range(2):
+        if rnd == 1:
+            for c in range(n):
+                counts[c + 1] += counts[c]
+            near_idx = np.empty(counts[n], dtype=np.int64)
+            fill = counts[:n].copy()
+        for k in range(obstacle_ids.shape[0]):
+            o = obstacle_ids[k]
+            ox, oy = coordinates[o, 0], coordinates[o, 1]
+            for x in range(ox - reach_x, ox + reach_x + 1):
+                if x + 2 * radius < 0 or x + 2 * radius >= lookup.shape[0]:
+                    continue
+                for y in range(oy - reach_y, oy + reach_y + 1):
+                    if y + radius < 0 or y + radius >= lookup.shape[1]:
+                        continue
+                    c = lookup[x + 2 * radius, y + radius]
+                    if c < 0:
+                        continue
+                    dx, dy = centres[c, 0] - centres[o, 0], centres[c, 1] - centres[o, 1]
+                    if dx * dx + dy * dy <= within * within:
+                        if rnd == 0:
+                            counts[c + 1] += 1
+                        else:
+                            near_idx[fill[c]] = k
+                            fill[c] += 1
+    return counts, near_idx
 
 
 def visibility_matrix(
@@ -267,7 +287,8 @@ def visibility_matrix(
     lookup = np.full((4 * radius + 1, 2 * radius + 1), -1, dtype=np.int64)
     lookup[coordinates[:, 0] + 2 * radius, coordinates[:, 1] + radius] = np.arange(len(coordinates))
     oc = centres[obstacle_ids]
-    near_ptr, near_idx = _near_obstacles(centres, oc, near_radius)
+    near_ptr, near_idx = _near_obstacles(centres, np.ascontiguousarray(coordinates, dtype=np.int64), obstacle_ids, lookup,
+                                         int(radius), near_radius)
     # verts[k, 6] carries tile k's centre for the kernel's cheap distance test
     packed = np.concatenate([verts, oc[:, None, :]], axis=1) if len(oc) else np.zeros((0, 7, 2))
     # a segment within the inscribed circle's radius (tile_radius * sqrt 3 / 2) meets the tile, whether
