@@ -31,6 +31,15 @@ def test_on_demand_world_equals_the_tables(both):
     assert lazy.arrays().distance.shape == (0, 0)  # no table behind the kernels' view
 
 
+def test_both_forms_have_one_kernel_type(both):
+    """The kernels see the same argument type whatever the form, so each compiles once."""
+    import numba
+
+    full, lazy = both
+    assert numba.typeof(full.arrays()) == numba.typeof(lazy.arrays())
+    assert numba.typeof(full.arrays().distance).dtype == numba.int16  # the stored tables, not widened copies
+
+
 def test_kernel_accessors_agree_in_both_forms(both):
     full, lazy = both
     wf, wl = full.arrays(), lazy.arrays()
@@ -95,6 +104,9 @@ def test_large_world_cache_round_trip(tmp_path, monkeypatch):
     assert again is not first and again.routes is not None
     assert np.array_equal(again.visible, first.visible) and np.array_equal(again.component, first.component)
     assert np.array_equal(np.asarray(again.next_hop), compute_world(arena).next_hop)
+    import numba
+
+    assert numba.typeof(again.arrays()) == numba.typeof(first.arrays()) == numba.typeof(compute_world(arena).arrays())
 
 
 @pytest.mark.parametrize("case", ["tlppo-particle-default", "pomcp-occupancy-fast", "tlppo-lab-2022"])

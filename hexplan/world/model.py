@@ -48,7 +48,6 @@ class WorldArrays(NamedTuple):
     route_stamp: np.ndarray
     route_state: np.ndarray
     route_distance: np.ndarray
-    route_hop: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,12 +125,11 @@ class World:
             if routes is None:
                 empty_i32, empty_i64 = np.zeros(0, dtype=np.int32), np.zeros(0, dtype=np.int64)
                 store = dict(route_slot=empty_i32, route_target=empty_i32.copy(), route_stamp=empty_i64,
-                             route_state=np.zeros(2, dtype=np.int64), route_distance=np.zeros((0, 0), dtype=np.int16),
-                             route_hop=np.zeros((0, 0), dtype=np.int16))
+                             route_state=np.zeros(3, dtype=np.int64), route_distance=np.zeros((0, 0), dtype=np.int16))
                 distance, next_hop = _table(self.distance), _table(self.next_hop)
             else:
                 store = dict(route_slot=routes.slot, route_target=routes.target, route_stamp=routes.stamp,
-                             route_state=routes.state, route_distance=routes.distance_rows, route_hop=routes.hop_rows)
+                             route_state=routes.state, route_distance=routes.distance_rows)
                 distance = next_hop = _table(np.zeros((0, 0), dtype=np.int16))
             component = self.component if self.component is not None else np.zeros(n, dtype=np.int32)
             tie_positions = self.tie_positions if self.tie_positions is not None else np.zeros((n, 2))

@@ -3,8 +3,9 @@
 Up to :data:`ALL_PAIRS_LIMIT` cells a world holds the dense ``(N, N)`` int16 tables of
 :mod:`hexplan.world.paths` (2 x 241 MB at 10,981 cells, so not beyond). Larger worlds hold a
 :class:`Routes` instead: one row per *target* ``t``, computed by a breadth-first search from ``t`` the
-first time it is asked for, giving every cell's hop distance to ``t`` and its next hop towards ``t``
-(with the same tie rule as the tables, so every answer equals the table's). Rows live in a store of
+first time it is asked for, giving every cell's hop distance to ``t``; a cell's next hop towards
+``t`` is read off that row among its six neighbours (with the same tie rule as the tables, so every
+answer equals the table's). Rows live in a store of
 a fixed number of slots (least recently used rows are recomputed later), so memory is linear in
 ``N``. Targets are few in practice: the goal, the LPPOs, a predator's destination, the cell it chases.
 
@@ -26,25 +27,22 @@ import numpy as np
 #: The largest world (in cells) that holds all-pairs distance and next-hop tables; larger worlds
 #: compute rows on demand (:class:`Routes`). Radius 50 (7,651 cells) is below it, radius 60 above.
 ALL_PAIRS_LIMIT = 8192
-#: Memory for the rows of a large world's route store (at least ``len(lppo) + 257`` rows are kept).
-ROUTE_STORE_BYTES = 96 << 20
+#: Memory for the rows of a large world's route store (at least ``len(lppo) + 257`` rows are kept):
+#: 6,110 rows of the 10,981 at radius 60, 2,214 of 30,301 at radius 100. Pages are touched as rows fill.
+ROUTE_STORE_BYTES = 128 << 20
 #: Most cells a world may have: distances and cell ids are int16 in every table and row.
 MAX_CELLS = 32767
 
 
 @numba.njit(cache=True, nogil=True)
-def fill_row(neighbours, positions, tie, target, dist, hop, queue):
-    """Hop distances to ``target`` (``dist``) and every cell's next hop towards it (``hop``).
+def fill_row(neighbours, target, dist, queue):
+    """Hop distances to ``target`` (``dist``; -1 out of reach), by breadth-first search from it.
 
-    Equal, entry for entry, to column ``target`` of :func:`~hexplan.world.paths.hop_distances` and
-    :func:`~hexplan.world.paths.next_hops` (the graph is undirected): -1 where ``target`` is out of
-    reach, ``target`` itself at ``target``.
+    Equal, entry for entry, to column ``target`` of :func:`~hexplan.world.paths.hop_distances` (the
+    graph is undirected). Returns how many cells it reached (the first ones of ``queue``, in order).
     """
-    n = neighbours.shape[0]
     dist[:] = -1
-    hop[:] = -1
     dist[target] = 0
-    hop[target] = target
     queue[0] = target
     head, tail = 0, 1
     while head < tail:
@@ -57,32 +55,43 @@ def fill_row(neighbours, positions, tie, target, dist, hop, queue):
                 dist[a] = dc
                 queue[tail] = a
                 tail += 1
-    tx, ty = positions[target, 0], positions[target, 1]
-    for i in range(1, tail):
-        s = queue[i]
-        ds = dist[s]
-        best = -1
-        best_len = math.inf
-        for k in range(neighbours.shape[1]):
-            a = neighbours[s, k]
-            if a < 0 or dist[a] != ds - 1:
-                continue
-            if tie == 0:
-                best = a
-                break
-            dx = positions[a, 0] - tx
-            dy = positions[a, 1] - ty
-            length = math.sqrt(dx * dx + dy * dy)
-            if length < best_len:
-                best, best_len = a, length
-        hop[s] = best
-    return n
+    return tail
+
+
+@numba.njit(cache=True, nogil=True)
+def hop_from_row(neighbours, positions, tie, target, dist, s):
+    """The next cell from ``s`` towards ``target`` given the distances to it (``dist``), by the rule of
+    :func:`~hexplan.world.paths.next_hops`: ``s`` itself at the target, -1 out of reach."""
+    ds = dist[s]
+    if ds <= 0:
+        return s if s == target else -1
+    best = -1
+    best_len = math.inf
+    for k in range(neighbours.shape[1]):
+        a = neighbours[s, k]
+        if a < 0 or dist[a] != ds - 1:
+            continue
+        if tie == 0:
+            return a
+        # float64, as the tables compute it: exact ties are decided by this rounding
+        dx = positions[a, 0] - positions[target, 0]
+        dy = positions[a, 1] - positions[target, 1]
+        length = math.sqrt(dx * dx + dy * dy)
+        if length < best_len:
+            best, best_len = a, length
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def _hop_row(neighbours, positions, tie, target, dist, hop):
+    for s in range(dist.shape[0]):
+        hop[s] = hop_from_row(neighbours, positions, tie, target, dist, s)
 
 
 @numba.njit(cache=True, nogil=True)
 def route_slot(w, target):
     """The store slot holding ``target``'s row, computed now if absent (evicting the least recently used)."""
-    state = w.route_state  # [use clock, slots in use]
+    state = w.route_state  # [use clock, slots in use, rows computed]
     s = w.route_slot[target]
     if s < 0:
         if state[1] < w.route_target.shape[0]:
@@ -95,7 +104,8 @@ def route_slot(w, target):
                     s = i
             w.route_slot[w.route_target[s]] = -1
         queue = np.empty(w.neighbours.shape[0], dtype=np.int32)
-        fill_row(w.neighbours, w.tie_positions, w.tie, target, w.route_distance[s], w.route_hop[s], queue)
+        fill_row(w.neighbours, target, w.route_distance[s], queue)
+        state[2] += 1
         w.route_target[s] = target
         w.route_slot[target] = s
     state[0] += 1
@@ -133,7 +143,7 @@ def path_next(w, a, b):
         return np.int64(a)
     if not reachable(w, a, b):
         return np.int64(-1)
-    return np.int64(w.route_hop[route_slot(w, b), a])
+    return np.int64(hop_from_row(w.neighbours, w.tie_positions, w.tie, b, w.route_distance[route_slot(w, b)], a))
 
 
 def components(neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -158,7 +168,8 @@ def components(neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
 class Routes:
     """A large world's route store: per-target rows computed on demand (see the module docstring).
 
-    ``rows`` slots of ``N`` int16 distances and ``N`` int16 next hops each. :meth:`distance` and
+    ``rows`` slots of ``N`` int16 distances each (a next hop is read off its target's row, among the
+    cell's six neighbours, when asked for). :meth:`distance` and
     :meth:`next_hop` give table-like views for Python callers; kernels use the ``WorldArrays`` fields.
     """
 
@@ -174,28 +185,30 @@ class Routes:
         self.slot = np.full(n, -1, dtype=np.int32)
         self.target = np.full(rows, -1, dtype=np.int32)
         self.stamp = np.zeros(rows, dtype=np.int64)
-        self.state = np.zeros(2, dtype=np.int64)
+        self.state = np.zeros(3, dtype=np.int64)  # use clock, slots in use, rows computed
         self.distance_rows = np.zeros((rows, n), dtype=np.int16)
-        self.hop_rows = np.zeros((rows, n), dtype=np.int16)
         self._w = None
 
     @staticmethod
     def default_rows(cells: int, lppo: int) -> int:
         """Slots for a world of ``cells`` cells and ``lppo`` LPPOs: :data:`ROUTE_STORE_BYTES` worth, and
         room for every LPPO, the goal and 256 more targets whatever that budget says."""
-        return min(cells, max(ROUTE_STORE_BYTES // (4 * cells), lppo + 257))
+        return min(cells, max(ROUTE_STORE_BYTES // (2 * cells), lppo + 257))
 
     def bind(self, w) -> None:
         """The ``WorldArrays`` whose fields are this store (so Python and kernels share its rows)."""
         self._w = w
 
     def row(self, target: int) -> tuple[np.ndarray, np.ndarray]:
-        """Copies of ``target``'s distance and next-hop rows (entry ``c``: from ``c`` towards ``target``)."""
+        """``target``'s distance and next-hop rows (entry ``c``: from ``c`` towards ``target``), as copies."""
         if self._w is None:  # not bound to kernels' arrays yet (while the world is computed): no store
             dist, hop = self.rows(np.array([target]))
             return dist[0], hop[0]
         s = int(route_slot(self._w, int(target)))
-        return self.distance_rows[s].copy(), self.hop_rows[s].copy()
+        dist = self.distance_rows[s].copy()
+        hop = np.empty(len(dist), dtype=np.int16)
+        _hop_row(self.neighbours, self.tie_positions, self.tie, int(target), dist, hop)
+        return dist, hop
 
     def rows(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance and next-hop rows of ``targets`` as ``(len(targets), N)`` arrays, without the store."""
@@ -204,7 +217,8 @@ class Routes:
         hop = np.empty((len(targets), n), dtype=np.int16)
         queue = np.empty(n, dtype=np.int32)
         for i, t in enumerate(np.asarray(targets, dtype=np.int64)):
-            fill_row(self.neighbours, self.tie_positions, self.tie, int(t), dist[i], hop[i], queue)
+            fill_row(self.neighbours, int(t), dist[i], queue)
+            _hop_row(self.neighbours, self.tie_positions, self.tie, int(t), dist[i], hop[i])
         return dist, hop
 
     def distance(self) -> "RouteTable":
