@@ -106,7 +106,8 @@ def measure_large(spec: dict, source: str | None = None) -> dict:
         if source is not None:
             env["PYTHONPATH"] = source
         cmd = [sys.executable, "-c", _LARGE_CHILD, json.dumps(spec), cache]
-        done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
+        # run outside any source tree: ``python -c`` puts the working folder first on the path
+        done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600, cwd=cache)
     if done.returncode != 0:
         raise RuntimeError(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "benchmark child failed")
     return json.loads(done.stdout.strip().splitlines()[-1])
