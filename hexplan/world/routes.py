@@ -248,6 +248,9 @@ class RouteTable:
         if not isinstance(key, tuple) or len(key) != 2:
             raise IndexError("a route table is indexed by [sources, target]")
         src, dst = key
+        w = self.routes._w
+        if w is not None and isinstance(src, (int, np.integer)) and isinstance(dst, (int, np.integer)):
+            return np.int16(path_distance(w, int(src), int(dst)) if self.which == 0 else path_next(w, int(src), int(dst)))
         if np.ndim(dst) == 0 and not isinstance(dst, slice):
             return self._row(int(dst))[src]
         if self.which == 0 and np.ndim(src) == 0 and not isinstance(src, slice):

@@ -21,7 +21,6 @@ import numpy as np
 from hexplan import rng as kernel_rng
 from hexplan.components import NO_CELL, Observation, Problem
 from hexplan.rules import capture_args
-from hexplan.world.routes import path_next, reachable
 
 LATE_POLICIES = ("hold", "heading")
 
@@ -79,7 +78,7 @@ class ClockedWorld:
 
         Returns False, changing nothing, for a cell that is off the arena, an obstacle or unreachable.
         """
-        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or not reachable(self.w, self.prey, cell):
+        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or not _routes().reachable(self.w, self.prey, cell):
             return False
         self.target = int(cell)
         self.fresh = True
@@ -113,7 +112,7 @@ class ClockedWorld:
         self.step += 1
         before = self.prey
         if self.fresh or self.prey != self.target:
-            nxt = int(path_next(self.w, self.prey, self.target))
+            nxt = int(_routes().path_next(self.w, self.prey, self.target))
             if nxt >= 0:
                 self.prey = nxt
         else:
@@ -160,3 +159,10 @@ class ClockedWorld:
             step=self.step, prey=self.prey, predator=pred if self.sees_predator(self.prey, pred) else NO_CELL,
             done=self.done, outcome=self.outcome, time=self.time, truth=pred,
         )
+
+
+def _routes():
+    """:mod:`hexplan.world.routes`, imported when first needed (it loads numba, which ``--help`` must not)."""
+    from hexplan.world import routes
+
+    return routes
