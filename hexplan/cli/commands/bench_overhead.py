@@ -22,6 +22,7 @@ from typing import Any, Optional
 import typer
 
 from hexplan.cli.app import bench_app, stderr
+from hexplan.cli.options import split_commas
 
 
 def _timed_kernels(module: Any, spent: list[float]) -> Any:
@@ -112,7 +113,8 @@ def sample_time(arena, filter: str, n: int, repeats: int, seed: int = 0) -> dict
 def bench_overhead(
     budget: int = typer.Option(10, "--budget", "-b", min=1, help="Branches per decision (small: the fixed part shows)."),
     decisions: int = typer.Option(300, "--decisions", min=1, help="Searched decisions timed per planner."),
-    planners: str = typer.Option("tlppo,pomcp", "--planners", help="Comma-separated planners."),
+    planners: list[str] = typer.Option(["tlppo,pomcp"], "--planner", "--planners", "-p", callback=split_commas,
+                                       help="Planner names (repeat, or a comma list)."),
     samples: int = typer.Option(1000, "--samples", min=1, help="States per belief sample."),
     repeats: int = typer.Option(500, "--repeats", min=1, help="Timed samples per filter (the median is reported)."),
     arena: Optional[Path] = typer.Option(None, "--arena", help="Arena (default: the shipped cluttered arena)."),
@@ -123,7 +125,7 @@ def bench_overhead(
 
     arena = arena or shipped_arena("cluttered")
     report: dict[str, Any] = {"arena": str(arena), "decisions": [], "samples": []}
-    for planner in [p.strip() for p in planners.split(",") if p.strip()]:
+    for planner in [p for p in planners if p]:
         stderr.print(f"timing {planner} decisions at {budget} branches...", markup=False, highlight=False)
         report["decisions"].append(decision_overhead(arena, planner, budget, decisions))
     for filter in ("particle", "occupancy"):
