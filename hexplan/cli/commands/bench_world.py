@@ -30,6 +30,7 @@ import typer
 
 from hexplan.cli.app import bench_app, plain_console, stderr
 from hexplan.cli.options import split_commas
+from hexplan.errors import InputError
 
 _CHILD = """
 import json, sys, time
@@ -171,7 +172,7 @@ def bench_world(
     first_ever: bool = typer.Option(True, "--first-ever/--no-first-ever", help="Also time a build with an empty numba cache (compiles every kernel)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
     large: bool = typer.Option(False, "--large/--no-large", help="Also time large arenas' fresh builds: wall and CPU seconds, peak RSS, cache size."),
-    large_radius: list[int] = typer.Option([60, 100], "--large-radius", min=1, max=100, help="Radii of the large arenas (repeatable)."),
+    large_radius: list[str] = typer.Option(["60", "100"], "--large-radius", callback=split_commas, help="Radii of the large arenas, 1 to 100 (repeatable, or a comma list)."),
     large_repeats: int = typer.Option(1, "--large-repeats", min=1, help="Fresh builds per large arena (the median is printed)."),
     baseline: Path | None = typer.Option(None, "--baseline", help="A hexplan source tree to time too, alternating with this one (large arenas)."),
     only_large: bool = typer.Option(False, "--only-large", help="Time the large arenas alone (implies --large)."),
@@ -186,7 +187,12 @@ def bench_world(
         from hexplan.errors import InputError
 
         raise InputError(f"{baseline}: not a hexplan source tree (no hexplan/__init__.py)")
-    large_rows = _large_rows(large_radius, density, large_repeats, baseline) if (large or only_large) else []
+    radii = []
+    for text in large_radius:
+        if not text.isdigit() or not 1 <= int(text) <= 100:
+            raise InputError(f"--large-radius {text}: not a whole number from 1 to 100")
+        radii.append(int(text))
+    large_rows = _large_rows(radii, density, large_repeats, baseline) if (large or only_large) else []
     if only_large:
         _print_large(large_rows, as_json)
         return
