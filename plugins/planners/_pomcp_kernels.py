@@ -12,7 +12,9 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
-from hexplan_plugins.planners._search import ONGOING, STAY, borrowed, borrowed_world, end_value, step_reward
+from hexplan_plugins.planners._search import (
+    ONGOING, STAY, borrowed, borrowed_world, end_value, step_reward, walk, walk_to_goal,
+)
 
 ACTIONS = 7  # the 6 neighbour directions and "stay"
 
@@ -57,6 +59,19 @@ def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, r
 
 
 @numba.njit(cache=True)
+def free_run_leaf(w, prey, steps, rewards):
+    """The ``free-run`` leaf value: walking the shortest path to the goal with no predator for at most
+    ``steps`` steps (then the end value at the cell reached; standing still if the goal is unreachable)."""
+    d = w.distance[prey, w.goal]
+    if 0 <= d <= steps:
+        return walk_to_goal(d, rewards)
+    tail = rewards[4]
+    if rewards[5] != 0.0:  # the end value is the free run from where the walk stops
+        tail = walk_to_goal(d - steps if d >= 0 else -1, rewards)
+    return walk(steps, rewards) + rewards[1] ** steps * tail
+
+
+@numba.njit(cache=True, nogil=True)  # root-parallel workers run it in threads of one process
 def simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
              h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng):
     """Run one simulation per row of ``states`` (sampled predator states); returns the simulations run.
@@ -92,6 +107,8 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
             if node != 0 and h_visits[node] == 0:
                 if rollout == 0:
                     leaf = random_rollout(w, pparams, state, prey, horizon - depth, code, radius, los, rewards, rng)
+                elif rollout == 2:
+                    leaf = free_run_leaf(w, prey, horizon - depth, rewards)
                 else:
                     leaf = goal_rollout(w, pparams, state, prey, horizon - depth, code, radius, los, rewards, rng)
                 break

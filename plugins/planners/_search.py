@@ -98,12 +98,22 @@ def decision_rewards(game: Game, observation: Observation, horizon: int, max_ste
 @numba.njit(cache=True, inline="always")
 def free_run(w, cell, rewards):
     """The discounted return of walking from ``cell`` to the goal with no predator (0 if unreachable)."""
-    d = w.distance[cell, w.goal]
+    return walk_to_goal(w.distance[cell, w.goal], rewards)
+
+
+@numba.njit(cache=True, inline="always")
+def walk_to_goal(d, rewards):
+    """The discounted return of walking ``d`` steps to the goal with no predator (0 if ``d < 0``)."""
     if d < 0:
         return 0.0
+    return walk(d, rewards) + rewards[1] ** max(d - 1, 0) * rewards[3]
+
+
+@numba.njit(cache=True, inline="always")
+def walk(steps, rewards):
+    """The discounted step costs of ``steps`` steps."""
     step, gamma = rewards[0], rewards[1]
-    value = step * d if gamma == 1.0 else step * (1.0 - gamma ** d) / (1.0 - gamma)
-    return value + gamma ** max(d - 1, 0) * rewards[3]
+    return step * steps if gamma == 1.0 else step * (1.0 - gamma ** steps) / (1.0 - gamma)
 
 
 @numba.njit(cache=True, inline="always")

@@ -19,6 +19,9 @@ References
 
 from __future__ import annotations
 
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import ClassVar, Literal, get_args
 
@@ -32,7 +35,7 @@ from ._store import carried_over
 # the search modules import numba: imported when a planner is built or its parameters checked, so
 # that loading the plugin (every command does) stays quick
 
-Rollout = Literal["random", "goal"]
+Rollout = Literal["random", "goal", "free-run"]
 ROLLOUTS = get_args(Rollout)
 
 
@@ -41,8 +44,14 @@ class PomcpParams:
     """Parameters of ``pomcp`` (``plugins.pomcp:`` in the arena, or ``--set plugins.pomcp.<key>=...``).
 
     ``exploration``: UCB1 constant in reward units. ``horizon``: steps simulated ahead (capped by the
-    steps left). ``rollout``: ``"random"`` (uniform valid moves, Silver & Veness's default) or
-    ``"goal"`` (the shortest path to the goal). ``discount``: replaces the arena's in the search when set.
+    steps left). ``rollout``: how a new history node is valued: ``"random"`` (a rollout of uniform valid
+    moves, Silver & Veness's default), ``"goal"`` (a rollout along the shortest path to the goal) or
+    ``"free-run"`` (no rollout: the return of walking the shortest path to the goal with no predator, cut
+    at the horizon; a heuristic that ignores the predator beyond the tree, many times cheaper).
+    ``workers``: root-parallel search: that many independent trees, each in its own thread with its own
+    random stream drawn from the decision's, their root statistics summed (``"auto"``: one per core
+    available). The same seed and the same number of workers give the same decisions; a different
+    number gives different ones. ``discount``: replaces the arena's in the search when set.
     ``horizon_value``: what a simulation cut off by the horizon (not by the episode's end, which counts
     as a timeout) is worth: ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``
     (Silver & Veness). With ``"zero"`` and random rollouts, a goal farther than the horizon makes every
@@ -81,6 +90,7 @@ class PomcpParams:
     backup: Literal["discounted", "same"] = "discounted"
     choose: Literal["visits", "value", "ucb1"] = "visits"
     profile: Literal["default", "lab-2022"] = "default"
+    workers: int | Literal["auto"] = 1
 
     def __post_init__(self) -> None:
         from ._search import check_choice, check_discount, check_patience, check_positive
@@ -97,10 +107,32 @@ class PomcpParams:
         check_discount(self.discount)
         check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_patience(self.patience)
+        if self.workers != "auto" and (isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1):
+            raise ValueError(f"workers must be a whole number >= 1 or 'auto', got {self.workers!r}")
+        if self.search == "lab-2022" and self.workers != 1:
+            raise ValueError("workers: the lab's search (search: lab-2022) runs on one core; set workers: 1")
+
+    def worker_count(self) -> int:
+        """The number of search threads: ``workers``, or with ``"auto"`` the cores this process may use."""
+        if self.workers != "auto":
+            return int(self.workers)
+        try:
+            return max(1, len(os.sched_getaffinity(0)))
+        except AttributeError:  # not on Linux
+            return max(1, os.cpu_count() or 1)
 
 
 class HistoryTree:
-    """Preallocated, growable arrays of a POMCP tree (history nodes and observation entries)."""
+    """Preallocated, growable arrays of a POMCP tree (history nodes and observation entries).
+
+    Indices and counts are int32 (132 bytes a node against 200 with int64: less memory traffic in a
+    tree that outgrows the cache), the mean returns stay float64 (they decide ties and UCB1 scores, and
+    float32 would change decisions). A simulation adds at most one node and one entry, so no index or
+    count exceeds the simulations of one decision: :meth:`ensure` stops the search at :attr:`MAX_NODES`
+    (the tree is then full and the decision reports the simulations that ran).
+    """
+
+    MAX_NODES: ClassVar[int] = int(np.iinfo(np.int32).max)
 
     def __init__(self, actions: int, nodes: int = 4096):
         self.actions = actions
@@ -108,10 +140,10 @@ class HistoryTree:
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
         self.a = carried_over({
-            "h_prey": np.zeros(nodes, np.int32), "h_visits": np.zeros(nodes, np.int64),
-            "a_n": np.zeros((nodes, self.actions), np.int64), "a_q": np.zeros((nodes, self.actions), np.float64),
-            "a_head": np.full((nodes, self.actions), -1, np.int64),
-            "o_obs": np.zeros(nodes, np.int32), "o_node": np.zeros(nodes, np.int64), "o_next": np.full(nodes, -1, np.int64),
+            "h_prey": np.zeros(nodes, np.int32), "h_visits": np.zeros(nodes, np.int32),
+            "a_n": np.zeros((nodes, self.actions), np.int32), "a_q": np.zeros((nodes, self.actions), np.float64),
+            "a_head": np.full((nodes, self.actions), -1, np.int32),
+            "o_obs": np.zeros(nodes, np.int32), "o_node": np.zeros(nodes, np.int32), "o_next": np.full(nodes, -1, np.int32),
         }, keep)
         self.capacity = nodes
 
@@ -124,15 +156,22 @@ class HistoryTree:
         a["a_q"][0] = 0.0
         a["a_head"][0] = -1
 
-    def ensure(self, simulations: int) -> None:
-        """Room for ``simulations`` more simulations (each adds at most one node and one entry)."""
-        need = int(self.counts.max()) + simulations + 1
+    def ensure(self, simulations: int) -> int:
+        """Room for up to ``simulations`` more simulations; how many fit (0: the tree is full)."""
+        used = int(self.counts.max())
+        simulations = max(0, min(simulations, self.MAX_NODES - 1 - used))
+        need = used + simulations + 1
         if need > self.capacity:
-            self._alloc(max(need, 2 * self.capacity), keep=self.a)
+            self._alloc(min(max(need, 2 * self.capacity), self.MAX_NODES), keep=self.a)
+        return simulations
 
     def args(self) -> tuple:
         a = self.a
         return (a["h_prey"], a["h_visits"], a["a_n"], a["a_q"], a["a_head"], a["o_obs"], a["o_node"], a["o_next"], self.counts)
+
+    def root(self) -> tuple[np.ndarray, np.ndarray]:
+        """The root's visit counts and mean returns per move (copies)."""
+        return self.a["a_n"][0].astype(np.int64), self.a["a_q"][0].copy()
 
 
 class Pomcp:
@@ -147,7 +186,11 @@ class Pomcp:
         self.world = problem.world
         self.game = make_game(problem, discount=params.discount)
         self.kernels = search_kernels(_pomcp_kernels, self.game)
-        self.tree = HistoryTree(_pomcp_kernels.ACTIONS)
+        self.workers = params.worker_count() if params.search == "hexplan" else 1
+        self.trees = [HistoryTree(_pomcp_kernels.ACTIONS) for _ in range(self.workers)]
+        self.tree = self.trees[0]
+        self._pool: ThreadPoolExecutor | None = None  # started on the first search with workers > 1
+        self._sampling = threading.Lock()  # a belief need not be thread-safe: one sample at a time
         self._rollout = ROLLOUTS.index(params.rollout)
         self._waiting = Waiting(self.world)
         self._lab = None
@@ -162,11 +205,22 @@ class Pomcp:
         if self._lab is not None:
             self._lab.reset()
 
+    def close(self) -> None:
+        """Stop the search threads (if any were started); a later decision starts them again."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def __del__(self) -> None:
+        pool = getattr(self, "_pool", None)
+        if pool is not None:
+            pool.shutdown(wait=False)
+
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The valid move with the most visits at the root (ties: higher mean return)."""
         if self._lab is not None:
             return self._lab.decide(observation, belief, budget, rng)
-        from ._search import STAY, decision_rewards, fallback_move, forced_move, horizon_for, run_anytime
+        from ._search import STAY, decision_rewards, fallback_move, forced_move, horizon_for
 
         prey = int(observation.prey)
         w = self.world
@@ -177,29 +231,77 @@ class Pomcp:
             return Decision(cell=forced[0], info={"reason": forced[1]})
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
         rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
-        g = self.game
-        code, radius, los = g.capture
-        tree = self.tree
-        tree.clear(prey)
-        kernel_rng = stream(rng)
-
-        def run(n: int) -> int:
-            tree.ensure(n)
-            states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return self.kernels.simulate(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
-                                         float(self.params.exploration), self._rollout, *tree.args(), kernel_rng)
-
-        sims, elapsed = run_anytime(run, budget)
-        visits = tree.a["a_n"][0].copy()
-        q = tree.a["a_q"][0].copy()
-        targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(tree.actions)])
+        self._active = 1
+        if self.workers == 1:
+            sims, elapsed = self._search(self.tree, belief, budget, rng, stream(rng), prey, horizon, rewards)
+            visits, q = self.tree.root()
+        else:
+            sims, elapsed, visits, q = self._search_parallel(belief, budget, rng, prey, horizon, rewards)
+        targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(self.tree.actions)])
         valid = targets >= 0
         if not valid.any() or visits[valid].max() == 0:
             return Decision(cell=fallback_move(w, prey), branches=sims, elapsed_ms=elapsed)
         order = np.lexsort((-q, -visits))
         best = next(int(a) for a in order if valid[a])
-        return Decision(cell=int(targets[best]), branches=sims, elapsed_ms=elapsed,
-                        info={"visits": int(visits[best]), "value": float(q[best]), "nodes": int(tree.counts[0])})
+        nodes = sum(int(t.counts[0]) for t in self.trees[: self._active])
+        info = {"visits": int(visits[best]), "value": float(q[best]), "nodes": nodes}
+        if self.workers > 1:
+            info["workers"] = self.workers
+        return Decision(cell=int(targets[best]), branches=sims, elapsed_ms=elapsed, info=info)
+
+    def _search(self, tree: HistoryTree, belief, budget: Budget, rng: np.random.Generator, kernel_rng: np.ndarray,
+                prey: int, horizon: int, rewards: np.ndarray) -> tuple[int, float]:
+        """Simulations into ``tree`` (cleared first) until ``budget`` ends; ``(simulations, elapsed ms)``."""
+        from ._search import run_anytime
+
+        g = self.game
+        code, radius, los = g.capture
+        tree.clear(prey)
+        exploration = float(self.params.exploration)
+
+        def run(n: int) -> int:
+            n = tree.ensure(n)
+            if n == 0:
+                return 0
+            with self._sampling:
+                states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
+            return self.kernels.simulate(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
+                                         exploration, self._rollout, *tree.args(), kernel_rng)
+
+        return run_anytime(run, budget)
+
+    def _search_parallel(self, belief, budget: Budget, rng: np.random.Generator, prey: int, horizon: int,
+                         rewards: np.ndarray) -> tuple[int, float, np.ndarray, np.ndarray]:
+        """Root-parallel search: one tree per worker, each with its own share of a branch budget and its
+        own streams drawn from ``rng``; the roots' visits summed and their mean returns pooled."""
+        import time
+
+        k = self.workers if budget.branches is None else max(1, min(self.workers, int(budget.branches)))
+        seeds = rng.integers(0, 2**63, size=self.workers)
+        rngs = [np.random.default_rng(int(s)) for s in seeds[:k]]
+        streams = [stream(r) for r in rngs]
+        shares = [budget] * k
+        if budget.branches is not None:
+            base, extra = divmod(int(budget.branches), k)
+            shares = [Budget(branches=base + (i < extra), ms=budget.ms) for i in range(k)]
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=self.workers - 1, thread_name_prefix="pomcp")
+        trees = self.trees[:k]
+        self._active = k
+        t0 = time.perf_counter()
+        futures = [self._pool.submit(self._search, trees[i], belief, shares[i], rngs[i], streams[i], prey, horizon, rewards)
+                   for i in range(1, k)]
+        results = [self._search(trees[0], belief, shares[0], rngs[0], streams[0], prey, horizon, rewards)]
+        results += [f.result() for f in futures]
+        elapsed = (time.perf_counter() - t0) * 1000.0
+        visits = np.zeros(self.tree.actions, np.int64)
+        total = np.zeros(self.tree.actions, np.float64)
+        for t in trees:
+            n, q = t.root()
+            visits += n
+            total += n * q
+        q = np.divide(total, visits, out=np.zeros_like(total), where=visits > 0)
+        return sum(r[0] for r in results), elapsed, visits, q
 
 
 def build(problem: Problem, params: PomcpParams) -> Pomcp:
