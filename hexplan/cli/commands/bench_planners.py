@@ -12,6 +12,7 @@ ratio is printed. Numbers are wall-clock on whatever else the machine is doing: 
 from __future__ import annotations
 
 import json
+import os
 import random
 import time
 from pathlib import Path
@@ -25,30 +26,71 @@ from hexplan.cli.app import bench_app, say, stderr
 from hexplan.cli.commands._bench_worlds import bench_worlds
 
 DEFAULT_BUDGETS = "100,1000,10000"
-def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes: int, seed: int) -> dict[str, Any]:
-    """Play episodes until ``decisions`` decisions are timed (after one warm-up episode)."""
+class _Cut(Exception):
+    """Raised from the step callback to end an episode after ``--episode-decisions`` decisions."""
+
+
+def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
+    """Episode ``index``, ended after ``cut`` decisions: its decision times and branches, as a result dict."""
+    planner = session.planner
+    ms: list[float] = []
+    branches: list[int] = []
+    decide = planner.decide
+
+    def timed(*args, **kwargs):
+        t0 = time.perf_counter()
+        d = decide(*args, **kwargs)
+        ms.append((time.perf_counter() - t0) * 1000.0)
+        branches.append(int(d.branches))
+        return d
+
+    def on_step(_index: int, _step: int) -> None:
+        if len(ms) >= cut:
+            raise _Cut
+
+    planner.decide = timed
+    try:
+        (result,) = session.play(seed, [index], on_step=on_step)
+    except _Cut:
+        result = {"survived": False, "cut": True}
+    finally:
+        del planner.decide
+    return {**result, "decision_ms": ms, "decisions": len(ms), "branches_mean": float(np.mean(branches)) if branches else 0.0}
+
+
+def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes: int, seed: int,
+                  cut: int = 0) -> dict[str, Any]:
+    """Play episodes until ``decisions`` decisions are timed (after one warm-up episode); with ``cut``,
+    each episode ends after that many decisions (the warm-up one after two)."""
     from hexplan.agent import Session
     from hexplan.components import Budget
     from hexplan.stats import percentile
 
+    def play(s: int, index: int, n: int) -> dict[str, Any]:
+        return _play_cut(session, s, index, n) if cut else session.play(s, [index])[0]
+
     with Session(arena, planner, Budget(branches=budget)) as session:
-        session.play(seed + 10_000, [0])  # warm-up: numba compiles its kernels for this problem here
+        play(seed + 10_000, 0, 2)  # warm-up: numba compiles its kernels for this problem here
         ms: list[float] = []
         branches = 0
         episodes = 0
         elapsed = 0.0
         survived = 0
+        cpu0 = time.process_time()
         while len(ms) < decisions and episodes < max_episodes:
             t0 = time.perf_counter()
-            (result,) = session.play(seed, [episodes])
+            result = play(seed, episodes, cut)
             elapsed += time.perf_counter() - t0
             ms.extend(result["decision_ms"])
             branches += int(round(result["branches_mean"] * result["decisions"]))
             survived += bool(result["survived"])
             episodes += 1
+        cpu = time.process_time() - cpu0
     total_ms = float(np.sum(ms))
+    workers = arena.plugins.get(planner, {}).get("workers") if planner == "pomcp" else None
     return {
-        "planner": planner, "budget": budget, "decisions": len(ms), "episodes": episodes, "survived": survived,
+        "planner": planner, "budget": budget, "workers": workers, "decisions": len(ms), "episodes": episodes, "survived": survived,
+        "cpu_s_per_decision": cpu / len(ms) if ms else None,
         "branches_per_s": branches / (total_ms / 1000.0) if total_ms > 0 else None,
         "ms_p50": percentile(ms, 50), "ms_p99": percentile(ms, 99),
         "episodes_per_s": episodes / elapsed if elapsed > 0 else None,
@@ -236,6 +278,8 @@ def bench_planners(
     pomdp_py_repeats: int = typer.Option(3, "--pomdp-py-repeats", min=1, help="Decisions timed in the pomdp_py comparison."),
     no_pomdp_py: bool = typer.Option(False, "--no-pomdp-py", help="Skip the pomdp_py comparison."),
     set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable)."),
+    workers: str = typer.Option("", "--workers", help="Comma-separated POMCP worker counts (plugins.pomcp.workers: whole numbers or auto), one row each; default: the arena's."),
+    episode_decisions: int = typer.Option(0, "--episode-decisions", min=0, help="End each timed episode after this many decisions (0: play it out); the warm-up episode then stops after 2."),
     seed: int = typer.Option(0, "--seed", min=0),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
@@ -249,16 +293,18 @@ def bench_planners(
         raise ConfigError([Issue("--budgets", 0, 0, "", f"expected comma-separated integers, got {budgets!r}")]) from None
     if not budget_list or min(budget_list) < 1:
         raise ConfigError([Issue("--budgets", 0, 0, "", "budgets must be positive integers")])
+    worker_list = _worker_counts(workers)
     overrides = parse_overrides(set_)
     worlds = bench_worlds(list(arena), overrides)
-    report: dict[str, Any] = {"worlds": {}}
+    report: dict[str, Any] = {"worlds": {}, "load_average": list(os.getloadavg())}
     for name, arena_obj in worlds:
         rows = []
         for planner in [p.strip() for p in planners.split(",") if p.strip()]:
             for b in budget_list:
-                want = decisions if b <= 1000 else max(1, decisions // 4)
-                stderr.print(f"{name}: {planner} at {b} branches ...")
-                rows.append(_time_planner(arena_obj, planner, b, want, max_episodes, seed))
+                for w in (worker_list if planner == "pomcp" and worker_list else [None]):
+                    want = decisions if b <= 1000 else max(1, decisions // 4)
+                    stderr.print(f"{name}: {planner} at {b} branches{'' if w is None else f', {w} workers'} ...")
+                    rows.append(_time_planner(_with_workers(arena_obj, w), planner, b, want, max_episodes, seed, episode_decisions))
         entry: dict[str, Any] = {"rules": arena_obj.rules, "rows": rows}
         if not no_pomdp_py and "pomcp" in planners:
             stderr.print(f"{name}: pomdp_py POMCP at {pomdp_py_sims} simulations ...")
@@ -270,13 +316,40 @@ def bench_planners(
         typer.echo(json.dumps(report, indent=2))
 
 
+def _worker_counts(text: str) -> list[Any]:
+    """``--workers``: whole numbers >= 1 or ``auto``, comma-separated (empty: none given)."""
+    from hexplan.errors import ConfigError, Issue
+
+    out: list[Any] = []
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        if part == "auto":
+            out.append(part)
+        elif part.isdigit() and int(part) >= 1:
+            out.append(int(part))
+        else:
+            raise ConfigError([Issue("--workers", 0, 0, "", f"expected whole numbers >= 1 or auto, comma-separated; got {text!r}")])
+    return out
+
+
+def _with_workers(arena, workers: Any):
+    """``arena`` with ``plugins.pomcp.workers`` set to ``workers`` (unchanged when None)."""
+    if workers is None:
+        return arena
+    import dataclasses
+
+    return dataclasses.replace(arena, plugins={**arena.plugins, "pomcp": {**arena.plugins.get("pomcp", {}), "workers": workers}})
+
+
 def _print_world(name: str, entry: dict[str, Any]) -> None:
-    typer.echo(f"\n== {name} (rules {entry['rules']}) ==")
-    typer.echo(f"{'planner':<8} {'budget':>7} {'decisions':>9} {'branches/s':>11} {'p50 ms':>8} {'p99 ms':>8} {'episodes/s':>10} {'s/episode':>9} {'survived':>9}")
+    typer.echo(f"\n== {name} (rules {entry['rules']}) ==  load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    typer.echo(f"{'planner':<8} {'budget':>7} {'workers':>7} {'decisions':>9} {'branches/s':>11} {'p50 ms':>8} {'p99 ms':>8} "
+               f"{'cpu s/dec':>9} {'episodes/s':>10} {'s/episode':>9} {'survived':>9}")
     for r in entry["rows"]:
-        typer.echo(f"{r['planner']:<8} {r['budget']:>7} {r['decisions']:>9} {_fmt(r['branches_per_s'], ',.0f'):>11} "
-                   f"{_fmt(r['ms_p50'], '.3f'):>8} {_fmt(r['ms_p99'], '.3f'):>8} {_fmt(r['episodes_per_s'], '.2f'):>10} "
-                   f"{_fmt(r['episode_s'], '.3f'):>9} {r['survived']:>4}/{r['episodes']:<4}")
+        typer.echo(f"{r['planner']:<8} {r['budget']:>7} {_fmt(r.get('workers'), ''):>7} {r['decisions']:>9} {_fmt(r['branches_per_s'], ',.0f'):>11} "
+                   f"{_fmt(r['ms_p50'], '.3f'):>8} {_fmt(r['ms_p99'], '.3f'):>8} {_fmt(r.get('cpu_s_per_decision'), '.3f'):>9} "
+                   f"{_fmt(r['episodes_per_s'], '.2f'):>10} {_fmt(r['episode_s'], '.3f'):>9} {r['survived']:>4}/{r['episodes']:<4}")
     c = entry.get("pomdp_py")
     if c:
         typer.echo(f"POMCP, {c['simulations']} simulations, horizon {c['horizon']}: hexplan {c['hexplan_ms']:.1f} ms "
