@@ -11,6 +11,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from test_planners import HiddenUniform
 
 from hexplan import Budget, ConfigError, Observation
 from hexplan.arena import load_arena
@@ -27,17 +28,6 @@ ARENA = """
     obstacles: [{line: [[0, -4], [0, 2]]}]
     predator: {speed: 1.0, randomness: 0.1}
     """
-
-
-class HiddenUniform:
-    """Uniform over the free cells the prey does not see (the predator heading where it is)."""
-
-    def __init__(self, world, prey):
-        self.cells = np.flatnonzero(world.free & ~world.visible[prey]).astype(np.int32)
-
-    def sample(self, n, rng):
-        c = rng.choice(self.cells, size=n)
-        return np.stack([c, c], axis=1).astype(np.int32)
 
 
 @pytest.fixture(scope="module")
