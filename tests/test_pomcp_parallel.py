@@ -147,7 +147,96 @@ def test_bench_workers_rows(tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     rows = report["worlds"][str(path)]["rows"]
     assert [r["workers"] for r in rows] == [1, 2]
-    assert all(2 <= r["decisions"] <= 4 and r["cpu_s_per_decision"] > 0 for r in rows)
+    assert all(2 <= r["decisions"] <= 4 and r["cpu_s_per_decision"] > 0 and r["reused_mean"] is None for r in rows)
     assert len(report["load_average"]) == 3
     assert main(["bench", "planners", "--workers", "0"]) == 2
     assert "--workers" in capsys.readouterr().err
+
+
+# -- tree reuse (plugins.pomcp.reuse) -------------------------------------------------------------------
+
+def fields(tree: HistoryTree) -> dict[str, np.ndarray]:
+    a = tree.a
+    return {"visits": a["h_visits"], "move_visits": a["a_n"], "move_head": a["a_head"], "prey": a["h_prey"], "q": a["a_q"],
+            "obs": a["o_obs"], "child": a["o_node"], "next": a["o_next"]}
+
+
+def subtree(tree: HistoryTree, node: int) -> list[int]:
+    """The nodes under ``node`` (itself included), by the entry lists."""
+    f, out, todo = fields(tree), [], [node]
+    while todo:
+        n = todo.pop()
+        out.append(n)
+        for action in range(tree.actions):
+            e = int(f["move_head"][n, action])
+            while e >= 0:
+                todo.append(int(f["child"][e]))
+                e = int(f["next"][e])
+    return out
+
+
+def test_reroot_keeps_the_subtree_exactly(problem):
+    planner = Pomcp(problem, PomcpParams())
+    w = problem.world
+    prey = int(w.start)
+    planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=3_000), np.random.default_rng(8))
+    old = planner.tree
+    visits, _ = old.root()
+    action = int(np.argmax(visits))
+    f = fields(old)
+    e = int(f["move_head"][0, action])
+    child = int(f["child"][e])
+    new = HistoryTree(old.actions, nodes=16)
+    kept = new.reroot(old, child, planner.kernels.reroot)
+    nodes = subtree(old, child)
+    assert kept == len(nodes) == int(new.counts[0]) and int(new.counts[1]) == kept - 1
+    g = fields(new)
+    assert sorted(int(f["visits"][n]) for n in nodes) == sorted(g["visits"][:kept].tolist())
+    np.testing.assert_array_equal(g["move_visits"][0], f["move_visits"][child])
+    np.testing.assert_array_equal(g["q"][0], f["q"][child])
+    assert int(g["prey"][0]) == int(f["prey"][child])
+    assert sorted(subtree(new, 0)) == list(range(kept))
+
+
+def episode(problem, params: PomcpParams, seed: int, steps: int = 4) -> list:
+    """Decisions along a walk to the goal (the prey taking each decision's move; the predator unseen)."""
+    planner = Pomcp(problem, params)
+    w = problem.world
+    rng = np.random.default_rng(seed)
+    planner.reset(rng)
+    prey, out = int(w.start), []
+    for step in range(steps):
+        d = planner.decide(Observation(step, prey), HiddenUniform(w, prey), Budget(branches=1_500), rng)
+        out.append((d.cell, d.info))
+        prey = d.cell
+    planner.close()
+    return out
+
+
+def test_reuse_carries_the_subtree_and_stays_reproducible(problem):
+    for workers in (1, 2):
+        params = PomcpParams(reuse=True, workers=workers, patience=0)
+        first = episode(problem, params, 9)
+        assert first == episode(problem, params, 9)
+        reused = [info["reused"] for _, info in first]
+        assert reused[0] == 0 and max(reused[1:]) > 0  # the move made and "unseen" were simulated
+        assert all(info["visits"] <= 1_500 + r for (_, info), r in zip(first, reused))
+    plain = episode(problem, PomcpParams(patience=0), 9)
+    assert all("reused" not in info for _, info in plain)
+    with pytest.raises(ValueError, match="reuse"):
+        PomcpParams(search="lab-2022", reuse=True)
+
+
+def test_reuse_starts_afresh_after_a_forced_move_or_a_jump(problem):
+    planner = Pomcp(problem, PomcpParams(reuse=True, patience=0))
+    w = problem.world
+    rng = np.random.default_rng(2)
+    prey = int(w.start)
+    d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=1_000), rng)
+    # a step not following the last decision (a new episode, or steps missed): nothing is kept
+    d2 = planner.decide(Observation(5, d.cell), HiddenUniform(w, d.cell), Budget(branches=1_000), rng)
+    assert d2.info["reused"] == 0
+    # the deadline forces the shortest path: the next decision searches a fresh tree
+    forced = planner.decide(Observation(problem.max_steps - 2, d2.cell), HiddenUniform(w, d2.cell), Budget(branches=1_000), rng)
+    assert forced.info["reason"] == "deadline"
+    assert planner._last is None  # the move made was not the search's: its tree says nothing of what follows

@@ -171,3 +171,47 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
             a_n[nd, a] += 1
             a_q[nd, a] += (g - a_q[nd, a]) / a_n[nd, a]
     return states.shape[0]
+
+
+@numba.njit(cache=True, nogil=True)
+def reroot(h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, child,
+           n_prey, n_visits, n_a_n, n_a_q, n_a_head, n_o_obs, n_o_node, n_o_next, n_counts):
+    """Copy the subtree under node ``child`` into the ``n_`` arrays with ``child`` as its root (node 0);
+    returns the nodes copied.
+
+    Nodes are renumbered breadth first and every entry list keeps its order, so a search that goes on
+    from the copy makes exactly the choices it would make from the subtree.
+    """
+    queue = np.empty(n_prey.shape[0], dtype=np.int64)  # old node of each new node
+    queue[0] = child
+    tail = 1
+    entries = 0
+    head = 0
+    while head < tail:
+        old = queue[head]
+        new = head
+        head += 1
+        n_prey[new] = h_prey[old]
+        n_visits[new] = h_visits[old]
+        for a in range(ACTIONS):
+            n_a_n[new, a] = a_n[old, a]
+            n_a_q[new, a] = a_q[old, a]
+            n_a_head[new, a] = -1
+            prev = -1
+            e = a_head[old, a]
+            while e >= 0:
+                n_o_obs[entries] = o_obs[e]
+                n_o_node[entries] = tail
+                n_o_next[entries] = -1
+                queue[tail] = o_node[e]
+                tail += 1
+                if prev < 0:
+                    n_a_head[new, a] = entries
+                else:
+                    n_o_next[prev] = entries
+                prev = entries
+                entries += 1
+                e = o_next[e]
+    n_counts[0] = tail
+    n_counts[1] = entries
+    return tail

@@ -51,7 +51,10 @@ class PomcpParams:
     ``workers``: root-parallel search: that many independent trees, each in its own thread with its own
     random stream drawn from the decision's, their root statistics summed (``"auto"``: one per core
     available). The same seed and the same number of workers give the same decisions; a different
-    number gives different ones. ``discount``: replaces the arena's in the search when set.
+    number gives different ones. ``reuse``: start each decision from the subtree of the last one under
+    the move made and what the prey then saw (Silver & Veness's tree reuse; off by default): its
+    simulations count on, and a branch budget counts the new ones (``info["reused"]``: the visits kept).
+    ``discount``: replaces the arena's in the search when set.
     ``horizon_value``: what a simulation cut off by the horizon (not by the episode's end, which counts
     as a timeout) is worth: ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``
     (Silver & Veness). With ``"zero"`` and random rollouts, a goal farther than the horizon makes every
@@ -91,6 +94,7 @@ class PomcpParams:
     choose: Literal["visits", "value", "ucb1"] = "visits"
     profile: Literal["default", "lab-2022"] = "default"
     workers: int | Literal["auto"] = 1
+    reuse: bool = False
 
     def __post_init__(self) -> None:
         from ._search import check_choice, check_discount, check_patience, check_positive
@@ -111,6 +115,8 @@ class PomcpParams:
             raise ValueError(f"workers must be a whole number >= 1 or 'auto', got {self.workers!r}")
         if self.search == "lab-2022" and self.workers != 1:
             raise ValueError("workers: the lab's search (search: lab-2022) runs on one core; set workers: 1")
+        if self.search == "lab-2022" and self.reuse:
+            raise ValueError("reuse is a rule of this module's search (search: hexplan), not of the lab's")
 
     def worker_count(self) -> int:
         """The number of search threads: ``workers``, or with ``"auto"`` the cores this process may use."""
@@ -169,6 +175,22 @@ class HistoryTree:
         a = self.a
         return (a["h_prey"], a["h_visits"], a["a_n"], a["a_q"], a["a_head"], a["o_obs"], a["o_node"], a["o_next"], self.counts)
 
+    def child(self, action: int, obs: int) -> int:
+        """The root's child after ``action`` and observation ``obs`` (-1: never simulated)."""
+        a = self.a
+        e = int(a["a_head"][0, action])
+        while e >= 0 and int(a["o_obs"][e]) != obs:
+            e = int(a["o_next"][e])
+        return -1 if e < 0 else int(a["o_node"][e])
+
+    def reroot(self, source: "HistoryTree", child: int, kernel) -> int:
+        """This tree becomes ``source``'s subtree under node ``child`` (its root); the nodes kept."""
+        used = int(source.counts.max())
+        if used + 1 > self.capacity:
+            self._alloc(max(used + 1, self.capacity))
+        self.counts = np.zeros(2, np.int64)
+        return int(kernel(*source.args()[:-1], child, *self.args()))
+
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         """The root's visit counts and mean returns per move (copies)."""
         return self.a["a_n"][0].astype(np.int64), self.a["a_q"][0].copy()
@@ -189,6 +211,8 @@ class Pomcp:
         self.workers = params.worker_count() if params.search == "hexplan" else 1
         self.trees = [HistoryTree(_pomcp_kernels.ACTIONS) for _ in range(self.workers)]
         self.tree = self.trees[0]
+        self._spares: list[HistoryTree] = []  # reuse: the trees copied into, swapped with self.trees
+        self._last: tuple[int, int, int] | None = None  # reuse: prey, step and workers of the last search
         self._pool: ThreadPoolExecutor | None = None  # started on the first search with workers > 1
         self._sampling = threading.Lock()  # a belief need not be thread-safe: one sample at a time
         self._rollout = ROLLOUTS.index(params.rollout)
@@ -200,8 +224,9 @@ class Pomcp:
             self._lab = LabSearch(problem, params, *flat_options(self.world), self.game)
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Start counting the prey's waiting afresh (every decision searches a fresh tree from the belief)."""
+        """Start counting the prey's waiting afresh and forget the last tree (a new episode reuses nothing)."""
         self._waiting.reset()
+        self._last = None
         if self._lab is not None:
             self._lab.reset()
 
@@ -227,16 +252,20 @@ class Pomcp:
         if prey == w.goal:
             return Decision(cell=prey, info={"reason": "at goal"})
         forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience, self.params.deadline)
+        self._last_reused = 0
         if forced is not None:
+            self._last = None
             return Decision(cell=forced[0], info={"reason": forced[1]})
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
         rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
         self._active = 1
+        kept = self._reuse(observation) if self.params.reuse else [False] * self.workers
         if self.workers == 1:
-            sims, elapsed = self._search(self.tree, belief, budget, rng, stream(rng), prey, horizon, rewards)
+            sims, elapsed = self._search(self.tree, belief, budget, rng, stream(rng), prey, horizon, rewards, kept[0])
             visits, q = self.tree.root()
         else:
-            sims, elapsed, visits, q = self._search_parallel(belief, budget, rng, prey, horizon, rewards)
+            sims, elapsed, visits, q = self._search_parallel(belief, budget, rng, prey, horizon, rewards, kept)
+        self._last = (prey, int(observation.step), self._active)
         targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(self.tree.actions)])
         valid = targets >= 0
         if not valid.any() or visits[valid].max() == 0:
@@ -247,16 +276,47 @@ class Pomcp:
         info = {"visits": int(visits[best]), "value": float(q[best]), "nodes": nodes}
         if self.workers > 1:
             info["workers"] = self.workers
+        if self.params.reuse:
+            info["reused"] = self._last_reused
         return Decision(cell=int(targets[best]), branches=sims, elapsed_ms=elapsed, info=info)
 
+    def _reuse(self, observation: Observation) -> list[bool]:
+        """Per worker, whether its tree now holds the last decision's subtree under the move made and
+        the observation that followed (re-rooted there); the trees not kept are cleared by the search."""
+        from ._search import STAY
+
+        kept = [False] * self.workers
+        last = self._last
+        if last is None or int(observation.step) != last[1] + 1:
+            return kept
+        before, prey = last[0], int(observation.prey)
+        moves = [a for a in range(self.tree.actions) if (before if a == STAY else int(self.world.neighbours[before, a])) == prey]
+        if not moves:
+            return kept
+        seen = int(observation.predator)
+        obs = seen if seen >= 0 else int(self.world.neighbours.shape[0])  # the kernels' "unseen"
+        while len(self._spares) < self.workers:
+            self._spares.append(HistoryTree(self.tree.actions))
+        for i in range(last[2]):
+            child = self.trees[i].child(moves[0], obs)
+            if child <= 0 or int(self.trees[i].a["h_visits"][child]) == 0:
+                continue
+            self._spares[i].reroot(self.trees[i], child, self.kernels.reroot)
+            self.trees[i], self._spares[i] = self._spares[i], self.trees[i]
+            kept[i] = True
+            self._last_reused += int(self.trees[i].a["h_visits"][0])
+        self.tree = self.trees[0]
+        return kept
+
     def _search(self, tree: HistoryTree, belief, budget: Budget, rng: np.random.Generator, kernel_rng: np.ndarray,
-                prey: int, horizon: int, rewards: np.ndarray) -> tuple[int, float]:
-        """Simulations into ``tree`` (cleared first) until ``budget`` ends; ``(simulations, elapsed ms)``."""
+                prey: int, horizon: int, rewards: np.ndarray, keep: bool = False) -> tuple[int, float]:
+        """Simulations into ``tree`` (cleared first unless ``keep``) until ``budget`` ends; ``(simulations, elapsed ms)``."""
         from ._search import run_anytime
 
         g = self.game
         code, radius, los = g.capture
-        tree.clear(prey)
+        if not keep:
+            tree.clear(prey)
         exploration = float(self.params.exploration)
 
         def run(n: int) -> int:
@@ -271,7 +331,7 @@ class Pomcp:
         return run_anytime(run, budget)
 
     def _search_parallel(self, belief, budget: Budget, rng: np.random.Generator, prey: int, horizon: int,
-                         rewards: np.ndarray) -> tuple[int, float, np.ndarray, np.ndarray]:
+                         rewards: np.ndarray, kept: list[bool]) -> tuple[int, float, np.ndarray, np.ndarray]:
         """Root-parallel search: one tree per worker, each with its own share of a branch budget and its
         own streams drawn from ``rng``; the roots' visits summed and their mean returns pooled."""
         import time
@@ -289,9 +349,9 @@ class Pomcp:
         trees = self.trees[:k]
         self._active = k
         t0 = time.perf_counter()
-        futures = [self._pool.submit(self._search, trees[i], belief, shares[i], rngs[i], streams[i], prey, horizon, rewards)
+        futures = [self._pool.submit(self._search, trees[i], belief, shares[i], rngs[i], streams[i], prey, horizon, rewards, kept[i])
                    for i in range(1, k)]
-        results = [self._search(trees[0], belief, shares[0], rngs[0], streams[0], prey, horizon, rewards)]
+        results = [self._search(trees[0], belief, shares[0], rngs[0], streams[0], prey, horizon, rewards, kept[0])]
         results += [f.result() for f in futures]
         elapsed = (time.perf_counter() - t0) * 1000.0
         visits = np.zeros(self.tree.actions, np.int64)

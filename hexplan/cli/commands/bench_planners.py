@@ -7,6 +7,11 @@ warm-up episode first. It prints branches per second, decision time p50/p99 and 
 Then the same POMCP problem (same world, predator rules, rewards, horizon, discount, exploration and
 number of simulations) is planned by pomdp_py's POMCP from the same belief particles, and the speed
 ratio is printed. Numbers are wall-clock on whatever else the machine is doing: never asserted.
+
+``--workers 1,2`` adds one POMCP row per worker count (``plugins.pomcp.workers``); ``--episode-decisions N``
+ends each timed episode after N decisions, so that large budgets (the paper's 175,000) are timed in
+minutes; each row also gives the process's CPU seconds per decision (all threads) and, with
+``plugins.pomcp.reuse``, the mean root visits kept from the last decision.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
     planner = session.planner
     ms: list[float] = []
     branches: list[int] = []
+    reused: list[int] = []
     decide = planner.decide
 
     def timed(*args, **kwargs):
@@ -42,6 +48,8 @@ def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
         d = decide(*args, **kwargs)
         ms.append((time.perf_counter() - t0) * 1000.0)
         branches.append(int(d.branches))
+        if "reused" in d.info:  # POMCP's tree reuse: root visits carried over from the last decision
+            reused.append(int(d.info["reused"]))
         return d
 
     def on_step(_index: int, _step: int) -> None:
@@ -55,7 +63,8 @@ def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
         result = {"survived": False, "cut": True}
     finally:
         del planner.decide
-    return {**result, "decision_ms": ms, "decisions": len(ms), "branches_mean": float(np.mean(branches)) if branches else 0.0}
+    return {**result, "decision_ms": ms, "decisions": len(ms), "branches_mean": float(np.mean(branches)) if branches else 0.0,
+            "reused": reused}
 
 
 def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes: int, seed: int,
@@ -76,6 +85,7 @@ def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes
         episodes = 0
         elapsed = 0.0
         survived = 0
+        reused: list[int] = []
         cpu0 = time.process_time()
         while len(ms) < decisions and episodes < max_episodes:
             t0 = time.perf_counter()
@@ -84,13 +94,14 @@ def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes
             ms.extend(result["decision_ms"])
             branches += int(round(result["branches_mean"] * result["decisions"]))
             survived += bool(result["survived"])
+            reused.extend(result.get("reused", []))
             episodes += 1
         cpu = time.process_time() - cpu0
     total_ms = float(np.sum(ms))
     workers = arena.plugins.get(planner, {}).get("workers") if planner == "pomcp" else None
     return {
         "planner": planner, "budget": budget, "workers": workers, "decisions": len(ms), "episodes": episodes, "survived": survived,
-        "cpu_s_per_decision": cpu / len(ms) if ms else None,
+        "cpu_s_per_decision": cpu / len(ms) if ms else None, "reused_mean": float(np.mean(reused)) if reused else None,
         "branches_per_s": branches / (total_ms / 1000.0) if total_ms > 0 else None,
         "ms_p50": percentile(ms, 50), "ms_p99": percentile(ms, 99),
         "episodes_per_s": episodes / elapsed if elapsed > 0 else None,
@@ -345,10 +356,11 @@ def _with_workers(arena, workers: Any):
 def _print_world(name: str, entry: dict[str, Any]) -> None:
     typer.echo(f"\n== {name} (rules {entry['rules']}) ==  load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     typer.echo(f"{'planner':<8} {'budget':>7} {'workers':>7} {'decisions':>9} {'branches/s':>11} {'p50 ms':>8} {'p99 ms':>8} "
-               f"{'cpu s/dec':>9} {'episodes/s':>10} {'s/episode':>9} {'survived':>9}")
+               f"{'cpu s/dec':>9} {'reused':>8} {'episodes/s':>10} {'s/episode':>9} {'survived':>9}")
     for r in entry["rows"]:
         typer.echo(f"{r['planner']:<8} {r['budget']:>7} {_fmt(r.get('workers'), ''):>7} {r['decisions']:>9} {_fmt(r['branches_per_s'], ',.0f'):>11} "
                    f"{_fmt(r['ms_p50'], '.3f'):>8} {_fmt(r['ms_p99'], '.3f'):>8} {_fmt(r.get('cpu_s_per_decision'), '.3f'):>9} "
+                   f"{_fmt(r.get('reused_mean'), ',.0f'):>8} "
                    f"{_fmt(r['episodes_per_s'], '.2f'):>10} {_fmt(r['episode_s'], '.3f'):>9} {r['survived']:>4}/{r['episodes']:<4}")
     c = entry.get("pomdp_py")
     if c:
