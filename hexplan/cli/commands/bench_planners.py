@@ -8,7 +8,8 @@ Then the same POMCP problem (same world, predator rules, rewards, horizon, disco
 number of simulations) is planned by pomdp_py's POMCP from the same belief particles, and the speed
 ratio is printed. Numbers are wall-clock on whatever else the machine is doing: never asserted.
 
-``--workers 1,2`` adds one POMCP row per worker count (``plugins.pomcp.workers``); ``--episode-decisions N``
+``--workers 1,2`` adds one POMCP row per worker count (``plugins.pomcp.workers``), their episodes
+played in turn so that they share the machine's load alike; ``--episode-decisions N``
 ends each timed episode after N decisions, so that large budgets (the paper's 175,000) are timed in
 minutes; each row also gives the process's CPU seconds per decision (all threads) and, with
 ``plugins.pomcp.reuse``, the mean root visits kept from the last decision.
@@ -67,46 +68,54 @@ def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
             "reused": reused}
 
 
-def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes: int, seed: int,
-                  cut: int = 0) -> dict[str, Any]:
-    """Play episodes until ``decisions`` decisions are timed (after one warm-up episode); with ``cut``,
-    each episode ends after that many decisions (the warm-up one after two)."""
+def _time_planner(arenas: list, planner: str, budget: int, decisions: int, max_episodes: int, seed: int,
+                  cut: int = 0) -> list[dict[str, Any]]:
+    """Per arena variant (several: the ``--workers`` counts), play episodes until ``decisions`` decisions
+    are timed (after one warm-up episode). The variants take turns episode by episode, so that they
+    share whatever else the machine is doing. With ``cut``, each episode ends after that many decisions
+    (the warm-up one after two)."""
+    from contextlib import ExitStack
+
     from hexplan.agent import Session
     from hexplan.components import Budget
     from hexplan.stats import percentile
 
-    def play(s: int, index: int, n: int) -> dict[str, Any]:
+    def play(session, s: int, index: int, n: int) -> dict[str, Any]:
         return _play_cut(session, s, index, n) if cut else session.play(s, [index])[0]
 
-    with Session(arena, planner, Budget(branches=budget)) as session:
-        play(seed + 10_000, 0, 2)  # warm-up: numba compiles its kernels for this problem here
-        ms: list[float] = []
-        branches = 0
-        episodes = 0
-        elapsed = 0.0
-        survived = 0
-        reused: list[int] = []
-        cpu0 = time.process_time()
-        while len(ms) < decisions and episodes < max_episodes:
-            t0 = time.perf_counter()
-            result = play(seed, episodes, cut)
-            elapsed += time.perf_counter() - t0
-            ms.extend(result["decision_ms"])
-            branches += int(round(result["branches_mean"] * result["decisions"]))
-            survived += bool(result["survived"])
-            reused.extend(result.get("reused", []))
-            episodes += 1
-        cpu = time.process_time() - cpu0
-    total_ms = float(np.sum(ms))
-    workers = arena.plugins.get(planner, {}).get("workers") if planner == "pomcp" else None
-    return {
-        "planner": planner, "budget": budget, "workers": workers, "decisions": len(ms), "episodes": episodes, "survived": survived,
-        "cpu_s_per_decision": cpu / len(ms) if ms else None, "reused_mean": float(np.mean(reused)) if reused else None,
-        "branches_per_s": branches / (total_ms / 1000.0) if total_ms > 0 else None,
-        "ms_p50": percentile(ms, 50), "ms_p99": percentile(ms, 99),
-        "episodes_per_s": episodes / elapsed if elapsed > 0 else None,
-        "episode_s": elapsed / episodes if episodes else None,
-    }
+    with ExitStack() as stack:
+        sessions = [stack.enter_context(Session(a, planner, Budget(branches=budget))) for a in arenas]
+        for session in sessions:
+            play(session, seed + 10_000, 0, 2)  # warm-up: numba compiles its kernels for this problem here
+        runs = [{"ms": [], "branches": 0, "episodes": 0, "elapsed": 0.0, "cpu": 0.0, "survived": 0, "reused": []} for _ in arenas]
+        while any(len(r["ms"]) < decisions and r["episodes"] < max_episodes for r in runs):
+            for session, r in zip(sessions, runs):
+                if len(r["ms"]) >= decisions or r["episodes"] >= max_episodes:
+                    continue
+                t0, c0 = time.perf_counter(), time.process_time()
+                result = play(session, seed, r["episodes"], cut)
+                r["elapsed"] += time.perf_counter() - t0
+                r["cpu"] += time.process_time() - c0
+                r["ms"].extend(result["decision_ms"])
+                r["branches"] += int(round(result["branches_mean"] * result["decisions"]))
+                r["survived"] += bool(result["survived"])
+                r["reused"].extend(result.get("reused", []))
+                r["episodes"] += 1
+    rows = []
+    for arena, r in zip(arenas, runs):
+        ms, episodes, elapsed = r["ms"], r["episodes"], r["elapsed"]
+        total_ms = float(np.sum(ms))
+        rows.append({
+            "planner": planner, "budget": budget, "workers": arena.plugins.get(planner, {}).get("workers") if planner == "pomcp" else None,
+            "decisions": len(ms), "episodes": episodes, "survived": r["survived"],
+            "cpu_s_per_decision": r["cpu"] / len(ms) if ms else None,
+            "reused_mean": float(np.mean(r["reused"])) if r["reused"] else None,
+            "branches_per_s": r["branches"] / (total_ms / 1000.0) if total_ms > 0 else None,
+            "ms_p50": percentile(ms, 50), "ms_p99": percentile(ms, 99),
+            "episodes_per_s": episodes / elapsed if elapsed > 0 else None,
+            "episode_s": elapsed / episodes if episodes else None,
+        })
+    return rows
 
 
 # -- the same POMCP problem through pomdp_py ----------------------------------------------------------------
@@ -289,7 +298,7 @@ def bench_planners(
     pomdp_py_repeats: int = typer.Option(3, "--pomdp-py-repeats", min=1, help="Decisions timed in the pomdp_py comparison."),
     no_pomdp_py: bool = typer.Option(False, "--no-pomdp-py", help="Skip the pomdp_py comparison."),
     set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable)."),
-    workers: str = typer.Option("", "--workers", help="Comma-separated POMCP worker counts (plugins.pomcp.workers: whole numbers or auto), one row each; default: the arena's."),
+    workers: str = typer.Option("", "--workers", help="Comma-separated POMCP worker counts (plugins.pomcp.workers: whole numbers or auto), one row each, their episodes interleaved; default: the arena's."),
     episode_decisions: int = typer.Option(0, "--episode-decisions", min=0, help="End each timed episode after this many decisions (0: play it out); the warm-up episode then stops after 2."),
     seed: int = typer.Option(0, "--seed", min=0),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
@@ -312,10 +321,11 @@ def bench_planners(
         rows = []
         for planner in [p.strip() for p in planners.split(",") if p.strip()]:
             for b in budget_list:
-                for w in (worker_list if planner == "pomcp" and worker_list else [None]):
-                    want = decisions if b <= 1000 else max(1, decisions // 4)
-                    stderr.print(f"{name}: {planner} at {b} branches{'' if w is None else f', {w} workers'} ...")
-                    rows.append(_time_planner(_with_workers(arena_obj, w), planner, b, want, max_episodes, seed, episode_decisions))
+                counts = worker_list if planner == "pomcp" and worker_list else [None]
+                want = decisions if b <= 1000 else max(1, decisions // 4)
+                stderr.print(f"{name}: {planner} at {b} branches{'' if counts == [None] else ', workers ' + ' and '.join(map(str, counts))} ...")
+                rows.extend(_time_planner([_with_workers(arena_obj, w) for w in counts], planner, b, want, max_episodes, seed,
+                                          episode_decisions))
         entry: dict[str, Any] = {"rules": arena_obj.rules, "rows": rows}
         if not no_pomdp_py and "pomcp" in planners:
             stderr.print(f"{name}: pomdp_py POMCP at {pomdp_py_sims} simulations ...")
