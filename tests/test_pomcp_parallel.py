@@ -74,6 +74,20 @@ def test_workers_merge_their_roots(problem):
     planner.close()
 
 
+def test_a_forked_child_starts_its_own_threads(problem):
+    """After a fork the parent's pool has no threads in the child: the planner must not wait on it."""
+    planner = Pomcp(problem, PomcpParams(workers=2))
+    w = problem.world
+    prey = int(w.start)
+    planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=200), np.random.default_rng(1))
+    parent_pool = planner._pool
+    planner._pool_pid = -1  # as seen from a forked child
+    d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=200), np.random.default_rng(1))
+    assert d.branches == 200 and planner._pool is not parent_pool
+    parent_pool.shutdown()
+    planner.close()
+
+
 def test_workers_under_a_time_budget(problem):
     planner = Pomcp(problem, PomcpParams(workers=2))
     w = problem.world

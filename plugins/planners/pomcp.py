@@ -8,7 +8,10 @@ history node is valued by a rollout (random moves, or the shortest path to the g
 horizon; returns are discounted and averaged along the path.
 
 The tree lives in preallocated arrays: per history node its prey cell and visit count; per (node,
-move) a visit count, a mean return and the head of a linked list of (observation, child) entries.
+move) a visit count, a mean return and the head of a linked list of (observation, child) entries
+(int32 indices and counts, float64 returns). With ``workers`` > 1 the search is root-parallel: one
+tree per thread, the roots' statistics merged; with ``reuse`` a decision starts from the last one's
+subtree (docs/planners.md, "POMCP at the paper's budget").
 The simulations' kernels are the template :mod:`hexplan_plugins.planners._pomcp_kernels`, bound to
 the predator's kernels by :func:`hexplan.kernels.bind` (compiled once, then loaded from disk).
 
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import ClassVar, Literal, get_args
@@ -213,7 +217,10 @@ class Pomcp:
         self.tree = self.trees[0]
         self._spares: list[HistoryTree] = []  # reuse: the trees copied into, swapped with self.trees
         self._last: tuple[int, int, int] | None = None  # reuse: prey, step and workers of the last search
+        self._last_reused = 0  # reuse: the root visits the current decision kept
+        self._active = 1  # the workers the current decision runs
         self._pool: ThreadPoolExecutor | None = None  # started on the first search with workers > 1
+        self._pool_pid = 0
         self._sampling = threading.Lock()  # a belief need not be thread-safe: one sample at a time
         self._rollout = ROLLOUTS.index(params.rollout)
         self._waiting = Waiting(self.world)
@@ -334,8 +341,6 @@ class Pomcp:
                          rewards: np.ndarray, kept: list[bool]) -> tuple[int, float, np.ndarray, np.ndarray]:
         """Root-parallel search: one tree per worker, each with its own share of a branch budget and its
         own streams drawn from ``rng``; the roots' visits summed and their mean returns pooled."""
-        import time
-
         k = self.workers if budget.branches is None else max(1, min(self.workers, int(budget.branches)))
         seeds = rng.integers(0, 2**63, size=self.workers)
         rngs = [np.random.default_rng(int(s)) for s in seeds[:k]]
@@ -344,8 +349,9 @@ class Pomcp:
         if budget.branches is not None:
             base, extra = divmod(int(budget.branches), k)
             shares = [Budget(branches=base + (i < extra), ms=budget.ms) for i in range(k)]
-        if self._pool is None:
+        if self._pool is None or self._pool_pid != os.getpid():  # a forked child has none of the parent's threads
             self._pool = ThreadPoolExecutor(max_workers=self.workers - 1, thread_name_prefix="pomcp")
+            self._pool_pid = os.getpid()
         trees = self.trees[:k]
         self._active = k
         t0 = time.perf_counter()
