@@ -299,7 +299,7 @@ def bench_planners(
     no_pomdp_py: bool = typer.Option(False, "--no-pomdp-py", help="Skip the pomdp_py comparison."),
     set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable)."),
     workers: str = typer.Option("", "--workers", help="Comma-separated POMCP worker counts (plugins.pomcp.workers: whole numbers or auto), one row each, their episodes interleaved; default: the arena's."),
-    episode_decisions: int = typer.Option(0, "--episode-decisions", min=0, help="End each timed episode after this many decisions (0: play it out); the warm-up episode then stops after 2."),
+    episode_decisions: int = typer.Option(0, "--episode-decisions", min=0, help="End each timed episode after this many decisions (0: play it out; a cut episode counts as not survived); the warm-up episode then stops after 2."),
     seed: int = typer.Option(0, "--seed", min=0),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
