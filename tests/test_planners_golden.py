@@ -28,12 +28,24 @@ match the digests above (``pomcp-occupancy-fast`` its digest from before issue 8
 deadline rule moved one step earlier (a step away with one step of slack had made the goal
 unreachable): it is the one case whose episode runs into the deadline. TLPPO's ``detour_margin``
 (default 1) came last: the TLPPO cases set it to 0 and still match, and ``tlppo-particle-default``
-was recorded again.
+was recorded again. Then TLPPO's root gained the shortest path's own arm (``shortest_path_arm``, the
+goal as one more option, the fallback a detour must beat): the TLPPO cases set it off and match, and
+``tlppo-particle-default`` was recorded again.
 
 Issue 9 made ``cellworld-2022`` the lab's 2022 simulator rule for rule (the predator's turn, its
 destination pool, the LPPO set): the two ``cellworld-2022`` cases set ``LEGACY_CELLWORLD``, the rules
 that preset had before, and match their old digests. ``tlppo-lab-2022`` and ``pomcp-lab-2022`` record
 the lab's planners and belief (their ``lab-2022`` profiles) under the new preset.
+
+Issue 14 gave the particle filter the predator's table turns (``plugins.particle.step: table``, the
+default where the predator has a table: the paper's sub-step form): the same distribution, another
+random stream (tests/test_filters_table.py). The ``paper`` particle cases above set
+``plugins.particle.step=kernel`` and match their old digests, so the borrowed views and per-cell masks
+of the batch loop changed nothing; ``tlppo-particle-table`` and ``pomcp-particle-table`` record the
+new default. ``tlppo-particle-rejuvenate`` (its legacy rules are the sub-step form) sets the kernel step
+too; the other ``cellworld-2022`` cases have no table (the turn form) and are unchanged as they are.
+``tlppo-particle-table`` was recorded again with the shortest path's arm (both changes came in the
+same stop, on separate branches; ``tlppo-particle-default`` is the arm under the kernel step).
 
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
@@ -69,24 +81,27 @@ ARENA = """
 
 # name: (rules, planner, filter, overrides, episodes, branches)
 CASES = {
-    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0"), 2, 100),
-    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0",), 2, 100),
-    "tlppo-particle-default": ("paper", "tlppo", "particle", (), 2, 100),
-    "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
-                                                                   "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0"), 2, 100),
-    "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
-    "pomcp-particle-default": ("paper", "pomcp", "particle", (), 2, 100),
+    "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false"), 2, 100),
+    "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false",), 2, 100),
+    "tlppo-particle-default": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel",), 2, 100),
+    "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
+                                                                   "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false"), 2, 100),
+    "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.particle.step=kernel", "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
+    "pomcp-particle-default": ("paper", "pomcp", "particle", ("plugins.particle.step=kernel",), 2, 100),
     "tlppo-occupancy-options": ("cellworld-2022", "tlppo", "occupancy", ("plugins.tlppo.rollout=options", "plugins.tlppo.prior=0",
-                                                                          "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0",
+                                                                          "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false",
                                                                           *LEGACY_CELLWORLD), 1, 120),
     "tlppo-particle-rejuvenate": ("cellworld-2022", "tlppo", "particle",
-                                  ("plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0",
-                                   "plugins.tlppo.detour_margin=0", *LEGACY_CELLWORLD), 1, 80),
+                                  ("plugins.particle.step=kernel", "plugins.tlppo.choose=visits", "plugins.particle.rejuvenate=0.1", "plugins.tlppo.prior=0",
+                                   "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false", *LEGACY_CELLWORLD), 1, 80),
     "pomcp-occupancy-sampled": ("paper", "pomcp", "occupancy",
                                 ("plugins.pomcp.rollout=goal", "predator.speed=1.5", "predator.randomness=0.2",
                                  "plugins.occupancy.exact=false"), 3, 100),
     "pomcp-occupancy-fast": ("paper", "pomcp", "occupancy", ("predator.speed=1.5", "predator.randomness=0.2",
                                                               "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 3, 100),
+    # issue 14: the particle filter's default table turns (the cases above keep its kernel step)
+    "tlppo-particle-table": ("paper", "tlppo", "particle", (), 2, 100),
+    "pomcp-particle-table": ("paper", "pomcp", "particle", (), 2, 100),
     # issue 9: the lab's 2022 planners and belief under the lab's rules
     "tlppo-lab-2022": ("cellworld-2022", "tlppo", "particle", ("plugins.tlppo.profile=lab-2022",
                                                               "plugins.particle.profile=lab-2022"), 2, 100),
@@ -97,7 +112,7 @@ CASES = {
 GOLDEN = {
     "tlppo-particle": "2605cbb17d6aaff82b25d689",
     "tlppo-particle-prior": "79e9c3eb81bb0a09cd5a5e6e",
-    "tlppo-particle-default": "01637ef08f0757656a8f17d5",
+    "tlppo-particle-default": "1da616ed7c09ac81876fb032",
     "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
     "pomcp-particle": "5878187e67e2f4740468af41",
     "pomcp-particle-default": "e2a8b2845a57f1fa5d612642",
@@ -105,6 +120,8 @@ GOLDEN = {
     "tlppo-particle-rejuvenate": "64164f1dce84f3d92a388d2e",
     "pomcp-occupancy-sampled": "ad72842bc312cbe5e09522a3",
     "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",
+    "tlppo-particle-table": "91884f58c50a8cede5a72c7c",
+    "pomcp-particle-table": "d385f76662735669edaf00b4",
     "tlppo-lab-2022": "d3e00580c9fca3cb186b7b47",
     "pomcp-lab-2022": "03b9ed943ec2ee74021eebe0",
 }

@@ -67,7 +67,7 @@ def _print_version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    plugins: str = typer.Option(None, "--plugins", metavar="NAMES", help="Load only these plugins (comma-separated entry-point names; '' for none). Same as HEXPLAN_LOAD_PLUGINS."),
+    plugins: str = typer.Option(None, "--plugins", metavar="NAMES", help="Load only these plugins (entry-point names: repeat, or a comma list; '' for none). Same as HEXPLAN_LOAD_PLUGINS."),
     no_plugins: str = typer.Option(None, "--disable-plugins", metavar="NAMES", help="Do not load these plugins. Same as HEXPLAN_DISABLE_PLUGINS."),
     version: bool = typer.Option(False, "--version", is_eager=True, callback=_print_version, help="Print hexplan's version and exit."),
 ) -> None:
@@ -80,6 +80,7 @@ def _plugin_flags(argv: list[str]) -> list[str]:
     Plugins add commands, so which plugins load must be known before the command line is parsed.
     """
     flags = {"--plugins": "HEXPLAN_LOAD_PLUGINS", "--disable-plugins": "HEXPLAN_DISABLE_PLUGINS"}
+    given: dict[str, list[str]] = {}
     rest: list[str] = []
     i = 0
     while i < len(argv):
@@ -90,7 +91,9 @@ def _plugin_flags(argv: list[str]) -> list[str]:
                 if i + 1 >= len(argv):
                     raise HexplanError(f"{name} needs a value")
                 value, i = argv[i + 1], i + 1
-            os.environ[flags[name]] = value
+            # repeated, each a comma list, like every list option (docs/cli.md, "Conventions")
+            given.setdefault(name, []).append(value)
+            os.environ[flags[name]] = ",".join(given[name])
         else:
             rest.append(arg)
         i += 1
@@ -131,8 +134,11 @@ def _main(argv: list[str] | None) -> int:
         reset_registry()
         _load_commands()
         _report_plugin_failures()
-        status = app(args=argv, standalone_mode=False)
-        # without standalone mode click returns typer.Exit's code and 130 for Ctrl-C instead of exiting
+        # invoked here rather than through typer's main(), which turns Ctrl-C into a silent exit 130:
+        # a command interrupted without saying so gets the one "interrupted" line below
+        command = typer.main.get_command(app)
+        with command.make_context("hexplan", argv) as ctx:
+            status = command.invoke(ctx)
         if isinstance(status, int) and not isinstance(status, bool) and status != 0:
             return status
     except HexplanError as exc:

@@ -2,8 +2,10 @@
 
 Each particle is a predator state (for ``reactive``: cell and destination), so the filter tracks
 what the predator is heading for, not just where it is. An update moves every particle through one
-predator turn with the predator plugin's own kernels (one batched numba call) and rejects those
-that contradict what the prey saw:
+predator turn with the predator plugin's own kernels (one batched numba call; where the model has a
+table turn for the world, :attr:`hexplan.PredatorModel.table`, with that: the same distribution in one
+call for the whole batch, ``step: kernel`` to keep ``step``) and rejects those that contradict what the
+prey saw:
 
 - the prey saw the predator at X: the particle must be at X;
 - the prey did not see it: the particle must be out of the prey's sight;
@@ -55,6 +57,10 @@ class ParticleParams:
     :func:`lab_counts`; ``particles`` and ``attempts`` when the run has no branch budget).
     ``attempts``: refill tries of the lab's updates (0: as many as ``particles``).
     ``profile``: ``lab-2022`` sets ``updates`` and ``count`` to the lab's; keys given still win.
+    ``step``: how the particles move: ``"table"`` with the predator model's ``table_turns`` where it has
+    one for the world (:attr:`hexplan.PredatorModel.table`: the same distribution, faster; survivors
+    are then resampled with the kernel stream too), else with its ``step``; ``"kernel"`` always with
+    ``step`` (the random stream of hexplan before the table, for replaying older runs).
     """
 
     PROFILES: ClassVar[dict[str, dict]] = {
@@ -68,6 +74,7 @@ class ParticleParams:
     count: Literal["fixed", "lab-2022"] = "fixed"
     attempts: int = 0
     profile: Literal["default", "lab-2022"] = "default"
+    step: Literal["table", "kernel"] = "table"
 
     def __post_init__(self) -> None:
         check_count(self.particles, "particles", MAX_PARTICLES)
@@ -128,9 +135,11 @@ class ParticleFilter:
         self.params = params
         self.w = problem.world.arrays()
         self.model = problem.predator
-        from hexplan_plugins.filters._kernels import kernels_for  # numba: when a filter is built, not at start-up
+        from hexplan_plugins.filters import _kernels  # numba: when a filter is built, not at start-up
 
-        self.kernels = kernels_for(problem.predator)
+        self._gather, self._resample = _kernels.gather_rows, _kernels.resample
+        self.kernels = _kernels.kernels_for(problem.predator)
+        self.table = _kernels.model_table(problem.predator, self.w) if params.step == "table" else _kernels.NO_TABLE
         self.capture = capture_args(problem.capture)
         self.n = int(params.particles)
         self.attempts = int(params.attempts) or self.n
@@ -144,6 +153,8 @@ class ParticleFilter:
         self._history: list[int] = []  # lab: prey cells since the last sighting
         self._origin: np.ndarray | None = None  # lab: the state at the last sighting (None: never seen)
         self.states = np.zeros((self.n, self.model.state_size), dtype=np.int32)
+        self._scratch = np.zeros_like(self.states)
+        self._survivors = np.zeros(self.n, dtype=np.int64)
         self._alive = np.zeros(self.n, dtype=np.bool_)
         self._stream = np.ones(2, dtype=np.uint64)
         self.prey = self.world_start = int(problem.world.start)
@@ -156,7 +167,8 @@ class ParticleFilter:
         """Compile (or load) every kernel an update can call, refills included; cheap to repeat."""
         from hexplan_plugins.filters import _kernels
 
-        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab)
+        _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab,
+                         table=self.table)
 
     # -- the protocol ----------------------------------------------------------------------------
 
@@ -209,15 +221,19 @@ class ParticleFilter:
         seen = int(observation.predator)
         # plain Python scalars: the types the loops were compiled for at construction
         self.kept = int(self.kernels.propagate(self.w, m.params, self.states, int(self.prey), seen, bool(advance),
-                                               bool(condition), code, radius, los, self._stream, self._alive))
+                                               bool(condition), code, radius, los, self._stream, self._alive, self.table))
         self.depleted = self.kept == 0
         if self.depleted:
             self.refills += 1
             self.states[:] = self._fresh(self.n, seen, condition, rng)
             return
-        survivors = np.flatnonzero(self._alive)
-        if self.kept < self.n:
-            self.states[:] = self.states[survivors[rng.integers(0, self.kept, size=self.n)]]
+        if self.table.shape[0]:
+            # the table's stream already differs from ``step``'s: the kernel stream resamples too (faster)
+            if self.kept < self.n:
+                self._resample(self.states, self._alive, self.kept, self._stream, self._scratch, self._survivors)
+        elif self.kept < self.n:
+            survivors = np.flatnonzero(self._alive)
+            self._gather(self.states, survivors[rng.integers(0, self.kept, size=self.n)], self._scratch)
         fresh = int(math.floor(self.params.rejuvenate * self.n))
         if fresh > 0:
             self.states[:fresh] = self._fresh(fresh, seen, condition, rng)
@@ -241,7 +257,7 @@ class ParticleFilter:
         held = self.states[: self.count]
         alive = self._alive[: self.count]
         self.kept = int(self.kernels.propagate(self.w, m.params, held, int(self.prey), -1, True, True, code, radius, los,
-                                               self._stream, alive))
+                                               self._stream, alive, self.table))
         survivors = np.flatnonzero(alive)
         self.states[: self.kept] = held[survivors]
         origin = self._origin if self._origin is not None else self.states[0].copy()

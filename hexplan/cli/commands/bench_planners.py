@@ -30,6 +30,7 @@ import typer
 
 from hexplan.cli.app import bench_app, say, stderr
 from hexplan.cli.commands._bench_worlds import bench_worlds
+from hexplan.cli.options import KEY_VALUE, split_commas
 
 DEFAULT_BUDGETS = "100,1000,10000"
 class _Cut(Exception):
@@ -289,16 +290,16 @@ def _fmt(x: Any, spec: str) -> str:
 
 @bench_app.command("planners")
 def bench_planners(
-    arena: list[Path] = typer.Option([], "--arena", help="Arena file(s) to bench instead of the lab's 21_05 world and arenas/cluttered.yaml."),
-    budgets: str = typer.Option(DEFAULT_BUDGETS, "--budgets", help="Comma-separated branch budgets."),
-    planners: str = typer.Option("tlppo,pomcp", "--planners", help="Comma-separated planner names."),
+    arena: list[Path] = typer.Option([], "--arena", callback=split_commas, help="Arena file(s) to bench instead of the lab's 21_05 world and arenas/cluttered.yaml."),
+    budgets: list[str] = typer.Option([DEFAULT_BUDGETS], "--budget", "--budgets", "-b", callback=split_commas, help="Branch budgets (repeat, or a comma list)."),
+    planners: list[str] = typer.Option(["tlppo,pomcp"], "--planner", "--planners", "-p", callback=split_commas, help="Planner names (repeat, or a comma list)."),
     decisions: int = typer.Option(200, "--decisions", min=1, help="Decisions timed per planner and budget (a quarter above 1,000 branches)."),
     max_episodes: int = typer.Option(50, "--max-episodes", min=1, help="At most this many episodes per planner and budget."),
     pomdp_py_sims: int = typer.Option(1000, "--pomdp-py-sims", min=1, help="Simulations per decision in the pomdp_py comparison."),
     pomdp_py_repeats: int = typer.Option(3, "--pomdp-py-repeats", min=1, help="Decisions timed in the pomdp_py comparison."),
     no_pomdp_py: bool = typer.Option(False, "--no-pomdp-py", help="Skip the pomdp_py comparison."),
-    set_: list[str] = typer.Option([], "--set", help="key.path=value override for the arenas (repeatable)."),
-    workers: str = typer.Option("", "--workers", help="Comma-separated POMCP worker counts (plugins.pomcp.workers: whole numbers or auto), one row each, their episodes interleaved; default: the arena's."),
+    set_: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="key.path=value override for the arenas (repeatable)."),
+    workers: list[str] = typer.Option([], "--workers", callback=split_commas, help="POMCP worker counts (plugins.pomcp.workers: whole numbers or auto; repeat, or a comma list), one row each, their episodes interleaved; default: the arena's."),
     episode_decisions: int = typer.Option(0, "--episode-decisions", min=0, help="End each timed episode after this many decisions (0: play it out; a cut episode counts as not survived); the warm-up episode then stops after 2."),
     seed: int = typer.Option(0, "--seed", min=0),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
@@ -307,13 +308,14 @@ def bench_planners(
     from hexplan.arena import parse_overrides
     from hexplan.errors import ConfigError, Issue
 
+    budgets, planners = ",".join(budgets), ",".join(planners)  # the lists as one comma list, as before
     try:
         budget_list = [int(b) for b in budgets.split(",") if b.strip()]
     except ValueError:
         raise ConfigError([Issue("--budgets", 0, 0, "", f"expected comma-separated integers, got {budgets!r}")]) from None
     if not budget_list or min(budget_list) < 1:
         raise ConfigError([Issue("--budgets", 0, 0, "", "budgets must be positive integers")])
-    worker_list = _worker_counts(workers)
+    worker_list = _worker_counts(",".join(workers))
     overrides = parse_overrides(set_)
     worlds = bench_worlds(list(arena), overrides)
     report: dict[str, Any] = {"worlds": {}, "load_average": list(os.getloadavg())}
@@ -342,9 +344,7 @@ def _worker_counts(text: str) -> list[Any]:
     from hexplan.errors import ConfigError, Issue
 
     out: list[Any] = []
-    for part in (p.strip() for p in text.split(",")):
-        if not part:
-            continue
+    for part in (p.strip() for p in text.split(",")) if text.strip() else ():
         if part == "auto":
             out.append(part)
         elif part.isdigit() and int(part) >= 1:
