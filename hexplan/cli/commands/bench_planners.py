@@ -299,7 +299,7 @@ def bench_planners(
     pomdp_py_repeats: int = typer.Option(3, "--pomdp-py-repeats", min=1, help="Decisions timed in the pomdp_py comparison."),
     no_pomdp_py: bool = typer.Option(False, "--no-pomdp-py", help="Skip the pomdp_py comparison."),
     set_: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="key.path=value override for the arenas (repeatable)."),
-    workers: list[str] = typer.Option([], "--workers", callback=split_commas, help="POMCP worker counts (plugins.pomcp.workers: whole numbers or auto; repeat, or a comma list), one row each, their episodes interleaved; default: the arena's."),
+    workers: list[str] = typer.Option([], "--workers", "-w", callback=split_commas, help="POMCP worker counts (plugins.pomcp.workers: whole numbers or auto; repeat, or a comma list), one row each, their episodes interleaved; default: the arena's."),
     episode_decisions: int = typer.Option(0, "--episode-decisions", min=0, help="End each timed episode after this many decisions (0: play it out; a cut episode counts as not survived); the warm-up episode then stops after 2."),
     seed: int = typer.Option(0, "--seed", min=0),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
