@@ -8,7 +8,10 @@ history node is valued by a rollout (random moves, or the shortest path to the g
 horizon; returns are discounted and averaged along the path.
 
 The tree lives in preallocated arrays: per history node its prey cell and visit count; per (node,
-move) a visit count, a mean return and the head of a linked list of (observation, child) entries.
+move) a visit count, a mean return and the head of a linked list of (observation, child) entries
+(int32 indices and counts, float64 returns). With ``workers`` > 1 the search is root-parallel: one
+tree per thread, the roots' statistics merged; with ``reuse`` a decision starts from the last one's
+subtree (docs/planners.md, "POMCP at the paper's budget").
 The simulations' kernels are the template :mod:`hexplan_plugins.planners._pomcp_kernels`, bound to
 the predator's kernels by :func:`hexplan.kernels.bind` (compiled once, then loaded from disk).
 
@@ -19,6 +22,10 @@ References
 
 from __future__ import annotations
 
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import ClassVar, Literal, get_args
 
@@ -32,7 +39,7 @@ from ._store import carried_over
 # the search modules import numba: imported when a planner is built or its parameters checked, so
 # that loading the plugin (every command does) stays quick
 
-Rollout = Literal["random", "goal"]
+Rollout = Literal["random", "goal", "free-run"]
 ROLLOUTS = get_args(Rollout)
 
 
@@ -41,8 +48,17 @@ class PomcpParams:
     """Parameters of ``pomcp`` (``plugins.pomcp:`` in the arena, or ``--set plugins.pomcp.<key>=...``).
 
     ``exploration``: UCB1 constant in reward units. ``horizon``: steps simulated ahead (capped by the
-    steps left). ``rollout``: ``"random"`` (uniform valid moves, Silver & Veness's default) or
-    ``"goal"`` (the shortest path to the goal). ``discount``: replaces the arena's in the search when set.
+    steps left). ``rollout``: how a new history node is valued: ``"random"`` (a rollout of uniform valid
+    moves, Silver & Veness's default), ``"goal"`` (a rollout along the shortest path to the goal) or
+    ``"free-run"`` (no rollout: the return of walking the shortest path to the goal with no predator, cut
+    at the horizon; a heuristic that ignores the predator beyond the tree, many times cheaper).
+    ``workers``: root-parallel search: that many independent trees, each in its own thread with its own
+    random stream drawn from the decision's, their root statistics summed (``"auto"``: one per core
+    available). The same seed and the same number of workers give the same decisions; a different
+    number gives different ones. ``reuse``: start each decision from the subtree of the last one under
+    the move made and what the prey then saw (Silver & Veness's tree reuse; off by default): its
+    simulations count on, and a branch budget counts the new ones (``info["reused"]``: the visits kept).
+    ``discount``: replaces the arena's in the search when set.
     ``horizon_value``: what a simulation cut off by the horizon (not by the episode's end, which counts
     as a timeout) is worth: ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``
     (Silver & Veness). With ``"zero"`` and random rollouts, a goal farther than the horizon makes every
@@ -81,6 +97,8 @@ class PomcpParams:
     backup: Literal["discounted", "same"] = "discounted"
     choose: Literal["visits", "value", "ucb1"] = "visits"
     profile: Literal["default", "lab-2022"] = "default"
+    workers: int | Literal["auto"] = 1
+    reuse: bool = False
 
     def __post_init__(self) -> None:
         from ._search import check_choice, check_discount, check_patience, check_positive
@@ -97,10 +115,34 @@ class PomcpParams:
         check_discount(self.discount)
         check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_patience(self.patience)
+        if self.workers != "auto" and (isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1):
+            raise ValueError(f"workers must be a whole number >= 1 or 'auto', got {self.workers!r}")
+        if self.search == "lab-2022" and self.workers != 1:
+            raise ValueError("workers: the lab's search (search: lab-2022) runs on one core; set workers: 1")
+        if self.search == "lab-2022" and self.reuse:
+            raise ValueError("reuse is a rule of this module's search (search: hexplan), not of the lab's")
+
+    def worker_count(self) -> int:
+        """The number of search threads: ``workers``, or with ``"auto"`` the cores this process may use."""
+        if self.workers != "auto":
+            return int(self.workers)
+        try:
+            return max(1, len(os.sched_getaffinity(0)))
+        except AttributeError:  # not on Linux
+            return max(1, os.cpu_count() or 1)
 
 
 class HistoryTree:
-    """Preallocated, growable arrays of a POMCP tree (history nodes and observation entries)."""
+    """Preallocated, growable arrays of a POMCP tree (history nodes and observation entries).
+
+    Indices and counts are int32 (132 bytes a node against 200 with int64: less memory traffic in a
+    tree that outgrows the cache), the mean returns stay float64 (they decide ties and UCB1 scores, and
+    float32 would change decisions). A simulation adds at most one node and one entry, so no index or
+    count exceeds the simulations of one decision: :meth:`ensure` stops the search at :attr:`MAX_NODES`
+    (the tree is then full and the decision reports the simulations that ran).
+    """
+
+    MAX_NODES: ClassVar[int] = int(np.iinfo(np.int32).max)
 
     def __init__(self, actions: int, nodes: int = 4096):
         self.actions = actions
@@ -108,10 +150,10 @@ class HistoryTree:
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
         self.a = carried_over({
-            "h_prey": np.zeros(nodes, np.int32), "h_visits": np.zeros(nodes, np.int64),
-            "a_n": np.zeros((nodes, self.actions), np.int64), "a_q": np.zeros((nodes, self.actions), np.float64),
-            "a_head": np.full((nodes, self.actions), -1, np.int64),
-            "o_obs": np.zeros(nodes, np.int32), "o_node": np.zeros(nodes, np.int64), "o_next": np.full(nodes, -1, np.int64),
+            "h_prey": np.zeros(nodes, np.int32), "h_visits": np.zeros(nodes, np.int32),
+            "a_n": np.zeros((nodes, self.actions), np.int32), "a_q": np.zeros((nodes, self.actions), np.float64),
+            "a_head": np.full((nodes, self.actions), -1, np.int32),
+            "o_obs": np.zeros(nodes, np.int32), "o_node": np.zeros(nodes, np.int32), "o_next": np.full(nodes, -1, np.int32),
         }, keep)
         self.capacity = nodes
 
@@ -124,15 +166,38 @@ class HistoryTree:
         a["a_q"][0] = 0.0
         a["a_head"][0] = -1
 
-    def ensure(self, simulations: int) -> None:
-        """Room for ``simulations`` more simulations (each adds at most one node and one entry)."""
-        need = int(self.counts.max()) + simulations + 1
+    def ensure(self, simulations: int) -> int:
+        """Room for up to ``simulations`` more simulations; how many fit (0: the tree is full)."""
+        used = int(self.counts.max())
+        simulations = max(0, min(simulations, self.MAX_NODES - 1 - used))
+        need = used + simulations + 1
         if need > self.capacity:
-            self._alloc(max(need, 2 * self.capacity), keep=self.a)
+            self._alloc(min(max(need, 2 * self.capacity), self.MAX_NODES), keep=self.a)
+        return simulations
 
     def args(self) -> tuple:
         a = self.a
         return (a["h_prey"], a["h_visits"], a["a_n"], a["a_q"], a["a_head"], a["o_obs"], a["o_node"], a["o_next"], self.counts)
+
+    def child(self, action: int, obs: int) -> int:
+        """The root's child after ``action`` and observation ``obs`` (-1: never simulated)."""
+        a = self.a
+        e = int(a["a_head"][0, action])
+        while e >= 0 and int(a["o_obs"][e]) != obs:
+            e = int(a["o_next"][e])
+        return -1 if e < 0 else int(a["o_node"][e])
+
+    def reroot(self, source: "HistoryTree", child: int, kernel) -> int:
+        """This tree becomes ``source``'s subtree under node ``child`` (its root); the nodes kept."""
+        used = int(source.counts.max())
+        if used + 1 > self.capacity:
+            self._alloc(max(used + 1, self.capacity))
+        self.counts = np.zeros(2, np.int64)
+        return int(kernel(*source.args()[:-1], child, *self.args()))
+
+    def root(self) -> tuple[np.ndarray, np.ndarray]:
+        """The root's visit counts and mean returns per move (copies)."""
+        return self.a["a_n"][0].astype(np.int64), self.a["a_q"][0].copy()
 
 
 class Pomcp:
@@ -147,7 +212,21 @@ class Pomcp:
         self.world = problem.world
         self.game = make_game(problem, discount=params.discount)
         self.kernels = search_kernels(_pomcp_kernels, self.game)
-        self.tree = HistoryTree(_pomcp_kernels.ACTIONS)
+        self.workers = params.worker_count() if params.search == "hexplan" else 1
+        if self.world.routes is not None and self.workers > 1:
+            # a large world's routes are computed on demand into one store that the kernels write:
+            # threads searching at once would race on it (processes would not)
+            raise ValueError(f"workers: {self.workers} threads cannot share the on-demand routes of a world of "
+                             f"{len(self.world.free)} cells; use workers: 1 here")
+        self.trees = [HistoryTree(_pomcp_kernels.ACTIONS) for _ in range(self.workers)]
+        self.tree = self.trees[0]
+        self._spares: list[HistoryTree] = []  # reuse: the trees copied into, swapped with self.trees
+        self._last: tuple[int, int, int] | None = None  # reuse: prey, step and workers of the last search
+        self._last_reused = 0  # reuse: the root visits the current decision kept
+        self._active = 1  # the workers the current decision runs
+        self._pool: ThreadPoolExecutor | None = None  # started on the first search with workers > 1
+        self._pool_pid = 0
+        self._sampling = threading.Lock()  # a belief need not be thread-safe: one sample at a time
         self._rollout = ROLLOUTS.index(params.rollout)
         self._waiting = Waiting(self.world)
         self._lab = None
@@ -157,49 +236,143 @@ class Pomcp:
             self._lab = LabSearch(problem, params, *flat_options(self.world), self.game)
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Start counting the prey's waiting afresh (every decision searches a fresh tree from the belief)."""
+        """Start counting the prey's waiting afresh and forget the last tree (a new episode reuses nothing)."""
         self._waiting.reset()
+        self._last = None
         if self._lab is not None:
             self._lab.reset()
+
+    def close(self) -> None:
+        """Stop the search threads (if any were started); a later decision starts them again."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def __del__(self) -> None:
+        pool = getattr(self, "_pool", None)
+        if pool is not None:
+            pool.shutdown(wait=False)
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The valid move with the most visits at the root (ties: higher mean return)."""
         if self._lab is not None:
             return self._lab.decide(observation, belief, budget, rng)
-        from ._search import STAY, decision_rewards, fallback_move, forced_move, horizon_for, run_anytime
+        from ._search import STAY, decision_rewards, fallback_move, forced_move, horizon_for
 
         prey = int(observation.prey)
         w = self.world
         if prey == w.goal:
             return Decision(cell=prey, info={"reason": "at goal"})
         forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience, self.params.deadline)
+        self._last_reused = 0
         if forced is not None:
+            self._last = None
             return Decision(cell=forced[0], info={"reason": forced[1]})
         horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
         rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
-        g = self.game
-        code, radius, los = g.capture
-        tree = self.tree
-        tree.clear(prey)
-        kernel_rng = stream(rng)
-
-        def run(n: int) -> int:
-            tree.ensure(n)
-            states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return self.kernels.simulate(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
-                                         float(self.params.exploration), self._rollout, *tree.args(), kernel_rng)
-
-        sims, elapsed = run_anytime(run, budget)
-        visits = tree.a["a_n"][0].copy()
-        q = tree.a["a_q"][0].copy()
-        targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(tree.actions)])
+        self._active = 1
+        kept = self._reuse(observation) if self.params.reuse else [False] * self.workers
+        if self.workers == 1:
+            sims, elapsed = self._search(self.tree, belief, budget, rng, stream(rng), prey, horizon, rewards, kept[0])
+            visits, q = self.tree.root()
+        else:
+            sims, elapsed, visits, q = self._search_parallel(belief, budget, rng, prey, horizon, rewards, kept)
+        self._last = (prey, int(observation.step), self._active)
+        targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(self.tree.actions)])
         valid = targets >= 0
         if not valid.any() or visits[valid].max() == 0:
             return Decision(cell=fallback_move(w, prey), branches=sims, elapsed_ms=elapsed)
         order = np.lexsort((-q, -visits))
         best = next(int(a) for a in order if valid[a])
-        return Decision(cell=int(targets[best]), branches=sims, elapsed_ms=elapsed,
-                        info={"visits": int(visits[best]), "value": float(q[best]), "nodes": int(tree.counts[0])})
+        nodes = sum(int(t.counts[0]) for t in self.trees[: self._active])
+        info = {"visits": int(visits[best]), "value": float(q[best]), "nodes": nodes}
+        if self.workers > 1:
+            info["workers"] = self.workers
+        if self.params.reuse:
+            info["reused"] = self._last_reused
+        return Decision(cell=int(targets[best]), branches=sims, elapsed_ms=elapsed, info=info)
+
+    def _reuse(self, observation: Observation) -> list[bool]:
+        """Per worker, whether its tree now holds the last decision's subtree under the move made and
+        the observation that followed (re-rooted there); the trees not kept are cleared by the search."""
+        from ._search import STAY
+
+        kept = [False] * self.workers
+        last = self._last
+        if last is None or int(observation.step) != last[1] + 1:
+            return kept
+        before, prey = last[0], int(observation.prey)
+        moves = [a for a in range(self.tree.actions) if (before if a == STAY else int(self.world.neighbours[before, a])) == prey]
+        if not moves:
+            return kept
+        seen = int(observation.predator)
+        obs = seen if seen >= 0 else int(self.world.neighbours.shape[0])  # the kernels' "unseen"
+        while len(self._spares) < self.workers:
+            self._spares.append(HistoryTree(self.tree.actions))
+        for i in range(last[2]):
+            child = self.trees[i].child(moves[0], obs)
+            if child <= 0 or int(self.trees[i].a["h_visits"][child]) == 0:
+                continue
+            self._spares[i].reroot(self.trees[i], child, self.kernels.reroot)
+            self.trees[i], self._spares[i] = self._spares[i], self.trees[i]
+            kept[i] = True
+            self._last_reused += int(self.trees[i].a["h_visits"][0])
+        self.tree = self.trees[0]
+        return kept
+
+    def _search(self, tree: HistoryTree, belief, budget: Budget, rng: np.random.Generator, kernel_rng: np.ndarray,
+                prey: int, horizon: int, rewards: np.ndarray, keep: bool = False) -> tuple[int, float]:
+        """Simulations into ``tree`` (cleared first unless ``keep``) until ``budget`` ends; ``(simulations, elapsed ms)``."""
+        from ._search import run_anytime
+
+        g = self.game
+        code, radius, los = g.capture
+        if not keep:
+            tree.clear(prey)
+        exploration = float(self.params.exploration)
+
+        def run(n: int) -> int:
+            n = tree.ensure(n)
+            if n == 0:
+                return 0
+            with self._sampling:
+                states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
+            return self.kernels.simulate(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
+                                         exploration, self._rollout, *tree.args(), kernel_rng)
+
+        return run_anytime(run, budget)
+
+    def _search_parallel(self, belief, budget: Budget, rng: np.random.Generator, prey: int, horizon: int,
+                         rewards: np.ndarray, kept: list[bool]) -> tuple[int, float, np.ndarray, np.ndarray]:
+        """Root-parallel search: one tree per worker, each with its own share of a branch budget and its
+        own streams drawn from ``rng``; the roots' visits summed and their mean returns pooled."""
+        k = self.workers if budget.branches is None else max(1, min(self.workers, int(budget.branches)))
+        seeds = rng.integers(0, 2**63, size=self.workers)
+        rngs = [np.random.default_rng(int(s)) for s in seeds[:k]]
+        streams = [stream(r) for r in rngs]
+        shares = [budget] * k
+        if budget.branches is not None:
+            base, extra = divmod(int(budget.branches), k)
+            shares = [Budget(branches=base + (i < extra), ms=budget.ms) for i in range(k)]
+        if self._pool is None or self._pool_pid != os.getpid():  # a forked child has none of the parent's threads
+            self._pool = ThreadPoolExecutor(max_workers=self.workers - 1, thread_name_prefix="pomcp")
+            self._pool_pid = os.getpid()
+        trees = self.trees[:k]
+        self._active = k
+        t0 = time.perf_counter()
+        futures = [self._pool.submit(self._search, trees[i], belief, shares[i], rngs[i], streams[i], prey, horizon, rewards, kept[i])
+                   for i in range(1, k)]
+        results = [self._search(trees[0], belief, shares[0], rngs[0], streams[0], prey, horizon, rewards, kept[0])]
+        results += [f.result() for f in futures]
+        elapsed = (time.perf_counter() - t0) * 1000.0
+        visits = np.zeros(self.tree.actions, np.int64)
+        total = np.zeros(self.tree.actions, np.float64)
+        for t in trees:
+            n, q = t.root()
+            visits += n
+            total += n * q
+        q = np.divide(total, visits, out=np.zeros_like(total), where=visits > 0)
+        return sum(r[0] for r in results), elapsed, visits, q
 
 
 def build(problem: Problem, params: PomcpParams) -> Pomcp:

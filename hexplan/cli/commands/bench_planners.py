@@ -7,11 +7,18 @@ warm-up episode first. It prints branches per second, decision time p50/p99 and 
 Then the same POMCP problem (same world, predator rules, rewards, horizon, discount, exploration and
 number of simulations) is planned by pomdp_py's POMCP from the same belief particles, and the speed
 ratio is printed. Numbers are wall-clock on whatever else the machine is doing: never asserted.
+
+``--workers 1,2`` adds one POMCP row per worker count (``plugins.pomcp.workers``), their episodes
+played in turn so that they share the machine's load alike; ``--episode-decisions N``
+ends each timed episode after N decisions, so that large budgets (the paper's 175,000) are timed in
+minutes; each row also gives the process's CPU seconds per decision (all threads) and, with
+``plugins.pomcp.reuse``, the mean root visits kept from the last decision.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import random
 import time
 from pathlib import Path
@@ -26,35 +33,90 @@ from hexplan.cli.commands._bench_worlds import bench_worlds
 from hexplan.cli.options import KEY_VALUE, split_commas
 
 DEFAULT_BUDGETS = "100,1000,10000"
-def _time_planner(arena, planner: str, budget: int, decisions: int, max_episodes: int, seed: int) -> dict[str, Any]:
-    """Play episodes until ``decisions`` decisions are timed (after one warm-up episode)."""
+class _Cut(Exception):
+    """Raised from the step callback to end an episode after ``--episode-decisions`` decisions."""
+
+
+def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
+    """Episode ``index``, ended after ``cut`` decisions: its decision times and branches, as a result dict."""
+    planner = session.planner
+    ms: list[float] = []
+    branches: list[int] = []
+    reused: list[int] = []
+    decide = planner.decide
+
+    def timed(*args, **kwargs):
+        t0 = time.perf_counter()
+        d = decide(*args, **kwargs)
+        ms.append((time.perf_counter() - t0) * 1000.0)
+        branches.append(int(d.branches))
+        if "reused" in d.info:  # POMCP's tree reuse: root visits carried over from the last decision
+            reused.append(int(d.info["reused"]))
+        return d
+
+    def on_step(_index: int, _step: int) -> None:
+        if len(ms) >= cut:
+            raise _Cut
+
+    planner.decide = timed
+    try:
+        (result,) = session.play(seed, [index], on_step=on_step)
+    except _Cut:
+        result = {"survived": False, "cut": True}
+    finally:
+        del planner.decide
+    return {**result, "decision_ms": ms, "decisions": len(ms), "branches_mean": float(np.mean(branches)) if branches else 0.0,
+            "reused": reused}
+
+
+def _time_planner(arenas: list, planner: str, budget: int, decisions: int, max_episodes: int, seed: int,
+                  cut: int = 0) -> list[dict[str, Any]]:
+    """Per arena variant (several: the ``--workers`` counts), play episodes until ``decisions`` decisions
+    are timed (after one warm-up episode). The variants take turns episode by episode, so that they
+    share whatever else the machine is doing. With ``cut``, each episode ends after that many decisions
+    (the warm-up one after two)."""
+    from contextlib import ExitStack
+
     from hexplan.agent import Session
     from hexplan.components import Budget
     from hexplan.stats import percentile
 
-    with Session(arena, planner, Budget(branches=budget)) as session:
-        session.play(seed + 10_000, [0])  # warm-up: numba compiles its kernels for this problem here
-        ms: list[float] = []
-        branches = 0
-        episodes = 0
-        elapsed = 0.0
-        survived = 0
-        while len(ms) < decisions and episodes < max_episodes:
-            t0 = time.perf_counter()
-            (result,) = session.play(seed, [episodes])
-            elapsed += time.perf_counter() - t0
-            ms.extend(result["decision_ms"])
-            branches += int(round(result["branches_mean"] * result["decisions"]))
-            survived += bool(result["survived"])
-            episodes += 1
-    total_ms = float(np.sum(ms))
-    return {
-        "planner": planner, "budget": budget, "decisions": len(ms), "episodes": episodes, "survived": survived,
-        "branches_per_s": branches / (total_ms / 1000.0) if total_ms > 0 else None,
-        "ms_p50": percentile(ms, 50), "ms_p99": percentile(ms, 99),
-        "episodes_per_s": episodes / elapsed if elapsed > 0 else None,
-        "episode_s": elapsed / episodes if episodes else None,
-    }
+    def play(session, s: int, index: int, n: int) -> dict[str, Any]:
+        return _play_cut(session, s, index, n) if cut else session.play(s, [index])[0]
+
+    with ExitStack() as stack:
+        sessions = [stack.enter_context(Session(a, planner, Budget(branches=budget))) for a in arenas]
+        for session in sessions:
+            play(session, seed + 10_000, 0, 2)  # warm-up: numba compiles its kernels for this problem here
+        runs = [{"ms": [], "branches": 0, "episodes": 0, "elapsed": 0.0, "cpu": 0.0, "survived": 0, "reused": []} for _ in arenas]
+        while any(len(r["ms"]) < decisions and r["episodes"] < max_episodes for r in runs):
+            for session, r in zip(sessions, runs):
+                if len(r["ms"]) >= decisions or r["episodes"] >= max_episodes:
+                    continue
+                t0, c0 = time.perf_counter(), time.process_time()
+                result = play(session, seed, r["episodes"], cut)
+                r["elapsed"] += time.perf_counter() - t0
+                r["cpu"] += time.process_time() - c0
+                r["ms"].extend(result["decision_ms"])
+                r["branches"] += int(round(result["branches_mean"] * result["decisions"]))
+                r["survived"] += bool(result["survived"])
+                r["reused"].extend(result.get("reused", []))
+                r["episodes"] += 1
+    rows = []
+    for arena, r in zip(arenas, runs):
+        ms, episodes, elapsed = r["ms"], r["episodes"], r["elapsed"]
+        total_ms = float(np.sum(ms))
+        rows.append({
+            "planner": planner, "budget": budget, "workers": arena.plugins.get(planner, {}).get("workers") if planner == "pomcp" else None,
+            "decisions": len(ms), "episodes": episodes, "survived": r["survived"],
+            "cpu_s_per_decision": r["cpu"] / len(ms) if ms else None,
+            "reused_mean": float(np.mean(r["reused"])) if r["reused"] else None,
+            "branches_per_s": r["branches"] / (total_ms / 1000.0) if total_ms > 0 else None,
+            "ms_p50": percentile(ms, 50), "ms_p99": percentile(ms, 99),
+            "episodes_per_s": episodes / elapsed if elapsed > 0 else None,
+            "episode_s": elapsed / episodes if episodes else None,
+        })
+    return rows
 
 
 # -- the same POMCP problem through pomdp_py ----------------------------------------------------------------
@@ -237,6 +299,8 @@ def bench_planners(
     pomdp_py_repeats: int = typer.Option(3, "--pomdp-py-repeats", min=1, help="Decisions timed in the pomdp_py comparison."),
     no_pomdp_py: bool = typer.Option(False, "--no-pomdp-py", help="Skip the pomdp_py comparison."),
     set_: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="key.path=value override for the arenas (repeatable)."),
+    workers: list[str] = typer.Option([], "--workers", "-w", callback=split_commas, help="POMCP worker counts (plugins.pomcp.workers: whole numbers or auto; repeat, or a comma list), one row each, their episodes interleaved; default: the arena's."),
+    episode_decisions: int = typer.Option(0, "--episode-decisions", min=0, help="End each timed episode after this many decisions (0: play it out; a cut episode counts as not survived); the warm-up episode then stops after 2."),
     seed: int = typer.Option(0, "--seed", min=0),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
@@ -251,16 +315,19 @@ def bench_planners(
         raise ConfigError([Issue("--budgets", 0, 0, "", f"expected comma-separated integers, got {budgets!r}")]) from None
     if not budget_list or min(budget_list) < 1:
         raise ConfigError([Issue("--budgets", 0, 0, "", "budgets must be positive integers")])
+    worker_list = _worker_counts(",".join(workers))
     overrides = parse_overrides(set_)
     worlds = bench_worlds(list(arena), overrides)
-    report: dict[str, Any] = {"worlds": {}}
+    report: dict[str, Any] = {"worlds": {}, "load_average": list(os.getloadavg())}
     for name, arena_obj in worlds:
         rows = []
         for planner in [p.strip() for p in planners.split(",") if p.strip()]:
             for b in budget_list:
+                counts = worker_list if planner == "pomcp" and worker_list else [None]
                 want = decisions if b <= 1000 else max(1, decisions // 4)
-                stderr.print(f"{name}: {planner} at {b} branches ...")
-                rows.append(_time_planner(arena_obj, planner, b, want, max_episodes, seed))
+                stderr.print(f"{name}: {planner} at {b} branches{'' if counts == [None] else ', workers ' + ' and '.join(map(str, counts))} ...")
+                rows.extend(_time_planner([_with_workers(arena_obj, w) for w in counts], planner, b, want, max_episodes, seed,
+                                          episode_decisions))
         entry: dict[str, Any] = {"rules": arena_obj.rules, "rows": rows}
         if not no_pomdp_py and "pomcp" in planners:
             stderr.print(f"{name}: pomdp_py POMCP at {pomdp_py_sims} simulations ...")
@@ -272,13 +339,39 @@ def bench_planners(
         typer.echo(json.dumps(report, indent=2))
 
 
+def _worker_counts(text: str) -> list[Any]:
+    """``--workers``: whole numbers >= 1 or ``auto``, comma-separated (empty: none given)."""
+    from hexplan.errors import ConfigError, Issue
+
+    out: list[Any] = []
+    for part in (p.strip() for p in text.split(",")) if text.strip() else ():
+        if part == "auto":
+            out.append(part)
+        elif part.isdigit() and int(part) >= 1:
+            out.append(int(part))
+        else:
+            raise ConfigError([Issue("--workers", 0, 0, "", f"expected whole numbers >= 1 or auto, comma-separated; got {text!r}")])
+    return out
+
+
+def _with_workers(arena, workers: Any):
+    """``arena`` with ``plugins.pomcp.workers`` set to ``workers`` (unchanged when None)."""
+    if workers is None:
+        return arena
+    import dataclasses
+
+    return dataclasses.replace(arena, plugins={**arena.plugins, "pomcp": {**arena.plugins.get("pomcp", {}), "workers": workers}})
+
+
 def _print_world(name: str, entry: dict[str, Any]) -> None:
-    typer.echo(f"\n== {name} (rules {entry['rules']}) ==")
-    typer.echo(f"{'planner':<8} {'budget':>7} {'decisions':>9} {'branches/s':>11} {'p50 ms':>8} {'p99 ms':>8} {'episodes/s':>10} {'s/episode':>9} {'survived':>9}")
+    typer.echo(f"\n== {name} (rules {entry['rules']}) ==  load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    typer.echo(f"{'planner':<8} {'budget':>7} {'workers':>7} {'decisions':>9} {'branches/s':>11} {'p50 ms':>8} {'p99 ms':>8} "
+               f"{'cpu s/dec':>9} {'reused':>8} {'episodes/s':>10} {'s/episode':>9} {'survived':>9}")
     for r in entry["rows"]:
-        typer.echo(f"{r['planner']:<8} {r['budget']:>7} {r['decisions']:>9} {_fmt(r['branches_per_s'], ',.0f'):>11} "
-                   f"{_fmt(r['ms_p50'], '.3f'):>8} {_fmt(r['ms_p99'], '.3f'):>8} {_fmt(r['episodes_per_s'], '.2f'):>10} "
-                   f"{_fmt(r['episode_s'], '.3f'):>9} {r['survived']:>4}/{r['episodes']:<4}")
+        typer.echo(f"{r['planner']:<8} {r['budget']:>7} {_fmt(r.get('workers'), ''):>7} {r['decisions']:>9} {_fmt(r['branches_per_s'], ',.0f'):>11} "
+                   f"{_fmt(r['ms_p50'], '.3f'):>8} {_fmt(r['ms_p99'], '.3f'):>8} {_fmt(r.get('cpu_s_per_decision'), '.3f'):>9} "
+                   f"{_fmt(r.get('reused_mean'), ',.0f'):>8} "
+                   f"{_fmt(r['episodes_per_s'], '.2f'):>10} {_fmt(r['episode_s'], '.3f'):>9} {r['survived']:>4}/{r['episodes']:<4}")
     c = entry.get("pomdp_py")
     if c:
         typer.echo(f"POMCP, {c['simulations']} simulations, horizon {c['horizon']}: hexplan {c['hexplan_ms']:.1f} ms "
