@@ -216,8 +216,10 @@ class Pomcp:
         if self.world.routes is not None and self.workers > 1:
             # a large world's routes are computed on demand into one store that the kernels write:
             # threads searching at once would race on it (processes would not)
-            raise ValueError(f"workers: {self.workers} threads cannot share the on-demand routes of a world of "
-                             f"{len(self.world.free)} cells; use workers: 1 here")
+            from hexplan.errors import InputError
+
+            raise InputError(f"plugins.pomcp.workers: {self.workers} threads cannot share the on-demand routes of a "
+                             f"world of {len(self.world.free)} cells; use workers: 1 here")
         self.trees = [HistoryTree(_pomcp_kernels.ACTIONS) for _ in range(self.workers)]
         self.tree = self.trees[0]
         self._spares: list[HistoryTree] = []  # reuse: the trees copied into, swapped with self.trees
