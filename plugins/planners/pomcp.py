@@ -207,19 +207,20 @@ class Pomcp:
         from . import _pomcp_kernels
         from ._search import make_game, search_kernels
 
+        workers = params.worker_count() if params.search == "hexplan" else 1
+        if problem.world.routes is not None and workers > 1:
+            # a large world's routes are computed on demand into one store that the kernels write:
+            # threads searching at once would race on it (processes would not)
+            from hexplan.errors import InputError
+
+            raise InputError(f"plugins.pomcp.workers: {workers} threads cannot share the on-demand routes of a "
+                             f"world of {len(problem.world.free)} cells; use workers: 1 here")
         self.problem = problem
         self.params = params
         self.world = problem.world
         self.game = make_game(problem, discount=params.discount)
         self.kernels = search_kernels(_pomcp_kernels, self.game)
-        self.workers = params.worker_count() if params.search == "hexplan" else 1
-        if self.world.routes is not None and self.workers > 1:
-            # a large world's routes are computed on demand into one store that the kernels write:
-            # threads searching at once would race on it (processes would not)
-            from hexplan.errors import InputError
-
-            raise InputError(f"plugins.pomcp.workers: {self.workers} threads cannot share the on-demand routes of a "
-                             f"world of {len(self.world.free)} cells; use workers: 1 here")
+        self.workers = workers
         self.trees = [HistoryTree(_pomcp_kernels.ACTIONS) for _ in range(self.workers)]
         self.tree = self.trees[0]
         self._spares: list[HistoryTree] = []  # reuse: the trees copied into, swapped with self.trees
