@@ -113,35 +113,52 @@ def route_slot(w, target):
     return s
 
 
-@numba.njit(cache=True, nogil=True)
+# The three accessors take cells of any integer type (kernels pass int32 state entries and int64
+# cells alike) and call their int64 bodies: each body compiles once, whoever calls it.
+@numba.njit(inline="always", no_cfunc_wrapper=True)
 def reachable(w, a, b):
     """Whether ``b`` can be reached from ``a`` (``distance[a, b] >= 0``): always for ``a == b``."""
+    return _reachable(w, np.int64(a), np.int64(b))
+
+
+@numba.njit(inline="always", no_cfunc_wrapper=True)
+def path_distance(w, a, b):
+    """Hop distance from ``a`` to ``b``, -1 when out of reach (``distance[a, b]``)."""
+    return _path_distance(w, np.int64(a), np.int64(b))
+
+
+@numba.njit(inline="always", no_cfunc_wrapper=True)
+def path_next(w, a, b):
+    """The next cell from ``a`` towards ``b`` (``next_hop[a, b]``): ``a`` when equal, -1 when out of reach."""
+    return _path_next(w, np.int64(a), np.int64(b))
+
+
+@numba.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
+def _reachable(w, a, b):
     if a == b:
         return True
     ca = w.component[a]
     return ca >= 0 and ca == w.component[b]
 
 
-@numba.njit(cache=True, nogil=True)
-def path_distance(w, a, b):
-    """Hop distance from ``a`` to ``b``, -1 when out of reach (``distance[a, b]``)."""
+@numba.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
+def _path_distance(w, a, b):
     if w.distance.shape[0] > 0:
         return np.int64(w.distance[a, b])
-    if not reachable(w, a, b):
+    if not _reachable(w, a, b):
         return np.int64(-1)
     if a == b:
         return np.int64(0)
     return np.int64(w.route_distance[route_slot(w, b), a])
 
 
-@numba.njit(cache=True, nogil=True)
-def path_next(w, a, b):
-    """The next cell from ``a`` towards ``b`` (``next_hop[a, b]``): ``a`` when equal, -1 when out of reach."""
+@numba.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
+def _path_next(w, a, b):
     if w.next_hop.shape[0] > 0:
         return np.int64(w.next_hop[a, b])
     if a == b:
         return np.int64(a)
-    if not reachable(w, a, b):
+    if not _reachable(w, a, b):
         return np.int64(-1)
     return np.int64(hop_from_row(w.neighbours, w.tie_positions, w.tie, b, w.route_distance[route_slot(w, b)], a))
 
@@ -250,7 +267,7 @@ class RouteTable:
         src, dst = key
         w = self.routes._w
         if w is not None and isinstance(src, (int, np.integer)) and isinstance(dst, (int, np.integer)):
-            return np.int16(path_distance(w, int(src), int(dst)) if self.which == 0 else path_next(w, int(src), int(dst)))
+            return np.int16(_path_distance(w, int(src), int(dst)) if self.which == 0 else _path_next(w, int(src), int(dst)))
         if np.ndim(dst) == 0 and not isinstance(dst, slice):
             return self._row(int(dst))[src]
         if self.which == 0 and np.ndim(src) == 0 and not isinstance(src, slice):

@@ -188,6 +188,22 @@ def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, vert
     return vis
 
 
+#: Below this many cells the pairs are tested on one core: compiling the parallel loop costs more CPU
+#: (about 3 s on the first run) than the visibility of a lab-sized world takes to compute.
+PARALLEL_CELLS = 2_000
+
+
+@numba.njit(cache=True, nogil=True)
+def _visibility_corridor_serial(centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps):
+    """:func:`_visibility_corridor` on one core: the same pairs in the same tasks, the same result."""
+    n = centres.shape[0]
+    vis = np.zeros((n, n), dtype=np.bool_)
+    tested = np.full(verts.shape[0], -1, dtype=np.int64)
+    for a in range(n):
+        _corridor_row(a, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps, vis, tested)
+    return vis
+
+
 @numba.njit(cache=True, nogil=True)
 def _near_obstacles(centres, coordinates, obstacle_ids, lookup, radius, within):
     """For each cell, the obstacles (indices into ``obstacle_ids``) whose centres are within ``within``
@@ -294,5 +310,5 @@ def visibility_matrix(
     # a segment within the inscribed circle's radius (tile_radius * sqrt 3 / 2) meets the tile, whether
     # grown or shrunk by eps: with a margin far above rounding, those pairs skip the clipping
     inner = tile_radius * math.sqrt(3.0) / 2.0 - 1e-6
-    return _visibility_corridor(centres, free, lookup, int(radius), near_ptr, near_idx, np.ascontiguousarray(packed), reach, inner,
-                                step, eps)
+    corridor = _visibility_corridor if len(centres) >= PARALLEL_CELLS else _visibility_corridor_serial
+    return corridor(centres, free, lookup, int(radius), near_ptr, near_idx, np.ascontiguousarray(packed), reach, inner, step, eps)
