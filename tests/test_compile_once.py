@@ -55,10 +55,13 @@ def test_a_process_with_a_new_world_cache_compiles_nothing(tmp_path):
     assert loaded["compiles"] == 0, loaded["compiled"]
 
 
-def test_every_kernel_is_compiled_for_one_set_of_argument_types():
-    # the user's own kernel cache: compiled by an earlier run or test, or now (then counted once each)
+def test_every_kernel_is_compiled_for_one_set_of_argument_types(tmp_path):
+    # empty caches: every kernel is compiled here, callees included (a caller loaded from the disk cache
+    # brings its callees' code along without registering their signatures, which would hide a second one)
     arena = shipped_arena("cluttered")
-    seen = _probe([_run(arena, "tlppo"), _run(arena, "pomcp"), _run(arena, "tlppo", "occupancy")], {})
+    fresh = {"NUMBA_CACHE_DIR": str(tmp_path / "numba"), "HEXPLAN_KERNELS": str(tmp_path / "kernels"),
+             "HEXPLAN_CACHE": str(tmp_path / "worlds")}
+    seen = _probe([_run(arena, "tlppo"), _run(arena, "pomcp"), _run(arena, "tlppo", "occupancy")], fresh)
     sigs = seen["signatures"]
     assert any(".search" in name for name in sigs) and any("_reactive_kernels.step" in name for name in sigs)
     many = {name: types for name, types in sigs.items() if len(types) > 1}

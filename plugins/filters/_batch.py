@@ -91,7 +91,7 @@ def _propagate(w, params, states, prey, seen, advance, condition, code, radius, 
                     ok = False
                     break
         if ok:
-            ok = fits[s[0]] if masked else consistent(sight, s[0], prey, seen, condition, code, radius, los)
+            ok = fits[s[0]] if masked else consistent(sight, np.int64(s[0]), prey, seen, condition, code, radius, los)
         alive[i] = ok
         if ok:
             kept += 1

@@ -147,7 +147,7 @@ def _destinations(w, want_visible, own_cell, x, out):
     return n
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)  # a leaf: no compile of its own, whatever its callers pass
 def _push(stack_i, stack_w, top, x, d, j, fixed, weight):
     stack_i[top, 0] = x
     stack_i[top, 1] = d
@@ -265,14 +265,14 @@ def exact_turn(w, rules, belief, prey, affected, code, radius, los, cache_idx, c
         if b <= 0.0:
             continue
         if affected[c]:
-            n = exact_row(w, rules, c, prey, code, radius, los, scratch, touched, stack_i, stack_w, choice)
+            n = exact_row(w, rules, np.int64(c), np.int64(prey), code, radius, los, scratch, touched, stack_i, stack_w, choice)
             for t in range(n):
                 x = touched[t]
                 out[x] += b * scratch[x]
                 scratch[x] = 0.0
             continue
         if cache_n[c] < 0:
-            n = exact_row(w, rules, c, -1, code, radius, los, scratch, touched, stack_i, stack_w, choice)
+            n = exact_row(w, rules, np.int64(c), np.int64(-1), code, radius, los, scratch, touched, stack_i, stack_w, choice)
             if n > cache_idx.shape[1]:  # wider than a turn's reach allows: use it, never overrun the cache
                 for t in range(n):
                     x = touched[t]
