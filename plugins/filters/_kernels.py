@@ -47,7 +47,13 @@ def gather_rows(states, rows, scratch):
         r = rows[i]
         for k in range(states.shape[1]):
             scratch[i, k] = states[r, k]
-    for i in range(rows.shape[0]):
+    _copy_back(states, scratch, rows.shape[0])
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _copy_back(states, scratch, n):
+    """``states[:n] = scratch[:n]``: the gathered rows, written over the originals once all are read."""
+    for i in range(n):
         for k in range(states.shape[1]):
             states[i, k] = scratch[i, k]
 
@@ -70,9 +76,7 @@ def _resample(states, alive, kept, rng, scratch, survivors):
         r = survivors[integer(rng, kept)]
         for k in range(states.shape[1]):
             scratch[i, k] = states[r, k]
-    for i in range(states.shape[0]):
-        for k in range(states.shape[1]):
-            states[i, k] = scratch[i, k]
+    _copy_back(states, scratch, states.shape[0])
 
 
 @numba.njit(cache=True)
