@@ -467,9 +467,8 @@ def run_tasks(tasks: Sequence[EpisodeTask], filter: str = "particle", transport:
         while j < len(tasks) and _same_run(tasks[j], t):
             j += 1
         overrides = parse_overrides(f"{k}={v}" for k, v in t.overrides)
-        task_filter = getattr(t, "filter", None) or filter
         out.extend(run_episodes(t.arena_path, t.planner, t.budget, t.seed, indices=[x.index for x in tasks[i:j]],
-                                filter=task_filter, transport=transport, overrides=overrides,
+                                filter=t.filter or filter, transport=t.transport or transport, overrides=overrides,
                                 labels={"variant": t.variant}))
         for task, result in zip(tasks[i:j], out[len(out) - (j - i):]):
             result["index"] = task.index
@@ -478,8 +477,8 @@ def run_tasks(tasks: Sequence[EpisodeTask], filter: str = "particle", transport:
 
 
 def _same_run(a: EpisodeTask, b: EpisodeTask) -> bool:
-    return (a.arena_path, a.overrides, a.planner, a.budget, a.seed, a.variant, getattr(a, "filter", None)) == \
-           (b.arena_path, b.overrides, b.planner, b.budget, b.seed, b.variant, getattr(b, "filter", None))
+    return (a.arena_path, a.overrides, a.planner, a.budget, a.seed, a.variant, a.filter, a.transport) == \
+           (b.arena_path, b.overrides, b.planner, b.budget, b.seed, b.variant, b.filter, b.transport)
 
 
 # -- summaries ------------------------------------------------------------------------------------------

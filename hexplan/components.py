@@ -242,7 +242,8 @@ class EpisodeTask:
     """One unit of sweep work: an arena (with ``overrides``), a planner and budget, and a seed.
 
     ``seed`` is the run seed of the task's point and ``index`` its episode (the episode's own seed
-    derives from both); ``filter`` names the belief filter plugin ("" for the runner's default).
+    derives from both); ``filter`` and ``transport`` name the belief filter and transport plugins
+    ("" for the runner's defaults).
     """
 
     arena_path: str
@@ -253,6 +254,7 @@ class EpisodeTask:
     overrides: tuple[tuple[str, str], ...] = ()
     variant: str = ""
     filter: str = ""
+    transport: str = ""
 
 
 @runtime_checkable

@@ -76,7 +76,7 @@ def point(planner, branches, survived, p99):
             for i in range(10)]
 
 
-def test_real_time_bar_is_the_largest_budget_within_the_deadline():
+def test_lockstep_bar_is_the_largest_budget_within_the_deadline():
     recs = point("slow", 10, 3, 20.0) + point("slow", 100, 6, 120.0) + point("slow", 1000, 9, 900.0) + point("fast", 10, 5, 1.0)
     rows = summarize(recs)
     bars = {b["label"]: b for b in realtime_bars(report(rows))}

@@ -24,7 +24,7 @@ from hexplan.sweep import (
     plan,
     point_seed,
     read_results,
-    real_time,
+    fits_deadline,
     report,
     run_sweep,
     summarize,
@@ -197,6 +197,6 @@ def test_summary_counts_survival_and_percentiles():
     assert reach["first"] == 100 and reach["significant"] is None
     # 0.6 at 10, 0.9 at 100: 0.86 is crossed at 10 ** (1 + 0.26 / 0.3) on a log axis
     assert math.isclose(reach["interpolated"], 10 ** (1 + 0.26 / 0.3))
-    assert real_time(curve, 150.0)["budget"] == "10"  # p99 at 100 branches is near 300 ms
+    assert fits_deadline(curve, 150.0)["budget"] == "10"  # p99 at 100 branches is near 300 ms
     full = report(rows)
     assert {(c["planner"], c["reach"]["first"]) for c in full["curves"]} == {("a", 100), ("b", None)}

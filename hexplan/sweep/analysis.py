@@ -1,4 +1,11 @@
-"""The summary of a sweep: survival with Wilson intervals per point, curves, crossings and the real-time point."""
+"""The summary of a sweep: survival with Wilson intervals per point, curves, crossings, and survival in real time.
+
+Two kinds of point: *lockstep* ones (transport ``sim``: the world waits for every decision), which make
+the curves of survival and decision time against branches, and *real-time* ones (any other transport:
+``sim-realtime``, a rig over Zenoh, the habitat), played on a clock where a late decision costs a move.
+Only the latter say what survives in real time (the paper's Fig. 4); from lockstep points alone the
+summary can only say which budget *would* fit the deadline (:func:`fits_deadline`).
+"""
 
 from __future__ import annotations
 
@@ -27,6 +34,21 @@ def _decision_times(record: dict[str, Any]) -> list[float]:
     return [float(t) for t in times] if isinstance(times, list) else []
 
 
+#: The transport whose world waits for the planner; every other one runs on a clock.
+LOCKSTEP_TRANSPORTS = ("sim",)
+
+
+def _transport(record: dict[str, Any]) -> str:
+    return str(record.get("transport") or "sim")
+
+
+def _fault(record: dict[str, Any], *names: str) -> int:
+    faults = record.get("faults")
+    if not isinstance(faults, dict):
+        return 0
+    return sum(int(faults.get(n, 0) or 0) for n in names if isinstance(faults.get(n, 0), (int, float)))
+
+
 def _branches_used(record: dict[str, Any]) -> float | None:
     mean, decisions = record.get("branches_mean"), record.get("decisions")
     if isinstance(mean, (int, float)) and isinstance(decisions, int):
@@ -39,13 +61,15 @@ def summarize(episodes: Iterable[dict[str, Any]], planners: Sequence[str] | None
 
     Survival counts ``goal`` outcomes only (timeouts and interruptions are failures). ``decision_p50_ms``
     and ``decision_p99_ms`` are over all decisions of the point; ``us_per_branch`` is total decision time
-    over total branches where the runner reports branches used, else the budget.
+    over total branches where the runner reports branches used, else the budget. A point played on a
+    clock (``transport`` other than ``sim``) also counts its ``late`` decisions (those that came after
+    their deadline, every clocked transport's ``late_decisions``) and ``late_share`` of all decisions.
     """
-    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
+    groups: dict[tuple[str, str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in episodes:
-        groups[(r["planner"], r.get("variant", ""), str(r["budget"]))].append(r)
+        groups[(r["planner"], r.get("variant", ""), str(r["budget"]), _transport(r))].append(r)
     rows = []
-    for (planner, variant, budget), recs in groups.items():
+    for (planner, variant, budget, transport), recs in groups.items():
         outcomes = defaultdict(int)
         for r in recs:
             outcomes[r.get("outcome", "?")] += 1
@@ -56,8 +80,9 @@ def summarize(episodes: Iterable[dict[str, Any]], planners: Sequence[str] | None
         branches = recs[0].get("branches")
         used = [_branches_used(r) for r in recs]
         total_branches = sum(u for u in used if u is not None) if all(u is not None for u in used) else (branches or 0) * len(times)
+        late = sum(_fault(r, "late_decisions") for r in recs)
         rows.append({
-            "planner": planner, "variant": variant, "budget": budget, "branches": branches, "ms": recs[0].get("ms"),
+            "planner": planner, "variant": variant, "budget": budget, "branches": branches, "ms": recs[0].get("ms"), "transport": transport,
             "episodes": n, "goal": goal, "capture": outcomes.get("capture", 0), "timeout": outcomes.get("timeout", 0),
             "other": n - goal - outcomes.get("capture", 0) - outcomes.get("timeout", 0),
             "survival": goal / n, "ci_low": lo, "ci_high": hi,
@@ -67,18 +92,24 @@ def summarize(episodes: Iterable[dict[str, Any]], planners: Sequence[str] | None
             "decision_p99_ms": float(np.percentile(times, 99)) if times.size else None,
             "decision_mean_ms": float(times.mean()) if times.size else None,
             "us_per_branch": float(times.sum() * 1000.0 / total_branches) if times.size and total_branches else None,
+            "late": late, "late_share": late / times.size if times.size else 0.0,
         })
     order = {p: i for i, p in enumerate(planners or [])}
     rows.sort(key=lambda r: (order.get(r["planner"], len(order)), r["planner"], r["variant"],
-                             r["branches"] if r["branches"] is not None else math.inf, r["ms"] or 0.0))
+                             r["branches"] if r["branches"] is not None else math.inf, r["ms"] or 0.0, r["transport"]))
     return rows
 
 
+def is_real_time(row: dict[str, Any]) -> bool:
+    """Whether a summary row was played on a clock (not in lockstep)."""
+    return row.get("transport", "sim") not in LOCKSTEP_TRANSPORTS
+
+
 def curves(rows: Sequence[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:
-    """Rows with a branch budget and no time cap, grouped by (planner, variant), branches ascending."""
+    """Lockstep rows with a branch budget and no time cap, grouped by (planner, variant), branches ascending."""
     out: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
-        if r["branches"] is not None and r["ms"] is None:
+        if r["branches"] is not None and r["ms"] is None and not is_real_time(r):
             out[(r["planner"], r["variant"])].append(r)
     for v in out.values():
         v.sort(key=lambda r: r["branches"])
@@ -111,22 +142,28 @@ def branches_to_reach(curve: Sequence[dict[str, Any]], level: float = MICE_SURVI
             "best_survival": best["survival"] if best else None, "best_branches": best["branches"] if best else None}
 
 
-def real_time(curve: Sequence[dict[str, Any]], deadline_ms: float = DEADLINE_MS) -> dict[str, Any] | None:
-    """The largest budget of a curve whose p99 decision time fits in ``deadline_ms``, or None."""
+def fits_deadline(curve: Sequence[dict[str, Any]], deadline_ms: float = DEADLINE_MS) -> dict[str, Any] | None:
+    """The largest budget of a lockstep curve whose p99 decision time fits in ``deadline_ms``, or None.
+
+    An estimate of what could run in real time, not a real-time result: the episodes were played with
+    a world that waited (see :func:`is_real_time` for the points that were not).
+    """
     fitting = [r for r in curve if r["decision_p99_ms"] is not None and r["decision_p99_ms"] <= deadline_ms]
     return max(fitting, key=lambda r: r["branches"]) if fitting else None
 
 
 def report(rows: Sequence[dict[str, Any]], level: float = MICE_SURVIVAL, deadline_ms: float = DEADLINE_MS) -> dict[str, Any]:
-    """The machine-readable summary: rows, and per (planner, variant) the crossing and real-time point."""
+    """The machine-readable summary: rows; per lockstep (planner, variant) the crossing and the budget
+    that fits the deadline (``fits_deadline``); and ``real_time``, the rows played on a clock."""
     per = []
     for (planner, variant), curve in curves(rows).items():
-        rt = real_time(curve, deadline_ms)
+        fit = fits_deadline(curve, deadline_ms)
         us = [r["us_per_branch"] for r in curve if r["us_per_branch"] is not None and (r["branches"] or 0) >= 100]
         per.append({"planner": planner, "variant": variant, "reach": branches_to_reach(curve, level),
-                    "real_time": None if rt is None else {k: rt[k] for k in ("budget", "branches", "survival", "ci_low", "ci_high", "decision_p99_ms")},
+                    "fits_deadline": None if fit is None else {k: fit[k] for k in ("budget", "branches", "survival", "ci_low", "ci_high", "decision_p99_ms")},
                     "us_per_branch_median": float(np.median(us)) if us else None})
-    return {"level": level, "deadline_ms": deadline_ms, "rows": list(rows), "curves": per}
+    return {"level": level, "deadline_ms": deadline_ms, "rows": list(rows), "curves": per,
+            "real_time": [r for r in rows if is_real_time(r)]}
 
 
 def iter_progress_description(records: Sequence[dict[str, Any]]) -> str:

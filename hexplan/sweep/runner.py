@@ -67,6 +67,8 @@ def _check_resume(out: Path, header: dict[str, Any], runs: list[dict[str, Any]],
         problems.append(f"arena {header.get('arena')} with hash {header.get('arena_hash')} (now {spec.arena_path}, hash {fingerprint})")
     if header.get("filter", "particle") != spec.filter:
         problems.append(f"--filter {header.get('filter')} (now {spec.filter})")
+    if header.get("transport", "sim") != spec.transport:
+        problems.append(f"--transport {header.get('transport', 'sim')} (now {spec.transport})")
     if [list(p) for p in header.get("overrides", [])] != [list(p) for p in spec.overrides]:
         problems.append(f"--set {header.get('overrides')} (now {[list(p) for p in spec.overrides]})")
     known: dict[str, list[list[str]]] = {}
@@ -130,7 +132,8 @@ def run_sweep(
         t0 = time.perf_counter()
         if header is None:
             writer.write([{"record": "sweep", "version": FORMAT_VERSION, "arena": str(Path(spec.arena_path)), "arena_hash": fingerprint,
-                           "seed": spec.seed, "overrides": [list(p) for p in spec.overrides], "filter": spec.filter}])
+                           "seed": spec.seed, "overrides": [list(p) for p in spec.overrides], "filter": spec.filter,
+                           "transport": spec.transport}])
         writer.write([{"record": "run", "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "planners": list(spec.planners),
                        "budgets": [budget_label(b) for b in spec.budgets], "episodes": spec.episodes,
                        "variants": {v.name: [list(p) for p in v.overrides] for v in spec.variants}, "to_run": len(todo), **(run_info or {})}])

@@ -38,7 +38,8 @@ class Variant:
     """A named set of overrides (``key.path``, YAML value text), applied after the sweep's own.
 
     Every key is an arena key (``lppo.k``, ``rules``, ``plugins.tlppo.horizon``...), except ``filter``,
-    which chooses the belief filter plugin of the variant's episodes.
+    which chooses the belief filter plugin of the variant's episodes, and ``transport``, which chooses
+    the world they are played in (``sim-realtime``: on a wall clock, for survival in real time).
     """
 
     name: str
@@ -46,12 +47,23 @@ class Variant:
 
     @property
     def arena_overrides(self) -> tuple[tuple[str, str], ...]:
-        return tuple((k, v) for k, v in self.overrides if k != "filter")
+        return tuple((k, v) for k, v in self.overrides if k not in COMPONENT_KEYS)
 
     @property
     def filter(self) -> str | None:
-        chosen = [v for k, v in self.overrides if k == "filter"]
+        return self._chosen("filter")
+
+    @property
+    def transport(self) -> str | None:
+        return self._chosen("transport")
+
+    def _chosen(self, key: str) -> str | None:
+        chosen = [v for k, v in self.overrides if k == key]
         return chosen[-1] if chosen else None
+
+
+#: Variant keys that choose a component instead of overriding an arena key.
+COMPONENT_KEYS = ("filter", "transport")
 
 
 @dataclass(frozen=True)
@@ -59,7 +71,8 @@ class SweepSpec:
     """What to run: every planner × budget × variant, ``episodes`` each, seeded by ``seed``.
 
     ``overrides`` (``--set``) apply to every variant; ``variants`` default to one unnamed variant;
-    ``filter`` is the belief filter of every variant that does not choose its own.
+    ``filter`` and ``transport`` are the belief filter and the transport of every variant that does
+    not choose its own.
     """
 
     arena_path: str
@@ -70,6 +83,7 @@ class SweepSpec:
     variants: tuple[Variant, ...] = (Variant(""),)
     overrides: tuple[tuple[str, str], ...] = ()
     filter: str = "particle"
+    transport: str = "sim"
 
     def __post_init__(self) -> None:
         problems = []
@@ -264,7 +278,8 @@ def plan(spec: SweepSpec) -> list[EpisodeTask]:
         seed = point_seed(spec.seed, planner, budget_label(budget), variant.name)
         overrides = spec.overrides + variant.arena_overrides
         for i in range(spec.episodes):
-            tasks.append(EpisodeTask(arena_path, planner, budget, seed, i, overrides, variant.name, variant.filter or spec.filter))
+            tasks.append(EpisodeTask(arena_path, planner, budget, seed, i, overrides, variant.name, variant.filter or spec.filter,
+                                     variant.transport or spec.transport))
     return tasks
 
 

@@ -3,8 +3,11 @@
 - survival against branches per move, log axis, 95% Wilson intervals and the mice's 0.86 (Fig. 3a);
   a planner swept at one budget only (a baseline such as ``shortest-path``) is drawn as a level;
 - decision time against branches, median and p99, with the 150 ms real-time limit (Fig. 3b);
-- survival in real time (Fig. 4): per planner, the largest budget whose p99 decision time fits in the
-  limit, and any time-budgeted point (``150ms``) the sweep ran.
+- survival in real time (Fig. 4): the points played on a clock (``--transport sim-realtime``, or a
+  variant's ``transport=...``: a late decision costs the prey its move), with the share of decisions
+  that came late. A sweep with no such point gets, in that panel's place, the lockstep estimate: per
+  planner the largest budget whose p99 decision time fits the limit, and any time-budgeted lockstep
+  point (``150ms``), titled as what it is.
 """
 
 from __future__ import annotations
@@ -84,19 +87,34 @@ def draw_time(ax: Any, summary: dict[str, Any]) -> None:
 
 
 def realtime_bars(summary: dict[str, Any]) -> list[dict[str, Any]]:
-    """The bars of Fig. 4: label, survival, interval, and what budget it was."""
+    """The bars of Fig. 4: label, survival, interval, what budget it was and, in real time, the late share.
+
+    Real-time points when the summary has any (``summary["real_time"]``); otherwise the lockstep
+    estimate (:func:`lockstep_bars`).
+    """
+    real = summary.get("real_time") or []
+    if not real:
+        return lockstep_bars(summary)
+    return [{"label": _name(r["planner"], r["variant"]), "note": f"{r['budget']} br, {100 * r['late_share']:.0f}% late", **r} for r in real]
+
+
+def lockstep_bars(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per lockstep curve the largest budget whose p99 fits the limit, and any time-budgeted lockstep point."""
+    from hexplan.sweep import is_real_time
+
     bars = []
     for c in summary["curves"]:
-        rt = c["real_time"]
-        if rt is not None:
-            bars.append({"label": _name(c["planner"], c["variant"]), "note": f"{rt['branches']} br", **rt})
+        fit = c["fits_deadline"]
+        if fit is not None:
+            bars.append({"label": _name(c["planner"], c["variant"]), "note": f"{fit['branches']} br", **fit})
     for r in summary["rows"]:
-        if r["ms"] is not None:
+        if r["ms"] is not None and not is_real_time(r):
             bars.append({"label": _name(r["planner"], r["variant"]), "note": r["budget"], **r})
     return bars
 
 
 def draw_realtime(ax: Any, summary: dict[str, Any]) -> None:
+    real = bool(summary.get("real_time"))
     bars = realtime_bars(summary)
     x = range(len(bars))
     y = [b["survival"] for b in bars]
@@ -109,7 +127,10 @@ def draw_realtime(ax: Any, summary: dict[str, Any]) -> None:
     ax.set_xticks(list(x), [b["label"] for b in bars], rotation=20, ha="right", fontsize=8)
     ax.set_ylim(0, 1.1)
     ax.set_ylabel("survival")
-    ax.set_title(f"survival in real time, p99 <= {summary['deadline_ms']:g} ms (Fig. 4)", fontsize=10)
+    if real:
+        ax.set_title("survival in real time (Fig. 4)", fontsize=10)
+    else:  # no point was played on a clock: say that this is an estimate from lockstep episodes
+        ax.set_title(f"lockstep estimate: budget with p99 <= {summary['deadline_ms']:g} ms (no real-time runs)", fontsize=9)
     if not bars:
         ax.text(0.5, 0.5, "no budget fits the limit", transform=ax.transAxes, ha="center")
 

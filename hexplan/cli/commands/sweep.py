@@ -17,10 +17,13 @@ def summary_table(rows: list[dict[str, Any]], title: str | None = None):
     """The summary rows as a rich table (survival with its 95% Wilson interval, decision times)."""
     from rich.table import Table
 
+    from hexplan.sweep import is_real_time
+
+    clocked = any(is_real_time(r) for r in rows)  # real-time points: which transport, and how many decisions came late
     table = Table(title=title, title_justify="left")
     for name, justify in (("planner", "left"), ("variant", "left"), ("budget", "right"), ("n", "right"),
                           ("survival [95% CI]", "right"), ("capt.", "right"), ("t/o", "right"),
-                          ("p50 ms", "right"), ("p99 ms", "right"), ("µs/branch", "right")):
+                          ("p50 ms", "right"), ("p99 ms", "right"), ("µs/branch", "right")) + ((("transport", "left"), ("late", "right")) if clocked else ()):
         table.add_column(name, justify=justify, no_wrap=True)
     for r in rows:
         table.add_row(
@@ -28,19 +31,31 @@ def summary_table(rows: list[dict[str, Any]], title: str | None = None):
             f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]", str(r["capture"]), str(r["timeout"]),
             _ms(r["decision_p50_ms"]), _ms(r["decision_p99_ms"]),
             "-" if r["us_per_branch"] is None else f"{r['us_per_branch']:.2f}",
+            *((r["transport"], _late(r)) if clocked else ()),
         )
     return table
 
 
+def _late(row: dict[str, Any]) -> str:
+    from hexplan.sweep import is_real_time
+
+    return f"{row['late']} ({100 * row['late_share']:.1f}%)" if is_real_time(row) else "-"
+
+
 def markdown_table(rows: list[dict[str, Any]]) -> str:
-    """The summary rows as a Markdown table (for docs/reproduce.md and the like)."""
-    lines = ["| planner | variant | branches | episodes | survival [95% CI] | captures | timeouts | p50 ms | p99 ms | µs/branch |",
-             "|---|---|---:|---:|---|---:|---:|---:|---:|---:|"]
+    """The summary rows as a Markdown table (for docs/reproduce.md and the like); real-time points add
+    their transport and late decisions."""
+    from hexplan.sweep import is_real_time
+
+    clocked = any(is_real_time(r) for r in rows)
+    lines = ["| planner | variant | branches | episodes | survival [95% CI] | captures | timeouts | p50 ms | p99 ms | µs/branch |"
+             + (" transport | late decisions |" if clocked else ""),
+             "|---|---|---:|---:|---|---:|---:|---:|---:|---:|" + ("---|---:|" if clocked else "")]
     for r in rows:
         us = "-" if r["us_per_branch"] is None else f"{r['us_per_branch']:.2f}"
         lines.append(f"| {r['planner']} | {r['variant'] or '-'} | {r['budget']} | {r['episodes']} | "
                      f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] | {r['capture']} | {r['timeout']} | "
-                     f"{_ms(r['decision_p50_ms'])} | {_ms(r['decision_p99_ms'])} | {us} |")
+                     f"{_ms(r['decision_p50_ms'])} | {_ms(r['decision_p99_ms'])} | {us} |" + (f" {r['transport']} | {_late(r)} |" if clocked else ""))
     return "\n".join(lines)
 
 
@@ -61,7 +76,7 @@ def print_summary(summary: dict[str, Any], as_json: bool) -> None:
         console = plain_console(width=160)  # piped to a file: never squeeze the table into 80 columns
     console.print(summary_table(summary["rows"]))
     for c in summary["curves"]:
-        reach, rt = c["reach"], c["real_time"]
+        reach, fit = c["reach"], c["fits_deadline"]
         name = c["planner"] + (f" ({c['variant']})" if c["variant"] else "")
         if reach["first"] is None:
             got = f"never reaches {reach['level']:.2f} (best {reach['best_survival']:.3f} at {reach['best_branches']} branches)"
@@ -69,9 +84,13 @@ def print_summary(summary: dict[str, Any], as_json: bool) -> None:
             sig = f"; whole 95% CI above it from {reach['significant']}" if reach["significant"] else ""
             got = f"reaches {reach['level']:.2f} at {reach['first']} branches (interpolated {reach['interpolated']:.0f}{sig})"
         line = f"{name}: {got}"
-        if rt is not None:
-            line += f"; real time (p99 <= {summary['deadline_ms']:g} ms): {rt['survival']:.3f} at {rt['branches']} branches"
+        if fit is not None:
+            line += f"; fits {summary['deadline_ms']:g} ms in lockstep (p99): {fit['survival']:.3f} at {fit['branches']} branches"
         console.print(line, highlight=False)
+    for r in summary.get("real_time", ()):
+        name = r["planner"] + (f" ({r['variant']})" if r["variant"] else "")
+        console.print(f"{name}: in real time ({r['transport']}, {r['budget']}): {r['survival']:.3f} "
+                      f"[{r['ci_low']:.3f}, {r['ci_high']:.3f}], {_late(r)} decisions late", highlight=False)
 
 
 @app.command("sweep")
@@ -86,6 +105,8 @@ def sweep_command(
     variants: list[str] = typer.Option([], "--variant", metavar="NAME[:KEY=VALUE,...]", help="NAME or NAME:key=value,key=value (arena overrides); repeat for several."),
     sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="key.path=value for the arena or a plugin, applied to every variant."),
     filter_name: str = typer.Option("particle", "--filter", "-f", help="Belief filter plugin (a variant may choose its own with filter=NAME)."),
+    transport: str = typer.Option("sim", "--transport", "-t", help="Transport: sim (lockstep), sim-realtime (wall clock, for survival in real time), "
+                                  "zenoh... (a variant may choose its own with transport=NAME; options as --set plugins.NAME.KEY=VALUE)."),
     executor_name: str = typer.Option("local", "--executor", "-x", help="Executor plugin: local (process pool) or dask."),
     workers: Optional[int] = typer.Option(None, "--workers", "-w", help="Worker processes (default: one per core; local 0: in this process)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask: address of a running scheduler (e.g. tcp://host:8786)."),
@@ -114,10 +135,12 @@ def sweep_command(
     parse_overrides(f"{k}={v}" for k, v in base)
     spec = SweepSpec(
         arena_path=str(arena), planners=tuple(planners), budgets=parse_budgets(",".join(budgets)), episodes=episodes, seed=seed,
-        variants=tuple(parse_variant(v) for v in variants) or (Variant(""),), overrides=base, filter=filter_name,
+        variants=tuple(parse_variant(v) for v in variants) or (Variant(""),), overrides=base, filter=filter_name, transport=transport,
     )
     for name in {filter_name} | {v.filter for v in spec.variants if v.filter}:
         registry().get("filter", name)
+    for name in {transport} | {v.transport for v in spec.variants if v.transport}:
+        registry().get("transport", name)
     raw_params = _executor_params(arena, base, executor_name)
     executor = make_executor(executor_name, {"workers": workers, "scheduler": scheduler}, raw_params)
     progress = None if quiet else _Progress()
