@@ -95,3 +95,14 @@ def test_plot_errors_are_messages(tmp_path, capsys):
     assert main(["plot", str(out)]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and "no episodes" in err and "cannot read" in err and "nothing to do" in err
+
+
+def test_by_budget_table_has_a_row_per_variant_in_the_order_given(tmp_path, capsys):
+    out = results(tmp_path)
+    assert main(["plot", str(out), "--by-budget", "10,1000", "--variant", "slow", "--variant", "-"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0] == "| planner | variant | 10 branches | 1000 branches |"
+    assert [line.split(" | ")[1] for line in lines[2:]] == ["slow", "slow", "-", "-"]  # slow first, as asked
+    assert all("(n=8)" in line for line in lines[2:])
+    assert main(["plot", str(out), "--by-budget", "7"]) == 2
+    assert "no points at budget(s) 7; the results have: 1, 10, 100, 1000" in capsys.readouterr().err

@@ -183,6 +183,27 @@ def load_summary(results: Sequence[Path], level: float, deadline_ms: float, vari
     return report(summarize(records, planners=planners), level, deadline_ms)
 
 
+def budget_grid(summary: dict[str, Any], budgets: Sequence[str], variants: Sequence[str] = ()) -> str:
+    """A Markdown table: one row per (planner, variant), in ``variants`` order when given, one column
+    per budget, each cell survival with its 95% interval and episodes (an ablation's table)."""
+    rows = summary["rows"]
+    order = {("" if v == "-" else v): i for i, v in enumerate(variants)}
+    keys = sorted(dict.fromkeys((r["planner"], r["variant"], r.get("transport", "sim")) for r in rows),
+                  key=lambda k: (order.get(k[1], len(order)), k[0], k[2]))
+    cell = {(r["planner"], r["variant"], r.get("transport", "sim"), r["budget"]): r for r in rows}
+    lines = ["| planner | variant | " + " | ".join(f"{b} branches" for b in budgets) + " |",
+             "|---|---|" + "---|" * len(budgets)]
+    for planner, variant, transport in keys:
+        cells = []
+        for b in budgets:
+            r = cell.get((planner, variant, transport, b))
+            cells.append("-" if r is None else f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] (n={r['episodes']})")
+        if any(c != "-" for c in cells):
+            name = (variant or "-") + ("" if transport == "sim" else f" ({transport})")
+            lines.append(f"| {planner} | {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 @app.command("plot")
 def plot_command(
     results: list[Path] = typer.Argument(..., help="Sweep results file(s); points of several files are merged."),
@@ -196,13 +217,15 @@ def plot_command(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
     markdown: bool = typer.Option(False, "--markdown", help="Print the summary as a Markdown table on stdout."),
     variant: list[str] = typer.Option([], "--variant", callback=split_commas, help="Only these variants' points (repeatable or a comma list; '-' for the unnamed one)."),
+    by_budget: list[str] = typer.Option([], "--by-budget", callback=split_commas,
+                                        help="Print a Markdown table with a column per budget (repeat, or a comma list) and a row per variant, in --variant order."),
 ) -> None:
     """Plot survival and decision time against branches, and survival in real time, from sweep results."""
     from hexplan.cli.commands.sweep import markdown_table, print_summary
     from hexplan.sweep import SweepError
 
-    if out is None and not (table or as_json or markdown):
-        raise SweepError("nothing to do: give --out FILE (and/or --table, --json, --markdown)")
+    if out is None and not (table or as_json or markdown or by_budget):
+        raise SweepError("nothing to do: give --out FILE (and/or --table, --json, --markdown, --by-budget)")
     if not 0 < level <= 1:
         raise SweepError(f"--level must be in (0, 1], not {level}")
     if not 0 < deadline_ms <= 3_600_000:  # also refuses nan
@@ -214,7 +237,13 @@ def plot_command(
                 stderr.print(f"wrote {path}", highlight=False)
         except ValueError as exc:  # matplotlib: unknown file format
             raise SweepError(f"cannot write {out}: {exc}") from None
-    if markdown:
+    if by_budget:
+        unknown = sorted(set(by_budget) - {r["budget"] for r in summary["rows"]})
+        if unknown:
+            raise SweepError(f"--by-budget: no points at budget(s) {', '.join(unknown)}; the results have: "
+                             + ", ".join(sorted({r['budget'] for r in summary['rows']}, key=lambda b: (len(b), b))))
+        typer.echo(budget_grid(summary, by_budget, variant))
+    elif markdown:
         typer.echo(markdown_table(summary["rows"]))
     elif table or as_json:
         print_summary(summary, as_json)
