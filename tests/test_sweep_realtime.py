@@ -68,3 +68,29 @@ def test_sweep_command_takes_a_transport_and_refuses_to_mix_it_on_resume(tmp_pat
     assert "--transport sim-realtime (now sim)" in capsys.readouterr().err
     assert main(args + ["-t", "no-such-transport"]) == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_common_seeds_pair_the_variants_episode_by_episode(tmp_path, capsys):
+    from hexplan.sweep import paired_difference
+
+    arena = write_arena(tmp_path)
+    variants = (Variant("a"), Variant("b", (("predator.speed", "0.9"),)))
+    own = plan(SweepSpec(str(arena), ("shortest-path",), (Budget(1),), 3, seed=5, variants=variants))
+    common = plan(SweepSpec(str(arena), ("shortest-path",), (Budget(1),), 3, seed=5, variants=variants, common_seeds=True))
+    assert own[0].seed != own[3].seed and common[0].seed == common[3].seed
+    out = tmp_path / "r.jsonl"
+    args = ["sweep", str(arena), "-p", "shortest-path", "-b", "1", "-n", "30", "--workers", "0", "-q", "--out", str(out),
+            "--common-seeds", "--variant", "a", "--variant", "b:predator.speed=0.9"]
+    assert main(args) == 0
+    capsys.readouterr()
+    assert main(args[:-5] + ["--variant", "a"]) == 2  # the same file without common seeds: another sweep
+    assert "--common-seeds on (now off)" in capsys.readouterr().err
+    assert main(["plot", str(out), "--by-budget", "1", "--variant", "a,b"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert "Δ" not in lines[2] and "Δ" in lines[3]  # the second row is compared with the first
+    # the paired difference is the mean of per-episode differences, over the episodes that pair up
+    before = [{"index": i, "seed": i, "outcome": "goal"} for i in range(4)]
+    after = [{"index": i, "seed": i, "outcome": "goal" if i else "capture"} for i in range(4)] + [{"index": 9, "seed": 9, "outcome": "goal"}]
+    d = paired_difference(before, after)
+    assert d["pairs"] == 4 and d["difference"] == -0.25 and d["low"] < -0.25 < d["high"]
+    assert paired_difference(before, [{"index": 0, "seed": 77, "outcome": "goal"}]) is None

@@ -30,6 +30,7 @@ from hexplan.sweep.analysis import (
     iter_progress_description,
     fits_deadline,
     is_real_time,
+    paired_difference,
     report,
     summarize,
     wilson,
@@ -76,6 +77,6 @@ __all__ = [
     "DEADLINE_MS", "FORMAT_VERSION", "MAX_RESULTS_BYTES", "MICE_SURVIVAL", "ChunkFn", "Results", "ResultsLocked", "ResultsWriter", "SweepError", "SweepFailed", "SweepRun",
     "SweepSpec", "TaggedChunk", "UnitKey", "Variant", "arena_fingerprint", "branches_to_reach", "budget_label",
     "chunk_size_for", "curves", "episode_seed", "estimate", "iter_progress_description", "iter_records", "make_chunks",
-    "make_executor", "parse_budgets", "parse_results", "parse_sets", "parse_variant", "plan", "point_seed", "read_results", "fits_deadline", "is_real_time",
+    "make_executor", "parse_budgets", "parse_results", "parse_sets", "parse_variant", "plan", "point_seed", "read_results", "fits_deadline", "is_real_time", "paired_difference",
     "record_key", "report", "run_chunk", "run_sweep", "summarize", "unit_key", "wilson",
 ]

@@ -67,6 +67,8 @@ def _check_resume(out: Path, header: dict[str, Any], runs: list[dict[str, Any]],
         problems.append(f"arena {header.get('arena')} with hash {header.get('arena_hash')} (now {spec.arena_path}, hash {fingerprint})")
     if header.get("filter", "particle") != spec.filter:
         problems.append(f"--filter {header.get('filter')} (now {spec.filter})")
+    if bool(header.get("common_seeds", False)) != spec.common_seeds:
+        problems.append(f"--common-seeds {'on' if header.get('common_seeds') else 'off'} (now {'on' if spec.common_seeds else 'off'})")
     if header.get("transport", "sim") != spec.transport:
         problems.append(f"--transport {header.get('transport', 'sim')} (now {spec.transport})")
     if [list(p) for p in header.get("overrides", [])] != [list(p) for p in spec.overrides]:
@@ -133,7 +135,7 @@ def run_sweep(
         if header is None:
             writer.write([{"record": "sweep", "version": FORMAT_VERSION, "arena": str(Path(spec.arena_path)), "arena_hash": fingerprint,
                            "seed": spec.seed, "overrides": [list(p) for p in spec.overrides], "filter": spec.filter,
-                           "transport": spec.transport}])
+                           "transport": spec.transport, "common_seeds": spec.common_seeds}])
         writer.write([{"record": "run", "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "planners": list(spec.planners),
                        "budgets": [budget_label(b) for b in spec.budgets], "episodes": spec.episodes,
                        "variants": {v.name: [list(p) for p in v.overrides] for v in spec.variants}, "to_run": len(todo), **(run_info or {})}])

@@ -72,7 +72,9 @@ class SweepSpec:
 
     ``overrides`` (``--set``) apply to every variant; ``variants`` default to one unnamed variant;
     ``filter`` and ``transport`` are the belief filter and the transport of every variant that does
-    not choose its own.
+    not choose its own. ``common_seeds``: every variant of a (planner, budget) plays the same episode
+    seeds (common random numbers), so that variants are compared episode by episode, as an ablation
+    wants; by default each variant has seeds of its own.
     """
 
     arena_path: str
@@ -84,6 +86,7 @@ class SweepSpec:
     overrides: tuple[tuple[str, str], ...] = ()
     filter: str = "particle"
     transport: str = "sim"
+    common_seeds: bool = False
 
     def __post_init__(self) -> None:
         problems = []
@@ -275,7 +278,7 @@ def plan(spec: SweepSpec) -> list[EpisodeTask]:
     arena_path = str(Path(spec.arena_path).resolve())
     tasks = []
     for planner, budget, variant in spec.points:
-        seed = point_seed(spec.seed, planner, budget_label(budget), variant.name)
+        seed = point_seed(spec.seed, planner, budget_label(budget), "" if spec.common_seeds else variant.name)
         overrides = spec.overrides + variant.arena_overrides
         for i in range(spec.episodes):
             tasks.append(EpisodeTask(arena_path, planner, budget, seed, i, overrides, variant.name, variant.filter or spec.filter,

@@ -168,7 +168,16 @@ def plot_summary(summary: dict[str, Any], out: Path, separate: bool = False, tit
 
 def load_summary(results: Sequence[Path], level: float, deadline_ms: float, variants: Sequence[str] = ()) -> dict[str, Any]:
     """The summary of the episodes in ``results``; only those of ``variants`` when given ("-": none)."""
-    from hexplan.sweep import SweepError, iter_records, report, summarize
+    from hexplan.sweep import report, summarize
+
+    records = load_records(results, variants)
+    planners = list(dict.fromkeys(r["planner"] for r in records))
+    return report(summarize(records, planners=planners), level, deadline_ms)
+
+
+def load_records(results: Sequence[Path], variants: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """The episode records of ``results``; only those of ``variants`` when given ("-": none)."""
+    from hexplan.sweep import SweepError, iter_records
 
     records = list(iter_records(results))
     if variants:
@@ -179,13 +188,22 @@ def load_summary(results: Sequence[Path], level: float, deadline_ms: float, vari
             raise SweepError(f"no episodes of variant(s) {', '.join(variants)}; the results have: {', '.join(present)}")
     if not records:
         raise SweepError(f"no episodes in {', '.join(str(r) for r in results)}")
-    planners = list(dict.fromkeys(r["planner"] for r in records))
-    return report(summarize(records, planners=planners), level, deadline_ms)
+    return records
 
 
-def budget_grid(summary: dict[str, Any], budgets: Sequence[str], variants: Sequence[str] = ()) -> str:
+def budget_grid(summary: dict[str, Any], budgets: Sequence[str], variants: Sequence[str] = (),
+                records: Sequence[dict[str, Any]] = ()) -> str:
     """A Markdown table: one row per (planner, variant), in ``variants`` order when given, one column
-    per budget, each cell survival with its 95% interval and episodes (an ablation's table)."""
+    per budget, each cell survival with its 95% interval and episodes (an ablation's table).
+
+    Given the episode ``records``, a cell whose episodes share seeds with the row above's (a sweep
+    with ``--common-seeds``) adds the paired difference from that row: ``Δ +0.030 ± 0.024``.
+    """
+    from hexplan.sweep import paired_difference
+
+    episodes: dict[tuple[str, str, str, str], list[dict[str, Any]]] = {}
+    for r in records:
+        episodes.setdefault((r["planner"], r.get("variant", ""), str(r.get("transport") or "sim"), str(r["budget"])), []).append(r)
     rows = summary["rows"]
     order = {("" if v == "-" else v): i for i, v in enumerate(variants)}
     keys = sorted(dict.fromkeys((r["planner"], r["variant"], r.get("transport", "sim")) for r in rows),
@@ -193,11 +211,19 @@ def budget_grid(summary: dict[str, Any], budgets: Sequence[str], variants: Seque
     cell = {(r["planner"], r["variant"], r.get("transport", "sim"), r["budget"]): r for r in rows}
     lines = ["| planner | variant | " + " | ".join(f"{b} branches" for b in budgets) + " |",
              "|---|---|" + "---|" * len(budgets)]
+    above: dict[str, tuple[str, str, str]] = {}
     for planner, variant, transport in keys:
         cells = []
         for b in budgets:
             r = cell.get((planner, variant, transport, b))
-            cells.append("-" if r is None else f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] (n={r['episodes']})")
+            text = "-" if r is None else f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] (n={r['episodes']})"
+            prev = above.get(planner)
+            if r is not None and prev is not None:
+                d = paired_difference(episodes.get((*prev, b), ()), episodes.get((planner, variant, transport, b), ()))
+                if d is not None and d["pairs"] == r["episodes"]:
+                    text += f"; Δ {d['difference']:+.3f} ± {(d['high'] - d['low']) / 2:.3f}"
+            cells.append(text)
+        above[planner] = (planner, variant, transport)
         if any(c != "-" for c in cells):
             name = (variant or "-") + ("" if transport == "sim" else f" ({transport})")
             lines.append(f"| {planner} | {name} | " + " | ".join(cells) + " |")
@@ -242,7 +268,7 @@ def plot_command(
         if unknown:
             raise SweepError(f"--by-budget: no points at budget(s) {', '.join(unknown)}; the results have: "
                              + ", ".join(sorted({r['budget'] for r in summary['rows']}, key=lambda b: (len(b), b))))
-        typer.echo(budget_grid(summary, by_budget, variant))
+        typer.echo(budget_grid(summary, by_budget, variant, load_records(results, variant)))
     elif markdown:
         typer.echo(markdown_table(summary["rows"]))
     elif table or as_json:

@@ -107,6 +107,8 @@ def sweep_command(
     filter_name: str = typer.Option("particle", "--filter", "-f", help="Belief filter plugin (a variant may choose its own with filter=NAME)."),
     transport: str = typer.Option("sim", "--transport", "-t", help="Transport: sim (lockstep), sim-realtime (wall clock, for survival in real time), "
                                   "zenoh... (a variant may choose its own with transport=NAME; options as --set plugins.NAME.KEY=VALUE)."),
+    common_seeds: bool = typer.Option(False, "--common-seeds", help="Every variant of a planner and budget plays the same episode seeds "
+                                      "(paired comparisons, as an ablation wants); default: seeds of its own per variant."),
     executor_name: str = typer.Option("local", "--executor", "-x", help="Executor plugin: local (process pool) or dask."),
     workers: Optional[int] = typer.Option(None, "--workers", "-w", help="Worker processes (default: one per core; local 0: in this process)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask: address of a running scheduler (e.g. tcp://host:8786)."),
@@ -136,6 +138,7 @@ def sweep_command(
     spec = SweepSpec(
         arena_path=str(arena), planners=tuple(planners), budgets=parse_budgets(",".join(budgets)), episodes=episodes, seed=seed,
         variants=tuple(parse_variant(v) for v in variants) or (Variant(""),), overrides=base, filter=filter_name, transport=transport,
+        common_seeds=common_seeds,
     )
     for name in {filter_name} | {v.filter for v in spec.variants if v.filter}:
         registry().get("filter", name)
