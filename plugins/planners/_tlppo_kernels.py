@@ -87,6 +87,35 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
+def set_root(w, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge, node_visits,
+             edge_target, edge_child, edge_n, edge_q, counts):
+    """Clear the tree to a root at ``root_cell`` whose options are ``targets``, each with ``prior``
+    virtual visits at its predator-free return (:func:`free_run_value`), the root's visits their sum.
+
+    A root set up here, not expanded by the search (it has options its cell lacks), gets the prior the
+    search gives the options it expands; one call, where a loop in Python paid a call per option.
+    """
+    m = targets.shape[0]
+    counts[0] = 1
+    counts[1] = m
+    node_cell[0] = root_cell
+    node_time[0] = 0
+    node_edge0[0] = 0
+    node_nedge[0] = m
+    node_visits[0] = prior * m
+    for e in range(m):
+        edge_target[e] = targets[e]
+        edge_child[e] = -1
+        if prior > 0:
+            edge_n[e] = prior
+            edge_q[e] = free_run_value(w, np.int64(root_cell), np.int64(targets[e]), np.int64(steps_left), rewards)
+        else:
+            edge_n[e] = 0
+            edge_q[e] = 0.0
+    return m
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, counts, rng):

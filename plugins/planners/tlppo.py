@@ -177,6 +177,7 @@ class TreeStore:
 
     def __init__(self, max_options: int, nodes: int = 1024):
         self.max_options = max(1, max_options)
+        self.counts = np.zeros(2, np.int64)  # (nodes, edges) in use
         self._alloc(nodes)
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
@@ -191,8 +192,6 @@ class TreeStore:
         self.capacity = nodes
 
     def clear(self, root_cell: int) -> None:
-        if not hasattr(self, "counts"):
-            self.counts = np.zeros(2, np.int64)
         self.counts[0] = 1
         self.counts[1] = 0
         a = self.a
@@ -200,19 +199,6 @@ class TreeStore:
         a["node_time"][0] = 0
         a["node_nedge"][0] = -1
         a["node_visits"][0] = 0
-
-    def set_root(self, root_cell: int, targets: np.ndarray) -> int:
-        """Clear to a root at ``root_cell`` whose options are ``targets`` (unvisited); returns its first edge."""
-        self.clear(root_cell)
-        a, m = self.a, len(targets)
-        a["node_edge0"][0] = 0
-        a["node_nedge"][0] = m
-        a["edge_target"][:m] = targets
-        a["edge_child"][:m] = -1
-        a["edge_n"][:m] = 0
-        a["edge_q"][:m] = 0.0
-        self.counts[1] = m
-        return 0
 
     def reserve(self, nodes: int) -> None:
         """Room for ``nodes`` nodes and their edges (contents are not kept)."""
@@ -275,6 +261,7 @@ class Tlppo:
         self.tree = TreeStore(max_options + extra)
         self._spare = TreeStore(max_options + extra) if params.reuse > 0 else None
         self._rollout = ROLLOUTS.index(params.rollout)
+        self._fresh_targets: dict[int, np.ndarray] = {}  # per prey cell: a fresh root's options (see _fresh_root)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
         self._lab = None
@@ -298,16 +285,18 @@ class Tlppo:
         if self._lab is not None:
             self._lab.reset()
 
-    def _root(self, observation: Observation) -> _Carry | None:
+    def _root(self, observation: Observation, steps_left: int, rewards: np.ndarray) -> _Carry | None:
         """Set up the tree's root for ``observation``; the previous decision when it carries over.
 
         Without ``reuse`` or ``commit``, or when the prey is not where the previous decision sent it
         (a new episode, a lost step), the root is fresh and its options are expanded by the search.
+        ``steps_left`` and ``rewards`` are the decision's search horizon and rewards (a root set up
+        here gets the prior the search would give it).
         """
         prey = int(observation.prey)
         last, self._last = self._last, None
         if last is None or last.step + 1 != observation.step or last.cell != prey:
-            self._fresh_root(prey, observation)
+            self._fresh_root(prey, steps_left, rewards)
             return None
         walking = prey != last.target
         if self.params.reuse > 0:
@@ -321,9 +310,8 @@ class Tlppo:
                     new.a["node_nedge"][0] = -1
                     self.kernels.copy_subtree(*old.args()[:9], *new.args(), last.child, 0, keep, stack)
             else:
-                e0 = new.set_root(prey, self._root_targets(prey, last.target))
-                self._prime_root(new, observation)
-                e = e0 + int(np.flatnonzero(new.a["edge_target"][e0:e0 + int(new.counts[1])] == last.target)[0])
+                self._set_root(new, prey, self._root_targets(prey, last.target), steps_left, rewards)
+                e = int(np.flatnonzero(new.a["edge_target"][: int(new.counts[1])] == last.target)[0])
                 n = int(last.n * keep + 0.5)
                 if n > 0:
                     a = new.a
@@ -338,37 +326,26 @@ class Tlppo:
                         self.kernels.copy_subtree(*old.args()[:9], *new.args(), last.child, child, keep, stack)
             self.tree, self._spare = new, old
         elif walking:
-            self.tree.set_root(prey, self._root_targets(prey, last.target))
-            self._prime_root(self.tree, observation)
+            self._set_root(self.tree, prey, self._root_targets(prey, last.target), steps_left, rewards)
         else:
-            self._fresh_root(prey, observation)
+            self._fresh_root(prey, steps_left, rewards)
         return last if walking else None
 
-    def _fresh_root(self, prey: int, observation: Observation) -> None:
+    def _fresh_root(self, prey: int, steps_left: int, rewards: np.ndarray) -> None:
         """A root with no statistics: left for the search to expand, unless the shortest path's arm
-        must be added to the cell's own options."""
-        targets = self._root_targets(prey)
-        if len(targets) == len(self.options(prey)):
+        must be added to the cell's own options (those roots' targets are kept per cell)."""
+        targets = self._fresh_targets.get(prey)
+        if targets is None:
+            targets = self._fresh_targets[prey] = self._root_targets(prey)
+        if len(targets) == self.opt_ptr[prey + 1] - self.opt_ptr[prey]:
             self.tree.clear(prey)
         else:
-            self.tree.set_root(prey, targets)
-            self._prime_root(self.tree, observation)
+            self._set_root(self.tree, prey, targets, steps_left, rewards)
 
-    def _prime_root(self, store: TreeStore, observation: Observation) -> None:
-        """Give a root set up here (not by the search) the prior the search gives the options it expands."""
-        prior = int(self.params.prior)
-        if prior == 0:
-            return
-        from ._search import decision_rewards, horizon_for
-
-        a, m = store.a, int(store.a["node_nedge"][0])
-        steps_left = horizon_for(observation, self.params.horizon, self.problem.max_steps)
-        rewards = decision_rewards(self.game, observation, steps_left, self.problem.max_steps, self.params.horizon_value)
-        for e in range(m):
-            a["edge_n"][e] = prior
-            a["edge_q"][e] = self.kernels.free_run_value(self.game.w, int(observation.prey), int(a["edge_target"][e]),
-                                                         steps_left, rewards)
-        a["node_visits"][0] = prior * m
+    def _set_root(self, store: TreeStore, prey: int, targets: np.ndarray, steps_left: int, rewards: np.ndarray) -> None:
+        """Clear ``store`` to a root at ``prey`` with options ``targets`` and the prior the search gives
+        the options it expands (the kernel ``set_root``)."""
+        self.kernels.set_root(self.game.w, rewards, prey, targets, steps_left, int(self.params.prior), *store.args())
 
     def _prefer_the_shortest_path(self, prey: int, targets: list[int], q: list[float], tried: list[bool], best: int) -> int:
         """``best``, unless it leaves the shortest path to the goal without beating the fallback by
@@ -395,12 +372,13 @@ class Tlppo:
         return best if q[best] > q[default] + self.params.detour_margin else default
 
     def _root_targets(self, prey: int, carried: int | None = None) -> np.ndarray:
-        """The root's options: the cell's own, the carried option and the shortest path's arm."""
+        """The root's options: the cell's own, the carried option and the shortest path's arm (a new,
+        writable array: the kernel ``set_root`` is compiled for those)."""
         targets = self.options(prey)
         extra = [c for c in (carried, self.world.goal if self.params.shortest_path_arm else None)
                  if c is not None and c != prey and not (targets == c).any()]
         if not extra:
-            return targets
+            return targets.copy()
         return np.append(targets, np.array(list(dict.fromkeys(extra)), np.int32)).astype(np.int32)
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
@@ -423,7 +401,7 @@ class Tlppo:
         rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
         g = self.game
         code, radius, los = g.capture
-        carried = self._root(observation)
+        carried = self._root(observation, horizon, rewards)
         tree = self.tree
         kernel_rng = stream(rng)
 
