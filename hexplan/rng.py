@@ -18,11 +18,42 @@ KERNELS = ("next_u64", "uniform", "integer")
 def stream(rng: np.random.Generator) -> np.ndarray:
     """A new kernel stream drawn from ``rng`` (never all zeros).
 
-    Two scalar draws give exactly what ``rng.integers(1, 2**63, size=2, dtype=np.uint64)`` gives (each
-    element of a 64-bit bounded draw is drawn on its own), in a third of the time: an array draw
-    spends most of its ~10 us in numpy's Python-level size check, and every decision makes a stream.
+    Exactly what ``rng.integers(1, 2**63, size=2, dtype=np.uint64)`` gives (each element of a 64-bit
+    bounded draw is drawn on its own), in a fraction of the time: every decision makes a stream, and
+    a draw through ``Generator.integers`` costs ~2.5 us of Python-level checks. With a PCG64 generator
+    (``default_rng``'s) the two raw words are drawn at once and bounded here as numpy bounds them
+    (:func:`bounded_words`); other bit generators take two scalar draws.
     """
+    bits = rng.bit_generator
+    if type(bits) is np.random.PCG64:
+        x0, x1 = bits.random_raw(2).tolist()
+        m0, m1 = x0 * _SPAN, x1 * _SPAN
+        if m0 & _LOW >= _REDRAW_BELOW and m1 & _LOW >= _REDRAW_BELOW:  # no redraw: all but 4 in 2**64
+            return np.array([1 + (m0 >> 64), 1 + (m1 >> 64)], dtype=np.uint64)
+        return np.array(bounded_words([x0, x1], bits.random_raw), dtype=np.uint64)
     return np.array([rng.integers(1, 2**63, dtype=np.uint64), rng.integers(1, 2**63, dtype=np.uint64)], dtype=np.uint64)
+
+
+#: ``integers(1, 2**63)``'s exclusive span, and the low words below which numpy's Lemire bounding
+#: draws again: ``(2**64 - 1 - (2**63 - 2)) % (2**63 - 1)``.
+_SPAN = 2**63 - 1
+_REDRAW_BELOW = (2**64 - 1 - (_SPAN - 1)) % _SPAN
+_LOW = 2**64 - 1
+
+
+def bounded_words(raw: list[int], more) -> list[int]:
+    """Two integers in [1, 2**63) from raw 64-bit words, by numpy's ``bounded_lemire_uint64`` (the
+    high word of ``x * span``; a low word below the threshold draws ``x`` again): ``raw`` holds the
+    first two words drawn, ``more()`` draws another (called only after a rejection, which has odds
+    of 2 in 2**64, so that no word is drawn that numpy would not draw)."""
+    out = []
+    words = iter(raw)
+    while len(out) < 2:
+        x = next(words, None)
+        m = (int(more()) if x is None else x) * _SPAN
+        if m & _LOW >= _REDRAW_BELOW:
+            out.append(1 + (m >> 64))
+    return out
 
 
 def __getattr__(name: str):

@@ -1,0 +1,38 @@
+"""The shortcuts that cut a decision's fixed cost (issue 14, "Per-decision overhead") draw exactly what
+the slower code they replace drew: same words, same Generator state afterwards."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hexplan.rng import _SPAN, bounded_words, stream
+
+
+def test_stream_draws_what_generator_integers_draws():
+    for seed in range(2000):
+        fast, slow = np.random.default_rng(seed), np.random.default_rng(seed)
+        fast.random(seed % 3)
+        slow.random(seed % 3)
+        words = stream(fast)
+        assert words.dtype == np.uint64
+        assert words.tolist() == slow.integers(1, 2**63, size=2, dtype=np.uint64).tolist()
+        assert fast.random() == slow.random()  # the generators are left in the same state
+
+
+def test_stream_of_another_bit_generator_takes_the_generators_own_draws():
+    fast, slow = np.random.Generator(np.random.MT19937(3)), np.random.Generator(np.random.MT19937(3))
+    assert stream(fast).tolist() == slow.integers(1, 2**63, size=2, dtype=np.uint64).tolist()
+
+
+def test_a_rejected_word_is_drawn_again_as_numpy_does():
+    # x = 0 gives the low word 0 (below numpy's threshold, 2): numpy's Lemire bounding draws again
+    drawn = []
+
+    def more():
+        drawn.append(7)
+        return 7
+
+    assert bounded_words([0, 5], more) == [1 + (5 * _SPAN >> 64), 1 + (7 * _SPAN >> 64)]
+    assert drawn == [7]
+    assert bounded_words([3, 5], more) == [1 + (3 * _SPAN >> 64), 1 + (5 * _SPAN >> 64)]
+    assert drawn == [7]  # no rejection, no draw
