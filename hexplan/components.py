@@ -120,6 +120,12 @@ class PredatorModel:
     receives (``w`` holds eleven), which costs more than a sub-step. ``table`` returns None when it
     cannot serve (the model's form, a world too large for a table, kernels replaced as for
     ``transition``), and ``step`` is used.
+
+    ``batch_place(model) -> kernel | None`` (optional, plain Python): a kernel ``(w, params, cells, prey,
+    rng, states)`` that does ``place`` for every row ``i`` of ``states`` at ``cells[i]`` with exactly
+    ``place``'s draws, in the same order (the same states and stream as a loop of ``place``, in one
+    call: filters place a thousand states to sample a belief over cells); None when ``model.place`` is
+    not the kernel it batches, and the filters loop over ``place``.
     """
 
     name: str
@@ -132,6 +138,7 @@ class PredatorModel:
     transition: Callable[..., "Transition | None"] | None = None
     table: Callable[..., np.ndarray | None] | None = None
     table_turns: Callable[..., None] | None = None
+    batch_place: Callable[..., Callable[..., None] | None] | None = None
 
 
 @runtime_checkable

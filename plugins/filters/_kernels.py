@@ -142,7 +142,8 @@ def kernels_for(model) -> Kernels:
     bound = bind(_batch, predator_spawn=model.spawn, predator_step=model.step, predator_moves=model.moves,
                  predator_place=model.place or place_everywhere,
                  predator_table_turns=model.table_turns or no_table_turns)
-    return Kernels(bound.spawn_many, bound.place_many, bound.propagate, bound.turn_outcomes, bound.replay)
+    batch = model.batch_place(model) if model.batch_place is not None else None
+    return Kernels(bound.spawn_many, batch or bound.place_many, bound.propagate, bound.turn_outcomes, bound.replay)
 
 
 def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: tuple[int, float, bool],

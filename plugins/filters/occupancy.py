@@ -79,6 +79,7 @@ class OccupancyFilter:
         self.size = len(self.w.positions)
         self.cells = np.ascontiguousarray(self.w.free_cells, dtype=np.int32)
         self.belief = np.zeros(self.size)
+        self._cdf, self._cdf_of = self.belief, None  # sample()'s cumulative belief, and the belief it is of
         self.prey = int(problem.world.start)
         self.restarts = 0
         self.surprises = 0
@@ -140,7 +141,13 @@ class OccupancyFilter:
         self._condition(observation)
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        cells = rng.choice(self.size, size=int(n), p=self.belief).astype(np.int32)
+        # rng.choice(size, n, p=belief) draws exactly this, after checking p and building its cdf at
+        # every call (most of a sample's time): the cdf is kept until the belief changes
+        if self._cdf_of is not self.belief:
+            self._cdf = self.belief.cumsum()
+            self._cdf /= self._cdf[-1]
+            self._cdf_of = self.belief
+        cells = self._cdf.searchsorted(rng.random(int(n)), side="right").astype(np.int32)
         states = np.zeros((int(n), self.model.state_size), dtype=np.int32)
         self.kernels.place_many(self.w, self.model.params, cells, int(self.prey), stream(rng), states)
         return states

@@ -46,52 +46,63 @@ def moves(params, rng):
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _qualifies(w, cell, d, want_visible, own_cell):
+def _qualifies(distance, visible, cell, d, want_visible, own_cell):
     if d == cell:
         return own_cell
-    return w.distance[cell, d] > 0 and w.visible[cell, d] == want_visible
+    return distance[cell, d] > 0 and visible[cell, d] == want_visible
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _any_reachable(w, pool, cell, rng):
+def _any_reachable(distance, pool, cell, rng):
     count = 0
     for i in range(pool.shape[0]):
-        if w.distance[cell, pool[i]] > 0:
+        if distance[cell, pool[i]] > 0:
             count += 1
     if count == 0:
         return -1
     k = integer(rng, count)
     for i in range(pool.shape[0]):
-        if w.distance[cell, pool[i]] > 0:
+        if distance[cell, pool[i]] > 0:
             if k == 0:
                 return pool[i]
             k -= 1
     return -1
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def _pick_from(w, params, cands, cell, rng):
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _pick_from(distance, visible, params, cands, cell, rng):
     n = cands.shape[0]
     want_visible = params[DESTINATIONS] == VISIBLE
     own_cell = params[OWN_CELL] > 0.0
     for _ in range(int(params[TRIES])):
         d = cands[integer(rng, n)]
-        if _qualifies(w, cell, d, want_visible, own_cell):
+        if _qualifies(distance, visible, cell, d, want_visible, own_cell):
             return d
     count = 0
     for i in range(n):
-        if _qualifies(w, cell, cands[i], want_visible, own_cell):
+        if _qualifies(distance, visible, cell, cands[i], want_visible, own_cell):
             count += 1
     if count > 0:
         k = integer(rng, count)
         for i in range(n):
             d = cands[i]
-            if _qualifies(w, cell, d, want_visible, own_cell):
+            if _qualifies(distance, visible, cell, d, want_visible, own_cell):
                 if k == 0:
                     return d
                 k -= 1
     # no candidate of the wanted kind: the rule cannot be met, so any reachable one will do
-    return _any_reachable(w, cands, cell, rng)
+    return _any_reachable(distance, cands, cell, rng)
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _destination(destinations, free, distance, visible, params, cell, rng):
+    """:func:`pick_destination` on the four arrays it reads (inlined: see :func:`place_many`)."""
+    d = -1
+    if destinations.shape[0] > 0:
+        d = _pick_from(distance, visible, params, destinations, cell, rng)
+    if d < 0:
+        d = _any_reachable(distance, free, cell, rng)
+    return d if d >= 0 else cell
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
@@ -103,12 +114,7 @@ def pick_destination(w, params, cell, rng):
     qualify; when none does, any reachable candidate, then any reachable free cell; a cell with no
     way out is its own destination (the predator stays).
     """
-    d = -1
-    if w.destination_cells.shape[0] > 0:
-        d = _pick_from(w, params, w.destination_cells, cell, rng)
-    if d < 0:
-        d = _any_reachable(w, w.free_cells, cell, rng)
-    return d if d >= 0 else cell
+    return _destination(w.destination_cells, w.free_cells, w.distance, w.visible, params, cell, rng)
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
@@ -215,3 +221,25 @@ def place(w, params, cell, prey, rng, state):
         state[DESTINATION] = prey
     else:
         state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def place_many(w, params, cells, prey, rng, states):
+    """:func:`place` of row ``i`` of ``states`` at ``cells[i]``, for every row: the same draws in the
+    same order, in one loop whose destination draw is inlined (a call per state passes the world's
+    eleven arrays, several times the cost of the draw: 1,000 states took ~0.3 ms that way)."""
+    destinations, free, distance, visible = w.destination_cells, w.free_cells, w.distance, w.visible
+    turn_form = params[TURN_FORM] > 0.0
+    for i in range(states.shape[0]):
+        cell = np.int64(cells[i])
+        states[i, CELL] = cell
+        seen = prey >= 0 and visible[cell, prey]
+        if turn_form:
+            states[i, SUBSTEP] = 0
+            states[i, PLANNED] = 0
+            states[i, DESTINATION] = prey if seen else cell
+            states[i, BEHAVIOUR] = PURSUING if seen else EXPLORING
+        elif seen:
+            states[i, DESTINATION] = prey
+        else:
+            states[i, DESTINATION] = _destination(destinations, free, distance, visible, params, cell, rng)

@@ -72,6 +72,14 @@ def table(model: PredatorModel, w) -> np.ndarray | None:
     return build_table(w, model.params)
 
 
+def batch_place(model: PredatorModel):
+    """The kernel that places a batch of states with ``place``'s draws (``_reactive_kernels.place_many``),
+    or None when ``model.place`` is not this plugin's ``place``."""
+    from hexplan_plugins.predators import _reactive_kernels as k
+
+    return k.place_many if model.place is k.place else None
+
+
 def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, int]:
     """The kernels' parameter array for an arena's ``predator:`` rule, and the state size it needs;
     ``whole_turn``: the turn is one sub-step (``capture.checked: turn``)."""
@@ -93,7 +101,8 @@ def build(arena, params: ReactiveParams) -> PredatorModel:
 
     p, size = parameters(arena.predator, params.tries, arena.capture.checked == "turn")
     return PredatorModel(name="reactive", params=p, state_size=size, spawn=spawn, step=step, moves=moves, place=place,
-                         transition=transition, table=table, table_turns=table_turns)
+                         transition=transition, table=table, table_turns=table_turns,
+                         batch_place=batch_place)
 
 
 @hookimpl
@@ -105,7 +114,7 @@ def register_predators(register):
 
 
 #: The kernels, by name, for callers that take them from this module (tests, numba code).
-KERNELS = ("spawn", "moves", "step", "place", "pick_destination", "hops", "retarget", "turn_step", "turn_substep")
+KERNELS = ("spawn", "moves", "step", "place", "place_many", "pick_destination", "hops", "retarget", "turn_step", "turn_substep")
 
 
 def __getattr__(name: str):
