@@ -8,11 +8,13 @@ and advanced in place, so that a run is reproducible from its seed. Inside numba
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 
 #: The kernels (numba), in :mod:`hexplan._rng_kernels`: imported on first use, so that importing this
 #: module for :func:`stream` does not load numba.
-KERNELS = ("next_u64", "uniform", "integer")
+KERNELS = ("next_u64", "uniform", "integer", "generator_u32", "generator_below")
 
 
 def stream(rng: np.random.Generator) -> np.ndarray:
@@ -32,6 +34,24 @@ def stream(rng: np.random.Generator) -> np.ndarray:
             return np.array([1 + (m0 >> 64), 1 + (m1 >> 64)], dtype=np.uint64)
         return np.array(bounded_words([x0, x1], bits.random_raw), dtype=np.uint64)
     return np.array([rng.integers(1, 2**63, dtype=np.uint64), rng.integers(1, 2**63, dtype=np.uint64)], dtype=np.uint64)
+
+
+def generator_source(rng: np.random.Generator) -> tuple[int, int]:
+    """``(next_uint32, state)``: the addresses of ``rng``'s bit generator's 32-bit draw and of its state,
+    for kernels that draw from ``rng`` itself (:func:`generator_below`), as ``rng.integers`` would.
+
+    Such a kernel bypasses the bit generator's lock: call it where nothing else draws from ``rng`` at
+    the same time (a Generator is not shared between threads in hexplan).
+    """
+    interface = rng.bit_generator.ctypes
+    kind = type(rng.bit_generator)
+    fn = _NEXT_UINT32.get(kind)
+    if fn is None:
+        fn = _NEXT_UINT32[kind] = ctypes.cast(interface.next_uint32, ctypes.c_void_p).value
+    return fn, interface.state_address
+
+
+_NEXT_UINT32: dict[type, int] = {}  # per bit generator type: its C function (one per type)
 
 
 #: ``integers(1, 2**63)``'s exclusive span, and the low words below which numpy's Lemire bounding

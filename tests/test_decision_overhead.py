@@ -36,3 +36,28 @@ def test_a_rejected_word_is_drawn_again_as_numpy_does():
     assert drawn == [7]
     assert bounded_words([3, 5], more) == [1 + (3 * _SPAN >> 64), 1 + (5 * _SPAN >> 64)]
     assert drawn == [7]  # no rejection, no draw
+
+
+def test_kernel_draws_from_a_generator_are_its_integers_draws():
+    import numba
+
+    from hexplan.rng import generator_below, generator_source
+
+    @numba.njit
+    def draw(fn, state, count, out):
+        for i in range(out.shape[0]):
+            out[i] = generator_below(fn, state, count)
+
+    pick = np.random.default_rng(0)
+    for k in range(300):
+        count = int(pick.integers(1, 1_000_001)) if k % 3 else int(pick.integers(1, 20))
+        n = int(pick.integers(0, 50))
+        fast, slow = np.random.default_rng(k), np.random.default_rng(k)
+        if k % 2:  # an odd number of 32-bit draws leaves half a word in the bit generator's buffer
+            fast.integers(0, 7, size=1)
+            slow.integers(0, 7, size=1)
+        out = np.zeros(n, np.int64)
+        draw(*generator_source(fast), count, out)
+        assert out.tolist() == slow.integers(0, count, size=n).tolist()
+        assert fast.integers(0, 1000, size=3).tolist() == slow.integers(0, 1000, size=3).tolist()
+        assert fast.random() == slow.random()

@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 from hexplan.kernels import bind
-from hexplan.rng import integer
+from hexplan.rng import generator_below, integer
 from hexplan.rules import captured
 from hexplan.views import borrowed
 
@@ -77,6 +77,17 @@ def _resample(states, alive, kept, rng, scratch, survivors):
         for k in range(states.shape[1]):
             scratch[i, k] = states[r, k]
     _copy_back(states, scratch, states.shape[0])
+
+
+@numba.njit(cache=True)
+def sample_rows(states, count, fn, state, out):
+    """``out[:] = states[rng.integers(0, count, size=len(out))]`` for the Generator whose bit generator
+    ``(fn, state)`` are (:func:`hexplan.rng.generator_source`): the same rows and the same draws, without
+    the ~6 us of Python-level checks a call of ``integers`` costs."""
+    for i in range(out.shape[0]):
+        r = generator_below(fn, state, count)
+        for k in range(states.shape[1]):
+            out[i, k] = states[r, k]
 
 
 @numba.njit(cache=True)

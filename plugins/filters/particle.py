@@ -42,7 +42,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from hexplan import Observation, Problem, hookimpl
-from hexplan.rng import stream
+from hexplan.rng import generator_source, stream
 from hexplan.rules import capture_args, capture_mask
 
 
@@ -137,7 +137,7 @@ class ParticleFilter:
         self.model = problem.predator
         from hexplan_plugins.filters import _kernels  # numba: when a filter is built, not at start-up
 
-        self._gather, self._resample = _kernels.gather_rows, _kernels.resample
+        self._gather, self._resample, self._sample_rows = _kernels.gather_rows, _kernels.resample, _kernels.sample_rows
         self.kernels = _kernels.kernels_for(problem.predator)
         self.table = _kernels.model_table(problem.predator, self.w) if params.step == "table" else _kernels.NO_TABLE
         self.capture = capture_args(problem.capture)
@@ -169,6 +169,7 @@ class ParticleFilter:
 
         _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab,
                          table=self.table, loops=("spawn_many", "place_many", "propagate"))
+        self._sample_rows(self.states, 1, *generator_source(np.random.default_rng(0)), self._scratch[:1])
 
     # -- the protocol ----------------------------------------------------------------------------
 
@@ -199,7 +200,9 @@ class ParticleFilter:
         """``n`` states drawn uniformly from the particles held (none when the lab's updates lost them all)."""
         if self.count == 0:
             return np.zeros((0, self.model.state_size), dtype=np.int32)
-        return self.states[rng.integers(0, self.count, size=n)]  # fancy indexing copies already
+        out = np.empty((int(n), self.model.state_size), dtype=np.int32)
+        self._sample_rows(self.states, int(self.count), *generator_source(rng), out)  # states[rng.integers(0, count, n)]
+        return out
 
     def probabilities(self) -> np.ndarray:
         counts = np.bincount(self.states[: self.count, 0], minlength=len(self.w.positions))
