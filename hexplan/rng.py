@@ -14,7 +14,7 @@ import numpy as np
 
 #: The kernels (numba), in :mod:`hexplan._rng_kernels`: imported on first use, so that importing this
 #: module for :func:`stream` does not load numba.
-KERNELS = ("next_u64", "uniform", "integer", "generator_u32", "generator_below")
+KERNELS = ("next_u64", "uniform", "integer", "generator_u32", "generator_u64", "generator_below", "seed_stream")
 
 
 def stream(rng: np.random.Generator) -> np.ndarray:
@@ -36,22 +36,24 @@ def stream(rng: np.random.Generator) -> np.ndarray:
     return np.array([rng.integers(1, 2**63, dtype=np.uint64), rng.integers(1, 2**63, dtype=np.uint64)], dtype=np.uint64)
 
 
-def generator_source(rng: np.random.Generator) -> tuple[int, int]:
-    """``(next_uint32, state)``: the addresses of ``rng``'s bit generator's 32-bit draw and of its state,
-    for kernels that draw from ``rng`` itself (:func:`generator_below`), as ``rng.integers`` would.
+def generator_source(rng: np.random.Generator) -> tuple[int, int, int]:
+    """``(next_uint32, next_uint64, state)``: the addresses of ``rng``'s bit generator's two draws and of
+    its state, for kernels that draw from ``rng`` itself (:func:`generator_below`, :func:`seed_stream`)
+    exactly as ``rng.integers`` would, without its Python-level cost (~2.5-6 us a call).
 
     Such a kernel bypasses the bit generator's lock: call it where nothing else draws from ``rng`` at
     the same time (a Generator is not shared between threads in hexplan).
     """
     interface = rng.bit_generator.ctypes
     kind = type(rng.bit_generator)
-    fn = _NEXT_UINT32.get(kind)
-    if fn is None:
-        fn = _NEXT_UINT32[kind] = ctypes.cast(interface.next_uint32, ctypes.c_void_p).value
-    return fn, interface.state_address
+    fns = _DRAWS.get(kind)
+    if fns is None:
+        fns = _DRAWS[kind] = (ctypes.cast(interface.next_uint32, ctypes.c_void_p).value,
+                              ctypes.cast(interface.next_uint64, ctypes.c_void_p).value)
+    return fns[0], fns[1], interface.state_address
 
 
-_NEXT_UINT32: dict[type, int] = {}  # per bit generator type: its C function (one per type)
+_DRAWS: dict[type, tuple[int, int]] = {}  # per bit generator type: its C draw functions (one pair per type)
 
 
 #: ``integers(1, 2**63)``'s exclusive span, and the low words below which numpy's Lemire bounding

@@ -44,9 +44,9 @@ def test_kernel_draws_from_a_generator_are_its_integers_draws():
     from hexplan.rng import generator_below, generator_source
 
     @numba.njit
-    def draw(fn, state, count, out):
+    def draw(source, count, out):
         for i in range(out.shape[0]):
-            out[i] = generator_below(fn, state, count)
+            out[i] = generator_below(source, count)
 
     pick = np.random.default_rng(0)
     for k in range(300):
@@ -57,7 +57,21 @@ def test_kernel_draws_from_a_generator_are_its_integers_draws():
             fast.integers(0, 7, size=1)
             slow.integers(0, 7, size=1)
         out = np.zeros(n, np.int64)
-        draw(*generator_source(fast), count, out)
+        draw(generator_source(fast), count, out)
         assert out.tolist() == slow.integers(0, count, size=n).tolist()
         assert fast.integers(0, 1000, size=3).tolist() == slow.integers(0, 1000, size=3).tolist()
         assert fast.random() == slow.random()
+
+
+def test_seed_stream_writes_what_stream_draws():
+    from hexplan.rng import generator_source, seed_stream
+
+    out = np.zeros(2, np.uint64)
+    for seed in range(500):
+        fast, slow = np.random.default_rng(seed), np.random.default_rng(seed)
+        fast.integers(0, 7, size=seed % 2)
+        slow.integers(0, 7, size=seed % 2)
+        assert seed_stream(generator_source(fast), out).tolist() == stream(slow).tolist()
+        assert fast.integers(0, 1000, size=3).tolist() == slow.integers(0, 1000, size=3).tolist()
+    mt = np.random.Generator(np.random.MT19937(5))
+    assert seed_stream(generator_source(mt), out).tolist() == stream(np.random.Generator(np.random.MT19937(5))).tolist()

@@ -80,12 +80,12 @@ def _resample(states, alive, kept, rng, scratch, survivors):
 
 
 @numba.njit(cache=True)
-def sample_rows(states, count, fn, state, out):
+def sample_rows(states, count, source, out):
     """``out[:] = states[rng.integers(0, count, size=len(out))]`` for the Generator whose bit generator
-    ``(fn, state)`` are (:func:`hexplan.rng.generator_source`): the same rows and the same draws, without
+    ``source`` gives (:func:`hexplan.rng.generator_source`): the same rows and the same draws, without
     the ~6 us of Python-level checks a call of ``integers`` costs."""
     for i in range(out.shape[0]):
-        r = generator_below(fn, state, count)
+        r = generator_below(source, count)
         for k in range(states.shape[1]):
             out[i, k] = states[r, k]
 

@@ -169,7 +169,7 @@ class ParticleFilter:
 
         _kernels.warm_up(self.kernels, self.w, self.model.params, self.model.state_size, self.capture, replay=self.lab,
                          table=self.table, loops=("spawn_many", "place_many", "propagate"))
-        self._sample_rows(self.states, 1, *generator_source(np.random.default_rng(0)), self._scratch[:1])
+        self._sample_rows(self.states, 1, generator_source(np.random.default_rng(0)), self._scratch[:1])
 
     # -- the protocol ----------------------------------------------------------------------------
 
@@ -201,7 +201,7 @@ class ParticleFilter:
         if self.count == 0:
             return np.zeros((0, self.model.state_size), dtype=np.int32)
         out = np.empty((int(n), self.model.state_size), dtype=np.int32)
-        self._sample_rows(self.states, int(self.count), *generator_source(rng), out)  # states[rng.integers(0, count, n)]
+        self._sample_rows(self.states, int(self.count), generator_source(rng), out)  # states[rng.integers(0, count, n)]
         return out
 
     def probabilities(self) -> np.ndarray:

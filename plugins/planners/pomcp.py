@@ -32,7 +32,7 @@ from typing import ClassVar, Literal, get_args
 import numpy as np
 
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
-from hexplan.rng import stream
+from hexplan.rng import generator_source, stream
 
 from ._store import carried_over
 
@@ -146,6 +146,7 @@ class HistoryTree:
 
     def __init__(self, actions: int, nodes: int = 4096):
         self.actions = actions
+        self.counts = np.array([1, 0], np.int64)  # (nodes, entries) in use
         self._alloc(nodes)
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
@@ -156,9 +157,13 @@ class HistoryTree:
             "o_obs": np.zeros(nodes, np.int32), "o_node": np.zeros(nodes, np.int32), "o_next": np.full(nodes, -1, np.int32),
         }, keep)
         self.capacity = nodes
+        a = self.a
+        self._args = (a["h_prey"], a["h_visits"], a["a_n"], a["a_q"], a["a_head"], a["o_obs"], a["o_node"], a["o_next"],
+                      self.counts)
 
     def clear(self, root_cell: int) -> None:
-        self.counts = np.array([1, 0], np.int64)
+        self.counts[0] = 1
+        self.counts[1] = 0
         a = self.a
         a["h_prey"][0] = root_cell
         a["h_visits"][0] = 0
@@ -176,8 +181,8 @@ class HistoryTree:
         return simulations
 
     def args(self) -> tuple:
-        a = self.a
-        return (a["h_prey"], a["h_visits"], a["a_n"], a["a_q"], a["a_head"], a["o_obs"], a["o_node"], a["o_next"], self.counts)
+        """The tree's arrays in the order the kernels take them (nodes, moves, entries, counts)."""
+        return self._args
 
     def child(self, action: int, obs: int) -> int:
         """The root's child after ``action`` and observation ``obs`` (-1: never simulated)."""
@@ -192,8 +197,12 @@ class HistoryTree:
         used = int(source.counts.max())
         if used + 1 > self.capacity:
             self._alloc(max(used + 1, self.capacity))
-        self.counts = np.zeros(2, np.int64)
+        self.counts[:] = 0
         return int(kernel(*source.args()[:-1], child, *self.args()))
+
+    def root_lists(self) -> tuple[list[int], list[float]]:
+        """The root's visit counts and mean returns per move, as lists."""
+        return self.a["a_n"][0].tolist(), self.a["a_q"][0].tolist()
 
     def root(self) -> tuple[np.ndarray, np.ndarray]:
         """The root's visit counts and mean returns per move (copies)."""
@@ -224,6 +233,22 @@ class Pomcp:
         self._pool_pid = 0
         self._sampling = threading.Lock()  # a belief need not be thread-safe: one sample at a time
         self._rollout = ROLLOUTS.index(params.rollout)
+        from hexplan._rng_kernels import seed_stream
+
+        from . import _search
+
+        self._search_module = _search  # numba's module, imported here: decide() reads its helpers from it
+        self._seed_stream, self._kernel_rng = seed_stream, np.ones(2, np.uint64)
+        code, radius, los = self.game.capture
+        # the simulations' arguments that no decision changes, before and after the decision's own
+        self._simulate_head = (self.game.w, self.game.pparams, code, radius, los)
+        self._simulate_tail = (float(params.exploration), self._rollout)
+        # per cell, the cell each move leads to (-1: a wall), in the kernels' action order
+        nb = np.asarray(self.world.neighbours)
+        moves = np.empty((nb.shape[0], _pomcp_kernels.ACTIONS), dtype=np.int64)
+        for a in range(_pomcp_kernels.ACTIONS):
+            moves[:, a] = np.arange(nb.shape[0]) if a == _search.STAY else nb[:, a]
+        self._move_targets = moves.tolist()
         self._waiting = Waiting(self.world)
         self._lab = None
         if params.search == "lab-2022":
@@ -253,38 +278,41 @@ class Pomcp:
         """The valid move with the most visits at the root (ties: higher mean return)."""
         if self._lab is not None:
             return self._lab.decide(observation, belief, budget, rng)
-        from ._search import STAY, decision_rewards, fallback_move, forced_move, horizon_for
-
+        s = self._search_module
+        params = self.params
+        max_steps = self.problem.max_steps
         prey = int(observation.prey)
         w = self.world
         if prey == w.goal:
             return Decision(cell=prey, info={"reason": "at goal"})
-        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience, self.params.deadline)
+        forced = s.forced_move(w, observation, max_steps, self._waiting, params.patience, params.deadline)
         self._last_reused = 0
         if forced is not None:
             self._last = None
             return Decision(cell=forced[0], info={"reason": forced[1]})
-        horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
-        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
+        horizon = s.horizon_for(observation, params.horizon, max_steps)
+        rewards = s.decision_rewards(self.game, observation, horizon, max_steps, params.horizon_value)
         self._active = 1
-        kept = self._reuse(observation) if self.params.reuse else [False] * self.workers
+        kept = self._reuse(observation) if params.reuse else [False] * self.workers
         if self.workers == 1:
-            sims, elapsed = self._search(self.tree, belief, budget, rng, stream(rng), prey, horizon, rewards, kept[0])
-            visits, q = self.tree.root()
+            kernel_rng = self._seed_stream(generator_source(rng), self._kernel_rng)  # stream(rng), into a kept array
+            sims, elapsed = self._search(self.tree, belief, budget, rng, kernel_rng, prey, horizon, rewards, kept[0])
+            visits, q = self.tree.root_lists()
         else:
-            sims, elapsed, visits, q = self._search_parallel(belief, budget, rng, prey, horizon, rewards, kept)
+            sims, elapsed, visits_a, q_a = self._search_parallel(belief, budget, rng, prey, horizon, rewards, kept)
+            visits, q = visits_a.tolist(), q_a.tolist()
         self._last = (prey, int(observation.step), self._active)
-        targets = np.array([prey if a == STAY else int(w.neighbours[prey, a]) for a in range(self.tree.actions)])
-        valid = targets >= 0
-        if not valid.any() or visits[valid].max() == 0:
-            return Decision(cell=fallback_move(w, prey), branches=sims, elapsed_ms=elapsed)
-        order = np.lexsort((-q, -visits))
-        best = next(int(a) for a in order if valid[a])
+        # plain lists: seven moves, where numpy's per-call cost is most of the time
+        targets = self._move_targets[prey]
+        valid = [a for a in range(len(targets)) if targets[a] >= 0]
+        if not valid or max(visits[a] for a in valid) == 0:
+            return Decision(cell=s.fallback_move(w, prey), branches=sims, elapsed_ms=elapsed)
+        best = min(valid, key=lambda a: (-visits[a], -q[a]))  # most visits, then the higher mean, then the first
         nodes = sum(int(t.counts[0]) for t in self.trees[: self._active])
         info = {"visits": int(visits[best]), "value": float(q[best]), "nodes": nodes}
         if self.workers > 1:
             info["workers"] = self.workers
-        if self.params.reuse:
+        if params.reuse:
             info["reused"] = self._last_reused
         return Decision(cell=int(targets[best]), branches=sims, elapsed_ms=elapsed, info=info)
 
@@ -319,24 +347,19 @@ class Pomcp:
     def _search(self, tree: HistoryTree, belief, budget: Budget, rng: np.random.Generator, kernel_rng: np.ndarray,
                 prey: int, horizon: int, rewards: np.ndarray, keep: bool = False) -> tuple[int, float]:
         """Simulations into ``tree`` (cleared first unless ``keep``) until ``budget`` ends; ``(simulations, elapsed ms)``."""
-        from ._search import run_anytime
-
-        g = self.game
-        code, radius, los = g.capture
         if not keep:
             tree.clear(prey)
-        exploration = float(self.params.exploration)
+        simulate, head, tail, sampling = self.kernels.simulate, self._simulate_head, self._simulate_tail, self._sampling
 
         def run(n: int) -> int:
             n = tree.ensure(n)
             if n == 0:
                 return 0
-            with self._sampling:
+            with sampling:
                 states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return self.kernels.simulate(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
-                                         exploration, self._rollout, *tree.args(), kernel_rng)
+            return simulate(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng)
 
-        return run_anytime(run, budget)
+        return self._search_module.run_anytime(run, budget)
 
     def _search_parallel(self, belief, budget: Budget, rng: np.random.Generator, prey: int, horizon: int,
                          rewards: np.ndarray, kept: list[bool]) -> tuple[int, float, np.ndarray, np.ndarray]:

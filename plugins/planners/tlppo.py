@@ -31,7 +31,7 @@ from typing import ClassVar, Literal, get_args
 import numpy as np
 
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
-from hexplan.rng import stream
+from hexplan.rng import generator_source
 
 from ._store import carried_over
 
@@ -190,6 +190,9 @@ class TreeStore:
             "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64),
         }, keep)
         self.capacity = nodes
+        a = self.a
+        self._args = (a["node_cell"], a["node_time"], a["node_edge0"], a["node_nedge"], a["node_visits"],
+                      a["edge_target"], a["edge_child"], a["edge_n"], a["edge_q"], self.counts)
 
     def clear(self, root_cell: int) -> None:
         self.counts[0] = 1
@@ -214,9 +217,16 @@ class TreeStore:
             self._alloc(size, keep=self.a)
 
     def args(self) -> tuple:
+        """The tree's arrays in the order the kernels take them (nodes, edges, counts)."""
+        return self._args
+
+    def root_lists(self) -> tuple[list[int], list[int], list[float]]:
+        """(targets, visits, mean returns) of the root's options, as lists."""
         a = self.a
-        return (a["node_cell"], a["node_time"], a["node_edge0"], a["node_nedge"], a["node_visits"],
-                a["edge_target"], a["edge_child"], a["edge_n"], a["edge_q"], self.counts)
+        e0, m = int(a["node_edge0"][0]), int(a["node_nedge"][0])
+        if m <= 0:
+            return [], [], []
+        return a["edge_target"][e0:e0 + m].tolist(), a["edge_n"][e0:e0 + m].tolist(), a["edge_q"][e0:e0 + m].tolist()
 
     def root_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(targets, visits, mean returns) of the root's options."""
@@ -241,6 +251,9 @@ class Tlppo:
         from ._search import make_game, search_kernels
 
         self._search = _search  # numba's module, imported here: decide() reads its helpers from it
+        from hexplan._rng_kernels import seed_stream
+
+        self._seed_stream, self._kernel_rng = seed_stream, np.ones(2, np.uint64)
 
         self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward,
                               params.timeout_reward)
@@ -254,6 +267,7 @@ class Tlppo:
                                                            params.options, goal)
         self.opt_ptr = np.ascontiguousarray(ptr, dtype=np.int32)
         self.opt_idx = np.ascontiguousarray(idx, dtype=np.int32)
+        self._option_counts = np.diff(self.opt_ptr).tolist()  # per cell (a list: read at every decision)
         max_options = int(np.diff(self.opt_ptr).max()) if len(self.opt_ptr) > 1 else 1
         carries = params.reuse > 0 or params.commit > 0
         # a carried option and the shortest path's arm may each be one more than the root cell's own
@@ -261,6 +275,10 @@ class Tlppo:
         self.tree = TreeStore(max_options + extra)
         self._spare = TreeStore(max_options + extra) if params.reuse > 0 else None
         self._rollout = ROLLOUTS.index(params.rollout)
+        code, radius, los = self.game.capture
+        # the search's arguments that no decision changes, before and after the decision's own
+        self._search_head = (self.game.w, self.game.pparams, code, radius, los)
+        self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
         self._fresh_targets: dict[int, np.ndarray] = {}  # per prey cell: a fresh root's options (see _fresh_root)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
@@ -386,43 +404,37 @@ class Tlppo:
         if self._lab is not None:
             return self._lab.decide(observation, belief, budget, rng)
         s = self._search
-        decision_rewards, fallback_move, forced_move, horizon_for, run_anytime = (
-            s.decision_rewards, s.fallback_move, s.forced_move, s.horizon_for, s.run_anytime)
-
+        params = self.params
+        max_steps = self.problem.max_steps
         prey = int(observation.prey)
         w = self.world
-        if prey == w.goal or len(self.options(prey)) == 0:
-            return Decision(cell=fallback_move(w, prey), info={"reason": "no options"})
-        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience, self.params.deadline)
+        if prey == w.goal or self._option_counts[prey] == 0:
+            return Decision(cell=s.fallback_move(w, prey), info={"reason": "no options"})
+        forced = s.forced_move(w, observation, max_steps, self._waiting, params.patience, params.deadline)
         if forced is not None:
             self._last = None
             return Decision(cell=forced[0], info={"reason": forced[1]})
-        horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
-        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
-        g = self.game
-        code, radius, los = g.capture
+        horizon = s.horizon_for(observation, params.horizon, max_steps)
+        rewards = s.decision_rewards(self.game, observation, horizon, max_steps, params.horizon_value)
         carried = self._root(observation, horizon, rewards)
         tree = self.tree
-        kernel_rng = stream(rng)
+        kernel_rng = self._seed_stream(generator_source(rng), self._kernel_rng)  # stream(rng), into a kept array
+        search, head, tail = self.kernels.search, self._search_head, self._search_tail
 
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return self.kernels.search(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
-                                       float(self.params.exploration), self._rollout, int(self.params.prior),
-                                       self.opt_ptr, self.opt_idx, *tree.args(),
-                                       kernel_rng)
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng)
 
-        branches, elapsed = run_anytime(run, budget)
-        targets_a, visits_a, q_a = tree.root_edges()
+        branches, elapsed = s.run_anytime(run, budget)
         # plain lists from here: a root has a handful of options, where numpy's per-call cost dominates
-        targets, q = targets_a.tolist(), q_a.tolist()
+        targets, visits, q = tree.root_lists()
         # the prior's virtual visits are not evidence: only branches count towards the choice
-        prior = self.params.prior
-        visits = [max(v - prior, 0) for v in visits_a.tolist()]
+        prior = params.prior
+        visits = [v - prior if v > prior else 0 for v in visits]
         most = max(visits, default=0)
         if most == 0:
-            return Decision(cell=fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
+            return Decision(cell=s.fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
         floor = min(self.params.min_visits or max(1, math.ceil(most * self.params.min_share)), most)
         eligible = [v >= floor for v in visits]
         order = range(len(targets))
