@@ -44,16 +44,22 @@ def generator_source(rng: np.random.Generator) -> tuple[int, int, int]:
     Such a kernel bypasses the bit generator's lock: call it where nothing else draws from ``rng`` at
     the same time (a Generator is not shared between threads in hexplan).
     """
+    last = _LAST
+    if last[0] is rng:  # a decision asks several times: the addresses are fixed for a generator's life
+        return last[1]
     interface = rng.bit_generator.ctypes
     kind = type(rng.bit_generator)
     fns = _DRAWS.get(kind)
     if fns is None:
         fns = _DRAWS[kind] = (ctypes.cast(interface.next_uint32, ctypes.c_void_p).value,
                               ctypes.cast(interface.next_uint64, ctypes.c_void_p).value)
-    return fns[0], fns[1], interface.state_address
+    source = (fns[0], fns[1], interface.state_address)
+    globals()["_LAST"] = (rng, source)
+    return source
 
 
 _DRAWS: dict[type, tuple[int, int]] = {}  # per bit generator type: its C draw functions (one pair per type)
+_LAST: tuple = (None, None)  # the generator asked last and its source (it keeps that generator alive)
 
 
 #: ``integers(1, 2**63)``'s exclusive span, and the low words below which numpy's Lemire bounding

@@ -220,6 +220,9 @@ def run_anytime(search: Callable[[int], int], budget: Budget, first_chunk: int =
     branch is always run. Returns ``(branches, elapsed_ms)``.
     """
     start = clock()
+    if budget.ms is None and 0 < budget.branches <= max_chunk:  # the one call the loop below would make
+        done = search(int(budget.branches))
+        return done, (clock() - start) * 1000.0
     limit = budget.branches if budget.branches is not None else np.iinfo(np.int64).max
     deadline = start + budget.ms / 1000.0 if budget.ms is not None else math.inf
     done = 0

@@ -279,7 +279,7 @@ class Tlppo:
         # the search's arguments that no decision changes, before and after the decision's own
         self._search_head = (self.game.w, self.game.pparams, code, radius, los)
         self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
-        self._fresh_targets: dict[int, np.ndarray] = {}  # per prey cell: a fresh root's options (see _fresh_root)
+        self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
         self._lab = None
@@ -352,10 +352,11 @@ class Tlppo:
     def _fresh_root(self, prey: int, steps_left: int, rewards: np.ndarray) -> None:
         """A root with no statistics: left for the search to expand, unless the shortest path's arm
         must be added to the cell's own options (those roots' targets are kept per cell)."""
-        targets = self._fresh_targets.get(prey)
+        targets = self._fresh_targets.get(prey, False)
+        if targets is False:
+            targets = self._root_targets(prey)
+            targets = self._fresh_targets[prey] = None if len(targets) == self._option_counts[prey] else targets
         if targets is None:
-            targets = self._fresh_targets[prey] = self._root_targets(prey)
-        if len(targets) == self.opt_ptr[prey + 1] - self.opt_ptr[prey]:
             self.tree.clear(prey)
         else:
             self._set_root(self.tree, prey, targets, steps_left, rewards)
