@@ -75,3 +75,69 @@ def test_seed_stream_writes_what_stream_draws():
         assert fast.integers(0, 1000, size=3).tolist() == slow.integers(0, 1000, size=3).tolist()
     mt = np.random.Generator(np.random.MT19937(5))
     assert seed_stream(generator_source(mt), out).tolist() == stream(np.random.Generator(np.random.MT19937(5))).tolist()
+
+
+def _old_choice(world, params, prey, targets, n, q, carried):
+    """TLPPO's root choice as it was written in Python before the kernel ``choose`` (the reference)."""
+    import math
+
+    prior = params.prior
+    visits = [max(v - prior, 0) for v in n]
+    most = max(visits, default=0)
+    if most == 0:
+        return -1
+    floor = min(params.min_visits or max(1, math.ceil(most * params.min_share)), most)
+    eligible = [v >= floor for v in visits]
+    order = range(len(targets))
+    if params.choose == "visits":
+        best = min(order, key=lambda i: (-visits[i], -q[i]))
+    else:
+        best = max((i for i in order if eligible[i]), key=q.__getitem__)
+    if params.detour_margin > 0:
+        tried, d, goal, hop = [v > 0 for v in visits], world.distance, world.goal, world.next_hop
+        if params.shortest_path_arm:
+            arm = [i for i in order if tried[i] and targets[i] == goal]
+            if arm and not (targets[best] != prey and hop[prey, targets[best]] == hop[prey, goal]):
+                best = best if q[best] > q[arm[0]] + params.detour_margin else arm[0]
+        else:
+            via = [int(d[prey, t]) + int(d[t, goal]) for t in targets]
+            on_path = [tried[i] and targets[i] != prey and via[i] == int(d[prey, goal]) for i in order]
+            if any(on_path) and not on_path[best]:
+                default = max((i for i in order if on_path[i]), key=q.__getitem__)
+                best = best if q[best] > q[default] + params.detour_margin else default
+    if carried is not None and params.commit > 0:
+        same = targets.index(carried)
+        if eligible[same] and q[same] >= q[best] - params.commit:
+            best = same
+    return best
+
+
+def test_the_choice_kernel_decides_as_the_python_rules_did():
+    from hexplan.agent import Session
+    from hexplan.components import Budget
+    from hexplan.shipped import shipped_arena
+    from hexplan_plugins.planners.tlppo import TlppoParams
+
+    with Session(shipped_arena("cluttered"), "tlppo", Budget(branches=1)) as session:
+        planner, w = session.planner, session.planner.world
+        free = [int(c) for c in w.free_cells]
+        rng = np.random.default_rng(0)
+        for k in range(3000):
+            params = TlppoParams(choose=["value", "visits"][k % 2], min_visits=[None, 2][k % 3 == 0], prior=int(rng.integers(0, 4)),
+                                 detour_margin=[0.0, 1.0][k % 5 != 0], shortest_path_arm=bool(k % 4), commit=[0.0, 0.5][k % 7 == 0])
+            prey = free[int(rng.integers(len(free)))]
+            m = int(rng.integers(1, 8))
+            targets = [free[int(i)] for i in rng.integers(len(free), size=m)]
+            if rng.random() < 0.5:
+                targets[int(rng.integers(m))] = int(w.goal)
+            if rng.random() < 0.3:
+                targets[int(rng.integers(m))] = prey
+            n = (params.prior + rng.integers(0, 5, size=m) * (rng.random(m) < 0.8)).tolist()
+            q = np.round(rng.normal(0, 2, size=m), 0).tolist()  # ties on purpose
+            carried = targets[int(rng.integers(m))] if rng.random() < 0.5 else None
+            got = planner.kernels.choose(np.zeros(1, np.int64), np.array([m], np.int32), np.array(targets, np.int32),
+                                         np.array(n, np.int64), np.array(q), np.asarray(w.next_hop), np.asarray(w.distance),
+                                         prey, int(w.goal), params.prior, int(params.min_visits or 0), float(params.min_share),
+                                         params.choose == "visits", float(params.detour_margin), params.shortest_path_arm,
+                                         -1 if carried is None else carried, float(params.commit))
+            assert got == _old_choice(w, params, prey, targets, n, q, carried), (k, params, prey, targets, n, q, carried)

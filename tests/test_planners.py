@@ -238,6 +238,16 @@ def test_tlppo_root_actions_are_the_cells_options(walled_problem, arm):
         assert d.cell == (prey if option == prey else int(w.next_hop[prey, option]))
 
 
+def _choice(planner, prey, targets, q, tried):
+    """The root option the kernel ``choose`` decides on (value rule, no prior), where option 0 is the best
+    valued of those tried: what the shortest-path rule makes of it."""
+    p, w = planner.params, planner.world
+    n = np.asarray(tried, np.int64)
+    return planner.kernels.choose(np.zeros(1, np.int64), np.array([len(targets)], np.int32), np.asarray(targets, np.int32), n,
+                                  np.asarray(q, np.float64), np.asarray(w.next_hop), np.asarray(w.distance), prey, int(w.goal),
+                                  0, 0, float(p.min_share), False, float(p.detour_margin), bool(p.shortest_path_arm), -1, 0.0)
+
+
 def test_tlppo_shortest_path_arm_is_the_fallback(walled_problem):
     """A first step off the shortest path is taken only when its option beats the arm by the margin."""
     w = walled_problem.world
@@ -247,17 +257,16 @@ def test_tlppo_shortest_path_arm_is_the_fallback(walled_problem):
     targets = np.array([prey, goal], np.int32)
     tried = np.ones(2, bool)
     # waiting (target == prey) looks better, but not by the margin: the arm wins
-    assert planner._prefer_the_shortest_path(prey, targets, np.array([5.0, 4.5]), tried, 0) == 1
+    assert _choice(planner, prey, targets, [5.0, 4.5], tried) == 1
     # by more than the margin: the wait stands
-    assert planner._prefer_the_shortest_path(prey, targets, np.array([5.0, 3.5]), tried, 0) == 0
+    assert _choice(planner, prey, targets, [5.0, 3.5], tried) == 0
     # an option whose first step is the shortest path's needs no margin
     other = [int(c) for c in w.free_cells if int(c) not in (prey, goal) and int(w.next_hop[prey, int(c)]) == step]
     assert other, "the walled arena has cells behind the shortest path's first step"
     targets = np.array([other[-1], goal], np.int32)
-    assert planner._prefer_the_shortest_path(prey, targets, np.array([5.0, 4.9]), tried, 0) == 0
+    assert _choice(planner, prey, targets, [5.0, 4.9], tried) == 0
     # the arm untried: no fallback to prefer
-    assert planner._prefer_the_shortest_path(prey, np.array([prey, goal], np.int32), np.array([5.0, 4.5]),
-                                             np.array([True, False]), 0) == 0
+    assert _choice(planner, prey, np.array([prey, goal], np.int32), [5.0, 4.5], [True, False]) == 0
 
 
 def test_tlppo_options_rule_override(walled_problem):

@@ -7,6 +7,8 @@ on disk.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -113,6 +115,72 @@ def set_root(w, rewards, root_cell, targets, steps_left, prior, node_cell, node_
             edge_n[e] = 0
             edge_q[e] = 0.0
     return m
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_visits,
+           min_share, by_visits, detour_margin, arm, carried, commit):
+    """The root option decided on (its index among the root's edges; -1: no branch reached any), by
+    the rules of :class:`hexplan_plugins.planners.tlppo.TlppoParams` (``choose``, ``min_visits`` (0:
+    unset) and ``min_share``, ``detour_margin`` with or without the shortest path's ``arm``, ``commit``
+    to the ``carried`` option (-1: none)). The prior's virtual visits are not evidence: only branches
+    count. Ties go to the first option, as Python's ``max`` and ``min`` give them.
+    """
+    e0, m = node_edge0[0], node_nedge[0]
+    most = 0
+    for i in range(m):
+        most = max(most, edge_n[e0 + i] - prior)
+    if most <= 0:
+        return -1
+    floor = min(min_visits if min_visits > 0 else max(1, math.ceil(most * min_share)), most)
+    best = -1
+    for i in range(m):
+        v, q = max(edge_n[e0 + i] - prior, 0), edge_q[e0 + i]
+        if by_visits:  # most visits, then value
+            bv = max(edge_n[e0 + best] - prior, 0) if best >= 0 else -1
+            if v > bv or (v == bv and q > edge_q[e0 + best]):
+                best = i
+        elif v >= floor and (best < 0 or q > edge_q[e0 + best]):  # the best value among the eligible
+            best = i
+    if detour_margin > 0:
+        best = _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior,
+                                         detour_margin, arm, best)
+    if carried >= 0 and commit > 0:
+        for i in range(m):
+            if edge_target[e0 + i] == carried:
+                if max(edge_n[e0 + i] - prior, 0) >= floor and edge_q[e0 + i] >= edge_q[e0 + best] - commit:
+                    best = i
+                break
+    return best
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, margin, arm, best):
+    """``best``, unless it leaves the shortest path to the goal without beating the fallback by
+    ``margin``: then the fallback (the shortest path is what a search must beat). The fallback is the
+    shortest path's arm when the root has one (``arm``), else the best tried option on a shortest path."""
+    target = edge_target[e0 + best]
+    if arm:
+        fallback = -1
+        for i in range(m):
+            if edge_n[e0 + i] > prior and edge_target[e0 + i] == goal:
+                fallback = i
+                break
+        if fallback < 0 or (target != prey and next_hop[prey, target] == next_hop[prey, goal]):
+            return best
+    else:
+        to_goal = distance[prey, goal]
+        fallback = -1
+        for i in range(m):
+            t = edge_target[e0 + i]
+            if edge_n[e0 + i] > prior and t != prey and np.int64(distance[prey, t]) + distance[t, goal] == to_goal:
+                if i == best:
+                    return best
+                if fallback < 0 or edge_q[e0 + i] > edge_q[e0 + fallback]:
+                    fallback = i
+        if fallback < 0:
+            return best
+    return best if edge_q[e0 + best] > edge_q[e0 + fallback] + margin else fallback
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)

@@ -193,6 +193,7 @@ class TreeStore:
         a = self.a
         self._args = (a["node_cell"], a["node_time"], a["node_edge0"], a["node_nedge"], a["node_visits"],
                       a["edge_target"], a["edge_child"], a["edge_n"], a["edge_q"], self.counts)
+        self.root_args = (a["node_edge0"], a["node_nedge"], a["edge_target"], a["edge_n"], a["edge_q"])  # choose's
 
     def clear(self, root_cell: int) -> None:
         self.counts[0] = 1
@@ -279,6 +280,11 @@ class Tlppo:
         # the search's arguments that no decision changes, before and after the decision's own
         self._search_head = (self.game.w, self.game.pparams, code, radius, los)
         self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
+        # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
+        p = params
+        self._choose_mid = (np.asarray(w.next_hop), np.asarray(w.distance), int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
+                            float(p.detour_margin), bool(p.shortest_path_arm))
+        self._commit = float(p.commit)
         self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
@@ -366,30 +372,6 @@ class Tlppo:
         the options it expands (the kernel ``set_root``)."""
         self.kernels.set_root(self.game.w, rewards, prey, targets, steps_left, int(self.params.prior), *store.args())
 
-    def _prefer_the_shortest_path(self, prey: int, targets: list[int], q: list[float], tried: list[bool], best: int) -> int:
-        """``best``, unless it leaves the shortest path to the goal without beating the fallback by
-        ``detour_margin``: then the fallback (the shortest path is what a search must beat). The fallback
-        is the shortest path's arm when the root has one (``shortest_path_arm``), else the best option
-        on a shortest path.
-
-        Plain lists: a root has a handful of options, where numpy's per-call cost is most of the time.
-        """
-        d = self.world.distance
-        goal = self.world.goal
-        if self.params.shortest_path_arm:
-            arm = [i for i in range(len(targets)) if tried[i] and targets[i] == goal]
-            hop = self.world.next_hop
-            if not arm or targets[best] != prey and hop[prey, targets[best]] == hop[prey, goal]:
-                return best
-            return best if q[best] > q[arm[0]] + self.params.detour_margin else arm[0]
-        to_goal = int(d[prey, goal])
-        via = (d[prey, targets].astype(np.int64) + d[targets, goal]).tolist()
-        on_path = [tried[i] and targets[i] != prey and via[i] == to_goal for i in range(len(targets))]
-        if not any(on_path) or on_path[best]:
-            return best
-        default = max((i for i in range(len(targets)) if on_path[i]), key=q.__getitem__)  # the first best, as argmax
-        return best if q[best] > q[default] + self.params.detour_margin else default
-
     def _root_targets(self, prey: int, carried: int | None = None) -> np.ndarray:
         """The root's options: the cell's own, the carried option and the shortest path's arm (a new,
         writable array: the kernel ``set_root`` is compiled for those)."""
@@ -428,36 +410,18 @@ class Tlppo:
             return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng)
 
         branches, elapsed = s.run_anytime(run, budget)
-        # plain lists from here: a root has a handful of options, where numpy's per-call cost dominates
-        targets, visits, q = tree.root_lists()
-        # the prior's virtual visits are not evidence: only branches count towards the choice
-        prior = params.prior
-        visits = [v - prior if v > prior else 0 for v in visits]
-        most = max(visits, default=0)
-        if most == 0:
+        a = tree.a
+        best = self.kernels.choose(*tree.root_args, *self._choose_mid[:2], prey, *self._choose_mid[2:], -1 if carried is None else carried.target,
+                                   self._commit)
+        if best < 0:
             return Decision(cell=s.fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
-        floor = min(self.params.min_visits or max(1, math.ceil(most * self.params.min_share)), most)
-        eligible = [v >= floor for v in visits]
-        order = range(len(targets))
-        if self.params.choose == "visits":
-            best = min(order, key=lambda i: (-visits[i], -q[i]))  # most visits, then value, then the first
-        else:
-            best = max((i for i in order if eligible[i]), key=q.__getitem__)  # the first of the best values
-        if self.params.detour_margin > 0:
-            best = self._prefer_the_shortest_path(prey, targets, q, [v > 0 for v in visits], best)
-        if carried is not None and self.params.commit > 0:
-            same = targets.index(carried.target)
-            if eligible[same] and q[same] >= q[best] - self.params.commit:
-                best = same
-        target = targets[best]
+        e = int(a["node_edge0"][0]) + best
+        target, visits, value = int(a["edge_target"][e]), max(int(a["edge_n"][e]) - params.prior, 0), float(a["edge_q"][e])
         cell = prey if target == prey else int(w.next_hop[prey, target])
-        if self.params.reuse > 0 or self.params.commit > 0:
-            e = int(tree.a["node_edge0"][0]) + best
-            self._last = _Carry(int(observation.step), cell, target, int(tree.a["edge_child"][e]),
-                                int(visits[best]), float(q[best]))
+        if params.reuse > 0 or params.commit > 0:
+            self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value)
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
-                        info={"option": target, "visits": int(visits[best]), "value": float(q[best]),
-                              "nodes": int(tree.counts[0])})
+                        info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])})
 
 
 def build(problem: Problem, params: TlppoParams) -> Tlppo:
