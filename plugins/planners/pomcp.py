@@ -173,7 +173,7 @@ class HistoryTree:
 
     def ensure(self, simulations: int) -> int:
         """Room for up to ``simulations`` more simulations; how many fit (0: the tree is full)."""
-        used = int(self.counts.max())
+        used = max(self.counts.tolist())  # (numpy's max of two costs more than the rest of this method)
         simulations = max(0, min(simulations, self.MAX_NODES - 1 - used))
         need = used + simulations + 1
         if need > self.capacity:
@@ -249,6 +249,7 @@ class Pomcp:
         for a in range(_pomcp_kernels.ACTIONS):
             moves[:, a] = np.arange(nb.shape[0]) if a == _search.STAY else nb[:, a]
         self._move_targets = moves.tolist()
+        self._valid_moves = [[a for a, cell in enumerate(row) if cell >= 0] for row in self._move_targets]
         self._waiting = Waiting(self.world)
         self._lab = None
         if params.search == "lab-2022":
@@ -303,18 +304,19 @@ class Pomcp:
             visits, q = visits_a.tolist(), q_a.tolist()
         self._last = (prey, int(observation.step), self._active)
         # plain lists: seven moves, where numpy's per-call cost is most of the time
-        targets = self._move_targets[prey]
-        valid = [a for a in range(len(targets)) if targets[a] >= 0]
-        if not valid or max(visits[a] for a in valid) == 0:
+        best = -1
+        for a in self._valid_moves[prey]:  # most visits, then the higher mean, then the first
+            if best < 0 or visits[a] > visits[best] or (visits[a] == visits[best] and q[a] > q[best]):
+                best = a
+        if best < 0 or visits[best] == 0:
             return Decision(cell=s.fallback_move(w, prey), branches=sims, elapsed_ms=elapsed)
-        best = min(valid, key=lambda a: (-visits[a], -q[a]))  # most visits, then the higher mean, then the first
         nodes = sum(int(t.counts[0]) for t in self.trees[: self._active])
         info = {"visits": int(visits[best]), "value": float(q[best]), "nodes": nodes}
         if self.workers > 1:
             info["workers"] = self.workers
         if params.reuse:
             info["reused"] = self._last_reused
-        return Decision(cell=int(targets[best]), branches=sims, elapsed_ms=elapsed, info=info)
+        return Decision(cell=self._move_targets[prey][best], branches=sims, elapsed_ms=elapsed, info=info)
 
     def _reuse(self, observation: Observation) -> list[bool]:
         """Per worker, whether its tree now holds the last decision's subtree under the move made and
