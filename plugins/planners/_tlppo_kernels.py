@@ -50,8 +50,15 @@ def free_run_value(w, cell, target, steps_left, rewards):
     A walk longer than that is cut there and gets the end value of a horizon (the timeout reward at the
     episode's end; with ``rewards[5]``, a cut-off horizon's free run on to the goal, i.e. the whole walk).
     """
-    d1 = 1 if target == cell else w.distance[cell, target]
-    d2 = w.distance[target, w.goal]
+    return _free_run_value(w.distance, w.goal, cell, target, steps_left, rewards)
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _free_run_value(distance, goal, cell, target, steps_left, rewards):
+    """:func:`free_run_value` on the two things of the world it reads (a root set up from Python passes
+    those, not the world's arrays: a kernel call pays for each array it receives)."""
+    d1 = 1 if target == cell else distance[cell, target]
+    d2 = distance[target, goal]
     step, gamma = rewards[0], rewards[1]
     if d1 >= 0 and d2 >= 0 and (d1 + d2 <= steps_left or rewards[5] != 0.0):
         d = d1 + d2
@@ -89,7 +96,7 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
-def set_root(w, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge, node_visits,
+def set_root(distance, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge, node_visits,
              edge_target, edge_child, edge_n, edge_q, counts):
     """Clear the tree to a root at ``root_cell`` whose options are ``targets``, each with ``prior``
     virtual visits at its predator-free return (:func:`free_run_value`), the root's visits their sum.
@@ -110,7 +117,7 @@ def set_root(w, rewards, root_cell, targets, steps_left, prior, node_cell, node_
         edge_child[e] = -1
         if prior > 0:
             edge_n[e] = prior
-            edge_q[e] = free_run_value(w, np.int64(root_cell), np.int64(targets[e]), np.int64(steps_left), rewards)
+            edge_q[e] = _free_run_value(distance, goal, np.int64(root_cell), np.int64(targets[e]), np.int64(steps_left), rewards)
         else:
             edge_n[e] = 0
             edge_q[e] = 0.0

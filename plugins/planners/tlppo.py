@@ -282,7 +282,8 @@ class Tlppo:
         self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
-        self._choose_mid = (np.asarray(w.next_hop), np.asarray(w.distance), int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
+        self._distance_goal = (np.asarray(w.distance), int(w.goal))  # what set_root reads of the world
+        self._choose_mid = (np.asarray(w.next_hop), *self._distance_goal, int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
         self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
@@ -370,7 +371,7 @@ class Tlppo:
     def _set_root(self, store: TreeStore, prey: int, targets: np.ndarray, steps_left: int, rewards: np.ndarray) -> None:
         """Clear ``store`` to a root at ``prey`` with options ``targets`` and the prior the search gives
         the options it expands (the kernel ``set_root``)."""
-        self.kernels.set_root(self.game.w, rewards, prey, targets, steps_left, int(self.params.prior), *store.args())
+        self.kernels.set_root(*self._distance_goal, rewards, prey, targets, steps_left, int(self.params.prior), *store.args())
 
     def _root_targets(self, prey: int, carried: int | None = None) -> np.ndarray:
         """The root's options: the cell's own, the carried option and the shortest path's arm (a new,
