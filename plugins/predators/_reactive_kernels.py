@@ -10,6 +10,7 @@ import numba
 import numpy as np
 
 from hexplan.rng import integer, uniform
+from hexplan.views import borrowed
 from hexplan_plugins.predators.reactive import (
     BEHAVIOUR, CELL, DESTINATION, DESTINATIONS, EXPLORING, OWN_CELL, PLANNED, PURSUING, PURSUIT_SPEED, RANDOM_MOVE,
     RANDOM_TURN, RANDOMNESS, REACH, SPEED, SUBSTEP, TARGET_TURN, TRIES, TURN_FORM, VISIBLE, WHOLE_TURN,
@@ -228,7 +229,10 @@ def place_many(w, params, cells, prey, rng, states):
     """:func:`place` of row ``i`` of ``states`` at ``cells[i]``, for every row: the same draws in the
     same order, in one loop whose destination draw is inlined (a call per state passes the world's
     eleven arrays, several times the cost of the draw: 1,000 states took ~0.3 ms that way)."""
-    destinations, free, distance, visible = w.destination_cells, w.free_cells, w.distance, w.visible
+    # views numba does not reference-count (hexplan.views): the inlined draw would count each per state
+    destinations, free = borrowed(w.destination_cells), borrowed(w.free_cells)
+    distance, visible, params, rng = borrowed(w.distance), borrowed(w.visible), borrowed(params), borrowed(rng)
+    cells, states = borrowed(cells), borrowed(states)
     turn_form = params[TURN_FORM] > 0.0
     for i in range(states.shape[0]):
         cell = np.int64(cells[i])
