@@ -239,6 +239,7 @@ class Pomcp:
 
         self._search_module = _search  # numba's module, imported here: decide() reads its helpers from it
         self._seed_stream, self._kernel_rng = seed_stream, np.ones(2, np.uint64)
+        seed_stream(generator_source(np.random.default_rng(0)), self._kernel_rng)  # loaded now, not in a decision
         code, radius, los = self.game.capture
         # the simulations' arguments that no decision changes, before and after the decision's own
         self._simulate_head = (self.game.w, self.game.pparams, code, radius, los)

@@ -294,6 +294,16 @@ class Tlppo:
             from ._lab import LabSearch
 
             self._lab = LabSearch(problem, params, self.opt_ptr, self.opt_idx, self.game)
+        else:
+            self._load_kernels()
+
+    def _load_kernels(self) -> None:
+        """Call once, on a throwaway root, the kernels a decision calls around its search (loaded from disk
+        now, not in the first decision that needs them: a root with the arm may come late in an episode)."""
+        start = int(self.world.start)
+        self._seed_stream(generator_source(np.random.default_rng(0)), self._kernel_rng)
+        self._set_root(self.tree, start, np.array([start], np.int32), 1, self.game.rewards.copy())
+        self.kernels.choose(*self.tree.root_args, *self._choose_mid[:2], start, *self._choose_mid[2:], -1, self._commit)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
