@@ -256,6 +256,29 @@ def check_planner(problem: Problem, planner: Planner, *, belief: BeliefFilter | 
 
 # -- predators ---------------------------------------------------------------------------------------------
 
+def _check_batch_place(problem: Problem, batch, rng: np.random.Generator) -> int:
+    """``batch`` (a model's ``batch_place`` kernel) against ``place`` per row: the same states and the same
+    stream afterwards, for prey cells in and out of sight; the rows compared."""
+    from hexplan.rng import stream
+
+    m, world = problem.predator, problem.world
+    w = world.arrays()
+    rows = 0
+    for prey in [int(world.start), -1, *(int(c) for c in rng.choice(w.free_cells, 4))]:
+        cells = rng.choice(w.free_cells, 200).astype(np.int32)
+        one = stream(rng)
+        many = one.copy()
+        expected = np.zeros((len(cells), m.state_size), dtype=np.int32)
+        for i, cell in enumerate(cells):
+            m.place(w, m.params, int(cell), prey, one, expected[i])
+        got = np.zeros_like(expected)
+        batch(w, m.params, cells, prey, many, got)
+        _require(np.array_equal(got, expected) and np.array_equal(one, many),
+                 f"batch_place and place differ (prey at {prey}): the batch must make place's draws, in order")
+        rows += len(cells)
+    return rows
+
+
 def check_predator(problem: Problem, *, pairs: int = 6, draws: int = 2000, steps: int = 200, seed: int = 0) -> dict[str, Any]:
     """Check a predator model's kernels against each other and against its ``transition``.
 
@@ -266,7 +289,8 @@ def check_predator(problem: Problem, *, pairs: int = 6, draws: int = 2000, steps
     compared with ``draws`` turns sampled from the kernels at ``pairs`` (predator, prey) cells: every
     end cell the kernels reach must have positive probability, and the total variation must be within
     sampling error. When it has a ``table`` for the world, ``draws`` turns of ``table_turns`` are
-    compared with as many of ``moves`` and ``step`` the same way (two samples: twice the error).
+    compared with as many of ``moves`` and ``step`` the same way (two samples: twice the error). Its
+    ``batch_place`` kernel, when it gives one, must make exactly ``place``'s states and draws.
     """
     from hexplan.rng import stream
     from hexplan.rules import capture_args, capture_mask
@@ -319,6 +343,8 @@ def check_predator(problem: Problem, *, pairs: int = 6, draws: int = 2000, steps
         for cell in rng.choice(w.free_cells, min(20, len(w.free_cells)), replace=False):
             m.place(w, m.params, int(cell), int(world.start), s, state)
             _require(int(state[0]) == int(cell), f"place(cell={cell}) put the predator on {state[0]}")
+        batch = m.batch_place(m) if m.batch_place is not None else None
+        report["batch_place"] = "declined" if batch is None else _check_batch_place(problem, batch, rng)
     capture = capture_args(problem.capture)
     if m.table is not None and m.table_turns is not None:
         report["table"] = _check_table_turns(problem, pairs, draws, rng)

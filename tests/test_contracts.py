@@ -43,6 +43,25 @@ def test_the_reactive_predator_keeps_its_kernels_and_transition_in_agreement(pro
     assert report["table"] == "declined" if problem.predator.params[TURN_FORM] > 0 else len(report["table"]) > 0
 
 
+def test_the_reactive_predators_batch_place_is_its_place(problem):
+    assert check_predator(problem, pairs=1, draws=10)["batch_place"] == 1200
+
+
+def test_check_predator_catches_a_batch_place_that_draws_differently(paper):
+    import numba
+
+    @numba.njit
+    def one_draw_short(w, params, cells, prey, rng, states):
+        for i in range(states.shape[0]):
+            states[i, 0] = cells[i]
+            states[i, 1] = cells[i]  # no destination drawn
+
+    m = paper.predator
+    with pytest.raises(ContractError, match="batch_place and place differ"):
+        check_predator(dataclasses.replace(paper, predator=dataclasses.replace(m, batch_place=lambda model: one_draw_short)),
+                       pairs=1, draws=10)
+
+
 def test_check_predator_catches_table_turns_that_disagree_with_step(paper):
     import numba
 
