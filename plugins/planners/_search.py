@@ -86,8 +86,17 @@ def decision_rewards(game: Game, observation: Observation, horizon: int, max_ste
     towards it from moves away) or ``"timeout"`` (the timeout reward wherever the horizon falls: the
     lab's 2022 "incompleteness" reward).
     """
+    return rewards_for(game, observation.step + horizon >= max_steps, horizon_value)
+
+
+def rewards_for(game: Game, at_end: bool, horizon_value: str) -> np.ndarray:
+    """:func:`decision_rewards` of a horizon that reaches the episode's end (``at_end``) or cuts it short.
+
+    There are only these two per game and rule: a planner may make both once and hand the kernels,
+    which only read them, the one a decision needs.
+    """
     rewards = game.rewards.copy()
-    if observation.step + horizon >= max_steps or horizon_value == "timeout":
+    if at_end or horizon_value == "timeout":
         rewards[4] = game.timeout
     elif horizon_value == "free-run":
         rewards[5] = 1.0

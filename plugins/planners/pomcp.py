@@ -160,16 +160,17 @@ class HistoryTree:
         a = self.a
         self._args = (a["h_prey"], a["h_visits"], a["a_n"], a["a_q"], a["a_head"], a["o_obs"], a["o_node"], a["o_next"],
                       self.counts)
+        self._root = (a["h_prey"], a["h_visits"], a["a_n"][0], a["a_q"][0], a["a_head"][0])  # what clear() resets
 
     def clear(self, root_cell: int) -> None:
         self.counts[0] = 1
         self.counts[1] = 0
-        a = self.a
-        a["h_prey"][0] = root_cell
-        a["h_visits"][0] = 0
-        a["a_n"][0] = 0
-        a["a_q"][0] = 0.0
-        a["a_head"][0] = -1
+        prey, visits, n, q, head = self._root
+        prey[0] = root_cell
+        visits[0] = 0
+        n.fill(0)
+        q.fill(0.0)
+        head.fill(-1)
 
     def ensure(self, simulations: int) -> int:
         """Room for up to ``simulations`` more simulations; how many fit (0: the tree is full)."""
@@ -240,6 +241,9 @@ class Pomcp:
         self._search_module = _search  # numba's module, imported here: decide() reads its helpers from it
         self._seed_stream, self._kernel_rng = seed_stream, np.ones(2, np.uint64)
         seed_stream(generator_source(np.random.default_rng(0)), self._kernel_rng)  # loaded now, not in a decision
+        # the simulations' rewards with a horizon short of the episode's end, and at it (decision_rewards)
+        self._rewards = (_search.rewards_for(self.game, False, params.horizon_value),
+                         _search.rewards_for(self.game, True, params.horizon_value))
         code, radius, los = self.game.capture
         # the simulations' arguments that no decision changes, before and after the decision's own
         self._simulate_head = (self.game.w, self.game.pparams, code, radius, los)
@@ -293,7 +297,7 @@ class Pomcp:
             self._last = None
             return Decision(cell=forced[0], info={"reason": forced[1]})
         horizon = s.horizon_for(observation, params.horizon, max_steps)
-        rewards = s.decision_rewards(self.game, observation, horizon, max_steps, params.horizon_value)
+        rewards = self._rewards[observation.step + horizon >= max_steps]  # decision_rewards, made once
         self._active = 1
         kept = self._reuse(observation) if params.reuse else [False] * self.workers
         if self.workers == 1:
@@ -311,7 +315,7 @@ class Pomcp:
                 best = a
         if best < 0 or visits[best] == 0:
             return Decision(cell=s.fallback_move(w, prey), branches=sims, elapsed_ms=elapsed)
-        nodes = sum(int(t.counts[0]) for t in self.trees[: self._active])
+        nodes = int(self.tree.counts[0]) if self._active == 1 else sum(int(t.counts[0]) for t in self.trees[: self._active])
         info = {"visits": int(visits[best]), "value": float(q[best]), "nodes": nodes}
         if self.workers > 1:
             info["workers"] = self.workers
@@ -353,13 +357,17 @@ class Pomcp:
         if not keep:
             tree.clear(prey)
         simulate, head, tail, sampling = self.kernels.simulate, self._simulate_head, self._simulate_tail, self._sampling
+        alone = self.workers == 1  # no other thread samples the belief
 
         def run(n: int) -> int:
             n = tree.ensure(n)
             if n == 0:
                 return 0
-            with sampling:
+            if alone:
                 states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
+            else:
+                with sampling:
+                    states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
             return simulate(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng)
 
         return self._search_module.run_anytime(run, budget)

@@ -286,6 +286,8 @@ class Tlppo:
         self._choose_mid = (np.asarray(w.next_hop), *self._distance_goal, int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
+        # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
+        self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))
         self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
@@ -409,7 +411,7 @@ class Tlppo:
             self._last = None
             return Decision(cell=forced[0], info={"reason": forced[1]})
         horizon = s.horizon_for(observation, params.horizon, max_steps)
-        rewards = s.decision_rewards(self.game, observation, horizon, max_steps, params.horizon_value)
+        rewards = self._rewards[observation.step + horizon >= max_steps]  # decision_rewards, made once
         carried = self._root(observation, horizon, rewards)
         tree = self.tree
         kernel_rng = self._seed_stream(generator_source(rng), self._kernel_rng)  # stream(rng), into a kept array
