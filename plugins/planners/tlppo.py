@@ -24,14 +24,13 @@ References
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar, Literal, get_args
 
 import numpy as np
 
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
-from hexplan.rng import stream
+from hexplan.rng import generator_source
 
 from ._store import carried_over
 
@@ -177,6 +176,7 @@ class TreeStore:
 
     def __init__(self, max_options: int, nodes: int = 1024):
         self.max_options = max(1, max_options)
+        self.counts = np.zeros(2, np.int64)  # (nodes, edges) in use
         self._alloc(nodes)
 
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
@@ -189,10 +189,12 @@ class TreeStore:
             "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64),
         }, keep)
         self.capacity = nodes
+        a = self.a
+        self._args = (a["node_cell"], a["node_time"], a["node_edge0"], a["node_nedge"], a["node_visits"],
+                      a["edge_target"], a["edge_child"], a["edge_n"], a["edge_q"], self.counts)
+        self.root_args = (a["node_edge0"], a["node_nedge"], a["edge_target"], a["edge_n"], a["edge_q"])  # choose's
 
     def clear(self, root_cell: int) -> None:
-        if not hasattr(self, "counts"):
-            self.counts = np.zeros(2, np.int64)
         self.counts[0] = 1
         self.counts[1] = 0
         a = self.a
@@ -200,19 +202,6 @@ class TreeStore:
         a["node_time"][0] = 0
         a["node_nedge"][0] = -1
         a["node_visits"][0] = 0
-
-    def set_root(self, root_cell: int, targets: np.ndarray) -> int:
-        """Clear to a root at ``root_cell`` whose options are ``targets`` (unvisited); returns its first edge."""
-        self.clear(root_cell)
-        a, m = self.a, len(targets)
-        a["node_edge0"][0] = 0
-        a["node_nedge"][0] = m
-        a["edge_target"][:m] = targets
-        a["edge_child"][:m] = -1
-        a["edge_n"][:m] = 0
-        a["edge_q"][:m] = 0.0
-        self.counts[1] = m
-        return 0
 
     def reserve(self, nodes: int) -> None:
         """Room for ``nodes`` nodes and their edges (contents are not kept)."""
@@ -228,9 +217,16 @@ class TreeStore:
             self._alloc(size, keep=self.a)
 
     def args(self) -> tuple:
+        """The tree's arrays in the order the kernels take them (nodes, edges, counts)."""
+        return self._args
+
+    def root_lists(self) -> tuple[list[int], list[int], list[float]]:
+        """(targets, visits, mean returns) of the root's options, as lists."""
         a = self.a
-        return (a["node_cell"], a["node_time"], a["node_edge0"], a["node_nedge"], a["node_visits"],
-                a["edge_target"], a["edge_child"], a["edge_n"], a["edge_q"], self.counts)
+        e0, m = int(a["node_edge0"][0]), int(a["node_nedge"][0])
+        if m <= 0:
+            return [], [], []
+        return a["edge_target"][e0:e0 + m].tolist(), a["edge_n"][e0:e0 + m].tolist(), a["edge_q"][e0:e0 + m].tolist()
 
     def root_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(targets, visits, mean returns) of the root's options."""
@@ -255,6 +251,9 @@ class Tlppo:
         from ._search import make_game, search_kernels
 
         self._search = _search  # numba's module, imported here: decide() reads its helpers from it
+        from hexplan._rng_kernels import seed_stream
+
+        self._seed_stream, self._kernel_rng = seed_stream, np.ones(2, np.uint64)
 
         self.game = make_game(problem, params.step_reward, params.discount, params.capture_reward, params.goal_reward,
                               params.timeout_reward)
@@ -268,6 +267,7 @@ class Tlppo:
                                                            params.options, goal)
         self.opt_ptr = np.ascontiguousarray(ptr, dtype=np.int32)
         self.opt_idx = np.ascontiguousarray(idx, dtype=np.int32)
+        self._option_counts = np.diff(self.opt_ptr).tolist()  # per cell (a list: read at every decision)
         max_options = int(np.diff(self.opt_ptr).max()) if len(self.opt_ptr) > 1 else 1
         carries = params.reuse > 0 or params.commit > 0
         # a carried option and the shortest path's arm may each be one more than the root cell's own
@@ -275,6 +275,19 @@ class Tlppo:
         self.tree = TreeStore(max_options + extra)
         self._spare = TreeStore(max_options + extra) if params.reuse > 0 else None
         self._rollout = ROLLOUTS.index(params.rollout)
+        code, radius, los = self.game.capture
+        # the search's arguments that no decision changes, before and after the decision's own
+        self._search_head = (self.game.w, self.game.pparams, code, radius, los)
+        self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
+        # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
+        p = params
+        self._distance_goal = (np.asarray(w.distance), int(w.goal))  # what set_root reads of the world
+        self._choose_mid = (np.asarray(w.next_hop), *self._distance_goal, int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
+                            float(p.detour_margin), bool(p.shortest_path_arm))
+        self._commit = float(p.commit)
+        # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
+        self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))
+        self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
         self._lab = None
@@ -282,6 +295,16 @@ class Tlppo:
             from ._lab import LabSearch
 
             self._lab = LabSearch(problem, params, self.opt_ptr, self.opt_idx, self.game)
+        else:
+            self._load_kernels()
+
+    def _load_kernels(self) -> None:
+        """Call once, on a throwaway root, the kernels a decision calls around its search (loaded from disk
+        now, not in the first decision that needs them: a root with the arm may come late in an episode)."""
+        start = int(self.world.start)
+        self._seed_stream(generator_source(np.random.default_rng(0)), self._kernel_rng)
+        self._set_root(self.tree, start, np.array([start], np.int32), 1, self.game.rewards.copy())
+        self.kernels.choose(*self.tree.root_args, *self._choose_mid[:2], start, *self._choose_mid[2:], -1, self._commit)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
@@ -298,16 +321,18 @@ class Tlppo:
         if self._lab is not None:
             self._lab.reset()
 
-    def _root(self, observation: Observation) -> _Carry | None:
+    def _root(self, observation: Observation, steps_left: int, rewards: np.ndarray) -> _Carry | None:
         """Set up the tree's root for ``observation``; the previous decision when it carries over.
 
         Without ``reuse`` or ``commit``, or when the prey is not where the previous decision sent it
         (a new episode, a lost step), the root is fresh and its options are expanded by the search.
+        ``steps_left`` and ``rewards`` are the decision's search horizon and rewards (a root set up
+        here gets the prior the search would give it).
         """
         prey = int(observation.prey)
         last, self._last = self._last, None
         if last is None or last.step + 1 != observation.step or last.cell != prey:
-            self._fresh_root(prey, observation)
+            self._fresh_root(prey, steps_left, rewards)
             return None
         walking = prey != last.target
         if self.params.reuse > 0:
@@ -321,9 +346,8 @@ class Tlppo:
                     new.a["node_nedge"][0] = -1
                     self.kernels.copy_subtree(*old.args()[:9], *new.args(), last.child, 0, keep, stack)
             else:
-                e0 = new.set_root(prey, self._root_targets(prey, last.target))
-                self._prime_root(new, observation)
-                e = e0 + int(np.flatnonzero(new.a["edge_target"][e0:e0 + int(new.counts[1])] == last.target)[0])
+                self._set_root(new, prey, self._root_targets(prey, last.target), steps_left, rewards)
+                e = int(np.flatnonzero(new.a["edge_target"][: int(new.counts[1])] == last.target)[0])
                 n = int(last.n * keep + 0.5)
                 if n > 0:
                     a = new.a
@@ -338,69 +362,36 @@ class Tlppo:
                         self.kernels.copy_subtree(*old.args()[:9], *new.args(), last.child, child, keep, stack)
             self.tree, self._spare = new, old
         elif walking:
-            self.tree.set_root(prey, self._root_targets(prey, last.target))
-            self._prime_root(self.tree, observation)
+            self._set_root(self.tree, prey, self._root_targets(prey, last.target), steps_left, rewards)
         else:
-            self._fresh_root(prey, observation)
+            self._fresh_root(prey, steps_left, rewards)
         return last if walking else None
 
-    def _fresh_root(self, prey: int, observation: Observation) -> None:
+    def _fresh_root(self, prey: int, steps_left: int, rewards: np.ndarray) -> None:
         """A root with no statistics: left for the search to expand, unless the shortest path's arm
-        must be added to the cell's own options."""
-        targets = self._root_targets(prey)
-        if len(targets) == len(self.options(prey)):
+        must be added to the cell's own options (those roots' targets are kept per cell)."""
+        targets = self._fresh_targets.get(prey, False)
+        if targets is False:
+            targets = self._root_targets(prey)
+            targets = self._fresh_targets[prey] = None if len(targets) == self._option_counts[prey] else targets
+        if targets is None:
             self.tree.clear(prey)
         else:
-            self.tree.set_root(prey, targets)
-            self._prime_root(self.tree, observation)
+            self._set_root(self.tree, prey, targets, steps_left, rewards)
 
-    def _prime_root(self, store: TreeStore, observation: Observation) -> None:
-        """Give a root set up here (not by the search) the prior the search gives the options it expands."""
-        prior = int(self.params.prior)
-        if prior == 0:
-            return
-        from ._search import decision_rewards, horizon_for
-
-        a, m = store.a, int(store.a["node_nedge"][0])
-        steps_left = horizon_for(observation, self.params.horizon, self.problem.max_steps)
-        rewards = decision_rewards(self.game, observation, steps_left, self.problem.max_steps, self.params.horizon_value)
-        for e in range(m):
-            a["edge_n"][e] = prior
-            a["edge_q"][e] = self.kernels.free_run_value(self.game.w, int(observation.prey), int(a["edge_target"][e]),
-                                                         steps_left, rewards)
-        a["node_visits"][0] = prior * m
-
-    def _prefer_the_shortest_path(self, prey: int, targets: list[int], q: list[float], tried: list[bool], best: int) -> int:
-        """``best``, unless it leaves the shortest path to the goal without beating the fallback by
-        ``detour_margin``: then the fallback (the shortest path is what a search must beat). The fallback
-        is the shortest path's arm when the root has one (``shortest_path_arm``), else the best option
-        on a shortest path.
-
-        Plain lists: a root has a handful of options, where numpy's per-call cost is most of the time.
-        """
-        d = self.world.distance
-        goal = self.world.goal
-        if self.params.shortest_path_arm:
-            arm = [i for i in range(len(targets)) if tried[i] and targets[i] == goal]
-            hop = self.world.next_hop
-            if not arm or targets[best] != prey and hop[prey, targets[best]] == hop[prey, goal]:
-                return best
-            return best if q[best] > q[arm[0]] + self.params.detour_margin else arm[0]
-        to_goal = int(d[prey, goal])
-        via = (d[prey, targets].astype(np.int64) + d[targets, goal]).tolist()
-        on_path = [tried[i] and targets[i] != prey and via[i] == to_goal for i in range(len(targets))]
-        if not any(on_path) or on_path[best]:
-            return best
-        default = max((i for i in range(len(targets)) if on_path[i]), key=q.__getitem__)  # the first best, as argmax
-        return best if q[best] > q[default] + self.params.detour_margin else default
+    def _set_root(self, store: TreeStore, prey: int, targets: np.ndarray, steps_left: int, rewards: np.ndarray) -> None:
+        """Clear ``store`` to a root at ``prey`` with options ``targets`` and the prior the search gives
+        the options it expands (the kernel ``set_root``)."""
+        self.kernels.set_root(*self._distance_goal, rewards, prey, targets, steps_left, int(self.params.prior), *store.args())
 
     def _root_targets(self, prey: int, carried: int | None = None) -> np.ndarray:
-        """The root's options: the cell's own, the carried option and the shortest path's arm."""
+        """The root's options: the cell's own, the carried option and the shortest path's arm (a new,
+        writable array: the kernel ``set_root`` is compiled for those)."""
         targets = self.options(prey)
         extra = [c for c in (carried, self.world.goal if self.params.shortest_path_arm else None)
                  if c is not None and c != prey and not (targets == c).any()]
         if not extra:
-            return targets
+            return targets.copy()
         return np.append(targets, np.array(list(dict.fromkeys(extra)), np.int32)).astype(np.int32)
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
@@ -408,65 +399,41 @@ class Tlppo:
         if self._lab is not None:
             return self._lab.decide(observation, belief, budget, rng)
         s = self._search
-        decision_rewards, fallback_move, forced_move, horizon_for, run_anytime = (
-            s.decision_rewards, s.fallback_move, s.forced_move, s.horizon_for, s.run_anytime)
-
+        params = self.params
+        max_steps = self.problem.max_steps
         prey = int(observation.prey)
         w = self.world
-        if prey == w.goal or len(self.options(prey)) == 0:
-            return Decision(cell=fallback_move(w, prey), info={"reason": "no options"})
-        forced = forced_move(w, observation, self.problem.max_steps, self._waiting, self.params.patience, self.params.deadline)
+        if prey == w.goal or self._option_counts[prey] == 0:
+            return Decision(cell=s.fallback_move(w, prey), info={"reason": "no options"})
+        forced = s.forced_move(w, observation, max_steps, self._waiting, params.patience, params.deadline)
         if forced is not None:
             self._last = None
             return Decision(cell=forced[0], info={"reason": forced[1]})
-        horizon = horizon_for(observation, self.params.horizon, self.problem.max_steps)
-        rewards = decision_rewards(self.game, observation, horizon, self.problem.max_steps, self.params.horizon_value)
-        g = self.game
-        code, radius, los = g.capture
-        carried = self._root(observation)
+        horizon = s.horizon_for(observation, params.horizon, max_steps)
+        rewards = self._rewards[observation.step + horizon >= max_steps]  # decision_rewards, made once
+        carried = self._root(observation, horizon, rewards)
         tree = self.tree
-        kernel_rng = stream(rng)
+        kernel_rng = self._seed_stream(generator_source(rng), self._kernel_rng)  # stream(rng), into a kept array
+        search, head, tail = self.kernels.search, self._search_head, self._search_tail
 
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return self.kernels.search(g.w, g.pparams, code, radius, los, rewards, states, prey, horizon,
-                                       float(self.params.exploration), self._rollout, int(self.params.prior),
-                                       self.opt_ptr, self.opt_idx, *tree.args(),
-                                       kernel_rng)
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng)
 
-        branches, elapsed = run_anytime(run, budget)
-        targets_a, visits_a, q_a = tree.root_edges()
-        # plain lists from here: a root has a handful of options, where numpy's per-call cost dominates
-        targets, q = targets_a.tolist(), q_a.tolist()
-        # the prior's virtual visits are not evidence: only branches count towards the choice
-        prior = self.params.prior
-        visits = [max(v - prior, 0) for v in visits_a.tolist()]
-        most = max(visits, default=0)
-        if most == 0:
-            return Decision(cell=fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
-        floor = min(self.params.min_visits or max(1, math.ceil(most * self.params.min_share)), most)
-        eligible = [v >= floor for v in visits]
-        order = range(len(targets))
-        if self.params.choose == "visits":
-            best = min(order, key=lambda i: (-visits[i], -q[i]))  # most visits, then value, then the first
-        else:
-            best = max((i for i in order if eligible[i]), key=q.__getitem__)  # the first of the best values
-        if self.params.detour_margin > 0:
-            best = self._prefer_the_shortest_path(prey, targets, q, [v > 0 for v in visits], best)
-        if carried is not None and self.params.commit > 0:
-            same = targets.index(carried.target)
-            if eligible[same] and q[same] >= q[best] - self.params.commit:
-                best = same
-        target = targets[best]
+        branches, elapsed = s.run_anytime(run, budget)
+        a = tree.a
+        best = self.kernels.choose(*tree.root_args, *self._choose_mid[:2], prey, *self._choose_mid[2:], -1 if carried is None else carried.target,
+                                   self._commit)
+        if best < 0:
+            return Decision(cell=s.fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
+        e = int(a["node_edge0"][0]) + best
+        target, visits, value = int(a["edge_target"][e]), max(int(a["edge_n"][e]) - params.prior, 0), float(a["edge_q"][e])
         cell = prey if target == prey else int(w.next_hop[prey, target])
-        if self.params.reuse > 0 or self.params.commit > 0:
-            e = int(tree.a["node_edge0"][0]) + best
-            self._last = _Carry(int(observation.step), cell, target, int(tree.a["edge_child"][e]),
-                                int(visits[best]), float(q[best]))
+        if params.reuse > 0 or params.commit > 0:
+            self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value)
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
-                        info={"option": target, "visits": int(visits[best]), "value": float(q[best]),
-                              "nodes": int(tree.counts[0])})
+                        info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])})
 
 
 def build(problem: Problem, params: TlppoParams) -> Tlppo:
