@@ -255,3 +255,13 @@ def test_reuse_starts_afresh_after_a_forced_move_or_a_jump(problem):
     assert forced.info["reason"] == "deadline"
     assert planner._last is None  # the move made was not the search's: its tree says nothing of what follows
 
+
+def test_threads_are_refused_on_a_worlds_on_demand_routes(problem):
+    """A large world's route store is written by the kernels that read it: threads would race on it."""
+    from dataclasses import replace
+
+    from hexplan.errors import InputError
+
+    large = replace(problem, world=replace(problem.world, routes=object()))
+    with pytest.raises(InputError, match="on-demand routes"):
+        Pomcp(large, PomcpParams(workers=2))

@@ -108,6 +108,21 @@ def test_corridor_visibility_equals_all_obstacles(seed, density, tiles, touch, s
     assert fast[free][:, free].diagonal().all()
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_parallel_and_serial_visibility_agree(seed, monkeypatch):
+    """Small worlds test their pairs on one core, large ones on all: the same matrix either way."""
+    from hexplan.world import visibility
+
+    grid = HexGrid(8)
+    free = random_free(grid, 0.3, seed)
+    centres = grid.positions / grid.spacing
+    args = (centres, free, "lab", "blocks", 1.0)
+    serial = visibility_matrix(*args, coordinates=grid.coordinates, radius=grid.radius)
+    monkeypatch.setattr(visibility, "PARALLEL_CELLS", 0)
+    parallel = visibility_matrix(*args, coordinates=grid.coordinates, radius=grid.radius)
+    assert (serial == parallel).all() and serial[free][:, free].sum() > free.sum()
+
+
 def test_open_arena_sees_everything():
     grid = HexGrid(4)
     free = np.ones(grid.size, dtype=bool)

@@ -109,3 +109,19 @@ def test_bench_measure_runs():
     assert row["cells"] == 37
     for key in ("warm_process_s", "fresh_process_s", "numba_start_s", "cached_memory_s", "cached_disk_s"):
         assert row[key] >= 0
+
+
+def test_bench_world_large_reports_time_memory_and_cache(tmp_path, capsys):
+    """``bench world --only-large`` on a small radius: a fresh process's build, its peak RSS and cache
+    size, for this tree and a baseline tree (here the same sources, to exercise the interleaving)."""
+    import hexplan
+    from hexplan.cli import main
+
+    source = Path(hexplan.__file__).resolve().parents[1]
+    assert main(["bench", "world", "--only-large", "--large-radius", "4", "--baseline", str(source), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["version"] for r in out["large"]] == ["this", "baseline"]
+    for r in out["large"]:
+        assert r["cells"] == 61 and r["build_s"] > 0 and r["peak_rss_bytes"] > 10_000_000 and r["cache_bytes"] > 0
+    assert len(out["load_average"]) == 3
+    assert main(["bench", "world", "--only-large", "--baseline", str(tmp_path)]) == 2  # not a source tree

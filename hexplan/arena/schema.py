@@ -66,8 +66,9 @@ def _num(x: float) -> str:
 
 POSITIVE = Limit(0.0, None, low_strict=True)
 
-#: The largest arena radius accepted: radius 60 is 10,981 cells; visibility grows as cells squared.
-MAX_RADIUS = 60
+#: The largest arena radius accepted: radius 100 is 30,301 cells (int16 cell ids and distances reach radius 103;
+#: visibility, an all-pairs bool table, grows as cells squared: 918 MB at radius 100).
+MAX_RADIUS = 100
 
 LIMITS: dict[str, Limit] = {
     "layout.radius": Limit(1, MAX_RADIUS),

@@ -11,16 +11,20 @@ from hexplan.arena.model import Arena
 from hexplan.grid import HexGrid
 from hexplan.world import lppo as lppo_mod
 from hexplan.world.model import World
-from hexplan.world.paths import hop_distances, movement_neighbours, next_hops
+from hexplan.world.paths import TIE_RULES, hop_distances, movement_neighbours, next_hops
+from hexplan.world.routes import ALL_PAIRS_LIMIT, Routes, components
 from hexplan.world.visibility import visibility_matrix
 
 _ARRAYS = (
-    "free", "neighbours", "distance", "next_hop", "visible", "centrality",
+    "free", "neighbours", "distance", "next_hop", "visible", "centrality", "component",
     "derivative_product", "lppo", "options_ptr", "options_idx", "forward_options", "spawn_cells", "destination_cells",
 )
+#: What a large world's cache entry leaves out: its routes are computed on demand.
+_TABLES = ("distance", "next_hop")
 _memory: dict[str, World] = {}
-#: Bumped whenever an algorithm's output changes, so that stale disk caches are never read.
-CACHE_VERSION = 5
+#: Bumped whenever an algorithm's output or the cache layout changes, so that stale disk caches are never read.
+#: 6: visibility stored bit-packed, connected components stored, no tables for large worlds.
+CACHE_VERSION = 6
 
 
 def cache_dir() -> Path | None:
@@ -65,14 +69,45 @@ def spawn_candidates(arena: Arena, grid: HexGrid, free: np.ndarray, visible: np.
     return cells.astype(np.int32)
 
 
-def compute_world(arena: Arena) -> World:
-    """Precompute the world of ``arena`` (no caching): graph, paths, visibility, centrality, LPPO, options."""
+def all_pairs(cells: int, limit: int | None = None) -> bool:
+    """Whether a world of ``cells`` cells holds all-pairs tables (``limit``: :data:`ALL_PAIRS_LIMIT`)."""
+    return cells <= (ALL_PAIRS_LIMIT if limit is None else limit)
+
+
+def arena_cells(arena: Arena) -> int:
+    """The cells of ``arena``'s layout (free or not): ``3 R (R + 1) + 1`` for radius ``R``."""
+    return 3 * arena.radius * (arena.radius + 1) + 1
+
+
+def _routes(world: World) -> World:
+    """``world`` with an empty route store in place of its tables (a large world's form)."""
+    routes = Routes(world.neighbours, world.component, world.tie_positions, world.tie,
+                    Routes.default_rows(world.size, len(world.lppo)))
+    object.__setattr__(world, "routes", routes)
+    object.__setattr__(world, "distance", routes.distance())
+    object.__setattr__(world, "next_hop", routes.next_hop())
+    return world
+
+
+def compute_world(arena: Arena, all_pairs_limit: int | None = None) -> World:
+    """Precompute the world of ``arena`` (no caching): graph, paths, visibility, centrality, LPPO, options.
+
+    Up to ``all_pairs_limit`` cells (default :data:`~hexplan.world.routes.ALL_PAIRS_LIMIT`) distances
+    and next hops are all-pairs tables; above, they are computed on demand (:mod:`hexplan.world.routes`).
+    """
     grid = HexGrid(arena.radius, arena.spacing)
     free = np.ones(grid.size, dtype=bool)
     free[list(arena.obstacles)] = False
     neighbours = movement_neighbours(grid.neighbours, free)
-    distance = hop_distances(neighbours)
-    next_hop = next_hops(neighbours, distance, grid.canonical_positions, arena.paths.tie)
+    component = components(neighbours, free)
+    tie_positions = grid.canonical_positions
+    if all_pairs(grid.size, all_pairs_limit):
+        distance = hop_distances(neighbours)
+        next_hop = next_hops(neighbours, distance, tie_positions, arena.paths.tie)
+        routes = None
+    else:
+        routes = Routes(neighbours, component, tie_positions, TIE_RULES[arena.paths.tie], 1)
+        distance, next_hop = routes.distance(), routes.next_hop()
     vis_rule = arena.visibility
     visible = visibility_matrix(
         grid.positions / grid.spacing, free, vis_rule.tiles, vis_rule.touch, vis_rule.tile_scale,
@@ -91,17 +126,21 @@ def compute_world(arena: Arena) -> World:
     destinations = destination_candidates(grid, free, arena.predator.candidates)
     # the lab's spawn rule draws from the open cells whatever the destination pool (spawn_locations_old)
     spawn = spawn_candidates(arena, grid, free, visible, destination_candidates(grid, free, "open"))
-    return _freeze(World(
+    world = _freeze(World(
         key=arena.world_key(), grid=grid, free=free, neighbours=neighbours, distance=distance,
         next_hop=next_hop, visible=visible, centrality=centrality, derivative_product=product,
         lppo=lppo, options_ptr=options_ptr, options_idx=options_idx, forward_options=forward, spawn_cells=spawn,
-        destination_cells=destinations, start=arena.start, goal=arena.goal,
+        destination_cells=destinations, start=arena.start, goal=arena.goal, component=component,
+        tie_positions=None if routes is None else tie_positions, tie=TIE_RULES[arena.paths.tie],
     ))
+    return world if routes is None else _routes(world)
 
 
 def _freeze(world: World) -> World:
     for name in _ARRAYS:
-        getattr(world, name).setflags(write=False)
+        value = getattr(world, name)
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
     return world
 
 
@@ -115,7 +154,7 @@ def _make_folder(folder: Path) -> None:
         pass  # worlds are plain arrays, loaded without pickles: a shared folder is the user's choice
 
 
-#: The largest cached world read back (docs/cli.md, "Input limits"): a radius-60 world is ~300 MB.
+#: The largest cached world read back (docs/cli.md, "Input limits"): a radius-100 world is ~120 MB.
 MAX_CACHE_ENTRY_BYTES = 1 << 30
 
 
@@ -130,19 +169,43 @@ def _cache_entry_ok(path: Path) -> bool:
     return stat.S_ISREG(info.st_mode) and info.st_size <= MAX_CACHE_ENTRY_BYTES
 
 
+def _saved(world: World) -> dict[str, np.ndarray]:
+    """The arrays of a cache entry: visibility bit-packed (8x smaller), a large world's tables left out."""
+    names = [n for n in _ARRAYS if world.routes is None or n not in _TABLES]
+    out = {n: getattr(world, n) for n in names}
+    out["visible"] = np.packbits(world.visible, axis=1)
+    return out
+
+
+def _loaded(data, key: str, arena: Arena) -> World:
+    grid = HexGrid(arena.radius, arena.spacing)
+    large = "distance" not in data.files
+    arrays = {name: data[name] for name in _ARRAYS if not (large and name in _TABLES)}
+    packed = arrays["visible"]
+    if packed.dtype != np.uint8 or packed.shape != (grid.size, (grid.size + 7) // 8):
+        raise ValueError("visibility of the wrong shape")
+    arrays["visible"] = np.unpackbits(packed, axis=1, count=grid.size).view(np.bool_)
+    if large:
+        arrays["distance"] = arrays["next_hop"] = np.zeros((0, 0), dtype=np.int16)  # replaced by _routes
+    world = _freeze(World(key=key, grid=grid, start=arena.start, goal=arena.goal,
+                          tie_positions=grid.canonical_positions if large else None, tie=TIE_RULES[arena.paths.tie], **arrays))
+    return _routes(world) if large else world
+
+
 def build_world(arena: Arena, cache: bool = True) -> World:
     """The world of ``arena``, from the in-memory or on-disk cache when its content hash is known."""
     key = arena.world_key()
     if cache and key in _memory:
         return _memory[key]
     folder = cache_dir() if cache else None
-    path = folder / f"{key}-v{CACHE_VERSION}.npz" if folder else None
+    # a large world's entry holds no tables: another name, so that a changed limit never reads the wrong layout
+    form = "" if all_pairs(arena_cells(arena)) else "-routes"
+    path = folder / f"{key}-v{CACHE_VERSION}{form}.npz" if folder else None
     world = None
     if path is not None and _cache_entry_ok(path):
         try:
             with np.load(path) as data:
-                arrays = {name: data[name] for name in _ARRAYS}
-            world = _freeze(World(key=key, grid=HexGrid(arena.radius, arena.spacing), start=arena.start, goal=arena.goal, **arrays))
+                world = _loaded(data, key, arena)
         except (OSError, KeyError, ValueError):
             world = None  # a damaged cache entry is recomputed, never trusted
     if world is None:
@@ -151,7 +214,7 @@ def build_world(arena: Arena, cache: bool = True) -> World:
             try:
                 _make_folder(path.parent)
                 tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-                np.savez(tmp, **{name: getattr(world, name) for name in _ARRAYS})
+                np.savez(tmp, **_saved(world))
                 os.replace(tmp, path)
             except OSError:
                 pass  # a read-only home is not an error: the cache is an optimisation

@@ -137,39 +137,61 @@ def select_lppo(
 
 
 @numba.njit(cache=True, nogil=True)
-def _unblocked_options(lppo, is_lppo, distance, next_hop, free):
+def _unblocked_options(dist_rows, hop_rows, is_lppo, free, ok, j0):
+    """Columns ``j0 ...`` of the options matrix ``ok``, from the distance and next-hop rows of their
+    LPPOs (``dist_rows[j, c]``: from ``c`` to the ``j``-th LPPO given)."""
     n = free.shape[0]
-    ok = np.zeros((n, lppo.shape[0]), dtype=np.bool_)
     passes = np.zeros(n, dtype=np.bool_)
     order = np.empty(n, dtype=np.int64)
-    for j in range(lppo.shape[0]):
-        target = lppo[j]
+    for jj in range(dist_rows.shape[0]):
+        j = j0 + jj
+        dist = dist_rows[jj]
+        hop = hop_rows[jj]
         # cells in increasing distance to the target (counting sort), so a cell's next hop is settled first
         top = 0
         for c in range(n):
-            top = max(top, distance[c, target])
+            top = max(top, dist[c])
         counts = np.zeros(top + 2, dtype=np.int64)
         for c in range(n):
-            d = distance[c, target]
+            d = dist[c]
             if d >= 0:
                 counts[d + 1] += 1
         for d in range(1, top + 2):
             counts[d] += counts[d - 1]
         m = counts[top + 1]
         for c in range(n):
-            d = distance[c, target]
+            d = dist[c]
             if d >= 0:
                 order[counts[d]] = c
                 counts[d] += 1
         for i in range(m):
             c = order[i]
-            d = distance[c, target]
+            d = dist[c]
             if d <= 1:
                 passes[c] = False
             else:
-                h = next_hop[c, target]
+                h = hop[c]
                 passes[c] = is_lppo[h] or passes[h]
             ok[c, j] = free[c] and not passes[c]
+
+
+#: LPPOs whose rows are computed at a time for the options of a large world (bounds the memory).
+_OPTION_CHUNK = 64
+
+
+def _unblocked(lppo: np.ndarray, is_lppo: np.ndarray, distance, next_hop, free: np.ndarray) -> np.ndarray:
+    from hexplan.world.routes import RouteTable
+
+    n = len(free)
+    ok = np.zeros((n, len(lppo)), dtype=np.bool_)
+    for j0 in range(0, len(lppo), _OPTION_CHUNK):
+        chunk = lppo[j0:j0 + _OPTION_CHUNK]
+        if isinstance(distance, RouteTable):
+            dist_rows, hop_rows = distance.routes.rows(chunk)
+        else:
+            dist_rows = np.ascontiguousarray(distance[:, chunk].T)
+            hop_rows = np.ascontiguousarray(next_hop[:, chunk].T)
+        _unblocked_options(dist_rows, hop_rows, is_lppo, free, ok, j0)
     return ok
 
 
@@ -181,9 +203,9 @@ def tlppo_options(lppo: np.ndarray, distance: np.ndarray, next_hop: np.ndarray, 
     ----------
     lppo : (L,) int array
         The LPPO cells (sorted).
-    distance, next_hop : (N, N) int arrays
-        Hop distances and next hops (:mod:`hexplan.world.paths`); "the shortest path" below is the one
-        these next hops trace.
+    distance, next_hop : (N, N) int arrays, or :class:`~hexplan.world.routes.RouteTable`
+        Hop distances and next hops (:mod:`hexplan.world.paths`, or a large world's on-demand rows);
+        "the shortest path" below is the one these next hops trace.
     visible : (N, N) bool array
         Line of sight (used by ``rule="visible"``).
     free : (N,) bool array
@@ -212,7 +234,7 @@ def tlppo_options(lppo: np.ndarray, distance: np.ndarray, next_hop: np.ndarray, 
     is_lppo = np.zeros(n, dtype=np.bool_)
     is_lppo[lppo] = True
     if rule == "unblocked":
-        ok = _unblocked_options(lppo, is_lppo, np.ascontiguousarray(distance), np.ascontiguousarray(next_hop), np.ascontiguousarray(free, dtype=np.bool_))
+        ok = _unblocked(lppo, is_lppo, distance, next_hop, np.ascontiguousarray(free, dtype=np.bool_))
     elif rule == "visible":
         sub = distance[:, lppo]
         ok = (sub >= 0) & visible[:, lppo] & free[:, None]
@@ -250,7 +272,8 @@ def forward_options(ok: np.ndarray, lppo: np.ndarray, is_lppo: np.ndarray, dista
 
     Returns the ``(cell, option)`` pairs, as a (K, 2) int32 array sorted by cell.
     """
-    to_goal = distance[:, goal].astype(np.int64)
+    to_goal = np.asarray(distance[:, goal]).astype(np.int64)
+    hop_to_goal = np.asarray(next_hop[:, goal]).astype(np.int64)
     option_to_goal = to_goal[lppo]
     nearer = (option_to_goal[None, :] >= 0) & (option_to_goal[None, :] < to_goal[:, None])
     stuck = np.flatnonzero(free & (to_goal > 0) & ~(ok & nearer).any(axis=1))
@@ -261,7 +284,7 @@ def forward_options(ok: np.ndarray, lppo: np.ndarray, is_lppo: np.ndarray, dista
     cur = stuck.copy()
     pending = np.arange(len(stuck))
     while len(pending):
-        cur = next_hop[cur, goal].astype(np.int64)
+        cur = hop_to_goal[cur]
         hit = is_lppo[cur] | (cur == goal)
         target[pending[hit]] = cur[hit]
         pending, cur = pending[~hit], cur[~hit]

@@ -19,6 +19,12 @@ class WorldArrays(NamedTuple):
     ``free_cells``: ids of free cells. ``destination_cells``: cells the predator may head to; ``spawn_cells``: where it may start.
     ``positions``: metric centres in units of the cell spacing (so capture radii are in cells).
     ``is_lppo``: LPPO mask. ``options_ptr``/``options_idx``: CSR lists of each cell's TLPPO options.
+
+    A large world (:data:`hexplan.world.routes.ALL_PAIRS_LIMIT`) has empty ``distance`` and ``next_hop``
+    and computes rows on demand into the ``route_*`` fields; kernels read either form through
+    :func:`~hexplan.world.routes.path_distance`, :func:`~hexplan.world.routes.path_next` and
+    :func:`~hexplan.world.routes.reachable`. ``component``: connected component of each free cell, -1
+    on obstacles. ``tie_positions``/``tie``: the next-hop tie rule's cell centres and number.
     """
 
     neighbours: np.ndarray
@@ -34,6 +40,14 @@ class WorldArrays(NamedTuple):
     options_idx: np.ndarray
     start: int
     goal: int
+    component: np.ndarray
+    tie_positions: np.ndarray
+    tie: int
+    route_slot: np.ndarray
+    route_target: np.ndarray
+    route_stamp: np.ndarray
+    route_state: np.ndarray
+    route_distance: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,14 +55,16 @@ class World:
     """Everything precomputed from an arena (see :func:`hexplan.world.build_world`).
 
     All arrays are read-only numpy arrays indexed by cell id; ``key`` is the arena's content hash.
+    In a world larger than :data:`hexplan.world.routes.ALL_PAIRS_LIMIT` cells, ``distance`` and
+    ``next_hop`` are :class:`~hexplan.world.routes.RouteTable` views of ``routes``, computed on demand.
     """
 
     key: str
     grid: HexGrid
     free: np.ndarray  # (N,) bool
     neighbours: np.ndarray  # (N, 6) int32, -1 where off-grid or occluded
-    distance: np.ndarray  # (N, N) int16, -1 unreachable
-    next_hop: np.ndarray  # (N, N) int16/int32, -1 unreachable
+    distance: np.ndarray  # (N, N) int16, -1 unreachable (a RouteTable in a large world)
+    next_hop: np.ndarray  # (N, N) int16, -1 unreachable (a RouteTable in a large world)
     visible: np.ndarray  # (N, N) bool
     centrality: np.ndarray  # (N,) float64, 0 on obstacles
     derivative_product: np.ndarray  # (N,) float64, 0 on obstacles
@@ -60,6 +76,10 @@ class World:
     destination_cells: np.ndarray  # (D,) int32
     start: int
     goal: int
+    component: np.ndarray | None = None  # (N,) int32 connected component, -1 on obstacles
+    tie_positions: np.ndarray | None = None  # (N, 2) float64, the next-hop tie rule's cell centres
+    tie: int = 1  # the next-hop tie rule (hexplan.world.paths.TIE_RULES)
+    routes: object = None  # hexplan.world.routes.Routes in a large world, else None
 
     @property
     def size(self) -> int:
@@ -85,7 +105,7 @@ class World:
 
     def path(self, src: int, dst: int) -> list[int]:
         """Cells of the shortest path from ``src`` to ``dst`` (both included); [] if unreachable."""
-        if self.distance[src, dst] < 0:
+        if int(self.distance[src, dst]) < 0:
             return []
         cells = [src]
         while cells[-1] != dst:
@@ -93,13 +113,30 @@ class World:
         return cells
 
     def arrays(self) -> WorldArrays:
-        """The world as plain arrays for numba kernels (positions in units of the cell spacing)."""
+        """The world as plain arrays for numba kernels (positions in units of the cell spacing).
+
+        The stored tables are passed as they are (int16, read-only), never widened: each field has one
+        type whatever the world, so each kernel compiles once.
+        """
         cached = self.__dict__.get("_arrays")
         if cached is None:
+            n = self.size
+            routes = self.routes
+            if routes is None:
+                empty_i32, empty_i64 = np.zeros(0, dtype=np.int32), np.zeros(0, dtype=np.int64)
+                store = dict(route_slot=empty_i32, route_target=empty_i32.copy(), route_stamp=empty_i64,
+                             route_state=np.zeros(3, dtype=np.int64), route_distance=np.zeros((0, 0), dtype=np.int16))
+                distance, next_hop = _table(self.distance), _table(self.next_hop)
+            else:
+                store = dict(route_slot=routes.slot, route_target=routes.target, route_stamp=routes.stamp,
+                             route_state=routes.state, route_distance=routes.distance_rows)
+                distance = next_hop = _table(np.zeros((0, 0), dtype=np.int16))
+            component = self.component if self.component is not None else np.zeros(n, dtype=np.int32)
+            tie_positions = self.tie_positions if self.tie_positions is not None else np.zeros((n, 2))
             cached = WorldArrays(
                 neighbours=np.ascontiguousarray(self.neighbours, dtype=np.int32),
-                distance=np.ascontiguousarray(self.distance, dtype=np.int32),
-                next_hop=np.ascontiguousarray(self.next_hop, dtype=np.int32),
+                distance=distance,
+                next_hop=next_hop,
                 visible=np.ascontiguousarray(self.visible, dtype=np.bool_),
                 free_cells=self.free_cells,
                 destination_cells=np.ascontiguousarray(self.destination_cells, dtype=np.int32),
@@ -110,6 +147,28 @@ class World:
                 options_idx=np.ascontiguousarray(self.options_idx, dtype=np.int32),
                 start=int(self.start),
                 goal=int(self.goal),
+                component=_frozen(np.ascontiguousarray(component, dtype=np.int32)),
+                tie_positions=_frozen(np.array(tie_positions, dtype=np.float64)),
+                tie=int(self.tie),
+                **store,
             )
+            if routes is not None:
+                routes.bind(cached)
             object.__setattr__(self, "_arrays", cached)
         return cached
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+def _table(a: np.ndarray) -> np.ndarray:
+    """A distance or next-hop table as the kernels type it: C-contiguous, read-only int16."""
+    if a.dtype != np.int16:
+        raise ValueError(f"distance and next-hop tables are int16, got {a.dtype}")
+    a = np.ascontiguousarray(a)
+    if a.flags.writeable:
+        a = a.view()
+        a.setflags(write=False)
+    return a

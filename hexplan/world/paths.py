@@ -2,7 +2,9 @@
 
 Both tables are dense ``(N, N)`` arrays (int16 while ``N < 32768``): 2 x 15.6 MB for the 2,791 cells of
 a radius-30 arena. They are filled by numba kernels, one breadth-first search per source, so their cost
-is ``O(N * E)`` time and no temporaries beyond the tables themselves.
+is ``O(N * E)`` time and no temporaries beyond the tables themselves. Worlds above
+:data:`hexplan.world.routes.ALL_PAIRS_LIMIT` cells compute the same answers on demand instead
+(:mod:`hexplan.world.routes`).
 """
 
 from __future__ import annotations

@@ -61,15 +61,22 @@ def _segment_hits_convex(px, py, qx, qy, verts, eps):
 
 
 @numba.njit(cache=True, nogil=True)
-def _blocked(ax, ay, bx, by, ox, oy, verts, reach, eps):
-    """Whether the tile ``verts`` (centre o) meets segment a-b; a cheap distance test first."""
+def _blocked(ax, ay, bx, by, ox, oy, verts, reach, eps, inner=-1.0):
+    """Whether the tile ``verts`` (centre o) meets segment a-b; cheap distance tests first.
+
+    A segment farther than ``reach`` from o misses the tile; one nearer than ``inner`` (a radius inside
+    the tile's inscribed circle, -1: no such shortcut) meets it; only those in between are clipped.
+    """
     dx, dy = bx - ax, by - ay
     seg2 = dx * dx + dy * dy
     t = ((ox - ax) * dx + (oy - ay) * dy) / seg2 if seg2 > 0.0 else 0.0
     t = min(1.0, max(0.0, t))
     cx, cy = ax + t * dx - ox, ay + t * dy - oy
-    if cx * cx + cy * cy > reach * reach:
+    d2 = cx * cx + cy * cy
+    if d2 > reach * reach:
         return False
+    if d2 < inner * inner and inner > 0.0:
+        return True
     return _segment_hits_convex(ax, ay, bx, by, verts, eps)
 
 
@@ -116,51 +123,122 @@ def _nearest_cell(px, py, lookup, radius):
 
 
 @numba.njit(cache=True, nogil=True)
-def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, verts, reach, step, eps):
-    """Each pair against only the obstacle tiles near its segment.
+def _corridor_row(a, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps, vis, tested):
+    """Pairs ``(a, b > a)`` of :func:`_visibility_corridor`, each against only the tiles near its segment."""
+    n = centres.shape[0]
+    if not free[a]:
+        return
+    vis[a, a] = True
+    ax, ay = centres[a, 0], centres[a, 1]
+    hint = -1  # the tile that blocked the last pair: cells in id order are neighbours, often behind it too
+    for b in range(a + 1, n):
+        if not free[b]:
+            continue
+        bx, by = centres[b, 0], centres[b, 1]
+        pair = a * n + b
+        if hint >= 0:
+            if _blocked(ax, ay, bx, by, verts[hint, 6, 0], verts[hint, 6, 1], verts[hint, :6], reach, eps, inner):
+                continue
+            tested[hint] = pair
+        length = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
+        samples = int(math.ceil(length / step)) + 1
+        blocked = False
+        last = -2
+        for i in range(samples):
+            t = i / (samples - 1)
+            c = _nearest_cell(ax + t * (bx - ax), ay + t * (by - ay), lookup, radius)
+            if c == last or c < 0:
+                continue
+            last = c
+            for j in range(near_ptr[c], near_ptr[c + 1]):
+                k = near_idx[j]
+                if tested[k] == pair:
+                    continue
+                tested[k] = pair
+                o_x, o_y = verts[k, 6, 0], verts[k, 6, 1]
+                if _blocked(ax, ay, bx, by, o_x, o_y, verts[k, :6], reach, eps, inner):
+                    blocked = True
+                    hint = k
+                    break
+            if blocked:
+                break
+        if not blocked:
+            vis[a, b] = True
+            vis[b, a] = True
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps):
+    """Each pair against only the obstacle tiles near its segment, rows spread over all cores.
 
     The segment is sampled every ``step`` at most; the obstacles whose tiles can meet it are among those
     listed near the cell containing some sample (``near_ptr``/``near_idx``, built with a radius that
-    covers ``reach + step / 2`` plus the farthest point of a cell from its centre).
+    covers ``reach + step / 2`` plus the farthest point of a cell from its centre). Row ``a`` tests the
+    pairs ``(a, b > a)``, so rows shorten down the table: each parallel task takes row ``i`` and row
+    ``n - 1 - i``, an equal share. Every pair is decided by one task alone and writes its own two
+    entries, so the result does not depend on the number of threads or their order.
     """
+    n = centres.shape[0]
+    vis = np.zeros((n, n), dtype=np.bool_)
+    for i in numba.prange((n + 1) // 2):
+        tested = np.full(verts.shape[0], -1, dtype=np.int64)
+        _corridor_row(i, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps, vis, tested)
+        if n - 1 - i != i:
+            _corridor_row(n - 1 - i, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps, vis, tested)
+    return vis
+
+
+#: Below this many cells the pairs are tested on one core: compiling the parallel loop costs more CPU
+#: (about 3 s on the first run) than the visibility of a lab-sized world takes to compute.
+PARALLEL_CELLS = 2_000
+
+
+@numba.njit(cache=True, nogil=True)
+def _visibility_corridor_serial(centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps):
+    """:func:`_visibility_corridor` on one core: the same pairs in the same tasks, the same result."""
     n = centres.shape[0]
     vis = np.zeros((n, n), dtype=np.bool_)
     tested = np.full(verts.shape[0], -1, dtype=np.int64)
     for a in range(n):
-        if not free[a]:
-            continue
-        vis[a, a] = True
-        ax, ay = centres[a, 0], centres[a, 1]
-        for b in range(a + 1, n):
-            if not free[b]:
-                continue
-            bx, by = centres[b, 0], centres[b, 1]
-            pair = a * n + b
-            length = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
-            samples = int(math.ceil(length / step)) + 1
-            blocked = False
-            last = -2
-            for i in range(samples):
-                t = i / (samples - 1)
-                c = _nearest_cell(ax + t * (bx - ax), ay + t * (by - ay), lookup, radius)
-                if c == last or c < 0:
-                    continue
-                last = c
-                for j in range(near_ptr[c], near_ptr[c + 1]):
-                    k = near_idx[j]
-                    if tested[k] == pair:
-                        continue
-                    tested[k] = pair
-                    o_x, o_y = verts[k, 6, 0], verts[k, 6, 1]
-                    if _blocked(ax, ay, bx, by, o_x, o_y, verts[k, :6], reach, eps):
-                        blocked = True
-                        break
-                if blocked:
-                    break
-            if not blocked:
-                vis[a, b] = True
-                vis[b, a] = True
+        _corridor_row(a, centres, free, lookup, radius, near_ptr, near_idx, verts, reach, inner, step, eps, vis, tested)
     return vis
+
+
+@numba.njit(cache=True, nogil=True)
+def _near_obstacles(centres, coordinates, obstacle_ids, lookup, radius, within):
+    """For each cell, the obstacles (indices into ``obstacle_ids``) whose centres are within ``within``
+    of its centre, as CSR arrays in increasing index order. Each obstacle visits only the cells of its
+    bounding box in doubled coordinates (x steps half a spacing, y steps sqrt 3 / 2)."""
+    n = centres.shape[0]
+    reach_x = int(math.ceil(within / 0.5))
+    reach_y = int(math.ceil(within / (math.sqrt(3.0) / 2.0)))
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for rnd in range(2):
+        if rnd == 1:
+            for c in range(n):
+                counts[c + 1] += counts[c]
+            near_idx = np.empty(counts[n], dtype=np.int64)
+            fill = counts[:n].copy()
+        for k in range(obstacle_ids.shape[0]):
+            o = obstacle_ids[k]
+            ox, oy = coordinates[o, 0], coordinates[o, 1]
+            for x in range(ox - reach_x, ox + reach_x + 1):
+                if x + 2 * radius < 0 or x + 2 * radius >= lookup.shape[0]:
+                    continue
+                for y in range(oy - reach_y, oy + reach_y + 1):
+                    if y + radius < 0 or y + radius >= lookup.shape[1]:
+                        continue
+                    c = lookup[x + 2 * radius, y + radius]
+                    if c < 0:
+                        continue
+                    dx, dy = centres[c, 0] - centres[o, 0], centres[c, 1] - centres[o, 1]
+                    if dx * dx + dy * dy <= within * within:
+                        if rnd == 0:
+                            counts[c + 1] += 1
+                        else:
+                            near_idx[fill[c]] = k
+                            fill[c] += 1
+    return counts, near_idx
 
 
 def visibility_matrix(
@@ -195,7 +273,7 @@ def visibility_matrix(
         by ``method="corridor"``; without them the all-obstacles method is used.
     method : {"corridor", "all"}
         ``"corridor"`` tests each pair only against the tiles near its segment (about ``O(N^2 L)`` for
-        segments of ``L`` cells); ``"all"`` against every tile (``O(N^2 M)`` for ``M`` obstacles). Both
+        segments of ``L`` cells), on all cores (numba's threads, ``NUMBA_NUM_THREADS``); ``"all"`` against every tile (``O(N^2 M)`` for ``M`` obstacles). Both
         give the same matrix; ``"all"`` is the reference the tests compare with.
 
     Returns
@@ -225,11 +303,12 @@ def visibility_matrix(
     lookup = np.full((4 * radius + 1, 2 * radius + 1), -1, dtype=np.int64)
     lookup[coordinates[:, 0] + 2 * radius, coordinates[:, 1] + radius] = np.arange(len(coordinates))
     oc = centres[obstacle_ids]
-    d2 = ((centres[:, None, :] - oc[None, :, :]) ** 2).sum(axis=2) if len(oc) else np.zeros((len(centres), 0))
-    near = d2 <= near_radius * near_radius
-    near_ptr = np.zeros(len(centres) + 1, dtype=np.int64)
-    near_ptr[1:] = np.cumsum(near.sum(axis=1))
-    near_idx = np.nonzero(near)[1].astype(np.int64)
+    near_ptr, near_idx = _near_obstacles(centres, np.ascontiguousarray(coordinates, dtype=np.int64), obstacle_ids, lookup,
+                                         int(radius), near_radius)
     # verts[k, 6] carries tile k's centre for the kernel's cheap distance test
     packed = np.concatenate([verts, oc[:, None, :]], axis=1) if len(oc) else np.zeros((0, 7, 2))
-    return _visibility_corridor(centres, free, lookup, int(radius), near_ptr, near_idx, np.ascontiguousarray(packed), reach, step, eps)
+    # a segment within the inscribed circle's radius (tile_radius * sqrt 3 / 2) meets the tile, whether
+    # grown or shrunk by eps: with a margin far above rounding, those pairs skip the clipping
+    inner = tile_radius * math.sqrt(3.0) / 2.0 - 1e-6
+    corridor = _visibility_corridor if len(centres) >= PARALLEL_CELLS else _visibility_corridor_serial
+    return corridor(centres, free, lookup, int(radius), near_ptr, near_idx, np.ascontiguousarray(packed), reach, inner, step, eps)

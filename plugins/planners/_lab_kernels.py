@@ -18,6 +18,7 @@ import numpy as np
 from hexplan.kernels import slot
 from hexplan.rng import uniform
 from hexplan.rules import captured
+from hexplan.world.routes import path_next
 from hexplan_plugins.planners._search import end_value
 
 predator_step = slot("PredatorModel.step")
@@ -132,7 +133,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, c
                 levels += 1
                 target = edge_target[e]
             if prey != target:
-                nxt = w.next_hop[prey, target]
+                nxt = path_next(w, prey, target)
                 if nxt >= 0:
                     prey = nxt
             for _k in range(predator_moves(pparams, rng)):

@@ -12,6 +12,7 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
+from hexplan.world.routes import path_distance
 from hexplan_plugins.planners._search import (
     ONGOING, STAY, borrowed, borrowed_world, end_value, step_reward, walk, walk_to_goal,
 )
@@ -62,7 +63,7 @@ def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, r
 def free_run_leaf(w, prey, steps, rewards):
     """The ``free-run`` leaf value: walking the shortest path to the goal with no predator for at most
     ``steps`` steps (then the end value at the cell reached; standing still if the goal is unreachable)."""
-    d = w.distance[prey, w.goal]
+    d = path_distance(w, prey, w.goal)
     if 0 <= d <= steps:
         return walk_to_goal(d, rewards)
     tail = rewards[4]

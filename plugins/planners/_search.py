@@ -22,6 +22,7 @@ import numpy as np
 from hexplan import Budget, Observation, Problem, Waiting
 from hexplan.kernels import bind
 from hexplan.views import borrowed, borrowed_world  # noqa: F401  (the planners' kernels import them from here)
+from hexplan.world.routes import path_distance
 
 STAY = 6  # action index of "stay" after the 6 neighbour directions
 ONGOING, GOAL, CAPTURE = 0, 1, 2
@@ -97,7 +98,7 @@ def decision_rewards(game: Game, observation: Observation, horizon: int, max_ste
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def free_run(w, cell, rewards):
     """The discounted return of walking from ``cell`` to the goal with no predator (0 if unreachable)."""
-    return walk_to_goal(w.distance[cell, w.goal], rewards)
+    return walk_to_goal(path_distance(w, cell, w.goal), rewards)
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)

@@ -12,6 +12,7 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
+from hexplan.world.routes import path_distance, path_next
 from hexplan_plugins.planners._search import ONGOING, borrowed, borrowed_world, end_value, step_reward
 
 play_step = slot("_turn.play_step, bound to the predator")
@@ -29,7 +30,7 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
     total = 0.0
     g = 1.0
     while True:
-        nxt = target if target == prey else w.next_hop[prey, target]
+        nxt = target if target == prey else path_next(w, prey, target)
         if nxt < 0:
             nxt = prey  # unreachable (only the goal can be): the prey stays
         out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
@@ -48,8 +49,8 @@ def free_run_value(w, cell, target, steps_left, rewards):
     A walk longer than that is cut there and gets the end value of a horizon (the timeout reward at the
     episode's end; with ``rewards[5]``, a cut-off horizon's free run on to the goal, i.e. the whole walk).
     """
-    d1 = 1 if target == cell else w.distance[cell, target]
-    d2 = w.distance[target, w.goal]
+    d1 = 1 if target == cell else path_distance(w, cell, target)
+    d2 = path_distance(w, target, w.goal)
     step, gamma = rewards[0], rewards[1]
     if d1 >= 0 and d2 >= 0 and (d1 + d2 <= steps_left or rewards[5] != 0.0):
         d = d1 + d2

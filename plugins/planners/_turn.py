@@ -14,6 +14,7 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rules import captured
+from hexplan.world.routes import path_next
 from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, end_value, step_reward
 
 predator_step = slot("PredatorModel.step")
@@ -45,7 +46,7 @@ def goal_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng
     total = 0.0
     g = 1.0
     for _ in range(steps):
-        nxt = w.next_hop[prey, w.goal]
+        nxt = path_next(w, prey, w.goal)
         if nxt < 0:
             nxt = prey
         out = play_step(w, pparams, state, prey, np.int64(nxt), code, radius, los, rng)

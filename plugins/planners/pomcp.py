@@ -208,6 +208,13 @@ class Pomcp:
         from ._search import make_game, search_kernels
 
         workers = params.worker_count() if params.search == "hexplan" else 1
+        if problem.world.routes is not None and workers > 1:
+            # a large world's routes are computed on demand into one store that the kernels write:
+            # threads searching at once would race on it (processes would not)
+            from hexplan.errors import InputError
+
+            raise InputError(f"plugins.pomcp.workers: {workers} threads cannot share the on-demand routes of a "
+                             f"world of {len(problem.world.free)} cells; use workers: 1 here")
         self.problem = problem
         self.params = params
         self.world = problem.world

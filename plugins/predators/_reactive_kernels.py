@@ -10,6 +10,7 @@ import numba
 import numpy as np
 
 from hexplan.rng import integer, uniform
+from hexplan.world.routes import path_next, reachable
 from hexplan_plugins.predators.reactive import (
     BEHAVIOUR, CELL, DESTINATION, DESTINATIONS, EXPLORING, OWN_CELL, PLANNED, PURSUING, PURSUIT_SPEED, RANDOM_MOVE,
     RANDOM_TURN, RANDOMNESS, REACH, SPEED, SUBSTEP, TARGET_TURN, TRIES, TURN_FORM, VISIBLE, WHOLE_TURN,
@@ -49,20 +50,20 @@ def moves(params, rng):
 def _qualifies(w, cell, d, want_visible, own_cell):
     if d == cell:
         return own_cell
-    return w.distance[cell, d] > 0 and w.visible[cell, d] == want_visible
+    return reachable(w, cell, d) and w.visible[cell, d] == want_visible
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _any_reachable(w, pool, cell, rng):
     count = 0
     for i in range(pool.shape[0]):
-        if w.distance[cell, pool[i]] > 0:
+        if pool[i] != cell and reachable(w, cell, pool[i]):
             count += 1
     if count == 0:
         return -1
     k = integer(rng, count)
     for i in range(pool.shape[0]):
-        if w.distance[cell, pool[i]] > 0:
+        if pool[i] != cell and reachable(w, cell, pool[i]):
             if k == 0:
                 return pool[i]
             k -= 1
@@ -118,7 +119,7 @@ def retarget(w, params, state, prey, rng):
     if prey >= 0 and w.visible[cell, prey]:
         state[DESTINATION] = prey
         return PURSUING
-    if state[DESTINATION] == cell or state[DESTINATION] < 0 or w.distance[cell, state[DESTINATION]] < 0:
+    if state[DESTINATION] == cell or state[DESTINATION] < 0 or not reachable(w, cell, state[DESTINATION]):
         state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
         return EXPLORING
     return -1  # unchanged
@@ -140,7 +141,7 @@ def step(w, params, state, prey, rng):
     retarget(w, params, state, prey, rng)
     if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
         return _go(w, state, w.neighbours[cell, integer(rng, 6)])
-    return _go(w, state, w.next_hop[cell, state[DESTINATION]])
+    return _go(w, state, path_next(w, cell, state[DESTINATION]))
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
@@ -185,7 +186,7 @@ def turn_substep(w, params, state, prey, rng):
         if not random_turn and r > 0.0 and uniform(rng) < r:
             moved = _go(w, state, w.neighbours[cell, integer(rng, 6)])
         else:
-            moved = _go(w, state, w.next_hop[cell, state[DESTINATION]])
+            moved = _go(w, state, path_next(w, cell, state[DESTINATION]))
     i += 1
     if i >= int(params[REACH]):
         i = 0

@@ -20,6 +20,7 @@ import numba
 import numpy as np
 
 from hexplan.rules import capture_mask, captured
+from hexplan.world.routes import path_next, reachable
 from hexplan_plugins.predators.reactive import (
     DESTINATIONS, OWN_CELL, PURSUIT_SPEED, RANDOM_TURN, RANDOMNESS, SPEED, TARGET_TURN, VISIBLE, WHOLE_TURN,
 )
@@ -128,17 +129,17 @@ def _destinations(w, want_visible, own_cell, x, out):
     if cands.shape[0] > 0:
         for i in range(cands.shape[0]):
             d = cands[i]
-            if (own_cell and d == x) or (d != x and w.distance[x, d] > 0 and w.visible[x, d] == want_visible):
+            if (own_cell and d == x) or (d != x and reachable(w, x, d) and w.visible[x, d] == want_visible):
                 out[n] = d
                 n += 1
         if n == 0:
             for i in range(cands.shape[0]):
-                if w.distance[x, cands[i]] > 0:
+                if cands[i] != x and reachable(w, x, cands[i]):
                     out[n] = cands[i]
                     n += 1
     if n == 0:
         for i in range(w.free_cells.shape[0]):
-            if w.distance[x, w.free_cells[i]] > 0:
+            if w.free_cells[i] != x and reachable(w, x, w.free_cells[i]):
                 out[n] = w.free_cells[i]
                 n += 1
     if n == 0:
@@ -220,13 +221,13 @@ def exact_row(w, rules, c, prey, code, radius, los, scratch, touched, stack_i, s
         if fixed == 0:
             if prey >= 0 and w.visible[x, prey]:
                 d = prey
-            elif d == x or d < 0 or w.distance[x, d] < 0:
+            elif d == x or d < 0 or not reachable(w, x, d):
                 m = _destinations(w, want_visible, own_cell, x, choice)
                 share = weight / m
                 for i in range(m):
                     top = _push(stack_i, stack_w, top, x, choice[i], j, 1, share)
                 continue
-        moves_to = w.next_hop[x, d]
+        moves_to = path_next(w, x, d)
         if moves_to < 0:
             moves_to = x
         for k in range(7):

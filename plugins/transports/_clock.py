@@ -78,7 +78,7 @@ class ClockedWorld:
 
         Returns False, changing nothing, for a cell that is off the arena, an obstacle or unreachable.
         """
-        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or self.w.distance[self.prey, cell] < 0:
+        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or not _routes().reachable(self.w, self.prey, cell):
             return False
         self.target = int(cell)
         self.fresh = True
@@ -112,7 +112,7 @@ class ClockedWorld:
         self.step += 1
         before = self.prey
         if self.fresh or self.prey != self.target:
-            nxt = int(self.w.next_hop[self.prey, self.target])
+            nxt = int(_routes().path_next(self.w, self.prey, self.target))
             if nxt >= 0:
                 self.prey = nxt
         else:
@@ -159,3 +159,10 @@ class ClockedWorld:
             step=self.step, prey=self.prey, predator=pred if self.sees_predator(self.prey, pred) else NO_CELL,
             done=self.done, outcome=self.outcome, time=self.time, truth=pred,
         )
+
+
+def _routes():
+    """:mod:`hexplan.world.routes`, imported when first needed (it loads numba, which ``--help`` must not)."""
+    from hexplan.world import routes
+
+    return routes

@@ -30,6 +30,7 @@ import typer
 
 from hexplan.cli.app import bench_app, plain_console, stderr
 from hexplan.cli.options import split_commas
+from hexplan.errors import InputError
 
 _CHILD = """
 import json, sys, time
@@ -44,6 +45,27 @@ t2 = time.perf_counter()
 compute_world(arena)
 t3 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "numba_start_s": t2 - t1, "build_s": t3 - t2}))
+"""
+
+# A fresh process building a large world as a user's first run does: computed, written to an empty
+# world cache, then its kernel view made (``World.arrays()``, what the planners and predators read).
+# Kernels are compiled beforehand on a small arena, so compilation is not counted.
+_LARGE_CHILD = """
+import json, os, resource, sys, time
+from pathlib import Path
+spec, cache = json.loads(sys.argv[1]), sys.argv[2]
+from hexplan.cli.commands.bench_world import bench_arena
+from hexplan.world import build, build_world
+build_world(bench_arena({"radius": 4, "density": 0.1, "seed": 1}), cache=False).arrays()
+arena = bench_arena(spec)
+c0, t0 = time.process_time(), time.perf_counter()
+world = build_world(arena)
+world.arrays()
+t1, c1 = time.perf_counter(), time.process_time()
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+files = [p for p in Path(cache).rglob("*.npz")]
+print(json.dumps({"cells": int(world.size), "build_s": t1 - t0, "cpu_s": c1 - c0, "peak_rss_bytes": peak,
+                  "cache_bytes": sum(p.stat().st_size for p in files)}))
 """
 
 
@@ -72,6 +94,22 @@ def bench_arena(spec: dict):
 
 def _child(spec: dict, env: dict[str, str]) -> dict:
     done = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(spec)], capture_output=True, text=True, env=env, timeout=900)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "benchmark child failed")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def measure_large(spec: dict, source: str | None = None) -> dict:
+    """A fresh process's build of ``spec``'s world (see ``_LARGE_CHILD``): wall and CPU seconds, peak RSS,
+    world-cache bytes. ``source``: run that source tree instead (``PYTHONPATH``), to compare with another
+    version of hexplan in the same run."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "HEXPLAN_CACHE": cache}
+        if source is not None:
+            env["PYTHONPATH"] = source
+        cmd = [sys.executable, "-c", _LARGE_CHILD, json.dumps(spec), cache]
+        # run outside any source tree: ``python -c`` puts the working folder first on the path
+        done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600, cwd=cache)
     if done.returncode != 0:
         raise RuntimeError(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "benchmark child failed")
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -133,12 +171,31 @@ def bench_world(
     density: float = typer.Option(0.11, "--density", min=0.0, max=0.9, help="Obstacle density of the random arenas (21_05 has 0.11)."),
     first_ever: bool = typer.Option(True, "--first-ever/--no-first-ever", help="Also time a build with an empty numba cache (compiles every kernel)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
+    large: bool = typer.Option(False, "--large/--no-large", help="Also time large arenas' fresh builds: wall and CPU seconds, peak RSS, cache size."),
+    large_radius: list[str] = typer.Option(["60", "100"], "--large-radius", callback=split_commas, help="Radii of the large arenas, 1 to 100 (repeatable, or a comma list)."),
+    large_repeats: int = typer.Option(1, "--large-repeats", min=1, help="Fresh builds per large arena (the median is printed)."),
+    baseline: Path | None = typer.Option(None, "--baseline", help="A hexplan source tree to time too, alternating with this one (large arenas)."),
+    only_large: bool = typer.Option(False, "--only-large", help="Time the large arenas alone (implies --large)."),
 ) -> None:
-    """Time world precomputation, cold and cached, for radius 10 (331 cells) and radius 30 (2,791 cells)."""
+    """Time world precomputation, cold and cached, for radius 10 (331 cells) and radius 30 (2,791 cells);
+    with ``--large``, a fresh process's build of radius 60 and 100 (time, peak memory, cache size)."""
     if not 0.0 <= density <= 0.9:  # click's range lets nan through
         from hexplan.errors import ConfigError, Issue
 
         raise ConfigError([Issue("--density", 0, 0, "", f"must be within [0, 0.9], got {density}")])
+    if baseline is not None and not (baseline / "hexplan" / "__init__.py").is_file():
+        from hexplan.errors import InputError
+
+        raise InputError(f"{baseline}: not a hexplan source tree (no hexplan/__init__.py)")
+    radii = []
+    for text in large_radius:
+        if not text.isdigit() or not 1 <= int(text) <= 100:
+            raise InputError(f"--large-radius {text}: not a whole number from 1 to 100")
+        radii.append(int(text))
+    large_rows = _large_rows(radii, density, large_repeats, baseline) if (large or only_large) else []
+    if only_large:
+        _print_large(large_rows, as_json)
+        return
     cases = [("radius 10", {"radius": 10, "density": density, "seed": 1}),
              ("radius 30", {"radius": 30, "density": density, "seed": 1})]
     for f in arena_files:
@@ -153,7 +210,11 @@ def bench_world(
         rows.append({"case": label, **measure(spec, repeats, first_ever)})
     targets = {"radius 10": {"cold_s": 0.2, "cached_s": 0.02}, "radius 30": {"cold_s": 10.0}}
     if as_json:
-        typer.echo(json.dumps({"cases": rows, "targets": targets, "cpu_count": os.cpu_count()}, indent=2))
+        out = {"cases": rows, "targets": targets, "cpu_count": os.cpu_count()}
+        if large_rows:
+            out["large"] = large_rows
+            out["load_average"] = os.getloadavg()
+        typer.echo(json.dumps(out, indent=2))
         return
     from rich.table import Table
 
@@ -170,3 +231,41 @@ def bench_world(
                "'first ever' compiles every kernel (numba's start-up included); 'fresh proc.' is a new process "
                "with compiled kernels cached, after numba's start-up; 'warm proc.' the computation alone. "
                "Imports (not counted): " + ", ".join(f"{r['case']}: {r['import_s'] * 1000:.0f} ms" for r in rows) + ".")
+    if large_rows:
+        _print_large(large_rows, False)
+
+
+def _large_rows(radii: list[int], density: float, repeats: int, baseline: Path | None) -> list[dict]:
+    """Fresh builds of each large arena, this tree and ``baseline`` alternating (medians of ``repeats``)."""
+    versions = [("this", None)] + ([("baseline", str(baseline.resolve()))] if baseline is not None else [])
+    rows = []
+    for r in radii:
+        spec = {"radius": r, "density": density, "seed": 1}
+        runs: dict[str, list[dict]] = {name: [] for name, _ in versions}
+        for i in range(repeats):
+            for name, source in versions if i % 2 == 0 else versions[::-1]:
+                stderr.print(f"timing radius {r} ({name}, {i + 1}/{repeats}) ...")
+                runs[name].append(measure_large(spec, source))
+        for name, _ in versions:
+            done = runs[name]
+            rows.append({"case": f"radius {r}", "version": name, "cells": done[0]["cells"],
+                         **{k: statistics.median(d[k] for d in done) for k in ("build_s", "cpu_s", "peak_rss_bytes", "cache_bytes")}})
+    return rows
+
+
+def _print_large(rows: list[dict], as_json: bool) -> None:
+    load = os.getloadavg()
+    if as_json:
+        typer.echo(json.dumps({"large": rows, "load_average": load, "cpu_count": os.cpu_count()}, indent=2))
+        return
+    from rich.table import Table
+
+    table = Table("case", "version", "cells", "fresh build s", "CPU s", "peak RSS MB", "cache MB",
+                  title="large arenas: a fresh process's first world (computed, cached, kernel view made)")
+    for r in rows:
+        table.add_row(r["case"], r["version"], str(r["cells"]), f"{r['build_s']:.2f}", f"{r['cpu_s']:.2f}",
+                      f"{r['peak_rss_bytes'] / 1e6:.0f}", f"{r['cache_bytes'] / 1e6:.1f}")
+    plain_console().print(table)
+    typer.echo(f"targets: radius 60 <= 8 s fresh and <= 600 MB peak RSS; radius 100 builds. "
+               f"Load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores "
+               "(CPU s counts every thread; the machine is shared, so wall times are noisy).")
