@@ -20,11 +20,12 @@ class WorldArrays(NamedTuple):
     ``positions``: metric centres in units of the cell spacing (so capture radii are in cells).
     ``is_lppo``: LPPO mask. ``options_ptr``/``options_idx``: CSR lists of each cell's TLPPO options.
 
-    A large world (:data:`hexplan.world.routes.ALL_PAIRS_LIMIT`) has empty ``distance`` and ``next_hop``
-    and computes rows on demand into the ``route_*`` fields; kernels read either form through
+    ``routes``: 0 when ``distance`` and ``next_hop`` are all-pairs tables. A large world
+    (:data:`hexplan.world.routes.ALL_PAIRS_LIMIT`) has empty tables and computes rows on demand into a
+    store whose address ``routes`` is; kernels read either form through
     :func:`~hexplan.world.routes.path_distance`, :func:`~hexplan.world.routes.path_next` and
-    :func:`~hexplan.world.routes.reachable`. ``component``: connected component of each free cell, -1
-    on obstacles. ``tie_positions``/``tie``: the next-hop tie rule's cell centres and number.
+    :func:`~hexplan.world.routes.reachable`. The store is one integer here, not its arrays, because
+    each field of this tuple costs time in every kernel call that passes the tuple on.
     """
 
     neighbours: np.ndarray
@@ -40,14 +41,7 @@ class WorldArrays(NamedTuple):
     options_idx: np.ndarray
     start: int
     goal: int
-    component: np.ndarray
-    tie_positions: np.ndarray
-    tie: int
-    route_slot: np.ndarray
-    route_target: np.ndarray
-    route_stamp: np.ndarray
-    route_state: np.ndarray
-    route_distance: np.ndarray
+    routes: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,19 +114,11 @@ class World:
         """
         cached = self.__dict__.get("_arrays")
         if cached is None:
-            n = self.size
-            routes = self.routes
-            if routes is None:
-                empty_i32, empty_i64 = np.zeros(0, dtype=np.int32), np.zeros(0, dtype=np.int64)
-                store = dict(route_slot=empty_i32, route_target=empty_i32.copy(), route_stamp=empty_i64,
-                             route_state=np.zeros(3, dtype=np.int64), route_distance=np.zeros((0, 0), dtype=np.int16))
-                distance, next_hop = _table(self.distance), _table(self.next_hop)
+            if self.routes is None:
+                distance, next_hop, routes = _table(self.distance), _table(self.next_hop), 0
             else:
-                store = dict(route_slot=routes.slot, route_target=routes.target, route_stamp=routes.stamp,
-                             route_state=routes.state, route_distance=routes.distance_rows)
                 distance = next_hop = _table(np.zeros((0, 0), dtype=np.int16))
-            component = self.component if self.component is not None else np.zeros(n, dtype=np.int32)
-            tie_positions = self.tie_positions if self.tie_positions is not None else np.zeros((n, 2))
+                routes = self.routes.address
             cached = WorldArrays(
                 neighbours=np.ascontiguousarray(self.neighbours, dtype=np.int32),
                 distance=distance,
@@ -147,20 +133,10 @@ class World:
                 options_idx=np.ascontiguousarray(self.options_idx, dtype=np.int32),
                 start=int(self.start),
                 goal=int(self.goal),
-                component=_frozen(np.ascontiguousarray(component, dtype=np.int32)),
-                tie_positions=_frozen(np.array(tie_positions, dtype=np.float64)),
-                tie=int(self.tie),
-                **store,
+                routes=routes,
             )
-            if routes is not None:
-                routes.bind(cached)
             object.__setattr__(self, "_arrays", cached)
         return cached
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 def _table(a: np.ndarray) -> np.ndarray:

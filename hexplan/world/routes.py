@@ -10,11 +10,14 @@ a fixed number of slots (least recently used rows are recomputed later), so memo
 ``N``. Targets are few in practice: the goal, the LPPOs, a predator's destination, the cell it chases.
 
 Kernels read both forms through :func:`path_distance`, :func:`path_next` and :func:`reachable`, which
-take a :class:`~hexplan.world.WorldArrays`: its ``distance``/``next_hop`` fields are the tables
-(empty in a large world) and its ``route_*`` fields the store (empty in a small one). The fields keep
-one type in both forms, so each kernel compiles once. The store is written by the kernels that read
-it: a large world's :class:`WorldArrays` must not be shared by threads running at the same time
-(processes each have their own copy).
+take a :class:`~hexplan.world.WorldArrays`: its ``distance``/``next_hop`` fields are the tables (empty
+in a large world), and its ``routes`` field is 0, or the address of a large world's store. The store
+stays out of the world tuple because every field of that tuple costs time in every kernel call that
+passes it on: numba passes a tuple field by field and counts references to each array in it, and seven
+more arrays made a lab-sized world's TLPPO decision 1.6 times as long (docs/planners.md, "Large
+arenas"). One integer costs nothing measurable. The store is written by the kernels that read it: a
+large world's store must not be used by threads running at the same time (processes each have their
+own copy).
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ import math
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 
 #: The largest world (in cells) that holds all-pairs distance and next-hop tables; larger worlds
 #: compute rows on demand (:class:`Routes`). Radius 50 (7,651 cells) is below it, radius 60 above.
@@ -88,79 +93,127 @@ def _hop_row(neighbours, positions, tie, target, dist, hop):
         hop[s] = hop_from_row(neighbours, positions, tie, target, dist, s)
 
 
+@intrinsic
+def _at(typingctx, address, dtype):
+    """The memory at ``address`` (an int64) as a pointer to ``dtype``'s items, for :func:`numba.carray`."""
+    if not isinstance(address, types.Integer) or not isinstance(dtype, types.DTypeSpec):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+    return types.CPointer(dtype.dtype)(address, dtype), codegen
+
+
+# A store's header (int64): cells, rows, tie rule, then the addresses of its arrays in this order.
+_CELLS, _ROWS, _TIE, _NEIGHBOURS, _COMPONENT, _POSITIONS, _SLOT, _TARGET, _STAMP, _STATE, _DISTANCE = range(11)
+_HEADER = 11
+
+
 @numba.njit(cache=True, nogil=True)
-def route_slot(w, target):
-    """The store slot holding ``target``'s row, computed now if absent (evicting the least recently used)."""
-    state = w.route_state  # [use clock, slots in use, rows computed]
-    s = w.route_slot[target]
+def _component(address):
+    h = numba.carray(_at(address, np.int64), (_HEADER,))
+    return numba.carray(_at(h[_COMPONENT], np.int32), (h[_CELLS],))
+
+
+@numba.njit(cache=True, nogil=True)
+def route_slot(address, target):
+    """The slot of the store at ``address`` holding ``target``'s row, computed now if absent (evicting
+    the least recently used row)."""
+    h = numba.carray(_at(address, np.int64), (_HEADER,))
+    n, rows = h[_CELLS], h[_ROWS]
+    slot = numba.carray(_at(h[_SLOT], np.int32), (n,))
+    held = numba.carray(_at(h[_TARGET], np.int32), (rows,))
+    stamp = numba.carray(_at(h[_STAMP], np.int64), (rows,))
+    state = numba.carray(_at(h[_STATE], np.int64), (3,))  # [use clock, slots in use, rows computed]
+    s = slot[target]
     if s < 0:
-        if state[1] < w.route_target.shape[0]:
+        if state[1] < rows:
             s = state[1]
             state[1] += 1
         else:
             s = 0
-            for i in range(1, w.route_stamp.shape[0]):
-                if w.route_stamp[i] < w.route_stamp[s]:
+            for i in range(1, rows):
+                if stamp[i] < stamp[s]:
                     s = i
-            w.route_slot[w.route_target[s]] = -1
-        queue = np.empty(w.neighbours.shape[0], dtype=np.int32)
-        fill_row(w.neighbours, target, w.route_distance[s], queue)
+            slot[held[s]] = -1
+        neighbours = numba.carray(_at(h[_NEIGHBOURS], np.int32), (n, 6))
+        distance = numba.carray(_at(h[_DISTANCE], np.int16), (rows, n))
+        queue = np.empty(n, dtype=np.int32)
+        fill_row(neighbours, target, distance[s], queue)
         state[2] += 1
-        w.route_target[s] = target
-        w.route_slot[target] = s
+        held[s] = target
+        slot[target] = s
     state[0] += 1
-    w.route_stamp[s] = state[0]
+    stamp[s] = state[0]
     return s
 
 
-# The three accessors take cells of any integer type (kernels pass int32 state entries and int64
-# cells alike) and call their int64 bodies: each body compiles once, whoever calls it.
+@numba.njit(cache=True, nogil=True)
+def route_reachable(address, a, b):
+    """Whether ``b`` can be reached from ``a`` in the world of the store at ``address``."""
+    if a == b:
+        return True
+    component = _component(address)
+    ca = component[a]
+    return ca >= 0 and ca == component[b]
+
+
+@numba.njit(cache=True, nogil=True)
+def route_distance(address, a, b):
+    """Hop distance from ``a`` to ``b`` (-1 out of reach), from ``b``'s row of the store at ``address``."""
+    if not route_reachable(address, a, b):
+        return np.int64(-1)
+    if a == b:
+        return np.int64(0)
+    s = route_slot(address, b)
+    h = numba.carray(_at(address, np.int64), (_HEADER,))
+    distance = numba.carray(_at(h[_DISTANCE], np.int16), (h[_ROWS], h[_CELLS]))
+    return np.int64(distance[s, a])
+
+
+@numba.njit(cache=True, nogil=True)
+def route_next(address, a, b):
+    """The next cell from ``a`` towards ``b`` (``a`` when equal, -1 out of reach), from the store at ``address``."""
+    if a == b:
+        return np.int64(a)
+    if not route_reachable(address, a, b):
+        return np.int64(-1)
+    s = route_slot(address, b)
+    h = numba.carray(_at(address, np.int64), (_HEADER,))
+    n = h[_CELLS]
+    distance = numba.carray(_at(h[_DISTANCE], np.int16), (h[_ROWS], n))
+    neighbours = numba.carray(_at(h[_NEIGHBOURS], np.int32), (n, 6))
+    positions = numba.carray(_at(h[_POSITIONS], np.float64), (n, 2))
+    return np.int64(hop_from_row(neighbours, positions, h[_TIE], b, distance[s], a))
+
+
+# The accessors are inlined where they are called: with all-pairs tables (``w.routes == 0``) each is
+# the table lookup it replaces, at the same cost. A large world's answers come from the store's
+# functions above, which take its address (an int64) and int64 cells: each compiles once, whoever
+# calls it, and a call passes three words rather than the whole world.
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def reachable(w, a, b):
     """Whether ``b`` can be reached from ``a`` (``distance[a, b] >= 0``): always for ``a == b``."""
-    return _reachable(w, np.int64(a), np.int64(b))
+    if w.routes == 0:
+        return a == b or w.distance[a, b] >= 0
+    return route_reachable(w.routes, np.int64(a), np.int64(b))
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def path_distance(w, a, b):
     """Hop distance from ``a`` to ``b``, -1 when out of reach (``distance[a, b]``)."""
-    return _path_distance(w, np.int64(a), np.int64(b))
+    if w.routes == 0:
+        return np.int64(w.distance[a, b])
+    return route_distance(w.routes, np.int64(a), np.int64(b))
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def path_next(w, a, b):
     """The next cell from ``a`` towards ``b`` (``next_hop[a, b]``): ``a`` when equal, -1 when out of reach."""
-    return _path_next(w, np.int64(a), np.int64(b))
-
-
-@numba.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
-def _reachable(w, a, b):
-    if a == b:
-        return True
-    ca = w.component[a]
-    return ca >= 0 and ca == w.component[b]
-
-
-@numba.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
-def _path_distance(w, a, b):
-    if w.distance.shape[0] > 0:
-        return np.int64(w.distance[a, b])
-    if not _reachable(w, a, b):
-        return np.int64(-1)
-    if a == b:
-        return np.int64(0)
-    return np.int64(w.route_distance[route_slot(w, b), a])
-
-
-@numba.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
-def _path_next(w, a, b):
-    if w.next_hop.shape[0] > 0:
+    if w.routes == 0:
         return np.int64(w.next_hop[a, b])
-    if a == b:
-        return np.int64(a)
-    if not _reachable(w, a, b):
-        return np.int64(-1)
-    return np.int64(hop_from_row(w.neighbours, w.tie_positions, w.tie, b, w.route_distance[route_slot(w, b)], a))
+    return route_next(w.routes, np.int64(a), np.int64(b))
 
 
 def components(neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -182,12 +235,27 @@ def components(neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
     return out
 
 
+class RouteAddress(int):
+    """The address of a :class:`Routes` store's header, as :class:`~hexplan.world.WorldArrays` carries it
+    to the kernels (an int64 to numba), holding a reference to the store so that its memory lives as
+    long as the address does. An address means nothing in another process: it is never pickled."""
+
+    def __new__(cls, routes: "Routes"):
+        value = super().__new__(cls, int(routes.header.ctypes.data))
+        value.routes = routes
+        return value
+
+    def __reduce__(self):
+        raise TypeError("a route store's address cannot leave its process: build the world there instead")
+
+
 class Routes:
     """A large world's route store: per-target rows computed on demand (see the module docstring).
 
     ``rows`` slots of ``N`` int16 distances each (a next hop is read off its target's row, among the
     cell's six neighbours, when asked for). :meth:`distance` and
-    :meth:`next_hop` give table-like views for Python callers; kernels use the ``WorldArrays`` fields.
+    :meth:`next_hop` give table-like views for Python callers; kernels reach the store through its
+    :attr:`address` (the ``routes`` field of :class:`~hexplan.world.WorldArrays`).
     """
 
     def __init__(self, neighbours: np.ndarray, component: np.ndarray, tie_positions: np.ndarray, tie: int, rows: int):
@@ -196,7 +264,9 @@ class Routes:
             raise ValueError(f"a world of {n} cells exceeds the {MAX_CELLS} cells int16 tables can index")
         rows = max(1, min(int(rows), n))
         self.neighbours = np.ascontiguousarray(neighbours, dtype=np.int32)
-        self.component = component
+        if self.neighbours.shape != (n, 6):
+            raise ValueError(f"neighbours of shape {self.neighbours.shape}, expected ({n}, 6)")
+        self.component = np.ascontiguousarray(component, dtype=np.int32)
         self.tie_positions = np.ascontiguousarray(tie_positions, dtype=np.float64)
         self.tie = int(tie)
         self.slot = np.full(n, -1, dtype=np.int32)
@@ -204,7 +274,10 @@ class Routes:
         self.stamp = np.zeros(rows, dtype=np.int64)
         self.state = np.zeros(3, dtype=np.int64)  # use clock, slots in use, rows computed
         self.distance_rows = np.zeros((rows, n), dtype=np.int16)
-        self._w = None
+        self.header = np.array([n, rows, self.tie] + [a.ctypes.data for a in (
+            self.neighbours, self.component, self.tie_positions, self.slot, self.target, self.stamp, self.state,
+            self.distance_rows)], dtype=np.int64)
+        self.address = RouteAddress(self)
 
     @staticmethod
     def default_rows(cells: int, lppo: int) -> int:
@@ -212,16 +285,9 @@ class Routes:
         room for every LPPO, the goal and 256 more targets whatever that budget says."""
         return min(cells, max(ROUTE_STORE_BYTES // (2 * cells), lppo + 257))
 
-    def bind(self, w) -> None:
-        """The ``WorldArrays`` whose fields are this store (so Python and kernels share its rows)."""
-        self._w = w
-
     def row(self, target: int) -> tuple[np.ndarray, np.ndarray]:
         """``target``'s distance and next-hop rows (entry ``c``: from ``c`` towards ``target``), as copies."""
-        if self._w is None:  # not bound to kernels' arrays yet (while the world is computed): no store
-            dist, hop = self.rows(np.array([target]))
-            return dist[0], hop[0]
-        s = int(route_slot(self._w, int(target)))
+        s = int(route_slot(self.address, int(target)))
         dist = self.distance_rows[s].copy()
         hop = np.empty(len(dist), dtype=np.int16)
         _hop_row(self.neighbours, self.tie_positions, self.tie, int(target), dist, hop)
@@ -265,9 +331,9 @@ class RouteTable:
         if not isinstance(key, tuple) or len(key) != 2:
             raise IndexError("a route table is indexed by [sources, target]")
         src, dst = key
-        w = self.routes._w
-        if w is not None and isinstance(src, (int, np.integer)) and isinstance(dst, (int, np.integer)):
-            return np.int16(_path_distance(w, int(src), int(dst)) if self.which == 0 else _path_next(w, int(src), int(dst)))
+        if isinstance(src, (int, np.integer)) and isinstance(dst, (int, np.integer)):
+            at = self.routes.address
+            return np.int16(route_distance(at, int(src), int(dst)) if self.which == 0 else route_next(at, int(src), int(dst)))
         if np.ndim(dst) == 0 and not isinstance(dst, slice):
             return self._row(int(dst))[src]
         if self.which == 0 and np.ndim(src) == 0 and not isinstance(src, slice):
