@@ -8,7 +8,7 @@ import pytest
 from hexplan.arena import load_arena
 from hexplan.world import build as world_build
 from hexplan.world import compute_world
-from hexplan.world.routes import Routes, path_distance, path_next, reachable
+from hexplan.world.routes import Routes, path_distance, path_next, reachable, reachable_apart
 
 ARENAS = ["arenas/maze.yaml", "arenas/cluttered.yaml"]
 
@@ -48,6 +48,26 @@ def test_kernel_accessors_agree_in_both_forms(both):
         assert path_distance(wf, a, b) == path_distance(wl, a, b) == full.distance[a, b]
         assert path_next(wf, a, b) == path_next(wl, a, b) == full.next_hop[a, b]
         assert reachable(wf, a, b) == reachable(wl, a, b) == (full.distance[a, b] >= 0)
+        assert reachable_apart(wf, a, b) == reachable_apart(wl, a, b) == (full.distance[a, b] > 0)
+
+
+def test_the_world_tuple_carries_a_store_in_its_own_fields(both):
+    """Every field of the kernels' world tuple costs time in every kernel call that passes it on
+    (docs/planners.md, "Large arenas"): a large world's store rides in the empty ``next_hop``."""
+    import pickle
+
+    from hexplan.world import WorldArrays
+
+    full, lazy = both
+    wf, wl = full.arrays(), lazy.arrays()
+    assert WorldArrays._fields == ("neighbours", "distance", "next_hop", "visible", "free_cells", "destination_cells",
+                                   "spawn_cells", "positions", "is_lppo", "options_ptr", "options_idx", "start", "goal")
+    assert wf.next_hop.shape == (full.size, full.size) and wl.next_hop.shape == (0, lazy.size)
+    assert wl.next_hop.ctypes.data == lazy.routes.address == lazy.routes.header.ctypes.data
+    assert not wl.next_hop.flags.writeable
+    with pytest.raises(TypeError, match="cannot leave its process"):
+        pickle.dumps(wl)
+    pickle.dumps(wf)  # a small world's tuple is plain arrays and integers
 
 
 def test_route_table_indexes_like_numpy(both):

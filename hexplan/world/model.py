@@ -20,12 +20,12 @@ class WorldArrays(NamedTuple):
     ``positions``: metric centres in units of the cell spacing (so capture radii are in cells).
     ``is_lppo``: LPPO mask. ``options_ptr``/``options_idx``: CSR lists of each cell's TLPPO options.
 
-    ``routes``: 0 when ``distance`` and ``next_hop`` are all-pairs tables. A large world
-    (:data:`hexplan.world.routes.ALL_PAIRS_LIMIT`) has empty tables and computes rows on demand into a
-    store whose address ``routes`` is; kernels read either form through
-    :func:`~hexplan.world.routes.path_distance`, :func:`~hexplan.world.routes.path_next` and
-    :func:`~hexplan.world.routes.reachable`. The store is one integer here, not its arrays, because
-    each field of this tuple costs time in every kernel call that passes the tuple on.
+    A large world (:data:`hexplan.world.routes.ALL_PAIRS_LIMIT`) has empty tables and computes rows on
+    demand into a store, the buffer of its empty ``next_hop``; kernels read either form through
+    :func:`~hexplan.world.routes.path_distance`, :func:`~hexplan.world.routes.path_next`,
+    :func:`~hexplan.world.routes.reachable` and :func:`~hexplan.world.routes.reachable_apart`. The
+    store rides in a field the tuple already has because every field costs time in every kernel call
+    that passes the tuple on (docs/planners.md, "Large arenas").
     """
 
     neighbours: np.ndarray
@@ -41,7 +41,6 @@ class WorldArrays(NamedTuple):
     options_idx: np.ndarray
     start: int
     goal: int
-    routes: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,10 +114,9 @@ class World:
         cached = self.__dict__.get("_arrays")
         if cached is None:
             if self.routes is None:
-                distance, next_hop, routes = _table(self.distance), _table(self.next_hop), 0
+                distance, next_hop = _table(self.distance), _table(self.next_hop)
             else:
-                distance = next_hop = _table(np.zeros((0, 0), dtype=np.int16))
-                routes = self.routes.address
+                distance, next_hop = _table(np.zeros((0, 0), dtype=np.int16)), self.routes.kernel_view
             cached = WorldArrays(
                 neighbours=np.ascontiguousarray(self.neighbours, dtype=np.int32),
                 distance=distance,
@@ -133,7 +131,6 @@ class World:
                 options_idx=np.ascontiguousarray(self.options_idx, dtype=np.int32),
                 start=int(self.start),
                 goal=int(self.goal),
-                routes=routes,
             )
             object.__setattr__(self, "_arrays", cached)
         return cached

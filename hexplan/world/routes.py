@@ -9,7 +9,8 @@ answer equals the table's). Rows live in a store of
 a fixed number of slots (least recently used rows are recomputed later), so memory is linear in
 ``N``. Targets are few in practice: the goal, the LPPOs, a predator's destination, the cell it chases.
 
-Kernels read both forms through :func:`path_distance`, :func:`path_next` and :func:`reachable`, which
+Kernels read both forms through :func:`path_distance`, :func:`path_next`, :func:`reachable` and
+:func:`reachable_apart`, which
 take a :class:`~hexplan.world.WorldArrays`: its ``distance``/``next_hop`` fields are the tables (empty
 in a large world), and its ``routes`` field is 0, or the address of a large world's store. The store
 stays out of the world tuple because every field of that tuple costs time in every kernel call that
@@ -105,6 +106,19 @@ def _at(typingctx, address, dtype):
     return types.CPointer(dtype.dtype)(address, dtype), codegen
 
 
+@intrinsic
+def _address(typingctx, a):
+    """The address of array ``a``'s data, as an int64."""
+    if not isinstance(a, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        data = context.make_array(a)(context, builder, args[0]).data
+        return builder.ptrtoint(data, context.get_value_type(types.int64))
+
+    return types.int64(a), codegen
+
+
 # A store's header (int64): cells, rows, tie rule, then the addresses of its arrays in this order.
 _CELLS, _ROWS, _TIE, _NEIGHBOURS, _COMPONENT, _POSITIONS, _SLOT, _TARGET, _STAMP, _STATE, _DISTANCE = range(11)
 _HEADER = 11
@@ -188,32 +202,40 @@ def route_next(address, a, b):
     return np.int64(hop_from_row(neighbours, positions, h[_TIE], b, distance[s], a))
 
 
-# The accessors are inlined where they are called: with all-pairs tables (``w.routes == 0``) each is
-# the table lookup it replaces, at the same cost. A large world's answers come from the store's
-# functions above, which take its address (an int64) and int64 cells: each compiles once, whoever
-# calls it, and a call passes three words rather than the whole world.
+# The accessors are inlined where they are called: with all-pairs tables each is the table lookup it
+# replaces, behind one test of a shape. A large world's answers come from the store's functions above,
+# which take its address (an int64) and int64 cells: each compiles once, whoever calls it, and a call
+# passes three words rather than the whole world.
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def reachable(w, a, b):
     """Whether ``b`` can be reached from ``a`` (``distance[a, b] >= 0``): always for ``a == b``."""
-    if w.routes == 0:
+    if w.next_hop.shape[0] != 0:
         return a == b or w.distance[a, b] >= 0
-    return route_reachable(w.routes, np.int64(a), np.int64(b))
+    return route_reachable(_address(w.next_hop), np.int64(a), np.int64(b))
+
+
+@numba.njit(inline="always", no_cfunc_wrapper=True)
+def reachable_apart(w, a, b):
+    """Whether ``b`` is another cell than ``a`` and can be reached from it (``distance[a, b] > 0``)."""
+    if w.next_hop.shape[0] != 0:
+        return w.distance[a, b] > 0
+    return a != b and route_reachable(_address(w.next_hop), np.int64(a), np.int64(b))
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def path_distance(w, a, b):
     """Hop distance from ``a`` to ``b``, -1 when out of reach (``distance[a, b]``)."""
-    if w.routes == 0:
+    if w.next_hop.shape[0] != 0:
         return np.int64(w.distance[a, b])
-    return route_distance(w.routes, np.int64(a), np.int64(b))
+    return route_distance(_address(w.next_hop), np.int64(a), np.int64(b))
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def path_next(w, a, b):
     """The next cell from ``a`` towards ``b`` (``next_hop[a, b]``): ``a`` when equal, -1 when out of reach."""
-    if w.routes == 0:
+    if w.next_hop.shape[0] != 0:
         return np.int64(w.next_hop[a, b])
-    return route_next(w.routes, np.int64(a), np.int64(b))
+    return route_next(_address(w.next_hop), np.int64(a), np.int64(b))
 
 
 def components(neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -235,18 +257,14 @@ def components(neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
     return out
 
 
-class RouteAddress(int):
-    """The address of a :class:`Routes` store's header, as :class:`~hexplan.world.WorldArrays` carries it
-    to the kernels (an int64 to numba), holding a reference to the store so that its memory lives as
-    long as the address does. An address means nothing in another process: it is never pickled."""
-
-    def __new__(cls, routes: "Routes"):
-        value = super().__new__(cls, int(routes.header.ctypes.data))
-        value.routes = routes
-        return value
+class StoreView(np.ndarray):
+    """What the kernels receive as a large world's ``next_hop``: an empty ``(0, N)`` int16 table whose
+    buffer is the route store (header first), so that the world tuple carries the store in a field
+    it already has. Its memory lives as long as the view does. A store means nothing in another
+    process: the view is never pickled (an unpickled empty table would point at no store)."""
 
     def __reduce__(self):
-        raise TypeError("a route store's address cannot leave its process: build the world there instead")
+        raise TypeError("a route store cannot leave its process: build the world there instead")
 
 
 class Routes:
@@ -254,8 +272,8 @@ class Routes:
 
     ``rows`` slots of ``N`` int16 distances each (a next hop is read off its target's row, among the
     cell's six neighbours, when asked for). :meth:`distance` and
-    :meth:`next_hop` give table-like views for Python callers; kernels reach the store through its
-    :attr:`address` (the ``routes`` field of :class:`~hexplan.world.WorldArrays`).
+    :meth:`next_hop` give table-like views for Python callers; kernels reach the store through
+    :attr:`kernel_view`, the ``next_hop`` of the world's :class:`~hexplan.world.WorldArrays`.
     """
 
     def __init__(self, neighbours: np.ndarray, component: np.ndarray, tie_positions: np.ndarray, tie: int, rows: int):
@@ -263,21 +281,31 @@ class Routes:
         if n > MAX_CELLS:
             raise ValueError(f"a world of {n} cells exceeds the {MAX_CELLS} cells int16 tables can index")
         rows = max(1, min(int(rows), n))
-        self.neighbours = np.ascontiguousarray(neighbours, dtype=np.int32)
-        if self.neighbours.shape != (n, 6):
-            raise ValueError(f"neighbours of shape {self.neighbours.shape}, expected ({n}, 6)")
-        self.component = np.ascontiguousarray(component, dtype=np.int32)
-        self.tie_positions = np.ascontiguousarray(tie_positions, dtype=np.float64)
+        if np.shape(neighbours) != (n, 6):
+            raise ValueError(f"neighbours of shape {np.shape(neighbours)}, expected ({n}, 6)")
         self.tie = int(tie)
-        self.slot = np.full(n, -1, dtype=np.int32)
-        self.target = np.full(rows, -1, dtype=np.int32)
-        self.stamp = np.zeros(rows, dtype=np.int64)
-        self.state = np.zeros(3, dtype=np.int64)  # use clock, slots in use, rows computed
-        self.distance_rows = np.zeros((rows, n), dtype=np.int16)
-        self.header = np.array([n, rows, self.tie] + [a.ctypes.data for a in (
-            self.neighbours, self.component, self.tie_positions, self.slot, self.target, self.stamp, self.state,
-            self.distance_rows)], dtype=np.int64)
-        self.address = RouteAddress(self)
+        # one block of memory, header first, then each array (8-byte items first, so each is aligned)
+        parts = [("header", (_HEADER,), np.int64), ("stamp", (rows,), np.int64), ("state", (3,), np.int64),
+                 ("tie_positions", (n, 2), np.float64), ("neighbours", (n, 6), np.int32),
+                 ("component", (n,), np.int32), ("slot", (n,), np.int32), ("target", (rows,), np.int32),
+                 ("distance_rows", (rows, n), np.int16)]
+        offsets, size = [], 0
+        for _, shape, dtype in parts:
+            offsets.append(size)
+            size += -(-math.prod(shape) * np.dtype(dtype).itemsize // 8) * 8
+        self.memory = np.zeros(size // 8, dtype=np.int64)
+        for (name, shape, dtype), offset in zip(parts, offsets):
+            setattr(self, name, np.ndarray(shape, dtype=dtype, buffer=self.memory, offset=offset))
+        self.tie_positions[:] = tie_positions
+        self.neighbours[:] = neighbours
+        self.component[:] = component
+        self.slot[:] = -1
+        self.target[:] = -1  # state: use clock, slots in use, rows computed
+        self.address = int(self.memory.ctypes.data)
+        self.header[:] = [n, rows, self.tie] + [self.address + offsets[i] for i in (4, 5, 3, 6, 7, 1, 2, 8)]
+        view = np.ndarray((0, n), dtype=np.int16, buffer=self.memory).view(StoreView)
+        view.setflags(write=False)
+        self.kernel_view = view
 
     @staticmethod
     def default_rows(cells: int, lppo: int) -> int:

@@ -10,7 +10,7 @@ import numba
 import numpy as np
 
 from hexplan.rng import integer, uniform
-from hexplan.world.routes import path_next, reachable
+from hexplan.world.routes import path_next, reachable, reachable_apart
 from hexplan_plugins.predators.reactive import (
     BEHAVIOUR, CELL, DESTINATION, DESTINATIONS, EXPLORING, OWN_CELL, PLANNED, PURSUING, PURSUIT_SPEED, RANDOM_MOVE,
     RANDOM_TURN, RANDOMNESS, REACH, SPEED, SUBSTEP, TARGET_TURN, TRIES, TURN_FORM, VISIBLE, WHOLE_TURN,
@@ -50,20 +50,20 @@ def moves(params, rng):
 def _qualifies(w, cell, d, want_visible, own_cell):
     if d == cell:
         return own_cell
-    return reachable(w, cell, d) and w.visible[cell, d] == want_visible
+    return reachable_apart(w, cell, d) and w.visible[cell, d] == want_visible
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _any_reachable(w, pool, cell, rng):
     count = 0
     for i in range(pool.shape[0]):
-        if pool[i] != cell and reachable(w, cell, pool[i]):
+        if reachable_apart(w, cell, pool[i]):
             count += 1
     if count == 0:
         return -1
     k = integer(rng, count)
     for i in range(pool.shape[0]):
-        if pool[i] != cell and reachable(w, cell, pool[i]):
+        if reachable_apart(w, cell, pool[i]):
             if k == 0:
                 return pool[i]
             k -= 1

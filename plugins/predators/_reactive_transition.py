@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from hexplan.rules import capture_mask, captured
-from hexplan.world.routes import path_next, reachable
+from hexplan.world.routes import path_next, reachable, reachable_apart
 from hexplan_plugins.predators.reactive import (
     DESTINATIONS, OWN_CELL, PURSUIT_SPEED, RANDOM_TURN, RANDOMNESS, SPEED, TARGET_TURN, VISIBLE, WHOLE_TURN,
 )
@@ -129,17 +129,17 @@ def _destinations(w, want_visible, own_cell, x, out):
     if cands.shape[0] > 0:
         for i in range(cands.shape[0]):
             d = cands[i]
-            if (own_cell and d == x) or (d != x and reachable(w, x, d) and w.visible[x, d] == want_visible):
+            if (own_cell and d == x) or (reachable_apart(w, x, d) and w.visible[x, d] == want_visible):
                 out[n] = d
                 n += 1
         if n == 0:
             for i in range(cands.shape[0]):
-                if cands[i] != x and reachable(w, x, cands[i]):
+                if reachable_apart(w, x, cands[i]):
                     out[n] = cands[i]
                     n += 1
     if n == 0:
         for i in range(w.free_cells.shape[0]):
-            if w.free_cells[i] != x and reachable(w, x, w.free_cells[i]):
+            if reachable_apart(w, x, w.free_cells[i]):
                 out[n] = w.free_cells[i]
                 n += 1
     if n == 0:
