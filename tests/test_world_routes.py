@@ -80,6 +80,11 @@ def test_route_table_indexes_like_numpy(both):
         assert np.array_equal(routes[cells, 40], table[cells, 40])
         assert np.array_equal(routes[cells, cells[::-1]], table[cells, cells[::-1]])
         assert np.array_equal(routes[:, cells], table[:, cells])
+        assert routes[3, -1] == table[3, -1] and np.array_equal(routes[:, -2], table[:, -2])  # numpy's negatives
+        with pytest.raises(IndexError):  # the store's kernels check no bounds: Python's lookups do
+            routes[3, full.size]
+        with pytest.raises(IndexError):
+            routes[:, -full.size - 1]
     assert lazy.path(int(lazy.start), int(lazy.goal)) == full.path(int(full.start), int(full.goal))
 
 

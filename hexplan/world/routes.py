@@ -10,15 +10,16 @@ a fixed number of slots (least recently used rows are recomputed later), so memo
 ``N``. Targets are few in practice: the goal, the LPPOs, a predator's destination, the cell it chases.
 
 Kernels read both forms through :func:`path_distance`, :func:`path_next`, :func:`reachable` and
-:func:`reachable_apart`, which
-take a :class:`~hexplan.world.WorldArrays`: its ``distance``/``next_hop`` fields are the tables (empty
-in a large world), and its ``routes`` field is 0, or the address of a large world's store. The store
-stays out of the world tuple because every field of that tuple costs time in every kernel call that
-passes it on: numba passes a tuple field by field and counts references to each array in it, and seven
-more arrays made a lab-sized world's TLPPO decision 1.6 times as long (docs/planners.md, "Large
-arenas"). One integer costs nothing measurable. The store is written by the kernels that read it: a
-large world's store must not be used by threads running at the same time (processes each have their
-own copy).
+:func:`reachable_apart`, which take a :class:`~hexplan.world.WorldArrays`. With tables, its
+``distance``/``next_hop`` fields are the tables and each accessor is the lookup it stands for, behind
+one test of a shape. In a large world both are empty, and ``next_hop``'s buffer is the store (one block
+of memory: a header of addresses, then the store's arrays). The store rides in a field the tuple
+already has because every field of that tuple costs time in every kernel call that passes it on
+(numba passes a tuple field by field, and increments and decrements a reference count for each array
+in it): eight more fields made a lab-sized world's TLPPO decision 1.6 times as long, and even one more
+integer 4 % longer (docs/planners.md, "Large arenas"). The store is written by the kernels that read
+it: a large world's store must not be used by threads running at the same time (processes each have
+their own copy).
 """
 
 from __future__ import annotations
@@ -257,6 +258,17 @@ def components(neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
     return out
 
 
+def _cell(cell, n: int) -> int:
+    """``cell`` as an index into ``n`` cells, negative ones from the end as numpy has them (the store's
+    functions check no bounds)."""
+    c = int(cell)
+    if c < 0:
+        c += n
+    if not 0 <= c < n:
+        raise IndexError(f"cell {cell} out of range for a world of {n} cells")
+    return c
+
+
 class StoreView(np.ndarray):
     """What the kernels receive as a large world's ``next_hop``: an empty ``(0, N)`` int16 table whose
     buffer is the route store (header first), so that the world tuple carries the store in a field
@@ -315,10 +327,11 @@ class Routes:
 
     def row(self, target: int) -> tuple[np.ndarray, np.ndarray]:
         """``target``'s distance and next-hop rows (entry ``c``: from ``c`` towards ``target``), as copies."""
-        s = int(route_slot(self.address, int(target)))
+        target = _cell(target, len(self.slot))
+        s = int(route_slot(self.address, target))
         dist = self.distance_rows[s].copy()
         hop = np.empty(len(dist), dtype=np.int16)
-        _hop_row(self.neighbours, self.tie_positions, self.tie, int(target), dist, hop)
+        _hop_row(self.neighbours, self.tie_positions, self.tie, target, dist, hop)
         return dist, hop
 
     def rows(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -360,8 +373,8 @@ class RouteTable:
             raise IndexError("a route table is indexed by [sources, target]")
         src, dst = key
         if isinstance(src, (int, np.integer)) and isinstance(dst, (int, np.integer)):
-            at = self.routes.address
-            return np.int16(route_distance(at, int(src), int(dst)) if self.which == 0 else route_next(at, int(src), int(dst)))
+            src, dst, at = _cell(src, self.shape[0]), _cell(dst, self.shape[0]), self.routes.address
+            return np.int16(route_distance(at, src, dst) if self.which == 0 else route_next(at, src, dst))
         if np.ndim(dst) == 0 and not isinstance(dst, slice):
             return self._row(int(dst))[src]
         if self.which == 0 and np.ndim(src) == 0 and not isinstance(src, slice):
