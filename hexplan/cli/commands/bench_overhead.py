@@ -8,6 +8,10 @@ planner's kernel module is timed, and the overhead of a decision is its time min
 (decisions that ran no search, forced moves, are left out). Then ``sample(n)`` of the particle and
 occupancy filters is timed on the belief after a few steps of an episode. Medians of wall-clock
 times on whatever else the machine does, with the load average: never asserted.
+
+``--baseline DIR`` compares two versions: each round times this tree's and ``DIR``'s decisions in
+fresh processes, in alternating order, with this file's timing code run against each tree's hexplan
+and plugins. The kernels' CPU time is the column to compare on a shared machine.
 """
 
 from __future__ import annotations
@@ -15,6 +19,9 @@ from __future__ import annotations
 import json
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any, Optional
@@ -27,18 +34,20 @@ from hexplan.cli.options import split_commas
 
 def _timed_kernels(module: Any, spent: list[float]) -> Any:
     """A copy of a planner's kernel module whose numba functions add their call time to ``spent[0]``
-    (wrapped once, so that looking one up costs what it did)."""
+    and the CPU time of the calling thread to ``spent[1]`` (wrapped once, so that looking one up costs
+    what it did)."""
     from types import SimpleNamespace
 
     from numba.core.dispatcher import Dispatcher
 
     def timing(kernel: Any) -> Any:
         def timed(*args: Any) -> Any:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:
                 return kernel(*args)
             finally:
                 spent[0] += time.perf_counter() - t0
+                spent[1] += time.thread_time() - c0
 
         return timed
 
@@ -47,27 +56,31 @@ def _timed_kernels(module: Any, spent: list[float]) -> Any:
 
 
 def decision_overhead(arena, planner: str, budget: int, decisions: int, seed: int = 0) -> dict[str, Any]:
-    """Median decision time, time in the planner's kernels and their difference (µs) over ``decisions``."""
+    """Median decision time, time in the planner's kernels and their difference (µs) over ``decisions``;
+    also the kernels' CPU time (the thread's: what other processes on the machine take from it is left
+    out, so that two versions compare on a shared machine)."""
     from hexplan.agent import Session
     from hexplan.components import Budget
 
     with Session(arena, planner, Budget(branches=budget)) as session:
         session.warm_up()
         plan = session.planner
-        spent = [0.0]
+        spent = [0.0, 0.0]
         totals: list[float] = []
         kernels: list[float] = []
+        kernels_cpu: list[float] = []
         plan.kernels = _timed_kernels(plan.kernels, spent)
         decide = plan.decide
 
         def timed_decide(*args: Any) -> Any:
-            spent[0] = 0.0
+            spent[0] = spent[1] = 0.0
             t0 = time.perf_counter()
             decision = decide(*args)
             total = time.perf_counter() - t0
             if spent[0] > 0.0:  # a forced move runs no search: not a decision's overhead
                 totals.append(total)
                 kernels.append(spent[0])
+                kernels_cpu.append(spent[1])
             return decision
 
         plan.decide = timed_decide
@@ -78,7 +91,7 @@ def decision_overhead(arena, planner: str, budget: int, decisions: int, seed: in
     over = [t - k for t, k in zip(totals, kernels)]
     us = lambda xs: round(statistics.median(xs) * 1e6, 1) if xs else None  # noqa: E731
     return {"planner": planner, "budget": budget, "decisions": len(totals), "decide_us": us(totals),
-            "kernels_us": us(kernels), "overhead_us": us(over)}
+            "kernels_us": us(kernels), "kernels_cpu_us": us(kernels_cpu), "overhead_us": us(over)}
 
 
 def sample_time(arena, filter: str, n: int, repeats: int, seed: int = 0) -> dict[str, Any]:
@@ -109,6 +122,63 @@ def sample_time(arena, filter: str, n: int, repeats: int, seed: int = 0) -> dict
     return {"filter": filter, "n": n, "repeats": repeats, "sample_us": round(statistics.median(times) * 1e6, 1)}
 
 
+# A child process timing one version's decisions: ``hexplan`` comes from PYTHONPATH (that version's
+# tree), ``hexplan_plugins`` from that tree's plugins folder, the timing code from this file.
+_CHILD = """
+import importlib.util, json, pathlib, sys
+args = json.loads(sys.argv[1])
+plugins = pathlib.Path(args["tree"]) / "plugins"
+if (plugins / "__init__.py").is_file():
+    spec = importlib.util.spec_from_file_location("hexplan_plugins", plugins / "__init__.py",
+                                                  submodule_search_locations=[str(plugins)])
+    package = importlib.util.module_from_spec(spec)
+    sys.modules["hexplan_plugins"] = package
+    spec.loader.exec_module(package)
+spec = importlib.util.spec_from_file_location("_hexplan_overhead_probe", args["module"])
+probe = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(probe)
+import hexplan
+row = probe.decision_overhead(args["arena"], args["planner"], args["budget"], args["decisions"])
+row["hexplan"] = str(pathlib.Path(hexplan.__file__).resolve().parents[1])
+print(json.dumps(row))
+"""
+
+
+def _versions_compared(arena: Path, planner: str, budget: int, decisions: int, baseline: Path, rounds: int) -> list[dict]:
+    """This tree's and ``baseline``'s decisions, ``rounds`` fresh processes each, in alternating order:
+    per version the medians over rounds of each round's medians."""
+    import hexplan
+
+    this = Path(hexplan.__file__).resolve().parents[1]
+    versions = [("this", this), ("baseline", baseline.resolve())]
+    runs: dict[str, list[dict]] = {name: [] for name, _ in versions}
+    for i in range(rounds):
+        for name, tree in versions if i % 2 == 0 else versions[::-1]:
+            stderr.print(f"timing {planner} at {budget} branches ({name}, round {i + 1}/{rounds})...", markup=False,
+                         highlight=False)
+            args = {"tree": str(tree), "module": str(Path(__file__).resolve()), "arena": str(Path(arena).resolve()),
+                    "planner": planner, "budget": budget, "decisions": decisions}
+            with tempfile.TemporaryDirectory() as cwd:  # ``python -c`` puts the working folder first on the path
+                done = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(args)], capture_output=True, text=True,
+                                      env={**os.environ, "PYTHONPATH": str(tree)}, cwd=cwd, timeout=3600)
+            if done.returncode != 0:
+                from hexplan.errors import InputError
+
+                last = done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "no output"
+                raise InputError(f"--baseline {tree}: the {name} version failed: {last}")
+            runs[name].append(json.loads(done.stdout.strip().splitlines()[-1]))
+    rows = []
+    for name, tree in versions:
+        done = runs[name]
+        row = {"planner": planner, "budget": budget, "version": name, "tree": done[0]["hexplan"], "rounds": rounds,
+               "decisions": done[0]["decisions"]}
+        for key in ("decide_us", "kernels_us", "kernels_cpu_us", "overhead_us"):
+            row[key] = round(statistics.median(d[key] for d in done), 1)
+            row[key.replace("_us", "_rounds_us")] = [d[key] for d in done]
+        rows.append(row)
+    return rows
+
+
 @bench_app.command("overhead")
 def bench_overhead(
     budget: int = typer.Option(10, "--budget", "-b", min=1, help="Branches per decision (small: the fixed part shows)."),
@@ -118,12 +188,23 @@ def bench_overhead(
     samples: int = typer.Option(1000, "--samples", min=1, help="States per belief sample."),
     repeats: int = typer.Option(500, "--repeats", min=1, help="Timed samples per filter (the median is reported)."),
     arena: Optional[Path] = typer.Option(None, "--arena", help="Arena (default: the shipped cluttered arena)."),
+    baseline: Optional[Path] = typer.Option(None, "--baseline", help="A hexplan source tree whose decisions to time too, "
+                                            "in alternating fresh processes (no sample times then)."),
+    rounds: int = typer.Option(5, "--rounds", min=1, help="With --baseline: processes per version (medians)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Per-decision overhead (decision time minus the planner's kernels) and belief sample times."""
     from hexplan.shipped import shipped_arena
 
     arena = arena or shipped_arena("cluttered")
+    if baseline is not None:
+        if not (baseline / "hexplan" / "__init__.py").is_file():
+            from hexplan.errors import InputError
+
+            raise InputError(f"--baseline {baseline}: not a hexplan source tree (no hexplan/__init__.py)")
+        rows = [row for p in planners if p for row in _versions_compared(arena, p, budget, decisions, baseline, rounds)]
+        _print_compared(arena, rows, as_json)
+        return
     report: dict[str, Any] = {"arena": str(arena), "decisions": [], "samples": []}
     for planner in [p for p in planners if p]:
         stderr.print(f"timing {planner} decisions at {budget} branches...", markup=False, highlight=False)
@@ -135,11 +216,28 @@ def bench_overhead(
     if as_json:
         typer.echo(json.dumps(report))
         return
-    lines = [f"{'planner':<10} {'budget':>6} {'decisions':>9} {'decide us':>10} {'kernels us':>11} {'overhead us':>12}"]
+    lines = [f"{'planner':<10} {'budget':>6} {'decisions':>9} {'decide us':>10} {'kernels us':>11} {'overhead us':>12} "
+             f"{'kernels CPU us':>15}"]
     for r in report["decisions"]:
         lines.append(f"{r['planner']:<10} {r['budget']:>6} {r['decisions']:>9} {r['decide_us']!s:>10} {r['kernels_us']!s:>11} "
-                     f"{r['overhead_us']!s:>12}")
+                     f"{r['overhead_us']!s:>12} {r['kernels_cpu_us']!s:>15}")
     for r in report["samples"]:
         lines.append(f"{r['filter']} sample({r['n']}): {r['sample_us']} us (median of {r['repeats']})")
     lines.append(f"load average {' '.join(map(str, report['load_average']))} ({os.cpu_count()} cores)")
+    typer.echo("\n".join(lines))
+
+
+def _print_compared(arena: Path, rows: list[dict], as_json: bool) -> None:
+    load = [round(x, 2) for x in os.getloadavg()]
+    if as_json:
+        typer.echo(json.dumps({"arena": str(arena), "versions": rows, "load_average": load}))
+        return
+    lines = [f"{'planner':<10} {'budget':>6} {'version':<9} {'rounds':>6} {'decide us':>10} {'kernels us':>11} "
+             f"{'kernels CPU us':>15}  tree"]
+    for r in rows:
+        lines.append(f"{r['planner']:<10} {r['budget']:>6} {r['version']:<9} {r['rounds']:>6} {r['decide_us']!s:>10} "
+                     f"{r['kernels_us']!s:>11} {r['kernels_cpu_us']!s:>15}  {r['tree']}")
+        lines.append(f"{'':<10} {'':>6} {'':<9} {'':>6} kernels CPU us by round: "
+                     f"{' '.join(str(x) for x in r['kernels_cpu_rounds_us'])}")
+    lines.append(f"medians over rounds of each round's median; load average {' '.join(map(str, load))} ({os.cpu_count()} cores)")
     typer.echo("\n".join(lines))
