@@ -33,6 +33,7 @@ class ClockedWorld:
             raise ValueError(f"late policy {late!r}: expected one of {', '.join(LATE_POLICIES)}")
         arena = problem.arena
         self.problem = problem
+        self.world = problem.world
         self.w = problem.world.arrays()
         self.model = problem.predator
         self.late = late
@@ -78,7 +79,7 @@ class ClockedWorld:
 
         Returns False, changing nothing, for a cell that is off the arena, an obstacle or unreachable.
         """
-        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or not _routes().reachable(self.w, self.prey, cell):
+        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or int(self.world.distance[self.prey, cell]) < 0:
             return False
         self.target = int(cell)
         self.fresh = True
@@ -112,7 +113,7 @@ class ClockedWorld:
         self.step += 1
         before = self.prey
         if self.fresh or self.prey != self.target:
-            nxt = int(_routes().path_next(self.w, self.prey, self.target))
+            nxt = int(self.world.next_hop[self.prey, self.target])
             if nxt >= 0:
                 self.prey = nxt
         else:
@@ -159,10 +160,3 @@ class ClockedWorld:
             step=self.step, prey=self.prey, predator=pred if self.sees_predator(self.prey, pred) else NO_CELL,
             done=self.done, outcome=self.outcome, time=self.time, truth=pred,
         )
-
-
-def _routes():
-    """:mod:`hexplan.world.routes`, imported when first needed (it loads numba, which ``--help`` must not)."""
-    from hexplan.world import routes
-
-    return routes
