@@ -218,25 +218,45 @@ def reachable(w, a, b):
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def reachable_apart(w, a, b):
     """Whether ``b`` is another cell than ``a`` and can be reached from it (``distance[a, b] > 0``)."""
-    if w.next_hop.shape[0] != 0:
-        return w.distance[a, b] > 0
-    return a != b and route_reachable(_address(w.next_hop), np.int64(a), np.int64(b))
+    return table_reachable_apart(w.distance, w.next_hop, a, b)
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def path_distance(w, a, b):
     """Hop distance from ``a`` to ``b``, -1 when out of reach (``distance[a, b]``)."""
-    if w.next_hop.shape[0] != 0:
-        return np.int64(w.distance[a, b])
-    return route_distance(_address(w.next_hop), np.int64(a), np.int64(b))
+    return table_distance(w.distance, w.next_hop, a, b)
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def path_next(w, a, b):
     """The next cell from ``a`` towards ``b`` (``next_hop[a, b]``): ``a`` when equal, -1 when out of reach."""
-    if w.next_hop.shape[0] != 0:
-        return np.int64(w.next_hop[a, b])
-    return route_next(_address(w.next_hop), np.int64(a), np.int64(b))
+    return table_next(w.distance, w.next_hop, a, b)
+
+
+# The same on a world's two tables alone (``w.distance, w.next_hop``, either form), for kernels that
+# are given those rather than the whole world tuple.
+@numba.njit(inline="always", no_cfunc_wrapper=True)
+def table_reachable_apart(distance, next_hop, a, b):
+    """:func:`reachable_apart` from the world's ``distance`` and ``next_hop`` fields."""
+    if next_hop.shape[0] != 0:
+        return distance[a, b] > 0
+    return a != b and route_reachable(_address(next_hop), np.int64(a), np.int64(b))
+
+
+@numba.njit(inline="always", no_cfunc_wrapper=True)
+def table_distance(distance, next_hop, a, b):
+    """:func:`path_distance` from the world's ``distance`` and ``next_hop`` fields."""
+    if next_hop.shape[0] != 0:
+        return np.int64(distance[a, b])
+    return route_distance(_address(next_hop), np.int64(a), np.int64(b))
+
+
+@numba.njit(inline="always", no_cfunc_wrapper=True)
+def table_next(distance, next_hop, a, b):
+    """:func:`path_next` from the world's ``distance`` and ``next_hop`` fields."""
+    if next_hop.shape[0] != 0:
+        return np.int64(next_hop[a, b])
+    return route_next(_address(next_hop), np.int64(a), np.int64(b))
 
 
 def components(neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:

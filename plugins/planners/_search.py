@@ -87,8 +87,17 @@ def decision_rewards(game: Game, observation: Observation, horizon: int, max_ste
     towards it from moves away) or ``"timeout"`` (the timeout reward wherever the horizon falls: the
     lab's 2022 "incompleteness" reward).
     """
+    return rewards_for(game, observation.step + horizon >= max_steps, horizon_value)
+
+
+def rewards_for(game: Game, at_end: bool, horizon_value: str) -> np.ndarray:
+    """:func:`decision_rewards` of a horizon that reaches the episode's end (``at_end``) or cuts it short.
+
+    There are only these two per game and rule: a planner may make both once and hand the kernels,
+    which only read them, the one a decision needs.
+    """
     rewards = game.rewards.copy()
-    if observation.step + horizon >= max_steps or horizon_value == "timeout":
+    if at_end or horizon_value == "timeout":
         rewards[4] = game.timeout
     elif horizon_value == "free-run":
         rewards[5] = 1.0
@@ -221,6 +230,9 @@ def run_anytime(search: Callable[[int], int], budget: Budget, first_chunk: int =
     branch is always run. Returns ``(branches, elapsed_ms)``.
     """
     start = clock()
+    if budget.ms is None and 0 < budget.branches <= max_chunk:  # the one call the loop below would make
+        done = search(int(budget.branches))
+        return done, (clock() - start) * 1000.0
     limit = budget.branches if budget.branches is not None else np.iinfo(np.int64).max
     deadline = start + budget.ms / 1000.0 if budget.ms is not None else math.inf
     done = 0

@@ -10,7 +10,8 @@ import numba
 import numpy as np
 
 from hexplan.rng import integer, uniform
-from hexplan.world.routes import path_next, reachable, reachable_apart
+from hexplan.views import borrowed
+from hexplan.world.routes import path_next, reachable, table_reachable_apart
 from hexplan_plugins.predators.reactive import (
     BEHAVIOUR, CELL, DESTINATION, DESTINATIONS, EXPLORING, OWN_CELL, PLANNED, PURSUING, PURSUIT_SPEED, RANDOM_MOVE,
     RANDOM_TURN, RANDOMNESS, REACH, SPEED, SUBSTEP, TARGET_TURN, TRIES, TURN_FORM, VISIBLE, WHOLE_TURN,
@@ -47,52 +48,63 @@ def moves(params, rng):
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _qualifies(w, cell, d, want_visible, own_cell):
+def _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
     if d == cell:
         return own_cell
-    return reachable_apart(w, cell, d) and w.visible[cell, d] == want_visible
+    return table_reachable_apart(distance, next_hop, cell, d) and visible[cell, d] == want_visible
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _any_reachable(w, pool, cell, rng):
+def _any_reachable(distance, next_hop, pool, cell, rng):
     count = 0
     for i in range(pool.shape[0]):
-        if reachable_apart(w, cell, pool[i]):
+        if table_reachable_apart(distance, next_hop, cell, pool[i]):
             count += 1
     if count == 0:
         return -1
     k = integer(rng, count)
     for i in range(pool.shape[0]):
-        if reachable_apart(w, cell, pool[i]):
+        if table_reachable_apart(distance, next_hop, cell, pool[i]):
             if k == 0:
                 return pool[i]
             k -= 1
     return -1
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def _pick_from(w, params, cands, cell, rng):
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _pick_from(distance, next_hop, visible, params, cands, cell, rng):
     n = cands.shape[0]
     want_visible = params[DESTINATIONS] == VISIBLE
     own_cell = params[OWN_CELL] > 0.0
     for _ in range(int(params[TRIES])):
         d = cands[integer(rng, n)]
-        if _qualifies(w, cell, d, want_visible, own_cell):
+        if _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
             return d
     count = 0
     for i in range(n):
-        if _qualifies(w, cell, cands[i], want_visible, own_cell):
+        if _qualifies(distance, next_hop, visible, cell, cands[i], want_visible, own_cell):
             count += 1
     if count > 0:
         k = integer(rng, count)
         for i in range(n):
             d = cands[i]
-            if _qualifies(w, cell, d, want_visible, own_cell):
+            if _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
                 if k == 0:
                     return d
                 k -= 1
     # no candidate of the wanted kind: the rule cannot be met, so any reachable one will do
-    return _any_reachable(w, cands, cell, rng)
+    return _any_reachable(distance, next_hop, cands, cell, rng)
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _destination(destinations, free, distance, next_hop, visible, params, cell, rng):
+    """:func:`pick_destination` on the four arrays it reads (inlined: see :func:`place_many`)."""
+    d = -1
+    if destinations.shape[0] > 0:
+        d = _pick_from(distance, next_hop, visible, params, destinations, cell, rng)
+    if d < 0:
+        d = _any_reachable(distance, next_hop, free, cell, rng)
+    return d if d >= 0 else cell
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
@@ -104,12 +116,7 @@ def pick_destination(w, params, cell, rng):
     qualify; when none does, any reachable candidate, then any reachable free cell; a cell with no
     way out is its own destination (the predator stays).
     """
-    d = -1
-    if w.destination_cells.shape[0] > 0:
-        d = _pick_from(w, params, w.destination_cells, cell, rng)
-    if d < 0:
-        d = _any_reachable(w, w.free_cells, cell, rng)
-    return d if d >= 0 else cell
+    return _destination(w.destination_cells, w.free_cells, w.distance, w.next_hop, w.visible, params, cell, rng)
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
@@ -216,3 +223,29 @@ def place(w, params, cell, prey, rng, state):
         state[DESTINATION] = prey
     else:
         state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def place_many(w, params, cells, prey, rng, states):
+    """:func:`place` of row ``i`` of ``states`` at ``cells[i]``, for every row: the same draws in the
+    same order, in one loop whose destination draw is inlined (a call per state passes the world's
+    eleven arrays, several times the cost of the draw: 1,000 states took ~0.3 ms that way)."""
+    # views numba does not reference-count (hexplan.views): the inlined draw would count each per state
+    destinations, free = borrowed(w.destination_cells), borrowed(w.free_cells)
+    distance, next_hop, visible = borrowed(w.distance), borrowed(w.next_hop), borrowed(w.visible)
+    params, rng = borrowed(params), borrowed(rng)
+    cells, states = borrowed(cells), borrowed(states)
+    turn_form = params[TURN_FORM] > 0.0
+    for i in range(states.shape[0]):
+        cell = np.int64(cells[i])
+        states[i, CELL] = cell
+        seen = prey >= 0 and visible[cell, prey]
+        if turn_form:
+            states[i, SUBSTEP] = 0
+            states[i, PLANNED] = 0
+            states[i, DESTINATION] = prey if seen else cell
+            states[i, BEHAVIOUR] = PURSUING if seen else EXPLORING
+        elif seen:
+            states[i, DESTINATION] = prey
+        else:
+            states[i, DESTINATION] = _destination(destinations, free, distance, next_hop, visible, params, cell, rng)
