@@ -10,7 +10,8 @@ a fixed number of slots (least recently used rows are recomputed later), so memo
 ``N``. Targets are few in practice: the goal, the LPPOs, a predator's destination, the cell it chases.
 
 Kernels read both forms through :func:`path_distance`, :func:`path_next`, :func:`reachable` and
-:func:`reachable_apart`, which take a :class:`~hexplan.world.WorldArrays`. With tables, its
+:func:`reachable_apart`, which take a :class:`~hexplan.world.WorldArrays` (or :func:`table_distance`,
+:func:`table_next` and :func:`table_reachable_apart`, given its two tables alone). With tables, its
 ``distance``/``next_hop`` fields are the tables and each accessor is the lookup it stands for, behind
 one test of a shape. In a large world both are empty, and ``next_hop``'s buffer is the store (one block
 of memory: a header of addresses, then the store's arrays). The store rides in a field the tuple
