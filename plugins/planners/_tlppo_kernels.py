@@ -14,6 +14,7 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
+from hexplan.world.routes import path_next, table_distance, table_next
 from hexplan_plugins.planners._search import ONGOING, borrowed, borrowed_world, end_value, step_reward
 
 play_step = slot("_turn.play_step, bound to the predator")
@@ -31,7 +32,7 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
     total = 0.0
     g = 1.0
     while True:
-        nxt = target if target == prey else w.next_hop[prey, target]
+        nxt = target if target == prey else path_next(w, prey, target)
         if nxt < 0:
             nxt = prey  # unreachable (only the goal can be): the prey stays
         out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
@@ -50,15 +51,15 @@ def free_run_value(w, cell, target, steps_left, rewards):
     A walk longer than that is cut there and gets the end value of a horizon (the timeout reward at the
     episode's end; with ``rewards[5]``, a cut-off horizon's free run on to the goal, i.e. the whole walk).
     """
-    return _free_run_value(w.distance, w.goal, cell, target, steps_left, rewards)
+    return _free_run_value(w.distance, w.next_hop, w.goal, cell, target, steps_left, rewards)
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _free_run_value(distance, goal, cell, target, steps_left, rewards):
+def _free_run_value(distance, next_hop, goal, cell, target, steps_left, rewards):
     """:func:`free_run_value` on the two things of the world it reads (a root set up from Python passes
     those, not the world's arrays: a kernel call pays for each array it receives)."""
-    d1 = 1 if target == cell else distance[cell, target]
-    d2 = distance[target, goal]
+    d1 = 1 if target == cell else table_distance(distance, next_hop, cell, target)
+    d2 = table_distance(distance, next_hop, target, goal)
     step, gamma = rewards[0], rewards[1]
     if d1 >= 0 and d2 >= 0 and (d1 + d2 <= steps_left or rewards[5] != 0.0):
         d = d1 + d2
@@ -96,7 +97,7 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
-def set_root(distance, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge, node_visits,
+def set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge, node_visits,
              edge_target, edge_child, edge_n, edge_q, counts):
     """Clear the tree to a root at ``root_cell`` whose options are ``targets``, each with ``prior``
     virtual visits at its predator-free return (:func:`free_run_value`), the root's visits their sum.
@@ -117,7 +118,7 @@ def set_root(distance, goal, rewards, root_cell, targets, steps_left, prior, nod
         edge_child[e] = -1
         if prior > 0:
             edge_n[e] = prior
-            edge_q[e] = _free_run_value(distance, goal, np.int64(root_cell), np.int64(targets[e]), np.int64(steps_left), rewards)
+            edge_q[e] = _free_run_value(distance, next_hop, goal, np.int64(root_cell), np.int64(targets[e]), np.int64(steps_left), rewards)
         else:
             edge_n[e] = 0
             edge_q[e] = 0.0
@@ -173,14 +174,14 @@ def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, dist
             if edge_n[e0 + i] > prior and edge_target[e0 + i] == goal:
                 fallback = i
                 break
-        if fallback < 0 or (target != prey and next_hop[prey, target] == next_hop[prey, goal]):
+        if fallback < 0 or (target != prey and table_next(distance, next_hop, prey, target) == table_next(distance, next_hop, prey, goal)):
             return best
     else:
-        to_goal = distance[prey, goal]
+        to_goal = table_distance(distance, next_hop, prey, goal)
         fallback = -1
         for i in range(m):
             t = edge_target[e0 + i]
-            if edge_n[e0 + i] > prior and t != prey and np.int64(distance[prey, t]) + distance[t, goal] == to_goal:
+            if edge_n[e0 + i] > prior and t != prey and table_distance(distance, next_hop, prey, t) + table_distance(distance, next_hop, t, goal) == to_goal:
                 if i == best:
                     return best
                 if fallback < 0 or edge_q[e0 + i] > edge_q[e0 + fallback]:

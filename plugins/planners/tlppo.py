@@ -281,8 +281,11 @@ class Tlppo:
         self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
-        self._distance_goal = (np.asarray(w.distance), int(w.goal))  # what set_root reads of the world
-        self._choose_mid = (np.asarray(w.next_hop), *self._distance_goal, int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
+        # what set_root and choose read of the world: its two tables as the kernels have them (a large
+        # world's are empty, its routes on demand behind next_hop: hexplan.world.routes)
+        tables = self.game.w.distance, self.game.w.next_hop
+        self._distance_goal = (*tables, int(w.goal))
+        self._choose_mid = (tables[1], tables[0], int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
         # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)

@@ -11,6 +11,7 @@ import numpy as np
 
 from hexplan.rng import integer, uniform
 from hexplan.views import borrowed
+from hexplan.world.routes import path_next, reachable, table_reachable_apart
 from hexplan_plugins.predators.reactive import (
     BEHAVIOUR, CELL, DESTINATION, DESTINATIONS, EXPLORING, OWN_CELL, PLANNED, PURSUING, PURSUIT_SPEED, RANDOM_MOVE,
     RANDOM_TURN, RANDOMNESS, REACH, SPEED, SUBSTEP, TARGET_TURN, TRIES, TURN_FORM, VISIBLE, WHOLE_TURN,
@@ -47,23 +48,23 @@ def moves(params, rng):
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _qualifies(distance, visible, cell, d, want_visible, own_cell):
+def _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
     if d == cell:
         return own_cell
-    return distance[cell, d] > 0 and visible[cell, d] == want_visible
+    return table_reachable_apart(distance, next_hop, cell, d) and visible[cell, d] == want_visible
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _any_reachable(distance, pool, cell, rng):
+def _any_reachable(distance, next_hop, pool, cell, rng):
     count = 0
     for i in range(pool.shape[0]):
-        if distance[cell, pool[i]] > 0:
+        if table_reachable_apart(distance, next_hop, cell, pool[i]):
             count += 1
     if count == 0:
         return -1
     k = integer(rng, count)
     for i in range(pool.shape[0]):
-        if distance[cell, pool[i]] > 0:
+        if table_reachable_apart(distance, next_hop, cell, pool[i]):
             if k == 0:
                 return pool[i]
             k -= 1
@@ -71,38 +72,38 @@ def _any_reachable(distance, pool, cell, rng):
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _pick_from(distance, visible, params, cands, cell, rng):
+def _pick_from(distance, next_hop, visible, params, cands, cell, rng):
     n = cands.shape[0]
     want_visible = params[DESTINATIONS] == VISIBLE
     own_cell = params[OWN_CELL] > 0.0
     for _ in range(int(params[TRIES])):
         d = cands[integer(rng, n)]
-        if _qualifies(distance, visible, cell, d, want_visible, own_cell):
+        if _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
             return d
     count = 0
     for i in range(n):
-        if _qualifies(distance, visible, cell, cands[i], want_visible, own_cell):
+        if _qualifies(distance, next_hop, visible, cell, cands[i], want_visible, own_cell):
             count += 1
     if count > 0:
         k = integer(rng, count)
         for i in range(n):
             d = cands[i]
-            if _qualifies(distance, visible, cell, d, want_visible, own_cell):
+            if _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
                 if k == 0:
                     return d
                 k -= 1
     # no candidate of the wanted kind: the rule cannot be met, so any reachable one will do
-    return _any_reachable(distance, cands, cell, rng)
+    return _any_reachable(distance, next_hop, cands, cell, rng)
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _destination(destinations, free, distance, visible, params, cell, rng):
+def _destination(destinations, free, distance, next_hop, visible, params, cell, rng):
     """:func:`pick_destination` on the four arrays it reads (inlined: see :func:`place_many`)."""
     d = -1
     if destinations.shape[0] > 0:
-        d = _pick_from(distance, visible, params, destinations, cell, rng)
+        d = _pick_from(distance, next_hop, visible, params, destinations, cell, rng)
     if d < 0:
-        d = _any_reachable(distance, free, cell, rng)
+        d = _any_reachable(distance, next_hop, free, cell, rng)
     return d if d >= 0 else cell
 
 
@@ -115,7 +116,7 @@ def pick_destination(w, params, cell, rng):
     qualify; when none does, any reachable candidate, then any reachable free cell; a cell with no
     way out is its own destination (the predator stays).
     """
-    return _destination(w.destination_cells, w.free_cells, w.distance, w.visible, params, cell, rng)
+    return _destination(w.destination_cells, w.free_cells, w.distance, w.next_hop, w.visible, params, cell, rng)
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
@@ -125,7 +126,7 @@ def retarget(w, params, state, prey, rng):
     if prey >= 0 and w.visible[cell, prey]:
         state[DESTINATION] = prey
         return PURSUING
-    if state[DESTINATION] == cell or state[DESTINATION] < 0 or w.distance[cell, state[DESTINATION]] < 0:
+    if state[DESTINATION] == cell or state[DESTINATION] < 0 or not reachable(w, cell, state[DESTINATION]):
         state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
         return EXPLORING
     return -1  # unchanged
@@ -147,7 +148,7 @@ def step(w, params, state, prey, rng):
     retarget(w, params, state, prey, rng)
     if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
         return _go(w, state, w.neighbours[cell, integer(rng, 6)])
-    return _go(w, state, w.next_hop[cell, state[DESTINATION]])
+    return _go(w, state, path_next(w, cell, state[DESTINATION]))
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
@@ -192,7 +193,7 @@ def turn_substep(w, params, state, prey, rng):
         if not random_turn and r > 0.0 and uniform(rng) < r:
             moved = _go(w, state, w.neighbours[cell, integer(rng, 6)])
         else:
-            moved = _go(w, state, w.next_hop[cell, state[DESTINATION]])
+            moved = _go(w, state, path_next(w, cell, state[DESTINATION]))
     i += 1
     if i >= int(params[REACH]):
         i = 0
@@ -231,7 +232,8 @@ def place_many(w, params, cells, prey, rng, states):
     eleven arrays, several times the cost of the draw: 1,000 states took ~0.3 ms that way)."""
     # views numba does not reference-count (hexplan.views): the inlined draw would count each per state
     destinations, free = borrowed(w.destination_cells), borrowed(w.free_cells)
-    distance, visible, params, rng = borrowed(w.distance), borrowed(w.visible), borrowed(params), borrowed(rng)
+    distance, next_hop, visible = borrowed(w.distance), borrowed(w.next_hop), borrowed(w.visible)
+    params, rng = borrowed(params), borrowed(rng)
     cells, states = borrowed(cells), borrowed(states)
     turn_form = params[TURN_FORM] > 0.0
     for i in range(states.shape[0]):
@@ -246,4 +248,4 @@ def place_many(w, params, cells, prey, rng, states):
         elif seen:
             states[i, DESTINATION] = prey
         else:
-            states[i, DESTINATION] = _destination(destinations, free, distance, visible, params, cell, rng)
+            states[i, DESTINATION] = _destination(destinations, free, distance, next_hop, visible, params, cell, rng)
