@@ -40,7 +40,7 @@ def test_real_time_points_are_kept_apart_from_the_lockstep_curves(tmp_path):
     assert [(r["variant"], r["transport"]) for r in summary["real_time"]] == [("rt", "sim-realtime")]
     assert {(c["planner"], c["variant"]) for c in summary["curves"]} == {("shortest-path", "")}
     bars = realtime_bars(summary)
-    assert [b["label"] for b in bars] == ["shortest-path (rt)"] and "late" in bars[0]["note"]
+    assert [b["label"] for b in bars] == ["shortest-path (rt)\n1 br"] and "late" in bars[0]["note"]
     assert all(is_real_time(r) == (r["variant"] == "rt") for r in summary["rows"])
 
 

@@ -95,7 +95,7 @@ def realtime_bars(summary: dict[str, Any]) -> list[dict[str, Any]]:
     real = summary.get("real_time") or []
     if not real:
         return lockstep_bars(summary)
-    return [{"label": _name(r["planner"], r["variant"]), "note": f"{r['budget']} br, {100 * r['late_share']:.0f}% late", **r} for r in real]
+    return [{"label": f"{_name(r['planner'], r['variant'])}\n{r['budget']} br", "note": f"{100 * r['late_share']:.0f}% late", **r} for r in real]
 
 
 def lockstep_bars(summary: dict[str, Any]) -> list[dict[str, Any]]:
@@ -121,11 +121,12 @@ def draw_realtime(ax: Any, summary: dict[str, Any]) -> None:
     err = [[b["survival"] - b["ci_low"] for b in bars], [b["ci_high"] - b["survival"] for b in bars]]
     ax.bar(x, y, width=0.6, yerr=err, capsize=3, color=[f"C{i % 10}" for i in x], alpha=0.85)
     ax.set_xlim(-0.6, max(len(bars), 3) - 0.4)
+    crowded = len(bars) > 5  # notes side by side would overlap: write them upright
     for i, b in enumerate(bars):
-        ax.text(i, min(1.0, b["ci_high"]) + 0.02, b["note"], ha="center", va="bottom", fontsize=7)
+        ax.text(i, min(1.0, b["ci_high"]) + 0.02, b["note"], ha="center", va="bottom", fontsize=7, rotation=90 if crowded else 0)
     ax.axhline(summary["level"], color="0.3", ls="--", lw=1)
-    ax.set_xticks(list(x), [b["label"] for b in bars], rotation=20, ha="right", fontsize=8)
-    ax.set_ylim(0, 1.1)
+    ax.set_xticks(list(x), [b["label"] for b in bars], rotation=30 if crowded else 20, ha="right", fontsize=7 if crowded else 8)
+    ax.set_ylim(0, 1.25 if crowded else 1.1)
     ax.set_ylabel("survival")
     if real:
         ax.set_title("survival in real time (Fig. 4)", fontsize=10)
