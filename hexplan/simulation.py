@@ -55,7 +55,9 @@ class LockstepWorld:
         self.goal = int(problem.world.goal)
         from hexplan.rules import captured  # numba: when a world is built, not when the module loads
 
-        self._captured = captured
+        # the rule's own Python function (the same code, in float64 as compiled): the engine asks a few
+        # times a step, and compiling the kernel for a Python caller cost a first run a third of a second
+        self._captured = captured.py_func
         self.predator_state = np.zeros(self.model.state_size, dtype=np.int32)
         self.prey = int(problem.world.start)
         self.steps = 0

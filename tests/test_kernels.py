@@ -229,7 +229,7 @@ def test_the_planners_and_filters_of_the_reactive_predator_are_cached(tmp_path):
     path.write_text("name: k\nlayout: {radius: 3}\n")
     problem = make_problem(load_arena(path))
     game = make_game(problem)
-    batch = sys.modules[kernels_for(problem.predator).propagate.py_func.__module__]
+    batch = sys.modules[kernels_for(problem.predator).propagate_steps.py_func.__module__]
     for module in (game.turn, search_kernels(_tlppo_kernels, game), search_kernels(_pomcp_kernels, game), batch):
         binding = module.__hexplan_binding__
         assert (binding.path is not None) == (kernels.cache_dir() is not None), binding.reason

@@ -207,4 +207,4 @@ def test_predator_takes_speed_sub_steps_per_prey_step(open_field):
 
 def test_engine_uses_the_reactive_kernels_as_the_problem_builds_them(open_field):
     problem = make_problem(open_field)
-    assert problem.predator.step is reactive.step and problem.predator.moves is reactive.moves
+    assert problem.predator.step is reactive.substep_step and problem.predator.moves is reactive.substep_moves

@@ -11,6 +11,7 @@ import numba
 import numpy as np
 
 from hexplan.grid import OPPOSITE_PAIRS
+from hexplan.world.paths import COMPILED_FROM
 
 
 def truncated_centrality(neighbours: np.ndarray, free: np.ndarray, depth: int) -> np.ndarray:
@@ -173,6 +174,22 @@ def _unblocked_options(lppo, is_lppo, distance, next_hop, free):
     return ok
 
 
+def _unblocked_options_numpy(lppo, is_lppo, distance, next_hop, free):
+    """:func:`_unblocked_options` with numpy: all targets at once, one distance layer at a time (a cell's
+    next hop towards a target is one layer nearer, so it is settled before the cell)."""
+    to = distance[:, lppo].astype(np.int64)  # (N, L): each cell's distance to each target
+    hop = next_hop[:, lppo].astype(np.int64)
+    passes = np.zeros(to.shape, dtype=np.bool_)
+    flat = to.ravel()
+    order = np.argsort(flat, kind="stable")
+    layers = np.searchsorted(flat[order], np.arange(2, int(flat.max(initial=0)) + 2))
+    for lo, hi in zip(layers[:-1], layers[1:]):  # distance 2, 3, ...: nearer cells pass through nothing
+        cells, targets = np.divmod(order[lo:hi], to.shape[1])
+        h = hop[cells, targets]
+        passes[cells, targets] = is_lppo[h] | passes[h, targets]
+    return (to >= 0) & free[:, None] & ~passes
+
+
 def tlppo_options(lppo: np.ndarray, distance: np.ndarray, next_hop: np.ndarray, visible: np.ndarray, free: np.ndarray,
                   rule: str = "unblocked", goal: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each cell, the LPPOs TLPPO may branch to from there, as CSR arrays.
@@ -212,7 +229,9 @@ def tlppo_options(lppo: np.ndarray, distance: np.ndarray, next_hop: np.ndarray, 
     is_lppo = np.zeros(n, dtype=np.bool_)
     is_lppo[lppo] = True
     if rule == "unblocked":
-        ok = _unblocked_options(lppo, is_lppo, np.ascontiguousarray(distance), np.ascontiguousarray(next_hop), np.ascontiguousarray(free, dtype=np.bool_))
+        # the kernel for large worlds only: compiling it costs more than numpy takes below that size
+        unblocked = _unblocked_options if n >= COMPILED_FROM else _unblocked_options_numpy
+        ok = unblocked(lppo, is_lppo, np.ascontiguousarray(distance), np.ascontiguousarray(next_hop), np.ascontiguousarray(free, dtype=np.bool_))
     elif rule == "visible":
         sub = distance[:, lppo]
         ok = (sub >= 0) & visible[:, lppo] & free[:, None]

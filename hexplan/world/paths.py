@@ -1,8 +1,11 @@
 """Shortest paths on the movement graph: hop distances and next-hop tables.
 
 Both tables are dense ``(N, N)`` arrays (int16 while ``N < 32768``): 2 x 15.6 MB for the 2,791 cells of
-a radius-30 arena. They are filled by numba kernels, one breadth-first search per source, so their cost
-is ``O(N * E)`` time and no temporaries beyond the tables themselves.
+a radius-30 arena. Up to :data:`COMPILED_FROM` cells they are computed with scipy and numpy (a few
+milliseconds for a lab-sized world); larger worlds are filled by numba kernels, one breadth-first search
+per source, so their cost is ``O(N * E)`` time and no temporaries beyond the tables themselves.
+Compiling those kernels costs about half a second of a first run, more than scipy and numpy take below
+that size; both give the same tables (``tests/test_world.py``).
 """
 
 from __future__ import annotations
@@ -14,6 +17,16 @@ import numpy as np
 
 #: Tie rules of :func:`next_hops`, as the kernels number them.
 TIE_RULES = {"first": 0, "euclidean": 1}
+#: Worlds of at least this many cells get their tables from the numba kernels (``method="auto"``).
+COMPILED_FROM = 1500
+#: Methods of :func:`hop_distances` and :func:`next_hops`.
+METHODS = ("auto", "numpy", "kernel")
+
+
+def _use_kernel(method: str, n: int) -> bool:
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    return method == "kernel" or (method == "auto" and n >= COMPILED_FROM)
 
 
 def movement_neighbours(grid_neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -62,13 +75,16 @@ def _all_pairs_bfs(neighbours, out):
     return out
 
 
-def hop_distances(neighbours: np.ndarray) -> np.ndarray:
+def hop_distances(neighbours: np.ndarray, method: str = "auto") -> np.ndarray:
     """All-pairs hop distances on the movement graph.
 
     Parameters
     ----------
     neighbours : (N, 6) int array
         The movement graph (:func:`movement_neighbours`).
+    method : {"auto", "numpy", "kernel"}
+        scipy's breadth-first shortest paths (``"numpy"``), or the numba kernel (``"kernel"``);
+        ``"auto"``: the kernel from :data:`COMPILED_FROM` cells.
 
     Returns
     -------
@@ -77,7 +93,17 @@ def hop_distances(neighbours: np.ndarray) -> np.ndarray:
     """
     n = len(neighbours)
     out = np.empty((n, n), dtype=_table_dtype(n))
-    return _all_pairs_bfs(np.ascontiguousarray(neighbours, dtype=np.int32), out)
+    if _use_kernel(method, n):
+        return _all_pairs_bfs(np.ascontiguousarray(neighbours, dtype=np.int32), out)
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    rows, cols = np.nonzero(neighbours >= 0)
+    graph = csr_matrix((np.ones(len(rows)), (rows, neighbours[rows, cols])), shape=(n, n))
+    for start in range(0, n, 512):  # float64 rows: 512 at a time bounds the temporary
+        block = shortest_path(graph, method="D", unweighted=True, indices=np.arange(start, min(n, start + 512)))
+        out[start:start + 512] = np.where(np.isinf(block), -1, block)
+    return out
 
 
 @numba.njit(cache=True, nogil=True)
@@ -108,7 +134,8 @@ def _next_hops(neighbours, distance, positions, tie, out):
     return out
 
 
-def next_hops(neighbours: np.ndarray, distance: np.ndarray, positions: np.ndarray, tie: str = "euclidean") -> np.ndarray:
+def next_hops(neighbours: np.ndarray, distance: np.ndarray, positions: np.ndarray, tie: str = "euclidean",
+              method: str = "auto") -> np.ndarray:
     """Next cell on a shortest path from every source to every destination.
 
     Parameters
@@ -125,6 +152,8 @@ def next_hops(neighbours: np.ndarray, distance: np.ndarray, positions: np.ndarra
         Among the neighbours ``a`` of ``s`` with ``distance[a, d] == distance[s, d] - 1``: the one whose
         centre is nearest to ``d``'s (the first in neighbour order on equal float64 distance), as the
         lab's ``astar`` tables do; or simply the first in neighbour order.
+    method : {"auto", "numpy", "kernel"}
+        As :func:`hop_distances`'s (the same float64 arithmetic either way).
 
     Returns
     -------
@@ -135,7 +164,31 @@ def next_hops(neighbours: np.ndarray, distance: np.ndarray, positions: np.ndarra
         raise ValueError(f"unknown tie rule {tie!r}; expected one of {sorted(TIE_RULES)}")
     n = len(neighbours)
     out = np.empty((n, n), dtype=_table_dtype(n))
-    return _next_hops(
-        np.ascontiguousarray(neighbours, dtype=np.int32), np.ascontiguousarray(distance),
-        np.ascontiguousarray(positions, dtype=np.float64), TIE_RULES[tie], out,
-    )
+    if _use_kernel(method, n):
+        return _next_hops(
+            np.ascontiguousarray(neighbours, dtype=np.int32), np.ascontiguousarray(distance),
+            np.ascontiguousarray(positions, dtype=np.float64), TIE_RULES[tie], out,
+        )
+    # the kernel's loop, a neighbour column at a time over all pairs: the first qualifying neighbour,
+    # or the one nearest the destination (strictly: the first on equal float64 length)
+    positions = np.asarray(positions, dtype=np.float64)
+    best = np.full((n, n), -1, dtype=np.int64)
+    best_len = np.full((n, n), np.inf)
+    below = distance.astype(np.int64) - 1
+    for k in range(neighbours.shape[1]):
+        a = np.asarray(neighbours[:, k], dtype=np.int64)
+        has = a >= 0
+        at = np.where(has, a, 0)
+        qualifies = has[:, None] & (distance[at, :] == below)
+        if tie == "first":
+            take = qualifies & (best < 0)
+        else:
+            dx = positions[at, 0][:, None] - positions[None, :, 0]
+            dy = positions[at, 1][:, None] - positions[None, :, 1]
+            length = np.sqrt(dx * dx + dy * dy)
+            take = qualifies & (length < best_len)
+            best_len = np.where(take, length, best_len)
+        best = np.where(take, a[:, None], best)
+    own = np.broadcast_to(np.arange(n)[:, None], (n, n))
+    out[:] = np.where(distance > 0, best, np.where(distance == 0, own, -1))
+    return out

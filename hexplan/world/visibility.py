@@ -163,6 +163,68 @@ def _visibility_corridor(centres, free, lookup, radius, near_ptr, near_idx, vert
     return vis
 
 
+#: ``method="auto"`` tests with numpy up to this many (pair, obstacle) tests, with the corridor kernel
+#: beyond: compiling the kernels costs about 1.3 s of a first run, more than numpy takes below it.
+NUMPY_TESTS = 20_000_000
+
+
+def _visibility_numpy(centres, free, verts, reach, eps):
+    """:func:`_visibility_all_obstacles` with numpy: every pair of free cells against every tile, one
+    tile at a time, with the kernels' float64 arithmetic in their order (the same matrix)."""
+    n = centres.shape[0]
+    cells = np.flatnonzero(free)
+    first, second = np.triu_indices(len(cells), 1)
+    a, b = cells[first], cells[second]
+    ax, ay, bx, by = centres[a, 0], centres[a, 1], centres[b, 0], centres[b, 1]
+    dx, dy = bx - ax, by - ay
+    seg2 = dx * dx + dy * dy
+    long = seg2 > 0.0
+    seg2_safe = np.where(long, seg2, 1.0)
+    blocked = np.zeros(len(a), dtype=np.bool_)
+    for k in range(verts.shape[0]):
+        ox, oy = verts[k, 6, 0], verts[k, 6, 1]
+        # _blocked's cheap test: the segment's nearest point to the tile's centre
+        t = np.where(long, ((ox - ax) * dx + (oy - ay) * dy) / seg2_safe, 0.0)
+        t = np.minimum(1.0, np.maximum(0.0, t))
+        cx, cy = ax + t * dx - ox, ay + t * dy - oy
+        near = np.flatnonzero(~blocked & ~(cx * cx + cy * cy > reach * reach))
+        if len(near):
+            blocked[near] = _hits_convex(ax[near], ay[near], bx[near], by[near], verts[k, :6], eps)
+    vis = np.zeros((n, n), dtype=np.bool_)
+    vis[cells, cells] = True
+    vis[a[~blocked], b[~blocked]] = True
+    vis[b[~blocked], a[~blocked]] = True
+    return vis
+
+
+def _hits_convex(px, py, qx, qy, verts, eps):
+    """:func:`_segment_hits_convex` for many segments against one polygon (the kernel's arithmetic)."""
+    m = verts.shape[0]
+    area = 0.0
+    for i in range(m):
+        j = (i + 1) % m
+        area += verts[i, 0] * verts[j, 1] - verts[j, 0] * verts[i, 1]
+    sign = 1.0 if area > 0 else -1.0
+    t0 = np.zeros(len(px))
+    t1 = np.ones(len(px))
+    out = np.ones(len(px), dtype=np.bool_)
+    dx, dy = qx - px, qy - py
+    for i in range(m):
+        j = (i + 1) % m
+        ex, ey = verts[j, 0] - verts[i, 0], verts[j, 1] - verts[i, 1]
+        norm = math.hypot(ex, ey)
+        nx, ny = sign * ey / norm, -sign * ex / norm
+        f0 = nx * (px - verts[i, 0]) + ny * (py - verts[i, 1]) - eps
+        fd = nx * dx + ny * dy
+        parallel = fd == 0.0
+        out &= ~(parallel & (f0 > 0.0))
+        t = -f0 / np.where(parallel, 1.0, fd)
+        t0 = np.where(~parallel & (fd < 0.0) & (t > t0), t, t0)
+        t1 = np.where(~parallel & (fd > 0.0) & (t < t1), t, t1)
+        out &= ~(t0 > t1)  # the kernel returns at once; its bounds only tighten, so it would stay out
+    return out
+
+
 def visibility_matrix(
     centres: np.ndarray,
     free: np.ndarray,
@@ -171,7 +233,7 @@ def visibility_matrix(
     tile_scale: float = 1.0,
     coordinates: np.ndarray | None = None,
     radius: int | None = None,
-    method: str = "corridor",
+    method: str = "auto",
 ) -> np.ndarray:
     """Line of sight between the centres of every two free cells.
 
@@ -193,10 +255,13 @@ def visibility_matrix(
     coordinates, radius :
         The grid's doubled coordinates and hex radius (``HexGrid.coordinates``, ``HexGrid.radius``), needed
         by ``method="corridor"``; without them the all-obstacles method is used.
-    method : {"corridor", "all"}
-        ``"corridor"`` tests each pair only against the tiles near its segment (about ``O(N^2 L)`` for
-        segments of ``L`` cells); ``"all"`` against every tile (``O(N^2 M)`` for ``M`` obstacles). Both
-        give the same matrix; ``"all"`` is the reference the tests compare with.
+    method : {"auto", "numpy", "corridor", "all"}
+        ``"corridor"`` (a numba kernel) tests each pair only against the tiles near its segment (about
+        ``O(N^2 L)`` for segments of ``L`` cells); ``"all"`` (a kernel too) against every tile
+        (``O(N^2 M)`` for ``M`` obstacles); ``"numpy"`` does what ``"all"`` does with numpy. All give the
+        same matrix; ``"all"`` is the reference the tests compare with. ``"auto"``: ``"numpy"`` up to
+        :data:`NUMPY_TESTS` pair and tile tests (a lab-sized world takes tens of milliseconds, where
+        compiling the kernels takes a second), else ``"corridor"``.
 
     Returns
     -------
@@ -215,6 +280,15 @@ def visibility_matrix(
     verts = tile_vertices(centres[obstacle_ids], tile_radius, rotation)
     eps = TOUCH_EPSILON if touch == "blocks" else -TOUCH_EPSILON
     reach = tile_radius + abs(eps) + 1e-12
+    if method not in ("auto", "numpy", "corridor", "all"):
+        raise ValueError(f"unknown method {method!r}; expected 'auto', 'numpy', 'corridor' or 'all'")
+    n_free = int(free.sum())
+    if method == "auto":
+        method = "numpy" if n_free * (n_free - 1) // 2 * len(obstacle_ids) <= NUMPY_TESTS else "corridor"
+    if method == "numpy":
+        oc = centres[obstacle_ids]
+        packed = np.concatenate([verts, oc[:, None, :]], axis=1) if len(oc) else np.zeros((0, 7, 2))
+        return _visibility_numpy(centres, free, packed, reach, eps)
     if method == "all" or coordinates is None or radius is None:
         return _visibility_all_obstacles(centres, free, obstacle_ids, np.ascontiguousarray(verts), reach, eps)
     # The tiles that can meet a segment lie within `reach` of it; the nearest sample is within step/2

@@ -21,64 +21,54 @@ predator_place = slot("PredatorModel.place, or _kernels.place_everywhere")
 predator_table_turns = slot("PredatorModel.table_turns, or _kernels.no_table_turns")
 
 
+# Each loop borrows its arguments in place (views of the same types, :func:`hexplan.views.borrowed`) rather
+# than through a second function: every compiled function that calls the predator's kernels links and
+# optimises their code again, so a wrapper per loop was a whole compile of them more.
+
 @numba.njit(cache=True)
 def spawn_many(w, params, prey, rng, states):
     """``spawn`` into every row of ``states``."""
-    _spawn_many(borrowed_world(w), borrowed(params), prey, borrowed(rng), borrowed(states))
-
-@numba.njit(cache=True)
-def _spawn_many(w, params, prey, rng, states):
+    w, params, rng, states = borrowed_world(w), borrowed(params), borrowed(rng), borrowed(states)
     for i in range(states.shape[0]):
         predator_spawn(w, params, prey, rng, states[i])
+
 
 @numba.njit(cache=True)
 def place_many(w, params, cells, prey, rng, states):
     """``place`` row ``i`` of ``states`` at ``cells[i]``."""
-    _place_many(borrowed_world(w), borrowed(params), borrowed(cells), prey, borrowed(rng), borrowed(states))
-
-@numba.njit(cache=True)
-def _place_many(w, params, cells, prey, rng, states):
+    w, params, cells, rng, states = borrowed_world(w), borrowed(params), borrowed(cells), borrowed(rng), borrowed(states)
     for i in range(states.shape[0]):
         predator_place(w, params, np.int64(cells[i]), prey, rng, states[i])
 
+
+@numba.njit(cache=True, inline="always")
+def _masks(sight, prey, seen, condition, code, radius, los, cells):
+    """Per cell: whether a predator there catches the prey, and whether it fits the observation."""
+    caught = np.zeros(cells, dtype=np.bool_)
+    fits = np.zeros(cells, dtype=np.bool_)
+    for c in range(cells):
+        caught[c] = captured(sight, prey, c, code, radius, los)
+        fits[c] = consistent(sight, c, prey, seen, condition, code, radius, los)
+    return caught, fits
+
+
 @numba.njit(cache=True)
-def propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive, table):
-    """Advance every state by one predator turn and flag those consistent with the observation.
+def propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive):
+    """Advance every state by one predator turn (``moves`` sub-steps of ``step``) and flag those
+    consistent with the observation.
 
     The prey has just moved to ``prey``. A state is rejected when the prey's move put it within reach
     (a capture), when any of its ``moves`` sub-steps catches the prey, or when it ends inconsistent
     with what was seen (:func:`consistent`). ``advance=False`` only checks. Returns the survivors.
-    A non-empty ``table`` (the model's :attr:`~hexplan.PredatorModel.table` for ``w``) moves the states
-    with one call of ``table_turns`` instead of ``step`` per state: the same distribution, another
-    random stream.
     """
-    return _propagate(borrowed_world(w), borrowed(params), borrowed(states), prey, seen, advance, condition, code, radius,
-                      los, borrowed(rng), borrowed(alive), borrowed(table))
-
-@numba.njit(cache=True)
-def _propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive, table):
+    params, states, rng, alive = borrowed(params), borrowed(states), borrowed(rng), borrowed(alive)
+    w = borrowed_world(w)
     # the capture rule and the observation read two of the world's arrays: a tuple of those two is
     # passed, not the world's eleven (each array of an argument costs reference-count calls per call)
     sight = Sight(w.positions, w.visible)
-    cells = w.positions.shape[0]
-    tabled = table.shape[0] > 0
-    # with more states than cells (or a table), both tests are read from per-cell masks made once
-    masked = tabled or states.shape[0] >= cells
-    caught = np.zeros(cells if masked else 0, dtype=np.bool_)
-    fits = np.zeros(cells if masked else 0, dtype=np.bool_)
-    for c in range(caught.shape[0]):
-        caught[c] = captured(sight, prey, c, code, radius, los)
-        fits[c] = consistent(sight, c, prey, seen, condition, code, radius, los)
-    if tabled:
-        for i in range(states.shape[0]):
-            alive[i] = not caught[states[i, 0]]
-        if advance:
-            predator_table_turns(table, params, states, prey, rng, caught, alive)
-        kept = 0
-        for i in range(states.shape[0]):
-            alive[i] = alive[i] and fits[states[i, 0]]
-            kept += alive[i]
-        return kept
+    # with more states than cells, both tests are read from per-cell masks made once
+    masked = states.shape[0] >= w.positions.shape[0]
+    caught, fits = _masks(sight, prey, seen, condition, code, radius, los, w.positions.shape[0] if masked else 0)
     kept = 0
     for i in range(states.shape[0]):
         s = states[i]
@@ -97,6 +87,27 @@ def _propagate(w, params, states, prey, seen, advance, condition, code, radius, 
             kept += 1
     return kept
 
+
+@numba.njit(cache=True)
+def propagate_table(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive, table):
+    """:func:`propagate` with the model's :attr:`~hexplan.PredatorModel.table` for ``w`` (non-empty): one
+    call of ``table_turns`` moves every state, instead of ``step`` per state. The same distribution,
+    another random stream; the predator's ``step`` is not compiled into it.
+    """
+    params, states, rng, alive, table = borrowed(params), borrowed(states), borrowed(rng), borrowed(alive), borrowed(table)
+    w = borrowed_world(w)
+    sight = Sight(w.positions, w.visible)
+    caught, fits = _masks(sight, prey, seen, condition, code, radius, los, w.positions.shape[0])
+    for i in range(states.shape[0]):
+        alive[i] = not caught[states[i, 0]]
+    if advance:
+        predator_table_turns(table, params, states, prey, rng, caught, alive)
+    kept = 0
+    for i in range(states.shape[0]):
+        alive[i] = alive[i] and fits[states[i, 0]]
+        kept += alive[i]
+    return kept
+
 @numba.njit(cache=True)
 def turn_outcomes(w, params, cells, prey, state_size, code, radius, los, rng, ends):
     """Sampled end cells of one predator turn from each of ``cells``, the prey (just moved) at ``prey``.
@@ -106,12 +117,10 @@ def turn_outcomes(w, params, cells, prey, state_size, code, radius, los, rng, en
     number of sub-steps drawn. ``moves`` is drawn before ``place``: a turn without a sub-step ends
     where it starts whatever the state, so the (costly) placement is skipped.
     """
-    state = np.zeros(state_size, dtype=np.int32)
-    return _turn_outcomes(borrowed_world(w), borrowed(params), borrowed(cells), prey, code, radius, los, borrowed(rng),
-                          borrowed(ends), borrowed(state))
-
-@numba.njit(cache=True)
-def _turn_outcomes(w, params, cells, prey, code, radius, los, rng, ends, state):
+    scratch = np.zeros(state_size, dtype=np.int32)
+    # views kept valid by the arguments and, for ``scratch``, by its use at the end
+    w, params, cells, rng, ends, state = (borrowed_world(w), borrowed(params), borrowed(cells), borrowed(rng),
+                                          borrowed(ends), borrowed(scratch))
     most = 0
     for i in range(cells.shape[0]):
         c = cells[i]
@@ -133,7 +142,7 @@ def _turn_outcomes(w, params, cells, prey, code, radius, los, rng, ends, state):
                     out = -1
                     break
             ends[i, m] = out
-    return most
+    return most + 0 * scratch.shape[0]
 
 
 @numba.njit(cache=True)
@@ -145,12 +154,9 @@ def replay(w, params, origin, from_spawn, spawn_prey, history, code, radius, los
     cell of ``history``; it is rejected as soon as the predator catches or sees the prey (the lab's
     2022 refill).
     """
-    state = np.empty(out.shape[1], dtype=np.int32)
-    return _replay(borrowed_world(w), borrowed(params), borrowed(origin), from_spawn, spawn_prey, borrowed(history), code,
-                   radius, los, borrowed(rng), borrowed(out), start, attempts, borrowed(state))
-
-@numba.njit(cache=True)
-def _replay(w, params, origin, from_spawn, spawn_prey, history, code, radius, los, rng, out, start, attempts, state):
+    scratch = np.empty(out.shape[1], dtype=np.int32)
+    w, params, origin, history, rng, out, state = (borrowed_world(w), borrowed(params), borrowed(origin), borrowed(history),
+                                                   borrowed(rng), borrowed(out), borrowed(scratch))
     filled = start
     tries = 0
     while filled < out.shape[0] and tries < attempts:
@@ -172,4 +178,4 @@ def _replay(w, params, origin, from_spawn, spawn_prey, history, code, radius, lo
             for k in range(state.shape[0]):
                 out[filled, k] = state[k]
             filled += 1
-    return filled
+    return filled + 0 * scratch.shape[0]

@@ -62,11 +62,7 @@ def _copy_back(states, scratch, n):
 def resample(states, alive, kept, rng, scratch, survivors):
     """Rows of ``states`` drawn uniformly, with replacement, from the ``kept`` rows that ``alive`` flags,
     with the kernel stream ``rng`` (``scratch``: a buffer of ``states``' shape, ``survivors``: of its length)."""
-    _resample(borrowed(states), borrowed(alive), kept, borrowed(rng), borrowed(scratch), borrowed(survivors))
-
-
-@numba.njit(cache=True)
-def _resample(states, alive, kept, rng, scratch, survivors):
+    states, alive, rng, scratch, survivors = borrowed(states), borrowed(alive), borrowed(rng), borrowed(scratch), borrowed(survivors)
     j = 0
     for i in range(alive.shape[0]):
         if alive[i]:
@@ -84,7 +80,7 @@ def no_table_turns(table, params, states, prey, rng, stop, alive):
     """The ``table_turns`` of predator models without one: never called (their table is empty)."""
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)  # a leaf: no compile of its own
 def consistent(w, cell, prey, seen, condition, code, radius, los):
     """Whether a predator at ``cell`` fits what the prey at ``prey`` saw, the episode going on.
 
@@ -102,7 +98,7 @@ def consistent(w, cell, prey, seen, condition, code, radius, los):
     return not w.visible[prey, cell]
 
 
-#: The table of a predator model without one (``propagate`` then calls its ``step``).
+#: The table of a predator model without one (:attr:`Kernels.propagate` then calls its ``step``).
 NO_TABLE = np.zeros(0, dtype=np.int32)
 
 
@@ -122,13 +118,27 @@ def model_table(model, w) -> np.ndarray:
 
 
 class Kernels(NamedTuple):
-    """The batch loops for one predator model (see :func:`kernels_for`)."""
+    """The batch loops for one predator model (see :func:`kernels_for`).
+
+    ``propagate(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive, table)``
+    advances every state by one predator turn and flags those consistent with the observation (returns
+    the survivors): with the model's ``table_turns`` when ``table`` is not empty, else with its ``step``.
+    It picks one of two kernels in Python (``propagate_steps``, ``propagate_table``), so that a filter
+    compiles only the one it calls.
+    """
 
     spawn_many: Any
     place_many: Any
-    propagate: Any
+    propagate_steps: Any
+    propagate_table: Any
     turn_outcomes: Any
     replay: Any
+
+    def propagate(self, w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive, table):
+        if table.shape[0] > 0:
+            return self.propagate_table(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive,
+                                        table)
+        return self.propagate_steps(w, params, states, prey, seen, advance, condition, code, radius, los, rng, alive)
 
 
 def kernels_for(model) -> Kernels:
@@ -142,7 +152,8 @@ def kernels_for(model) -> Kernels:
     bound = bind(_batch, predator_spawn=model.spawn, predator_step=model.step, predator_moves=model.moves,
                  predator_place=model.place or place_everywhere,
                  predator_table_turns=model.table_turns or no_table_turns)
-    return Kernels(bound.spawn_many, bound.place_many, bound.propagate, bound.turn_outcomes, bound.replay)
+    return Kernels(bound.spawn_many, bound.place_many, bound.propagate, bound.propagate_table, bound.turn_outcomes,
+                   bound.replay)
 
 
 def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: tuple[int, float, bool],
@@ -167,13 +178,17 @@ def warm_up(kernels: Kernels, w, params: np.ndarray, state_size: int, capture: t
     if "place_many" in loops:
         kernels.place_many(w, params, np.array([cell], dtype=np.int32), cell, rng, states)
     if "propagate" in loops:
+        # only the loop this filter calls: a table's (whose survivors are resampled with the kernel
+        # stream) or the steps' (whose survivors are gathered)
         alive = np.zeros(1, dtype=np.bool_)
-        tables = [NO_TABLE] + ([table] if table is not None and table.shape[0] > 0 else [])
+        tabled = table is not None and table.shape[0] > 0
         for advance in (False, True):
-            for each in tables:
-                kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive, each)
-        gather_rows(states, np.zeros(1, dtype=np.int64), states.copy())
-        resample(states, np.ones(1, dtype=np.bool_), 1, rng, states.copy(), np.zeros(1, dtype=np.int64))
+            kernels.propagate(w, params, states, cell, -1, advance, True, code, radius, los, rng, alive,
+                              table if tabled else NO_TABLE)
+        if tabled:
+            resample(states, np.ones(1, dtype=np.bool_), 1, rng, states.copy(), np.zeros(1, dtype=np.int64))
+        else:
+            gather_rows(states, np.zeros(1, dtype=np.int64), states.copy())
     if "turn_outcomes" in loops:
         kernels.turn_outcomes(w, params, np.array([cell], dtype=np.int32), cell, int(state_size), code, radius, los, rng,
                               np.zeros((1, 1), dtype=np.int32))

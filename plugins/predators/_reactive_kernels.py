@@ -38,11 +38,25 @@ def hops(speed, rng):
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def moves(params, rng):
+    """``moves`` of either form (the model's own is :func:`substep_moves` or :func:`turn_moves`)."""
+    if params[TURN_FORM] > 0.0:
+        return turn_moves(params, rng)
+    return substep_moves(params, rng)
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def substep_moves(params, rng):
+    """The sub-step form's ``moves``: ``hops(speed)`` sub-steps."""
+    return hops(params[SPEED], rng)
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def turn_moves(params, rng):
+    """The turn form's ``moves``: the most sub-steps of a turn (its first draws how many of them move),
+    or one that plays them all (``WHOLE_TURN``)."""
     if params[WHOLE_TURN] > 0.0:
         return 1
-    if params[TURN_FORM] > 0.0:
-        return int(params[REACH])  # the first sub-step of the turn draws how many of them move
-    return hops(params[SPEED], rng)
+    return int(params[REACH])
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
@@ -134,8 +148,16 @@ def _go(w, state, nxt):
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def step(w, params, state, prey, rng):
+    """``step`` of either form. A model built by this plugin gets its form's own kernel
+    (:func:`substep_step` or :func:`turn_step`): nothing of the other form is compiled into its callers."""
     if params[TURN_FORM] > 0.0:
         return turn_step(w, params, state, prey, rng)
+    return substep_step(w, params, state, prey, rng)
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def substep_step(w, params, state, prey, rng):
+    """One sub-step of the sub-step form: re-target, then a random move or one hop."""
     cell = state[CELL]
     retarget(w, params, state, prey, rng)
     if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
@@ -143,7 +165,7 @@ def step(w, params, state, prey, rng):
     return _go(w, state, w.next_hop[cell, state[DESTINATION]])
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def turn_step(w, params, state, prey, rng):
     """One sub-step of the turn form, or with ``WHOLE_TURN`` all ``REACH`` of them (cells moved)."""
     if params[WHOLE_TURN] > 0.0:

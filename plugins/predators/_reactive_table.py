@@ -3,9 +3,9 @@
 ``step`` draws a destination by rejection sampling from the candidates, reading the world's arrays;
 a batch of particles that calls it per state pays, per call, for the reference counts of all eleven
 of the world's arrays, which costs more than the sub-step itself. The table lists, per cell, the
-multiset of candidates that ``pick_destination`` draws uniformly from (:func:`._reactive_transition._destinations`,
-the same enumeration the exact transition uses), beside the next hops, sight lines and neighbours, all
-in one int32 array; ``table_turns`` draws an index into a cell's list instead.
+multiset of candidates that ``pick_destination`` draws uniformly from (:func:`destination_lists`, the
+enumeration the exact transition makes with :func:`._reactive_transition._destinations`), beside the
+next hops, sight lines and neighbours, all in one int32 array; ``table_turns`` draws an index into a cell's list instead.
 
 Why the distribution is the same: each of ``pick_destination``'s rejection tries draws a candidate
 uniformly and accepts it if it qualifies, so an accepted draw is uniform over the qualifying
@@ -23,7 +23,6 @@ import numba
 import numpy as np
 
 from hexplan.rng import integer, uniform
-from hexplan_plugins.predators._reactive_transition import _destinations
 from hexplan_plugins.predators.reactive import (
     CELL, DESTINATION, DESTINATIONS, OWN_CELL, RANDOMNESS, SPEED, TURN_FORM, VISIBLE,
 )
@@ -58,12 +57,9 @@ def build_table(w, params: np.ndarray) -> np.ndarray | None:
         return None  # table_turns reads "unreachable" from the next hops
     want_visible = bool(int(params[DESTINATIONS]) == VISIBLE)
     own_cell = bool(params[OWN_CELL] > 0.0)
-    scratch = np.zeros(max(len(w.destination_cells), len(w.free_cells), 1), dtype=np.int32)
-    lists, first = [], np.zeros(n + 1, dtype=np.int64)
-    for c in range(n):
-        k = _destinations(w, want_visible, own_cell, c, scratch)
-        lists.append(scratch[:k].copy())
-        first[c + 1] = first[c] + k
+    lists = destination_lists(w, want_visible, own_cell)
+    first = np.zeros(n + 1, dtype=np.int64)
+    first[1:] = np.cumsum([len(x) for x in lists])
     bits = np.packbits(np.asarray(w.visible, dtype=bool).ravel(), bitorder="little")
     bits = np.concatenate([bits, np.zeros(-len(bits) % 4, dtype=np.uint8)]).view("<u4").view(np.int32)
     hops = np.where(next_hop < 0, NO_HOP, next_hop).astype("<u2").ravel()
@@ -81,6 +77,33 @@ def build_table(w, params: np.ndarray) -> np.ndarray | None:
         at += len(block)
     table[N_CELLS] = n
     return table
+
+
+def destination_lists(w, want_visible: bool, own_cell: bool) -> list[np.ndarray]:
+    """Per cell, the multiset ``pick_destination`` draws uniformly from (in candidate order): what
+    :func:`._reactive_transition._destinations` lists, computed with numpy for all cells at once (its
+    kernel is not compiled to build a table)."""
+    n = int(len(w.positions))
+    cells = np.arange(n)
+    cands = np.asarray(w.destination_cells, dtype=np.int64)
+    free = np.asarray(w.free_cells, dtype=np.int64)
+    distance = np.asarray(w.distance)
+    reach = distance[:, cands] > 0 if len(cands) else np.zeros((n, 0), dtype=bool)
+    own = cands[None, :] == cells[:, None]
+    kind = (np.asarray(w.visible)[:, cands] == want_visible) if len(cands) else reach
+    wanted = (own & own_cell) | (~own & reach & kind)
+    fallback = (distance[:, free] > 0) if len(free) else np.zeros((n, 0), dtype=bool)
+    lists = []
+    for c in range(n):
+        if wanted[c].any():
+            lists.append(cands[wanted[c]])
+        elif reach[c].any():
+            lists.append(cands[reach[c]])
+        elif fallback[c].any():
+            lists.append(free[fallback[c]])
+        else:
+            lists.append(np.array([c], dtype=np.int64))
+    return [x.astype(np.int32) for x in lists]
 
 
 @numba.njit(cache=True, inline="always")

@@ -51,9 +51,7 @@ class ReactiveParams:
 def transition(model: PredatorModel, w, capture):
     """The exact one-turn distribution over cells (:mod:`._reactive_transition`) for ``model`` on world
     ``w``, or None when ``model`` does not run this plugin's kernels (one that wraps or replaces any)."""
-    from hexplan_plugins.predators import _reactive_kernels as k
-
-    if not (model.step is k.step and model.moves is k.moves and model.place is k.place):
+    if not runs_own_kernels(model):
         return None
     from hexplan_plugins.predators._reactive_transition import ReactiveTransition
 
@@ -63,13 +61,31 @@ def transition(model: PredatorModel, w, capture):
 def table(model: PredatorModel, w) -> np.ndarray | None:
     """The table ``table_turns`` reads for world ``w`` (:mod:`._reactive_table`), or None when ``model``
     does not run this plugin's kernels or its form or the world's size has no table."""
-    from hexplan_plugins.predators import _reactive_kernels as k
-
-    if not (model.step is k.step and model.moves is k.moves and model.place is k.place):
+    if not runs_own_kernels(model):
         return None
     from hexplan_plugins.predators._reactive_table import build_table
 
     return build_table(w, model.params)
+
+
+def form_kernels(params: np.ndarray):
+    """``(step, moves)`` for the form ``params`` describe: each form's own kernels, so that a planner's
+    search or a filter's loop compiles only the form it plays (``step`` and ``moves`` of the module take
+    either form, for callers that pass parameters of both)."""
+    from hexplan_plugins.predators import _reactive_kernels as k
+
+    if params[TURN_FORM] > 0.0:
+        return k.turn_step, k.turn_moves
+    return k.substep_step, k.substep_moves
+
+
+def runs_own_kernels(model: PredatorModel) -> bool:
+    """Whether ``model`` runs this plugin's kernels for its parameters' form (not kernels that wrap or
+    replace any), so that its exact transition and its table follow the same rules."""
+    from hexplan_plugins.predators import _reactive_kernels as k
+
+    step, moves = form_kernels(model.params)
+    return (model.step in (step, k.step)) and (model.moves in (moves, k.moves)) and model.place is k.place
 
 
 def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, int]:
@@ -88,10 +104,11 @@ def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, 
 
 def build(arena, params: ReactiveParams) -> PredatorModel:
     """The reactive predator for ``arena``'s ``predator:`` rules."""
-    from hexplan_plugins.predators._reactive_kernels import moves, place, spawn, step
+    from hexplan_plugins.predators._reactive_kernels import place, spawn
     from hexplan_plugins.predators._reactive_table import table_turns
 
     p, size = parameters(arena.predator, params.tries, arena.capture.checked == "turn")
+    step, moves = form_kernels(p)
     return PredatorModel(name="reactive", params=p, state_size=size, spawn=spawn, step=step, moves=moves, place=place,
                          transition=transition, table=table, table_turns=table_turns)
 
@@ -105,7 +122,8 @@ def register_predators(register):
 
 
 #: The kernels, by name, for callers that take them from this module (tests, numba code).
-KERNELS = ("spawn", "moves", "step", "place", "pick_destination", "hops", "retarget", "turn_step", "turn_substep")
+KERNELS = ("spawn", "moves", "step", "place", "pick_destination", "hops", "retarget", "turn_step", "turn_substep",
+           "substep_step", "substep_moves", "turn_moves")
 
 
 def __getattr__(name: str):
