@@ -35,8 +35,8 @@ def capture_mask(w, prey: int, code: int, radius: float, line_of_sight: bool) ->
 
 
 def __getattr__(name: str):
-    if name == "captured":
-        from hexplan._rules_kernels import captured
+    if name in ("captured", "captured_at"):
+        from hexplan import _rules_kernels
 
-        return captured
+        return getattr(_rules_kernels, name)
     raise AttributeError(f"module 'hexplan.rules' has no attribute {name!r}")

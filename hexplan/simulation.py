@@ -53,11 +53,11 @@ class LockstepWorld:
         self.capture = capture_args(problem.capture)
         self.max_steps = int(problem.max_steps)
         self.goal = int(problem.world.goal)
-        from hexplan.rules import captured  # numba: when a world is built, not when the module loads
+        from hexplan.rules import captured_at  # numba: when a world is built, not when the module loads
 
         # the rule's own Python function (the same code, in float64 as compiled): the engine asks a few
         # times a step, and compiling the kernel for a Python caller cost a first run a third of a second
-        self._captured = captured.py_func
+        self._captured = captured_at.py_func
         self.predator_state = np.zeros(self.model.state_size, dtype=np.int32)
         self.prey = int(problem.world.start)
         self.steps = 0
@@ -81,7 +81,7 @@ class LockstepWorld:
 
     def is_captured(self) -> bool:
         code, radius, los = self.capture
-        return bool(self._captured(self.w, self.prey, self.predator, code, radius, los))
+        return bool(self._captured(self.w.positions, self.w.visible, self.prey, self.predator, code, radius, los))
 
     def legal_moves(self, cell: int | None = None) -> np.ndarray:
         """Cells the prey may move to from ``cell`` (default: its own): itself and its free neighbours."""

@@ -63,7 +63,7 @@ def test_every_kernel_is_compiled_for_one_set_of_argument_types(tmp_path):
              "HEXPLAN_CACHE": str(tmp_path / "worlds")}
     seen = _probe([_run(arena, "tlppo"), _run(arena, "pomcp"), _run(arena, "tlppo", "occupancy")], fresh)
     sigs = seen["signatures"]
-    assert any(".search" in name for name in sigs) and any("_reactive_kernels.step" in name for name in sigs)
+    assert any(".search" in name for name in sigs) and any("_reactive_kernels.substep_step" in name for name in sigs)
     many = {name: types for name, types in sigs.items() if len(types) > 1}
     assert not many, json.dumps(many, indent=1)
     # compiled now (a cold cache): each of hexplan's kernels once (numba's own helpers aside)

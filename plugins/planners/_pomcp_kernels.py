@@ -23,11 +23,12 @@ goal_rollout = slot("_turn.goal_rollout, bound to the predator")
 
 
 @numba.njit(cache=True, inline="always")
-def move_target(w, cell, action):
-    """The cell action ``action`` leads to from ``cell`` (-1: into a wall)."""
+def move_target(neighbours, cell, action):
+    """The cell action ``action`` leads to from ``cell`` (-1: into a wall); ``neighbours``: the
+    world's (not the world: a reference count per array it holds, seven times a tree level)."""
     if action == STAY:
         return cell
-    return w.neighbours[cell, action]
+    return neighbours[cell, action]
 
 
 @numba.njit(cache=True)
@@ -36,17 +37,18 @@ def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, r
     value, :func:`~hexplan_plugins.planners._search.end_value`)."""
     total = 0.0
     g = 1.0
+    neighbours = w.neighbours
     for _ in range(steps):
         count = 1  # stay is always valid
         for k in range(6):
-            if w.neighbours[prey, k] >= 0:
+            if neighbours[prey, k] >= 0:
                 count += 1
         pick = integer(rng, count)
         nxt = prey
         for k in range(6):
-            if w.neighbours[prey, k] >= 0:
+            if neighbours[prey, k] >= 0:
                 if pick == 0:
-                    nxt = w.neighbours[prey, k]
+                    nxt = neighbours[prey, k]
                     break
                 pick -= 1
         out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
@@ -93,7 +95,8 @@ def simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon,
 @numba.njit(cache=True)
 def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
               h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng, path_node, path_action, path_r, state):
-    unseen = w.neighbours.shape[0]
+    neighbours, visible = w.neighbours, w.visible
+    unseen = neighbours.shape[0]
     discount = rewards[1]
     for b in range(states.shape[0]):
         for k in range(states.shape[1]):
@@ -119,7 +122,7 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
             offset = integer(rng, ACTIONS)
             for j in range(ACTIONS):
                 a = (j + offset) % ACTIONS
-                if move_target(w, prey, a) < 0:
+                if move_target(neighbours, prey, a) < 0:
                     continue
                 n = a_n[node, a]
                 if n == 0:
@@ -129,7 +132,7 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
                 if score > best_score:
                     best_score = score
                     best = a
-            nxt = move_target(w, prey, best)
+            nxt = move_target(neighbours, prey, best)
             out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
             path_node[depth] = node
             path_action[depth] = best
@@ -137,7 +140,7 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
             depth += 1
             if out != ONGOING:
                 break
-            obs = state[0] if w.visible[nxt, state[0]] else unseen
+            obs = state[0] if visible[nxt, state[0]] else unseen
             entry = a_head[node, best]
             while entry >= 0 and o_obs[entry] != obs:
                 entry = o_next[entry]

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from hexplan.kernels import slot
-from hexplan.rules import captured
+from hexplan.rules import captured_at
 from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, end_value, step_reward
 
 predator_step = slot("PredatorModel.step")
@@ -28,12 +28,14 @@ def play_step(w, pparams, state, prey, nxt, code, radius, los, rng):
     """
     if nxt == w.goal:
         return GOAL
-    if captured(w, nxt, state[0], code, radius, los):
+    # the capture rule is given the two arrays it reads, not the world (a reference count per array)
+    positions, visible = w.positions, w.visible
+    if captured_at(positions, visible, nxt, state[0], code, radius, los):
         return CAPTURE
     k = predator_moves(pparams, rng)
     for _ in range(k):
         predator_step(w, pparams, state, np.int64(nxt), rng)
-        if captured(w, nxt, state[0], code, radius, los):
+        if captured_at(positions, visible, nxt, state[0], code, radius, los):
             return CAPTURE
     return ONGOING
 

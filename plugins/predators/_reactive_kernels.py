@@ -59,53 +59,57 @@ def turn_moves(params, rng):
     return int(params[REACH])
 
 
+# The helpers below take the world's arrays they read, never the world itself: a call, inlined or not,
+# pays a reference-count call for each array it receives (the world holds eleven), which in a planner's
+# simulated turn cost more than the turn's own work. Each step unpacks the arrays it needs once.
+
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _qualifies(w, cell, d, want_visible, own_cell):
+def _qualifies(distance, visible, cell, d, want_visible, own_cell):
     if d == cell:
         return own_cell
-    return w.distance[cell, d] > 0 and w.visible[cell, d] == want_visible
+    return distance[cell, d] > 0 and visible[cell, d] == want_visible
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _any_reachable(w, pool, cell, rng):
+def _any_reachable(distance, pool, cell, rng):
     count = 0
     for i in range(pool.shape[0]):
-        if w.distance[cell, pool[i]] > 0:
+        if distance[cell, pool[i]] > 0:
             count += 1
     if count == 0:
         return -1
     k = integer(rng, count)
     for i in range(pool.shape[0]):
-        if w.distance[cell, pool[i]] > 0:
+        if distance[cell, pool[i]] > 0:
             if k == 0:
                 return pool[i]
             k -= 1
     return -1
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def _pick_from(w, params, cands, cell, rng):
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)  # one caller: no compile of its own
+def _pick_from(distance, visible, params, cands, cell, rng):
     n = cands.shape[0]
     want_visible = params[DESTINATIONS] == VISIBLE
     own_cell = params[OWN_CELL] > 0.0
     for _ in range(int(params[TRIES])):
         d = cands[integer(rng, n)]
-        if _qualifies(w, cell, d, want_visible, own_cell):
+        if _qualifies(distance, visible, cell, d, want_visible, own_cell):
             return d
     count = 0
     for i in range(n):
-        if _qualifies(w, cell, cands[i], want_visible, own_cell):
+        if _qualifies(distance, visible, cell, cands[i], want_visible, own_cell):
             count += 1
     if count > 0:
         k = integer(rng, count)
         for i in range(n):
             d = cands[i]
-            if _qualifies(w, cell, d, want_visible, own_cell):
+            if _qualifies(distance, visible, cell, d, want_visible, own_cell):
                 if k == 0:
                     return d
                 k -= 1
     # no candidate of the wanted kind: the rule cannot be met, so any reachable one will do
-    return _any_reachable(w, cands, cell, rng)
+    return _any_reachable(distance, cands, cell, rng)
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
@@ -117,29 +121,39 @@ def pick_destination(w, params, cell, rng):
     qualify; when none does, any reachable candidate, then any reachable free cell; a cell with no
     way out is its own destination (the predator stays).
     """
+    distance, visible, cands = w.distance, w.visible, w.destination_cells
     d = -1
-    if w.destination_cells.shape[0] > 0:
-        d = _pick_from(w, params, w.destination_cells, cell, rng)
+    if cands.shape[0] > 0:
+        d = _pick_from(distance, visible, params, cands, cell, rng)
     if d < 0:
-        d = _any_reachable(w, w.free_cells, cell, rng)
+        d = _any_reachable(distance, w.free_cells, cell, rng)
     return d if d >= 0 else cell
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def retarget(w, params, state, prey, rng):
-    """Pursue a prey it sees; else a fresh destination when it has none, stands on it or cannot reach it."""
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _aim(visible, distance, state, prey):
+    """:func:`retarget` up to the draw: ``PURSUING`` (heading for a prey it sees), ``EXPLORING`` when
+    a fresh destination must be drawn (it has none, stands on it or cannot reach it), -1 unchanged."""
     cell = state[CELL]
-    if prey >= 0 and w.visible[cell, prey]:
+    if prey >= 0 and visible[cell, prey]:
         state[DESTINATION] = prey
         return PURSUING
-    if state[DESTINATION] == cell or state[DESTINATION] < 0 or w.distance[cell, state[DESTINATION]] < 0:
-        state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
+    if state[DESTINATION] == cell or state[DESTINATION] < 0 or distance[cell, state[DESTINATION]] < 0:
         return EXPLORING
-    return -1  # unchanged
+    return -1
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _go(w, state, nxt):
+def retarget(w, params, state, prey, rng):
+    """Pursue a prey it sees; else a fresh destination when it has none, stands on it or cannot reach it."""
+    behaviour = _aim(w.visible, w.distance, state, prey)
+    if behaviour == EXPLORING:
+        state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
+    return behaviour
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _go(state, nxt):
     if nxt < 0 or nxt == state[CELL]:
         return 0  # a random move into a wall, or no way on: the robot stays
     state[CELL] = nxt
@@ -159,66 +173,69 @@ def step(w, params, state, prey, rng):
 def substep_step(w, params, state, prey, rng):
     """One sub-step of the sub-step form: re-target, then a random move or one hop."""
     cell = state[CELL]
-    retarget(w, params, state, prey, rng)
+    if _aim(w.visible, w.distance, state, prey) == EXPLORING:
+        state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
     if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
-        return _go(w, state, w.neighbours[cell, integer(rng, 6)])
-    return _go(w, state, w.next_hop[cell, state[DESTINATION]])
+        return _go(state, w.neighbours[cell, integer(rng, 6)])
+    return _go(state, w.next_hop[cell, state[DESTINATION]])
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def turn_step(w, params, state, prey, rng):
-    """One sub-step of the turn form, or with ``WHOLE_TURN`` all ``REACH`` of them (cells moved)."""
-    if params[WHOLE_TURN] > 0.0:
-        moved = 0
-        for _ in range(int(params[REACH])):
-            moved += turn_substep(w, params, state, prey, rng)
-        return moved
-    return turn_substep(w, params, state, prey, rng)
+    """One sub-step of the turn form, or with ``WHOLE_TURN`` all ``REACH`` of them (cells moved).
 
-
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def turn_substep(w, params, state, prey, rng):
-    """One sub-step of the turn form (see the module docstring); the last of the turn's ``REACH``
-    sub-steps closes it: with ``targeting: turn`` a prey seen from where it ended is pursued."""
-    i = state[SUBSTEP]
+    A sub-step (see the module docstring): the first of a turn draws a random turn (one random move)
+    or the turn's behaviour, destination (:func:`retarget`) and hops at that behaviour's speed; the
+    later ones carry them out (re-targeting first unless ``targeting: turn``); the last of the turn's
+    ``REACH`` closes it: with ``targeting: turn`` a prey seen from where it ended is pursued.
+    """
+    visible, distance, next_hop, neighbours = w.visible, w.distance, w.next_hop, w.neighbours
     r = params[RANDOMNESS]
     random_turn = params[RANDOM_TURN] > 0.0
     target_turn = params[TARGET_TURN] > 0.0
-    if i == 0:
-        if random_turn and r > 0.0 and uniform(rng) < r:
-            state[PLANNED] = RANDOM_MOVE
-        else:
-            behaviour = retarget(w, params, state, prey, rng)
-            if behaviour >= 0:
-                state[BEHAVIOUR] = behaviour
-            speed = params[PURSUIT_SPEED] if state[BEHAVIOUR] == PURSUING else params[SPEED]
-            state[PLANNED] = hops(speed, rng)
+    reach = int(params[REACH])
     moved = 0
-    planned = state[PLANNED]
-    if planned == RANDOM_MOVE:
+    for _ in range(reach if params[WHOLE_TURN] > 0.0 else 1):
+        i = state[SUBSTEP]
         if i == 0:
-            moved = _go(w, state, w.neighbours[state[CELL], integer(rng, 6)])
-    elif i < planned:
-        if not target_turn and i > 0:
-            behaviour = retarget(w, params, state, prey, rng)
-            if behaviour >= 0:
-                state[BEHAVIOUR] = behaviour
-        cell = state[CELL]
-        if not random_turn and r > 0.0 and uniform(rng) < r:
-            moved = _go(w, state, w.neighbours[cell, integer(rng, 6)])
-        else:
-            moved = _go(w, state, w.next_hop[cell, state[DESTINATION]])
-    i += 1
-    if i >= int(params[REACH]):
-        i = 0
-        if target_turn and planned != RANDOM_MOVE and prey >= 0 and w.visible[state[CELL], prey]:
-            state[DESTINATION] = prey
-            state[BEHAVIOUR] = PURSUING
-    state[SUBSTEP] = i
+            if random_turn and r > 0.0 and uniform(rng) < r:
+                state[PLANNED] = RANDOM_MOVE
+            else:
+                behaviour = _aim(visible, distance, state, prey)
+                if behaviour == EXPLORING:
+                    state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
+                if behaviour >= 0:
+                    state[BEHAVIOUR] = behaviour
+                speed = params[PURSUIT_SPEED] if state[BEHAVIOUR] == PURSUING else params[SPEED]
+                state[PLANNED] = hops(speed, rng)
+        planned = state[PLANNED]
+        if planned == RANDOM_MOVE:
+            if i == 0:
+                moved += _go(state, neighbours[state[CELL], integer(rng, 6)])
+        elif i < planned:
+            if not target_turn and i > 0:
+                behaviour = _aim(visible, distance, state, prey)
+                if behaviour == EXPLORING:
+                    state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
+                if behaviour >= 0:
+                    state[BEHAVIOUR] = behaviour
+            cell = state[CELL]
+            if not random_turn and r > 0.0 and uniform(rng) < r:
+                moved += _go(state, neighbours[cell, integer(rng, 6)])
+            else:
+                moved += _go(state, next_hop[cell, state[DESTINATION]])
+        i += 1
+        if i >= reach:
+            i = 0
+            if target_turn and planned != RANDOM_MOVE and prey >= 0 and visible[state[CELL], prey]:
+                state[DESTINATION] = prey
+                state[BEHAVIOUR] = PURSUING
+        state[SUBSTEP] = i
     return moved
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True)
+# inlined into the filters' loops that call it (one call site each): no compile of its own for them
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def place(w, params, cell, prey, rng, state):
     """A plausible state at ``cell``: pursuing a prey it sees, else heading to a fresh destination
     (in the turn form: none yet, so that its next turn draws one, as after a spawn)."""

@@ -122,7 +122,7 @@ def register_predators(register):
 
 
 #: The kernels, by name, for callers that take them from this module (tests, numba code).
-KERNELS = ("spawn", "moves", "step", "place", "pick_destination", "hops", "retarget", "turn_step", "turn_substep",
+KERNELS = ("spawn", "moves", "step", "place", "pick_destination", "hops", "retarget", "turn_step",
            "substep_step", "substep_moves", "turn_moves")
 
 
