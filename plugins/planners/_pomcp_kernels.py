@@ -12,13 +12,16 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
+from hexplan.rules import captured_at
 from hexplan_plugins.planners._search import (
-    ONGOING, STAY, borrowed, borrowed_world, end_value, step_reward, walk, walk_to_goal,
+    CAPTURE, GOAL, ONGOING, STAY, borrowed, borrowed_world, end_value, step_reward, walk, walk_to_goal,
 )
 
 ACTIONS = 7  # the 6 neighbour directions and "stay"
 
 play_step = slot("_turn.play_step, bound to the predator")
+predator_step = slot("PredatorModel.step")
+predator_moves = slot("PredatorModel.moves")
 goal_rollout = slot("_turn.goal_rollout, bound to the predator")
 
 
@@ -34,10 +37,14 @@ def move_target(neighbours, cell, action):
 @numba.njit(cache=True)
 def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng):
     """Discounted return of uniformly random valid moves for at most ``steps`` steps (then the end
-    value, :func:`~hexplan_plugins.planners._search.end_value`)."""
+    value, :func:`~hexplan_plugins.planners._search.end_value`).
+
+    Each step is ``play_step``'s, written out: an inlined call binds every array it receives (the world's
+    eleven) to a reference count, and that cost a third of a rollout step under the lab's rules.
+    """
     total = 0.0
     g = 1.0
-    neighbours = w.neighbours
+    neighbours, positions, visible, goal = w.neighbours, w.positions, w.visible, w.goal
     for _ in range(steps):
         count = 1  # stay is always valid
         for k in range(6):
@@ -51,7 +58,17 @@ def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, r
                     nxt = neighbours[prey, k]
                     break
                 pick -= 1
-        out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
+        if nxt == goal:
+            out = GOAL
+        elif captured_at(positions, visible, nxt, state[0], code, radius, los):
+            out = CAPTURE
+        else:
+            out = ONGOING
+            for _ in range(predator_moves(pparams, rng)):
+                predator_step(w, pparams, state, np.int64(nxt), rng)
+                if captured_at(positions, visible, nxt, state[0], code, radius, los):
+                    out = CAPTURE
+                    break
         total += step_reward(out, g, rewards)
         if out != ONGOING:
             return total

@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from hexplan import Budget, Observation, Problem, Waiting
-from hexplan.kernels import bind
+from hexplan.kernels import bind, slots
 from hexplan.views import borrowed, borrowed_world  # noqa: F401  (the planners' kernels import them from here)
 
 STAY = 6  # action index of "stay" after the 6 neighbour directions
@@ -52,8 +52,12 @@ def turn_kernels(predator) -> ModuleType:
 
 
 def search_kernels(template: ModuleType, game: Game) -> ModuleType:
-    """A planner's search template (slots ``play_step`` and ``goal_rollout``) bound to ``game``'s turn."""
-    return bind(template, play_step=game.turn.play_step, goal_rollout=game.turn.goal_rollout)
+    """A planner's search template bound to ``game``'s turn: the slots it declares among ``play_step``
+    and ``goal_rollout`` (the turn's) and ``predator_step`` and ``predator_moves`` (the predator's, for a
+    loop that plays the turn itself)."""
+    offered = {"play_step": game.turn.play_step, "goal_rollout": game.turn.goal_rollout,
+               "predator_step": game.turn.predator_step, "predator_moves": game.turn.predator_moves}
+    return bind(template, **{name: offered[name] for name in slots(template) if name in offered})
 
 
 def make_game(problem: Problem, step: float | None = None, discount: float | None = None,
