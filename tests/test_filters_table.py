@@ -64,6 +64,22 @@ def test_the_table_holds_the_worlds_arrays_and_the_destination_lists(tmp_path, r
     assert build_table(w, params) is not None
 
 
+@pytest.mark.parametrize("rules", ["rules=paper", "rules=cellworld-2022"])
+def test_the_numpy_destination_lists_are_the_exact_transitions(tmp_path, rules):
+    """The table's lists (numpy, no kernel compiled to build a table) are ``_destinations``' for every
+    cell, occluded ones and both destination rules included."""
+    from hexplan_plugins.predators._reactive_table import destination_lists
+
+    w = problem_for(tmp_path, rules).world.arrays()
+    scratch = np.zeros(max(len(w.destination_cells), len(w.free_cells), 1), dtype=np.int32)
+    for want_visible in (False, True):
+        for own in (False, True):
+            lists = destination_lists(w, want_visible, own)
+            for c in range(len(w.positions)):
+                k = _destinations(w, want_visible, own, c, scratch)
+                np.testing.assert_array_equal(lists[c], scratch[:k])
+
+
 def test_no_table_for_the_turn_form_or_replaced_kernels(tmp_path):
     lab = problem_for(tmp_path, "rules=cellworld-2022")
     assert table_of(lab).shape == (0,)  # the turn form keeps step

@@ -90,6 +90,40 @@ def test_euclidean_tie_prefers_the_straighter_route():
         next_hops(nb, d, grid.canonical_positions, "shortest")
 
 
+@pytest.mark.parametrize("radius, density, seed", [(3, 0.1, 0), (6, 0.25, 1), (8, 0.4, 2), (10, 0.15, 3)])
+@pytest.mark.parametrize("tie", ["first", "euclidean"])
+def test_numpy_paths_equal_the_kernels(radius, density, seed, tie):
+    """Below ``COMPILED_FROM`` cells the tables come from scipy and numpy: the kernels' tables exactly
+    (dtype included), next hops' float64 ties too (the lab's canonical centres)."""
+    grid = HexGrid(radius)
+    nb = movement_neighbours(grid.neighbours, random_free(grid, density, seed))
+    d = hop_distances(nb, method="kernel")
+    d_numpy = hop_distances(nb, method="numpy")
+    assert d_numpy.dtype == d.dtype and np.array_equal(d_numpy, d)
+    assert np.array_equal(hop_distances(nb), d)  # "auto" at this size: numpy
+    h = next_hops(nb, d, grid.canonical_positions, tie, method="kernel")
+    h_numpy = next_hops(nb, d, grid.canonical_positions, tie, method="numpy")
+    assert h_numpy.dtype == h.dtype and np.array_equal(h_numpy, h)
+    with pytest.raises(ValueError, match="unknown method"):
+        hop_distances(nb, method="fast")
+
+
+@pytest.mark.parametrize("radius, density, seed", [(4, 0.1, 0), (8, 0.3, 1), (10, 0.2, 2)])
+def test_numpy_unblocked_options_equal_the_kernel(radius, density, seed):
+    from hexplan.world.lppo import _unblocked_options, _unblocked_options_numpy
+
+    grid = HexGrid(radius)
+    free = random_free(grid, density, seed)
+    nb = movement_neighbours(grid.neighbours, free)
+    d = hop_distances(nb)
+    h = next_hops(nb, d, grid.canonical_positions)
+    rng = np.random.default_rng(seed)
+    lppo = np.sort(rng.choice(np.flatnonzero(free), size=min(33, int(free.sum())), replace=False)).astype(np.int64)
+    is_lppo = np.zeros(len(free), dtype=bool)
+    is_lppo[lppo] = True
+    assert np.array_equal(_unblocked_options_numpy(lppo, is_lppo, d, h, free), _unblocked_options(lppo, is_lppo, d, h, free))
+
+
 # -- visibility -----------------------------------------------------------------------------------------
 
 
@@ -100,9 +134,13 @@ def test_corridor_visibility_equals_all_obstacles(seed, density, tiles, touch, s
     grid = HexGrid(5)
     free = random_free(grid, density, seed)
     centres = grid.positions / grid.spacing
-    fast = visibility_matrix(centres, free, tiles, touch, scale, coordinates=grid.coordinates, radius=grid.radius)
+    fast = visibility_matrix(centres, free, tiles, touch, scale, coordinates=grid.coordinates, radius=grid.radius,
+                             method="corridor")
     ref = visibility_matrix(centres, free, tiles, touch, scale, method="all")
     assert (fast == ref).all()
+    # numpy, what worlds of this size get by default (no kernel compiled): the same matrix
+    assert (visibility_matrix(centres, free, tiles, touch, scale, method="numpy") == ref).all()
+    assert (visibility_matrix(centres, free, tiles, touch, scale, coordinates=grid.coordinates, radius=grid.radius) == ref).all()
     assert (fast == fast.T).all()
     assert not fast[~free].any() and not fast[:, ~free].any()
     assert fast[free][:, free].diagonal().all()
