@@ -180,7 +180,7 @@ def substep_step(w, params, state, prey, rng):
     return _go(state, w.next_hop[cell, state[DESTINATION]])
 
 
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def turn_step(w, params, state, prey, rng):
     """One sub-step of the turn form, or with ``WHOLE_TURN`` all ``REACH`` of them (cells moved).
 
