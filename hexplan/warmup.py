@@ -126,12 +126,15 @@ class CompileCount:
     ``c.names`` maps each compiled function (``module.qualname``) to how many times it was compiled
     (a kernel compiled for a second set of argument types counts twice; a kernel loaded from the disk
     cache does not count); ``c.total`` is their sum. Nested compiles (a kernel's callees) count too.
+    ``c.seconds`` maps each to the process CPU seconds its compiles took, its callees' own compiles
+    left out (what ``hexplan bench startup --breakdown`` prints).
     """
 
     def __init__(self) -> None:
         from collections import Counter
 
         self.names: Counter[str] = Counter()
+        self.seconds: Counter[str] = Counter()
 
     @property
     def total(self) -> int:
@@ -140,15 +143,24 @@ class CompileCount:
     def __enter__(self) -> "CompileCount":
         from numba.core import event
 
-        names = self.names
+        names, seconds = self.names, self.seconds
+        open_compiles: list[list] = []  # [name, start, callees' seconds] of the compiles under way
 
         class _Listener(event.Listener):
             def on_start(self, ev) -> None:
                 func = ev.data["dispatcher"].py_func
-                names[f"{func.__module__}.{func.__qualname__}"] += 1
+                name = f"{func.__module__}.{func.__qualname__}"
+                names[name] += 1
+                open_compiles.append([name, time.process_time(), 0.0])
 
             def on_end(self, ev) -> None:
-                pass
+                if not open_compiles:
+                    return
+                name, start, inner = open_compiles.pop()
+                took = time.process_time() - start
+                seconds[name] += took - inner
+                if open_compiles:
+                    open_compiles[-1][2] += took
 
         self._listener = _Listener()
         event.register("numba:compile", self._listener)

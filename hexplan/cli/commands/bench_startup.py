@@ -32,9 +32,10 @@ _PROBE = ("import sys, time; t0 = time.perf_counter(); from hexplan.cli import m
           "print('\\nPROBE', 'numba' in sys.modules, time.perf_counter() - t0, code)")
 
 
-_COUNTED = ("import sys; from hexplan.warmup import CompileCount; counter = CompileCount().__enter__(); "
+_COUNTED = ("import json, sys; from hexplan.warmup import CompileCount; counter = CompileCount().__enter__(); "
             "from hexplan.cli import main; code = main(sys.argv[1:]); "
-            "sys.stderr.write('\\nCOMPILES %d\\n' % counter.total); sys.exit(code)")
+            "sys.stderr.write('\\nCOMPILES %d\\n' % counter.total); "
+            "sys.stderr.write('COMPILE_SECONDS %s\\n' % json.dumps(dict(counter.seconds))); sys.exit(code)")
 
 
 def _timed(args: list[str], env: dict[str, str] | None = None) -> tuple[float, subprocess.CompletedProcess]:
@@ -67,6 +68,7 @@ def bench_startup(
     planner: str = typer.Option("tlppo", "--planner", "-p", help="Planner of the first-run measurement."),
     arena: Optional[Path] = typer.Option(None, "--arena", help="Arena of the first-run measurement (default: the shipped cluttered arena)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
+    breakdown: int = typer.Option(0, "--breakdown", min=0, help="Also list the first run's N costliest compiled functions (CPU seconds of their own compiles)."),
 ) -> None:
     """Start-up time of --help, plugins and validate (and whether they import numba); first-ever and warm runs."""
     from hexplan.shipped import shipped_arena
@@ -94,8 +96,12 @@ def bench_startup(
                     raise typer.Exit(1)
                 result = json.loads(done.stdout)
                 counted = [x for x in done.stderr.splitlines() if x.startswith("COMPILES ")]
+                timed = [x for x in done.stderr.splitlines() if x.startswith("COMPILE_SECONDS ")]
+                seconds = json.loads(timed[-1][len("COMPILE_SECONDS "):]) if timed else {}
                 report[label] = {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
                                  "compiles": int(counted[-1].split()[1]) if counted else None,
+                                 "compile_cpu_s": round(sum(seconds.values()), 2),
+                                 "compile_cpu_s_by_function": {k: round(v, 3) for k, v in sorted(seconds.items(), key=lambda kv: -kv[1])},
                                  "ms_max": result["ms_max"], "ms_p99": result["ms_p99"],
                                  "notice": [x for x in done.stderr.splitlines() if x.startswith(("compiling", "compiled"))]}
             report["load_average"] = [round(x, 2) for x in os.getloadavg()]
@@ -113,6 +119,11 @@ def bench_startup(
             r = report[label]
             lines.append(f"{label.replace('_', ' ')} ({planner}, 1 episode): {r['wall_s']:.1f} s wall, {r['cpu_s']:.1f} CPU-s, "
                          f"{r['compiles']} kernels compiled, slowest decision {r['ms_max']} ms, p99 {r['ms_p99']} ms")
+    if breakdown and "first_run" in report:
+        r = report["first_run"]
+        lines.append(f"first run's compiles: {r['compile_cpu_s']:.1f} CPU-s in all; the {breakdown} costliest (own CPU-s, callees' compiles left out):")
+        for name, sec in list(r["compile_cpu_s_by_function"].items())[:breakdown]:
+            lines.append(f"  {sec:7.2f}  {name}")
     if "load_average" in report:
         lines.append(f"load average {' '.join(map(str, report['load_average']))} ({os.cpu_count()} cores)")
     typer.echo("\n".join(lines))
