@@ -120,6 +120,12 @@ class PredatorModel:
     receives (``w`` holds eleven), which costs more than a sub-step. ``table`` returns None when it
     cannot serve (the model's form, a world too large for a table, kernels replaced as for
     ``transition``), and ``step`` is used.
+
+    ``batch_place(model) -> kernel | None`` (optional, plain Python): a kernel ``(w, params, cells, prey,
+    rng, states)`` that does ``place`` for every row ``i`` of ``states`` at ``cells[i]`` with exactly
+    ``place``'s draws, in the same order (the same states and stream as a loop of ``place``, in one
+    call: filters place a thousand states to sample a belief over cells); None when ``model.place`` is
+    not the kernel it batches, and the filters loop over ``place``.
     """
 
     name: str
@@ -132,6 +138,7 @@ class PredatorModel:
     transition: Callable[..., "Transition | None"] | None = None
     table: Callable[..., np.ndarray | None] | None = None
     table_turns: Callable[..., None] | None = None
+    batch_place: Callable[..., Callable[..., None] | None] | None = None
 
 
 @runtime_checkable
@@ -242,7 +249,8 @@ class EpisodeTask:
     """One unit of sweep work: an arena (with ``overrides``), a planner and budget, and a seed.
 
     ``seed`` is the run seed of the task's point and ``index`` its episode (the episode's own seed
-    derives from both); ``filter`` names the belief filter plugin ("" for the runner's default).
+    derives from both); ``filter`` and ``transport`` name the belief filter and transport plugins
+    ("" for the runner's defaults).
     """
 
     arena_path: str
@@ -253,6 +261,7 @@ class EpisodeTask:
     overrides: tuple[tuple[str, str], ...] = ()
     variant: str = ""
     filter: str = ""
+    transport: str = ""
 
 
 @runtime_checkable

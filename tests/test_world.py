@@ -110,7 +110,7 @@ def test_numpy_paths_equal_the_kernels(radius, density, seed, tie):
 
 @pytest.mark.parametrize("radius, density, seed", [(4, 0.1, 0), (8, 0.3, 1), (10, 0.2, 2)])
 def test_numpy_unblocked_options_equal_the_kernel(radius, density, seed):
-    from hexplan.world.lppo import _unblocked_options, _unblocked_options_numpy
+    from hexplan.world.lppo import _unblocked, _unblocked_options_numpy
 
     grid = HexGrid(radius)
     free = random_free(grid, density, seed)
@@ -121,7 +121,7 @@ def test_numpy_unblocked_options_equal_the_kernel(radius, density, seed):
     lppo = np.sort(rng.choice(np.flatnonzero(free), size=min(33, int(free.sum())), replace=False)).astype(np.int64)
     is_lppo = np.zeros(len(free), dtype=bool)
     is_lppo[lppo] = True
-    assert np.array_equal(_unblocked_options_numpy(lppo, is_lppo, d, h, free), _unblocked_options(lppo, is_lppo, d, h, free))
+    assert np.array_equal(_unblocked_options_numpy(lppo, is_lppo, d, h, free), _unblocked(lppo, is_lppo, d, h, free))
 
 
 # -- visibility -----------------------------------------------------------------------------------------
@@ -144,6 +144,21 @@ def test_corridor_visibility_equals_all_obstacles(seed, density, tiles, touch, s
     assert (fast == fast.T).all()
     assert not fast[~free].any() and not fast[:, ~free].any()
     assert fast[free][:, free].diagonal().all()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_parallel_and_serial_visibility_agree(seed, monkeypatch):
+    """Small worlds test their pairs on one core, large ones on all: the same matrix either way."""
+    from hexplan.world import visibility
+
+    grid = HexGrid(8)
+    free = random_free(grid, 0.3, seed)
+    centres = grid.positions / grid.spacing
+    args = (centres, free, "lab", "blocks", 1.0)
+    serial = visibility_matrix(*args, coordinates=grid.coordinates, radius=grid.radius)
+    monkeypatch.setattr(visibility, "PARALLEL_CELLS", 0)
+    parallel = visibility_matrix(*args, coordinates=grid.coordinates, radius=grid.radius)
+    assert (serial == parallel).all() and serial[free][:, free].sum() > free.sum()
 
 
 def test_open_arena_sees_everything():

@@ -5,7 +5,9 @@ a radius-30 arena. Up to :data:`COMPILED_FROM` cells they are computed with scip
 milliseconds for a lab-sized world); larger worlds are filled by numba kernels, one breadth-first search
 per source, so their cost is ``O(N * E)`` time and no temporaries beyond the tables themselves.
 Compiling those kernels costs about half a second of a first run, more than scipy and numpy take below
-that size; both give the same tables (``tests/test_world.py``).
+that size; both give the same tables (``tests/test_world.py``). Worlds above
+:data:`hexplan.world.routes.ALL_PAIRS_LIMIT` cells compute the same answers on demand instead
+(:mod:`hexplan.world.routes`).
 """
 
 from __future__ import annotations

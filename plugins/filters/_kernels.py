@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 from hexplan.kernels import bind
-from hexplan.rng import integer
+from hexplan.rng import generator_below, integer
 from hexplan.rules import captured
 from hexplan.views import borrowed
 
@@ -73,6 +73,17 @@ def resample(states, alive, kept, rng, scratch, survivors):
         for k in range(states.shape[1]):
             scratch[i, k] = states[r, k]
     _copy_back(states, scratch, states.shape[0])
+
+
+@numba.njit(cache=True)
+def sample_rows(states, count, source, out):
+    """``out[:] = states[rng.integers(0, count, size=len(out))]`` for the Generator whose bit generator
+    ``source`` gives (:func:`hexplan.rng.generator_source`): the same rows and the same draws, without
+    the ~6 us of Python-level checks a call of ``integers`` costs."""
+    for i in range(out.shape[0]):
+        r = generator_below(source, count)
+        for k in range(states.shape[1]):
+            out[i, k] = states[r, k]
 
 
 @numba.njit(cache=True)
@@ -152,7 +163,8 @@ def kernels_for(model) -> Kernels:
     bound = bind(_batch, predator_spawn=model.spawn, predator_step=model.step, predator_moves=model.moves,
                  predator_place=model.place or place_everywhere,
                  predator_table_turns=model.table_turns or no_table_turns)
-    return Kernels(bound.spawn_many, bound.place_many, bound.propagate, bound.propagate_table, bound.turn_outcomes,
+    batch = model.batch_place(model) if model.batch_place is not None else None
+    return Kernels(bound.spawn_many, batch or bound.place_many, bound.propagate, bound.propagate_table, bound.turn_outcomes,
                    bound.replay)
 
 

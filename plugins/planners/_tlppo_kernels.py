@@ -7,11 +7,14 @@ on disk.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
+from hexplan.world.routes import path_next, table_distance, table_next
 from hexplan_plugins.planners._search import ONGOING, borrowed, borrowed_world, end_value, step_reward
 
 play_step = slot("_turn.play_step, bound to the predator")
@@ -29,7 +32,7 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
     total = 0.0
     g = 1.0
     while True:
-        nxt = target if target == prey else w.next_hop[prey, target]
+        nxt = target if target == prey else path_next(w, prey, target)
         if nxt < 0:
             nxt = prey  # unreachable (only the goal can be): the prey stays
         out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
@@ -48,8 +51,15 @@ def free_run_value(w, cell, target, steps_left, rewards):
     A walk longer than that is cut there and gets the end value of a horizon (the timeout reward at the
     episode's end; with ``rewards[5]``, a cut-off horizon's free run on to the goal, i.e. the whole walk).
     """
-    d1 = 1 if target == cell else w.distance[cell, target]
-    d2 = w.distance[target, w.goal]
+    return _free_run_value(w.distance, w.next_hop, w.goal, cell, target, steps_left, rewards)
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _free_run_value(distance, next_hop, goal, cell, target, steps_left, rewards):
+    """:func:`free_run_value` on the two things of the world it reads (a root set up from Python passes
+    those, not the world's arrays: a kernel call pays for each array it receives)."""
+    d1 = 1 if target == cell else table_distance(distance, next_hop, cell, target)
+    d2 = table_distance(distance, next_hop, target, goal)
     step, gamma = rewards[0], rewards[1]
     if d1 >= 0 and d2 >= 0 and (d1 + d2 <= steps_left or rewards[5] != 0.0):
         d = d1 + d2
@@ -84,6 +94,101 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
     node_edge0[node] = e0
     node_nedge[node] = b - a
     counts[1] = e0 + (b - a)
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge, node_visits,
+             edge_target, edge_child, edge_n, edge_q, counts):
+    """Clear the tree to a root at ``root_cell`` whose options are ``targets``, each with ``prior``
+    virtual visits at its predator-free return (:func:`free_run_value`), the root's visits their sum.
+
+    A root set up here, not expanded by the search (it has options its cell lacks), gets the prior the
+    search gives the options it expands; one call, where a loop in Python paid a call per option.
+    """
+    m = targets.shape[0]
+    counts[0] = 1
+    counts[1] = m
+    node_cell[0] = root_cell
+    node_time[0] = 0
+    node_edge0[0] = 0
+    node_nedge[0] = m
+    node_visits[0] = prior * m
+    for e in range(m):
+        edge_target[e] = targets[e]
+        edge_child[e] = -1
+        if prior > 0:
+            edge_n[e] = prior
+            edge_q[e] = _free_run_value(distance, next_hop, goal, np.int64(root_cell), np.int64(targets[e]), np.int64(steps_left), rewards)
+        else:
+            edge_n[e] = 0
+            edge_q[e] = 0.0
+    return m
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_visits,
+           min_share, by_visits, detour_margin, arm, carried, commit):
+    """The root option decided on (its index among the root's edges; -1: no branch reached any), by
+    the rules of :class:`hexplan_plugins.planners.tlppo.TlppoParams` (``choose``, ``min_visits`` (0:
+    unset) and ``min_share``, ``detour_margin`` with or without the shortest path's ``arm``, ``commit``
+    to the ``carried`` option (-1: none)). The prior's virtual visits are not evidence: only branches
+    count. Ties go to the first option, as Python's ``max`` and ``min`` give them.
+    """
+    e0, m = node_edge0[0], node_nedge[0]
+    most = 0
+    for i in range(m):
+        most = max(most, edge_n[e0 + i] - prior)
+    if most <= 0:
+        return -1
+    floor = min(min_visits if min_visits > 0 else max(1, math.ceil(most * min_share)), most)
+    best = -1
+    for i in range(m):
+        v, q = max(edge_n[e0 + i] - prior, 0), edge_q[e0 + i]
+        if by_visits:  # most visits, then value
+            bv = max(edge_n[e0 + best] - prior, 0) if best >= 0 else -1
+            if v > bv or (v == bv and q > edge_q[e0 + best]):
+                best = i
+        elif v >= floor and (best < 0 or q > edge_q[e0 + best]):  # the best value among the eligible
+            best = i
+    if detour_margin > 0:
+        best = _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior,
+                                         detour_margin, arm, best)
+    if carried >= 0 and commit > 0:
+        for i in range(m):
+            if edge_target[e0 + i] == carried:
+                if max(edge_n[e0 + i] - prior, 0) >= floor and edge_q[e0 + i] >= edge_q[e0 + best] - commit:
+                    best = i
+                break
+    return best
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, margin, arm, best):
+    """``best``, unless it leaves the shortest path to the goal without beating the fallback by
+    ``margin``: then the fallback (the shortest path is what a search must beat). The fallback is the
+    shortest path's arm when the root has one (``arm``), else the best tried option on a shortest path."""
+    target = edge_target[e0 + best]
+    if arm:
+        fallback = -1
+        for i in range(m):
+            if edge_n[e0 + i] > prior and edge_target[e0 + i] == goal:
+                fallback = i
+                break
+        if fallback < 0 or (target != prey and table_next(distance, next_hop, prey, target) == table_next(distance, next_hop, prey, goal)):
+            return best
+    else:
+        to_goal = table_distance(distance, next_hop, prey, goal)
+        fallback = -1
+        for i in range(m):
+            t = edge_target[e0 + i]
+            if edge_n[e0 + i] > prior and t != prey and table_distance(distance, next_hop, prey, t) + table_distance(distance, next_hop, t, goal) == to_goal:
+                if i == best:
+                    return best
+                if fallback < 0 or edge_q[e0 + i] > edge_q[e0 + fallback]:
+                    fallback = i
+        if fallback < 0:
+            return best
+    return best if edge_q[e0 + best] > edge_q[e0 + fallback] + margin else fallback
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)

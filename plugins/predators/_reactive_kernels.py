@@ -10,6 +10,8 @@ import numba
 import numpy as np
 
 from hexplan.rng import integer, uniform
+from hexplan.views import borrowed
+from hexplan.world.routes import table_distance, table_next, table_reachable_apart
 from hexplan_plugins.predators.reactive import (
     BEHAVIOUR, CELL, DESTINATION, DESTINATIONS, EXPLORING, OWN_CELL, PLANNED, PURSUING, PURSUIT_SPEED, RANDOM_MOVE,
     RANDOM_TURN, RANDOMNESS, REACH, SPEED, SUBSTEP, TARGET_TURN, TRIES, TURN_FORM, VISIBLE, WHOLE_TURN,
@@ -64,52 +66,63 @@ def turn_moves(params, rng):
 # simulated turn cost more than the turn's own work. Each step unpacks the arrays it needs once.
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _qualifies(distance, visible, cell, d, want_visible, own_cell):
+def _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
     if d == cell:
         return own_cell
-    return distance[cell, d] > 0 and visible[cell, d] == want_visible
+    return table_reachable_apart(distance, next_hop, cell, d) and visible[cell, d] == want_visible
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _any_reachable(distance, pool, cell, rng):
+def _any_reachable(distance, next_hop, pool, cell, rng):
     count = 0
     for i in range(pool.shape[0]):
-        if distance[cell, pool[i]] > 0:
+        if table_reachable_apart(distance, next_hop, cell, pool[i]):
             count += 1
     if count == 0:
         return -1
     k = integer(rng, count)
     for i in range(pool.shape[0]):
-        if distance[cell, pool[i]] > 0:
+        if table_reachable_apart(distance, next_hop, cell, pool[i]):
             if k == 0:
                 return pool[i]
             k -= 1
     return -1
 
 
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)  # one caller: no compile of its own
-def _pick_from(distance, visible, params, cands, cell, rng):
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _pick_from(distance, next_hop, visible, params, cands, cell, rng):
     n = cands.shape[0]
     want_visible = params[DESTINATIONS] == VISIBLE
     own_cell = params[OWN_CELL] > 0.0
     for _ in range(int(params[TRIES])):
         d = cands[integer(rng, n)]
-        if _qualifies(distance, visible, cell, d, want_visible, own_cell):
+        if _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
             return d
     count = 0
     for i in range(n):
-        if _qualifies(distance, visible, cell, cands[i], want_visible, own_cell):
+        if _qualifies(distance, next_hop, visible, cell, cands[i], want_visible, own_cell):
             count += 1
     if count > 0:
         k = integer(rng, count)
         for i in range(n):
             d = cands[i]
-            if _qualifies(distance, visible, cell, d, want_visible, own_cell):
+            if _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
                 if k == 0:
                     return d
                 k -= 1
     # no candidate of the wanted kind: the rule cannot be met, so any reachable one will do
-    return _any_reachable(distance, cands, cell, rng)
+    return _any_reachable(distance, next_hop, cands, cell, rng)
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _destination(destinations, free, distance, next_hop, visible, params, cell, rng):
+    """:func:`pick_destination` on the four arrays it reads (inlined: see :func:`place_many`)."""
+    d = -1
+    if destinations.shape[0] > 0:
+        d = _pick_from(distance, next_hop, visible, params, destinations, cell, rng)
+    if d < 0:
+        d = _any_reachable(distance, next_hop, free, cell, rng)
+    return d if d >= 0 else cell
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
@@ -121,24 +134,19 @@ def pick_destination(w, params, cell, rng):
     qualify; when none does, any reachable candidate, then any reachable free cell; a cell with no
     way out is its own destination (the predator stays).
     """
-    distance, visible, cands = w.distance, w.visible, w.destination_cells
-    d = -1
-    if cands.shape[0] > 0:
-        d = _pick_from(distance, visible, params, cands, cell, rng)
-    if d < 0:
-        d = _any_reachable(distance, w.free_cells, cell, rng)
-    return d if d >= 0 else cell
+    return _destination(w.destination_cells, w.free_cells, w.distance, w.next_hop, w.visible, params, cell, rng)
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _aim(visible, distance, state, prey):
+def _aim(visible, distance, next_hop, state, prey):
     """:func:`retarget` up to the draw: ``PURSUING`` (heading for a prey it sees), ``EXPLORING`` when
     a fresh destination must be drawn (it has none, stands on it or cannot reach it), -1 unchanged."""
     cell = state[CELL]
     if prey >= 0 and visible[cell, prey]:
         state[DESTINATION] = prey
         return PURSUING
-    if state[DESTINATION] == cell or state[DESTINATION] < 0 or distance[cell, state[DESTINATION]] < 0:
+    if (state[DESTINATION] == cell or state[DESTINATION] < 0
+            or table_distance(distance, next_hop, cell, state[DESTINATION]) < 0):
         return EXPLORING
     return -1
 
@@ -146,7 +154,7 @@ def _aim(visible, distance, state, prey):
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def retarget(w, params, state, prey, rng):
     """Pursue a prey it sees; else a fresh destination when it has none, stands on it or cannot reach it."""
-    behaviour = _aim(w.visible, w.distance, state, prey)
+    behaviour = _aim(w.visible, w.distance, w.next_hop, state, prey)
     if behaviour == EXPLORING:
         state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
     return behaviour
@@ -173,11 +181,11 @@ def step(w, params, state, prey, rng):
 def substep_step(w, params, state, prey, rng):
     """One sub-step of the sub-step form: re-target, then a random move or one hop."""
     cell = state[CELL]
-    if _aim(w.visible, w.distance, state, prey) == EXPLORING:
+    if _aim(w.visible, w.distance, w.next_hop, state, prey) == EXPLORING:
         state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
     if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
         return _go(state, w.neighbours[cell, integer(rng, 6)])
-    return _go(state, w.next_hop[cell, state[DESTINATION]])
+    return _go(state, table_next(w.distance, w.next_hop, cell, state[DESTINATION]))
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
@@ -201,7 +209,7 @@ def turn_step(w, params, state, prey, rng):
             if random_turn and r > 0.0 and uniform(rng) < r:
                 state[PLANNED] = RANDOM_MOVE
             else:
-                behaviour = _aim(visible, distance, state, prey)
+                behaviour = _aim(visible, distance, next_hop, state, prey)
                 if behaviour == EXPLORING:
                     state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
                 if behaviour >= 0:
@@ -214,7 +222,7 @@ def turn_step(w, params, state, prey, rng):
                 moved += _go(state, neighbours[state[CELL], integer(rng, 6)])
         elif i < planned:
             if not target_turn and i > 0:
-                behaviour = _aim(visible, distance, state, prey)
+                behaviour = _aim(visible, distance, next_hop, state, prey)
                 if behaviour == EXPLORING:
                     state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
                 if behaviour >= 0:
@@ -223,7 +231,7 @@ def turn_step(w, params, state, prey, rng):
             if not random_turn and r > 0.0 and uniform(rng) < r:
                 moved += _go(state, neighbours[cell, integer(rng, 6)])
             else:
-                moved += _go(state, next_hop[cell, state[DESTINATION]])
+                moved += _go(state, table_next(distance, next_hop, cell, state[DESTINATION]))
         i += 1
         if i >= reach:
             i = 0
@@ -254,3 +262,29 @@ def place(w, params, cell, prey, rng, state):
         state[DESTINATION] = prey
     else:
         state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def place_many(w, params, cells, prey, rng, states):
+    """:func:`place` of row ``i`` of ``states`` at ``cells[i]``, for every row: the same draws in the
+    same order, in one loop whose destination draw is inlined (a call per state passes the world's
+    eleven arrays, several times the cost of the draw: 1,000 states took ~0.3 ms that way)."""
+    # views numba does not reference-count (hexplan.views): the inlined draw would count each per state
+    destinations, free = borrowed(w.destination_cells), borrowed(w.free_cells)
+    distance, next_hop, visible = borrowed(w.distance), borrowed(w.next_hop), borrowed(w.visible)
+    params, rng = borrowed(params), borrowed(rng)
+    cells, states = borrowed(cells), borrowed(states)
+    turn_form = params[TURN_FORM] > 0.0
+    for i in range(states.shape[0]):
+        cell = np.int64(cells[i])
+        states[i, CELL] = cell
+        seen = prey >= 0 and visible[cell, prey]
+        if turn_form:
+            states[i, SUBSTEP] = 0
+            states[i, PLANNED] = 0
+            states[i, DESTINATION] = prey if seen else cell
+            states[i, BEHAVIOUR] = PURSUING if seen else EXPLORING
+        elif seen:
+            states[i, DESTINATION] = prey
+        else:
+            states[i, DESTINATION] = _destination(destinations, free, distance, next_hop, visible, params, cell, rng)

@@ -86,6 +86,12 @@ def runs_own_kernels(model: PredatorModel) -> bool:
 
     step, moves = form_kernels(model.params)
     return (model.step in (step, k.step)) and (model.moves in (moves, k.moves)) and model.place is k.place
+def batch_place(model: PredatorModel):
+    """The kernel that places a batch of states with ``place``'s draws (``_reactive_kernels.place_many``),
+    or None when ``model.place`` is not this plugin's ``place``."""
+    from hexplan_plugins.predators import _reactive_kernels as k
+
+    return k.place_many if model.place is k.place else None
 
 
 def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, int]:
@@ -110,7 +116,8 @@ def build(arena, params: ReactiveParams) -> PredatorModel:
     p, size = parameters(arena.predator, params.tries, arena.capture.checked == "turn")
     step, moves = form_kernels(p)
     return PredatorModel(name="reactive", params=p, state_size=size, spawn=spawn, step=step, moves=moves, place=place,
-                         transition=transition, table=table, table_turns=table_turns)
+                         transition=transition, table=table, table_turns=table_turns,
+                         batch_place=batch_place)
 
 
 @hookimpl
@@ -122,7 +129,7 @@ def register_predators(register):
 
 
 #: The kernels, by name, for callers that take them from this module (tests, numba code).
-KERNELS = ("spawn", "moves", "step", "place", "pick_destination", "hops", "retarget", "turn_step",
+KERNELS = ("spawn", "moves", "step", "place", "place_many", "pick_destination", "hops", "retarget", "turn_step",
            "substep_step", "substep_moves", "turn_moves")
 
 

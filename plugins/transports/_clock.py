@@ -33,6 +33,7 @@ class ClockedWorld:
             raise ValueError(f"late policy {late!r}: expected one of {', '.join(LATE_POLICIES)}")
         arena = problem.arena
         self.problem = problem
+        self.world = problem.world
         self.w = problem.world.arrays()
         self.model = problem.predator
         self.late = late
@@ -78,7 +79,7 @@ class ClockedWorld:
 
         Returns False, changing nothing, for a cell that is off the arena, an obstacle or unreachable.
         """
-        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or self.w.distance[self.prey, cell] < 0:
+        if not 0 <= cell < self.free.shape[0] or not self.free[cell] or int(self.world.distance[self.prey, cell]) < 0:
             return False
         self.target = int(cell)
         self.fresh = True
@@ -112,7 +113,7 @@ class ClockedWorld:
         self.step += 1
         before = self.prey
         if self.fresh or self.prey != self.target:
-            nxt = int(self.w.next_hop[self.prey, self.target])
+            nxt = int(self.world.next_hop[self.prey, self.target])
             if nxt >= 0:
                 self.prey = nxt
         else:

@@ -3,8 +3,11 @@
 - survival against branches per move, log axis, 95% Wilson intervals and the mice's 0.86 (Fig. 3a);
   a planner swept at one budget only (a baseline such as ``shortest-path``) is drawn as a level;
 - decision time against branches, median and p99, with the 150 ms real-time limit (Fig. 3b);
-- survival in real time (Fig. 4): per planner, the largest budget whose p99 decision time fits in the
-  limit, and any time-budgeted point (``150ms``) the sweep ran.
+- survival in real time (Fig. 4): the points played on a clock (``--transport sim-realtime``, or a
+  variant's ``transport=...``: a late decision costs the prey its move), with the share of decisions
+  that came late. A sweep with no such point gets, in that panel's place, the lockstep estimate: per
+  planner the largest budget whose p99 decision time fits the limit, and any time-budgeted lockstep
+  point (``150ms``), titled as what it is.
 """
 
 from __future__ import annotations
@@ -84,32 +87,51 @@ def draw_time(ax: Any, summary: dict[str, Any]) -> None:
 
 
 def realtime_bars(summary: dict[str, Any]) -> list[dict[str, Any]]:
-    """The bars of Fig. 4: label, survival, interval, and what budget it was."""
+    """The bars of Fig. 4: label, survival, interval, what budget it was and, in real time, the late share.
+
+    Real-time points when the summary has any (``summary["real_time"]``); otherwise the lockstep
+    estimate (:func:`lockstep_bars`).
+    """
+    real = summary.get("real_time") or []
+    if not real:
+        return lockstep_bars(summary)
+    return [{"label": f"{_name(r['planner'], r['variant'])}\n{r['budget']} br", "note": f"{100 * r['late_share']:.0f}% late", **r} for r in real]
+
+
+def lockstep_bars(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per lockstep curve the largest budget whose p99 fits the limit, and any time-budgeted lockstep point."""
+    from hexplan.sweep import is_real_time
+
     bars = []
     for c in summary["curves"]:
-        rt = c["real_time"]
-        if rt is not None:
-            bars.append({"label": _name(c["planner"], c["variant"]), "note": f"{rt['branches']} br", **rt})
+        fit = c["fits_deadline"]
+        if fit is not None:
+            bars.append({"label": _name(c["planner"], c["variant"]), "note": f"{fit['branches']} br", **fit})
     for r in summary["rows"]:
-        if r["ms"] is not None:
+        if r["ms"] is not None and not is_real_time(r):
             bars.append({"label": _name(r["planner"], r["variant"]), "note": r["budget"], **r})
     return bars
 
 
 def draw_realtime(ax: Any, summary: dict[str, Any]) -> None:
+    real = bool(summary.get("real_time"))
     bars = realtime_bars(summary)
     x = range(len(bars))
     y = [b["survival"] for b in bars]
     err = [[b["survival"] - b["ci_low"] for b in bars], [b["ci_high"] - b["survival"] for b in bars]]
     ax.bar(x, y, width=0.6, yerr=err, capsize=3, color=[f"C{i % 10}" for i in x], alpha=0.85)
     ax.set_xlim(-0.6, max(len(bars), 3) - 0.4)
+    crowded = len(bars) > 5  # notes side by side would overlap: write them upright
     for i, b in enumerate(bars):
-        ax.text(i, min(1.0, b["ci_high"]) + 0.02, b["note"], ha="center", va="bottom", fontsize=7)
+        ax.text(i, min(1.0, b["ci_high"]) + 0.02, b["note"], ha="center", va="bottom", fontsize=7, rotation=90 if crowded else 0)
     ax.axhline(summary["level"], color="0.3", ls="--", lw=1)
-    ax.set_xticks(list(x), [b["label"] for b in bars], rotation=20, ha="right", fontsize=8)
-    ax.set_ylim(0, 1.1)
+    ax.set_xticks(list(x), [b["label"] for b in bars], rotation=30 if crowded else 20, ha="right", fontsize=7 if crowded else 8)
+    ax.set_ylim(0, 1.25 if crowded else 1.1)
     ax.set_ylabel("survival")
-    ax.set_title(f"survival in real time, p99 <= {summary['deadline_ms']:g} ms (Fig. 4)", fontsize=10)
+    if real:
+        ax.set_title("survival in real time (Fig. 4)", fontsize=10)
+    else:  # no point was played on a clock: say that this is an estimate from lockstep episodes
+        ax.set_title(f"lockstep estimate: budget with p99 <= {summary['deadline_ms']:g} ms (no real-time runs)", fontsize=9)
     if not bars:
         ax.text(0.5, 0.5, "no budget fits the limit", transform=ax.transAxes, ha="center")
 
@@ -147,7 +169,16 @@ def plot_summary(summary: dict[str, Any], out: Path, separate: bool = False, tit
 
 def load_summary(results: Sequence[Path], level: float, deadline_ms: float, variants: Sequence[str] = ()) -> dict[str, Any]:
     """The summary of the episodes in ``results``; only those of ``variants`` when given ("-": none)."""
-    from hexplan.sweep import SweepError, iter_records, report, summarize
+    from hexplan.sweep import report, summarize
+
+    records = load_records(results, variants)
+    planners = list(dict.fromkeys(r["planner"] for r in records))
+    return report(summarize(records, planners=planners), level, deadline_ms)
+
+
+def load_records(results: Sequence[Path], variants: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """The episode records of ``results``; only those of ``variants`` when given ("-": none)."""
+    from hexplan.sweep import SweepError, iter_records
 
     records = list(iter_records(results))
     if variants:
@@ -158,8 +189,46 @@ def load_summary(results: Sequence[Path], level: float, deadline_ms: float, vari
             raise SweepError(f"no episodes of variant(s) {', '.join(variants)}; the results have: {', '.join(present)}")
     if not records:
         raise SweepError(f"no episodes in {', '.join(str(r) for r in results)}")
-    planners = list(dict.fromkeys(r["planner"] for r in records))
-    return report(summarize(records, planners=planners), level, deadline_ms)
+    return records
+
+
+def budget_grid(summary: dict[str, Any], budgets: Sequence[str], variants: Sequence[str] = (),
+                records: Sequence[dict[str, Any]] = ()) -> str:
+    """A Markdown table: one row per (planner, variant), in ``variants`` order when given, one column
+    per budget, each cell survival with its 95% interval and episodes (an ablation's table).
+
+    Given the episode ``records``, a cell whose episodes share seeds with the row above's (a sweep
+    with ``--common-seeds``) adds the paired difference from that row: ``Δ +0.030 ± 0.024``.
+    """
+    from hexplan.sweep import paired_difference
+
+    episodes: dict[tuple[str, str, str, str], list[dict[str, Any]]] = {}
+    for r in records:
+        episodes.setdefault((r["planner"], r.get("variant", ""), str(r.get("transport") or "sim"), str(r["budget"])), []).append(r)
+    rows = summary["rows"]
+    order = {("" if v == "-" else v): i for i, v in enumerate(variants)}
+    keys = sorted(dict.fromkeys((r["planner"], r["variant"], r.get("transport", "sim")) for r in rows),
+                  key=lambda k: (order.get(k[1], len(order)), k[0], k[2]))
+    cell = {(r["planner"], r["variant"], r.get("transport", "sim"), r["budget"]): r for r in rows}
+    lines = ["| planner | variant | " + " | ".join(f"{b} branches" for b in budgets) + " |",
+             "|---|---|" + "---|" * len(budgets)]
+    above: dict[str, tuple[str, str, str]] = {}
+    for planner, variant, transport in keys:
+        cells = []
+        for b in budgets:
+            r = cell.get((planner, variant, transport, b))
+            text = "-" if r is None else f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] (n={r['episodes']})"
+            prev = above.get(planner)
+            if r is not None and prev is not None:
+                d = paired_difference(episodes.get((*prev, b), ()), episodes.get((planner, variant, transport, b), ()))
+                if d is not None and d["pairs"] == r["episodes"]:
+                    text += f"; Δ {d['difference']:+.3f} ± {(d['high'] - d['low']) / 2:.3f}"
+            cells.append(text)
+        above[planner] = (planner, variant, transport)
+        if any(c != "-" for c in cells):
+            name = (variant or "-") + ("" if transport == "sim" else f" ({transport})")
+            lines.append(f"| {planner} | {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 @app.command("plot")
@@ -175,13 +244,15 @@ def plot_command(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
     markdown: bool = typer.Option(False, "--markdown", help="Print the summary as a Markdown table on stdout."),
     variant: list[str] = typer.Option([], "--variant", callback=split_commas, help="Only these variants' points (repeatable or a comma list; '-' for the unnamed one)."),
+    by_budget: list[str] = typer.Option([], "--by-budget", callback=split_commas,
+                                        help="Print a Markdown table with a column per budget (repeat, or a comma list) and a row per variant, in --variant order."),
 ) -> None:
     """Plot survival and decision time against branches, and survival in real time, from sweep results."""
     from hexplan.cli.commands.sweep import markdown_table, print_summary
     from hexplan.sweep import SweepError
 
-    if out is None and not (table or as_json or markdown):
-        raise SweepError("nothing to do: give --out FILE (and/or --table, --json, --markdown)")
+    if out is None and not (table or as_json or markdown or by_budget):
+        raise SweepError("nothing to do: give --out FILE (and/or --table, --json, --markdown, --by-budget)")
     if not 0 < level <= 1:
         raise SweepError(f"--level must be in (0, 1], not {level}")
     if not 0 < deadline_ms <= 3_600_000:  # also refuses nan
@@ -193,7 +264,13 @@ def plot_command(
                 stderr.print(f"wrote {path}", highlight=False)
         except ValueError as exc:  # matplotlib: unknown file format
             raise SweepError(f"cannot write {out}: {exc}") from None
-    if markdown:
+    if by_budget:
+        unknown = sorted(set(by_budget) - {r["budget"] for r in summary["rows"]})
+        if unknown:
+            raise SweepError(f"--by-budget: no points at budget(s) {', '.join(unknown)}; the results have: "
+                             + ", ".join(sorted({r['budget'] for r in summary['rows']}, key=lambda b: (len(b), b))))
+        typer.echo(budget_grid(summary, by_budget, variant, load_records(results, variant)))
+    elif markdown:
         typer.echo(markdown_table(summary["rows"]))
     elif table or as_json:
         print_summary(summary, as_json)
