@@ -12,45 +12,64 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
+from hexplan.rules import captured_at
 from hexplan.world.routes import path_distance
 from hexplan_plugins.planners._search import (
-    ONGOING, STAY, borrowed, borrowed_world, end_value, step_reward, walk, walk_to_goal,
+    CAPTURE, GOAL, ONGOING, STAY, borrowed, borrowed_world, end_value, step_reward, walk, walk_to_goal,
 )
 
 ACTIONS = 7  # the 6 neighbour directions and "stay"
 
 play_step = slot("_turn.play_step, bound to the predator")
+predator_step = slot("PredatorModel.step")
+predator_moves = slot("PredatorModel.moves")
 goal_rollout = slot("_turn.goal_rollout, bound to the predator")
 
 
 @numba.njit(cache=True, inline="always")
-def move_target(w, cell, action):
-    """The cell action ``action`` leads to from ``cell`` (-1: into a wall)."""
+def move_target(neighbours, cell, action):
+    """The cell action ``action`` leads to from ``cell`` (-1: into a wall); ``neighbours``: the
+    world's (not the world: a reference count per array it holds, seven times a tree level)."""
     if action == STAY:
         return cell
-    return w.neighbours[cell, action]
+    return neighbours[cell, action]
 
 
 @numba.njit(cache=True)
 def random_rollout(w, pparams, state, prey, steps, code, radius, los, rewards, rng):
     """Discounted return of uniformly random valid moves for at most ``steps`` steps (then the end
-    value, :func:`~hexplan_plugins.planners._search.end_value`)."""
+    value, :func:`~hexplan_plugins.planners._search.end_value`).
+
+    Each step is ``play_step``'s, written out: an inlined call binds every array it receives (the world's
+    eleven) to a reference count, and that cost a third of a rollout step under the lab's rules.
+    """
     total = 0.0
     g = 1.0
+    neighbours, positions, visible, goal = w.neighbours, w.positions, w.visible, w.goal
     for _ in range(steps):
         count = 1  # stay is always valid
         for k in range(6):
-            if w.neighbours[prey, k] >= 0:
+            if neighbours[prey, k] >= 0:
                 count += 1
         pick = integer(rng, count)
         nxt = prey
         for k in range(6):
-            if w.neighbours[prey, k] >= 0:
+            if neighbours[prey, k] >= 0:
                 if pick == 0:
-                    nxt = w.neighbours[prey, k]
+                    nxt = neighbours[prey, k]
                     break
                 pick -= 1
-        out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
+        if nxt == goal:
+            out = GOAL
+        elif captured_at(positions, visible, nxt, state[0], code, radius, los):
+            out = CAPTURE
+        else:
+            out = ONGOING
+            for _ in range(predator_moves(pparams, rng)):
+                predator_step(w, pparams, state, np.int64(nxt), rng)
+                if captured_at(positions, visible, nxt, state[0], code, radius, los):
+                    out = CAPTURE
+                    break
         total += step_reward(out, g, rewards)
         if out != ONGOING:
             return total
@@ -94,7 +113,8 @@ def simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon,
 @numba.njit(cache=True)
 def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
               h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng, path_node, path_action, path_r, state):
-    unseen = w.neighbours.shape[0]
+    neighbours, visible = w.neighbours, w.visible
+    unseen = neighbours.shape[0]
     discount = rewards[1]
     for b in range(states.shape[0]):
         for k in range(states.shape[1]):
@@ -120,7 +140,7 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
             offset = integer(rng, ACTIONS)
             for j in range(ACTIONS):
                 a = (j + offset) % ACTIONS
-                if move_target(w, prey, a) < 0:
+                if move_target(neighbours, prey, a) < 0:
                     continue
                 n = a_n[node, a]
                 if n == 0:
@@ -130,7 +150,7 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
                 if score > best_score:
                     best_score = score
                     best = a
-            nxt = move_target(w, prey, best)
+            nxt = move_target(neighbours, prey, best)
             out = play_step(w, pparams, state, prey, nxt, code, radius, los, rng)
             path_node[depth] = node
             path_action[depth] = best
@@ -138,7 +158,7 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
             depth += 1
             if out != ONGOING:
                 break
-            obs = state[0] if w.visible[nxt, state[0]] else unseen
+            obs = state[0] if visible[nxt, state[0]] else unseen
             entry = a_head[node, best]
             while entry >= 0 and o_obs[entry] != obs:
                 entry = o_next[entry]
