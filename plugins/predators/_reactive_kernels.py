@@ -11,7 +11,7 @@ import numpy as np
 
 from hexplan.rng import integer, uniform
 from hexplan.views import borrowed
-from hexplan.world.routes import path_next, reachable, table_reachable_apart
+from hexplan.world.routes import table_distance, table_next, table_reachable_apart
 from hexplan_plugins.predators.reactive import (
     BEHAVIOUR, CELL, DESTINATION, DESTINATIONS, EXPLORING, OWN_CELL, PLANNED, PURSUING, PURSUIT_SPEED, RANDOM_MOVE,
     RANDOM_TURN, RANDOMNESS, REACH, SPEED, SUBSTEP, TARGET_TURN, TRIES, TURN_FORM, VISIBLE, WHOLE_TURN,
@@ -40,12 +40,30 @@ def hops(speed, rng):
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def moves(params, rng):
-    if params[WHOLE_TURN] > 0.0:
-        return 1
+    """``moves`` of either form (the model's own is :func:`substep_moves` or :func:`turn_moves`)."""
     if params[TURN_FORM] > 0.0:
-        return int(params[REACH])  # the first sub-step of the turn draws how many of them move
+        return turn_moves(params, rng)
+    return substep_moves(params, rng)
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def substep_moves(params, rng):
+    """The sub-step form's ``moves``: ``hops(speed)`` sub-steps."""
     return hops(params[SPEED], rng)
 
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def turn_moves(params, rng):
+    """The turn form's ``moves``: the most sub-steps of a turn (its first draws how many of them move),
+    or one that plays them all (``WHOLE_TURN``)."""
+    if params[WHOLE_TURN] > 0.0:
+        return 1
+    return int(params[REACH])
+
+
+# The helpers below take the world's arrays they read, never the world itself: a call, inlined or not,
+# pays a reference-count call for each array it receives (the world holds eleven), which in a planner's
+# simulated turn cost more than the turn's own work. Each step unpacks the arrays it needs once.
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
@@ -119,21 +137,31 @@ def pick_destination(w, params, cell, rng):
     return _destination(w.destination_cells, w.free_cells, w.distance, w.next_hop, w.visible, params, cell, rng)
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def retarget(w, params, state, prey, rng):
-    """Pursue a prey it sees; else a fresh destination when it has none, stands on it or cannot reach it."""
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _aim(visible, distance, next_hop, state, prey):
+    """:func:`retarget` up to the draw: ``PURSUING`` (heading for a prey it sees), ``EXPLORING`` when
+    a fresh destination must be drawn (it has none, stands on it or cannot reach it), -1 unchanged."""
     cell = state[CELL]
-    if prey >= 0 and w.visible[cell, prey]:
+    if prey >= 0 and visible[cell, prey]:
         state[DESTINATION] = prey
         return PURSUING
-    if state[DESTINATION] == cell or state[DESTINATION] < 0 or not reachable(w, cell, state[DESTINATION]):
-        state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
+    if (state[DESTINATION] == cell or state[DESTINATION] < 0
+            or table_distance(distance, next_hop, cell, state[DESTINATION]) < 0):
         return EXPLORING
-    return -1  # unchanged
+    return -1
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _go(w, state, nxt):
+def retarget(w, params, state, prey, rng):
+    """Pursue a prey it sees; else a fresh destination when it has none, stands on it or cannot reach it."""
+    behaviour = _aim(w.visible, w.distance, w.next_hop, state, prey)
+    if behaviour == EXPLORING:
+        state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
+    return behaviour
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _go(state, nxt):
     if nxt < 0 or nxt == state[CELL]:
         return 0  # a random move into a wall, or no way on: the robot stays
     state[CELL] = nxt
@@ -142,69 +170,80 @@ def _go(w, state, nxt):
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def step(w, params, state, prey, rng):
+    """``step`` of either form. A model built by this plugin gets its form's own kernel
+    (:func:`substep_step` or :func:`turn_step`): nothing of the other form is compiled into its callers."""
     if params[TURN_FORM] > 0.0:
         return turn_step(w, params, state, prey, rng)
-    cell = state[CELL]
-    retarget(w, params, state, prey, rng)
-    if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
-        return _go(w, state, w.neighbours[cell, integer(rng, 6)])
-    return _go(w, state, path_next(w, cell, state[DESTINATION]))
-
-
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def turn_step(w, params, state, prey, rng):
-    """One sub-step of the turn form, or with ``WHOLE_TURN`` all ``REACH`` of them (cells moved)."""
-    if params[WHOLE_TURN] > 0.0:
-        moved = 0
-        for _ in range(int(params[REACH])):
-            moved += turn_substep(w, params, state, prey, rng)
-        return moved
-    return turn_substep(w, params, state, prey, rng)
-
-
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def turn_substep(w, params, state, prey, rng):
-    """One sub-step of the turn form (see the module docstring); the last of the turn's ``REACH``
-    sub-steps closes it: with ``targeting: turn`` a prey seen from where it ended is pursued."""
-    i = state[SUBSTEP]
-    r = params[RANDOMNESS]
-    random_turn = params[RANDOM_TURN] > 0.0
-    target_turn = params[TARGET_TURN] > 0.0
-    if i == 0:
-        if random_turn and r > 0.0 and uniform(rng) < r:
-            state[PLANNED] = RANDOM_MOVE
-        else:
-            behaviour = retarget(w, params, state, prey, rng)
-            if behaviour >= 0:
-                state[BEHAVIOUR] = behaviour
-            speed = params[PURSUIT_SPEED] if state[BEHAVIOUR] == PURSUING else params[SPEED]
-            state[PLANNED] = hops(speed, rng)
-    moved = 0
-    planned = state[PLANNED]
-    if planned == RANDOM_MOVE:
-        if i == 0:
-            moved = _go(w, state, w.neighbours[state[CELL], integer(rng, 6)])
-    elif i < planned:
-        if not target_turn and i > 0:
-            behaviour = retarget(w, params, state, prey, rng)
-            if behaviour >= 0:
-                state[BEHAVIOUR] = behaviour
-        cell = state[CELL]
-        if not random_turn and r > 0.0 and uniform(rng) < r:
-            moved = _go(w, state, w.neighbours[cell, integer(rng, 6)])
-        else:
-            moved = _go(w, state, path_next(w, cell, state[DESTINATION]))
-    i += 1
-    if i >= int(params[REACH]):
-        i = 0
-        if target_turn and planned != RANDOM_MOVE and prey >= 0 and w.visible[state[CELL], prey]:
-            state[DESTINATION] = prey
-            state[BEHAVIOUR] = PURSUING
-    state[SUBSTEP] = i
-    return moved
+    return substep_step(w, params, state, prey, rng)
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
+def substep_step(w, params, state, prey, rng):
+    """One sub-step of the sub-step form: re-target, then a random move or one hop."""
+    cell = state[CELL]
+    if _aim(w.visible, w.distance, w.next_hop, state, prey) == EXPLORING:
+        state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
+    if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
+        return _go(state, w.neighbours[cell, integer(rng, 6)])
+    return _go(state, table_next(w.distance, w.next_hop, cell, state[DESTINATION]))
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def turn_step(w, params, state, prey, rng):
+    """One sub-step of the turn form, or with ``WHOLE_TURN`` all ``REACH`` of them (cells moved).
+
+    A sub-step (see the module docstring): the first of a turn draws a random turn (one random move)
+    or the turn's behaviour, destination (:func:`retarget`) and hops at that behaviour's speed; the
+    later ones carry them out (re-targeting first unless ``targeting: turn``); the last of the turn's
+    ``REACH`` closes it: with ``targeting: turn`` a prey seen from where it ended is pursued.
+    """
+    visible, distance, next_hop, neighbours = w.visible, w.distance, w.next_hop, w.neighbours
+    r = params[RANDOMNESS]
+    random_turn = params[RANDOM_TURN] > 0.0
+    target_turn = params[TARGET_TURN] > 0.0
+    reach = int(params[REACH])
+    moved = 0
+    for _ in range(reach if params[WHOLE_TURN] > 0.0 else 1):
+        i = state[SUBSTEP]
+        if i == 0:
+            if random_turn and r > 0.0 and uniform(rng) < r:
+                state[PLANNED] = RANDOM_MOVE
+            else:
+                behaviour = _aim(visible, distance, next_hop, state, prey)
+                if behaviour == EXPLORING:
+                    state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
+                if behaviour >= 0:
+                    state[BEHAVIOUR] = behaviour
+                speed = params[PURSUIT_SPEED] if state[BEHAVIOUR] == PURSUING else params[SPEED]
+                state[PLANNED] = hops(speed, rng)
+        planned = state[PLANNED]
+        if planned == RANDOM_MOVE:
+            if i == 0:
+                moved += _go(state, neighbours[state[CELL], integer(rng, 6)])
+        elif i < planned:
+            if not target_turn and i > 0:
+                behaviour = _aim(visible, distance, next_hop, state, prey)
+                if behaviour == EXPLORING:
+                    state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
+                if behaviour >= 0:
+                    state[BEHAVIOUR] = behaviour
+            cell = state[CELL]
+            if not random_turn and r > 0.0 and uniform(rng) < r:
+                moved += _go(state, neighbours[cell, integer(rng, 6)])
+            else:
+                moved += _go(state, table_next(distance, next_hop, cell, state[DESTINATION]))
+        i += 1
+        if i >= reach:
+            i = 0
+            if target_turn and planned != RANDOM_MOVE and prey >= 0 and visible[state[CELL], prey]:
+                state[DESTINATION] = prey
+                state[BEHAVIOUR] = PURSUING
+        state[SUBSTEP] = i
+    return moved
+
+
+# inlined into the filters' loops that call it (one call site each): no compile of its own for them
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def place(w, params, cell, prey, rng, state):
     """A plausible state at ``cell``: pursuing a prey it sees, else heading to a fresh destination
     (in the turn form: none yet, so that its next turn draws one, as after a spawn)."""
