@@ -31,6 +31,7 @@ from hexplan.sweep.analysis import (
     fits_deadline,
     is_real_time,
     paired_difference,
+    record_transport,
     report,
     summarize,
     wilson,
@@ -77,6 +78,6 @@ __all__ = [
     "DEADLINE_MS", "FORMAT_VERSION", "MAX_RESULTS_BYTES", "MICE_SURVIVAL", "ChunkFn", "Results", "ResultsLocked", "ResultsWriter", "SweepError", "SweepFailed", "SweepRun",
     "SweepSpec", "TaggedChunk", "UnitKey", "Variant", "arena_fingerprint", "branches_to_reach", "budget_label",
     "chunk_size_for", "curves", "episode_seed", "estimate", "iter_progress_description", "iter_records", "make_chunks",
-    "make_executor", "parse_budgets", "parse_results", "parse_sets", "parse_variant", "plan", "point_seed", "read_results", "fits_deadline", "is_real_time", "paired_difference",
+    "make_executor", "parse_budgets", "parse_results", "parse_sets", "parse_variant", "plan", "point_seed", "read_results", "fits_deadline", "is_real_time", "paired_difference", "record_transport",
     "record_key", "report", "run_chunk", "run_sweep", "summarize", "unit_key", "wilson",
 ]

@@ -38,15 +38,15 @@ def _decision_times(record: dict[str, Any]) -> list[float]:
 LOCKSTEP_TRANSPORTS = ("sim",)
 
 
-def _transport(record: dict[str, Any]) -> str:
+def record_transport(record: dict[str, Any]) -> str:
+    """The transport an episode record was played with (records older than the field: ``sim``)."""
     return str(record.get("transport") or "sim")
 
 
-def _fault(record: dict[str, Any], *names: str) -> int:
+def _fault(record: dict[str, Any], name: str) -> int:
     faults = record.get("faults")
-    if not isinstance(faults, dict):
-        return 0
-    return sum(int(faults.get(n, 0) or 0) for n in names if isinstance(faults.get(n, 0), (int, float)))
+    count = faults.get(name, 0) if isinstance(faults, dict) else 0
+    return int(count) if isinstance(count, (int, float)) else 0
 
 
 def _branches_used(record: dict[str, Any]) -> float | None:
@@ -67,7 +67,7 @@ def summarize(episodes: Iterable[dict[str, Any]], planners: Sequence[str] | None
     """
     groups: dict[tuple[str, str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in episodes:
-        groups[(r["planner"], r.get("variant", ""), str(r["budget"]), _transport(r))].append(r)
+        groups[(r["planner"], r.get("variant", ""), str(r["budget"]), record_transport(r))].append(r)
     rows = []
     for (planner, variant, budget, transport), recs in groups.items():
         outcomes = defaultdict(int)

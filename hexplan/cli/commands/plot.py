@@ -167,11 +167,10 @@ def plot_summary(summary: dict[str, Any], out: Path, separate: bool = False, tit
     return [out]
 
 
-def load_summary(results: Sequence[Path], level: float, deadline_ms: float, variants: Sequence[str] = ()) -> dict[str, Any]:
-    """The summary of the episodes in ``results``; only those of ``variants`` when given ("-": none)."""
+def summary_of(records: Sequence[dict[str, Any]], level: float, deadline_ms: float) -> dict[str, Any]:
+    """The summary of episode ``records``, planners in the order they first appear."""
     from hexplan.sweep import report, summarize
 
-    records = load_records(results, variants)
     planners = list(dict.fromkeys(r["planner"] for r in records))
     return report(summarize(records, planners=planners), level, deadline_ms)
 
@@ -200,11 +199,11 @@ def budget_grid(summary: dict[str, Any], budgets: Sequence[str], variants: Seque
     Given the episode ``records``, a cell whose episodes share seeds with the row above's (a sweep
     with ``--common-seeds``) adds the paired difference from that row: ``Δ +0.030 ± 0.024``.
     """
-    from hexplan.sweep import paired_difference
+    from hexplan.sweep import paired_difference, record_transport
 
     episodes: dict[tuple[str, str, str, str], list[dict[str, Any]]] = {}
     for r in records:
-        episodes.setdefault((r["planner"], r.get("variant", ""), str(r.get("transport") or "sim"), str(r["budget"])), []).append(r)
+        episodes.setdefault((r["planner"], r.get("variant", ""), record_transport(r), str(r["budget"])), []).append(r)
     rows = summary["rows"]
     order = {("" if v == "-" else v): i for i, v in enumerate(variants)}
     keys = sorted(dict.fromkeys((r["planner"], r["variant"], r.get("transport", "sim")) for r in rows),
@@ -257,7 +256,8 @@ def plot_command(
         raise SweepError(f"--level must be in (0, 1], not {level}")
     if not 0 < deadline_ms <= 3_600_000:  # also refuses nan
         raise SweepError(f"--deadline-ms must be in (0, 3600000], not {deadline_ms}")
-    summary = load_summary(results, level, deadline_ms, variant)
+    records = load_records(results, variant)
+    summary = summary_of(records, level, deadline_ms)
     if out is not None:
         try:
             for path in plot_summary(summary, out, separate, title, paper):
@@ -269,7 +269,7 @@ def plot_command(
         if unknown:
             raise SweepError(f"--by-budget: no points at budget(s) {', '.join(unknown)}; the results have: "
                              + ", ".join(sorted({r['budget'] for r in summary['rows']}, key=lambda b: (len(b), b))))
-        typer.echo(budget_grid(summary, by_budget, variant, load_records(results, variant)))
+        typer.echo(budget_grid(summary, by_budget, variant, records))
     elif markdown:
         typer.echo(markdown_table(summary["rows"]))
     elif table or as_json:
