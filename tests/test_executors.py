@@ -105,3 +105,31 @@ def test_closing_an_interrupted_local_pool_leaves_no_pipe_for_the_exit_hook():
     assert manager is not None and manager.is_alive()
     executor.close()
     assert not manager.is_alive() and wakeup._closed
+
+
+def _sleep_3s_then_echo(chunk):
+    import time
+
+    time.sleep(3)
+    return chunk
+
+
+def test_a_ctrl_c_while_dask_works_is_raised_from_hexplans_loop_not_inside_dask():
+    # raised inside distributed's sync(), a KeyboardInterrupt can make its event-loop thread print a
+    # traceback (tests/test_ctrl_c.py saw one); the executor notes the signal and raises it itself
+    import os
+    import signal
+    import threading
+    import traceback
+
+    executor = make_executor("dask", {"workers": 1})
+    try:
+        chunks = executor.map(_sleep_3s_then_echo, [[1], [2]])
+        threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+        with pytest.raises(KeyboardInterrupt) as raised:
+            next(chunks)
+        innermost = traceback.extract_tb(raised.value.__traceback__)[-1]
+        assert innermost.name == "check" and innermost.filename.endswith("dask.py")
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    finally:
+        executor.close()

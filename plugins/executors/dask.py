@@ -76,6 +76,44 @@ def _children_ignore_ctrl_c() -> Iterator[None]:
             signal.signal(signal.SIGINT, previous)
 
 
+#: How often a sweep waiting for its chunks looks for a Ctrl-C or SIGTERM.
+_POLL_S = 0.05
+
+
+class _StopRequests:
+    """Within ``with``, Ctrl-C and SIGTERM are noted, and :meth:`check` raises ``KeyboardInterrupt``.
+
+    A KeyboardInterrupt raised by the signal itself lands wherever the main thread is, often inside
+    distributed's ``sync()``, whose clean-up can then fail on the event loop's thread and print a
+    traceback (distributed 2026.11: ``cancel`` reads a future not yet assigned). Raised from
+    :meth:`check`, it comes from hexplan's own loop, between dask calls. Outside the main thread
+    nothing is installed and signals behave as before.
+    """
+
+    def __init__(self) -> None:
+        self._requested = threading.Event()
+        self._previous: dict[int, Any] = {}
+
+    def _note(self, signum: int, frame: Any) -> None:
+        self._requested.set()
+
+    def check(self, timeout: float = 0.0) -> None:
+        if self._requested.wait(timeout) if timeout else self._requested.is_set():
+            raise KeyboardInterrupt
+
+    def __enter__(self) -> "_StopRequests":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._note)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._previous.items():
+            if handler is not None:
+                signal.signal(sig, handler)
+        self._previous.clear()
+
+
 class DaskExecutor:
     """Submits chunks to a dask cluster; :meth:`map` yields each chunk's results as it finishes."""
 
@@ -117,19 +155,26 @@ class DaskExecutor:
         first = [self._client.submit(fn, c, pure=False) for c in islice(queue, limit)]
         self._futures = list(first)
         pending = as_completed(first)
-        try:
-            for future in pending:
-                result = future.result()
-                self._futures.remove(future)
-                future.release()
-                nxt = next(queue, None)
-                if nxt is not None:
-                    f = self._client.submit(fn, nxt, pure=False)
-                    self._futures.append(f)
-                    pending.add(f)
-                yield result
-        finally:
-            self._cancel_pending()
+        with _StopRequests() as stop:
+            try:
+                while not pending.is_empty():
+                    # waiting here, not inside dask: see _StopRequests
+                    while not pending.has_ready():
+                        stop.check(timeout=_POLL_S)
+                    for future in pending.next_batch(block=False):
+                        stop.check()
+                        result = future.result()
+                        self._futures.remove(future)
+                        future.release()
+                        nxt = next(queue, None)
+                        if nxt is not None:
+                            f = self._client.submit(fn, nxt, pure=False)
+                            self._futures.append(f)
+                            pending.add(f)
+                        yield result
+                stop.check()  # a Ctrl-C while the last chunk was being written still ends as interrupted
+            finally:
+                self._cancel_pending()
 
     def _cancel_pending(self) -> None:
         """Cancel the chunks still queued or running (an interrupted sweep)."""
