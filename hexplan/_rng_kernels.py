@@ -26,16 +26,31 @@ def next_u64(s):
     return result
 
 
+# ``uniform`` and ``integer`` repeat ``next_u64``'s arithmetic rather than call it: they are inlined
+# wherever a kernel draws (dozens of sites in a first run), and numba inlines a nested call by copying
+# and re-typing its IR each time, so each level of nesting was paid again at every site.
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def uniform(s):
-    """A float in [0, 1)."""
-    return (next_u64(s) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    """A float in [0, 1) (:func:`next_u64`'s 53 high bits)."""
+    s0 = s[0]
+    s1 = s[1]
+    result = s0 + s1
+    s1 ^= s0
+    s[0] = ((s0 << np.uint64(24)) | (s0 >> np.uint64(40))) ^ s1 ^ (s1 << np.uint64(16))
+    s[1] = (s1 << np.uint64(37)) | (s1 >> np.uint64(27))
+    return (result >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def integer(s, n):
-    """An int in [0, n)."""
-    return int(uniform(s) * n)
+    """An int in [0, n) (``int(uniform(s) * n)``)."""
+    s0 = s[0]
+    s1 = s[1]
+    result = s0 + s1
+    s1 ^= s0
+    s[0] = ((s0 << np.uint64(24)) | (s0 >> np.uint64(40))) ^ s1 ^ (s1 << np.uint64(16))
+    s[1] = (s1 << np.uint64(37)) | (s1 >> np.uint64(27))
+    return int((result >> np.uint64(11)) * (1.0 / 9007199254740992.0) * n)
 
 
 def _generator_call(bits):

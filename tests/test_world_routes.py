@@ -31,13 +31,33 @@ def test_on_demand_world_equals_the_tables(both):
     assert lazy.arrays().distance.shape == (0, 0)  # no table behind the kernels' view
 
 
-def test_both_forms_have_one_kernel_type(both):
-    """The kernels see the same argument type whatever the form, so each compiles once."""
+def test_the_two_forms_differ_in_type_by_next_hop_alone(both):
+    """Each world kind has one argument type (each kernel compiles once per kind), and the kinds differ
+    in the one field that tells a kernel, when it is compiled, which form to read."""
     import numba
 
     full, lazy = both
-    assert numba.typeof(full.arrays()) == numba.typeof(lazy.arrays())
-    assert numba.typeof(full.arrays().distance).dtype == numba.int16  # the stored tables, not widened copies
+    wf, wl = full.arrays(), lazy.arrays()
+    tf, tl = numba.typeof(wf), numba.typeof(wl)
+    assert numba.typeof(wf.distance).dtype == numba.int16  # the stored tables, not widened copies
+    differ = [name for name, a, b in zip(type(wf)._fields, tf.types, tl.types) if a != b]
+    assert differ == ["next_hop"] and numba.typeof(wl.next_hop).dtype == numba.uint16
+
+
+def test_a_tables_world_kernel_holds_no_code_of_the_route_store(both):
+    """The form is chosen when a kernel compiles: a lab-sized world's kernels compile none of the store."""
+    import numba
+
+    full, lazy = both
+
+    @numba.njit
+    def hop(w, a, b):
+        return path_next(w, a, b) + path_distance(w, a, b) + reachable_apart(w, a, b)
+
+    wf, wl = full.arrays(), lazy.arrays()
+    assert hop(wf, 0, 1) == hop(wl, 0, 1)
+    ir = {numba.typeof(w): hop.inspect_llvm(hop.signatures[i]) for i, w in enumerate((wf, wl))}
+    assert "route_next" not in ir[numba.typeof(wf)] and "route_next" in ir[numba.typeof(wl)]
 
 
 def test_kernel_accessors_agree_in_both_forms(both):

@@ -109,7 +109,8 @@ class World:
         """The world as plain arrays for numba kernels (positions in units of the cell spacing).
 
         The stored tables are passed as they are (int16, read-only), never widened: each field has one
-        type whatever the world, so each kernel compiles once.
+        type for every world of a kind, so each kernel compiles once for worlds with all-pairs tables and
+        once more, if ever, for large worlds, whose ``next_hop`` is the route store's ``uint16`` view.
         """
         cached = self.__dict__.get("_arrays")
         if cached is None:

@@ -12,9 +12,10 @@ a fixed number of slots (least recently used rows are recomputed later), so memo
 Kernels read both forms through :func:`path_distance`, :func:`path_next`, :func:`reachable` and
 :func:`reachable_apart`, which take a :class:`~hexplan.world.WorldArrays` (or :func:`table_distance`,
 :func:`table_next` and :func:`table_reachable_apart`, given its two tables alone). With tables, its
-``distance``/``next_hop`` fields are the tables and each accessor is the lookup it stands for, behind
-one test of a shape. In a large world both are empty, and ``next_hop``'s buffer is the store (one block
-of memory: a header of addresses, then the store's arrays). The store rides in a field the tuple
+``distance``/``next_hop`` fields are the tables and each accessor is the lookup it stands for. In a
+large world both are empty, and ``next_hop`` is a ``uint16`` view whose buffer is the store (one block
+of memory: a header of addresses, then the store's arrays); the accessors choose between the two forms
+by that type, when a kernel is compiled, so a lab-sized world's kernels hold no code of the store. The store rides in a field the tuple
 already has because every field of that tuple costs time in every kernel call that passes it on
 (numba passes a tuple field by field, and increments and decrements a reference count for each array
 in it): eight more fields made a lab-sized world's TLPPO decision 1.6 times as long, and even one more
@@ -29,7 +30,9 @@ import math
 
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 #: The largest world (in cells) that holds all-pairs distance and next-hop tables; larger worlds
@@ -38,6 +41,9 @@ ALL_PAIRS_LIMIT = 8192
 #: Memory for the rows of a large world's route store (at least ``len(lppo) + 257`` rows are kept):
 #: 6,110 rows of the 10,981 at radius 60, 2,214 of 30,301 at radius 100. Pages are touched as rows fill.
 ROUTE_STORE_BYTES = 128 << 20
+#: The dtype of a large world's ``next_hop`` (the store's view): not the tables' int16, so that kernels
+#: tell the two forms apart by type, when they are compiled.
+STORE_DTYPE = np.uint16
 #: Most cells a world may have: distances and cell ids are int16 in every table and row.
 MAX_CELLS = 32767
 
@@ -204,34 +210,113 @@ def route_next(address, a, b):
     return np.int64(hop_from_row(neighbours, positions, h[_TIE], b, distance[s], a))
 
 
-# The accessors are inlined where they are called: with all-pairs tables each is the table lookup it
-# replaces, behind one test of a shape. A large world's answers come from the store's functions above,
-# which take its address (an int64) and int64 cells: each compiles once, whoever calls it, and a call
-# passes three words rather than the whole world.
+# The accessors are inlined where they are called. Which form a world has is known from its types:
+# a large world's ``next_hop`` is the store's view, a ``uint16`` array (:data:`STORE_DTYPE`), where the
+# tables are ``int16``. The choice is made when a kernel is compiled, by the intrinsics below: a kernel
+# compiled for tables holds the table lookup alone and none of the store's functions, one compiled for
+# a large world the store's calls alone, so each world kind has its own kernels, each compiled once.
+# Intrinsics rather than overloads: numba compiles an overload's implementation again for every set
+# of compiler flags its callers have (several compiles, ~0.1 s each, on a first run); an intrinsic
+# emits its code into the caller and compiles nothing of its own. The store's functions take its
+# address (an int64) and int64 cells, so each compiles once whoever calls it, and a call passes three
+# words rather than the whole world.
+def _store(next_hop) -> bool:
+    """At compile time: whether a ``next_hop`` of this numba type is a route store (else a table)."""
+    return isinstance(next_hop, types.Array) and next_hop.dtype == numba.from_dtype(STORE_DTYPE)
+
+
+def _load(context, builder, aryty, ary, a, b):
+    """``ary[a, b]`` (a 2-d table, int64 indices, negative ones from the end) as an int64."""
+    array = context.make_array(aryty)(context, builder, ary)
+    item = builder.load(cgutils.get_item_pointer(context, builder, aryty, array, [a, b], wraparound=True))
+    return builder.sext(item, ir.IntType(64))
+
+
+def _lookup(table_code, store_impl, result):
+    """An intrinsic ``(distance, next_hop, a, b) -> result``: ``table_code(builder, distance, next_hop,
+    a, b)`` emits a table world's answer; a large world's is ``store_impl``, compiled into the caller."""
+
+    @intrinsic
+    def lookup(typingctx, distance, next_hop, a, b):
+        if not (isinstance(distance, types.Array) and isinstance(next_hop, types.Array)):
+            return None
+        signature = result(distance, next_hop, types.int64, types.int64)
+        if _store(next_hop):
+            def codegen(context, builder, sig, args):
+                return context.compile_internal(builder, store_impl, sig, args)
+        else:
+            def codegen(context, builder, sig, args):
+                d, nh, x, y = args
+                return table_code(context, builder, sig, d, nh, x, y)
+        return signature, codegen
+
+    return lookup
+
+
+def _table_reachable(context, builder, sig, d, nh, a, b):
+    same = builder.icmp_signed("==", a, b)
+    reach = builder.icmp_signed(">=", _load(context, builder, sig.args[0], d, a, b), ir.Constant(ir.IntType(64), 0))
+    return builder.or_(same, reach)
+
+
+def _table_reachable_apart(context, builder, sig, d, nh, a, b):
+    return builder.icmp_signed(">", _load(context, builder, sig.args[0], d, a, b), ir.Constant(ir.IntType(64), 0))
+
+
+def _table_distance(context, builder, sig, d, nh, a, b):
+    return _load(context, builder, sig.args[0], d, a, b)
+
+
+def _table_next(context, builder, sig, d, nh, a, b):
+    return _load(context, builder, sig.args[1], nh, a, b)
+
+
+def _store_reachable(distance, next_hop, a, b):
+    return route_reachable(_address(next_hop), a, b)
+
+
+def _store_reachable_apart(distance, next_hop, a, b):
+    if a == b:
+        return False
+    return route_reachable(_address(next_hop), a, b)
+
+
+def _store_distance(distance, next_hop, a, b):
+    return route_distance(_address(next_hop), a, b)
+
+
+def _store_next(distance, next_hop, a, b):
+    return route_next(_address(next_hop), a, b)
+
+
+_lookup_reachable = _lookup(_table_reachable, _store_reachable, types.boolean)
+_lookup_reachable_apart = _lookup(_table_reachable_apart, _store_reachable_apart, types.boolean)
+_lookup_distance = _lookup(_table_distance, _store_distance, types.int64)
+_lookup_next = _lookup(_table_next, _store_next, types.int64)
+
+
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def reachable(w, a, b):
     """Whether ``b`` can be reached from ``a`` (``distance[a, b] >= 0``): always for ``a == b``."""
-    if w.next_hop.shape[0] != 0:
-        return a == b or w.distance[a, b] >= 0
-    return route_reachable(_address(w.next_hop), np.int64(a), np.int64(b))
+    return _lookup_reachable(w.distance, w.next_hop, np.int64(a), np.int64(b))
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def reachable_apart(w, a, b):
     """Whether ``b`` is another cell than ``a`` and can be reached from it (``distance[a, b] > 0``)."""
-    return table_reachable_apart(w.distance, w.next_hop, a, b)
+    return _lookup_reachable_apart(w.distance, w.next_hop, np.int64(a), np.int64(b))
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def path_distance(w, a, b):
     """Hop distance from ``a`` to ``b``, -1 when out of reach (``distance[a, b]``)."""
-    return table_distance(w.distance, w.next_hop, a, b)
+    return _lookup_distance(w.distance, w.next_hop, np.int64(a), np.int64(b))
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def path_next(w, a, b):
     """The next cell from ``a`` towards ``b`` (``next_hop[a, b]``): ``a`` when equal, -1 when out of reach."""
-    return table_next(w.distance, w.next_hop, a, b)
+    return _lookup_next(w.distance, w.next_hop, np.int64(a), np.int64(b))
 
 
 # The same on a world's two tables alone (``w.distance, w.next_hop``, either form), for kernels that
@@ -239,25 +324,19 @@ def path_next(w, a, b):
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def table_reachable_apart(distance, next_hop, a, b):
     """:func:`reachable_apart` from the world's ``distance`` and ``next_hop`` fields."""
-    if next_hop.shape[0] != 0:
-        return distance[a, b] > 0
-    return a != b and route_reachable(_address(next_hop), np.int64(a), np.int64(b))
+    return _lookup_reachable_apart(distance, next_hop, np.int64(a), np.int64(b))
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def table_distance(distance, next_hop, a, b):
     """:func:`path_distance` from the world's ``distance`` and ``next_hop`` fields."""
-    if next_hop.shape[0] != 0:
-        return np.int64(distance[a, b])
-    return route_distance(_address(next_hop), np.int64(a), np.int64(b))
+    return _lookup_distance(distance, next_hop, np.int64(a), np.int64(b))
 
 
 @numba.njit(inline="always", no_cfunc_wrapper=True)
 def table_next(distance, next_hop, a, b):
     """:func:`path_next` from the world's ``distance`` and ``next_hop`` fields."""
-    if next_hop.shape[0] != 0:
-        return np.int64(next_hop[a, b])
-    return route_next(_address(next_hop), np.int64(a), np.int64(b))
+    return _lookup_next(distance, next_hop, np.int64(a), np.int64(b))
 
 
 def components(neighbours: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -291,7 +370,7 @@ def _cell(cell, n: int) -> int:
 
 
 class StoreView(np.ndarray):
-    """What the kernels receive as a large world's ``next_hop``: an empty ``(0, N)`` int16 table whose
+    """What the kernels receive as a large world's ``next_hop``: an empty ``(0, N)`` uint16 table whose
     buffer is the route store (header first), so that the world tuple carries the store in a field
     it already has. Its memory lives as long as the view does. A store means nothing in another
     process: the view is never pickled (an unpickled empty table would point at no store)."""
@@ -336,7 +415,7 @@ class Routes:
         self.target[:] = -1  # state: use clock, slots in use, rows computed
         self.address = int(self.memory.ctypes.data)
         self.header[:] = [n, rows, self.tie] + [self.address + offsets[i] for i in (4, 5, 3, 6, 7, 1, 2, 8)]
-        view = np.ndarray((0, n), dtype=np.int16, buffer=self.memory).view(StoreView)
+        view = np.ndarray((0, n), dtype=STORE_DTYPE, buffer=self.memory).view(StoreView)
         view.setflags(write=False)
         self.kernel_view = view
 

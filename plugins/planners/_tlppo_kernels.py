@@ -87,7 +87,8 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
         edge_child[e0 + k] = -1
         if prior > 0:
             edge_n[e0 + k] = prior
-            edge_q[e0 + k] = free_run_value(w, np.int64(cell), np.int64(opt_idx[a + k]), np.int64(steps_left), rewards)
+            edge_q[e0 + k] = _free_run_value(w.distance, w.next_hop, w.goal, np.int64(cell), np.int64(opt_idx[a + k]),
+                                             np.int64(steps_left), rewards)
         else:
             edge_n[e0 + k] = 0
             edge_q[e0 + k] = 0.0
@@ -194,22 +195,19 @@ def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, dist
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
-           edge_target, edge_child, edge_n, edge_q, counts, rng):
+           edge_target, edge_child, edge_n, edge_q, counts, rng, path_index, path_value, state):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
 
     ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
-    for one node and one node's edges per branch.
+    for one node and one node's edges per branch. ``path_index``, ``path_value`` (``(2, horizon + 2)``
+    at least) and ``state`` (a state's size) are working arrays (``tlppo.search_workspace``).
     """
-    depth_cap = horizon + 2
-    path_edge = np.empty(depth_cap, dtype=np.int64)
-    path_node = np.empty(depth_cap, dtype=np.int64)
-    path_r = np.empty(depth_cap, dtype=np.float64)
-    path_df = np.empty(depth_cap, dtype=np.float64)
-    scratch = np.empty(states.shape[1], dtype=np.int32)
     # views numba does not reference-count (see borrowed), of the same types: the kernels the loop calls
     # see no reference counts, and no second function is compiled to receive them. The arguments are
-    # kept alive by the caller, ``scratch`` by its use at the end (a view does not own its data).
-    state = borrowed(scratch)
+    # kept alive by the caller (a view does not own its data).
+    path_edge, path_node = borrowed(path_index[0]), borrowed(path_index[1])
+    path_r, path_df = borrowed(path_value[0]), borrowed(path_value[1])
+    state = borrowed(state)
     w, pparams, rewards, states, rng = borrowed_world(w), borrowed(pparams), borrowed(rewards), borrowed(states), borrowed(rng)
     opt_ptr, opt_idx, counts = borrowed(opt_ptr), borrowed(opt_idx), borrowed(counts)
     node_cell, node_time, node_edge0, node_nedge, node_visits = (borrowed(node_cell), borrowed(node_time),
@@ -226,6 +224,9 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
         levels = 0
         leaf = 0.0
         roll = -1  # the rollout that values the leaf (-1: none, ``leaf`` is its value)
+        # the leaf's value ends with ``weight`` times the end value at ``prey`` (a horizon reached):
+        # one end_value call site for the descent and the rollout (each site inlines it again)
+        weight = 0.0
         while True:
             if node_nedge[node] < 0:
                 expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr,
@@ -259,7 +260,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
             if out != ONGOING:
                 break
             if t >= horizon:
-                leaf = end_value(w, prey, rewards)
+                weight = 1.0
                 break
             child = edge_child[best]
             if child < 0:
@@ -289,9 +290,12 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                     if hi == lo:
                         ended = True  # no option to walk to: the return so far, without an end value
                         break
-                    target = opt_idx[lo + integer(rng, hi - lo)]
-                    if target == prey and hi - lo > 1:
+                    # an option, drawn again once if it is to stay put and there is another (one draw
+                    # site in a loop: each site inlines the generator's code again)
+                    for again in range(2):
                         target = opt_idx[lo + integer(rng, hi - lo)]
+                        if target != prey or hi - lo <= 1:
+                            break
                 prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code,
                                            radius, los, rewards, rng)
                 total += gr * r
@@ -299,7 +303,11 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 if out != ONGOING:
                     ended = True
                     break
-            leaf = total if ended else total + gr * end_value(w, prey, rewards)
+            leaf = total
+            if not ended:
+                weight = gr
+        if weight != 0.0:
+            leaf += weight * end_value(w, prey, rewards)
         g = leaf
         for lv in range(levels - 1, -1, -1):
             g = path_r[lv] + path_df[lv] * g
@@ -307,7 +315,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
             edge_n[e] += 1
             edge_q[e] += (g - edge_q[e]) / edge_n[e]
             node_visits[path_node[lv]] += 1
-    return n_branches + 0 * scratch.shape[0]
+    return n_branches
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)

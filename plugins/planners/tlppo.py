@@ -171,6 +171,13 @@ class _Carry:
     q: float
 
 
+def search_workspace(horizon: int, state_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The working arrays of the search kernel for horizons up to ``horizon``: a branch's path (edges and
+    nodes; rewards and discounts) and the state it simulates."""
+    depth = int(horizon) + 2
+    return np.zeros((2, depth), np.int64), np.zeros((2, depth), np.float64), np.zeros(int(state_size), np.int32)
+
+
 class TreeStore:
     """Preallocated, growable arrays of one search tree (nodes and their option edges)."""
 
@@ -279,6 +286,8 @@ class Tlppo:
         # the search's arguments that no decision changes, before and after the decision's own
         self._search_head = (self.game.w, self.game.pparams, code, radius, los)
         self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
+        # the search's own working arrays, made once (no allocation in the kernel: one compile less)
+        self._workspace = search_workspace(params.horizon, self.game.state_size)
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
         # what set_root and choose read of the world: its two tables as the kernels have them (a large
@@ -417,12 +426,12 @@ class Tlppo:
         carried = self._root(observation, horizon, rewards)
         tree = self.tree
         kernel_rng = self._seed_stream(generator_source(rng), self._kernel_rng)  # stream(rng), into a kept array
-        search, head, tail = self.kernels.search, self._search_head, self._search_tail
+        search, head, tail, workspace = self.kernels.search, self._search_head, self._search_tail, self._workspace
 
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng)
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace)
 
         branches, elapsed = s.run_anytime(run, budget)
         a = tree.a

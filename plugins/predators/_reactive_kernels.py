@@ -114,15 +114,24 @@ def _pick_from(distance, next_hop, visible, params, cands, cell, rng):
     return _any_reachable(distance, next_hop, cands, cell, rng)
 
 
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def _destination(destinations, free, distance, next_hop, visible, params, cell, rng):
-    """:func:`pick_destination` on the four arrays it reads (inlined: see :func:`place_many`)."""
+    """:func:`pick_destination` on the arrays it reads: one kernel, called by every kernel that draws a
+    destination (through :func:`_draw`) and by :func:`place_many` (inlined, it was compiled again into
+    each, 1-1.5 CPU-s apiece on a first run)."""
     d = -1
     if destinations.shape[0] > 0:
         d = _pick_from(distance, next_hop, visible, params, destinations, cell, rng)
     if d < 0:
         d = _any_reachable(distance, next_hop, free, cell, rng)
     return d if d >= 0 else cell
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _draw(w, params, cell, rng):
+    """:func:`pick_destination` where a kernel calls it: straight to :func:`_destination` with the five
+    arrays it reads, so that no second kernel is compiled (nor passed the world's eleven) for it."""
+    return _destination(w.destination_cells, w.free_cells, w.distance, w.next_hop, w.visible, params, cell, rng)
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
@@ -156,7 +165,7 @@ def retarget(w, params, state, prey, rng):
     """Pursue a prey it sees; else a fresh destination when it has none, stands on it or cannot reach it."""
     behaviour = _aim(w.visible, w.distance, w.next_hop, state, prey)
     if behaviour == EXPLORING:
-        state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
+        state[DESTINATION] = _draw(w, params, np.int64(state[CELL]), rng)
     return behaviour
 
 
@@ -182,7 +191,7 @@ def substep_step(w, params, state, prey, rng):
     """One sub-step of the sub-step form: re-target, then a random move or one hop."""
     cell = state[CELL]
     if _aim(w.visible, w.distance, w.next_hop, state, prey) == EXPLORING:
-        state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
+        state[DESTINATION] = _draw(w, params, np.int64(cell), rng)
     if params[RANDOMNESS] > 0.0 and uniform(rng) < params[RANDOMNESS]:
         return _go(state, w.neighbours[cell, integer(rng, 6)])
     return _go(state, table_next(w.distance, w.next_hop, cell, state[DESTINATION]))
@@ -211,7 +220,7 @@ def turn_step(w, params, state, prey, rng):
             else:
                 behaviour = _aim(visible, distance, next_hop, state, prey)
                 if behaviour == EXPLORING:
-                    state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
+                    state[DESTINATION] = _draw(w, params, np.int64(state[CELL]), rng)
                 if behaviour >= 0:
                     state[BEHAVIOUR] = behaviour
                 speed = params[PURSUIT_SPEED] if state[BEHAVIOUR] == PURSUING else params[SPEED]
@@ -224,7 +233,7 @@ def turn_step(w, params, state, prey, rng):
             if not target_turn and i > 0:
                 behaviour = _aim(visible, distance, next_hop, state, prey)
                 if behaviour == EXPLORING:
-                    state[DESTINATION] = pick_destination(w, params, np.int64(state[CELL]), rng)
+                    state[DESTINATION] = _draw(w, params, np.int64(state[CELL]), rng)
                 if behaviour >= 0:
                     state[BEHAVIOUR] = behaviour
             cell = state[CELL]
@@ -261,14 +270,14 @@ def place(w, params, cell, prey, rng, state):
     if prey >= 0 and w.visible[cell, prey]:
         state[DESTINATION] = prey
     else:
-        state[DESTINATION] = pick_destination(w, params, np.int64(cell), rng)
+        state[DESTINATION] = _draw(w, params, np.int64(cell), rng)
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def place_many(w, params, cells, prey, rng, states):
     """:func:`place` of row ``i`` of ``states`` at ``cells[i]``, for every row: the same draws in the
-    same order, in one loop whose destination draw is inlined (a call per state passes the world's
-    eleven arrays, several times the cost of the draw: 1,000 states took ~0.3 ms that way)."""
+    same order, in one loop that calls the destination draw with the five arrays it reads (a call per
+    state given the world's eleven cost several times the draw: 1,000 states took ~0.3 ms that way)."""
     # views numba does not reference-count (hexplan.views): the inlined draw would count each per state
     destinations, free = borrowed(w.destination_cells), borrowed(w.free_cells)
     distance, next_hop, visible = borrowed(w.distance), borrowed(w.next_hop), borrowed(w.visible)
