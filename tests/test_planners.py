@@ -293,6 +293,24 @@ def test_tlppo_rollouts(walled_problem, rollout):
     assert np.isfinite(d.info["value"])
 
 
+def test_tlppo_without_a_rollout_a_new_node_is_worth_its_walk_alone(still_problem):
+    # rollout "none": each root option, tried once, is worth the steps walked to it, nothing beyond
+    w = still_problem.world
+    planner = Tlppo(still_problem, TlppoParams(rollout="none", prior=0, horizon=150))
+    prey, far = int(w.start), _find(still_problem, 4, -4)  # the predator stays far from every walk
+    options = planner.options(prey)
+    planner.decide(Observation(0, prey), KnownPredator([far, far]), Budget(branches=len(options)), np.random.default_rng(2))
+    targets, visits, q = planner.tree.root_edges()
+    step, gamma = planner.game.rewards[:2]
+    checked = 0
+    for target, n, value in zip(targets, visits, q):
+        if target != w.goal:
+            d = 1 if target == prey else int(w.distance[prey, target])
+            assert n == 1 and value == pytest.approx(sum(step * gamma**k for k in range(d))), (target, value)
+            checked += 1
+    assert checked >= 2
+
+
 def test_tlppo_prior_is_the_predator_free_return(walled_problem):
     w = walled_problem.world
     planner = Tlppo(walled_problem, TlppoParams(prior=2))

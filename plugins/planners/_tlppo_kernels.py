@@ -21,6 +21,11 @@ play_step = slot("_turn.play_step, bound to the predator")
 goal_rollout = slot("_turn.goal_rollout, bound to the predator (unused: the search walks to the goal itself)")
 
 
+#: ``rollout`` of the search: 0 walks to the goal, 1 to random options, 2 (``"none"``) none (the order of
+#: ``tlppo.ROLLOUTS``): a new node is worth its walk alone.
+_NO_ROLLOUT = 2
+
+
 @numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng):
     """Walk the shortest path ``prey -> target`` (one step of staying if they are equal).
@@ -272,7 +277,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 node_visits[child] = 0
                 edge_child[best] = child
                 node_visits[child] += 1
-                roll = rollout
+                roll = rollout if rollout < _NO_ROLLOUT else -1
                 break
             node = child
         if roll >= 0:
