@@ -26,7 +26,7 @@ goal_rollout = slot("_turn.goal_rollout, bound to the predator (unused: the sear
 _NO_ROLLOUT = 2
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng):
     """Walk the shortest path ``prey -> target`` (one step of staying if they are equal).
 
@@ -79,7 +79,7 @@ def _cost(step, gamma, steps):
     return step * steps if gamma == 1.0 else step * (1.0 - gamma ** steps) / (1.0 - gamma)
 
 
-@numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx,
            w, rewards, steps_left, prior):
     """Give ``node`` its cell's options; with ``prior`` > 0 each starts with that many virtual visits
@@ -232,31 +232,66 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
         # the leaf's value ends with ``weight`` times the end value at ``prey`` (a horizon reached):
         # one end_value call site for the descent and the rollout (each site inlines it again)
         weight = 0.0
+        # One loop, one walk call site, for the descent through the tree and the rollout after it: the
+        # walk is inlined here, with the predator's calls, and each site would be compiled again.
+        # The rollout values the leaf: a walk to the goal (``roll`` 0: cut by the horizon) or walks to
+        # random options (1: no waits where there is a choice) until the horizon, then its end value.
+        descending = True
+        best = -1
+        total = 0.0
+        gr = 1.0
+        ended = False
         while True:
-            if node_nedge[node] < 0:
-                expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr,
-                       opt_idx, w, rewards, np.int64(horizon - t), prior)
-            m = node_nedge[node]
-            if m == 0:
-                roll = 0
-                break
-            e0 = node_edge0[node]
-            # UCB1; untried options first, from a random offset so that ties do not favour list order
-            best = -1
-            best_score = -np.inf
-            logn = np.log(max(node_visits[node], 1))
-            offset = integer(rng, m)
-            for j in range(m):
-                e = e0 + (j + offset) % m
-                if edge_n[e] == 0:
-                    best = e
+            if descending:
+                if node_nedge[node] < 0:
+                    expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts,
+                           opt_ptr, opt_idx, w, rewards, np.int64(horizon - t), prior)
+                m = node_nedge[node]
+                if m == 0:
+                    roll = 0
+                    descending = False
+                    continue
+                e0 = node_edge0[node]
+                # UCB1; untried options first, from a random offset so that ties do not favour list order
+                best = -1
+                best_score = -np.inf
+                logn = np.log(max(node_visits[node], 1))
+                offset = integer(rng, m)
+                for j in range(m):
+                    e = e0 + (j + offset) % m
+                    if edge_n[e] == 0:
+                        best = e
+                        break
+                    score = edge_q[e] + exploration * np.sqrt(logn / edge_n[e])
+                    if score > best_score:
+                        best_score = score
+                        best = e
+                target = edge_target[best]
+            else:
+                if t >= horizon:
                     break
-                score = edge_q[e] + exploration * np.sqrt(logn / edge_n[e])
-                if score > best_score:
-                    best_score = score
-                    best = e
-            target = edge_target[best]
-            prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code, radius, los, rewards, rng)
+                if roll == 0:
+                    target = w.goal
+                else:
+                    lo, hi = opt_ptr[prey], opt_ptr[prey + 1]
+                    if hi == lo:
+                        ended = True  # no option to walk to: the return so far, without an end value
+                        break
+                    # an option, drawn again once if it is to stay put and there is another (one draw
+                    # site in a loop: each site inlines the generator's code again)
+                    for again in range(2):
+                        target = opt_idx[lo + integer(rng, hi - lo)]
+                        if target != prey or hi - lo <= 1:
+                            break
+            prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code, radius,
+                                       los, rewards, rng)
+            if not descending:
+                total += gr * r
+                gr *= df
+                if out != ONGOING:
+                    ended = True
+                    break
+                continue
             path_edge[levels] = best
             path_node[levels] = node
             path_r[levels] = r
@@ -278,36 +313,12 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 edge_child[best] = child
                 node_visits[child] += 1
                 roll = rollout if rollout < _NO_ROLLOUT else -1
-                break
+                if roll < 0:
+                    break
+                descending = False
+                continue
             node = child
         if roll >= 0:
-            # the rollout that values the leaf: a walk to the goal (``roll`` 0: cut by the horizon) or
-            # walks to random options (1: no waits where there is a choice) until the horizon, then its
-            # end value. One walk call site for both: each site compiles the predator's kernels again.
-            total = 0.0
-            gr = 1.0
-            ended = False
-            while t < horizon:
-                if roll == 0:
-                    target = w.goal
-                else:
-                    lo, hi = opt_ptr[prey], opt_ptr[prey + 1]
-                    if hi == lo:
-                        ended = True  # no option to walk to: the return so far, without an end value
-                        break
-                    # an option, drawn again once if it is to stay put and there is another (one draw
-                    # site in a loop: each site inlines the generator's code again)
-                    for again in range(2):
-                        target = opt_idx[lo + integer(rng, hi - lo)]
-                        if target != prey or hi - lo <= 1:
-                            break
-                prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code,
-                                           radius, los, rewards, rng)
-                total += gr * r
-                gr *= df
-                if out != ONGOING:
-                    ended = True
-                    break
             leaf = total
             if not ended:
                 weight = gr
