@@ -250,3 +250,20 @@ def test_import_dash_w_is_still_the_world(tmp_path, capsys):
     assert main(["import", "cellworld", str(tmp_path), "--world", "21_05"]) == 2
     errs = capsys.readouterr().err.splitlines()
     assert len(errs) >= 2 and errs[0] == errs[-1]
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["plugins"], ["bench", "overhead", "--help"], ["validate", "--help"]])
+def test_a_reader_that_has_gone_stops_a_command_quietly(argv):
+    """``hexplan ... | head``: output into a pipe nobody reads ends with 141 (as SIGPIPE would), no traceback."""
+    import os
+    import subprocess
+    import sys
+
+    read, write = os.pipe()
+    os.close(read)  # the reader has gone before the first write
+    try:
+        done = subprocess.run([sys.executable, "-m", "hexplan", *argv], stdout=write, stderr=subprocess.PIPE, text=True,
+                              timeout=120)
+    finally:
+        os.close(write)
+    assert done.returncode == 141 and done.stderr == "", done.stderr

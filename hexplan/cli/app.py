@@ -114,6 +114,23 @@ def _report_plugin_failures() -> None:
                      markup=False, highlight=False, soft_wrap=True)
 
 
+#: Exit status when standard output is a pipe whose reader has gone (128 + SIGPIPE, the shells' convention).
+BROKEN_PIPE = 141
+
+
+def _silence_stdout() -> None:
+    try:
+        sys.stdout.flush()
+    except (BrokenPipeError, ValueError):
+        pass
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # no file descriptor (a test's captured stdout): nothing will be flushed there
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the CLI; user errors print one message per line and exit with their status."""
     import warnings
@@ -126,7 +143,15 @@ def main(argv: list[str] | None = None) -> int:
         return _main(argv)
 
 
+def _broken_pipe(console: Console) -> None:
+    """``Console.on_broken_pipe`` for every console, typer's help included: rich's own exits with status 1
+    (hexplan's "runtime failure"); this hands the broken pipe to :func:`_main`, which stops with 141."""
+    console.quiet = True
+    raise BrokenPipeError
+
+
 def _main(argv: list[str] | None) -> int:
+    Console.on_broken_pipe = _broken_pipe  # rich documents this method as the hook to override
     try:
         argv = _plugin_flags(list(sys.argv[1:] if argv is None else argv))
         from hexplan.plugins import reset_registry
@@ -153,6 +178,11 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:
         stderr.print("interrupted")
         return 130
+    except BrokenPipeError:
+        # the reader of our output has gone (``hexplan ... | head``): stop quietly, as a command killed by
+        # SIGPIPE would, and let nothing try to flush into the closed pipe at exit
+        _silence_stdout()
+        return BROKEN_PIPE
     except typer.TyperException as exc:  # usage errors: unknown command or option, bad value
         show = getattr(exc, "show", None)
         if show is not None:
