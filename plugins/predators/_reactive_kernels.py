@@ -89,48 +89,65 @@ def _any_reachable(distance, next_hop, pool, cell, rng):
     return -1
 
 
+# The destination draw in two parts: the rejection sampling that nearly always succeeds, inlined
+# where a destination is drawn (a few lines), and the rest, one kernel called when it fails. Inlined
+# whole, the draw was compiled again into every caller (1-1.5 CPU-s apiece on a first run); called
+# whole, each draw paid for passing seven arrays (a batch ``place`` of 1,000 states took twice as long).
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _pick_from(distance, next_hop, visible, params, cands, cell, rng):
-    n = cands.shape[0]
-    want_visible = params[DESTINATIONS] == VISIBLE
-    own_cell = params[OWN_CELL] > 0.0
-    for _ in range(int(params[TRIES])):
-        d = cands[integer(rng, n)]
-        if _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
-            return d
-    count = 0
-    for i in range(n):
-        if _qualifies(distance, next_hop, visible, cell, cands[i], want_visible, own_cell):
-            count += 1
-    if count > 0:
-        k = integer(rng, count)
-        for i in range(n):
-            d = cands[i]
+def _by_rejection(destinations, distance, next_hop, visible, params, cell, rng):
+    """Up to ``TRIES`` candidates drawn at random: the first that qualifies, or -1."""
+    n = destinations.shape[0]
+    if n > 0:
+        want_visible = params[DESTINATIONS] == VISIBLE
+        own_cell = params[OWN_CELL] > 0.0
+        for _ in range(int(params[TRIES])):
+            d = destinations[integer(rng, n)]
             if _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
-                if k == 0:
-                    return d
-                k -= 1
-    # no candidate of the wanted kind: the rule cannot be met, so any reachable one will do
-    return _any_reachable(distance, next_hop, cands, cell, rng)
+                return d
+    return -1
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
-def _destination(destinations, free, distance, next_hop, visible, params, cell, rng):
-    """:func:`pick_destination` on the arrays it reads: one kernel, called by every kernel that draws a
-    destination (through :func:`_draw`) and by :func:`place_many` (inlined, it was compiled again into
-    each, 1-1.5 CPU-s apiece on a first run)."""
+def _exactly(destinations, free, distance, next_hop, visible, params, cell, rng):
+    """The draw once rejection sampling failed: an exact uniform draw among the candidates that
+    qualify; when none does, any reachable candidate, then any reachable free cell; else ``cell``."""
     d = -1
-    if destinations.shape[0] > 0:
-        d = _pick_from(distance, next_hop, visible, params, destinations, cell, rng)
+    n = destinations.shape[0]
+    if n > 0:
+        want_visible = params[DESTINATIONS] == VISIBLE
+        own_cell = params[OWN_CELL] > 0.0
+        count = 0
+        for i in range(n):
+            if _qualifies(distance, next_hop, visible, cell, destinations[i], want_visible, own_cell):
+                count += 1
+        if count > 0:
+            k = integer(rng, count)
+            for i in range(n):
+                c = destinations[i]
+                if _qualifies(distance, next_hop, visible, cell, c, want_visible, own_cell):
+                    if k == 0:
+                        return c
+                    k -= 1
+        # no candidate of the wanted kind: the rule cannot be met, so any reachable one will do
+        d = _any_reachable(distance, next_hop, destinations, cell, rng)
     if d < 0:
         d = _any_reachable(distance, next_hop, free, cell, rng)
     return d if d >= 0 else cell
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _destination(destinations, free, distance, next_hop, visible, params, cell, rng):
+    """:func:`pick_destination` on the arrays it reads."""
+    d = _by_rejection(destinations, distance, next_hop, visible, params, cell, rng)
+    if d >= 0:
+        return d
+    return _exactly(destinations, free, distance, next_hop, visible, params, cell, rng)
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _draw(w, params, cell, rng):
-    """:func:`pick_destination` where a kernel calls it: straight to :func:`_destination` with the five
-    arrays it reads, so that no second kernel is compiled (nor passed the world's eleven) for it."""
+    """:func:`pick_destination` where a kernel calls it: :func:`_destination` on the five arrays it reads,
+    so that no second kernel is compiled (nor passed the world's eleven) for it."""
     return _destination(w.destination_cells, w.free_cells, w.distance, w.next_hop, w.visible, params, cell, rng)
 
 
