@@ -15,8 +15,8 @@ Kernels read both forms through :func:`path_distance`, :func:`path_next`, :func:
 ``distance``/``next_hop`` fields are the tables and each accessor is the lookup it stands for. In a
 large world both are empty, and ``next_hop`` is a ``uint16`` view whose buffer is the store (one block
 of memory: a header of addresses, then the store's arrays); the accessors choose between the two forms
-by that type, when a kernel is compiled, so a lab-sized world's kernels hold no code of the store. The store rides in a field the tuple
-already has because every field of that tuple costs time in every kernel call that passes it on
+by that type, when a kernel is compiled, so a lab-sized world's kernels hold no code of the store.
+The store rides in a field the tuple already has because every field of that tuple costs time in every kernel call that passes it on
 (numba passes a tuple field by field, and increments and decrements a reference count for each array
 in it): eight more fields made a lab-sized world's TLPPO decision 1.6 times as long, and even one more
 integer 4 % longer (docs/planners.md, "Large arenas"). The store is written by the kernels that read
@@ -229,12 +229,13 @@ def _load(context, builder, aryty, ary, a, b):
     """``ary[a, b]`` (a 2-d table, int64 indices, negative ones from the end) as an int64."""
     array = context.make_array(aryty)(context, builder, ary)
     item = builder.load(cgutils.get_item_pointer(context, builder, aryty, array, [a, b], wraparound=True))
-    return builder.sext(item, ir.IntType(64))
+    return context.cast(builder, item, aryty.dtype, types.int64)
 
 
 def _lookup(table_code, store_impl, result):
-    """An intrinsic ``(distance, next_hop, a, b) -> result``: ``table_code(builder, distance, next_hop,
-    a, b)`` emits a table world's answer; a large world's is ``store_impl``, compiled into the caller."""
+    """An intrinsic ``(distance, next_hop, a, b) -> result``: ``table_code(context, builder, signature,
+    distance, next_hop, a, b)`` emits a table world's answer (LLVM values in, one out); a large world's
+    is the numba function ``store_impl``, compiled into the caller."""
 
     @intrinsic
     def lookup(typingctx, distance, next_hop, a, b):
