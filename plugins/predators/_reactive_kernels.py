@@ -72,23 +72,6 @@ def _qualifies(distance, next_hop, visible, cell, d, want_visible, own_cell):
     return table_reachable_apart(distance, next_hop, cell, d) and visible[cell, d] == want_visible
 
 
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _any_reachable(distance, next_hop, pool, cell, rng):
-    count = 0
-    for i in range(pool.shape[0]):
-        if table_reachable_apart(distance, next_hop, cell, pool[i]):
-            count += 1
-    if count == 0:
-        return -1
-    k = integer(rng, count)
-    for i in range(pool.shape[0]):
-        if table_reachable_apart(distance, next_hop, cell, pool[i]):
-            if k == 0:
-                return pool[i]
-            k -= 1
-    return -1
-
-
 # The destination draw in two parts: the rejection sampling that nearly always succeeds, inlined
 # where a destination is drawn (a few lines), and the rest, one kernel called when it fails. Inlined
 # whole, the draw was compiled again into every caller (1-1.5 CPU-s apiece on a first run); called
@@ -110,29 +93,34 @@ def _by_rejection(destinations, distance, next_hop, visible, params, cell, rng):
 @numba.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def _exactly(destinations, free, distance, next_hop, visible, params, cell, rng):
     """The draw once rejection sampling failed: an exact uniform draw among the candidates that
-    qualify; when none does, any reachable candidate, then any reachable free cell; else ``cell``."""
-    d = -1
+    qualify; when none does, any reachable candidate, then any reachable free cell; else ``cell``.
+
+    Each exact draw is two passes over its pool, the first counting and the second finding the k-th,
+    written as one loop: one inlined test per draw rather than one per pass."""
     n = destinations.shape[0]
-    if n > 0:
-        want_visible = params[DESTINATIONS] == VISIBLE
-        own_cell = params[OWN_CELL] > 0.0
-        count = 0
-        for i in range(n):
-            if _qualifies(distance, next_hop, visible, cell, destinations[i], want_visible, own_cell):
-                count += 1
-        if count > 0:
-            k = integer(rng, count)
-            for i in range(n):
-                c = destinations[i]
-                if _qualifies(distance, next_hop, visible, cell, c, want_visible, own_cell):
-                    if k == 0:
+    want_visible = params[DESTINATIONS] == VISIBLE
+    own_cell = params[OWN_CELL] > 0.0
+    # the pools in turn: the candidates that qualify, any reachable candidate (the rule cannot be met),
+    # any reachable free cell
+    for pool in range(3):
+        cells = free if pool == 2 else destinations
+        if pool < 2 and n == 0:
+            continue
+        k = -1
+        for counting in (True, False):
+            seen = 0
+            for i in range(cells.shape[0]):
+                c = cells[i]
+                ok = (_qualifies(distance, next_hop, visible, cell, c, want_visible, own_cell) if pool == 0
+                      else table_reachable_apart(distance, next_hop, cell, c))
+                if ok:
+                    if seen == k:
                         return c
-                    k -= 1
-        # no candidate of the wanted kind: the rule cannot be met, so any reachable one will do
-        d = _any_reachable(distance, next_hop, destinations, cell, rng)
-    if d < 0:
-        d = _any_reachable(distance, next_hop, free, cell, rng)
-    return d if d >= 0 else cell
+                    seen += 1
+            if not counting or seen == 0:
+                break
+            k = integer(rng, seen)
+    return cell
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
