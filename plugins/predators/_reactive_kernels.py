@@ -95,8 +95,8 @@ def _exactly(destinations, free, distance, next_hop, visible, params, cell, rng)
     """The draw once rejection sampling failed: an exact uniform draw among the candidates that
     qualify; when none does, any reachable candidate, then any reachable free cell; else ``cell``.
 
-    Each exact draw is two passes over its pool, the first counting and the second finding the k-th,
-    written as one loop: one inlined test per draw rather than one per pass."""
+    Each exact draw is two passes over its pool, the first counting and the second finding the k-th;
+    the three pools and both passes share one loop, so each of the two tests is inlined once."""
     n = destinations.shape[0]
     want_visible = params[DESTINATIONS] == VISIBLE
     own_cell = params[OWN_CELL] > 0.0
@@ -281,8 +281,9 @@ def place(w, params, cell, prey, rng, state):
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def place_many(w, params, cells, prey, rng, states):
     """:func:`place` of row ``i`` of ``states`` at ``cells[i]``, for every row: the same draws in the
-    same order, in one loop that calls the destination draw with the five arrays it reads (a call per
-    state given the world's eleven cost several times the draw: 1,000 states took ~0.3 ms that way)."""
+    same order, in one loop with the destination draw's rejection sampling inlined (its rest,
+    :func:`_exactly`, is called when that fails; a call per state given the world's eleven arrays cost
+    several times the draw: 1,000 states took ~0.3 ms that way)."""
     # views numba does not reference-count (hexplan.views): the inlined draw would count each per state
     destinations, free = borrowed(w.destination_cells), borrowed(w.free_cells)
     distance, next_hop, visible = borrowed(w.distance), borrowed(w.next_hop), borrowed(w.visible)
