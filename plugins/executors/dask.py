@@ -151,12 +151,12 @@ class DaskExecutor:
 
         limit = max(1, self.workers) * (1 + self.max_pending)
         queue = iter(chunks)
-        # pure=False: two chunks that look alike are still two pieces of work
-        first = [self._client.submit(fn, c, pure=False) for c in islice(queue, limit)]
-        self._futures = list(first)
-        pending = as_completed(first)
         with _StopRequests() as stop:
             try:
+                # pure=False: two chunks that look alike are still two pieces of work
+                first = [self._client.submit(fn, c, pure=False) for c in islice(queue, limit)]
+                self._futures = list(first)
+                pending = as_completed(first)
                 while not pending.is_empty():
                     # waiting here, not inside dask: see _StopRequests
                     while not pending.has_ready():
