@@ -55,25 +55,36 @@ def _table_dtype(n: int) -> type:
 
 
 @numba.njit(cache=True, nogil=True)
+def fill_row(neighbours, target, dist, queue):
+    """Hop distances to ``target`` (``dist``; -1 out of reach), by breadth-first search from it.
+
+    Equal, entry for entry, to column ``target`` of :func:`hop_distances` (the graph is undirected):
+    the all-pairs search is this, once per cell, and a large world's route store one row of it at a
+    time (:mod:`hexplan.world.routes`). Returns how many cells it reached (the first ones of ``queue``,
+    in order).
+    """
+    dist[:] = -1
+    dist[target] = 0
+    queue[0] = target
+    head, tail = 0, 1
+    while head < tail:
+        c = queue[head]
+        head += 1
+        dc = dist[c] + 1
+        for k in range(neighbours.shape[1]):
+            a = neighbours[c, k]
+            if a >= 0 and dist[a] < 0:
+                dist[a] = dc
+                queue[tail] = a
+                tail += 1
+    return tail
+
+
+@numba.njit(cache=True, nogil=True)
 def _all_pairs_bfs(neighbours, out):
-    n = neighbours.shape[0]
-    queue = np.empty(n, dtype=np.int32)
-    for s in range(n):
-        row = out[s]
-        row[:] = -1
-        row[s] = 0
-        head, tail = 0, 1
-        queue[0] = s
-        while head < tail:
-            c = queue[head]
-            head += 1
-            dc = row[c] + 1
-            for k in range(neighbours.shape[1]):
-                a = neighbours[c, k]
-                if a >= 0 and row[a] < 0:
-                    row[a] = dc
-                    queue[tail] = a
-                    tail += 1
+    queue = np.empty(neighbours.shape[0], dtype=np.int32)
+    for s in range(neighbours.shape[0]):
+        fill_row(neighbours, s, out[s], queue)
     return out
 
 

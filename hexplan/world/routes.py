@@ -35,6 +35,8 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from hexplan.world.paths import fill_row
+
 #: The largest world (in cells) that holds all-pairs distance and next-hop tables; larger worlds
 #: compute rows on demand (:class:`Routes`). Radius 50 (7,651 cells) is below it, radius 60 above.
 ALL_PAIRS_LIMIT = 8192
@@ -46,30 +48,6 @@ ROUTE_STORE_BYTES = 128 << 20
 STORE_DTYPE = np.uint16
 #: Most cells a world may have: distances and cell ids are int16 in every table and row.
 MAX_CELLS = 32767
-
-
-@numba.njit(cache=True, nogil=True)
-def fill_row(neighbours, target, dist, queue):
-    """Hop distances to ``target`` (``dist``; -1 out of reach), by breadth-first search from it.
-
-    Equal, entry for entry, to column ``target`` of :func:`~hexplan.world.paths.hop_distances` (the
-    graph is undirected). Returns how many cells it reached (the first ones of ``queue``, in order).
-    """
-    dist[:] = -1
-    dist[target] = 0
-    queue[0] = target
-    head, tail = 0, 1
-    while head < tail:
-        c = queue[head]
-        head += 1
-        dc = dist[c] + 1
-        for k in range(neighbours.shape[1]):
-            a = neighbours[c, k]
-            if a >= 0 and dist[a] < 0:
-                dist[a] = dc
-                queue[tail] = a
-                tail += 1
-    return tail
 
 
 @numba.njit(cache=True, nogil=True)
