@@ -28,7 +28,8 @@ def next_u64(s):
 
 # ``uniform`` and ``integer`` repeat ``next_u64``'s arithmetic rather than call it: they are inlined
 # wherever a kernel draws (dozens of sites in a first run), and numba inlines a nested call by copying
-# and re-typing its IR each time, so each level of nesting was paid again at every site.
+# and re-typing its IR each time, so each level of nesting was paid again at every site. (Calling a
+# flat ``next_u64`` from both, one level, made a first run about 0.3 CPU-s longer: measured, kept.)
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def uniform(s):
     """A float in [0, 1) (:func:`next_u64`'s 53 high bits)."""
