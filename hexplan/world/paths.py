@@ -119,31 +119,37 @@ def hop_distances(neighbours: np.ndarray, method: str = "auto") -> np.ndarray:
     return out
 
 
+# inlined: the all-pairs table calls it once per pair
+@numba.njit(cache=True, nogil=True, inline="always")
+def hop_from_row(neighbours, positions, tie, target, dist, s):
+    """The next cell from ``s`` towards ``target`` given every cell's distance to it (``dist``), by the
+    rule of :func:`next_hops`: ``s`` itself at the target, -1 out of reach. The all-pairs table is
+    this for every pair, and a large world's route store one pair at a time."""
+    ds = dist[s]
+    if ds <= 0:
+        return s if s == target else -1
+    best = -1
+    best_len = math.inf
+    for k in range(neighbours.shape[1]):
+        a = neighbours[s, k]
+        if a < 0 or dist[a] != ds - 1:
+            continue
+        if tie == 0:
+            return a
+        # float64, as the lab computes it: its exact ties are decided by this rounding
+        dx = positions[a, 0] - positions[target, 0]
+        dy = positions[a, 1] - positions[target, 1]
+        length = math.sqrt(dx * dx + dy * dy)
+        if length < best_len:
+            best, best_len = a, length
+    return best
+
+
 @numba.njit(cache=True, nogil=True)
 def _next_hops(neighbours, distance, positions, tie, out):
-    n = neighbours.shape[0]
-    for s in range(n):
-        for d in range(n):
-            ds = distance[s, d]
-            if ds <= 0:
-                out[s, d] = s if ds == 0 else -1
-                continue
-            best = -1
-            best_len = math.inf
-            for k in range(neighbours.shape[1]):
-                a = neighbours[s, k]
-                if a < 0 or distance[a, d] != ds - 1:
-                    continue
-                if tie == 0:
-                    best = a
-                    break
-                # float64, as the lab computes it: its exact ties are decided by this rounding.
-                dx = positions[a, 0] - positions[d, 0]
-                dy = positions[a, 1] - positions[d, 1]
-                length = math.sqrt(dx * dx + dy * dy)
-                if length < best_len:
-                    best, best_len = a, length
-            out[s, d] = best
+    for s in range(neighbours.shape[0]):
+        for d in range(neighbours.shape[0]):
+            out[s, d] = hop_from_row(neighbours, positions, tie, d, distance[:, d], s)  # column d: distances to d
     return out
 
 

@@ -35,7 +35,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from hexplan.world.paths import fill_row
+from hexplan.world.paths import fill_row, hop_from_row
 
 #: The largest world (in cells) that holds all-pairs distance and next-hop tables; larger worlds
 #: compute rows on demand (:class:`Routes`). Radius 50 (7,651 cells) is below it, radius 60 above.
@@ -48,30 +48,6 @@ ROUTE_STORE_BYTES = 128 << 20
 STORE_DTYPE = np.uint16
 #: Most cells a world may have: distances and cell ids are int16 in every table and row.
 MAX_CELLS = 32767
-
-
-@numba.njit(cache=True, nogil=True)
-def hop_from_row(neighbours, positions, tie, target, dist, s):
-    """The next cell from ``s`` towards ``target`` given the distances to it (``dist``), by the rule of
-    :func:`~hexplan.world.paths.next_hops`: ``s`` itself at the target, -1 out of reach."""
-    ds = dist[s]
-    if ds <= 0:
-        return s if s == target else -1
-    best = -1
-    best_len = math.inf
-    for k in range(neighbours.shape[1]):
-        a = neighbours[s, k]
-        if a < 0 or dist[a] != ds - 1:
-            continue
-        if tie == 0:
-            return a
-        # float64, as the tables compute it: exact ties are decided by this rounding
-        dx = positions[a, 0] - positions[target, 0]
-        dy = positions[a, 1] - positions[target, 1]
-        length = math.sqrt(dx * dx + dy * dy)
-        if length < best_len:
-            best, best_len = a, length
-    return best
 
 
 @numba.njit(cache=True, nogil=True)
