@@ -131,6 +131,8 @@ def run_sweep(
         result = SweepRun(planned=len(tasks), skipped=len(tasks) - len(todo))
         if on_start:
             on_start(len(tasks), len(todo))
+        from hexplan.reproduce import stamp  # the code and game these results come from
+
         t0 = time.perf_counter()
         if header is None:
             writer.write([{"record": "sweep", "version": FORMAT_VERSION, "arena": str(Path(spec.arena_path)), "arena_hash": fingerprint,
@@ -138,7 +140,8 @@ def run_sweep(
                            "transport": spec.transport, "common_seeds": spec.common_seeds}])
         writer.write([{"record": "run", "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "planners": list(spec.planners),
                        "budgets": [budget_label(b) for b in spec.budgets], "episodes": spec.episodes,
-                       "variants": {v.name: [list(p) for p in v.overrides] for v in spec.variants}, "to_run": len(todo), **(run_info or {})}])
+                       "variants": {v.name: [list(p) for p in v.overrides] for v in spec.variants}, "to_run": len(todo), **(run_info or {}),
+                       "stamp": stamp(spec)}])
         if not todo:
             return result
         tagged = TaggedChunk(fn or run_chunk)
