@@ -582,12 +582,16 @@ def _section_text(root: Path, doc: str, section: str) -> str | None:
     if not path.is_file():
         return None
     lines = path.read_text(encoding="utf-8").splitlines()
+    headings, fenced = [], False
     for i, line in enumerate(lines):
-        stripped = line.lstrip("#")
-        level = len(line) - len(stripped)
-        if level and stripped.strip() == section:
-            end = next((j for j in range(i + 1, len(lines)) if lines[j].startswith("#")
-                        and len(lines[j]) - len(lines[j].lstrip("#")) <= level), len(lines))
+        if line.lstrip().startswith(("```", "~~~")):
+            fenced = not fenced  # a '#' inside a code block is a shell comment, not a heading
+        elif not fenced and line.startswith("#"):
+            stripped = line.lstrip("#")
+            headings.append((i, len(line) - len(stripped), stripped.strip()))
+    for n, (i, level, title) in enumerate(headings):
+        if title == section:
+            end = next((j for j, lv, _ in headings[n + 1:] if lv <= level), len(lines))
             return "\n".join(lines[i:end])
     return None
 

@@ -27,7 +27,7 @@ figures:
 
   rl-21_05-baselines:
     status: current
-    digest: null
+    digest: de029ff978a5ae6f
     doc: docs/rl.md
     section: A training recipe and a measured answer
     seeds: run seed 2026, episodes 0-199 (the PPO evaluation episodes)
@@ -92,7 +92,7 @@ figures:
 
   fast-predator-21_05:
     status: history
-    commit: 088ba88
+    commit: 88995ec
     doc: docs/reproduce.md
     section: The fast predator (item 6)
     digestible: false
@@ -117,3 +117,12 @@ figures:
     note: "bench arenas; paired tests and Holm come with issue 19, item 4 (the stats helper), who regenerates it"
     commands: ["hexplan bench arenas --count 60 --episodes 100 --pomcp-episodes 50 --set plugins.particle.particles=250 ... (docs/arena-bench.md)"]
     results: [docs/results/arena-bench.jsonl.gz, docs/results/arena-bench.md]
+
+  tlppo-variants-21_05:
+    status: history
+    commit: e7260fb
+    doc: docs/planners.md
+    section: Why TLPPO falls short / variants
+    digestible: false
+    commands: ["python docs/scripts/tlppo_variants.py ... and hexplan run 21_05.yaml ... --seed 0 (docs/planners.md)"]
+    results: docs/scripts/tlppo-variants.jsonl
