@@ -17,7 +17,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {
         "predator": {"destinations": "hidden", "candidates": "free", "speed": 0.4, "randomness": 0.0,
                      "spawn": {"rule": "hidden-far-third"}},
-        "capture": {"rule": "radius", "radius": 2.0, "line_of_sight": True},
+        "capture": {"rule": "radius", "radius": 2.5, "line_of_sight": True},
         "rewards": {"step": -0.1, "discount": 0.99, "capture": -10.0, "goal": 10.0, "timeout": -10.0},
         "episode": {"max_steps": 150},
     },
