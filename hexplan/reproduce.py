@@ -739,8 +739,9 @@ def rerun(registry: Registry, name: str, workdir: Path, executor: str | None = N
 
     A sweep resumes from its results file (a gzipped one is unpacked first and packed again after); a
     results file that holds another game (stamped with a digest none of today's commands has, or
-    unstamped while the figure is stale) is moved aside to ``FILE.stale``, since resuming it would mix
-    two games. ``hexplan run`` commands are played whole, their ``--json`` summaries written, stamped, to
+    unstamped while the figure is stale or not current: history, pending) is moved aside to
+    ``FILE.stale``, since resuming it would mix two games. A current figure never stamped (just
+    registered) resumes its file as it is. ``hexplan run`` commands are played whole, their ``--json`` summaries written, stamped, to
     the figure's ``.json`` results file. ``executor`` and ``workers`` replace the sweeps' own.
     Returns the figure's new digest.
     """
@@ -755,7 +756,7 @@ def rerun(registry: Registry, name: str, workdir: Path, executor: str | None = N
     outs = list(dict.fromkeys(o for c in figure.commands if (o := _out_of(c)) is not None))
     for out in outs:
         _unpack_results(workdir / out, _packed(registry, figure, out), set(digests),
-                        stale=figure.digest is not None and figure.digest != digest, echo=echo)
+                        stale=figure.status != "current" or (figure.digest is not None and figure.digest != digest), echo=echo)
     summaries = []
     for command, command_digest_ in zip(figure.commands, digests):
         argv = shlex.split(command)

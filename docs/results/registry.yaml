@@ -57,9 +57,14 @@ figures:
     commit: 44ab30e
     doc: docs/reproduce.md
     section: The lab's curve, regenerated
-    digestible: false
-    note: the sweeps of the doc's block (bash arrays); rerun them to a new file and register them
-    commands: ["hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 -o lab-21_05.jsonl ... (docs/reproduce.md, the block above the table)"]
+    seeds: sweep seed 2026
+    note: "the doc's block with its bash arrays written out; hexplan reproduce lab-21_05-curve replays it into a fresh file (hours: POMCP to 20,000 branches)"
+    commands:
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p shortest-path -b 1 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p tlppo -b 5,10,20,50,100,200,500,1000,2000 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p tlppo -b 5,10,20,50,100,200,500,1000,2000 -n 200 --variant default
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p pomcp -b 10,20,50,100,200,500,1000,2000 -n 100 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p pomcp -b 5000,10000,20000 -n 100 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
     results: docs/results/lab-21_05.jsonl.gz
 
   ablation-21_05:
@@ -126,3 +131,11 @@ figures:
     digestible: false
     commands: ["python docs/scripts/tlppo_variants.py ... and hexplan run 21_05.yaml ... --seed 0 (docs/planners.md)"]
     results: docs/scripts/tlppo-variants.jsonl
+
+  arenas-users-write:
+    status: history
+    commit: 321442e
+    doc: docs/planners.md
+    section: "Arenas users write: no planner waits forever"
+    digestible: false
+    commands: ["hexplan run ARENA --planner tlppo -n 60 --set plugins.tlppo.min_share=S ... (docs/planners.md)"]
