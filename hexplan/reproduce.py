@@ -158,7 +158,6 @@ class Point:
     transport: str
     episode_seeds: tuple[int, ...]
     transport_options: tuple[tuple[str, Any], ...] = ()
-    label: str = ""
 
 
 class _Worlds:
@@ -269,7 +268,7 @@ def _cli_params(argv: Sequence[str]) -> tuple[str, dict[str, Any]]:
 def command_points(command: str, cwd: Path) -> list[Point]:
     """The points of a recorded ``hexplan run`` or ``hexplan sweep`` command, its paths taken from ``cwd``."""
     from hexplan.agent import episode_seed
-    from hexplan.sweep import SweepSpec, Variant, budget_label, parse_budgets, parse_sets, parse_variant, point_seed
+    from hexplan.sweep import SweepSpec, Variant, parse_budgets, parse_sets, parse_variant
 
     try:
         argv = shlex.split(command)
@@ -294,7 +293,7 @@ def command_points(command: str, cwd: Path) -> list[Point]:
             if p.get(key) is not None:
                 options[key] = p[key]
         return [Point(at(p["arena"]), parse_sets(p["sets"]), p["planner"], branches, ms, p["belief"], p["transport"], seeds,
-                      tuple(sorted(options.items())), p["planner"])]
+                      tuple(sorted(options.items())))]
     spec = SweepSpec(arena_path=at(p["arena"]), planners=tuple(p["planners"]), budgets=parse_budgets(",".join(p["budgets"])),
                      episodes=int(p["episodes"]), seed=int(p["seed"]),
                      variants=tuple(parse_variant(v) for v in p["variants"]) or (Variant(""),), overrides=parse_sets(p["sets"]),
@@ -313,8 +312,7 @@ def spec_points(spec: Any) -> list[Point]:
         seed = point_seed(spec.seed, planner, label, "" if spec.common_seeds else variant.name)
         points.append(Point(spec.arena_path, spec.overrides + variant.arena_overrides, planner, budget.branches, budget.ms,
                             variant.filter or spec.filter, variant.transport or spec.transport,
-                            tuple(episode_seed(seed, i) for i in range(spec.episodes)), (),
-                            f"{planner} {label} {variant.name}".strip()))
+                            tuple(episode_seed(seed, i) for i in range(spec.episodes))))
     return points
 
 

@@ -7,7 +7,6 @@ tests build a small registry of their own on ``arenas/open.yaml`` (no reference 
 from __future__ import annotations
 
 import dataclasses
-import json
 import shutil
 import textwrap
 from pathlib import Path
