@@ -262,7 +262,24 @@ def _cli_params(argv: Sequence[str]) -> tuple[str, dict[str, Any]]:
         if not hasattr(exc, "format_message"):
             raise
         raise ReproduceError(f"{shlex.join(argv)}: {exc.format_message()}") from None
+    # an option this module does not know may decide the episodes (a new seed range, say): refuse to
+    # digest a command that sets one rather than give it a digest that ignores it
+    defaults = {p.name: p.default for p in command.params}
+    unknown = [k for k, v in ctx.params.items() if k not in KNOWN_PARAMS[name] and v != defaults.get(k) and v not in ((), [], None)]
+    if unknown:
+        raise ReproduceError(f"{shlex.join(argv)}: the game digest does not cover {', '.join(sorted(unknown))} "
+                             "(hexplan/reproduce.py, KNOWN_PARAMS): teach it what they change")
     return name, dict(ctx.params)
+
+
+#: The parameters of ``hexplan run`` and ``hexplan sweep`` the digest knows: those that decide the
+#: episodes (read by :func:`command_points`) and those that do not (output, executor, display).
+KNOWN_PARAMS = {
+    "run": {"arena", "planner", "episodes", "seed", "first", "budget", "budget_ms", "belief", "transport", "connect", "listen",
+            "transport_opts", "transport_opts_old", "sets", "as_json", "log", "quiet"},
+    "sweep": {"arena", "planners", "budgets", "episodes", "seed", "variants", "sets", "filter_name", "transport", "common_seeds",
+              "executor_name", "workers", "scheduler", "out", "chunk_size", "as_json", "quiet"},
+}
 
 
 def command_points(command: str, cwd: Path) -> list[Point]:

@@ -200,3 +200,11 @@ def test_changing_one_rule_default_names_the_stale_figures_of_the_docs(capsys, m
     assert status == 1
     assert "STALE      planners-21_05-survival: docs/planners.md § Survival on the lab's 21_05 world" in out
     assert "STALE      rl-21_05-baselines: docs/rl.md § A training recipe and a measured answer" in out
+
+
+def test_an_option_the_digest_does_not_know_is_refused_not_ignored(monkeypatch):
+    # as if `run` had gained an option that decides episodes (here: --seed, forgotten)
+    monkeypatch.setitem(reproduce.KNOWN_PARAMS, "run", reproduce.KNOWN_PARAMS["run"] - {"seed"})
+    assert digest("hexplan run arenas/open.yaml -p shortest-path -n 2")  # left at its default: nothing to cover
+    with pytest.raises(reproduce.ReproduceError, match="does not cover seed"):
+        digest("hexplan run arenas/open.yaml -p shortest-path -n 2 --seed 5")
