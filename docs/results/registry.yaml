@@ -52,17 +52,27 @@ figures:
       - hexplan run 21_05.yaml --planner policy --set plugins.policy.path=docs/results/rl-21_05-cellworld-2022.zip -n 200 --seed 2026
     results: [docs/results/rl-21_05-paper.jsonl, docs/results/rl-21_05-cellworld-2022.jsonl]
 
+  lab-21_05-curve-tlppo:
+    status: current
+    digest: null
+    doc: docs/reproduce.md
+    section: The lab's curve, regenerated
+    seeds: sweep seed 2026
+    note: the TLPPO (lab profile and hexplan's default) and shortest-path points of the lab's curve, rerun 2026-12-23
+    commands:
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 -w 0 --out lab-21_05-tlppo.jsonl -p shortest-path -b 1 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 -w 0 --out lab-21_05-tlppo.jsonl -p tlppo -b 5,10,20,50,100,200,500,1000,2000 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 -w 0 --out lab-21_05-tlppo.jsonl -p tlppo -b 5,10,20,50,100,200,500,1000,2000 -n 200 --variant default
+    results: docs/results/lab-21_05-tlppo.jsonl.gz
+
   lab-21_05-curve:
     status: history
     commit: 44ab30e
     doc: docs/reproduce.md
     section: The lab's curve, regenerated
     seeds: sweep seed 2026
-    note: "the doc's block with its bash arrays written out; hexplan reproduce lab-21_05-curve replays it into a fresh file (hours: POMCP to 20,000 branches)"
+    note: "the POMCP points (lab profile), not rerun: about 1.5 CPU-hours at 2,000 branches and above; hexplan reproduce lab-21_05-curve replays them into a fresh file"
     commands:
-      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p shortest-path -b 1 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
-      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p tlppo -b 5,10,20,50,100,200,500,1000,2000 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
-      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p tlppo -b 5,10,20,50,100,200,500,1000,2000 -n 200 --variant default
       - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p pomcp -b 10,20,50,100,200,500,1000,2000 -n 100 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
       - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p pomcp -b 5000,10000,20000 -n 100 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
     results: docs/results/lab-21_05.jsonl.gz
