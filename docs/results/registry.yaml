@@ -54,7 +54,7 @@ figures:
 
   lab-21_05-curve-tlppo:
     status: current
-    digest: null
+    digest: 28b5432a2dda9295
     doc: docs/reproduce.md
     section: The lab's curve, regenerated
     seeds: sweep seed 2026
