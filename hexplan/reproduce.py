@@ -443,9 +443,10 @@ class Registry:
 
 
 def repository_root(start: Path | None = None) -> Path:
-    """The nearest folder at or above ``start`` (default: the current one) that holds the registry."""
+    """The nearest folder at or above ``start`` (default: the current one) that holds the registry, else
+    the checkout hexplan runs from (an editable install)."""
     here = (start or Path.cwd()).resolve()
-    for folder in (here, *here.parents):
+    for folder in (here, *here.parents, Path(__file__).resolve().parent.parent):
         if (folder / REGISTRY).is_file():
             return folder
     raise ReproduceError(f"no {REGISTRY} here or in any folder above {here}: run from a hexplan checkout, or give --registry")
