@@ -166,14 +166,17 @@ def belief_top(probabilities: np.ndarray, k: int = BELIEF_TOP) -> list[list[floa
 
 
 def run_header(problem: Problem, planner: str, budget: Budget, filter: str, transport: str, seed: int,
-               overrides: Sequence[tuple[str, Any]] = (), setup: dict[str, Any] | None = None) -> dict[str, Any]:
+               overrides: Sequence[tuple[str, Any]] = (), setup: dict[str, Any] | None = None,
+               model: Problem | None = None) -> dict[str, Any]:
     """The first record of a log: enough of the arena to draw it, and the run's settings.
 
-    ``setup`` is what the planner says of its own set-up (:func:`planner_setup`), e.g. the options it
-    added to keep a way forward.
+    ``problem`` is the world's (the predator that played); ``model``, the planners' when it differs
+    (then the header's ``model`` holds its predator and what differs from the world's). ``setup`` is
+    what the planner says of its own set-up (:func:`planner_setup`), e.g. the options it added to keep
+    a way forward.
     """
     arena, world = problem.arena, problem.world
-    return {
+    header = {
         "type": "run", "version": LOG_VERSION,
         "arena": {"name": arena.name, "source": arena.source, "rules": arena.rules, "radius": arena.radius,
                   "spacing": arena.spacing, "obstacles": list(arena.obstacles), "start": int(world.start),
@@ -188,6 +191,17 @@ def run_header(problem: Problem, planner: str, budget: Budget, filter: str, tran
         "planner_setup": setup or {},
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+    if arena.model_differs:
+        header["model"] = model_record(arena)
+    return header
+
+
+def model_record(arena: Arena) -> dict[str, Any]:
+    """The planners' model of the predator where it differs from the world's: ``{"predator": {...},
+    "differs": {"predator.key": [world, model]}}`` (logs, ``--json`` and sweep records)."""
+    assert arena.model is not None
+    return {"predator": dataclasses.asdict(arena.model.predator),
+            "differs": {k: list(v) for k, v in arena.model_differences().items()}}
 
 
 def planner_setup(planner: Any) -> dict[str, Any]:
@@ -352,9 +366,12 @@ class Session:
         self.names = {"planner": planner, "filter": filter, "transport": transport}
         # the budget travels with the problem: a filter may size itself by it (Problem.budget)
         self.problem = dataclasses.replace(make_problem(arena), budget=self.budget)
+        # the world plays its own predator; planners and filters know only the model (Arena.model)
+        self.world_problem = dataclasses.replace(make_problem(arena, side="world"), budget=self.budget) \
+            if arena.model_differs else self.problem
         self.planner = make_planner(planner, self.problem)
         self.belief = make_filter(filter, self.problem)
-        self.transport = make_transport(transport, self.problem, transport_options)
+        self.transport = make_transport(transport, self.world_problem, transport_options)
         self.labels = {"planner": planner, "budget_branches": self.budget.branches, "budget_ms": self.budget.ms,
                        "filter": filter, "transport": transport, **(labels or {})}
         self.warm_s: float | None = None  # how long warm_up() took, once it has run
@@ -383,8 +400,8 @@ class Session:
         try:
             if log is not None:
                 n = self.names
-                log.write(run_header(self.problem, n["planner"], self.budget, n["filter"], n["transport"], seed, self.overrides,
-                                     planner_setup(self.planner)))
+                log.write(run_header(self.world_problem, n["planner"], self.budget, n["filter"], n["transport"], seed,
+                                     self.overrides, planner_setup(self.planner), model=self.problem))
             self.warm_up()  # compile time is not decision time, in any transport
             for index in indices:
                 result = agent.run_episode(int(index), seed)

@@ -48,13 +48,22 @@ def ignored_predator_keys(arena: Arena, honoured: tuple[str, ...] | None) -> lis
             if k not in honoured and getattr(arena.predator, k) != preset.get(k, defaults[k])]
 
 
-def make_problem(arena: Arena) -> Problem:
-    """The world of ``arena`` and its predator's generative model (from the predator plugin).
+def make_problem(arena: Arena, side: str = "model") -> Problem:
+    """The world of ``arena`` and a predator's generative model (from the predator plugin).
+
+    ``side``: ``"model"`` (the default), what planners and belief filters see: the predator of the
+    arena's ``model:`` section (the world's own when it has none); or ``"world"``, what the world
+    plays: ``arena.predator`` (simulators, the rig emulator, the fake habitat). The two are the same
+    problem unless the arena declares a model apart (:attr:`Arena.model_differs`).
 
     A predator plugin gets the whole arena and reads its ``predator:`` rules itself; when the arena sets
     one the plugin has not declared it honours, a :class:`hexplan.errors.HexplanWarning` says so
     rather than let ``--set predator.speed=2`` pass silently.
     """
+    if side not in ("model", "world"):
+        raise ValueError(f"side must be 'model' or 'world', not {side!r}")
+    if side == "model":
+        arena = arena.model_arena()
     world = build_world(arena)
     name = arena.predator.plugin
     predator = make_component("predator", name, arena, arena)

@@ -15,7 +15,7 @@ from typing import Any, Iterable
 
 from hexplan.arena import model
 from hexplan.arena.presets import PRESETS
-from hexplan.arena.schema import LAYOUT_KEYS, LIMITS, SECTIONS, TOP_KEYS, UNITS, KeySpec, all_key_paths, section_keys
+from hexplan.arena.schema import LAYOUT_KEYS, LIMITS, SECTIONS, TOP_KEYS, UNITS, KeySpec, all_key_paths, rule_path, section_keys
 from hexplan.arena.sources import merge
 from hexplan.arena.obstacles import ObstacleExpander
 from hexplan.arena.yaml_positions import BAD, Where, YMap, YSeq, plain, shown, type_name, wrap
@@ -88,7 +88,9 @@ class ArenaBuilder:
             self.error(self._at(doc, "goal"), "goal", f"goal and start are the same cell ({goal})")
         sections: dict[str, Any] = {}
         for name_, cls in SECTIONS.items():
-            sections[name_] = self._section(doc, name_, cls, name_)
+            if name_ != "model":
+                sections[name_] = self._section(doc, name_, cls, name_)
+        sections["model"] = self._model(doc, sections["predator"])
         obstacles, set_name = self._obstacles(doc, start, goal)
         plugins = self._plugins(doc)
         predator = sections["predator"]
@@ -109,6 +111,46 @@ class ArenaBuilder:
         except (TypeError, ValueError) as exc:  # a model invariant the checks above missed
             self.error(Where(self.label), "", f"invalid arena: {exc}")
             return None
+
+    def _model(self, doc: YMap, predator: Any) -> Any:
+        """``model:``: the planners' model, each key it sets over the world's (``None``: none set)."""
+        node = doc.get("model")
+        if node is None:
+            return None
+        if not isinstance(node, YMap):
+            return self.error(doc.value_at["model"], "model", f"expected a mapping of model keys, got {type_name(node)}")
+        for k in node:
+            if k != "predator":
+                self._unknown_key(node, k, "model", ("predator",))
+        own = node.get("predator")
+        if own is None:
+            return None
+        if not isinstance(own, YMap):
+            return self.error(node.value_at["predator"], "model.predator",
+                              f"expected a mapping of model.predator keys, got {type_name(own)}")
+        rule = self._overlay(own, predator if predator is not BAD else model.PredatorRule(), "model.predator")
+        return BAD if rule is BAD or predator is BAD else model.ModelRule(predator=rule)
+
+    def _overlay(self, node: YMap, base: Any, path: str) -> Any:
+        """``base`` (a rule dataclass) with the keys ``node`` sets, each checked as the section's own."""
+        specs = section_keys(type(base), path)
+        changes: dict[str, Any] = {}
+        bad = False
+        for k in node:
+            if k not in specs:
+                self._unknown_key(node, k, path, specs)
+                bad = True
+                continue
+            spec = specs[k]
+            if spec.kind == "section" and isinstance(node[k], YMap):
+                value = self._overlay(node[k], getattr(base, k), spec.path)
+            else:
+                value = self._key_value(node, k, spec)
+            if value is BAD:
+                bad = True
+            else:
+                changes[k] = value
+        return BAD if bad else dataclasses.replace(base, **changes)
 
     def _check_spawn_cells(self, doc: YMap, obstacles: Any) -> None:
         """Each listed spawn cell that is an obstacle, whatever else is wrong with the list (all at once)."""
@@ -211,7 +253,7 @@ class ArenaBuilder:
                 got = repr(value) if isinstance(value, str) else shown(value)
                 hint = did_you_mean(value, choices) if isinstance(value, str) else ""
                 return self.error(at, path, f"expected one of {', '.join(choices)}; got {got}{hint}")
-        limit = LIMITS.get(path)
+        limit = LIMITS.get(rule_path(path))
         if limit is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
             why = limit.check(value)
             if why:
@@ -416,4 +458,4 @@ class _Located:
 
 
 def unit(path: str) -> str:
-    return UNITS.get(path, "")
+    return UNITS.get(rule_path(path), "")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal
 
 Touch = Literal["blocks", "passes"]
@@ -129,6 +129,20 @@ class PredatorRule:
 
 
 @dataclass(frozen=True)
+class ModelRule:
+    """What the planners and belief filters assume, where it may differ from the world they play.
+
+    ``predator``: the planners' model of the predator, with every key of ``predator:`` (its plugin
+    included). A key the file does not set under ``model.predator`` is the world's, so an arena without
+    a ``model:`` section plans with exactly the predator it plays against. The world (the simulator,
+    the rig emulator, the fake habitat) always plays ``Arena.predator``; planners and filters only ever
+    see the model. See docs/arena-dsl.md ("The planners' model") and docs/fitting.md.
+    """
+
+    predator: PredatorRule = field(default_factory=PredatorRule)
+
+
+@dataclass(frozen=True)
 class PreyRule:
     """The prey: ``speed`` in cells per step (lockstep) and metres per second (real time)."""
 
@@ -205,6 +219,8 @@ class Arena:
     capture: CaptureRule = field(default_factory=CaptureRule)
     rewards: Rewards = field(default_factory=Rewards)
     episode: EpisodeRule = field(default_factory=EpisodeRule)
+    #: the planners' model; None (the default) is the world's own predator (filled in by __post_init__)
+    model: ModelRule | None = None
     plugins: dict[str, dict[str, Any]] = field(default_factory=dict, compare=False, hash=False)
     source: str | None = field(default=None, compare=False, hash=False)
     description: str = field(default="", compare=False, hash=False)
@@ -213,12 +229,41 @@ class Arena:
     def __post_init__(self) -> None:
         if self.goal < 0:
             object.__setattr__(self, "goal", 3 * self.radius * (self.radius + 1))
+        if self.model is None:
+            object.__setattr__(self, "model", ModelRule(predator=self.predator))
+
+    @property
+    def model_differs(self) -> bool:
+        """Whether the planners' model of the predator is not the world's own."""
+        assert self.model is not None
+        return self.model.predator != self.predator
+
+    def model_differences(self) -> dict[str, tuple[Any, Any]]:
+        """``{"predator.key": (world's value, model's value)}`` for every key where the two differ."""
+        assert self.model is not None
+        world, model = asdict(self.predator), asdict(self.model.predator)
+        out: dict[str, tuple[Any, Any]] = {}
+        for k, v in world.items():
+            if isinstance(v, dict):
+                out.update({f"predator.{k}.{kk}": (vv, model[k][kk]) for kk, vv in v.items() if model[k][kk] != vv})
+            elif model[k] != v:
+                out[f"predator.{k}"] = (v, model[k])
+        return out
+
+    def model_arena(self) -> "Arena":
+        """This arena as the planners' model has it: the same, with the model's predator as its predator."""
+        if not self.model_differs:
+            return self
+        assert self.model is not None
+        return replace(self, predator=self.model.predator, model=None)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (what the content hash and episode logs record)."""
         d = asdict(self)
         d.pop("source")
         d.pop("locations")
+        if not self.model_differs:
+            d.pop("model")  # the arena's hash, logs and digests as before a model: section existed
         return d
 
     def where(self, path: str) -> tuple[str, int, int]:

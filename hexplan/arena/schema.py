@@ -28,7 +28,17 @@ SECTIONS: dict[str, type] = {
     "capture": model.CaptureRule,
     "rewards": model.Rewards,
     "episode": model.EpisodeRule,
+    "model": model.ModelRule,
 }
+
+
+def rule_path(path: str) -> str:
+    """The key of the world's rules that ``path`` mirrors: ``model.predator.speed`` is ``predator.speed``.
+
+    The planners' model (``model.predator``) takes exactly the keys of ``predator``, with their types,
+    ranges, units and help.
+    """
+    return path[len("model."):] if path.startswith("model.predator.") else path
 
 #: Keys with a meaning the annotation does not carry: cells of the arena, component names.
 SPECIAL_KINDS: dict[str, str] = {
@@ -151,6 +161,8 @@ HELP: dict[str, str] = {
     "predator.spawn.cells": "cells rule: the cells it may start in.",
     "prey": "The prey.",
     "prey.speed_mps": "The prey's speed in real time (a mouse: 0.76 m/s).",
+    "model": "What the planners and belief filters assume, where it differs from the world they play.",
+    "model.predator": "The planners' model of the predator: the keys of predator; each key not set is the world's.",
     "capture": "When the predator catches the prey.",
     "capture.rule": "same-cell, or radius: centres within radius cell spacings.",
     "capture.radius": "Capture distance of the radius rule.",
@@ -223,10 +235,10 @@ def section_keys(cls: type, prefix: str) -> dict[str, KeySpec]:
         path = f"{prefix}.{f.name}"
         tp = hints[f.name]
         kind, choices = _kind_of(tp)
-        kind = SPECIAL_KINDS.get(path, kind)
+        kind = SPECIAL_KINDS.get(rule_path(path), kind)
         default = f.default if f.default is not dataclasses.MISSING else (
             f.default_factory() if f.default_factory is not dataclasses.MISSING else None)  # type: ignore[misc]
-        out[f.name] = KeySpec(f.name, path, kind, default, choices, LIMITS.get(path),
+        out[f.name] = KeySpec(f.name, path, kind, default, choices, LIMITS.get(rule_path(path)),
                               tp if kind == "section" else None)
     return out
 
@@ -275,8 +287,10 @@ SCHEMA_ID = "https://hexplan.invalid/schema/arena.json"
 
 
 def _describe(path: str) -> str:
-    text = HELP.get(path, "")
-    unit = UNITS.get(path)
+    text = HELP.get(path) or HELP.get(rule_path(path), "")
+    if path != rule_path(path):
+        text += " Default: the world's (its key under predator)."
+    unit = UNITS.get(rule_path(path))
     return f"{text} Unit: {unit}." if unit else text
 
 

@@ -45,7 +45,7 @@ def _problem(arena: Path, sets: list[str]):
 
     if not arena.is_file():
         raise ConfigError([Issue(str(arena), 0, 0, "", "arena file not found")])
-    return make_problem(load_arena(arena, parse_overrides(sets)))
+    return make_problem(load_arena(arena, parse_overrides(sets)), side="world")
 
 
 def _serve(server: Any, what: str, ready: Any) -> Any:

@@ -70,7 +70,7 @@ def add_rig_command(root: typer.Typer) -> None:
             issues.append(Issue(str(arena), 0, 0, "", "arena file not found"))
         if issues:
             raise ConfigError(issues)
-        problem = make_problem(load_arena(arena, parse_overrides(sets)))
+        problem = make_problem(load_arena(arena, parse_overrides(sets)), side="world")
         emulator = RigEmulator(problem, listen, rig=rig, time_scale=time_scale, noise_m=noise, late=late, faults=faults,
                                seed=seed, tracking_hz=tracking_hz, agent_timeout=agent_timeout,
                                config_file=str(zenoh_config) if zenoh_config else None, allow_remote=allow_remote,

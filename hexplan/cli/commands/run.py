@@ -107,7 +107,7 @@ def run_command(
     quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress bar."),
 ) -> None:
     """Play episodes of a planner on an arena; print survival (95% Wilson interval), outcomes and decision times."""
-    from hexplan.agent import EpisodeLog, LogWriteError, Session, summarize
+    from hexplan.agent import EpisodeLog, LogWriteError, Session, model_record, summarize
     from hexplan.arena import load_arena, parse_overrides
 
     overrides = parse_overrides(sets)
@@ -182,6 +182,7 @@ def run_command(
         "budget": {"branches": the_budget.branches, "ms": the_budget.ms}, "filter": belief, "transport": transport,
         "seed": seed, "first_episode": first, "requested": episodes, **summary,
         "faults": _total_faults(results), "log": str(log) if log is not None else None,
+        **({"model": model_record(loaded)} if loaded.model_differs else {}),
         "results": [{k: r[k] for k in ("episode", "seed", "outcome", "steps", "longest_wait", "ms_p50", "ms_p99")} for r in results],
     }
     if as_json:
@@ -238,6 +239,8 @@ def _print_summary(r: dict[str, Any]) -> None:
     lines = [
         f"arena {r['arena']} (rules {r['rules']}), planner {r['planner']}, budget {budget}, filter {r['filter']}, "
         f"transport {r['transport']}, seed {r['seed']}",
+        *([f"model  the planners' predator is not the world's: " + ", ".join(
+            f"{k} {w} (world) / {m} (model)" for k, (w, m) in r["model"]["differs"].items())] if r.get("model") else []),
         f"survival  {r['survival']:.3f}  ({r['survived']}/{r['episodes']})  95% Wilson interval [{lo:.3f}, {hi:.3f}]"
         if r["episodes"] else "survival  n/a (no episode finished)",
         f"captures  {r['captures']}   timeouts  {r['timeouts']}" + (f"   interrupted  {r['interrupted']}" if r["interrupted"] else ""),
