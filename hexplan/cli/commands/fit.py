@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.app import app, bench_app, stderr
 from hexplan.cli.options import KEY_VALUE, split_commas
 
 fit_app = typer.Typer(help="Fit models to recorded episodes (docs/fitting.md).", no_args_is_help=True)
@@ -88,4 +88,73 @@ def fit_predator_command(
     lines += [f"  note: {n}" for n in result.notes]
     if out is not None:
         lines.append(f"model written to {out} (use it with extends or copy its model: block)")
+    typer.echo("\n".join(lines))
+
+
+@bench_app.command("fit")
+def bench_fit_command(
+    arena: Path = typer.Argument(..., help="Arena file (YAML) whose predator generates the tracks."),
+    sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena parameter (repeatable): the truth to recover."),
+    episodes: list[str] = typer.Option(["20,100"], "--episodes", "-n", help="Episodes per data set (comma list: one table row each)."),
+    repetitions: int = typer.Option(10, "--repetitions", min=1, help="Data sets (fits) per row, on disjoint seeds."),
+    seed: int = typer.Option(0, "--seed", min=0, help="First seed: fit r of a row plays seed + r."),
+    planner: str = typer.Option("shortest-path", "--planner", "-p", help="The prey's planner while generating tracks."),
+    particles: int = typer.Option(256, "--particles", min=8, help="Particles of the likelihood's filter."),
+    bootstrap: int = typer.Option(200, "--bootstrap", min=1, help="Bootstrap resamples per fit."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="JSON lines, one per fit, appended as each ends; a rerun skips fits already there."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout instead of the table."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress lines."),
+) -> None:
+    """Recovery of the predator's parameters: bias, interval coverage and rule identification over repeated fits."""
+    import dataclasses
+
+    from hexplan.arena import parse_overrides
+    from hexplan.errors import InputError
+    from hexplan.fitting.recovery import Repetition, recovery, summarise
+    from hexplan.io import read_regular_file
+
+    sizes = []
+    for v in split_commas(episodes):
+        try:
+            sizes.append(int(v))
+        except ValueError:
+            raise InputError(f"--episodes: expected whole numbers, got {v!r}") from None
+    overrides = parse_overrides(sets)
+    done: dict[tuple[int, int], Repetition] = {}
+    if out is not None and out.exists():
+        for n, line in enumerate(read_regular_file(out, 64 << 20, "results file").decode().splitlines(), 1):
+            try:
+                d = json.loads(line)
+                rep = Repetition(int(d["episodes"]), int(d["seed"]), d["truth"], {k: tuple(v) for k, v in d["estimates"].items()},
+                                 float(d["seconds"]))
+            except (ValueError, KeyError, TypeError):
+                raise InputError(f"{out}:{n}: not a fit record of hexplan bench fit") from None
+            done[(rep.episodes, rep.seed)] = rep
+    rows = []
+    for size in sizes:
+        reps = [done[(size, seed + r)] for r in range(repetitions) if (size, seed + r) in done]
+        todo = [r for r in range(repetitions) if (size, seed + r) not in done]
+        for r in todo:
+            def keep(rep: Repetition) -> None:
+                reps.append(rep)
+                if out is not None:
+                    with open(out, "a", encoding="utf-8") as f:
+                        f.write(json.dumps(dataclasses.asdict(rep)) + "\n")
+                        f.flush()
+                if not quiet:
+                    stderr.print(f"bench fit: {size} episodes, seed {rep.seed}: {rep.seconds:.0f} s", markup=False, highlight=False)
+            recovery(arena, overrides, episodes=size, repetitions=1, seed=seed + r, planner=planner, particles=particles,
+                     bootstrap=bootstrap, on_fit=keep)
+        rows.append(summarise(reps))
+    if as_json:
+        typer.echo(json.dumps({"arena": str(arena), "overrides": [list(o) for o in overrides], "rows": rows}))
+        return
+    lines = ["| episodes | fits | parameter | truth | mean | bias | sd | 95% coverage / identified |", "|---:|---:|---|---|---:|---:|---:|---:|"]
+    for row in rows:
+        for k in ("exploration_speed", "pursuit_speed", "randomness"):
+            v = row[k]
+            lines.append(f"| {row['episodes']} | {row['fits']} | {k} | {v['truth']} | {v['mean']:.3f} | {v['bias']:+.3f} | {v['sd']:.3f} | {v['coverage']:.2f} |")
+        for k in ("destinations", "targeting"):
+            v = row[k]
+            lines.append(f"| {row['episodes']} | {row['fits']} | {k} | {v['truth']} | | | | {v['identified']:.2f} |")
     typer.echo("\n".join(lines))
