@@ -158,3 +158,81 @@ def bench_fit_command(
             v = row[k]
             lines.append(f"| {row['episodes']} | {row['fits']} | {k} | {v['truth']} | | | | {v['identified']:.2f} |")
     typer.echo("\n".join(lines))
+
+
+@bench_app.command("mismatch")
+def bench_mismatch_command(
+    arena: Path = typer.Argument(..., help="Arena file (YAML): its predator is the world's; each variant gets the model wrong one way."),
+    planners: list[str] = typer.Option(["tlppo,pomcp,shortest-path"], "--planner", "-p", callback=split_commas, help="Planners (comma list)."),
+    budgets: list[str] = typer.Option(["100"], "--budget", "-b", callback=split_commas, help="Budgets (comma list, as sweep's)."),
+    episodes: int = typer.Option(100, "--episodes", "-n", min=1, help="Episodes per planner × budget × model error (common seeds)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Sweep seed."),
+    sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena parameter for the world and the model (repeatable)."),
+    workers: Optional[int] = typer.Option(None, "--workers", "-w", help="Worker processes (default: one per core; 0: in this process)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Results file (JSON lines, a sweep's); rerunning resumes."),
+    markdown_out: Optional[Path] = typer.Option(None, "--markdown", help="Also write the table as Markdown here."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="A figure (PNG) of each error's survival difference."),
+    as_json: bool = typer.Option(False, "--json", help="The table as one JSON object on stdout."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress lines."),
+) -> None:
+    """Survival when the planners' model of the predator is wrong (speed, randomness, destinations, targeting, spawn), paired with the true model."""
+    from hexplan.fitting.mismatch import markdown, mismatch_spec, mismatch_table
+    from hexplan.io import open_for_writing
+    from hexplan.sweep import SweepError, make_executor, parse_budgets, parse_sets, read_results, run_sweep
+
+    if not arena.is_file():
+        raise SweepError(f"arena file not found: {arena}")
+    base = parse_sets(sets)
+    spec = mismatch_spec(arena, planners, parse_budgets(",".join(budgets)), episodes, seed, base)
+    executor = make_executor("local", {"workers": workers}, None)
+    done = [0]
+
+    def advance(records: list) -> None:
+        done[0] += len(records)
+        if not quiet:
+            stderr.print(f"bench mismatch: {done[0]} episodes", markup=False, highlight=False)
+
+    try:
+        run_sweep(spec, executor, out, on_chunk=advance)
+    except KeyboardInterrupt:
+        stderr.print(f"interrupted: the episodes so far are in {out}; rerun the same command to resume", markup=False, highlight=False)
+        raise typer.Exit(130) from None
+    finally:
+        executor.close()
+    _, _, records = read_results(out)
+    rows = mismatch_table(records)
+    text = markdown(rows)
+    if markdown_out is not None:
+        with open_for_writing(markdown_out) as f:
+            f.write(text + "\n")
+    if plot is not None:
+        _plot_mismatch(rows, plot, arena.stem)
+    typer.echo(json.dumps({"arena": str(arena), "rows": rows}) if as_json else text)
+
+
+def _plot_mismatch(rows: list, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    errors = list(dict.fromkeys(r["error"] for r in rows))
+    groups = list(dict.fromkeys((r["planner"], r["budget"]) for r in rows))
+    fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(errors), 4.2), constrained_layout=True)
+    width = 0.8 / max(1, len(groups))
+    for g, (planner, budget) in enumerate(groups):
+        mine = {r["error"]: r for r in rows if (r["planner"], r["budget"]) == (planner, budget)}
+        xs = [i + g * width for i, e in enumerate(errors) if e in mine]
+        ys = [mine[e]["difference"] for e in errors if e in mine]
+        bars = ax.bar(xs, ys, width, label=f"{planner} ({budget})")
+        for bar, e in zip(bars, [e for e in errors if e in mine]):
+            if mine[e]["p_holm"] < 0.05:
+                ax.annotate("*", (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center",
+                            va="bottom" if bar.get_height() >= 0 else "top")
+    ax.axhline(0, color="black", lw=0.8)
+    ax.set_xticks([i + width * (len(groups) - 1) / 2 for i in range(len(errors))], errors, rotation=20, ha="right")
+    ax.set_ylabel("survival difference against the true model")
+    ax.set_title(f"{title}: what a wrong model costs (* Holm-adjusted McNemar p < 0.05)")
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
