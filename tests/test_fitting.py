@@ -166,3 +166,22 @@ def test_the_command_writes_nothing_on_bad_input_and_a_model_on_good(recorded, t
     arena = load_arena_with_model(arena_path, out.read_text())
     assert arena.model.predator.targeting == "turn"
     assert np.isfinite(report["loglik"])
+
+
+def test_mismatch_pairs_episodes_and_the_shortest_path_ignores_the_model(recorded, tmp_path):
+    from hexplan.components import Budget
+    from hexplan.fitting.mismatch import holm, mismatch_spec, mismatch_table
+    from hexplan.sweep import make_executor, read_results, run_sweep
+
+    arena_path, _ = recorded
+    spec = mismatch_spec(arena_path, ["shortest-path"], [Budget(branches=1)], 6, seed=2)
+    assert spec.common_seeds and spec.variants[0].name == "truth" and len(spec.variants) == 8
+    executor = make_executor("local", {"workers": 0}, None)
+    try:
+        run_sweep(spec, executor, tmp_path / "mm.jsonl")
+    finally:
+        executor.close()
+    rows = mismatch_table(read_results(tmp_path / "mm.jsonl")[2])
+    assert len(rows) == 7 and all(r["episodes"] == 6 for r in rows)
+    assert all(r["difference"] == 0 and r["only_truth"] == r["only_error"] == 0 for r in rows)
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
