@@ -142,6 +142,8 @@ class ArenaBuilder:
                 bad = True
                 continue
             spec = specs[k]
+            if spec.kind == "section" and node[k] is None:
+                continue  # an empty sub-section (`spawn:`) changes nothing
             if spec.kind == "section" and isinstance(node[k], YMap):
                 value = self._overlay(node[k], getattr(base, k), spec.path)
             else:
@@ -267,24 +269,7 @@ class ArenaBuilder:
             return cls()
         if not isinstance(node, YMap):
             return self.error(doc.value_at[key], path, f"expected a mapping of {path} keys, got {type_name(node)}")
-        specs = section_keys(cls, path)
-        kwargs: dict[str, Any] = {}
-        bad = False
-        for k in node:
-            if k not in specs:
-                self._unknown_key(node, k, path, specs)
-                bad = True
-        for k, spec in specs.items():
-            if k not in node:
-                continue
-            value = self._key_value(node, k, spec)
-            if value is BAD:
-                bad = True
-            else:
-                kwargs[k] = value
-        if bad:
-            return BAD
-        return cls(**kwargs)
+        return self._overlay(node, cls(), path)
 
     def _key_value(self, node: YMap, key: str, spec: KeySpec) -> Any:
         value, at = node[key], node.value_at[key]
