@@ -39,8 +39,8 @@ def load_problem(arena: Any, rules: str | None = None, predator: str | None = No
     if isinstance(arena, Arena):
         if pairs:
             raise TypeError("overrides apply to an arena file; pass its path rather than a loaded Arena")
-        return make_problem(arena)
-    return make_problem(load_arena(arena, pairs))
+        return make_problem(arena, side="world")
+    return make_problem(load_arena(arena, pairs), side="world")
 
 
 def world_rng_stream(episode_seed: int) -> np.ndarray:

@@ -19,7 +19,7 @@ def _floats(values: list[str], flag: str) -> list[float]:
     from hexplan.errors import InputError
 
     out = []
-    for v in split_commas(values):
+    for v in values:
         try:
             out.append(float(v))
         except ValueError:
@@ -38,11 +38,11 @@ def fit_predator_command(
     step_s: Optional[float] = typer.Option(None, "--step-s", help="Seconds per prey step for timed tracks (default: one cell at the prey's speed)."),
     particles: int = typer.Option(256, "--particles", min=8, help="Particles of the likelihood's filter (its noise falls as 1/sqrt)."),
     bootstrap: int = typer.Option(200, "--bootstrap", min=0, help="Bootstrap resamples of the episodes for the intervals."),
-    speeds: list[str] = typer.Option([], "--speeds", help="The first stage's speeds (comma list; default 0.2,...,2.0)."),
+    speeds: list[str] = typer.Option([], "--speeds", callback=split_commas, help="The first stage's speeds (comma list; default 0.2,...,2.0)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the likelihood's streams and of the bootstrap."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Write the fitted model: block (YAML) here."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout instead of the text summary."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress lines."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress lines."),
 ) -> None:
     """Estimate the reactive predator's speeds, randomness, destination rule and targeting from tracks, with intervals."""
     from hexplan.arena import load_arena, parse_overrides
@@ -95,7 +95,7 @@ def fit_predator_command(
 def bench_fit_command(
     arena: Path = typer.Argument(..., help="Arena file (YAML) whose predator generates the tracks."),
     sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena parameter (repeatable): the truth to recover."),
-    episodes: list[str] = typer.Option(["20,100"], "--episodes", "-n", help="Episodes per data set (comma list: one table row each)."),
+    episodes: list[str] = typer.Option(["20,100"], "--episodes", "-n", callback=split_commas, help="Episodes per data set (comma list: one table row each)."),
     repetitions: int = typer.Option(10, "--repetitions", min=1, help="Data sets (fits) per row, on disjoint seeds."),
     seed: int = typer.Option(0, "--seed", min=0, help="First seed: fit r of a row plays seed + r."),
     planner: str = typer.Option("shortest-path", "--planner", "-p", help="The prey's planner while generating tracks."),
@@ -103,7 +103,7 @@ def bench_fit_command(
     bootstrap: int = typer.Option(200, "--bootstrap", min=1, help="Bootstrap resamples per fit."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="JSON lines, one per fit, appended as each ends; a rerun skips fits already there."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout instead of the table."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress lines."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress lines."),
 ) -> None:
     """Recovery of the predator's parameters: bias, interval coverage and rule identification over repeated fits."""
     import dataclasses
@@ -114,7 +114,7 @@ def bench_fit_command(
     from hexplan.io import read_regular_file
 
     sizes = []
-    for v in split_commas(episodes):
+    for v in episodes:
         try:
             sizes.append(int(v))
         except ValueError:
@@ -173,7 +173,7 @@ def bench_mismatch_command(
     markdown_out: Optional[Path] = typer.Option(None, "--markdown", help="Also write the table as Markdown here."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="A figure (PNG) of each error's survival difference."),
     as_json: bool = typer.Option(False, "--json", help="The table as one JSON object on stdout."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress lines."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress lines."),
 ) -> None:
     """Survival when the planners' model of the predator is wrong (speed, randomness, destinations, targeting, spawn), paired with the true model."""
     from hexplan.fitting.mismatch import markdown, mismatch_spec, mismatch_table
