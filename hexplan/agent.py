@@ -31,7 +31,7 @@ import numpy as np
 
 from hexplan.arena import Arena, load_arena, parse_overrides
 from hexplan.components import NO_CELL, BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
-from hexplan.errors import HexplanError
+from hexplan.errors import HexplanError, PluginError
 from hexplan.io import open_for_writing
 from hexplan.stats import percentile, wilson_interval
 from hexplan.waiting import Waiting
@@ -207,6 +207,41 @@ def without_truth(observation: Observation) -> Observation:
     return observation if observation.truth == NO_CELL else replace(observation, truth=NO_CELL)
 
 
+def plugin_of(component: Any, kind: str, name: str | None = None) -> str:
+    """``planner 'greedy' of plugin 'greedy' (package hexplan-greedy 0.2.0)`` for messages about a component;
+    without a registered name, its class and the package its module comes from."""
+    from hexplan.plugins import registry
+
+    if name is not None and name in registry().components.get(kind, {}):
+        return registry().describe(kind, name)
+    cls = type(component)
+    top = cls.__module__.split(".")[0]
+    try:
+        from importlib.metadata import packages_distributions
+
+        dists = packages_distributions().get(top, [])
+    except Exception:  # metadata of a broken environment: the module's name alone still says where to look
+        dists = []
+    return f"{kind} {cls.__module__}.{cls.__qualname__}" + (f" (package {', '.join(dists)})" if dists else "")
+
+
+def handed_over(decision: Any, planner: Any, name: str | None = None) -> Decision:
+    """``decision`` if it is a :class:`Decision` with an integer cell: what a planner hands the core is checked
+    where it hands it over, so a mistake names the plugin rather than surfacing as a core traceback."""
+    if not isinstance(decision, Decision):
+        raise PluginError(f"{plugin_of(planner, 'planner', name)}: decide() returned {type(decision).__name__} "
+                          f"{_short(decision)}, not a hexplan.Decision (return Decision(cell=...))")
+    if isinstance(decision.cell, bool) or not isinstance(decision.cell, (int, np.integer)):
+        raise PluginError(f"{plugin_of(planner, 'planner', name)}: decide() returned a Decision whose cell is "
+                          f"{type(decision.cell).__name__} {_short(decision.cell)}, not an int cell id")
+    return decision
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 @dataclass
 class Agent:
     """A planner and a belief filter acting in a transport's world (see the module docstring)."""
@@ -243,7 +278,8 @@ class Agent:
                     # tracking missing or old (real-time transports): hold instead of planning on a stale world
                     decision = Decision(cell=obs.prey, info={"hold": "stale"})
                 else:
-                    decision = self.planner.decide(without_truth(obs), self.belief, budget, planner_rng)
+                    decision = handed_over(self.planner.decide(without_truth(obs), self.belief, budget, planner_rng),
+                                           self.planner, self.labels.get("planner"))
                 ms = (time.perf_counter() - t0) * 1000.0
                 decision_ms.append(ms)
                 branches.append(int(decision.branches))
@@ -284,7 +320,8 @@ class Agent:
                         ms=None if b.ms is None else min(b.ms, WARM_UP_MS))
         self.belief.reset(Observation(step=0, prey=start), rng)
         self.planner.reset(rng)
-        decision = self.planner.decide(Observation(step=0, prey=start), self.belief, budget, rng)
+        decision = handed_over(self.planner.decide(Observation(step=0, prey=start), self.belief, budget, rng),
+                               self.planner, self.labels.get("planner"))
         self.belief.update(Observation(step=1, prey=int(decision.cell)), rng)
 
     _last_update_ms = 0.0  # the belief update that led to the observation being decided on
@@ -367,7 +404,7 @@ class Session:
         """
         if self.warm_s is None:
             t0 = time.perf_counter()
-            Agent(self.problem, self.planner, self.belief, self.transport, self.budget).warm_up()
+            Agent(self.problem, self.planner, self.belief, self.transport, self.budget, labels=self.labels).warm_up()
             self.warm_s = time.perf_counter() - t0
         return self.warm_s
 

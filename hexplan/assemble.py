@@ -7,8 +7,8 @@ from typing import Any
 
 from hexplan.arena.model import Arena
 from hexplan.arena.params import build_params
-from hexplan.components import Problem
-from hexplan.errors import HexplanWarning
+from hexplan.components import PredatorModel, Problem
+from hexplan.errors import HexplanWarning, PluginError
 from hexplan.plugins import registry
 from hexplan.world import build_world
 
@@ -19,9 +19,20 @@ def make_component(kind: str, name: str, arena: Arena, *args: Any) -> Any:
     The factory is called as ``factory(*args[:1], params, *args[1:])``: the problem (or arena) first,
     then the params, then anything else (a transport's options), as docs/plugins.md states.
     """
+    from hexplan.plugins import REQUIRED_METHODS
+
     component = registry().get(kind, name)
     params = build_params(component.params_type, arena.plugins.get(name), f"plugins.{name}", arena)
-    return component.factory(*args[:1], params, *args[1:])
+    built = component.factory(*args[:1], params, *args[1:])
+    # what the factory hands over is checked here, where a mistake can still be named after its plugin
+    if kind == "predator" and not isinstance(built, PredatorModel):
+        raise PluginError(f"{registry().describe(kind, name)}: its factory returned {type(built).__name__}, "
+                          "not a hexplan.PredatorModel")
+    missing = [m for m in REQUIRED_METHODS.get(kind, ()) if not callable(getattr(built, m, None))]
+    if missing:
+        raise PluginError(f"{registry().describe(kind, name)}: its factory returned {type(built).__name__}, "
+                          f"which has no {', '.join(m + '()' for m in missing)} (docs/plugins.md)")
+    return built
 
 
 #: The arena's ``predator.*`` keys the core applies itself, whatever the plugin: through the world's

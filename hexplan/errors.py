@@ -58,6 +58,13 @@ class UnknownComponent(HexplanError):
                          f"{', '.join(self.available) or '(none)'}{hint}")
 
 
+class PluginError(HexplanError):
+    """A plugin broke its contract (registered a bad component, returned the wrong thing): the message
+    names the plugin and the package that ships it (exit status 1)."""
+
+    exit_code = 1
+
+
 class HexplanWarning(UserWarning):
     """Something the user should know that does not stop the run (the CLI prints it as one stderr line)."""
 

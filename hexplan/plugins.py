@@ -16,7 +16,7 @@ from typing import Any, Callable, Iterable
 import pluggy
 
 from hexplan import hookspecs
-from hexplan.errors import UnknownComponent
+from hexplan.errors import HexplanError, PluginError, UnknownComponent
 
 GROUP = "hexplan"
 KINDS = ("planner", "predator", "filter", "transport", "executor")
@@ -47,6 +47,12 @@ class PluginInfo:
     components: tuple[tuple[str, str], ...] = ()
 
 
+class ComponentConflict(HexplanError):
+    """Two plugins register a component of the same kind and name (exit status 2: the user chooses one)."""
+
+    exit_code = 2
+
+
 @dataclass
 class Registry:
     """All loaded plugins and their components."""
@@ -55,14 +61,35 @@ class Registry:
     plugins: list[PluginInfo] = field(default_factory=list)
     components: dict[str, dict[str, Component]] = field(default_factory=lambda: {k: {} for k in KINDS})
     excluded: list[str] = field(default_factory=list)  # entry points not loaded (HEXPLAN_LOAD/DISABLE_PLUGINS)
+    #: (kind, name) -> every component registered under it, when two plugins chose the same name
+    conflicts: dict[tuple[str, str], list[Component]] = field(default_factory=dict)
 
     def get(self, kind: str, name: str) -> Component:
         """The component ``name`` of ``kind``; :class:`UnknownComponent` lists the available ones and says
-        which plugins failed to load or were left out, since the name may be one of theirs."""
+        which plugins failed to load or were left out, since the name may be one of theirs;
+        :class:`ComponentConflict` when two plugins provide the name (neither is chosen silently)."""
+        if (kind, name) in self.conflicts:
+            raise ComponentConflict(self.conflict_message(kind, name))
         try:
             return self.components[kind][name]
         except KeyError:
             raise UnknownComponent(kind, name, self.components[kind], self.missing_hint(name)) from None
+
+    def origin(self, plugin: str) -> str:
+        """``plugin 'tlppo' (package hexplan 0.1.0)``: where a plugin's code comes from, for messages."""
+        info = next((p for p in self.plugins if p.name == plugin), None)
+        return f"plugin {plugin!r}" + (f" (package {info.distribution} {info.version})" if info else "")
+
+    def describe(self, kind: str, name: str) -> str:
+        """``planner 'greedy' of plugin 'greedy' (package hexplan-greedy 0.1)``; the name alone if unknown."""
+        component = self.components.get(kind, {}).get(name)
+        return f"{kind} {name!r}" + (f" of {self.origin(component.plugin)}" if component is not None else "")
+
+    def conflict_message(self, kind: str, name: str) -> str:
+        both = self.conflicts[(kind, name)]
+        return (f"{kind} {name!r} is provided by {' and by '.join(self.origin(c.plugin) for c in both)}: "
+                f"choose one by not loading the other (--disable-plugins {both[-1].plugin}, or "
+                f"HEXPLAN_DISABLE_PLUGINS; see docs/plugins.md, \"Names\")")
 
     def missing_hint(self, name: str) -> str:
         """Why a component called ``name`` may be missing: plugins that failed to load or were not loaded."""
@@ -100,17 +127,23 @@ def load_registry() -> Registry:
     pm.add_hookspecs(hookspecs)
     registry = Registry(pm)
     eps = sorted(metadata.entry_points(group=GROUP), key=lambda e: e.name)
-    seen: set[str] = set()
+    seen: dict[str, str] = {}  # entry-point name -> the distribution it was loaded from
     selected = _selected([e.name for e in eps])
     for ep in eps:
         if ep.name in seen:
+            dist = ep.dist.name if ep.dist else "?"
+            if dist != seen[ep.name]:  # the same distribution may be listed twice (an editable install)
+                registry.plugins.append(PluginInfo(
+                    ep.name, dist, ep.dist.version if ep.dist else "?", ep.value,
+                    f"its entry-point name {ep.name!r} is already taken by the package {seen[ep.name]}: not loaded "
+                    "(an entry point of group 'hexplan' needs a name of its own)"))
             continue
         if ep.name not in selected:
             if ep.name not in registry.excluded:
                 registry.excluded.append(ep.name)
             continue
-        seen.add(ep.name)
         dist = ep.dist.name if ep.dist else "?"
+        seen[ep.name] = dist
         version = ep.dist.version if ep.dist else "?"
         try:
             module = ep.load()
@@ -136,6 +169,32 @@ def add_commands(registry: Registry, cli: Any) -> None:
             registry.plugins.append(PluginInfo(impl.plugin_name, "?", "?", "?", f"register_commands: {type(exc).__name__}: {exc}"))
 
 
+#: The methods a component of each kind must have (the protocols of :mod:`hexplan.components`).
+REQUIRED_METHODS = {"planner": ("reset", "decide"), "filter": ("reset", "update", "sample", "probabilities"),
+                    "transport": ("start_episode", "act", "close")}
+
+
+def check_registration(kind: str, name: Any, factory: Any, params: Any, help: Any, rules: Any) -> None:
+    """What ``register(name, factory, params=..., help=..., rules=...)`` was handed, checked where it was
+    handed over: :class:`PluginError` (which :func:`load_registry` records against the plugin) otherwise."""
+    import dataclasses
+
+    def bad(message: str) -> PluginError:
+        return PluginError(f"register_{kind}s: register({name!r}, ...): {message}")
+
+    if not isinstance(name, str) or not name.strip() or name != name.strip():
+        raise bad("the name must be a non-empty string without surrounding spaces")
+    if not callable(factory):
+        raise bad(f"the factory must be callable, not {type(factory).__name__}")
+    if params is not None and not (isinstance(params, type) and dataclasses.is_dataclass(params)):
+        what = params.__name__ if isinstance(params, type) else type(params).__name__ + " instance"
+        raise bad(f"params must be a dataclass (the class itself, built from plugins.{name}), not {what}")
+    if not isinstance(help, str):
+        raise bad(f"help must be a string, not {type(help).__name__}")
+    if rules is not None and (isinstance(rules, str) or not all(isinstance(r, str) for r in rules)):
+        raise bad("rules must be a list of predator.* key names")
+
+
 def _collect(registry: Registry, pm: pluggy.PluginManager, module: Any, plugin: str) -> list[tuple[str, str]]:
     provided: list[tuple[str, str]] = []
     staged: list[Component] = []
@@ -143,6 +202,7 @@ def _collect(registry: Registry, pm: pluggy.PluginManager, module: Any, plugin: 
     def registrar(kind: str):
         def register(name: str, factory: Callable[..., Any], params: type | None = None, help: str = "",
                      rules: Iterable[str] | None = None) -> None:
+            check_registration(kind, name, factory, params, help, rules)
             staged.append(Component(kind, name, factory, params, help or (factory.__doc__ or "").strip().split("\n")[0], plugin,
                                     None if rules is None else tuple(rules)))
         return register
@@ -153,7 +213,12 @@ def _collect(registry: Registry, pm: pluggy.PluginManager, module: Any, plugin: 
                 impl.function(registrar(kind))
     # all or nothing: a plugin whose registration fails half way contributes no component
     for c in staged:
-        registry.components[c.kind][c.name] = c
+        taken = registry.components[c.kind].get(c.name)
+        if taken is not None and taken.plugin != c.plugin:
+            # neither wins silently: asking for the name is an error naming both (Registry.get)
+            registry.conflicts.setdefault((c.kind, c.name), [taken]).append(c)
+        else:
+            registry.components[c.kind][c.name] = c
         provided.append((c.kind, c.name))
     return provided
 

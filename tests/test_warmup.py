@@ -54,16 +54,28 @@ def test_warming_up_does_not_change_decisions():
     assert runs[0] == runs[1]
 
 
-def test_the_notice_speaks_only_when_a_step_is_slow():
+def test_the_notice_is_silent_when_nothing_compiles_however_slow_the_block():
+    # a loaded machine, a slow import (torch) or a plugin without kernels is slow but compiles nothing:
+    # the notice once fired on a 1-second timer there
     said = []
-    with CompileNotice("the kernels of x", said.append, after=0.05):
-        time.sleep(0.3)
-    assert len(said) == 2 and said[0].startswith("compiling the kernels of x: this happens once")
-    assert said[1].startswith("compiled in ")
-    said.clear()
-    with CompileNotice("the kernels of x", said.append, after=5.0):
-        pass
+    with CompileNotice("the kernels of x", said.append):
+        time.sleep(1.3)
     assert said == []
+
+
+def test_the_notice_names_what_numba_compiles():
+    import numba
+
+    @numba.njit(cache=False)
+    def freshly_made_kernel(x):
+        return x + 1
+
+    said = []
+    with CompileNotice("the kernels of x", said.append):
+        assert freshly_made_kernel(1) == 2
+    assert len(said) == 2 and said[0].startswith("compiling the kernels of x (first ")
+    assert "freshly_made_kernel" in said[0]
+    assert said[1].startswith("compiled 1 kernel in ") and __name__ in said[1]
 
 
 def test_warmup_command_compiles_what_it_is_asked_and_says_so(capsys):
@@ -74,3 +86,18 @@ def test_warmup_command_compiles_what_it_is_asked_and_says_so(capsys):
         ("shortest-path", "particle", "reactive"), ("tlppo", "particle", "reactive")]
     assert "done once per machine" in err and "cached in" in err and "done in" in err
     assert main(["warmup", "-p", "no-such-planner"]) == 2
+
+
+def test_warmup_with_no_arguments_warms_what_it_can_and_says_what_it_skipped(capsys):
+    # `policy` cannot be built without plugins.policy.path: a bare `hexplan warmup` (CI, installers) must
+    # still warm the others and say why it left policy out
+    plugins = "shortest-path,policy,reactive,occupancy,sim"
+    assert main(["--plugins", plugins, "warmup", "--json"]) == 0
+    out, err = capsys.readouterr()
+    report = json.loads(out)
+    assert [(c["planner"], c["filter"]) for c in report["compiled"]] == [("shortest-path", "occupancy")]
+    assert [(s["kind"], s["name"]) for s in report["skipped"]] == [("planner", "policy")]
+    assert "path" in report["skipped"][0]["reason"]
+    assert "skipped planner policy: " in err
+    # named explicitly, it is an input error as before
+    assert main(["--plugins", plugins, "warmup", "-p", "policy"]) == 2

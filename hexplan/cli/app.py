@@ -109,9 +109,12 @@ def _report_plugin_failures() -> None:
     """One stderr line per plugin that failed to load, whatever the command (the others still work)."""
     from hexplan.plugins import registry
 
-    for p in registry().failures:
+    reg = registry()
+    for p in reg.failures:
         stderr.print(f"warning: plugin {p.name!r} from {p.distribution} failed to load: {p.error}",
                      markup=False, highlight=False, soft_wrap=True)
+    for kind, name in reg.conflicts:
+        stderr.print(f"warning: {reg.conflict_message(kind, name)}", markup=False, highlight=False, soft_wrap=True)
 
 
 #: Exit status when standard output is a pipe whose reader has gone (128 + SIGPIPE, the shells' convention).
