@@ -187,16 +187,24 @@ PLANNER_BUDGETS = (Budget(branches=50), Budget(branches=1), Budget(ms=10.0), Bud
                    Budget(branches=10**9, ms=5.0))
 
 
+#: How far past ``budget.ms`` :func:`check_planner` lets the median timed decision of a budget answer. A
+#: loaded machine delays single decisions by tens of milliseconds, so the median is held to it, and every
+#: single decision only to ``SPIKE_FACTOR`` times as much: a planner taking 50 ms on a 1 ms budget fails.
+SLACK_MS = 20.0
+SPIKE_FACTOR = 10
+
+
 def check_planner(problem: Problem, planner: Planner, *, belief: BeliefFilter | None = None,
                   budgets: Sequence[Budget] = PLANNER_BUDGETS, decisions: int = 12, seed: int = 0,
-                  slack_ms: float = 100.0) -> dict[str, Any]:
+                  slack_ms: float = SLACK_MS) -> dict[str, Any]:
     """Check a planner's contract on ``problem``; a dict of what was checked, or :class:`ContractError`.
 
     For each budget it plays ``decisions`` decisions in the lockstep world (a new episode when one
     ends), and requires: a :class:`Decision` whose cell is the prey's or a free neighbour; no more
     branches than ``budget.branches`` (when it reports them); with ``budget.ms``, an answer within the
-    budget plus ``slack_ms`` (generous: a loaded machine is slow, a planner that ignores its clock is
-    slower still); and, with branch budgets only, the same decisions from the same seed after
+    budget plus ``slack_ms`` for the median decision (default :data:`SLACK_MS`, 20 ms: a planner taking
+    50 ms on a 1 ms budget fails) and plus ``SPIKE_FACTOR * slack_ms`` for every one (a loaded machine
+    delays single decisions); and, with branch budgets only, the same decisions from the same seed after
     :meth:`Planner.reset`. The first decision is not timed (it may compile kernels). ``belief``:
     default a :class:`FixedBelief` of the predator's spawn.
     """
@@ -212,7 +220,7 @@ def check_planner(problem: Problem, planner: Planner, *, belief: BeliefFilter | 
         obs = world.reset(np.random.default_rng(seed + 1))
         belief.reset(without_truth(obs), rng)
         planner.reset(rng)
-        cells, worst = [], -math.inf
+        cells, worst, times = [], -math.inf, []
         for k in range(decisions):
             if obs.done:
                 obs = world.reset(rng)
@@ -231,14 +239,22 @@ def check_planner(problem: Problem, planner: Planner, *, belief: BeliefFilter | 
                          f"{where}: {decision.branches} branches for a budget of {budget.branches}")
             if timed and budget.ms is not None and k > 0:
                 worst = max(worst, ms - budget.ms)
-                _require(ms <= budget.ms + slack_ms,
-                         f"{where}: answered after {ms:.1f} ms for a budget of {budget.ms} ms (+{slack_ms} ms slack): "
+                times.append(ms)
+                _require(ms <= budget.ms + SPIKE_FACTOR * slack_ms,
+                         f"{where}: answered after {ms:.1f} ms for a budget of {budget.ms} ms "
+                         f"(+{SPIKE_FACTOR * slack_ms} ms slack for one decision): "
                          "a planner must stop when its time is up and answer with its best move so far")
             cells.append(int(decision.cell))
             report["decisions"] += 1
             obs = world.step(int(decision.cell))
             if not obs.done:
                 belief.update(without_truth(obs), rng)
+        if times:
+            median = float(np.median(times))
+            _require(median <= budget.ms + slack_ms,
+                     f"budget {budget}: the median decision took {median:.1f} ms for a budget of {budget.ms} ms "
+                     f"(+{slack_ms} ms slack; slack_ms= widens it): a planner must stop when its time is up and "
+                     "answer with its best move so far")
         if budget.ms is not None:
             report["worst_ms_over"][str(budget)] = round(worst, 3)
         return cells

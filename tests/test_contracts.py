@@ -172,3 +172,24 @@ def test_scripted_beliefs_follow_their_script(paper):
         belief.update(obs, rng)
     assert seen == [cells[0], cells[1], cells[2], cells[2]]
     assert belief.probabilities()[cells[2]] == 1.0
+
+
+class Sleeper:
+    """A planner that takes a fixed time whatever its budget."""
+
+    def __init__(self, problem, ms):
+        self.problem, self.ms = problem, ms
+
+    def reset(self, rng):
+        pass
+
+    def decide(self, observation, belief, budget, rng):
+        time.sleep(self.ms / 1000)
+        return Decision(cell=int(observation.prey))
+
+
+def test_check_planner_catches_50_ms_on_a_1_ms_budget_by_default(paper):
+    # the slack was once an undocumented 100 ms, which let this planner pass
+    with pytest.raises(ContractError, match="median decision took"):
+        check_planner(paper, Sleeper(paper, 50), budgets=[Budget(ms=1.0)], decisions=5)
+    check_planner(paper, Sleeper(paper, 0), budgets=[Budget(ms=1.0)], decisions=5)
