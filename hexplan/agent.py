@@ -294,8 +294,9 @@ class Agent:
                 progress.see(obs)
                 if self.on_step is not None:
                     self.on_step(index, obs.step)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as stop:
             result = self._result(index, ep_seed, obs, "interrupted", decision_ms, branches, stale, started, progress)
+            stop.episode_result = result  # Session.play counts the episode the Ctrl-C cut short
             if self.log is not None:
                 self.log.write({"type": "end", **result})
             raise
@@ -424,7 +425,16 @@ class Session:
                                      planner_setup(self.planner)))
             self.warm_up()  # compile time is not decision time, in any transport
             for index in indices:
-                result = agent.run_episode(int(index), seed)
+                try:
+                    result = agent.run_episode(int(index), seed)
+                except KeyboardInterrupt as stop:
+                    # the episode under way ends as "interrupted", in the results as in the log
+                    cut = getattr(stop, "episode_result", None)
+                    if cut is not None:
+                        results.append(cut)
+                        if on_episode is not None:
+                            on_episode(cut)
+                    raise
                 results.append(result)
                 if on_episode is not None:
                     on_episode(result)

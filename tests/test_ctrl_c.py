@@ -162,3 +162,41 @@ def test_sigterm_still_stops_a_server_with_status_0(tmp_path):
     rig = RigProcess(write_arena(tmp_path), "--key", str(tmp_path / "rig.key"))
     report = rig.stop()  # SIGTERM
     assert rig.proc.returncode == 0 and report["rig"] == "rig"
+
+
+def test_a_ctrl_c_that_another_library_turns_into_an_error_still_says_interrupted(tmp_path, monkeypatch, capsys):
+    # numba, interrupted while it compiled, raised a RuntimeError: a traceback and status 1
+    from hexplan.agent import Session
+    from hexplan.cli.app import main
+
+    def compile_interrupted(self):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:
+            raise RuntimeError("compiler failure") from None
+
+    monkeypatch.setattr(Session, "warm_up", compile_interrupted)
+    assert main(["run", str(write_arena(tmp_path)), "-p", "shortest-path", "-n", "1", "-q"]) == 130
+    assert capsys.readouterr().err.strip().endswith("interrupted")
+
+
+def test_run_json_after_ctrl_c_counts_the_episode_it_cut(tmp_path, monkeypatch, capsys):
+    import hexplan.agent
+    from hexplan.cli.app import main
+
+    seen = []
+
+    class Interrupting(hexplan.agent.Waiting):
+        def see(self, obs):
+            seen.append(obs)
+            if len(seen) == 30:  # a few episodes in, in the middle of one
+                raise KeyboardInterrupt
+            return super().see(obs)
+
+    monkeypatch.setattr(hexplan.agent, "Waiting", Interrupting)
+    assert main(["run", str(write_arena(tmp_path)), "-p", "shortest-path", "-n", "200", "-q", "--json"]) == 130
+    report = json.loads(capsys.readouterr().out)
+    assert report["interrupted"] == 1 and report["stopped_by_ctrl_c"] is True
+    assert report["results"][-1]["outcome"] == "interrupted"
+    assert report["episodes"] + report["not_played"] == 200 and report["not_played"] > 150

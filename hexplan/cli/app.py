@@ -153,8 +153,50 @@ def _broken_pipe(console: Console) -> None:
     raise BrokenPipeError
 
 
+class _CtrlC:
+    """Ctrl-C, noted as it arrives and then raised as Python's own handler does.
+
+    Code that catches the ``KeyboardInterrupt`` and raises something else (numba, interrupted while it
+    compiles, gave a ``RuntimeError``) still ends the command as a Ctrl-C: "interrupted", status 130.
+    """
+
+    def __init__(self) -> None:
+        self.pressed = False
+        self._previous = None
+
+    def _handler(self, signum, frame) -> None:
+        self.pressed = True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> "_CtrlC":
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
 def _main(argv: list[str] | None) -> int:
     Console.on_broken_pipe = _broken_pipe  # rich documents this method as the hook to override
+    with _CtrlC() as ctrl_c:
+        try:
+            return _run(argv)
+        except Exception:
+            if ctrl_c.pressed:  # the Ctrl-C became another exception on its way out
+                stderr.print("interrupted")
+                return 130
+            raise
+
+
+def _run(argv: list[str] | None) -> int:
     try:
         argv = _plugin_flags(list(sys.argv[1:] if argv is None else argv))
         from hexplan.plugins import reset_registry

@@ -181,6 +181,7 @@ def run_command(
         "arena": loaded.name, "source": str(arena), "rules": loaded.rules, "planner": planner,
         "budget": {"branches": the_budget.branches, "ms": the_budget.ms}, "filter": belief, "transport": transport,
         "seed": seed, "first_episode": first, "requested": episodes, **summary,
+        "not_played": episodes - len(results), "stopped_by_ctrl_c": interrupted,
         "faults": _total_faults(results), "log": str(log) if log is not None else None,
         "results": [{k: r[k] for k in ("episode", "seed", "outcome", "steps", "longest_wait", "ms_p50", "ms_p99")} for r in results],
     }
