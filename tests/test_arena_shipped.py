@@ -26,8 +26,8 @@ def test_the_arenas_the_issue_asks_for_are_shipped():
 @pytest.mark.parametrize("path", ARENAS, ids=lambda p: p.stem)
 def test_shipped_arena_validates(path, capsys):
     assert main(["validate", str(path)]) == 0
-    _, err = capsys.readouterr()
-    assert err.startswith(f"OK {path}")
+    out, _ = capsys.readouterr()
+    assert out.startswith(f"OK {path}")  # the result on stdout (it was on stderr, stdout empty)
 
 
 @pytest.mark.parametrize("path", ARENAS, ids=lambda p: p.stem)

@@ -142,22 +142,20 @@ def run_command(
     results: list[dict[str, Any]] = []
     progress = None
     if not quiet:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+        from hexplan.cli.progress import Progress
 
-        progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[status]}"),
-                            TimeElapsedColumn(), TimeRemainingColumn(), console=stderr, transient=False)
-        task = progress.add_task(f"{planner} on {loaded.name}", total=episodes, status="")
+        progress = Progress(stderr, f"{planner} on {loaded.name}", episodes)
     outcomes = {"goal": 0, "capture": 0, "timeout": 0, "interrupted": 0}
 
     def on_step(index: int, step: int) -> None:
         if progress is not None:
-            progress.update(task, status=f"episode {index} step {step}")
+            progress.update(status=f"episode {index} step {step}")
 
     def on_episode(result: dict[str, Any]) -> None:
         results.append(result)
         outcomes[result["outcome"]] = outcomes.get(result["outcome"], 0) + 1
         if progress is not None:
-            progress.update(task, advance=1, status=f"goal {outcomes['goal']} capture {outcomes['capture']} timeout {outcomes['timeout']}")
+            progress.update(advance=1, status=f"goal {outcomes['goal']} capture {outcomes['capture']} timeout {outcomes['timeout']}")
 
     interrupted = False
     log_failed: LogWriteError | None = None
