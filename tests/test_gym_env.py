@@ -252,3 +252,10 @@ def test_stepping_past_the_end_needs_a_reset():
         env.step(6)
     env.reset()
     env.step(6)
+
+
+def test_the_features_wrapper_passes_gymnasiums_checker_around_a_made_env():
+    # CellFeatures did not record its constructor arguments, and gymnasium's checker asks a wrapper for them
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the checker warns that the env is wrapped: it checks it all the same
+        check_env(CellFeatures(gymnasium.make(ENV_ID, arena=ARENA)))

@@ -32,16 +32,19 @@ def cell_features(obs: dict, cells: int, max_steps: int, out: np.ndarray | None 
     return x
 
 
-class CellFeatures(gymnasium.ObservationWrapper):
+class CellFeatures(gymnasium.ObservationWrapper, gymnasium.utils.RecordConstructorArgs):
     """Observations as one float32 vector: the prey's cell, the seen predator's cell and the last
     sighting's cell one-hot (all zeros when there is none), the steps since that sighting over
     ``max_steps + 1`` (1 before the first), whether the predator is seen now, and the belief if any.
 
-    ``action_masks()`` passes through, so masked algorithms see the legal moves.
+    ``action_masks()`` passes through, so masked algorithms see the legal moves. It records its
+    constructor arguments (none) as gymnasium wrappers do, so ``env.spec`` can recreate it and
+    ``check_env`` accepts it.
     """
 
     def __init__(self, env: gymnasium.Env):
-        super().__init__(env)
+        gymnasium.utils.RecordConstructorArgs.__init__(self)
+        gymnasium.ObservationWrapper.__init__(self, env)
         base = env.unwrapped
         self.cells = int(base.problem.world.size)
         self.max_steps = int(base.problem.max_steps)
