@@ -45,6 +45,7 @@ class PluginInfo:
     module: str
     error: str | None = None
     components: tuple[tuple[str, str], ...] = ()
+    commands: tuple[str, ...] = ()  # the commands it adds (register_commands), e.g. "import cellworld"
 
 
 class ComponentConflict(HexplanError):
@@ -161,12 +162,37 @@ def load_registry() -> Registry:
 
 
 def add_commands(registry: Registry, cli: Any) -> None:
-    """Let every loaded plugin add its commands to ``cli``; a failing one is recorded, not fatal."""
+    """Let every loaded plugin add its commands to ``cli``; a failing one is recorded, not fatal.
+
+    The commands each adds are recorded on its :class:`PluginInfo` (``hexplan plugins`` lists them).
+    """
+    import dataclasses
+
     for impl in registry.manager.hook.register_commands.get_hookimpls():
+        before = _command_names(cli)
         try:
             impl.function(cli)
         except Exception as exc:
             registry.plugins.append(PluginInfo(impl.plugin_name, "?", "?", "?", f"register_commands: {type(exc).__name__}: {exc}"))
+            continue
+        added = tuple(n for n in _command_names(cli) if n not in before)
+        for i, p in enumerate(registry.plugins):
+            if p.name == impl.plugin_name and not p.error:
+                registry.plugins[i] = dataclasses.replace(p, commands=p.commands + added)
+
+
+def _command_names(cli: Any) -> list[str]:
+    """``["run", "import cellworld", ...]``: the commands and groups of ``cli``'s typer apps, by their names."""
+    names = []
+    for prefix, app in (("", getattr(cli, "root", None)), ("import ", getattr(cli, "importers", None)),
+                        ("export ", getattr(cli, "exporters", None))):
+        if app is None:
+            continue
+        for c in app.registered_commands:
+            names.append(prefix + (c.name or getattr(c.callback, "__name__", "?")))
+        for g in app.registered_groups:
+            names.append(prefix + (g.name or "?"))
+    return names
 
 
 #: The methods a component of each kind must have (the protocols of :mod:`hexplan.components`).

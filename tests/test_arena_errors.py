@@ -226,6 +226,18 @@ def test_start_equals_goal(tmp_path, capsys):
     assert issue["path"] == "goal" and "same cell" in issue["message"]
 
 
+def test_a_duplicate_key_does_not_hide_the_files_other_errors(tmp_path, capsys):
+    path = write(tmp_path, """\
+        name: dup
+        name: again
+        layout: {radius: -3}
+        colour: blue
+    """)
+    rc, _, lines = validate(capsys, str(path))
+    paths = {i["path"] for i in located(lines)}
+    assert rc == 2 and {"name", "layout.radius", "colour"} <= paths, lines
+
+
 def test_duplicate_keys_give_both_positions(tmp_path, capsys):
     path = write(tmp_path, """\
         name: dup

@@ -107,7 +107,7 @@ def test_every_command_with_a_progress_bar_takes_quiet():
     for name, cmd in COMMANDS.items():
         source = inspect.getsource(inspect.getmodule(cmd.callback))
         names = {o for p in options(cmd) for o in p.opts}
-        if "rich.progress" in source:
+        if "rich.progress" in source or "from hexplan.cli.progress import Progress" in source:
             with_progress.append(name)
             quiet = next((p for p in options(cmd) if "--quiet" in p.opts), None)
             assert quiet is not None and "-q" in quiet.opts and quiet.is_flag, name

@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import Any, Iterable
 
-from hexplan.arena.yaml_positions import Where, YMap, make_issue, parse_yaml, plain, read_yaml, type_name, wrap
+from hexplan.arena.yaml_positions import DuplicateKeys, Where, YMap, make_issue, parse_yaml, plain, read_yaml, type_name, wrap
 from hexplan.errors import ConfigError, Issue, did_you_mean
 
 #: Where values given on the command line come from, in messages.
@@ -63,6 +63,9 @@ def resolve(path: Path, label: str, stack: list[Path], issues: list[Issue], via:
         return None
     try:
         doc = read_yaml(path, label)
+    except DuplicateKeys as exc:  # reported, and the rest of the file still checked
+        issues.extend(exc.issues)
+        doc = exc.value
     except ConfigError as exc:
         issues.extend(exc.issues)
         return None

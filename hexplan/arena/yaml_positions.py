@@ -124,6 +124,7 @@ class _Converter:
         self.constructor = SafeConstructor()
         self.count = 0
         self.active: set[int] = set()
+        self.duplicates: list[Issue] = []  # duplicate keys: the first definition is kept, the file read on
 
     def value(self, node: Node, path: str, depth: int) -> Any:
         self.count += 1
@@ -184,7 +185,7 @@ class _Converter:
             sub = f"{path}.{key}" if path else key
             if key in out:
                 first = out.key_at[key]
-                self.issues.append(key_at.issue(sub, f"duplicate key {key!r} (first defined at line {first.line}, column {first.col})"))
+                self.duplicates.append(key_at.issue(sub, f"duplicate key {key!r} (first defined at line {first.line}, column {first.col})"))
                 continue
             out.put(key, self.value(value_node, sub, depth + 1), key_at, _at(self.file, value_node))
         # Merged keys (`<<: *defaults`) count only where the mapping does not define them itself.
@@ -309,8 +310,19 @@ def parse_yaml(text: str, file: str) -> Any:
     except _TooBig:
         raise ConfigError([make_issue(file, 0, 0, "", f"more than {MAX_VALUES} values once aliases are expanded")]) from None
     if conv.issues:
-        raise ConfigError(conv.issues)
+        raise ConfigError(conv.issues + conv.duplicates)
+    if conv.duplicates:
+        raise DuplicateKeys(conv.duplicates, value)
     return value
+
+
+class DuplicateKeys(ConfigError):
+    """Only duplicate keys were wrong: ``value`` is the document with each key's first definition, so a
+    caller can check the rest of the file too instead of hiding its other errors behind this one."""
+
+    def __init__(self, issues: list[Issue], value: Any):
+        super().__init__(issues)
+        self.value = value
 
 
 def read_yaml(path: str | Path, label: str | None = None) -> Any:

@@ -17,7 +17,8 @@ def plugins_command(as_json: bool = typer.Option(False, "--json", help="One JSON
     if as_json:
         rows = [
             {"name": p.name, "distribution": p.distribution, "version": p.version, "module": p.module,
-             "error": p.error, "components": [{"kind": k, "name": n} for k, n in p.components]}
+             "error": p.error, "components": [{"kind": k, "name": n} for k, n in p.components],
+             "commands": list(p.commands)}
             for p in reg.plugins
         ]
         typer.echo(json.dumps({"plugins": rows, "components": {k: reg.names(k) for k in reg.components}}, indent=2))
@@ -28,7 +29,8 @@ def plugins_command(as_json: bool = typer.Option(False, "--json", help="One JSON
     table = Table("plugin", "distribution", "version", "provides")
     for p in reg.plugins:
         # plugin metadata and errors are third-party text: shown literally, never as rich markup
-        provides = Text(", ".join(f"{k} {n}" for k, n in p.components)) if not p.error else Text(f"failed: {p.error}", style="red")
+        provided = [f"{k} {n}" for k, n in p.components] + [f"command {c}" for c in p.commands]
+        provides = Text(", ".join(provided)) if not p.error else Text(f"failed: {p.error}", style="red")
         table.add_row(Text(p.name), Text(p.distribution), Text(p.version), provides)
     plain_console().print(table)
     # failures are also reported on stderr by every command (hexplan.cli.app)
