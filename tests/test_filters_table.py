@@ -213,7 +213,7 @@ def test_bench_filters_says_when_the_reference_cannot_play_the_predator(tmp_path
 
 
 def test_the_permutation_test_tells_different_distributions_apart():
-    from hexplan.cli.commands.bench_filters import permutation_tv
+    from hexplan.bench.filters import permutation_tv
 
     rng = np.random.default_rng(0)
     p = np.full(20, 1 / 20)

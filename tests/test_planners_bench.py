@@ -12,7 +12,7 @@ import pytest
 from hexplan.arena import load_arena
 from hexplan.assemble import make_problem
 from hexplan.cli.app import main
-from hexplan.cli.commands.bench_planners import _pomdp_py_problem
+from hexplan.bench.planners import pomdp_py_problem
 from hexplan.rng import stream
 from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, make_game
 
@@ -39,7 +39,7 @@ def test_pomdp_py_model_agrees_with_the_kernels_when_the_predator_pursues(proble
     w = problem.world
     g = make_game(problem)
     code, radius, los = g.capture
-    model = _pomdp_py_problem(problem, horizon=10, discount=0.99, exploration=1.0)
+    model = pomdp_py_problem(problem, horizon=10, discount=0.99, exploration=1.0)
     rng = stream(np.random.default_rng(0))
     checked = 0
     outcomes = set()
@@ -64,7 +64,7 @@ def test_pomdp_py_model_agrees_with_the_kernels_when_the_predator_pursues(proble
 
 def test_pomdp_py_plans_a_valid_move(problem):
     """pomdp_py's answer is a legal move, and next to the goal with the predator far away it takes the goal."""
-    model = _pomdp_py_problem(problem, horizon=10, discount=0.99, exploration=1.0)
+    model = pomdp_py_problem(problem, horizon=10, discount=0.99, exploration=1.0)
     w = problem.world
     goal = int(w.goal)
     prey = next(int(c) for c in w.neighbours[goal] if c >= 0 and w.distance[c, goal] == 1)
@@ -101,9 +101,10 @@ def test_bench_rejects_bad_budgets(capsys):
 
 
 def test_missing_reference_data_is_skipped_with_a_message(monkeypatch, capsys):
-    import hexplan.cli.commands._bench_worlds as bench
+    import hexplan.bench._worlds as bench
 
     monkeypatch.setattr(bench, "reference_dir", lambda: bench.Path("/nonexistent/cellworld_data"))
-    names = [name for name, _ in bench.bench_worlds([], [])]
+    notes = []
+    names = [name for name, _ in bench.bench_worlds([], [], lambda label, text: notes.append(f"{label}: {text}"))]
     assert "21_05" not in names
-    assert "no reference data" in capsys.readouterr().err
+    assert any(n.startswith("skipped: ") and "no reference data" in n for n in notes)

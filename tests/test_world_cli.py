@@ -103,7 +103,7 @@ def test_export_of_a_hexplan_arena(arena_file, tmp_path):
 
 
 def test_bench_measure_runs():
-    from hexplan.cli.commands.bench_world import measure
+    from hexplan.bench.world import measure
 
     row = measure({"radius": 3, "density": 0.1, "seed": 0}, repeats=1, first_ever=False)
     assert row["cells"] == 37

@@ -399,7 +399,7 @@ def register_commands(cli):
         output: Optional[Path] = typer.Option(None, "--out", "-o", "--output", help="Arena file to write (default: stdout)."),
     ) -> None:
         """Import a cellworld world as an arena file carrying the lab's rules."""
-        from hexplan.cli.app import say
+        from hexplan.cli.groups import say
 
         world = merge_old(world, world_old, "-w", "--world")
         if world is None:

@@ -1,92 +1,21 @@
 """``hexplan bench gym``: steps per second of the gymnasium environments, one env and a batch.
 
-Cases, each on one core (the kernels are single-threaded and this is one process):
-
-- ``lockstep world``: :class:`hexplan.simulation.LockstepWorld` stepped from Python, the engine behind
-  ``hexplan run`` (for comparison: the environment does not use it);
-- ``ArenaEnv``: ``env.step`` of :class:`hexplan.gym.ArenaEnv` itself, resets included;
-- ``gymnasium.make``: the same through ``gymnasium.make``'s wrappers (order enforcing, checker);
-- ``ArenaVectorEnv xN``: one ``step`` of N rows, counted as N steps.
-
-Actions are drawn beforehand (uniform over the seven, so about a third point at walls where the
-arena is cluttered and keep the prey in place), so the policy costs nothing. Each case is timed
-``--repeats`` times and the best and median rates are printed: the machine is shared, so the best
-is the closest to what the code can do. Never asserted by the tests.
+What it measures, and how, is :mod:`hexplan.bench.gym` (callable from Python, returning plain data);
+this module parses the command line and prints.
 """
 
 from __future__ import annotations
 
 import json
-import statistics
-import time
 from pathlib import Path
-from typing import Any
 
-import numpy as np
 import typer
 
-from hexplan.cli.app import bench_app, stderr
-from hexplan.cli.commands._bench_worlds import bench_worlds
+from hexplan.cli.groups import bench_app, say, stderr
+from hexplan.bench._worlds import bench_worlds
 from hexplan.cli.options import split_commas
 from hexplan.errors import HexplanError
-
-
-def _rate(run, steps: int, repeats: int) -> dict[str, float]:
-    rates = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        run(steps)
-        rates.append(steps / (time.perf_counter() - t))
-    return {"best": max(rates), "median": statistics.median(rates)}
-
-
-def measure(arena, steps: int, envs: int, repeats: int, seed: int = 0) -> list[dict[str, Any]]:
-    """Steps per second of each case (see the module docstring) on ``arena``."""
-    import gymnasium
-
-    from hexplan.assemble import make_problem
-    from hexplan.gym import ENV_ID, ArenaEnv, ArenaVectorEnv
-    from hexplan.simulation import LockstepWorld
-
-    actions = np.random.default_rng(seed).integers(0, 7, size=max(steps, 1))
-    rows = []
-
-    world = LockstepWorld(make_problem(arena))
-    rng = np.random.default_rng(seed)
-    neighbours = np.asarray(world.w.neighbours)
-
-    def lockstep(n: int) -> None:
-        world.reset(rng)
-        for i in range(n):
-            if world.done:
-                world.reset(rng)
-            a = actions[i]
-            nxt = world.prey if a == 6 or neighbours[world.prey, a] < 0 else int(neighbours[world.prey, a])
-            world.step(nxt)
-
-    rows.append({"case": "lockstep world", "envs": 1, **_rate(lockstep, max(steps // 5, 1), repeats)})
-
-    for label, env in (("ArenaEnv", ArenaEnv(arena)), ("gymnasium.make", gymnasium.make(ENV_ID, arena=arena))):
-        env.reset(seed=seed)
-
-        def single(n: int, env=env) -> None:
-            for i in range(n):
-                _, _, terminated, truncated, _ = env.step(int(actions[i]))
-                if terminated or truncated:
-                    env.reset()
-
-        rows.append({"case": label, "envs": 1, **_rate(single, steps, repeats)})
-
-    vec = ArenaVectorEnv(envs, arena)
-    vec.reset(seed=seed)
-    batches = np.random.default_rng(seed).integers(0, 7, size=(max(steps // envs, 1), envs))
-
-    def batched(n: int) -> None:
-        for i in range(n // envs):
-            vec.step(batches[i % len(batches)])
-
-    rows.append({"case": f"ArenaVectorEnv x{envs}", "envs": envs, **_rate(batched, max(steps // envs, 1) * envs * 10, repeats)})
-    return rows
+from hexplan.bench.gym import measure
 
 
 @bench_app.command("gym")
@@ -103,7 +32,7 @@ def bench_gym(
     except ImportError:
         raise HexplanError("hexplan bench gym needs gymnasium: pip install 'hexplan[gym]'") from None
     out = []
-    for label, arena in bench_worlds(arenas, []):
+    for label, arena in bench_worlds(arenas, [], say):
         stderr.print(f"timing {label} ...")
         for row in measure(arena, steps, envs, repeats):
             out.append({"world": label, **row})

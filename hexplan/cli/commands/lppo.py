@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import typer
 
-from hexplan.cli.app import app, plain_console, stderr
+from hexplan.cli.groups import app, plain_console, stderr
 from hexplan.cli.options import KEY_VALUE
 from hexplan.errors import HexplanError
 

@@ -6,7 +6,7 @@ import json
 
 import typer
 
-from hexplan.cli.app import app, plain_console
+from hexplan.cli.groups import app, plain_console
 from hexplan.plugins import registry
 
 

@@ -17,7 +17,7 @@ from typing import Any, Optional
 import numpy as np
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.groups import app, stderr
 from hexplan.errors import ConfigError, HexplanError, InputError, Issue
 
 FORMATS = (".png", ".gif")

@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.groups import app, stderr
 from hexplan.cli.options import KEY_VALUE, merge_old, old_spelling
 from hexplan.errors import ConfigError, Issue, did_you_mean
 

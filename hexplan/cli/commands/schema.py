@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from hexplan.arena.schema import json_schema
-from hexplan.cli.app import app, stderr
+from hexplan.cli.groups import app, stderr
 
 
 def current_schema(with_plugins: bool = True) -> dict:

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from hexplan.arena.load import load_arena, parse_overrides
-from hexplan.cli.app import app, plain_console, stderr
+from hexplan.cli.groups import app, plain_console, stderr
 from hexplan.cli.options import KEY_VALUE
 from hexplan.errors import ConfigError, InputError, Issue
 

@@ -9,7 +9,7 @@ from typing import Optional
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.groups import app, stderr
 from hexplan.cli.options import split_commas
 
 

@@ -5,16 +5,22 @@ from __future__ import annotations
 import json
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-from hexplan.cli.app import say
 from hexplan.errors import InputError
 from hexplan.io import read_regular_file
 
 #: The largest occlusions file read when the cellworld importer is unavailable (a lab world's is ~1 KB).
 MAX_OCCLUSIONS_BYTES = 1 << 20
 
-_REPO = Path(__file__).resolve().parents[3]
+_REPO = Path(__file__).resolve().parents[2]
+
+#: ``note(label, text)``: how a benchmark says what it skipped or replaced (the CLI prints it on stderr).
+Note = Callable[[str, str], None]
+
+
+def _silent(label: str, text: str) -> None:
+    pass
 
 
 def reference_dir() -> Path:
@@ -22,7 +28,7 @@ def reference_dir() -> Path:
     return (_REPO / ".." / "shared" / "reference" / "cellworld_data").resolve()
 
 
-def lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]]):
+def lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]], note: Note = _silent):
     """The lab's world ``world`` imported with the lab's settings, or None when the data is absent."""
     from hexplan.arena import load_arena
 
@@ -34,7 +40,7 @@ def lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]]):
 
         text = import_world(folder, world)
     except Exception as exc:  # the interop plugin may be absent or broken: the occlusions with lab rules
-        say("note", f"cellworld import unavailable ({type(exc).__name__}: {exc}); using the occlusions with lab settings")
+        note("note", f"cellworld import unavailable ({type(exc).__name__}: {exc}); using the occlusions with lab settings")
         text = (f"name: cellworld-{world}\nrules: cellworld-2022\nstart: 0\ngoal: 330\n"
                 f"obstacles: {list(json.loads(read_regular_file(occlusions, MAX_OCCLUSIONS_BYTES, 'occlusions file')))}\nvisibility: {{tiles: lab}}\n"
                 "predator: {candidates: open, spawn: {rule: cellworld, min_distance: 0.5}}\n")
@@ -44,8 +50,16 @@ def lab_arena(folder: Path, world: str, overrides: list[tuple[str, Any]]):
         return load_arena(path, overrides)
 
 
-def bench_worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
-    """``(label, arena)`` pairs: ``arenas`` if given, else 21_05 (when its data is present) and cluttered."""
+def cluttered_path() -> Path:
+    """The shipped cluttered arena (the installed copy, or the repository's)."""
+    from hexplan.shipped import arenas_dir
+
+    return (arenas_dir() or _REPO / "arenas") / "cluttered.yaml"
+
+
+def bench_worlds(arenas: list[Path], overrides: list[tuple[str, Any]], note: Note = _silent) -> list[tuple[str, Any]]:
+    """``(label, arena)`` pairs: ``arenas`` if given, else 21_05 (when its data is present) and cluttered;
+    ``note`` hears what was skipped."""
     from hexplan.arena import load_arena
 
     if arenas:
@@ -54,16 +68,14 @@ def bench_worlds(arenas: list[Path], overrides: list[tuple[str, Any]]) -> list[t
                 raise InputError(f"{p}: no such arena file")
         return [(str(p), load_arena(p, overrides)) for p in arenas]
     out = []
-    lab = lab_arena(reference_dir(), "21_05", overrides)
+    lab = lab_arena(reference_dir(), "21_05", overrides, note)
     if lab is None:
-        say("skipped", f"the lab's 21_05 world (no reference data at {reference_dir()})")
+        note("skipped", f"the lab's 21_05 world (no reference data at {reference_dir()})")
     else:
         out.append(("21_05", lab))
-    from hexplan.shipped import arenas_dir
-
-    cluttered = (arenas_dir() or _REPO / "arenas") / "cluttered.yaml"
+    cluttered = cluttered_path()
     if cluttered.exists():
         out.append(("cluttered", load_arena(cluttered, overrides)))
     else:
-        say("skipped", "the shipped cluttered arena (not in this installation)")
+        note("skipped", "the shipped cluttered arena (not in this installation)")
     return out
