@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numba
 
-from hexplan.rules import SAME_CELL
+from hexplan._capture_codes import SAME_CELL
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from hexplan._capture_codes import RADIUS, SAME_CELL
 from hexplan.arena.model import CaptureRule
 
-SAME_CELL = 0
-RADIUS = 1
+__all__ = ["RADIUS", "SAME_CELL", "capture_args", "capture_mask", "captured", "captured_at"]
 
 
 def capture_args(rule: CaptureRule) -> tuple[int, float, bool]:

@@ -85,7 +85,7 @@ class ArenaBuilder:
         goal = self._cell_key(doc, "goal", -1 if self.grid is None else self.grid.goal)
 
         if isinstance(start, int) and start == goal:
-            self.error(self._at(doc, "goal"), "goal", f"goal and start are the same cell ({goal})")
+            self.error(self.position(doc, "goal"), "goal", f"goal and start are the same cell ({goal})")
         sections: dict[str, Any] = {}
         for name_, cls in SECTIONS.items():
             sections[name_] = self._section(doc, name_, cls, name_)
@@ -93,7 +93,7 @@ class ArenaBuilder:
         plugins = self._plugins(doc)
         predator = sections["predator"]
         if predator is not BAD and predator.spawn.rule == "cells" and not predator.spawn.cells:
-            self.error(self._at(doc, "predator.spawn"), "predator.spawn.cells",
+            self.error(self.position(doc, "predator.spawn"), "predator.spawn.cells",
                        "the 'cells' spawn rule needs at least one cell in predator.spawn.cells")
         self._check_spawn_cells(doc, obstacles)
         if self.check_components:
@@ -124,7 +124,7 @@ class ArenaBuilder:
             if isinstance(c, int) and c in blocked:
                 self.error(at, path, f"cell {c} is an obstacle")
 
-    def _at(self, doc: YMap, path: str) -> Where:
+    def position(self, doc: YMap, path: str) -> Where:
         """Position of the value at ``path`` (or of its nearest enclosing key)."""
         node: Any = doc
         where = doc.where
@@ -375,7 +375,7 @@ class ArenaBuilder:
         if isinstance(name, str):
             predators = reg.names("predator")
             if name not in predators:
-                self.error(self._at(self.doc, "predator.plugin"), "predator.plugin",
+                self.error(self.position(self.doc, "predator.plugin"), "predator.plugin",
                            f"unknown predator {name!r}{did_you_mean(name, predators)}; available: "
                            f"{', '.join(predators) or '(none)'}{_failed_hint(reg, name)}")
         if plugins is BAD:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -10,15 +10,30 @@ from hexplan.arena import primitives
 from hexplan.arena.schema import PRIMITIVES
 from hexplan.arena.yaml_positions import BAD, Where, YMap, YSeq, shown, type_name
 from hexplan.errors import did_you_mean
+from hexplan.grid import HexGrid
 
-if TYPE_CHECKING:
-    from hexplan.arena.checks import ArenaBuilder
+
+class Checker(Protocol):
+    """What the expander asks of the arena's checker (:class:`hexplan.arena.checks.ArenaBuilder` is one):
+    the grid once the layout is read, the document, and its ways to check values and report issues.
+    A protocol, so that this module needs nothing of ``checks`` (which uses it)."""
+
+    grid: HexGrid | None
+    doc: YMap
+
+    def error(self, where: Where, path: str, message: str) -> object: ...
+
+    def check_value(self, value: Any, at: Where, kind: str, path: str, choices: tuple[str, ...] = ()) -> Any: ...
+
+    def cell(self, value: Any, at: Where, path: str) -> Any: ...
+
+    def position(self, doc: YMap, path: str) -> Where: ...
 
 
 class ObstacleExpander:
     """Expands obstacle items of the sets (and an inline list) to cell ids."""
 
-    def __init__(self, builder: "ArenaBuilder", sets: YMap, start: Any, goal: Any):
+    def __init__(self, builder: Checker, sets: YMap, start: Any, goal: Any):
         self.b = builder
         self.sets = sets
         self.start = start if isinstance(start, int) else None
@@ -174,12 +189,12 @@ class ObstacleExpander:
         ok = True
         for key, c in (("start", self.start), ("goal", self.goal)):
             if c is not None and blocked[c]:
-                where = b._at(b.doc, key) if key in b.doc else at
+                where = b.position(b.doc, key) if key in b.doc else at
                 b.error(where, key, f"{key} cell {c} is an obstacle of {path} (placed by {cells[c]})")
                 ok = False
         if ok and self.start is not None and self.goal is not None and self.start != self.goal:
             if not primitives.reachable(grid, blocked, self.start)[self.goal]:
-                where = b._at(b.doc, "goal") if "goal" in b.doc else at
+                where = b.position(b.doc, "goal") if "goal" in b.doc else at
                 b.error(where, "goal", f"goal cell {self.goal} cannot be reached from start cell {self.start} with the obstacles of {path}")
                 ok = False
         return cells if ok else BAD
