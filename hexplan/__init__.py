@@ -5,27 +5,6 @@ The public API a plugin author may use is what this module names, with :mod:`hex
 everything else may move.
 """
 
-from hexplan.arena import Arena, load_arena
-from hexplan.components import (
-    NO_CELL,
-    BeliefFilter,
-    Budget,
-    Decision,
-    EpisodeTask,
-    Executor,
-    Observation,
-    Planner,
-    PredatorModel,
-    Problem,
-    Transition,
-    Transport,
-)
-from hexplan.errors import ConfigError, HexplanError, Issue, UnknownComponent
-from hexplan.grid import HexGrid
-from hexplan.hookspecs import hookimpl
-from hexplan.waiting import Waiting
-from hexplan.world import World, WorldArrays
-
 __version__ = "0.1.0"
 
 __all__ = [
@@ -35,10 +14,28 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    # build_world compiles numba kernels: importing hexplan (and so every command's start) does not load numba
-    if name == "build_world":
-        from hexplan.world import build_world
+#: Where each public name lives: imported on first use, so that ``import hexplan`` (and so the CLI's start,
+#: ``hexplan --help``) loads neither numpy nor the arena package; ``build_world`` would load numba.
+_LAZY = {
+    "Arena": "hexplan.arena", "load_arena": "hexplan.arena",
+    **{name: "hexplan.components" for name in ("NO_CELL", "BeliefFilter", "Budget", "Decision", "EpisodeTask", "Executor",
+                                              "Observation", "Planner", "PredatorModel", "Problem", "Transition", "Transport")},
+    **{name: "hexplan.errors" for name in ("ConfigError", "HexplanError", "Issue", "UnknownComponent")},
+    "HexGrid": "hexplan.grid", "hookimpl": "hexplan.hookspecs", "Waiting": "hexplan.waiting",
+    "World": "hexplan.world", "WorldArrays": "hexplan.world", "build_world": "hexplan.world",
+}
 
-        return build_world
-    raise AttributeError(f"module 'hexplan' has no attribute {name!r}")
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'hexplan' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

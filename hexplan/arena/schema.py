@@ -453,3 +453,19 @@ def json_schema(components: dict[str, list[str]] | None = None, params: dict[str
             "obstacle_item": _obstacle_item_schema(),
         },
     }
+
+
+def installed_schema(with_plugins: bool = True) -> dict:
+    """The schema, with the installed plugins' component names and parameter models if ``with_plugins``."""
+    from hexplan.plugins import registry
+
+    if not with_plugins:
+        return json_schema()
+
+    reg = registry()
+    components = {kind: reg.names(kind) for kind in reg.components}
+    params: dict[str, type | None] = {}
+    for kind in reg.components:
+        for name in reg.names(kind):
+            params.setdefault(name, reg.get(kind, name).params_type)
+    return json_schema(components, params)

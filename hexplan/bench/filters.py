@@ -19,18 +19,12 @@ from typing import Any
 
 import numpy as np
 
+from hexplan.bench.defaults import DEFAULT_FILTERS, P_MIN, REFERENCE_SIZES
 from hexplan.errors import InputError
 
 
-DEFAULT_FILTERS = ("particle", "occupancy")
-
-
-#: Particle counts of the comparison with the numpy reference (issue 14's sizes).
-REFERENCE_SIZES = (1_000, 10_000, 100_000)
-
-
-#: The smallest p-value of the permutation test (:func:`permutation_tv`) that passes as "same distribution".
-P_MIN = 0.01
+__all__ = ["DEFAULT_FILTERS", "P_MIN", "REFERENCE_SIZES", "NumpyParticles", "compare_episodes", "compare_reference",
+           "permutation_tv", "time_filter"]
 
 
 def _stats(values: list[float]) -> dict[str, float | None]:

@@ -27,9 +27,6 @@ import numpy as np
 from hexplan.bench._worlds import Note, _silent
 
 
-DEFAULT_BUDGETS = "100,1000,10000"
-
-
 class _Cut(Exception):
     """Raised from the step callback to end an episode after ``--episode-decisions`` decisions."""
 

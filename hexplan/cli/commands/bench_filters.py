@@ -15,10 +15,9 @@ from typing import Any
 import typer
 
 from hexplan.cli.groups import bench_app, say, stderr
-from hexplan.bench._worlds import bench_worlds
 from hexplan.cli.options import KEY_VALUE, split_commas
 from hexplan.errors import InputError
-from hexplan.bench.filters import DEFAULT_FILTERS, P_MIN, REFERENCE_SIZES, compare_episodes, compare_reference, time_filter
+from hexplan.bench.defaults import DEFAULT_FILTERS, P_MIN, REFERENCE_SIZES
 
 
 @bench_app.command("filters")
@@ -39,6 +38,8 @@ def bench_filters(
 ) -> None:
     """Time belief-filter updates (p50/p99/max, wall and CPU) and samples over shortest-path episodes;
     the particle filter's update against a numpy reference; optionally whole episodes, before against after."""
+    from hexplan.bench._worlds import bench_worlds
+    from hexplan.bench.filters import compare_episodes, compare_reference, time_filter
     from hexplan.arena import parse_overrides
     from hexplan.plugins import registry
 

@@ -12,10 +12,8 @@ from pathlib import Path
 import typer
 
 from hexplan.cli.groups import bench_app, say, stderr
-from hexplan.bench._worlds import bench_worlds
 from hexplan.cli.options import split_commas
 from hexplan.errors import HexplanError
-from hexplan.bench.gym import measure
 
 
 @bench_app.command("gym")
@@ -27,6 +25,9 @@ def bench_gym(
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Time hexplan/Arena-v0: steps per second for one env and for a batch of --envs on one core."""
+    from hexplan.bench._worlds import bench_worlds
+    from hexplan.bench.gym import measure
+
     try:
         import gymnasium  # noqa: F401
     except ImportError:

@@ -16,7 +16,6 @@ import typer
 
 from hexplan.cli.groups import bench_app, stderr
 from hexplan.cli.options import split_commas
-from hexplan.bench.overhead import versions_compared, decision_overhead, sample_time
 
 
 @bench_app.command("overhead")
@@ -34,6 +33,7 @@ def bench_overhead(
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Per-decision overhead (decision time minus the planner's kernels) and belief sample times."""
+    from hexplan.bench.overhead import versions_compared, decision_overhead, sample_time
     from hexplan.shipped import shipped_arena
 
     arena = arena or shipped_arena("cluttered")

@@ -15,9 +15,8 @@ from typing import Any
 import typer
 
 from hexplan.cli.groups import bench_app, say, stderr
-from hexplan.bench._worlds import bench_worlds
 from hexplan.cli.options import KEY_VALUE, split_commas
-from hexplan.bench.planners import DEFAULT_BUDGETS, compare_pomdp_py, time_planner, with_workers
+from hexplan.bench.defaults import DEFAULT_BUDGETS
 
 
 def _fmt(x: Any, spec: str) -> str:
@@ -41,6 +40,8 @@ def bench_planners(
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Branches/s, decision p50/p99 at several budgets and episodes/s of TLPPO and POMCP; POMCP vs pomdp_py."""
+    from hexplan.bench._worlds import bench_worlds
+    from hexplan.bench.planners import compare_pomdp_py, time_planner, with_workers
     from hexplan.arena import parse_overrides
     from hexplan.errors import ConfigError, Issue
 

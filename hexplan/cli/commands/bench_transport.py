@@ -14,7 +14,6 @@ from typing import Any, Optional
 import typer
 
 from hexplan.cli.groups import bench_app, stderr
-from hexplan.bench.transport import deadlines, overhead
 
 
 @bench_app.command("transport")
@@ -26,6 +25,7 @@ def bench_transport(
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Transport overhead per decision over Zenoh (p50/p99), and TLPPO deadline misses in real time."""
+    from hexplan.bench.transport import deadlines, overhead
     from hexplan.errors import HexplanError, InputError
     from hexplan.shipped import shipped_arena
 

@@ -16,7 +16,6 @@ import typer
 from hexplan.cli.groups import bench_app, plain_console, stderr
 from hexplan.cli.options import split_commas
 from hexplan.errors import InputError
-from hexplan.bench.world import large_worlds, measure
 
 
 @bench_app.command("world")
@@ -34,6 +33,8 @@ def bench_world(
 ) -> None:
     """Time world precomputation, cold and cached, for radius 10 (331 cells) and radius 30 (2,791 cells);
     with ``--large``, a fresh process's build of radius 60 and 100 (time, peak memory, cache size)."""
+    from hexplan.bench.world import large_worlds, measure
+
     if not 0.0 <= density <= 0.9:  # click's range lets nan through
         from hexplan.errors import ConfigError, Issue
 

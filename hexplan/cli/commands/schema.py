@@ -7,24 +7,7 @@ from pathlib import Path
 
 import typer
 
-from hexplan.arena.schema import json_schema
 from hexplan.cli.groups import app, stderr
-
-
-def current_schema(with_plugins: bool = True) -> dict:
-    """The schema, with the installed plugins' component names and parameter models if ``with_plugins``."""
-    from hexplan.plugins import registry
-
-    if not with_plugins:
-        return json_schema()
-
-    reg = registry()
-    components = {kind: reg.names(kind) for kind in reg.components}
-    params: dict[str, type | None] = {}
-    for kind in reg.components:
-        for name in reg.names(kind):
-            params.setdefault(name, reg.get(kind, name).params_type)
-    return json_schema(components, params)
 
 
 @app.command("schema")
@@ -34,7 +17,9 @@ def schema_command(
                                       help="Include the installed plugins' names and parameters (--no-plugins: the DSL alone)."),
 ) -> None:
     """Print the JSON Schema of arena files (put '# yaml-language-server: $schema=FILE' atop an arena)."""
-    text = json.dumps(current_schema(with_plugins), indent=2)
+    from hexplan.arena.schema import installed_schema
+
+    text = json.dumps(installed_schema(with_plugins), indent=2)
     if out is None:
         typer.echo(text)
         return

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import typer
 
-from hexplan.arena.load import load_arena, parse_overrides
 from hexplan.cli.groups import app, plain_console, stderr
 from hexplan.cli.options import KEY_VALUE
 from hexplan.errors import ConfigError, InputError, Issue
@@ -22,6 +21,8 @@ def validate_command(
     warnings: bool = typer.Option(True, "--warnings/--no-warnings", help="Check valid arenas for what would make a run go wrong (builds their worlds)."),
 ) -> None:
     """Validate arena files: 'OK' per valid file on stdout, its warnings on stderr; exit 2 listing all problems otherwise."""
+    from hexplan.arena.load import load_arena, parse_overrides
+
     overrides = parse_overrides(set_)
     issues: list[Issue] = []
     warned: list[Issue] = []
