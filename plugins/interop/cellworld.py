@@ -388,7 +388,6 @@ def default_world_name(arena_name: str) -> str:
 def register_commands(cli):
     import typer
 
-    from hexplan.arena import load_arena, parse_overrides
     from hexplan.cli.options import KEY_VALUE, merge_old, old_spelling
 
     @cli.importers.command("cellworld")
@@ -427,6 +426,8 @@ def register_commands(cli):
     ) -> None:
         """Export an arena and its precomputed world in the lab's formats and file names."""
         from hexplan.world import build_world  # numba: only when a world is built, not at start-up
+
+        from hexplan.arena import load_arena, parse_overrides  # on use: registering the command stays light
 
         loaded = load_arena(arena, parse_overrides(set_))
         world = build_world(loaded)
