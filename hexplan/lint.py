@@ -176,3 +176,29 @@ def options_warning(world: World, ptr: np.ndarray, idx: np.ndarray, forward: np.
     else:
         warn(path, f"the options rule {rule} leaves {cells}: TLPPO cannot make progress there "
                    "(lppo.forward: true adds a way forward)")
+
+
+def check_arena_file(path, overrides=(), warnings: bool = True,
+                     on_slow_world: Callable[[], object] | None = None) -> dict:
+    """What ``hexplan validate`` finds in one file, as plain data: ``{"file", "ok", "issues"}`` for an invalid
+    arena; ``{"file", "ok", "name", "cells", "obstacles", "obstacle_set", "rules", "warnings"}`` for a valid
+    one (``radius`` too), ``warnings`` from :func:`arena_warnings` (which builds the world) when asked. ``issues`` and
+    ``warnings`` are :class:`~hexplan.errors.Issue` lists. ``on_slow_world()``: a context manager entered
+    around the world's building (the CLI says there that a large world is still being computed).
+    """
+    import contextlib
+
+    from hexplan.arena.load import load_arena
+    from hexplan.errors import ConfigError
+    from hexplan.world import build_world
+
+    try:
+        arena = load_arena(path, list(overrides))
+    except ConfigError as exc:
+        return {"file": str(path), "ok": False, "issues": list(exc.issues)}
+    found: list[Issue] = []
+    if warnings:
+        with on_slow_world() if on_slow_world is not None else contextlib.nullcontext():
+            found = arena_warnings(arena, build_world(arena))
+    return {"file": str(path), "ok": True, "name": arena.name, "radius": arena.radius, "cells": 3 * arena.radius * (arena.radius + 1) + 1,
+            "obstacles": len(arena.obstacles), "obstacle_set": arena.obstacle_set, "rules": arena.rules, "warnings": found}

@@ -21,33 +21,33 @@ def validate_command(
     warnings: bool = typer.Option(True, "--warnings/--no-warnings", help="Check valid arenas for what would make a run go wrong (builds their worlds)."),
 ) -> None:
     """Validate arena files: 'OK' per valid file on stdout, its warnings on stderr; exit 2 listing all problems otherwise."""
-    from hexplan.arena.load import load_arena, parse_overrides
+    from hexplan.arena.load import parse_overrides
+    from hexplan.cli.progress import Heartbeat
+    from hexplan.lint import check_arena_file
 
     overrides = parse_overrides(set_)
     issues: list[Issue] = []
     warned: list[Issue] = []
     report = []
     for path in arenas:
-        try:
-            arena = load_arena(path, overrides)
-        except ConfigError as exc:
-            issues.extend(exc.issues)
-            report.append({"file": str(path), "ok": False, "issues": [_issue_dict(i) for i in exc.issues]})
+        # a large arena's first world takes seconds (then it is cached): say so rather than look hung
+        slow = lambda: Heartbeat(f"computing the world of {path} (once, then cached)",  # noqa: E731
+                                 lambda text: stderr.print(text, soft_wrap=True))
+        checked = check_arena_file(path, overrides, warnings, slow)
+        if not checked["ok"]:
+            issues.extend(checked["issues"])
+            report.append({**checked, "issues": [_issue_dict(i) for i in checked["issues"]]})
             continue
-        found = _warnings(arena, path) if warnings else []
-        warned.extend(found)
-        cells = 3 * arena.radius * (arena.radius + 1) + 1
-        report.append({"file": str(path), "ok": True, "name": arena.name, "cells": cells,
-                       "obstacles": len(arena.obstacles), "obstacle_set": arena.obstacle_set, "rules": arena.rules,
-                       "warnings": [_issue_dict(i) for i in found]})
+        warned.extend(checked["warnings"])
+        report.append({**checked, "warnings": [_issue_dict(i) for i in checked["warnings"]]})
         # the OK lines are the command's result: stdout, unless --json puts the report there
-        ok = f"OK {path}: {arena.name!r}, radius {arena.radius} ({cells} cells), {len(arena.obstacles)} obstacles " \
-             f"(set {arena.obstacle_set}), rules {arena.rules}"
+        ok = f"OK {path}: {checked['name']!r}, radius {checked['radius']} ({checked['cells']} cells), " \
+             f"{checked['obstacles']} obstacles (set {checked['obstacle_set']}), rules {checked['rules']}"
         if as_json:
             stderr.print(ok, soft_wrap=True)
         else:
             plain_console(soft_wrap=True).print(ok)
-        for w in found:
+        for w in checked["warnings"]:
             stderr.print(str(w), soft_wrap=True)
     if as_json:
         typer.echo(json.dumps({"ok": not issues and not (strict and warned), "files": report}, indent=2))
@@ -55,17 +55,6 @@ def validate_command(
         raise ConfigError(issues)
     if strict and warned:
         raise InputError(f"{len(warned)} warning{'s' * (len(warned) != 1)}, and --strict makes warnings fail")
-
-
-def _warnings(arena, path: Path) -> list[Issue]:
-    from hexplan.cli.progress import Heartbeat
-    from hexplan.lint import arena_warnings
-    from hexplan.world import build_world
-
-    # a large arena's first world takes seconds (then it is cached): say so rather than look hung
-    with Heartbeat(f"computing the world of {path} ({arena.radius} rings; once, then cached)",
-                   lambda text: stderr.print(text, soft_wrap=True)):
-        return arena_warnings(arena, build_world(arena))
 
 
 def _issue_dict(i: Issue) -> dict[str, object]:
