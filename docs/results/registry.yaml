@@ -1,0 +1,151 @@
+# Every documented figure and table: where the docs show it, the commands that give it, its results
+# file and its game digest (hexplan/reproduce.py). `hexplan reproduce --check` recomputes each
+# current figure's digest under today's code (no episode played) and fails naming every stale one;
+# `hexplan reproduce NAME` reruns a figure's commands (sweeps resume from their file) and records its
+# digest again. Commands run in a folder holding the arenas below (made there when missing).
+#
+# status: current  the digest must match today's code, and the doc section shows it (its stamp line)
+#         history  numbers of an older commit, kept as history; the doc section says so
+#         pending  being regenerated (issue 19, item 2: the clocked worlds); stamp it once done:
+#                  hexplan reproduce NAME --stamp
+
+arenas:
+  21_05.yaml:
+    command: hexplan import cellworld {reference}/cellworld_data --world 21_05 -o {out}
+
+figures:
+  planners-21_05-survival:
+    status: current
+    digest: f00e3034eef01fef
+    doc: docs/planners.md
+    section: Survival on the lab's 21_05 world
+    seeds: sweep seed 0 (the settings were tuned on run seed 1)
+    commands:
+      - hexplan sweep 21_05.yaml -p tlppo,shortest-path,pomcp -b 100 -n 300 --seed 0 --variant paper:rules=paper --variant lab:rules=cellworld-2022 -x local -w 0 -o planners-21_05.jsonl
+      - hexplan sweep 21_05.yaml -p tlppo -b 100 -n 300 --seed 0 --variant paper-prior0:rules=paper,plugins.tlppo.prior=0 --variant lab-prior0:rules=cellworld-2022,plugins.tlppo.prior=0 -x local -w 0 -o planners-21_05.jsonl
+    results: docs/results/planners-21_05.jsonl.gz
+
+  rl-21_05-baselines:
+    status: current
+    digest: de029ff978a5ae6f
+    doc: docs/rl.md
+    section: A training recipe and a measured answer
+    seeds: run seed 2026, episodes 0-199 (the PPO evaluation episodes)
+    commands:
+      - hexplan run 21_05.yaml --planner shortest-path --budget 100 -n 200 --seed 2026 --set rules=paper
+      - hexplan run 21_05.yaml --planner tlppo --budget 100 -n 200 --seed 2026 --set rules=paper
+      - hexplan run 21_05.yaml --planner shortest-path --budget 100 -n 200 --seed 2026 --set rules=cellworld-2022
+      - hexplan run 21_05.yaml --planner tlppo --budget 100 -n 200 --seed 2026 --set rules=cellworld-2022
+    results: docs/results/rl-21_05-baselines.json
+
+  rl-21_05-ppo:
+    status: history
+    commit: 1298b04
+    doc: docs/rl.md
+    section: A training recipe and a measured answer
+    digestible: false
+    note: trained by docs/scripts/rl_train.py (torch, 12 minutes per preset); the replays are hexplan run --planner policy
+    commands:
+      - python docs/scripts/rl_train.py 21_05.yaml --rules paper --minutes 12 --eval-every 50000 --out docs/results/rl-21_05-paper
+      - python docs/scripts/rl_train.py 21_05.yaml --rules cellworld-2022 --minutes 12 --eval-every 50000 --out docs/results/rl-21_05-cellworld-2022
+      - hexplan run 21_05.yaml --planner policy --set plugins.policy.path=docs/results/rl-21_05-paper.zip --set rules=paper -n 200 --seed 2026
+      - hexplan run 21_05.yaml --planner policy --set plugins.policy.path=docs/results/rl-21_05-cellworld-2022.zip -n 200 --seed 2026
+    results: [docs/results/rl-21_05-paper.jsonl, docs/results/rl-21_05-cellworld-2022.jsonl]
+
+  lab-21_05-curve-tlppo:
+    status: current
+    digest: 28b5432a2dda9295
+    doc: docs/reproduce.md
+    section: The lab's curve, regenerated
+    seeds: sweep seed 2026
+    note: the TLPPO (lab profile and hexplan's default) and shortest-path points of the lab's curve, rerun 2026-12-23
+    commands:
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 -w 0 --out lab-21_05-tlppo.jsonl -p shortest-path -b 1 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 -w 0 --out lab-21_05-tlppo.jsonl -p tlppo -b 5,10,20,50,100,200,500,1000,2000 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 -w 0 --out lab-21_05-tlppo.jsonl -p tlppo -b 5,10,20,50,100,200,500,1000,2000 -n 200 --variant default
+    results: docs/results/lab-21_05-tlppo.jsonl.gz
+
+  lab-21_05-curve:
+    status: history
+    commit: 44ab30e
+    doc: docs/reproduce.md
+    section: The lab's curve, regenerated
+    seeds: sweep seed 2026
+    note: "the POMCP points (lab profile), not rerun: about 1.5 CPU-hours at 2,000 branches and above; hexplan reproduce lab-21_05-curve replays them into a fresh file"
+    commands:
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p pomcp -b 10,20,50,100,200,500,1000,2000 -n 100 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 2 --out lab-21_05.jsonl -p pomcp -b 5000,10000,20000 -n 100 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022
+    results: docs/results/lab-21_05.jsonl.gz
+
+  ablation-21_05:
+    status: history
+    commit: 44ab30e
+    doc: docs/reproduce.md
+    section: From the lab's TLPPO to hexplan's, one change at a time
+    digestible: false
+    commands: ["hexplan sweep 21_05.yaml --common-seeds ... (docs/reproduce.md and docs/scripts/ablation_variants.sh)"]
+    results: docs/results/ablation-21_05.jsonl.gz
+
+  fig4-realtime-21_05:
+    status: pending
+    doc: docs/reproduce.md
+    section: Fig. 4 in real time
+    digestible: false
+    note: "real time, rig over Zenoh: regenerated by the clock helper (issue 19, item 2); then register its sweeps and stamp"
+    commands: ["hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --variant rt:transport=sim-realtime ... -o realtime-21_05.jsonl",
+               "hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --set plugins.zenoh.connect=tcp/127.0.0.1:17501 --workers 0 ... -o rig-tlppo-21_05.jsonl"]
+    results: [docs/results/realtime-21_05.jsonl.gz, docs/results/rig-tlppo-21_05.jsonl.gz, docs/results/rig-pomcp-21_05.jsonl.gz]
+
+  habitat-bench-21_05:
+    status: pending
+    doc: docs/habitat.md
+    section: The fake habitat
+    digestible: false
+    note: "bench habitat on the fake habitat's clock: regenerated by the clock helper (issue 19, item 2)"
+    commands: ["hexplan bench habitat ... (docs/habitat.md)"]
+    results: [docs/results/habitat-bench-21_05.json, docs/results/habitat-bench-cellworld-2022.json]
+
+  fast-predator-21_05:
+    status: history
+    commit: 88995ec
+    doc: docs/reproduce.md
+    section: The fast predator (item 6)
+    digestible: false
+    note: "chosen and measured on seed 2026; confirmation seeds are issue 19, item 5 (the stats helper)"
+    commands: ["hexplan run 21_05.yaml -p tlppo -b 1000 -n 200 --seed 2026 ... (docs/reproduce.md)"]
+
+  sweep-21_05-2026-12-12:
+    status: history
+    commit: db9fd15
+    doc: docs/reproduce.md
+    section: "Earlier runs (2026-12-12): the preset's earlier rules, hexplan's planners"
+    digestible: false
+    commands: ["hexplan sweep 21_05.yaml --episodes 200 --seed 2026 --out sweep-21_05.jsonl ... (docs/reproduce.md § The commands)"]
+    results: [docs/results/sweep-21_05.jsonl.gz, docs/results/baseline-21_05.jsonl.gz, docs/results/21_05-summary.json, docs/results/21_05-summary.md]
+
+  arena-bench:
+    status: history
+    commit: 077c465
+    doc: docs/arena-bench.md
+    section: Results
+    digestible: false
+    note: "bench arenas; paired tests and Holm come with issue 19, item 4 (the stats helper), who regenerates it"
+    commands: ["hexplan bench arenas --count 60 --episodes 100 --pomcp-episodes 50 --set plugins.particle.particles=250 ... (docs/arena-bench.md)"]
+    results: [docs/results/arena-bench.jsonl.gz, docs/results/arena-bench.md]
+
+  tlppo-variants-21_05:
+    status: history
+    commit: e7260fb
+    doc: docs/planners.md
+    section: Why TLPPO falls short / variants
+    digestible: false
+    commands: ["python docs/scripts/tlppo_variants.py ... and hexplan run 21_05.yaml ... --seed 0 (docs/planners.md)"]
+    results: docs/scripts/tlppo-variants.jsonl
+
+  arenas-users-write:
+    status: history
+    commit: 321442e
+    doc: docs/planners.md
+    section: "Arenas users write: no planner waits forever"
+    digestible: false
+    commands: ["hexplan run ARENA --planner tlppo -n 60 --set plugins.tlppo.min_share=S ... (docs/planners.md)"]
