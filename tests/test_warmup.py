@@ -88,16 +88,25 @@ def test_warmup_command_compiles_what_it_is_asked_and_says_so(capsys):
     assert main(["warmup", "-p", "no-such-planner"]) == 2
 
 
-def test_warmup_with_no_arguments_warms_what_it_can_and_says_what_it_skipped(capsys):
+def test_warmup_with_no_arguments_warms_what_it_can_and_says_what_it_skipped(capsys, monkeypatch):
     # `policy` cannot be built without plugins.policy.path: a bare `hexplan warmup` (CI, installers) must
     # still warm the others and say why it left policy out
-    plugins = "shortest-path,policy,reactive,occupancy,sim"
-    assert main(["--plugins", plugins, "warmup", "--json"]) == 0
+    from hexplan.plugins import reset_registry
+
+    monkeypatch.setenv("HEXPLAN_LOAD_PLUGINS", "shortest-path,policy,reactive,occupancy,sim")  # restored after the test
+    try:
+        assert main(["warmup", "--json"]) == 0
+        _check_the_skip(capsys)
+        # named explicitly, it is an input error as before
+        assert main(["warmup", "-p", "policy"]) == 2
+    finally:
+        reset_registry()  # the next test's registry has every plugin again
+
+
+def _check_the_skip(capsys):
     out, err = capsys.readouterr()
     report = json.loads(out)
     assert [(c["planner"], c["filter"]) for c in report["compiled"]] == [("shortest-path", "occupancy")]
     assert [(s["kind"], s["name"]) for s in report["skipped"]] == [("planner", "policy")]
     assert "path" in report["skipped"][0]["reason"]
     assert "skipped planner policy: " in err
-    # named explicitly, it is an input error as before
-    assert main(["--plugins", plugins, "warmup", "-p", "policy"]) == 2
