@@ -1,47 +1,19 @@
-"""The typer application, its command groups, and the error boundary that keeps tracebacks away."""
+"""The entry point: loads the commands (the core's and the plugins') and is the error boundary that
+keeps tracebacks away. The typer apps themselves live in :mod:`hexplan.cli.groups`."""
 
 from __future__ import annotations
 
 import os
 import sys
-from dataclasses import dataclass
 
 import typer
 from rich.console import Console
-from rich.text import Text
 
+from hexplan.cli.groups import CommandGroups, app, bench_app, export_app, import_app, plain_console, say, stderr
 from hexplan.errors import HexplanError
 
-app = typer.Typer(name="hexplan", help="Real-time strategic planning in hexagonal predator-prey arenas.", no_args_is_help=True, add_completion=False)
-import_app = typer.Typer(help="Import arenas from other tools' formats.", no_args_is_help=True)
-export_app = typer.Typer(help="Export arenas to other tools' formats.", no_args_is_help=True)
-bench_app = typer.Typer(help="Benchmarks: print timings (never asserted by the tests).", no_args_is_help=True)
-app.add_typer(import_app, name="import")
-app.add_typer(bench_app, name="bench")
-app.add_typer(export_app, name="export")
-
-# User text (file names, keys, values) reaches this console: nothing in it may be read as rich markup
-# ("[/b]"), an emoji code (":100:") or highlighted. Styled labels go through :func:`say`.
-stderr = Console(stderr=True, markup=False, emoji=False, highlight=False)
-
-
-def plain_console(**options) -> Console:
-    """A console for tables of user text on stdout: no markup, emoji or highlighting (see ``stderr``)."""
-    return Console(markup=False, emoji=False, highlight=False, **options)
-
-
-def say(label: str, text: str, style: str = "yellow") -> None:
-    """One message on stderr: ``label:`` in ``style``, then ``text`` exactly as given."""
-    stderr.print(Text.assemble((f"{label}:", style), " ", text), soft_wrap=True)
-
-
-@dataclass(frozen=True)
-class CommandGroups:
-    """What ``register_commands(cli)`` receives: the root app and the import/export groups."""
-
-    root: typer.Typer
-    importers: typer.Typer
-    exporters: typer.Typer
+# re-exported: plugins and older code import the apps and consoles from here
+__all__ = ["CommandGroups", "app", "bench_app", "export_app", "import_app", "main", "plain_console", "say", "stderr"]
 
 
 def _load_commands() -> None:
@@ -109,9 +81,12 @@ def _report_plugin_failures() -> None:
     """One stderr line per plugin that failed to load, whatever the command (the others still work)."""
     from hexplan.plugins import registry
 
-    for p in registry().failures:
+    reg = registry()
+    for p in reg.failures:
         stderr.print(f"warning: plugin {p.name!r} from {p.distribution} failed to load: {p.error}",
                      markup=False, highlight=False, soft_wrap=True)
+    for kind, name in reg.conflicts:
+        stderr.print(f"warning: {reg.conflict_message(kind, name)}", markup=False, highlight=False, soft_wrap=True)
 
 
 #: Exit status when standard output is a pipe whose reader has gone (128 + SIGPIPE, the shells' convention).
@@ -150,8 +125,50 @@ def _broken_pipe(console: Console) -> None:
     raise BrokenPipeError
 
 
+class _CtrlC:
+    """Ctrl-C, noted as it arrives and then raised as Python's own handler does.
+
+    Code that catches the ``KeyboardInterrupt`` and raises something else (numba, interrupted while it
+    compiles, gave a ``RuntimeError``) still ends the command as a Ctrl-C: "interrupted", status 130.
+    """
+
+    def __init__(self) -> None:
+        self.pressed = False
+        self._previous = None
+
+    def _handler(self, signum, frame) -> None:
+        self.pressed = True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> "_CtrlC":
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
 def _main(argv: list[str] | None) -> int:
     Console.on_broken_pipe = _broken_pipe  # rich documents this method as the hook to override
+    with _CtrlC() as ctrl_c:
+        try:
+            return _run(argv)
+        except Exception:
+            if ctrl_c.pressed:  # the Ctrl-C became another exception on its way out
+                stderr.print("interrupted")
+                return 130
+            raise
+
+
+def _run(argv: list[str] | None) -> int:
     try:
         argv = _plugin_flags(list(sys.argv[1:] if argv is None else argv))
         from hexplan.plugins import reset_registry

@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.groups import app, stderr
 
 
 @app.command("reproduce")

@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.groups import app, stderr
 from hexplan.cli.options import KEY_VALUE, merge_old, old_spelling
 from hexplan.errors import ConfigError, Issue, did_you_mean
 
@@ -89,19 +89,19 @@ INTERRUPTED_EPISODES = 3
 @app.command("run")
 def run_command(
     arena: Path = typer.Argument(..., help="Arena file (YAML).", show_default=False),
-    planner: str = typer.Option(..., "--planner", "-p", help="Planner name (see `hexplan plugins`)."),
-    episodes: int = typer.Option(10, "--episodes", "-n", min=1, help="Number of episodes."),
-    seed: int = typer.Option(0, "--seed", min=0, help="Run seed: episode i is seeded from (seed, i) alone."),
-    first: int = typer.Option(0, "--first-episode", min=0, help="Index of the first episode (replay episode k alone with --first-episode k -n 1)."),
-    budget: Optional[int] = typer.Option(None, "--budget", "-b", help="Branches per decision (default 100 when --budget-ms is not given)."),
-    budget_ms: Optional[float] = typer.Option(None, "--budget-ms", help="Milliseconds per decision (with --budget: whichever ends first)."),
-    belief: str = typer.Option("particle", "--filter", "-f", help="Belief filter name."),
-    transport: str = typer.Option("sim", "--transport", "-t", help="Transport name (sim: lockstep simulation)."),
+    planner: str = typer.Option("tlppo", "--planner", "-p", metavar="NAME", help="Planner name (see `hexplan plugins`)."),
+    episodes: int = typer.Option(10, "--episodes", "-n", min=1, metavar="N", help="Number of episodes."),
+    seed: int = typer.Option(0, "--seed", min=0, metavar="N", help="Run seed: episode i is seeded from (seed, i) alone."),
+    first: int = typer.Option(0, "--first-episode", min=0, metavar="K", help="Index of the first episode (replay episode k alone with --first-episode k -n 1)."),
+    budget: Optional[int] = typer.Option(None, "--budget", "-b", metavar="N", help="Branches per decision (default 100 when --budget-ms is not given)."),
+    budget_ms: Optional[float] = typer.Option(None, "--budget-ms", metavar="MS", help="Milliseconds per decision (with --budget: whichever ends first)."),
+    belief: str = typer.Option("particle", "--filter", "-f", metavar="NAME", help="Belief filter name."),
+    transport: str = typer.Option("sim", "--transport", "-t", metavar="NAME", help="Transport name (sim: lockstep simulation)."),
     connect: Optional[str] = typer.Option(None, "--connect", metavar="ENDPOINT", help="Endpoint for the transport to connect to (e.g. tcp/127.0.0.1:7447)."),
     listen: Optional[str] = typer.Option(None, "--listen", metavar="ENDPOINT", help="Endpoint for the transport to listen on."),
     transport_opts: list[str] = typer.Option([], "--transport-opt", "-O", metavar=KEY_VALUE, help="Option for the transport (repeatable; value parsed as YAML)."),
     transport_opts_old: list[str] = old_spelling("-o", "--transport-opt", []),
-    sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter (repeatable), e.g. rules=cellworld-2022, plugins.particle.particles=500."),
+    sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter (repeatable), e.g. rules=cellworld-2022 or plugins.tlppo.horizon=50."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout instead of the text summary."),
     log: Optional[Path] = typer.Option(None, "--log", metavar="FILE", help="JSON-lines episode log, one record per step, flushed as it goes."),
     quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress bar."),
@@ -142,22 +142,20 @@ def run_command(
     results: list[dict[str, Any]] = []
     progress = None
     if not quiet:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+        from hexplan.cli.progress import Progress
 
-        progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[status]}"),
-                            TimeElapsedColumn(), TimeRemainingColumn(), console=stderr, transient=False)
-        task = progress.add_task(f"{planner} on {loaded.name}", total=episodes, status="")
+        progress = Progress(stderr, f"{planner} on {loaded.name}", episodes)
     outcomes = {"goal": 0, "capture": 0, "timeout": 0, "interrupted": 0}
 
     def on_step(index: int, step: int) -> None:
         if progress is not None:
-            progress.update(task, status=f"episode {index} step {step}")
+            progress.update(status=f"episode {index} step {step}")
 
     def on_episode(result: dict[str, Any]) -> None:
         results.append(result)
         outcomes[result["outcome"]] = outcomes.get(result["outcome"], 0) + 1
         if progress is not None:
-            progress.update(task, advance=1, status=f"goal {outcomes['goal']} capture {outcomes['capture']} timeout {outcomes['timeout']}")
+            progress.update(advance=1, status=f"goal {outcomes['goal']} capture {outcomes['capture']} timeout {outcomes['timeout']}")
 
     interrupted = False
     log_failed: LogWriteError | None = None
@@ -181,6 +179,7 @@ def run_command(
         "arena": loaded.name, "source": str(arena), "rules": loaded.rules, "planner": planner,
         "budget": {"branches": the_budget.branches, "ms": the_budget.ms}, "filter": belief, "transport": transport,
         "seed": seed, "first_episode": first, "requested": episodes, **summary,
+        "not_played": episodes - len(results), "stopped_by_ctrl_c": interrupted,
         "faults": _total_faults(results), "log": str(log) if log is not None else None,
         **({"model": model_record(loaded)} if loaded.model_differs else {}),
         "results": [{k: r[k] for k in ("episode", "seed", "outcome", "steps", "longest_wait", "ms_p50", "ms_p99")} for r in results],
