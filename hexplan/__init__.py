@@ -14,6 +14,7 @@ from hexplan.components import (
     EpisodeTask,
     Executor,
     Observation,
+    OptionValue,
     Planner,
     PredatorModel,
     Problem,
@@ -30,7 +31,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Arena", "BeliefFilter", "Budget", "ConfigError", "Decision", "EpisodeTask", "Executor", "HexGrid",
-    "HexplanError", "Issue", "NO_CELL", "Observation", "Planner", "PredatorModel", "Problem", "Transition", "Transport",
+    "HexplanError", "Issue", "NO_CELL", "Observation", "OptionValue", "Planner", "PredatorModel", "Problem", "Transition", "Transport",
     "UnknownComponent", "Waiting", "World", "WorldArrays", "build_world", "hookimpl", "load_arena",
 ]
 

@@ -48,6 +48,15 @@ WARM_UP_MS = 20.0
 #: How many of the belief's most probable cells a step record keeps (for heat maps in ``render``).
 BELIEF_TOP = 24
 
+#: The alphabet of a step record's quantised belief (``belief.heat``, :func:`belief_heat`): the
+#: character at index ``k`` is level ``k`` of :data:`HEAT_LEVELS`; URL-safe base64's order.
+HEAT_ALPHABET = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz-_"
+HEAT_LEVELS = len(HEAT_ALPHABET) - 1
+_HEAT_CODES = np.frombuffer(HEAT_ALPHABET.encode("ascii"), dtype=np.uint8)
+
+#: How many of the planner's root options a step record keeps (``options``; see ``Decision.options``).
+LOG_OPTIONS = 8
+
 LOG_VERSION = 1
 
 
@@ -103,26 +112,36 @@ class LogWriteError(HexplanError):
 
 
 class EpisodeLog:
-    """A JSON-lines episode log, each record written and flushed at once (Ctrl-C loses nothing)."""
+    """A JSON-lines episode log, each record written and flushed at once (Ctrl-C loses nothing).
 
-    def __init__(self, target: str | Path | IO[str]):
+    ``target`` None writes no file: the records go to ``listeners`` only (a live view without
+    ``--log``). Each listener is called with every record after it is written, in the agent's
+    thread, so it must be quick (:class:`hexplan.view.LiveView` queues the record and returns).
+    """
+
+    def __init__(self, target: str | Path | IO[str] | None, listeners: Sequence[Callable[[dict[str, Any]], None]] = ()):
         self.name = str(target) if isinstance(target, (str, Path)) else getattr(target, "name", "the log")
+        self.listeners = list(listeners)
+        self._file: IO[str] | None
         if isinstance(target, (str, Path)):
-            self._file: IO[str] = open_for_writing(target)
+            self._file = open_for_writing(target)
             self._owned = True
         else:
             self._file = target
             self._owned = False
 
     def write(self, record: dict[str, Any]) -> None:
-        try:
-            self._file.write(json.dumps(record, separators=(",", ":"), default=_jsonable) + "\n")
-            self._file.flush()
-        except OSError as exc:
-            raise LogWriteError(f"{self.name}: cannot write the log: {exc.strerror or exc}") from None
+        if self._file is not None:
+            try:
+                self._file.write(json.dumps(record, separators=(",", ":"), default=_jsonable) + "\n")
+                self._file.flush()
+            except OSError as exc:
+                raise LogWriteError(f"{self.name}: cannot write the log: {exc.strerror or exc}") from None
+        for listener in self.listeners:
+            listener(record)
 
     def close(self) -> None:
-        if self._owned:
+        if self._owned and self._file is not None:
             try:
                 self._file.close()
             except OSError:  # the failed write already said so; what was flushed stays
@@ -163,6 +182,34 @@ def belief_top(probabilities: np.ndarray, k: int = BELIEF_TOP) -> list[list[floa
     idx = np.argpartition(-p, k - 1)[:k]
     idx = idx[np.lexsort((idx, -p[idx]))]
     return [[int(c), round(float(p[c]), 4)] for c in idx if p[c] > 0]
+
+
+def belief_heat(probabilities: np.ndarray) -> dict[str, Any]:
+    """The whole belief over cells, quantised for a log: ``{"max": p_max, "levels": "..."}``.
+
+    ``levels`` has one character per cell id (:data:`HEAT_ALPHABET`; trailing zeros dropped, so its
+    length may be below the cell count): cell ``i``'s probability is about ``max * level / 63``, with
+    levels rounded up so that a cell with any mass is never level 0. One byte a cell: 331 for the
+    lab's arena, where the 24 ``top`` cells alone leave most of a spread belief out.
+    """
+    p = np.asarray(probabilities, dtype=np.float64)
+    peak = float(p.max()) if p.size else 0.0
+    if not peak > 0:
+        return {"max": 0.0, "levels": ""}
+    levels = np.clip(np.ceil(p * (HEAT_LEVELS / peak)), 0, HEAT_LEVELS).astype(np.intp)  # peak * (63 / peak) may round above 63
+    nonzero = np.flatnonzero(levels)
+    return {"max": round(peak, 6), "levels": _HEAT_CODES[levels[: nonzero[-1] + 1]].tobytes().decode("ascii")}
+
+
+def decode_heat(heat: dict[str, Any], cells: int) -> np.ndarray:
+    """``(cells,)`` float64 probabilities back from :func:`belief_heat`'s form (to within a level)."""
+    out = np.zeros(cells)
+    levels = str(heat.get("levels", ""))[:cells]
+    codes = np.frombuffer(levels.encode("ascii", "replace"), dtype=np.uint8)
+    lookup = np.zeros(256, np.float64)
+    lookup[_HEAT_CODES] = np.arange(len(_HEAT_CODES))
+    out[: len(codes)] = lookup[codes] * (float(heat.get("max", 0.0)) / HEAT_LEVELS)
+    return out
 
 
 def run_header(problem: Problem, planner: str, budget: Budget, filter: str, transport: str, seed: int,
@@ -230,6 +277,9 @@ class Agent:
         stale = 0
         obs: Observation | None = None
         progress = Waiting(self.problem.world)
+        report = getattr(self.planner, "report_options", None)
+        if report is not None:  # the root's options only when something records them (Decision.options)
+            report(LOG_OPTIONS if self.log is not None else 0)
         try:
             obs = self.transport.start_episode(index, ep_seed)
             progress.see(obs)
@@ -297,12 +347,15 @@ class Agent:
         return Budget(branches=self.budget.branches, ms=max(ms, 0.0))
 
     def _step_record(self, index: int, obs: Observation, decision: Any, ms: float) -> dict[str, Any]:
+        p = self.belief.probabilities()
         record = {
             "type": "step", "episode": index, "step": obs.step, "prey": obs.prey, "predator": obs.truth,
             "seen": obs.predator, "decision": int(decision.cell), "ms": round(ms, 3),
             "update_ms": round(self._last_update_ms, 3), "branches": int(decision.branches),
-            "belief": {**self.belief.summary(), "top": belief_top(self.belief.probabilities())},
+            "belief": {**self.belief.summary(), "top": belief_top(p), "heat": belief_heat(p)},
         }
+        if decision.options:
+            record["options"] = [[o.target, o.cell, o.visits, round(o.value, 4)] for o in decision.options]
         if obs.stale:
             record["stale"] = True
         if obs.time:

@@ -75,13 +75,36 @@ class Observation:
 
 
 @dataclass(frozen=True)
+class OptionValue:
+    """One action a planner weighed at the root of its search, as the search left it (:attr:`Decision.options`).
+
+    ``target``: the cell the option heads for (TLPPO: an LPPO, or the goal for the shortest path's arm;
+    a per-move planner such as POMCP: the move's own cell). ``cell``: the prey's next cell if the option
+    is taken. ``visits``: the branches that went through it (virtual ones such as TLPPO's ``prior``
+    left out). ``value``: its mean return in reward units, as the planner's choice compares it.
+    """
+
+    target: int
+    cell: int
+    visits: int
+    value: float
+
+
+@dataclass(frozen=True)
 class Decision:
-    """A planner's answer: the next ``cell`` (a free neighbour of the prey or its own cell)."""
+    """A planner's answer: the next ``cell`` (a free neighbour of the prey or its own cell).
+
+    ``options`` (optional): the root's options as the planner valued them, most visited first, so that
+    a log or a viewer can show *why* it chose ``cell``. A planner fills it only after the agent asked
+    with ``report_options(k)`` (see :class:`Planner`), because a log is being written; otherwise it
+    stays empty and costs nothing. Any planner may fill it; none has to.
+    """
 
     cell: int
     branches: int = 0
     elapsed_ms: float = 0.0
     info: dict[str, Any] = field(default_factory=dict)
+    options: tuple[OptionValue, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -214,6 +237,11 @@ class Planner(Protocol):
 
     Optionally, ``setup() -> dict`` says what the planner made of the problem when it was built (e.g.
     options it added); a run's log header and ``hexplan run`` report it.
+
+    Optionally, ``report_options(k: int) -> None``: from now on fill :attr:`Decision.options` with up
+    to ``k`` of the root's options (0: stop). The agent asks for it when it writes a log or a live
+    view (:data:`hexplan.agent.LOG_OPTIONS`) and switches it off otherwise, so that reporting never
+    slows a run that does not record it.
     """
 
     def reset(self, rng: np.random.Generator) -> None:

@@ -19,7 +19,7 @@ from hexplan.kernels import bind
 from hexplan.rng import stream
 
 from . import _lab_kernels
-from ._search import decision_rewards, fallback_move, forced_move, make_game, run_anytime
+from ._search import decision_rewards, fallback_move, forced_move, make_game, run_anytime, top_options
 from ._store import carried_over
 
 BACKUPS = ("same", "discounted")
@@ -102,6 +102,7 @@ class LabSearch:
         most = int(np.diff(self.opt_ptr).max()) if len(self.opt_ptr) > 1 else 1
         self.tree = TargetTree(most)
         self._waiting = Waiting(self.world)
+        self.report = 0  # options per decision in Decision.options (the planner's report_options)
 
     def reset(self) -> None:
         self._waiting.reset()
@@ -147,5 +148,12 @@ class LabSearch:
             best = int(visited[np.argmax(q[visited])])
         target = int(a["edge_target"][e0 + best])
         cell = prey if target == prey else int(w.next_hop[prey, target])
+        options = ()
+        if self.report:
+            targets = a["edge_target"][e0:e0 + m].tolist()
+            hops = [prey if t == prey else int(w.next_hop[prey, t]) for t in targets]
+            cells = [c if c >= 0 else prey for c in hops]
+            options = top_options(targets, cells, n.tolist(), q.tolist(), self.report)
         return Decision(cell=cell if cell >= 0 else prey, branches=sims, elapsed_ms=elapsed,
-                        info={"option": target, "visits": int(n[best]), "value": float(q[best]), "nodes": int(tree.counts[0])})
+                        info={"option": target, "visits": int(n[best]), "value": float(q[best]), "nodes": int(tree.counts[0])},
+                        options=options)

@@ -263,11 +263,18 @@ class Pomcp:
         self._move_targets = moves.tolist()
         self._valid_moves = [[a for a, cell in enumerate(row) if cell >= 0] for row in self._move_targets]
         self._waiting = Waiting(self.world)
+        self._report = 0  # options per decision in Decision.options (report_options; 0: none)
         self._lab = None
         if params.search == "lab-2022":
             from ._lab import LabSearch, flat_options
 
             self._lab = LabSearch(problem, params, *flat_options(self.world), self.game)
+
+    def report_options(self, k: int) -> None:
+        """Fill ``Decision.options`` with up to ``k`` root moves from now on (0: stop; see :class:`hexplan.Planner`)."""
+        self._report = max(int(k), 0)
+        if self._lab is not None:
+            self._lab.report = self._report
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start counting the prey's waiting afresh and forget the last tree (a new episode reuses nothing)."""
@@ -328,7 +335,12 @@ class Pomcp:
             info["workers"] = self.workers
         if params.reuse:
             info["reused"] = self._last_reused
-        return Decision(cell=self._move_targets[prey][best], branches=sims, elapsed_ms=elapsed, info=info)
+        options = ()
+        if self._report:  # a move's option is its own cell
+            moves = self._valid_moves[prey]
+            cells = [self._move_targets[prey][a] for a in moves]
+            options = s.top_options(cells, cells, [visits[a] for a in moves], [q[a] for a in moves], self._report)
+        return Decision(cell=self._move_targets[prey][best], branches=sims, elapsed_ms=elapsed, info=info, options=options)
 
     def _reuse(self, observation: Observation) -> list[bool]:
         """Per worker, whether its tree now holds the last decision's subtree under the move made and

@@ -302,6 +302,7 @@ class Tlppo:
         self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
+        self._report = 0  # options per decision in Decision.options (report_options; 0: none)
         self._lab = None
         if params.search == "lab-2022":
             from ._lab import LabSearch
@@ -309,6 +310,12 @@ class Tlppo:
             self._lab = LabSearch(problem, params, self.opt_ptr, self.opt_idx, self.game)
         else:
             self._load_kernels()
+
+    def report_options(self, k: int) -> None:
+        """Fill ``Decision.options`` with up to ``k`` root options from now on (0: stop; see :class:`hexplan.Planner`)."""
+        self._report = max(int(k), 0)
+        if self._lab is not None:
+            self._lab.report = self._report
 
     def _load_kernels(self) -> None:
         """Call once, on a throwaway root, the kernels a decision calls around its search (loaded from disk
@@ -445,7 +452,15 @@ class Tlppo:
         if params.reuse > 0 or params.commit > 0:
             self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value)
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
-                        info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])})
+                        info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])},
+                        options=self._root_options(prey) if self._report else ())
+
+    def _root_options(self, prey: int) -> tuple:
+        """The root's most visited options as ``Decision.options`` (the prior's virtual visits left out)."""
+        targets, visits, values = self.tree.root_lists()
+        prior, hop = self.params.prior, self.world.next_hop
+        cells = [prey if t == prey else int(hop[prey, t]) for t in targets]
+        return self._search.top_options(targets, cells, [max(n - prior, 0) for n in visits], values, self._report)
 
 
 def build(problem: Problem, params: TlppoParams) -> Tlppo:

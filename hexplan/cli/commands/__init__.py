@@ -5,6 +5,7 @@ from hexplan.cli.commands import run  # noqa: F401
 from hexplan.cli.commands import validate  # noqa: F401
 from hexplan.cli.commands import schema  # noqa: F401
 from hexplan.cli.commands import render  # noqa: F401
+from hexplan.cli.commands import view  # noqa: F401
 from hexplan.cli.commands import sweep  # noqa: F401
 from hexplan.cli.commands import plot  # noqa: F401
 from hexplan.cli.commands import bench_world  # noqa: F401
