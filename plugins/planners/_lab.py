@@ -153,7 +153,7 @@ class LabSearch:
             targets = a["edge_target"][e0:e0 + m].tolist()
             hops = [prey if t == prey else int(w.next_hop[prey, t]) for t in targets]
             cells = [c if c >= 0 else prey for c in hops]
-            options = top_options(targets, cells, n.tolist(), q.tolist(), self.report)
+            options = top_options(targets, cells, n.tolist(), q.tolist(), self.report, best)
         return Decision(cell=cell if cell >= 0 else prey, branches=sims, elapsed_ms=elapsed,
                         info={"option": target, "visits": int(n[best]), "value": float(q[best]), "nodes": int(tree.counts[0])},
                         options=options)

@@ -194,13 +194,16 @@ def fallback_move(world, cell: int) -> int:
 
 
 def top_options(targets: Sequence[int], cells: Sequence[int], visits: Sequence[int], values: Sequence[float],
-                k: int) -> tuple[OptionValue, ...]:
-    """The ``k`` most visited of a root's options (ties: higher value first), unvisited ones left out.
+                k: int, chosen: int = -1) -> tuple[OptionValue, ...]:
+    """The ``k`` most visited of a root's options (ties: higher value first; unvisited ones left out),
+    with option ``chosen`` (an index) always among them: a choice by value may fall on a less visited one.
 
     For planners filling :attr:`Decision.options` from their root's lists (plain lists: a root has a
     handful of options, where numpy's per-call cost would dominate).
     """
     order = sorted((i for i in range(len(visits)) if visits[i] > 0), key=lambda i: (-visits[i], -values[i]))[:k]
+    if 0 <= chosen < len(visits) and chosen not in order and k > 0:
+        order = order[: k - 1] + [chosen]
     return tuple(OptionValue(int(targets[i]), int(cells[i]), int(visits[i]), float(values[i])) for i in order)
 
 

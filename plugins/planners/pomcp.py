@@ -339,7 +339,7 @@ class Pomcp:
         if self._report:  # a move's option is its own cell
             moves = self._valid_moves[prey]
             cells = [self._move_targets[prey][a] for a in moves]
-            options = s.top_options(cells, cells, [visits[a] for a in moves], [q[a] for a in moves], self._report)
+            options = s.top_options(cells, cells, [visits[a] for a in moves], [q[a] for a in moves], self._report, moves.index(best))
         return Decision(cell=self._move_targets[prey][best], branches=sims, elapsed_ms=elapsed, info=info, options=options)
 
     def _reuse(self, observation: Observation) -> list[bool]:

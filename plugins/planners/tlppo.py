@@ -453,14 +453,15 @@ class Tlppo:
             self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value)
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
                         info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])},
-                        options=self._root_options(prey) if self._report else ())
+                        options=self._root_options(prey, best) if self._report else ())
 
-    def _root_options(self, prey: int) -> tuple:
-        """The root's most visited options as ``Decision.options`` (the prior's virtual visits left out)."""
+    def _root_options(self, prey: int, chosen: int) -> tuple:
+        """The root's most visited options and the ``chosen`` one as ``Decision.options`` (the prior's
+        virtual visits left out)."""
         targets, visits, values = self.tree.root_lists()
         prior, hop = self.params.prior, self.world.next_hop
         cells = [prey if t == prey else int(hop[prey, t]) for t in targets]
-        return self._search.top_options(targets, cells, [max(n - prior, 0) for n in visits], values, self._report)
+        return self._search.top_options(targets, cells, [max(n - prior, 0) for n in visits], values, self._report, chosen)
 
 
 def build(problem: Problem, params: TlppoParams) -> Tlppo:

@@ -105,6 +105,9 @@ def run_command(
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout instead of the text summary."),
     log: Optional[Path] = typer.Option(None, "--log", metavar="FILE", help="JSON-lines episode log, one record per step, flushed as it goes."),
     quiet: bool = typer.Option(False, "--quiet", "-q", "--no-progress", help="No progress bar."),
+    view: bool = typer.Option(False, "--view", help="Serve a live view of the run (the `hexplan view` page, updated as it plays) on --view-host:--view-port."),
+    view_port: int = typer.Option(8765, "--view-port", min=0, max=65535, help="Port of the live view (0: any free port; the URL is printed)."),
+    view_host: str = typer.Option("127.0.0.1", "--view-host", help="Interface of the live view: another than 127.0.0.1 exposes the run to the network, with no authentication."),
 ) -> None:
     """Play episodes of a planner on an arena; print survival (95% Wilson interval), outcomes and decision times."""
     from hexplan.agent import EpisodeLog, LogWriteError, Session, summarize
@@ -131,13 +134,22 @@ def run_command(
             session.close()
             raise
     _print_warnings(session)
-    episode_log = None
-    if log is not None:
-        try:
-            episode_log = EpisodeLog(log)
-        except OSError as exc:
-            session.close()
+    episode_log = live = None
+    try:
+        if view:
+            from hexplan.view import LiveView
+
+            live = LiveView(view_host, view_port, source=str(log or arena))
+            stderr.print(f"live view: {live.url}", soft_wrap=True)
+        if log is not None or live is not None:
+            episode_log = EpisodeLog(log, [live.publish] if live is not None else [])
+    except BaseException as exc:
+        session.close()
+        if live is not None:
+            live.close()
+        if isinstance(exc, OSError):
             raise LogWriteError(f"{log}: cannot write the log: {exc.strerror or exc}") from None
+        raise
 
     results: list[dict[str, Any]] = []
     progress = None
@@ -174,6 +186,8 @@ def run_command(
             progress.stop()
         if episode_log is not None:
             episode_log.close()
+        if live is not None:
+            live.close()
         session.close()
 
     summary = summarize(results)
