@@ -175,7 +175,7 @@
     text($("sight"), "prey at " + f.prey + " \u00b7 " + sight + (f.step && f.step.stale ? " \u00b7 stale tracking" : ""));
     const out = $("outcome");
     if (ep.end) {
-      text(out, ep.end.outcome + " after " + (ep.end.steps == null ? "?" : ep.end.steps) + " steps" + (f.end ? "" : " (at the end)"));
+      text(out, (f.end ? "" : "outcome: ") + ep.end.outcome + " after " + (ep.end.steps == null ? "?" : ep.end.steps) + " steps");
       out.className = ep.end.outcome;
     } else { text(out, data.live ? "playing" : "no end record"); out.className = ""; }
   }
@@ -258,9 +258,19 @@
       if (i < 0) return;
       if (ev.kind === "step") data.episodes[i].steps.push(ev.step); else { data.episodes[i].end = ev.end; fillEpisodes(); }
       if (view.follow) { view.episode = i; $("episode").value = i; view.frame = frameCount(data.episodes[i]) - 1; }
-      if (view.episode === i) render();
+      if (view.episode === i) renderSoon();
     } else if (ev.kind === "note") { data.notes.push(ev.text); showNotes(); }
     else if (ev.kind === "closed") { stop("the run has finished: live feed closed (the page keeps what it received)"); }
+  }
+  // A lockstep run sends a hundred steps a second: draw at most every LIVE_MS (and only when the tab
+  // is visible: requestAnimationFrame waits), so that the browser leaves the planner its cores.
+  const LIVE_MS = 100;
+  let drawing = false, lastDrawn = 0;
+  function renderSoon() {
+    if (drawing) return;
+    drawing = true;
+    setTimeout(() => requestAnimationFrame(() => { drawing = false; lastDrawn = performance.now(); render(); }),
+      Math.max(0, LIVE_MS - (performance.now() - lastDrawn)));
   }
   let source = null;
   function stop(why) { if (source) source.close(); source = null; text($("live-status"), why); }
