@@ -201,6 +201,12 @@ def belief_heat(probabilities: np.ndarray) -> dict[str, Any]:
     return {"max": round(peak, 6), "levels": _HEAT_CODES[levels[: nonzero[-1] + 1]].tobytes().decode("ascii")}
 
 
+def belief_record(belief: BeliefFilter) -> dict[str, Any]:
+    """A step record's ``belief``: the filter's summary, its ``top`` cells and the whole belief quantised (``heat``)."""
+    p = belief.probabilities()
+    return {**belief.summary(), "top": belief_top(p), "heat": belief_heat(p)}
+
+
 def decode_heat(heat: dict[str, Any], cells: int) -> np.ndarray:
     """``(cells,)`` float64 probabilities back from :func:`belief_heat`'s form (to within a level)."""
     out = np.zeros(cells)
@@ -347,12 +353,11 @@ class Agent:
         return Budget(branches=self.budget.branches, ms=max(ms, 0.0))
 
     def _step_record(self, index: int, obs: Observation, decision: Any, ms: float) -> dict[str, Any]:
-        p = self.belief.probabilities()
         record = {
             "type": "step", "episode": index, "step": obs.step, "prey": obs.prey, "predator": obs.truth,
             "seen": obs.predator, "decision": int(decision.cell), "ms": round(ms, 3),
             "update_ms": round(self._last_update_ms, 3), "branches": int(decision.branches),
-            "belief": {**self.belief.summary(), "top": belief_top(p), "heat": belief_heat(p)},
+            "belief": belief_record(self.belief),
         }
         if decision.options:
             record["options"] = [[o.target, o.cell, o.visits, round(o.value, 4)] for o in decision.options]

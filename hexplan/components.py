@@ -8,7 +8,7 @@ Components never talk to one another directly. A planner sees the world through 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, Protocol, runtime_checkable
+from typing import Any, Callable, Iterator, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -74,14 +74,14 @@ class Observation:
     meta: dict[str, Any] | None = field(default=None, compare=False)
 
 
-@dataclass(frozen=True)
-class OptionValue:
+class OptionValue(NamedTuple):
     """One action a planner weighed at the root of its search, as the search left it (:attr:`Decision.options`).
 
     ``target``: the cell the option heads for (TLPPO: an LPPO, or the goal for the shortest path's arm;
     a per-move planner such as POMCP: the move's own cell). ``cell``: the prey's next cell if the option
     is taken. ``visits``: the branches that went through it (virtual ones such as TLPPO's ``prior``
     left out). ``value``: its mean return in reward units, as the planner's choice compares it.
+    A named tuple (made in microseconds: a planner makes eight per logged decision).
     """
 
     target: int

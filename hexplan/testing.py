@@ -576,7 +576,7 @@ def replay(records: Iterable[dict[str, Any]], planner: Planner, belief: BeliefFi
     ``episode``, ``step``, ``logged`` and ``replayed`` (cells), ``logged_belief`` and ``replayed_belief``
     (the step record's belief summary and top cells).
     """
-    from hexplan.agent import _jsonable, belief_top, component_rng, episode_seed
+    from hexplan.agent import _jsonable, belief_record, component_rng, episode_seed
 
     records = list(records)
     header = next((r for r in records if r.get("type") == "run"), None)
@@ -603,6 +603,5 @@ def replay(records: Iterable[dict[str, Any]], planner: Planner, belief: BeliefFi
             cell = obs.prey if obs.stale else int(planner.decide(obs, belief, budget, planner_rng).cell)
             out.append({"episode": index, "step": obs.step, "logged": int(r["decision"]), "replayed": cell,
                         "logged_belief": r.get("belief"),
-                        "replayed_belief": json.loads(json.dumps({**belief.summary(), "top": belief_top(belief.probabilities())},
-                                                                 default=_jsonable))})
+                        "replayed_belief": json.loads(json.dumps(belief_record(belief), default=_jsonable))})
     return out

@@ -61,17 +61,25 @@ def test_heat_keeps_every_cell_with_mass_to_within_a_level():
     assert belief_heat(np.zeros(5)) == {"max": 0.0, "levels": ""}
 
 
-@pytest.mark.parametrize("planner", ["tlppo", "pomcp"])
-def test_planners_report_options_only_when_a_log_asks(arena, planner):
+@pytest.mark.parametrize("planner, overrides", [("tlppo", []), ("pomcp", []), ("tlppo", [("plugins.tlppo.profile", "lab-2022")])],
+                         ids=["tlppo", "pomcp", "tlppo-lab-2022"])
+def test_planners_report_options_only_when_a_log_asks(arena, planner, overrides):
+    from hexplan import Budget, Observation
     from hexplan.agent import Session
 
-    with Session(str(arena), planner, 200) as session:
+    with Session(str(arena), planner, 200, overrides=overrides) as session:
         plain = session.play(5, [0])
         log = io.StringIO()
         logged = session.play(5, [0], log)
         again = session.play(5, [0])
-        planner_obj = session.planner
-    assert planner_obj._report == 0  # switched off again for the run without a log
+        # after a run without a log, a decision reports nothing again
+        rng = np.random.default_rng(0)
+        obs = Observation(step=0, prey=int(session.problem.world.start))
+        session.belief.reset(obs, rng)
+        session.planner.reset(rng)
+        assert session.planner.decide(obs, session.belief, Budget(branches=50), rng).options == ()
+        session.planner.report_options(3)
+        assert 0 < len(session.planner.decide(obs, session.belief, Budget(branches=50), rng).options) <= 3
     # asking changes nothing the planner decides
     assert [r["steps"] for r in plain] == [r["steps"] for r in logged] == [r["steps"] for r in again]
     steps = [json.loads(line) for line in log.getvalue().splitlines() if '"type":"step"' in line]

@@ -15,7 +15,7 @@ import urllib.request
 
 import pytest
 
-from hexplan.agent import EpisodeLog, Session
+from hexplan.agent import Session
 from hexplan.cli.app import main
 from hexplan.view import LiveView
 
@@ -139,3 +139,19 @@ def test_browser_live_page_follows_the_run(browser, logged, tmp_path):  # noqa: 
         finally:
             page.close()
     assert (tmp_path / "live.png").stat().st_size > 10_000
+
+
+def test_a_failing_view_never_stops_the_run(logged, monkeypatch):
+    _, records = logged
+    with LiveView(port=0) as view:
+        view.publish(records[0])
+
+        def broken(record, where=""):
+            raise KeyError("boom")
+
+        monkeypatch.setattr(view._page, "add", broken)
+        view.publish(records[1])  # no exception reaches the agent
+        view.publish(records[2])
+        assert view.error == "KeyError: 'boom'"
+        notes = [json.loads(e[2]) for e in view._events if b'"note"' in e[2]]
+    assert notes == [{"kind": "note", "text": "the live view stopped: KeyError: 'boom'"}]

@@ -288,8 +288,9 @@ class PageData:
 def read_log(path: str | Path, episodes: list[int] | None = None, source: str | None = None) -> PageData:
     """The page data of the log at ``path`` (only ``episodes`` when given).
 
-    Raises :class:`hexplan.errors.InputError` when the file cannot be read, is not UTF-8 text, or holds
-    no JSON object at all; every other problem is a note on the page (see the module docstring).
+    Raises :class:`hexplan.errors.InputError` when the file cannot be read, is not UTF-8 text, holds no
+    run header, or lacks an episode asked for; every other problem is a note on the page (see the
+    module docstring).
     """
     from hexplan.io import read_regular_file
 

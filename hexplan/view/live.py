@@ -43,6 +43,7 @@ class LiveView:
         self._next = 0
         self._episodes: list[Any] = []  # those kept, oldest first
         self._closed = False
+        self.error: str | None = None  # why publishing stopped, if it did
         self._changed = threading.Condition()
         self._html = page_html(self._page.to_dict()).encode("utf-8")
         try:
@@ -61,12 +62,22 @@ class LiveView:
     # -- the agent's side --------------------------------------------------------------------------
 
     def publish(self, record: dict[str, Any]) -> None:
-        """Take one log record: its page events are encoded and queued for the browsers."""
-        events = self._page.add(record)
-        if not events:
+        """Take one log record: its page events are encoded and queued for the browsers.
+
+        Never raises: a viewer must not stop a run. A failure ends the live feed (the page says why)
+        and is kept in :attr:`error` for the command to report.
+        """
+        if self.error is not None:
             return
-        encoded = [(e.get("episode", e.get("index")) if e["kind"] in ("episode", "step", "end") else None,
-                    json.dumps(e, separators=(",", ":")).encode("utf-8")) for e in events]
+        try:
+            events = self._page.add(record)
+            encoded = [(e.get("episode", e.get("index")) if e["kind"] in ("episode", "step", "end") else None,
+                        json.dumps(e, separators=(",", ":")).encode("utf-8")) for e in events]
+        except Exception as exc:  # noqa: BLE001 (any bug of the page's data: the run goes on without its view)
+            self.error = f"{type(exc).__name__}: {exc}"
+            encoded = [(None, json.dumps({"kind": "note", "text": f"the live view stopped: {self.error}"}).encode("utf-8"))]
+        if not encoded:
+            return
         with self._changed:
             for episode, data in encoded:
                 if episode is not None and episode not in self._episodes:

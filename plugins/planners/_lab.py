@@ -19,7 +19,8 @@ from hexplan.kernels import bind
 from hexplan.rng import stream
 
 from . import _lab_kernels
-from ._search import decision_rewards, fallback_move, forced_move, make_game, run_anytime, top_options
+from ._search import decision_rewards, fallback_move, forced_move, make_game, run_anytime
+from ._options import top_options
 from ._store import carried_over
 
 BACKUPS = ("same", "discounted")
@@ -150,10 +151,11 @@ class LabSearch:
         cell = prey if target == prey else int(w.next_hop[prey, target])
         options = ()
         if self.report:
-            targets = a["edge_target"][e0:e0 + m].tolist()
-            hops = [prey if t == prey else int(w.next_hop[prey, t]) for t in targets]
-            cells = [c if c >= 0 else prey for c in hops]
-            options = top_options(targets, cells, n.tolist(), q.tolist(), self.report, best)
+            def cell_of(t: int) -> int:
+                hop = prey if t == prey else int(w.next_hop[prey, t])
+                return hop if hop >= 0 else prey
+
+            options = top_options(a["edge_target"][e0:e0 + m].tolist(), n.tolist(), q.tolist(), self.report, best, cell_of)
         return Decision(cell=cell if cell >= 0 else prey, branches=sims, elapsed_ms=elapsed,
                         info={"option": target, "visits": int(n[best]), "value": float(q[best]), "nodes": int(tree.counts[0])},
                         options=options)

@@ -14,12 +14,12 @@ import math
 import time
 from dataclasses import dataclass
 from types import ModuleType
-from typing import Callable, Sequence
+from typing import Callable
 
 import numba
 import numpy as np
 
-from hexplan import Budget, Observation, OptionValue, Problem, Waiting
+from hexplan import Budget, Observation, Problem, Waiting
 from hexplan.kernels import bind, slots
 from hexplan.views import borrowed, borrowed_world  # noqa: F401  (the planners' kernels import them from here)
 from hexplan.world.routes import path_distance
@@ -191,20 +191,6 @@ def fallback_move(world, cell: int) -> int:
     """The first step of the shortest path to the goal (the answer before any branch is sampled)."""
     nxt = int(world.next_hop[cell, world.goal])
     return nxt if nxt >= 0 else int(cell)
-
-
-def top_options(targets: Sequence[int], cells: Sequence[int], visits: Sequence[int], values: Sequence[float],
-                k: int, chosen: int = -1) -> tuple[OptionValue, ...]:
-    """The ``k`` most visited of a root's options (ties: higher value first; unvisited ones left out),
-    with option ``chosen`` (an index) always among them: a choice by value may fall on a less visited one.
-
-    For planners filling :attr:`Decision.options` from their root's lists (plain lists: a root has a
-    handful of options, where numpy's per-call cost would dominate).
-    """
-    order = sorted((i for i in range(len(visits)) if visits[i] > 0), key=lambda i: (-visits[i], -values[i]))[:k]
-    if 0 <= chosen < len(visits) and chosen not in order and k > 0:
-        order = order[: k - 1] + [chosen]
-    return tuple(OptionValue(int(targets[i]), int(cells[i]), int(visits[i]), float(values[i])) for i in order)
 
 
 def check_positive(value: float, name: str, strict: bool = True) -> None:

@@ -34,6 +34,7 @@ import numpy as np
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import generator_source, stream
 
+from ._options import top_options
 from ._store import carried_over
 
 # the search modules import numba: imported when a planner is built or its parameters checked, so
@@ -339,7 +340,7 @@ class Pomcp:
         if self._report:  # a move's option is its own cell
             moves = self._valid_moves[prey]
             cells = [self._move_targets[prey][a] for a in moves]
-            options = s.top_options(cells, cells, [visits[a] for a in moves], [q[a] for a in moves], self._report, moves.index(best))
+            options = top_options(cells, [visits[a] for a in moves], [q[a] for a in moves], self._report, moves.index(best), int)
         return Decision(cell=self._move_targets[prey][best], branches=sims, elapsed_ms=elapsed, info=info, options=options)
 
     def _reuse(self, observation: Observation) -> list[bool]:

@@ -32,6 +32,7 @@ import numpy as np
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import generator_source
 
+from ._options import top_options
 from ._store import carried_over
 
 # the search's modules import numba: they are imported when a planner is built or its parameters are
@@ -460,8 +461,8 @@ class Tlppo:
         virtual visits left out)."""
         targets, visits, values = self.tree.root_lists()
         prior, hop = self.params.prior, self.world.next_hop
-        cells = [prey if t == prey else int(hop[prey, t]) for t in targets]
-        return self._search.top_options(targets, cells, [max(n - prior, 0) for n in visits], values, self._report, chosen)
+        return top_options(targets, [max(n - prior, 0) for n in visits], values, self._report, chosen,
+                           lambda t: prey if t == prey else int(hop[prey, t]))
 
 
 def build(problem: Problem, params: TlppoParams) -> Tlppo:

@@ -37,7 +37,7 @@ class _Cut(Exception):
     """Raised from the step callback to end an episode after ``--episode-decisions`` decisions."""
 
 
-def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
+def _play_cut(session, seed: int, index: int, cut: int, log=None) -> dict[str, Any]:
     """Episode ``index``, ended after ``cut`` decisions: its decision times and branches, as a result dict."""
     planner = session.planner
     ms: list[float] = []
@@ -60,7 +60,7 @@ def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
 
     planner.decide = timed
     try:
-        (result,) = session.play(seed, [index], on_step=on_step)
+        (result,) = session.play(seed, [index], log, on_step=on_step)
     except _Cut:
         result = {"survived": False, "cut": True}
     finally:
@@ -70,19 +70,22 @@ def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
 
 
 def _time_planner(arenas: list, planner: str, budget: int, decisions: int, max_episodes: int, seed: int,
-                  cut: int = 0) -> list[dict[str, Any]]:
+                  cut: int = 0, logged: bool = False) -> list[dict[str, Any]]:
     """Per arena variant (several: the ``--workers`` counts), play episodes until ``decisions`` decisions
     are timed (after one warm-up episode). The variants take turns episode by episode, so that they
     share whatever else the machine is doing. With ``cut``, each episode ends after that many decisions
-    (the warm-up one after two)."""
+    (the warm-up one after two). ``logged``: the episodes are logged (to nowhere), as with ``--log``, so
+    that the planners report their options (``Decision.options``)."""
     from contextlib import ExitStack
 
-    from hexplan.agent import Session
+    from hexplan.agent import EpisodeLog, Session
     from hexplan.components import Budget
     from hexplan.stats import percentile
 
+    log = EpisodeLog(None) if logged else None  # records built as for a log file, and dropped
+
     def play(session, s: int, index: int, n: int) -> dict[str, Any]:
-        return _play_cut(session, s, index, n) if cut else session.play(s, [index])[0]
+        return _play_cut(session, s, index, n, log) if cut else session.play(s, [index], log)[0]
 
     with ExitStack() as stack:
         sessions = [stack.enter_context(Session(a, planner, Budget(branches=budget))) for a in arenas]
@@ -302,6 +305,7 @@ def bench_planners(
     workers: list[str] = typer.Option([], "--workers", "-w", callback=split_commas, help="POMCP worker counts (plugins.pomcp.workers: whole numbers or auto; repeat, or a comma list), one row each, their episodes interleaved; default: the arena's."),
     episode_decisions: int = typer.Option(0, "--episode-decisions", min=0, help="End each timed episode after this many decisions (0: play it out; a cut episode counts as not survived); the warm-up episode then stops after 2."),
     seed: int = typer.Option(0, "--seed", min=0),
+    logged: bool = typer.Option(False, "--logged", help="Build every step's log record, as --log does, and drop it: the planners then report their options (Decision.options; docs/view.md)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Branches/s, decision p50/p99 at several budgets and episodes/s of TLPPO and POMCP; POMCP vs pomdp_py."""
@@ -327,7 +331,7 @@ def bench_planners(
                 want = decisions if b <= 1000 else max(1, decisions // 4)
                 stderr.print(f"{name}: {planner} at {b} branches{'' if counts == [None] else ', workers ' + ' and '.join(map(str, counts))} ...")
                 rows.extend(_time_planner([_with_workers(arena_obj, w) for w in counts], planner, b, want, max_episodes, seed,
-                                          episode_decisions))
+                                          episode_decisions, logged))
         entry: dict[str, Any] = {"rules": arena_obj.rules, "rows": rows}
         if not no_pomdp_py and "pomcp" in planners:
             stderr.print(f"{name}: pomdp_py POMCP at {pomdp_py_sims} simulations ...")

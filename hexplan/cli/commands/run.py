@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.app import app, say, stderr
 from hexplan.cli.options import KEY_VALUE, merge_old, old_spelling
 from hexplan.errors import ConfigError, Issue, did_you_mean
 
@@ -188,6 +188,8 @@ def run_command(
             episode_log.close()
         if live is not None:
             live.close()
+            if live.error:
+                say("warning", f"the live view stopped during the run: {live.error}")
         session.close()
 
     summary = summarize(results)

@@ -3,23 +3,28 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
 from hexplan.cli.app import app, say, stderr
+from hexplan.cli.options import split_commas
 
 
 @app.command("view")
 def view_command(
     log: Path = typer.Argument(..., help="Episode log written by `hexplan run --log`.", show_default=False),
     out: Path = typer.Option(..., "--out", "-o", help="The HTML file to write (self-contained: it fetches nothing)."),
-    episodes: list[int] = typer.Option([], "--episode", "-e", help="Only this episode (repeatable; default: every episode of the log)."),
+    episodes: list[str] = typer.Option([], "--episode", "-e", callback=split_commas,
+                                       help="Only these episodes (repeat, or a comma list; default: every episode of the log)."),
 ) -> None:
     """Write an interactive replay of a log: arena, tracks, belief heat map and the planner's options at every step."""
+    from hexplan.errors import ConfigError, Issue
     from hexplan.view import write_replay
 
-    page = write_replay(log, out, episodes or None)
+    bad = [e for e in episodes if not e.strip().isdigit()]
+    if bad:
+        raise ConfigError([Issue("--episode", 0, 0, "", f"expected episode indices (whole numbers), got {', '.join(map(repr, bad))}")])
+    page = write_replay(log, out, [int(e) for e in episodes] or None)
     for note in page.notes:
         say("note", note)
     steps = sum(len(e["steps"]) for e in page.episodes.values())
