@@ -49,3 +49,14 @@ def test_bench_transport_finds_its_default_arena_when_installed(installed, tmp_p
     report = json.loads(done.stdout)
     assert Path(report["arena"]).is_relative_to(installed)
     assert report["overhead"]["decisions"] == 3
+
+
+def test_the_installed_package_ships_the_viewer_page(installed, tmp_path):
+    log = tmp_path / "run.jsonl"
+    log.write_text(json.dumps({"type": "run", "version": 1, "arena": {"name": "a", "radius": 2, "spacing": 1.0, "start": 0, "goal": 18}})
+                   + "\n" + json.dumps({"type": "step", "episode": 0, "step": 0, "prey": 0, "predator": 5, "seen": -1, "decision": 1}) + "\n")
+    out = tmp_path / "replay.html"
+    done = run_installed(installed, "-m", "hexplan", "view", str(log), "--out", str(out), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    html = out.read_text()
+    assert "new EventSource" in html and ".cell.obstacle" in html and '"episodes":[{"index":0' in html  # script, style, data
