@@ -9,7 +9,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Arena", "BeliefFilter", "Budget", "ConfigError", "Decision", "EpisodeTask", "Executor", "HexGrid",
-    "HexplanError", "Issue", "NO_CELL", "Observation", "Planner", "PredatorModel", "Problem", "Transition", "Transport",
+    "HexplanError", "Issue", "NO_CELL", "Observation", "OptionValue", "Planner", "PredatorModel", "Problem", "Transition", "Transport",
     "UnknownComponent", "Waiting", "World", "WorldArrays", "build_world", "hookimpl", "load_arena",
 ]
 
@@ -19,7 +19,7 @@ __all__ = [
 _LAZY = {
     "Arena": "hexplan.arena", "load_arena": "hexplan.arena",
     **{name: "hexplan.components" for name in ("NO_CELL", "BeliefFilter", "Budget", "Decision", "EpisodeTask", "Executor",
-                                              "Observation", "Planner", "PredatorModel", "Problem", "Transition", "Transport")},
+                                              "Observation", "OptionValue", "Planner", "PredatorModel", "Problem", "Transition", "Transport")},
     **{name: "hexplan.errors" for name in ("ConfigError", "HexplanError", "Issue", "UnknownComponent")},
     "HexGrid": "hexplan.grid", "hookimpl": "hexplan.hookspecs", "Waiting": "hexplan.waiting",
     "World": "hexplan.world", "WorldArrays": "hexplan.world", "build_world": "hexplan.world",

@@ -31,7 +31,7 @@ class _Cut(Exception):
     """Raised from the step callback to end an episode after ``--episode-decisions`` decisions."""
 
 
-def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
+def _play_cut(session, seed: int, index: int, cut: int, log=None) -> dict[str, Any]:
     """Episode ``index``, ended after ``cut`` decisions: its decision times and branches, as a result dict."""
     planner = session.planner
     ms: list[float] = []
@@ -54,7 +54,7 @@ def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
 
     planner.decide = timed
     try:
-        (result,) = session.play(seed, [index], on_step=on_step)
+        (result,) = session.play(seed, [index], log, on_step=on_step)
     except _Cut:
         result = {"survived": False, "cut": True}
     finally:
@@ -64,19 +64,22 @@ def _play_cut(session, seed: int, index: int, cut: int) -> dict[str, Any]:
 
 
 def time_planner(arenas: list, planner: str, budget: int, decisions: int, max_episodes: int, seed: int,
-                  cut: int = 0) -> list[dict[str, Any]]:
+                 cut: int = 0, logged: bool = False) -> list[dict[str, Any]]:
     """Per arena variant (several: the ``--workers`` counts), play episodes until ``decisions`` decisions
     are timed (after one warm-up episode). The variants take turns episode by episode, so that they
     share whatever else the machine is doing. With ``cut``, each episode ends after that many decisions
-    (the warm-up one after two)."""
+    (the warm-up one after two). ``logged``: the episodes are logged (to nowhere), as with ``--log``, so
+    that the planners report their options (``Decision.options``)."""
     from contextlib import ExitStack
 
-    from hexplan.agent import Session
+    from hexplan.agent import EpisodeLog, Session
     from hexplan.components import Budget
     from hexplan.stats import percentile
 
+    log = EpisodeLog(None) if logged else None  # records built as for a log file, and dropped
+
     def play(session, s: int, index: int, n: int) -> dict[str, Any]:
-        return _play_cut(session, s, index, n) if cut else session.play(s, [index])[0]
+        return _play_cut(session, s, index, n, log) if cut else session.play(s, [index], log)[0]
 
     with ExitStack() as stack:
         sessions = [stack.enter_context(Session(a, planner, Budget(branches=budget))) for a in arenas]

@@ -37,6 +37,7 @@ def bench_planners(
     workers: list[str] = typer.Option([], "--workers", "-w", callback=split_commas, help="POMCP worker counts (plugins.pomcp.workers: whole numbers or auto; repeat, or a comma list), one row each, their episodes interleaved; default: the arena's."),
     episode_decisions: int = typer.Option(0, "--episode-decisions", min=0, help="End each timed episode after this many decisions (0: play it out; a cut episode counts as not survived); the warm-up episode then stops after 2."),
     seed: int = typer.Option(0, "--seed", min=0),
+    logged: bool = typer.Option(False, "--logged", help="Build every step's log record, as --log does, and drop it: the planners then report their options (Decision.options; docs/view.md)."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
 ) -> None:
     """Branches/s, decision p50/p99 at several budgets and episodes/s of TLPPO and POMCP; POMCP vs pomdp_py."""
@@ -64,7 +65,7 @@ def bench_planners(
                 want = decisions if b <= 1000 else max(1, decisions // 4)
                 stderr.print(f"{name}: {planner} at {b} branches{'' if counts == [None] else ', workers ' + ' and '.join(map(str, counts))} ...")
                 rows.extend(time_planner([with_workers(arena_obj, w) for w in counts], planner, b, want, max_episodes, seed,
-                                          episode_decisions))
+                                          episode_decisions, logged))
         entry: dict[str, Any] = {"rules": arena_obj.rules, "rows": rows}
         if not no_pomdp_py and "pomcp" in planners:
             stderr.print(f"{name}: pomdp_py POMCP at {pomdp_py_sims} simulations ...")
