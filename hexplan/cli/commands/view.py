@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from hexplan.cli.app import app, say, stderr
+from hexplan.cli.groups import app, say, stderr
 from hexplan.cli.options import split_commas
 
 
