@@ -6,7 +6,8 @@ One episode::
     belief.reset(obs); planner.reset()
     while not obs.done:
         decision = planner.decide(obs, belief, budget)  # timed here
-        log(step record)                                 # flushed at once
+        transport.send(decision)                         # real-time transports: the command first
+        log(step record)                                 # flushed at once, off the frame -> command path
         obs = transport.act(decision)
         belief.update(obs)
     log(end record)
@@ -230,6 +231,7 @@ class Agent:
         stale = 0
         obs: Observation | None = None
         progress = Waiting(self.problem.world)
+        send = getattr(self.transport, "send", None)  # optional: see Transport.send
         try:
             obs = self.transport.start_episode(index, ep_seed)
             progress.see(obs)
@@ -248,6 +250,8 @@ class Agent:
                 decision_ms.append(ms)
                 branches.append(int(decision.branches))
                 stale += bool(obs.stale)
+                if send is not None:
+                    send(decision)
                 if self.log is not None:
                     self.log.write(self._step_record(index, obs, decision, ms))
                 obs = self.transport.act(decision)
@@ -316,13 +320,19 @@ class Agent:
     def _result(self, index: int, ep_seed: int, obs: Observation | None, outcome: str, decision_ms: list[float],
                 branches: list[int], stale: int, started: float, progress: Waiting) -> dict[str, Any]:
         steps = obs.step if obs is not None else 0
+        extra: dict[str, Any] = {}
+        if outcome == "interrupted":
+            extra["reason"] = (obs.meta or {}).get("reason") if obs is not None else None
+        health = getattr(self.transport, "health", None)  # optional: see Transport.health
+        if health is not None:
+            extra["health"] = health()
         return {
             "episode": index, "seed": ep_seed, **self.labels, "outcome": outcome, "survived": outcome == "goal",
             "steps": steps, "prey": obs.prey if obs is not None else -1, "predator": obs.truth if obs is not None else -1,
             "decisions": len(decision_ms), "branches_mean": round(float(np.mean(branches)), 2) if branches else 0.0,
             "stale_steps": stale, "longest_wait": progress.longest, "decision_ms": [round(x, 4) for x in decision_ms],
             "ms_p50": _round(percentile(decision_ms, 50)), "ms_p99": _round(percentile(decision_ms, 99)),
-            "faults": dict(self.transport.faults()), "elapsed_s": round(time.perf_counter() - started, 4),
+            "faults": dict(self.transport.faults()), "elapsed_s": round(time.perf_counter() - started, 4), **extra,
         }
 
 

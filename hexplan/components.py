@@ -243,6 +243,13 @@ class Transport(Protocol):
     def close(self) -> None:
         """Release sockets, threads and processes."""
 
+    # Optional, for transports in real time (the agent loop calls them when present):
+    #   send(decision) -> None: put the decision on the wire at once; the next act(decision) with the same
+    #       decision then only waits for the observation. The agent logs between the two, so that nothing
+    #       but the decision stands between a frame and its command.
+    #   health() -> dict: the episode's health record (frames, gaps, commands acknowledged...), kept
+    #       with the episode's result.
+
 
 @dataclass(frozen=True)
 class EpisodeTask:

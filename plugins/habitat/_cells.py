@@ -44,6 +44,11 @@ class Cells:
         d = (self.free_xy[:, 0] - x) ** 2 + (self.free_xy[:, 1] - y) ** 2
         return int(self.free_ids[int(np.argmin(d))])
 
+    def nearest_distance(self, x: float, y: float) -> float:
+        """Canonical distance from ``(x, y)`` to the nearest free cell's centre."""
+        d = (self.free_xy[:, 0] - x) ** 2 + (self.free_xy[:, 1] - y) ** 2
+        return float(math.sqrt(float(d.min())))
+
     def coordinates_of(self, cell: int) -> dict[str, int]:
         x, y = self.coordinates[cell]
         return {"x": int(x), "y": int(y)}

@@ -16,6 +16,8 @@ that is not a well-formed part is counted and dropped, never executed.
 from __future__ import annotations
 
 import json
+import math
+import re
 import socket
 import threading
 import time
@@ -27,7 +29,14 @@ PART_BODY = 1024
 MAX_MESSAGE = 1 << 20  # bytes a message (all its parts) may take before it is dropped
 MAX_PARTS = MAX_MESSAGE // PART_BODY
 MAX_PENDING = 64  # partial messages kept per connection
+MAX_PENDING_BYTES = MAX_MESSAGE  # body characters of partial messages kept per connection
+MAX_PENDING_TOTAL = 16 * MAX_MESSAGE  # ... and by all the connections of this process together
+MAX_CONNECTIONS = 32  # connections a server keeps at once (each has a reader thread)
+MAX_DEPTH = 32  # nesting a JSON body may have
 SEND_TIMEOUT = 5.0  # seconds a send may wait for a peer that does not read
+
+_pending_total = [0]
+_pending_lock = threading.Lock()
 
 
 class WireError(ConnectionError):
@@ -57,13 +66,90 @@ def encode(message: Message) -> bytes:
     return bytes(out)
 
 
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number this protocol carries")
+
+
+_NESTING = re.compile(r'[\[\]{}"\\]')
+
+
+def nesting(text: str) -> int:
+    """How deeply ``text``'s JSON arrays and objects nest (brackets inside strings not counted)."""
+    if text.count("[") + text.count("{") <= MAX_DEPTH:
+        return 0  # cannot nest deeper than the limit: no scan needed
+    depth = deepest = 0
+    in_string = False
+    escaped_at = -1  # the position of the character a backslash escapes
+    for match in _NESTING.finditer(text):
+        c = match.group()
+        if in_string:
+            if match.start() == escaped_at:
+                continue
+            if c == "\\":
+                escaped_at = match.end()
+            elif c == '"':
+                in_string = False
+            continue
+        if c == '"':
+            in_string = True
+        elif c in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif c in "]}":
+            depth -= 1
+    return deepest
+
+
+def load_json(text: str) -> Any:
+    """``json.loads`` for what a peer sends: no NaN or infinities, at most :data:`MAX_DEPTH` levels deep
+    (checked before parsing, so a hostile payload never reaches the parser's recursion).
+    Raises ValueError."""
+    if nesting(text) > MAX_DEPTH:
+        raise ValueError(f"nested deeper than {MAX_DEPTH} levels")
+    try:
+        value = json.loads(text, parse_constant=_reject_constant)
+    except RecursionError:
+        raise ValueError("nested too deeply") from None
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError("not a finite number")
+    return value
+
+
+def finite(value: Any) -> bool:
+    """A real, finite number (not a bool): what a coordinate, a time or a frame may be."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 class Decoder:
-    """Bytes in, whole messages out; ``malformed`` counts what was dropped."""
+    """Bytes in, whole messages out; ``malformed`` counts what was dropped.
+
+    Memory is bounded by design: at most :data:`MAX_MESSAGE` bytes without a terminator, and partial
+    (multi-part) messages of at most :data:`MAX_PENDING` ids and :data:`MAX_PENDING_BYTES` body
+    characters per connection, :data:`MAX_PENDING_TOTAL` in the whole process; the oldest partial
+    message is dropped (counted) to make room.
+    """
 
     def __init__(self) -> None:
         self.buffer = bytearray()
         self.partial: dict[str, list[dict[str, Any]]] = {}
+        self.pending_bytes = 0
         self.malformed = 0
+
+    def _drop_oldest(self) -> None:
+        ident = next(iter(self.partial))
+        self._forget(ident)
+        self.malformed += 1
+
+    def _forget(self, ident: str) -> None:
+        size = sum(len(p["body"]) for p in self.partial.pop(ident))
+        self.pending_bytes -= size
+        with _pending_lock:
+            _pending_total[0] -= size
+
+    def release(self) -> None:
+        """Give back what this connection's partial messages hold (it has closed)."""
+        while self.partial:
+            self._forget(next(iter(self.partial)))
 
     def feed(self, data: bytes) -> list[Message]:
         self.buffer += data
@@ -86,25 +172,36 @@ class Decoder:
 
     def _part(self, raw: bytes) -> Message | None:
         try:
-            part = json.loads(raw.decode("utf-8"))
+            part = load_json(raw.decode("utf-8"))
             header, body, ident = part["header"], part["body"], part.get("id", "")
             seq, parts = part.get("seq", 0), part.get("parts", 1)
             if not (isinstance(header, str) and isinstance(body, str) and isinstance(ident, str)
                     and type(seq) is int and type(parts) is int and 0 <= seq < max(parts, 1) <= MAX_PARTS):
                 raise ValueError
-        except (ValueError, KeyError, TypeError, UnicodeDecodeError, RecursionError):
+        except (ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError):
             self.malformed += 1
             return None
         if parts <= 1:
             return Message(header, body, ident)
+        if len(body) > PART_BODY:  # the lab's parts carry at most PART_BODY characters
+            self.malformed += 1
+            return None
+        if ident not in self.partial and len(self.partial) >= MAX_PENDING:
+            self._drop_oldest()
+        while self.partial and (self.pending_bytes + len(body) > MAX_PENDING_BYTES or
+                                _pending_total[0] + len(body) > MAX_PENDING_TOTAL):
+            self._drop_oldest()
+        if _pending_total[0] + len(body) > MAX_PENDING_TOTAL:  # other connections hold it all
+            self.malformed += 1
+            return None
         pieces = self.partial.setdefault(ident, [])
         pieces.append({"seq": seq, "body": body, "parts": parts, "header": header})
-        if len(self.partial) > MAX_PENDING:
-            self.partial.pop(next(iter(self.partial)))
-            self.malformed += 1
+        self.pending_bytes += len(body)
+        with _pending_lock:
+            _pending_total[0] += len(body)
         if len(pieces) < parts:
             return None
-        del self.partial[ident]
+        self._forget(ident)
         pieces.sort(key=lambda p: p["seq"])
         if [p["seq"] for p in pieces] != list(range(parts)):
             self.malformed += 1
@@ -209,6 +306,7 @@ class Connection:
         except OSError:
             pass
         finally:
+            self.decoder.release()  # only this thread feeds the decoder
             self._shut()
 
     def _shut(self) -> None:
@@ -244,12 +342,15 @@ class Server:
 
     ``routes[header](body, connection)`` returns the reply's value (None: no reply). Handlers run on the
     connection's reader thread, one message after another, so a connection's messages keep their order.
+    At most ``max_connections`` are open at once; one more is closed as soon as it is accepted.
     """
 
     def __init__(self, host: str, port: int, routes: dict[str, Callable[[str, Connection], Any]],
                  on_disconnect: Callable[[Connection], None] | None = None, name: str = "server",
-                 on_message: Callable[[Connection, Message], None] | None = None):
+                 on_message: Callable[[Connection, Message], None] | None = None, max_connections: int = MAX_CONNECTIONS):
         self.routes = dict(routes)
+        self.max_connections = max_connections
+        self.turned_away = 0  # connections closed at once because max_connections were open
         self.on_message = on_message  # sees every message first (liveness)
         self.on_disconnect = on_disconnect
         self.name = name
@@ -275,6 +376,15 @@ class Server:
                 sock, _ = self.listener.accept()
             except OSError:
                 break
+            with self.guard:
+                full = len(self.connections) >= self.max_connections
+            if full:  # a reader thread per connection: their number is bounded, not the peer's choice
+                self.turned_away += 1
+                try:
+                    sock.close()
+                except OSError:
+                    pass
+                continue
             holder: list[Connection] = []
             conn = Connection(sock, on_message=lambda m, h=holder: self._route(h[0], m),
                               on_close=lambda h=holder: self._closed(h), name=f"{self.name}-conn", start=False)

@@ -99,6 +99,13 @@ def add_habitat_commands(root: typer.Typer) -> None:
         prey_restart_episode: Optional[int] = typer.Option(None, "--prey-restart-episode", help="Episode in which the prey controller restarts."),
         prey_restart_at: float = typer.Option(0.5, "--prey-restart-at"),
         prey_restart_for: float = typer.Option(0.3, "--prey-restart-for", help="How long it is down, seconds."),
+        tracker_restart_episode: Optional[int] = typer.Option(None, "--tracker-restart-episode",
+                                                              help="Episode in which the camera tracker restarts (frame numbers from 1)."),
+        tracker_restart_at: float = typer.Option(0.5, "--tracker-restart-at"),
+        delay_episode: Optional[int] = typer.Option(None, "--delay-episode", help="Episode from which the tracker's steps leave late."),
+        delay_at: float = typer.Option(0.5, "--delay-at", help="Seconds into that episode."),
+        delay: float = typer.Option(0.0, "--delay", help="Wall seconds each step leaves late."),
+        jitter: float = typer.Option(0.0, "--jitter", help="Plus a uniform draw in [0, JITTER] wall seconds."),
         allow_remote: bool = typer.Option(False, "--allow-remote"),
         sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter: key.path=value."),
     ) -> None:
@@ -110,11 +117,14 @@ def add_habitat_commands(root: typer.Typer) -> None:
         _positive(fps=fps, time_scale=time_scale)
         if not 0.0 <= frame_loss <= 1.0:
             raise ConfigError([Issue("--frame-loss", 0, 0, str(frame_loss), "a probability in [0, 1]")])
-        if min(stall_at, stall_for, prey_restart_at, prey_restart_for) < 0:
-            raise ConfigError([Issue("--stall-at/--stall-for/--prey-restart-*", 0, 0, "", "must be >= 0")])
+        if min(stall_at, stall_for, prey_restart_at, prey_restart_for, tracker_restart_at, delay_at, delay, jitter) < 0:
+            raise ConfigError([Issue("--stall-at/--stall-for/--prey-restart-*/--tracker-restart-at/--delay*/--jitter", 0, 0, "",
+                                     "must be >= 0")])
         problem = _problem(arena, sets)
         faults = FakeFaults(frame_loss=frame_loss, stall_episode=stall_episode, stall_at=stall_at, stall_for=stall_for,
-                            prey_restart_episode=prey_restart_episode, prey_restart_at=prey_restart_at, prey_restart_for=prey_restart_for)
+                            prey_restart_episode=prey_restart_episode, prey_restart_at=prey_restart_at, prey_restart_for=prey_restart_for,
+                            tracker_restart_episode=tracker_restart_episode, tracker_restart_at=tracker_restart_at,
+                            delay_episode=delay_episode, delay_at=delay_at, delay_s=delay, jitter_s=jitter)
         fake = FakeHabitat(problem, host=host, tracking_port=tracking_port, experiment_port=experiment_port, prey_port=prey_port,
                            predator_port=predator_port, fps=fps, time_scale=time_scale, seed=seed, faults=faults)
         with StopOnSignals(fake.stop) as signals:

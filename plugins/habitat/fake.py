@@ -26,6 +26,7 @@ import math
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -35,7 +36,7 @@ from hexplan import rng as kernel_rng
 from hexplan.components import Problem
 from hexplan.rules import capture_args, captured
 from hexplan_plugins.habitat._cells import Cells
-from hexplan_plugins.habitat._wire import Connection, Message, Server, WireError
+from hexplan_plugins.habitat._wire import Connection, Message, Server, WireError, load_json
 
 DESTINATION_EXPIRY_S = 5.0
 
@@ -45,9 +46,18 @@ class FakeFaults:
     """``frame_loss``: probability a frame is lost. ``stall_*``: the tracker sends nothing for ``stall_for``
     seconds from ``stall_at`` seconds into episode ``stall_episode`` (0-based, in the order episodes
     start). ``prey_restart_*``: the prey controller goes away (connections dropped, destination
-    forgotten) for ``prey_restart_for`` seconds from ``prey_restart_at`` into episode ``prey_restart_episode``."""
+    forgotten) for ``prey_restart_for`` seconds from ``prey_restart_at`` into episode ``prey_restart_episode``.
+    ``tracker_restart_*``: the camera tracker restarts (frame numbers from 1 and time stamps from 0 again,
+    a new connection). ``delay_*``: from ``delay_at`` into episode ``delay_episode`` on, every step leaves
+    ``delay_s`` plus a uniform draw in [0, ``jitter_s``] wall seconds late, in order (as through a relay)."""
 
     frame_loss: float = 0.05
+    tracker_restart_episode: int | None = None
+    tracker_restart_at: float = 0.5
+    delay_episode: int | None = None
+    delay_at: float = 0.5
+    delay_s: float = 0.0
+    jitter_s: float = 0.0
     stall_episode: int | None = None
     stall_at: float = 0.5
     stall_for: float = 2.0
@@ -82,7 +92,7 @@ class FakeHabitat:
         self.counts = {k: 0 for k in ("frames", "frames_lost", "frames_stalled", "steps_sent", "episodes_started",
                                       "episodes_finished", "captures_reported", "destinations", "destinations_refused",
                                       "destinations_expired", "prey_stops", "predator_commands", "prey_restarts",
-                                      "tracking_reconnects")}
+                                      "tracking_reconnects", "tracker_restarts", "frames_skipped")}
         self.events: list[dict[str, Any]] = []  # what the tests read: stops, captures, restarts with their frames
         self.time = 0.0
         self.frame = 0
@@ -98,6 +108,10 @@ class FakeHabitat:
         self.restart_at: float | None = None
         self.restart_until: float | None = None
         self.stall: tuple[float, float] | None = None
+        self.tracker_restart_at: float | None = None
+        self.frame_base, self.stamp_base = 0, 0.0  # a restarted tracker counts frames and time from here
+        self.delay_from: float | None = None
+        self.late_steps: deque[tuple[float, int, str]] = deque()  # (wall time due, order, body): delayed steps
 
     # --- the world ------------------------------------------------------------------------------
     def _place(self, prey_cell: int) -> None:
@@ -130,6 +144,10 @@ class FakeHabitat:
         if f.stall_episode == self.episode:
             self.stall = (self.time + f.stall_at, self.time + f.stall_at + f.stall_for)
         self.restart_at = self.time + f.prey_restart_at if f.prey_restart_episode == self.episode else None
+        if f.tracker_restart_episode == self.episode:
+            self.tracker_restart_at = self.time + f.tracker_restart_at
+        if f.delay_episode == self.episode:
+            self.delay_from = self.time + f.delay_at
 
     def _advance(self, dt: float) -> None:
         t = self.time
@@ -172,7 +190,7 @@ class FakeHabitat:
     # --- controllers ----------------------------------------------------------------------------
     def _prey_routes(self) -> dict[str, Callable[[str, Connection], Any]]:
         def set_destination(body: str, conn: Connection) -> bool:
-            cell = self.cells.cell_of(json.loads(body))
+            cell = self.cells.cell_of(load_json(body))
             with self.lock:
                 if cell < 0 or not self.cells.free[cell]:
                     self.counts["destinations_refused"] += 1
@@ -243,17 +261,37 @@ class FakeHabitat:
                     raise
 
     def _send_steps(self) -> None:
-        stamp = round(self.time, 6)
+        stamp = round(self.time - self.stamp_base, 6)
+        delayed = self.delay_from is not None and self.time >= self.delay_from
         for name, xy, heading in (("predator", self.predator_xy, self.predator_heading), ("prey", self.prey_xy, self.prey_heading)):
-            step = {"time_stamp": stamp, "agent_name": name, "frame": self.frame,
+            step = {"time_stamp": stamp, "agent_name": name, "frame": self.frame - self.frame_base,
                     "location": {"x": round(float(xy[0]), 7), "y": round(float(xy[1]), 7)},
                     "rotation": round(heading, 3), "data": ""}
-            try:
-                self.tracker.post("send_step", json.dumps(step, separators=(",", ":")))
+            body = json.dumps(step, separators=(",", ":"))
+            if delayed:
+                # in order, as a relay on one TCP stream would: a step never overtakes the one before it
+                late = self.faults.delay_s + self.faults.jitter_s * float(self.rng.random())
+                due = max(time.perf_counter() + late, self.late_steps[-1][0] if self.late_steps else 0.0)
+                self.late_steps.append((due, self.counts["steps_sent"], body))
                 self.counts["steps_sent"] += 1
-            except WireError:
-                self._reconnect_tracker()
+                continue
+            if not self._post_step(body):
                 return
+
+    def _post_step(self, body: str) -> bool:
+        try:
+            self.tracker.post("send_step", body)
+            self.counts["steps_sent"] += 1
+            return True
+        except WireError:
+            self._reconnect_tracker()
+            return False
+
+    def _send_late(self) -> None:
+        """The delayed steps whose time has come, in the order of their times."""
+        now = time.perf_counter()
+        while self.late_steps and self.late_steps[0][0] <= now:
+            self._post_step(self.late_steps.popleft()[2])
 
     def _reconnect_tracker(self) -> None:
         try:
@@ -283,14 +321,20 @@ class FakeHabitat:
         origin = time.perf_counter()
         try:
             while not self.stopping.is_set():
-                self.frame += 1
+                # a camera keeps time: when this loop falls behind, frames are skipped (the agent sees them
+                # lost), never shot late, so time stamps follow the wall clock as a real tracker's do
+                due = int((time.perf_counter() - origin) * self.scale * self.fps)
+                skipped = max(0, due - self.frame - 1)
+                self.counts["frames_skipped"] += skipped
+                self.frame += 1 + skipped
                 self.time = self.frame * dt
                 with self.lock:
                     if self.running:
-                        self._advance(dt)
+                        self._advance(dt * (1 + skipped))
                     self._faults()
                     stalled = self.running and self.stall is not None and self.stall[0] <= self.time < self.stall[1]
                 self.counts["frames"] += 1
+                self._send_late()
                 if stalled:
                     self.counts["frames_stalled"] += 1
                 elif self.rng.random() < self.faults.frame_loss:
@@ -310,6 +354,15 @@ class FakeHabitat:
         return {"counts": dict(self.counts), "events": list(self.events)}
 
     def _faults(self) -> None:
+        if self.tracker_restart_at is not None and self.time >= self.tracker_restart_at:
+            self.tracker_restart_at = None
+            self.frame_base, self.stamp_base = self.frame - 1, self.time  # the next frame is number 1 at time 0
+            if self.tracker is not None:
+                self.tracker.close()  # a restarted tracker connects afresh
+            self._reconnect_tracker()
+            self.counts["tracker_restarts"] += 1
+            self.events.append({"event": "tracker_restart", "episode": self.episode, "frame": self.frame})
+            self.say("fake habitat: camera tracker restarted (fault injection)")
         if self.restart_at is not None and self.time >= self.restart_at:
             self.restart_at = None
             self.prey_server.close()

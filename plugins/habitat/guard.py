@@ -7,6 +7,12 @@ plans), the guard tells the prey controller to ``stop`` and, if an episode is op
 service, finishes it; the agent's episode log then ends at its last step, and the guard's log records
 the episode as ``interrupted``. When the prey controller goes away (a restart), the guard reconnects
 and sends the last destination again. Every request has a timeout; every event is logged and counted.
+
+It serves one agent, as the rig does: the agent ``claim``s it (the ``habitat`` transport does at
+start); another connection's ``claim``, ``set_destination`` or ``stop`` is refused with a message
+saying so while that agent is connected, and its leaving trips nothing. ``status`` answers whether the
+prey controller behind the guard answers ``!ping`` now (``hexplan habitat check`` and the transport's
+wait between episodes ask it).
 """
 
 from __future__ import annotations
@@ -34,8 +40,9 @@ class PreyGuard:
         self.lock = threading.RLock()
         self.upstream_lock = threading.Lock()
         self.counts = {k: 0 for k in ("forwarded", "refused", "unanswered", "trips", "stops_sent", "stops_failed",
-                                      "episodes_finished", "upstream_reconnects", "resent")}
+                                      "episodes_finished", "upstream_reconnects", "resent", "other_agents_refused")}
         self.agent: Connection | None = None
+        self.agent_since = ""
         self.heard = 0.0
         self.destination: str | None = None
         self.episode_open = False
@@ -46,9 +53,10 @@ class PreyGuard:
 
     def _record(self, event: str, **fields: Any) -> None:
         record = {"type": "guard", "event": event, "wall": time.strftime("%Y-%m-%dT%H:%M:%S"), **fields}
-        if self.log is not None:
-            self.log.write(json.dumps(record) + "\n")
-            self.log.flush()
+        with self.lock:
+            if self.log is not None:  # None once serve() has ended
+                self.log.write(json.dumps(record) + "\n")
+                self.log.flush()
         self.say(f"guard: {event} " + " ".join(f"{k}={v}" for k, v in fields.items()))
 
     # --- upstream: the prey controller ------------------------------------------------------------
@@ -69,13 +77,46 @@ class PreyGuard:
 
     # --- the agent's side -----------------------------------------------------------------------
     def _heard(self, conn: Connection, message: Message) -> None:
-        # the agent is whoever sends destinations; its pings keep it alive (a pre-flight ping does not arm the guard)
+        # the agent is who claims the guard (or, for an agent that does not claim, sends a destination
+        # while nobody holds it); its pings keep it alive (a pre-flight ping does not arm the guard)
         with self.lock:
-            if conn is self.agent or message.header == "set_destination":
-                self.agent, self.heard = conn, time.perf_counter()
+            if self.agent is None and message.header == "set_destination":
+                self._hold(conn)
+            if conn is self.agent:
+                self.heard = time.perf_counter()
+
+    def _hold(self, conn: Connection) -> None:
+        self.agent, self.heard, self.agent_since = conn, time.perf_counter(), time.strftime("%H:%M:%S")
+        self._record("agent connected")
+
+    def _other(self, conn: Connection) -> dict[str, str] | None:
+        """The refusal for a connection that is not the agent while an agent holds the guard (holding ``lock``)."""
+        if self.agent is None or conn is self.agent or self.agent.closed.is_set():
+            return None
+        self.counts["other_agents_refused"] += 1
+        return {"error": f"another agent holds this prey guard (since {self.agent_since}): one agent per habitat; "
+                         "stop that agent first"}
+
+    def _claim(self, body: str, conn: Connection) -> Any:
+        with self.lock:
+            refusal = self._other(conn)
+            if refusal is not None:
+                return refusal
+            if conn is not self.agent:
+                self._hold(conn)
+        return True
+
+    def _status(self, body: str, conn: Connection) -> Any:
+        answer = self._to_prey("!ping", "")
+        with self.lock:
+            agent = None if self.agent is None else "you" if conn is self.agent else "another"
+        return {"guard": True, "prey_controller": answer is not None and answer.body == "success", "agent": agent}
 
     def _set_destination(self, body: str, conn: Connection) -> Any:
         with self.lock:
+            refusal = self._other(conn)
+            if refusal is not None:
+                return refusal
             self.destination = body
         return self._forward("set_destination", body)
 
@@ -92,6 +133,9 @@ class PreyGuard:
 
     def _stop(self, body: str, conn: Connection) -> Any:
         with self.lock:
+            refusal = self._other(conn)
+            if refusal is not None:
+                return refusal
             self.destination = None
         return self._forward("stop", body)
 
@@ -116,12 +160,13 @@ class PreyGuard:
             self.agent, self.destination = None, None
             self.counts["trips"] += 1
             episode_open = self.episode_open
-        answer = None
+        stopped = False
         for attempt in range(3):
             answer = self._to_prey("stop", "")
-            if answer is not None:
+            stopped = answer is not None and answer.body == "success"  # a "fail" is no stop
+            if stopped:
                 break
-        self.counts["stops_sent" if answer is not None else "stops_failed"] += 1
+        self.counts["stops_sent" if stopped else "stops_failed"] += 1
         finished = False
         if episode_open and self.experiment is not None:
             try:
@@ -130,7 +175,7 @@ class PreyGuard:
                 finished = False
             self.counts["episodes_finished"] += finished
         # an agent that leaves between episodes is no fault, but the robot is stopped all the same
-        self._record("interrupted" if episode_open else "agent gone", reason=reason, prey_stopped=answer is not None,
+        self._record("interrupted" if episode_open else "agent gone", reason=reason, prey_stopped=stopped,
                      episode_finished=finished)
 
     # --- the loop -------------------------------------------------------------------------------
@@ -138,7 +183,8 @@ class PreyGuard:
         self.stopping.set()
 
     def serve(self, ready: Callable[[], None] | None = None) -> dict[str, int]:
-        self.server = Server(self.host, self.port, {"set_destination": self._set_destination, "stop": self._stop},
+        self.server = Server(self.host, self.port, {"set_destination": self._set_destination, "stop": self._stop,
+                                                    "claim": self._claim, "status": self._status},
                              on_disconnect=self._disconnected, on_message=self._heard, name="guard")
         if not self._subscribe_experiment():
             self.say(f"guard: no experiment service at {self.host}:{self.experiment_port} yet; trying again every 0.2 s")
@@ -160,8 +206,10 @@ class PreyGuard:
             for conn in (self.upstream, self.experiment):
                 if conn is not None:
                     conn.close()
-            if self.log is not None:
-                self.log.close()
+            with self.lock:
+                if self.log is not None:
+                    self.log.close()
+                    self.log = None
         return dict(self.counts)
 
     def _subscribe_experiment(self) -> bool:

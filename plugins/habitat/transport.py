@@ -23,6 +23,14 @@ stamp less the episode's first. Outcomes: ``capture`` when the experiment servic
 ``max_steps`` step times, ``interrupted`` otherwise. Every step's frame number, time stamp and heading
 go to the episode log (``tracking`` in each step record).
 
+Health (docs/habitat.md, "Health"): frames are judged on sense (:mod:`._frames`: a restarted tracker
+is followed, implausible frames rejected and counted, the delay of each frame measured); every
+destination is a request whose answer is counted. An episode during which the prey controller does
+not acknowledge a destination for ``controller_timeout`` seconds, the guard cannot be reached, or the
+tracking is lost or delayed beyond its bound, ends ``interrupted`` with its reason, never as a capture
+or a goal; the next one starts only once every service answers again (:meth:`HabitatTransport.wait_healthy`).
+A ``stop`` counts as sent only when the controller answered ``success``.
+
 Every request has a timeout; nothing waits forever.
 """
 
@@ -30,16 +38,19 @@ from __future__ import annotations
 
 import json
 import math
+import re
+import sys
 import threading
 import time
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Callable
 
 from hexplan import hookimpl
 from hexplan.components import NO_CELL, Decision, Observation, Problem
 from hexplan.errors import ConfigError, HexplanError, Issue
 from hexplan_plugins.habitat._cells import Cells
-from hexplan_plugins.habitat._wire import Connection, Message, WireError
+from hexplan_plugins.habitat._frames import FrameBounds, FrameJudge
+from hexplan_plugins.habitat._wire import Connection, Message, WireError, finite, load_json
 from hexplan_plugins.transports._link import is_loopback
 
 
@@ -56,7 +67,8 @@ class HabitatParams:
     ``stop_after``, ``tracking_timeout``, ``resend_s``: tracker time, see the module docstring
     (``resend_s`` must stay below the lab's 5 s expiry). ``heartbeat_s``: wall seconds between pings to
     the guard. ``prefix``, ``suffix``, ``subject``, ``occlusions``, ``duration``: the experiment's record
-    (``occlusions`` defaults to the arena's name; ``duration`` in minutes).
+    (``occlusions`` defaults to the lab's world name, ``21_05``, for an arena imported from the lab's
+    files, else to the arena's name; ``duration`` in minutes).
     """
 
     host: str = "127.0.0.1"
@@ -74,6 +86,12 @@ class HabitatParams:
     resend_s: float = 2.0
     heartbeat_s: float = 0.2
     predator_frames: int = 1
+    max_speed_mps: float = 2.0
+    max_fps: float = 200.0
+    resync_frames: int = 3
+    max_delay_ms: float = 150.0
+    controller_timeout: float = 1.0
+    health_wait: float = 30.0
     prefix: str = "hexplan"
     suffix: str = ""
     subject: str = "hexplan"
@@ -82,7 +100,17 @@ class HabitatParams:
 
 
 NUMBERS = ("throughput", "time_scale", "request_timeout", "start_timeout", "stale_ms", "stop_after",
-           "tracking_timeout", "resend_s", "heartbeat_s")
+           "tracking_timeout", "resend_s", "heartbeat_s", "max_speed_mps", "max_fps", "max_delay_ms",
+           "controller_timeout", "health_wait")
+
+#: An arena imported from the lab's files (``hexplan import cellworld``) is named after the lab's world.
+LAB_ARENA = re.compile(r"cellworld-(\d+_\d+)")
+
+
+def lab_world(arena_name: str) -> str | None:
+    """The lab's world name (``21_05``) of an arena imported from its files, or None."""
+    match = LAB_ARENA.fullmatch(arena_name)
+    return match.group(1) if match else None
 
 
 def check_params(p: HabitatParams) -> None:
@@ -98,6 +126,11 @@ def check_params(p: HabitatParams) -> None:
             issues.append(Issue("--set", 0, 0, f"{where}.{name}", f"must be a number > 0, got {v!r}"))
     if type(p.predator_frames) is not int or p.predator_frames < 0:
         issues.append(Issue("--set", 0, 0, f"{where}.predator_frames", "must be an integer >= 0"))
+    if type(p.resync_frames) is not int or p.resync_frames < 2:
+        issues.append(Issue("--set", 0, 0, f"{where}.resync_frames", "must be an integer >= 2"))
+    for name in ("prefix", "suffix", "subject", "occlusions"):
+        if not isinstance(getattr(p, name), str):
+            issues.append(Issue("--set", 0, 0, f"{where}.{name}", f"must be text, got {getattr(p, name)!r}"))
     if isinstance(p.resend_s, (int, float)) and p.resend_s >= 5.0:
         issues.append(Issue("--set", 0, 0, f"{where}.resend_s", "must be below the lab's 5 s destination expiry"))
     if not isinstance(p.host, str) or not p.host:
@@ -112,16 +145,14 @@ def check_params(p: HabitatParams) -> None:
 def parse_step(body: str) -> dict[str, Any] | None:
     """A tracking Step from its JSON body, or None if it is not one."""
     try:
-        step = json.loads(body)
+        step = load_json(body)
         x, y = step["location"]["x"], step["location"]["y"]
         frame, stamp = step["frame"], step["time_stamp"]
         rotation = step.get("rotation", 0.0)
         name = step["agent_name"]
-    except (ValueError, KeyError, TypeError, RecursionError):
+    except (ValueError, KeyError, TypeError, AttributeError):
         return None
-    numbers = (x, y, stamp, rotation)
-    if not isinstance(name, str) or type(frame) is not int or frame < 0 or \
-            not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in numbers):
+    if not isinstance(name, str) or type(frame) is not int or frame < 0 or not all(finite(v) for v in (x, y, stamp, rotation)):
         return None
     return {"agent": name, "frame": frame, "time_stamp": float(stamp), "x": float(x), "y": float(y), "rotation": float(rotation)}
 
@@ -144,15 +175,15 @@ class _PreyLink:
                 self.counts["prey_reconnects"] += 1
         return self.conn
 
-    def post(self, header: str, body: str = "") -> bool:
+    def post(self, header: str, body: str = "") -> str | None:
+        """Send without waiting; the message's id (its answer comes to ``on_message``), None if it cannot go."""
         with self.lock:
             for attempt in range(2):
                 try:
-                    self._connection().post(header, body)
-                    return True
+                    return self._connection().post(header, body)
                 except WireError:
                     continue
-        return False
+        return None
 
     def request(self, header: str, body: str = "", attempts: int = 3) -> Message | None:
         with self.lock:
@@ -174,9 +205,10 @@ class HabitatTransport:
 
     realtime = True  # the agent warms its planner up before the first episode
 
-    def __init__(self, problem: Problem, params: HabitatParams):
+    def __init__(self, problem: Problem, params: HabitatParams, say: Callable[[str], None] | None = None):
         self.problem = problem
         self.params = params
+        self.say = say or (lambda line: print(line, file=sys.stderr, flush=True))
         self.cells = Cells(problem)
         world = problem.world
         self.visible = world.visible
@@ -189,9 +221,11 @@ class HabitatTransport:
         self.counts = self._zero()
         self.totals = self._zero()
         self.latencies: list[tuple[float, float]] = []  # (frame -> destination sent, planner's own) ms
+        bounds = FrameBounds(max_speed_mps=params.max_speed_mps, max_fps=params.max_fps, resync_frames=params.resync_frames)
+        self.judges = {agent: FrameJudge(self.cells, bounds, self.scale, self.counts, key)
+                       for agent, key in (("prey", "frames_lost"), ("predator", "predator_frames_lost"))}
         self.prey_step: dict[str, Any] | None = None
         self.predator_step: dict[str, Any] | None = None
-        self.episode_frames: dict[str, list[int]] = {}
         self.active = False
         self.capture_frame: int | None = None
         self.finished_elsewhere = False
@@ -199,24 +233,37 @@ class HabitatTransport:
         self.destination: int | None = None
         self.sent_at = 0.0
         self.last: Observation | None = None
+        self.sent_decision: Decision | None = None  # the decision send() has put on the wire
+        self.health_record: dict[str, Any] = {}
+        self._reset_health()
         self.closing = threading.Event()
         self.tracking: Connection | None = None
         self.experiment: Connection | None = None
         self.prey = _PreyLink(params.host, params.prey_port, params.request_timeout, self.counts, self._on_prey_reply)
         self._connect_services()
-        if self.prey.request("!ping", attempts=1) is None:
-            self.close()
-            raise HexplanError(f"no prey guard or controller answers at {params.host}:{params.prey_port}: "
-                               "start `hexplan habitat guard` (docs/habitat.md) or set prey_port")
+        self.guarded = self._claim_guard()
         self.beater = threading.Thread(target=self._heartbeats, name="habitat-heartbeat", daemon=True)
         self.beater.start()
 
     @staticmethod
     def _zero() -> dict[str, int]:
-        return {k: 0 for k in ("frames_lost", "predator_frames_lost", "malformed", "stale", "late_decisions",
-                               "dropped_decisions", "illegal_decisions", "resends", "prey_reconnects", "prey_refused",
-                               "tracking_reconnects", "stop_sent", "stop_failed", "finish_failed", "start_failed",
-                               "interrupted", "throughput_unanswered")}
+        return {k: 0 for k in ("frames_lost", "predator_frames_lost", "malformed", "rejected", "old", "resyncs",
+                               "tracker_restarts", "delayed_frames", "stale", "late_decisions", "dropped_decisions",
+                               "illegal_decisions", "resends", "commands_sent", "commands_acknowledged", "prey_refused",
+                               "commands_unanswered", "prey_reconnects", "tracking_reconnects", "stop_sent", "stop_failed",
+                               "finish_failed", "start_failed", "interrupted", "throughput_unanswered")}
+
+    def _reset_health(self) -> None:
+        """Called holding ``cond`` (or before any thread runs)."""
+        self.pending: dict[str, float] = {}  # destinations sent and not answered yet: id -> wall time sent
+        self.unacked_since: float | None = None  # the first destination since the last "success"
+        self.link_down = False
+        self.delayed_since: float | None = None
+        self.delays: list[float] = []
+        self.longest_gap = 0.0
+        self.prey_frames = 0
+        self.stopped: bool | None = None
+        self.reason: str | None = None
 
     # --- links ----------------------------------------------------------------------------------
     def _connect_services(self) -> None:
@@ -230,6 +277,29 @@ class HabitatTransport:
             self.close()
             raise HexplanError(f"the habitat's services do not answer at {p.host} (tracking {p.tracking_port}, "
                                f"experiment {p.experiment_port}): {exc}; see docs/habitat.md for the order to start them") from None
+
+    def _claim_guard(self) -> bool:
+        """True if ``prey_port`` is ``hexplan habitat guard``, which this agent now holds; refused if another does."""
+        p = self.params
+        manifest = self.prey.request("!manifest", attempts=1)
+        if manifest is None and self.prey.request("!ping", attempts=1) is not None:
+            return False  # a controller that has no manifest: not the guard
+        if manifest is None:
+            self.close()
+            raise HexplanError(f"no prey guard or controller answers at {p.host}:{p.prey_port}: "
+                               "start `hexplan habitat guard` (docs/habitat.md) or set prey_port")
+        try:
+            routes = {r.get("pattern") for r in load_json(manifest.body) if isinstance(r, dict)}
+        except (ValueError, TypeError):
+            routes = set()
+        if "claim" not in routes:
+            return False  # the prey controller itself: nobody stops the robot if this process dies
+        answer = self.prey.request("claim", attempts=1)
+        if answer is None or answer.body != "success":
+            self.close()
+            why = _answer_text(answer) if answer is not None else "no answer"
+            raise HexplanError(f"the prey guard at {p.host}:{p.prey_port} refused this agent: {why}")
+        return True
 
     def _connect_tracking(self) -> None:
         p = self.params
@@ -245,9 +315,17 @@ class HabitatTransport:
             self.counts["throughput_unanswered"] += 1
 
     def _on_prey_reply(self, message: Message) -> None:
-        if message.header == "set_destination_response" and message.body != "success":
-            with self.cond:
-                self.counts["prey_refused"] += 1
+        if message.header != "set_destination_response":
+            return
+        with self.cond:
+            if self.pending.pop(message.id, None) is None:
+                return  # an answer after its time (counted unanswered) or to another episode's destination
+            if message.body == "success":
+                self.counts["commands_acknowledged"] += 1
+                self.unacked_since = None if not self.pending else min(self.pending.values())
+            else:
+                self.counts["prey_refused"] += 1  # the guard's "fail": the controller behind it did not answer
+            self.cond.notify_all()
 
     def _on_tracking(self, message: Message) -> None:
         if not message.header.endswith("_step"):
@@ -258,14 +336,24 @@ class HabitatTransport:
             if step is None or step["agent"] not in ("prey", "predator") or message.header != f"{step['agent']}_step":
                 self.counts["malformed"] += 1
                 return
-            current = self.prey_step if step["agent"] == "prey" else self.predator_step
-            if current is not None and step["frame"] <= current["frame"]:
-                return  # overtaken by a newer frame
-            step["cell"] = self.cells.nearest(step["x"], step["y"])
             step["wall"] = received
-            if self.active:
-                self.episode_frames.setdefault(step["agent"], []).append(step["frame"])
+            judge = self.judges[step["agent"]]
+            previous = judge.track.last
+            if judge.judge(step) in ("old", "rejected"):
+                return
+            step = judge.track.last  # a resynchronised track's newest frame
+            step["cell"] = self.cells.nearest(step["x"], step["y"])
             if step["agent"] == "prey":
+                if self.active:
+                    self.prey_frames += 1
+                    if previous is not None:
+                        self.longest_gap = max(self.longest_gap, step["wall"] - previous["wall"])
+                    self.delays.append(step["delay"])
+                    if step["delay"] * 1000.0 > self.params.max_delay_ms:
+                        self.counts["delayed_frames"] += 1
+                        self.delayed_since = self.delayed_since or received
+                    else:
+                        self.delayed_since = None
                 self.prey_step = step
             else:
                 self.predator_step = step
@@ -275,8 +363,12 @@ class HabitatTransport:
         with self.cond:
             if message.header == "capture" and self.active:
                 try:
-                    frame = int(json.loads(message.body))
-                except (ValueError, TypeError):
+                    frame = load_json(message.body)
+                    if isinstance(frame, dict):
+                        frame = frame.get("frame")
+                    if type(frame) is not int:
+                        raise ValueError
+                except ValueError:
                     self.counts["malformed"] += 1
                     return
                 if self.capture_frame is None:
@@ -305,11 +397,20 @@ class HabitatTransport:
                 except WireError:
                     pass
 
-    def _send_destination(self, cell: int) -> bool:
-        ok = self.prey.post("set_destination", json.dumps(self.cells.coordinates_of(cell)))
+    def _send_destination(self, cell: int) -> str | None:
+        ident = self.prey.post("set_destination", json.dumps(self.cells.coordinates_of(cell)))
         with self.cond:
-            self.destination, self.sent_at = cell, time.perf_counter()
-        return ok
+            now = time.perf_counter()
+            self.destination, self.sent_at = cell, now
+            self.counts["commands_sent"] += 1
+            if ident is None:
+                self.link_down = True
+            else:
+                self.pending[ident] = now
+                if self.unacked_since is None:
+                    self.unacked_since = now
+            self.cond.notify_all()
+        return ident
 
     def _experiment_request(self, header: str, body: dict[str, Any] | str) -> Message | None:
         p = self.params
@@ -325,17 +426,107 @@ class HabitatTransport:
                 continue
         return None
 
+    # --- health ---------------------------------------------------------------------------------
+    def _unhealthy(self) -> str | None:
+        """Why the episode cannot go on (called holding ``cond``), or None."""
+        now = time.perf_counter()
+        if self.link_down:
+            return "prey guard unreachable" if self.guarded else "prey controller unreachable"
+        if self.unacked_since is not None and now - self.unacked_since >= self.params.controller_timeout:
+            return "prey controller unreachable"
+        if self.delayed_since is not None and (now - self.delayed_since) * self.scale >= self.params.stop_after:
+            return f"tracking delayed beyond {self.params.max_delay_ms:g} ms"
+        return None
+
+    def _next_check(self) -> float:
+        """Wall seconds until :meth:`_unhealthy` may change without a message (holding ``cond``)."""
+        now, p = time.perf_counter(), self.params
+        marks = [math.inf]
+        if self.unacked_since is not None:
+            marks.append(self.unacked_since + p.controller_timeout - now)
+        if self.delayed_since is not None:
+            marks.append(self.delayed_since + p.stop_after / self.scale - now)
+        return max(0.0, min(marks))
+
+    def problems(self) -> list[str]:
+        """What stops the next episode from starting: each service's state, checked now (empty: healthy)."""
+        p = self.params
+        out = []
+        with self.cond:
+            prey = self.prey_step
+        if prey is None or (time.perf_counter() - prey["wall"]) * self.scale > p.tracking_timeout:
+            out.append(f"no prey frame from the tracking service at {p.host}:{p.tracking_port} "
+                       f"for {p.tracking_timeout:g} s")
+        ping = self._experiment_request("!ping", "")
+        if ping is None or ping.body != "success":
+            out.append(f"the experiment service at {p.host}:{p.experiment_port} does not answer")
+        if self.guarded:
+            status = self.prey.request("status", attempts=1)
+            try:
+                state = load_json(status.body) if status is not None else None
+            except ValueError:
+                state = None
+            if not isinstance(state, dict):
+                out.append(f"the prey guard at {p.host}:{p.prey_port} does not answer")
+            elif state.get("prey_controller") is not True:
+                out.append(f"the prey controller behind the guard at {p.host}:{p.prey_port} does not answer")
+        else:
+            ping = self.prey.request("!ping", attempts=1)
+            if ping is None or ping.body != "success":
+                out.append(f"the prey controller at {p.host}:{p.prey_port} does not answer")
+        return out
+
+    def wait_healthy(self) -> None:
+        """Return once every service answers; say what is wrong while waiting, fail after ``health_wait``."""
+        give_up = time.perf_counter() + self.params.health_wait
+        said: list[str] = []
+        while True:
+            problems = self.problems()
+            if not problems:
+                if said:
+                    self.say("habitat: healthy again; the next episode starts")
+                return
+            if problems != said:
+                self.say("habitat: waiting before the next episode: " + "; ".join(problems))
+                said = problems
+            if time.perf_counter() >= give_up or self.closing.wait(0.2):
+                raise HexplanError("the habitat is not healthy after waiting "
+                                   f"{self.params.health_wait:g} s: " + "; ".join(problems))
+
+    def health(self) -> dict[str, Any]:
+        """The current (or last) episode's health record (docs/habitat.md, "Health")."""
+        with self.cond:
+            return dict(self.health_record) if not self.active else self._health()
+
+    def _health_locked(self) -> dict[str, Any]:
+        with self.cond:
+            return self._health()
+
+    def _health(self) -> dict[str, Any]:
+        """Called holding ``cond``."""
+        c = self.counts
+        delays = sorted(self.delays)
+        return {
+            "frames": self.prey_frames, "frames_lost": c["frames_lost"], "rejected": c["rejected"],
+            "resyncs": c["resyncs"] + c["tracker_restarts"], "longest_gap_ms": round(self.longest_gap * 1000.0, 3),
+            "delay_ms": {"p50": round(delays[len(delays) // 2] * 1000.0, 3) if delays else None,
+                         "max": round(delays[-1] * 1000.0, 3) if delays else None},
+            "commands_sent": c["commands_sent"], "commands_acknowledged": c["commands_acknowledged"],
+            "commands_refused": c["prey_refused"], "commands_unanswered": c["commands_unanswered"] + len(self.pending),
+            "stopped": self.stopped, "reason": self.reason,
+        }
+
     # --- episodes -------------------------------------------------------------------------------
     def _start_experiment(self) -> None:
         p = self.params
         suffix = p.suffix or time.strftime("%H%M%S")
+        occlusions = p.occlusions or lab_world(self.problem.arena.name) or self.problem.arena.name
         answer = self._experiment_request("start_experiment", {
             "prefix": p.prefix, "suffix": suffix,
-            "world": {"world_configuration": "hexagonal", "world_implementation": "canonical",
-                      "occlusions": p.occlusions or self.problem.arena.name},
+            "world": {"world_configuration": "hexagonal", "world_implementation": "canonical", "occlusions": occlusions},
             "subject_name": p.subject, "duration": int(p.duration), "rewards_cells": [], "rewards_orientations": []})
         try:
-            self.experiment_name = str(json.loads(answer.body)["experiment_name"]) if answer is not None else None
+            self.experiment_name = str(load_json(answer.body)["experiment_name"]) if answer is not None else None
         except (ValueError, KeyError, TypeError):
             self.experiment_name = None
         if self.experiment_name is None:
@@ -343,10 +534,12 @@ class HabitatTransport:
 
     def start_episode(self, index: int, seed: int) -> Observation:
         with self.cond:
-            self._count_lost()
             for k, v in self.counts.items():
                 self.totals[k] += v
                 self.counts[k] = 0
+            self._reset_health()
+            self.last = None
+        self.wait_healthy()
         if self.experiment_name is None:
             self._start_experiment()
         request = {"experiment_name": self.experiment_name, "rewards_sequence": []}
@@ -360,26 +553,26 @@ class HabitatTransport:
         with self.cond:
             self.active = answer is not None and answer.body == "success"
             self.capture_frame, self.finished_elsewhere, self.destination = None, False, None
-            self.episode_frames = {}
             if not self.active:
                 self.counts["start_failed"] += 1
-                self.last = Observation(step=0, prey=self.start_cell, done=True, outcome="interrupted", stale=True)
+                self.reason = "the experiment service did not start the episode"
+                self.health_record = self._health()
+                self.last = Observation(step=0, prey=self.start_cell, done=True, outcome="interrupted", stale=True,
+                                        meta={"reason": self.reason})
                 return self.last
             fresh = lambda: self.prey_step is not None and self.prey_step["wall"] > asked and self.prey_step["cell"] == self.start_cell  # noqa: E731
             self.cond.wait_for(fresh, timeout=self.params.start_timeout)
             first = self.prey_step if fresh() else None
         if first is None:
             self.counts["start_failed"] += 1
-            self._end("interrupted")
-            self.last = Observation(step=0, prey=self.start_cell, done=True, outcome="interrupted", stale=True)
-            return self.last
+            self.step = 0
+            return self._interrupt(Observation(step=0, prey=self.start_cell, stale=True),
+                                   f"the prey was not at the start within {self.params.start_timeout:g} s")
         with self.cond:
-            self.t0, self.frame0 = first["time_stamp"], first["frame"]
-            self.on_time = first["time_stamp"]
-            self.episode_frames = {"prey": [first["frame"]]}
+            self.t0 = first["t"]
+            self.on_time = first["t"]
             self.due = first
             self.step = 0
-            self.sent_ms: float | None = None
             self.handed_at = time.perf_counter()
             self.last = self._observe(first)
         return self.last
@@ -390,15 +583,11 @@ class HabitatTransport:
         truth = pred["cell"] if fresh_predator else NO_CELL
         seen = truth if truth >= 0 and self.visible[prey["cell"], truth] else NO_CELL
         meta = {"frame": prey["frame"], "time_stamp": round(prey["time_stamp"], 6), "heading": round(prey["rotation"], 3),
-                "x": round(prey["x"], 6), "y": round(prey["y"], 6)}
+                "x": round(prey["x"], 6), "y": round(prey["y"], 6), "delay_ms": round(prey["delay"] * 1000.0, 3)}
         if fresh_predator:
             meta["predator_frame"] = pred["frame"]
-        if self.sent_ms is not None:
-            # the previous decision: its frame's arrival -> destination sent, and act() -> sent
-            meta["sent_ms"], meta["send_ms"] = round(self.sent_ms, 4), round(self.send_ms, 4)
-            self.sent_ms = None
         return Observation(step=self.step, prey=prey["cell"], predator=seen if not stale else NO_CELL,
-                           stale=stale, time=max(0.0, prey["time_stamp"] - self.t0), truth=truth if not stale else NO_CELL,
+                           stale=stale, time=max(0.0, prey["t"] - self.t0), truth=truth if not stale else NO_CELL,
                            meta=meta)
 
     def deadline_ms(self) -> float | None:
@@ -410,31 +599,47 @@ class HabitatTransport:
             due_wall = self.due["wall"]
         return max(0.0, (due_wall + self.period / self.scale - time.perf_counter()) * 1000.0)
 
-    def act(self, decision: Decision) -> Observation:
+    def send(self, decision: Decision) -> None:
+        """Put ``decision`` on the wire now (nothing else between a frame and its command); :meth:`act` with
+        the same decision then only waits for the next observation. The command's id, and the time from
+        the frame's arrival to its leaving (``sent_ms``), go into the decided observation's ``meta``."""
         last = self.last
         if last is None or last.done:
-            raise RuntimeError("act() with no episode running")
+            raise RuntimeError("send() with no episode running")
+        self.sent_decision = decision
         now = time.perf_counter()
         with self.cond:
             due = self.due
             current = self.prey_step["cell"] if self.prey_step is not None else last.prey
-            latest_time = self.prey_step["time_stamp"] if self.prey_step is not None else due["time_stamp"]
-        late = not last.stale and now > due["wall"] + self.period / self.scale
+        self.late = not last.stale and now > due["wall"] + self.period / self.scale
         cell = int(decision.cell)
-        if not (last.stale and cell == last.prey):
-            # in time: a move from the cell it was decided in; late: from where the prey is by now
-            origin = current if late else last.prey
-            legal = 0 <= cell < self.cells.free.shape[0] and bool(self.cells.free[cell]) and \
-                (cell == origin or self.distance[origin, cell] == 1)
-            if legal:
-                self._send_destination(cell)
-                done = time.perf_counter()
-                sent = (done - due["wall"]) * 1000.0
-                self.sent_ms, self.send_ms = sent, (done - now) * 1000.0
-                self.latencies.append((sent, float(decision.elapsed_ms)))
-            else:
-                self.counts["dropped_decisions" if late else "illegal_decisions"] += 1
-        if late:
+        if last.stale and cell == last.prey:
+            return
+        # in time: a move from the cell it was decided in; late: from where the prey is by now
+        origin = current if self.late else last.prey
+        legal = 0 <= cell < self.cells.free.shape[0] and bool(self.cells.free[cell]) and \
+            (cell == origin or self.distance[origin, cell] == 1)
+        if legal:
+            ident = self._send_destination(cell)
+            done = time.perf_counter()
+            sent = (done - due["wall"]) * 1000.0
+            if last.meta is not None:
+                last.meta.update({"sent_ms": round(sent, 4), "send_ms": round((done - now) * 1000.0, 4), "command": ident})
+            self.latencies.append((sent, float(decision.elapsed_ms)))
+        else:
+            with self.cond:
+                self.counts["dropped_decisions" if self.late else "illegal_decisions"] += 1
+
+    def act(self, decision: Decision) -> Observation:
+        last = self.last
+        if last is None or last.done:
+            raise RuntimeError("act() with no episode running")
+        if self.sent_decision is not decision:
+            self.send(decision)
+        self.sent_decision = None
+        with self.cond:
+            latest_time = self.prey_step["t"] if self.prey_step is not None else self.due["t"]
+        if self.late:
             self.counts["late_decisions"] += 1
             if latest_time - self.on_time > self.params.stop_after:
                 return self._interrupt(last, "decisions late")
@@ -443,31 +648,37 @@ class HabitatTransport:
         return self._next(last)
 
     def _next(self, last: Observation) -> Observation:
-        """Wait for the next decision's frame, the episode's end, or staleness."""
+        """Wait for the next decision's frame, the episode's end, staleness, or a fault that ends it."""
         p = self.params
         stale_after = p.stale_ms / 1000.0 / self.scale
         lost = None
         with self.cond:
             due = self.due
             while True:
+                lost = self._unhealthy()
+                if lost is not None:
+                    break
                 prey = self.prey_step
                 outcome = "capture" if self.capture_frame is not None else "interrupted" if self.finished_elsewhere else None
-                newer = prey is not None and prey["frame"] > due["frame"]
+                newer = prey is not None and prey["wall"] > due["wall"] and prey is not due
                 if outcome is None and newer:
                     if prey["cell"] == self.goal:
                         outcome = "goal"
-                    elif prey["time_stamp"] - self.t0 >= self.max_time:
+                    elif prey["t"] - self.t0 >= self.max_time:
                         outcome = "timeout"
                 if outcome is not None:
                     self.step += 1
                     self.last = replace(self._observe(prey if newer else due), done=True, outcome=outcome)
+                    if outcome == "interrupted":
+                        self.reason = "the episode was finished by the experiment service (the guard or an operator)"
+                        self.last.meta["reason"] = self.reason
                     break
-                if newer and (prey["cell"] != due["cell"] or prey["time_stamp"] - due["time_stamp"] >= self.period - 1e-9):
+                if newer and (prey["cell"] != due["cell"] or prey["t"] - due["t"] >= self.period - 1e-9):
                     return self._hand_over(prey)
                 now = time.perf_counter()
                 heard = prey["wall"] if prey is not None else due["wall"]
                 if (now - heard) * self.scale >= p.tracking_timeout:
-                    lost = "tracking lost"
+                    lost = f"tracking lost for {p.tracking_timeout:g} s"
                     break
                 # a stale step when nothing new came for stale_ms, then one every stale_ms while it lasts
                 mark = max(heard, self.handed_at) if last.stale else heard
@@ -475,7 +686,7 @@ class HabitatTransport:
                 if remaining <= 0:
                     self.counts["stale"] += 1
                     return self._hand_over(prey or due, stale=True)
-                self.cond.wait(timeout=remaining)
+                self.cond.wait(timeout=min(remaining, self._next_check()) + 1e-4)
         if lost is not None:
             return self._interrupt(last, lost)
         self._end(self.last.outcome)
@@ -495,6 +706,7 @@ class HabitatTransport:
         with self.cond:
             self.counts["interrupted"] += 1
             self.step += 1
+            self.reason = reason
             self.last = replace(last, step=self.step, done=True, outcome="interrupted", stale=True, predator=NO_CELL,
                                 truth=NO_CELL, meta={**(last.meta or {}), "reason": reason})
         self._end("interrupted")
@@ -505,25 +717,30 @@ class HabitatTransport:
         with self.cond:
             self.active = False
             self.destination = None
+            now = time.perf_counter()
+            self.counts["commands_unanswered"] += sum(1 for t in self.pending.values() if now - t >= self.params.request_timeout)
         answer = self.prey.request("stop")
+        stopped = answer is not None and answer.body == "success"
         with self.cond:
-            self.counts["stop_sent" if answer is not None else "stop_failed"] += 1
+            self.counts["stop_sent" if stopped else "stop_failed"] += 1
+            self.stopped = stopped
+        if not stopped:
+            self.say(f"habitat: the prey robot did not confirm the stop ({_answer_text(answer) if answer else 'no answer'}): "
+                     "stop it by hand if it moves")
         if not self.finished_elsewhere:
-            answer = self._experiment_request("finish_episode", "")
+            # the outcome goes with it: the lab's server ignores the body, `hexplan habitat lab` records it
+            note = {"outcome": outcome, "reason": self.reason, "health": self._health_locked()}
+            answer = self._experiment_request("finish_episode", json.dumps(note, default=str))
             if answer is None or answer.body != "success":
                 with self.cond:
                     self.counts["finish_failed"] += 1
-
-    def _count_lost(self) -> None:
-        for agent, key in (("prey", "frames_lost"), ("predator", "predator_frames_lost")):
-            frames = self.episode_frames.get(agent)
-            if frames:
-                self.counts[key] = max(0, max(frames) - min(frames) + 1 - len(set(frames)))
+        with self.cond:
+            self.pending.clear()
+            self.health_record = self._health()
 
     def faults(self) -> dict[str, int]:
-        """This episode's counters (frames lost are the gaps in the tracker's frame numbers)."""
+        """This episode's counters (frames lost are the gaps in the tracker's frame numbers within a track)."""
         with self.cond:
-            self._count_lost()
             return dict(self.counts)
 
     def close(self) -> None:
@@ -536,6 +753,17 @@ class HabitatTransport:
             if conn is not None:
                 conn.close()
         self.prey.close()
+
+
+def _answer_text(answer: Message) -> str:
+    """A peer's answer as one line of text (a JSON string or ``{"error": ...}`` read out; control characters escaped)."""
+    try:
+        value = load_json(answer.body)
+    except ValueError:
+        value = answer.body
+    if isinstance(value, dict) and isinstance(value.get("error"), str):
+        value = value["error"]
+    return str(value)[:300].encode("unicode_escape").decode("ascii")
 
 
 def build(problem: Problem, params: HabitatParams | None, options: Any = None) -> HabitatTransport:

@@ -16,8 +16,11 @@ from hexplan.errors import ConfigError, Issue, did_you_mean
 def parse_options(pairs: list[str], flag: str = "--transport-opt") -> dict[str, Any]:
     """``key=value`` pairs -> a dict; every malformed pair reported at once.
 
-    Values are read as ``--set`` values are (YAML 1.2 numbers, bounded depth and aliases).
+    Values are read as ``--set`` values are (YAML 1.2 numbers, bounded depth and aliases), except that
+    what looks like a world name (``21_05``: digits joined by underscores) stays text.
     """
+    import re
+
     from hexplan.arena.yaml_positions import parse_yaml, plain
 
     out: dict[str, Any] = {}
@@ -27,6 +30,9 @@ def parse_options(pairs: list[str], flag: str = "--transport-opt") -> dict[str, 
         key = key.strip()
         if not sep or not key:
             issues.append(Issue(flag, 0, 0, pair, "expected key=value"))
+            continue
+        if re.fullmatch(r"\d+(?:_\d+)+", text.strip()):
+            out[key] = text.strip()
             continue
         try:
             out[key] = plain(parse_yaml(text, flag)) if text.strip() else None
@@ -182,7 +188,8 @@ def run_command(
         "budget": {"branches": the_budget.branches, "ms": the_budget.ms}, "filter": belief, "transport": transport,
         "seed": seed, "first_episode": first, "requested": episodes, **summary,
         "faults": _total_faults(results), "log": str(log) if log is not None else None,
-        "results": [{k: r[k] for k in ("episode", "seed", "outcome", "steps", "longest_wait", "ms_p50", "ms_p99")} for r in results],
+        "results": [{**{k: r[k] for k in ("episode", "seed", "outcome", "steps", "longest_wait", "ms_p50", "ms_p99")},
+                     **{k: r[k] for k in ("reason", "health") if k in r}} for r in results],
     }
     if as_json:
         typer.echo(json.dumps(report, default=str))
@@ -200,6 +207,9 @@ def run_command(
         stderr.print(f"{len(cut)} of {len(results)} episodes were interrupted (episodes {', '.join(map(str, cut[:10]))}"
                      f"{', ...' if len(cut) > 10 else ''}): see their fault counters" + (f" in {log}" if log else ""),
                      highlight=False, markup=False, soft_wrap=True)
+        reasons = [f"episode {r['episode']}: {r['reason']}" for r in results if r["outcome"] == "interrupted" and r.get("reason")]
+        for line in reasons[:10]:
+            stderr.print(f"  {line}", highlight=False, markup=False, soft_wrap=True)
         raise typer.Exit(INTERRUPTED_EPISODES)
 
 
