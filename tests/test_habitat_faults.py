@@ -135,7 +135,7 @@ def test_a_restarted_tracker_is_followed_at_once(problem, lab, tmp_path):
         results, said = play(habitat, 2)
         restarts = habitat.fake.counts["tracker_restarts"]
     assert restarts == 1
-    assert [r["outcome"] for r in results if r["outcome"] not in PLAYED] == []
+    assert [(r["outcome"], r.get("reason")) for r in results if r["outcome"] not in PLAYED] == []
     assert results[0]["faults"]["tracker_restarts"] == 1 and results[0]["faults"]["start_failed"] == 0
     assert results[0]["health"]["longest_gap_ms"] < 2000.0  # habitat ms: a few frames, not until the numbers catch up
 
@@ -161,7 +161,7 @@ def test_one_forged_frame_number_does_not_blind_the_agent(problem, lab, tmp_path
             results = session.play(0, range(2))
             thread.join(5)
     assert box.get("forged")
-    assert [r["outcome"] for r in results] == [r["outcome"] for r in results if r["outcome"] in PLAYED]
+    assert [(r["outcome"], r.get("reason")) for r in results if r["outcome"] not in PLAYED] == []
     assert results[0]["faults"]["frames_lost"] < 100
     assert results[0]["faults"]["rejected"] >= 1
 

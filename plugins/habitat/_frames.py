@@ -50,13 +50,18 @@ class Track:
     candidates: list[dict[str, Any]] = field(default_factory=list)
 
 
-class FrameJudge:
-    """Judges one agent's frames (:meth:`judge`); ``counts`` gets ``rejected``, ``old``, ``resyncs``,
-    ``tracker_restarts`` and the frames lost within a track."""
+PREY_KEYS = {"lost": "frames_lost", "rejected": "rejected", "old": "old", "resyncs": "resyncs", "restarts": "tracker_restarts"}
+PREDATOR_KEYS = {"lost": "predator_frames_lost", "rejected": "predator_rejected", "old": "old", "resyncs": "predator_resyncs",
+                 "restarts": "predator_resyncs"}
 
-    def __init__(self, cells: Any, bounds: FrameBounds, scale: float, counts: dict[str, int], lost_key: str):
+
+class FrameJudge:
+    """Judges one agent's frames (:meth:`judge`); ``counts[keys[...]]`` count the frames ``lost`` within a
+    track, ``rejected``, ``old``, and the ``resyncs`` and tracker ``restarts`` (:data:`PREY_KEYS`)."""
+
+    def __init__(self, cells: Any, bounds: FrameBounds, scale: float, counts: dict[str, int], keys: dict[str, str] = PREY_KEYS):
         self.cells, self.bounds, self.scale = cells, bounds, float(scale)
-        self.counts, self.lost_key = counts, lost_key
+        self.counts, self.keys = counts, keys
         self.track = Track()
         # a point farther than this from every free cell's centre is off the arena or inside an occlusion
         self.reach = cells.spacing / math.sqrt(3.0) * 1.05
@@ -86,7 +91,7 @@ class FrameJudge:
         lateness over the baseline (habitat seconds)."""
         track = self.track
         if not self.on_arena(step):
-            self.counts["rejected"] += 1
+            self.counts[self.keys["rejected"]] += 1
             return "rejected"
         last = track.last
         if last is None:
@@ -94,14 +99,14 @@ class FrameJudge:
             return "accept"
         behind = last["frame"] - step["frame"]
         if behind >= 0 and (behind <= REORDER_FRAMES or 0 <= last["time_stamp"] - step["time_stamp"] <= self.bounds.slack_s):
-            self.counts["old"] += 1  # overtaken on its way (a relay that reorders), or the same frame twice
+            self.counts[self.keys["old"]] += 1  # overtaken on its way (a relay that reorders), or the same frame twice
             return "old"
         if self._follows(last, step):
-            self.counts[self.lost_key] += step["frame"] - last["frame"] - 1
+            self.counts[self.keys["lost"]] += step["frame"] - last["frame"] - 1
             track.candidates.clear()
             self._accept(step)
             return "accept"
-        self.counts["rejected"] += 1
+        self.counts[self.keys["rejected"]] += 1
         if track.candidates and not self._follows(track.candidates[-1], step):
             track.candidates.clear()
         track.candidates.append(step)
@@ -109,14 +114,14 @@ class FrameJudge:
             return "rejected"
         # a new track: a restarted tracker (numbers back) or a jump the old track cannot explain
         first = track.candidates[0]
-        self.counts["tracker_restarts" if first["frame"] < last["frame"] else "resyncs"] += 1
-        self.counts["rejected"] -= len(track.candidates)  # they were the track after all
+        self.counts[self.keys["restarts" if first["frame"] < last["frame"] else "resyncs"]] += 1
+        self.counts[self.keys["rejected"]] -= len(track.candidates)  # they were the track after all
         waited = max(0.0, (first["wall"] - last["wall"]) * self.scale)
         track.offset = last["t"] + waited - first["time_stamp"]
         previous = first
         for later in track.candidates:
             if later is not first:
-                self.counts[self.lost_key] += later["frame"] - previous["frame"] - 1
+                self.counts[self.keys["lost"]] += later["frame"] - previous["frame"] - 1
             self._accept(later)
             previous = later
         track.candidates.clear()

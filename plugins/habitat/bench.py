@@ -83,8 +83,12 @@ class Habitat:
     ``habitat`` transport's options that reach them. ``fake_flags``: extra ``hexplan habitat fake`` flags."""
 
     def __init__(self, arena: str | Path, workdir: Path, *, time_scale: float = 1.0, seed: int = 0,
-                 fake_flags: tuple[str, ...] = (), agent_timeout: float = 1.0):
-        tracking, experiment, guard, prey, predator = free_ports(5)
+                 fake_flags: tuple[str, ...] = (), agent_timeout: float = 1.0, ports: dict[str, int] | None = None,
+                 guard_prey_port: int | None = None):
+        """``ports``: the five ports to use (default: free ones); ``guard_prey_port``: where the guard finds
+        the prey controller (default: the fake's; the bench puts a relay there)."""
+        tracking, experiment, guard, prey, predator = (ports[k] for k in ("tracking", "experiment", "guard", "prey", "predator")) \
+            if ports else free_ports(5)
         self.ports = {"tracking": tracking, "experiment": experiment, "guard": guard, "prey": prey, "predator": predator}
         self.workdir = Path(workdir)
         self.children: list[Child] = []
@@ -99,7 +103,7 @@ class Habitat:
                                                "--experiment-port", str(experiment), "--prey-port", str(prey),
                                                "--predator-port", str(predator), "--time-scale", str(time_scale),
                                                "--seed", str(seed), *fake_flags])
-            self.guard = Child("prey guard", ["habitat", "guard", "--port", str(guard), "--prey-port", str(prey),
+            self.guard = Child("prey guard", ["habitat", "guard", "--port", str(guard), "--prey-port", str(guard_prey_port or prey),
                                               "--experiment-port", str(experiment), "--agent-timeout", str(agent_timeout),
                                               "--log", str(self.workdir / "guard.jsonl")])
             self.children.extend([self.fake, self.guard])

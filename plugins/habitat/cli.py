@@ -194,16 +194,17 @@ def add_habitat_commands(root: typer.Typer) -> None:
         compare: bool = typer.Option(False, "--compare", help="Also play the same episodes on sim-realtime."),
         workdir: Optional[Path] = typer.Option(None, "--workdir", help="Where logs and experiment files go (default: a temporary folder)."),
         sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter: key.path=value."),
+        as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
     ) -> None:
-        """Play episodes in a fake habitat behind the lab's servers; print frame-to-destination latency and survival."""
-        from hexplan_plugins.habitat.benchmark import run_bench
+        """Play episodes in a fake habitat behind the lab's servers; frame-to-command latency from outside the agent, and survival."""
+        from hexplan_plugins.habitat.benchmark import describe, run_bench
 
         _positive(time_scale=time_scale)
         if not arena.is_file():
             raise ConfigError([Issue(str(arena), 0, 0, "", "arena file not found")])
         folder = workdir or Path(tempfile.mkdtemp(prefix="hexplan-habitat-"))
         report: dict[str, Any] = run_bench(arena, planner, budget, episodes, seed, time_scale, belief, compare, folder, sets)
-        typer.echo(json.dumps(report, indent=1))
+        typer.echo(json.dumps(report, indent=1) if as_json else describe(report))
 
     habitat.command("bench")(bench_command)
     if bench_group is not None:  # also as `hexplan bench habitat`, beside the other benchmarks

@@ -49,7 +49,7 @@ from hexplan import hookimpl
 from hexplan.components import NO_CELL, Decision, Observation, Problem
 from hexplan.errors import ConfigError, HexplanError, Issue
 from hexplan_plugins.habitat._cells import Cells
-from hexplan_plugins.habitat._frames import FrameBounds, FrameJudge
+from hexplan_plugins.habitat._frames import PREDATOR_KEYS, PREY_KEYS, FrameBounds, FrameJudge
 from hexplan_plugins.habitat._wire import Connection, Message, WireError, finite, load_json
 from hexplan_plugins.transports._link import is_loopback
 
@@ -222,8 +222,8 @@ class HabitatTransport:
         self.totals = self._zero()
         self.latencies: list[tuple[float, float]] = []  # (frame -> destination sent, planner's own) ms
         bounds = FrameBounds(max_speed_mps=params.max_speed_mps, max_fps=params.max_fps, resync_frames=params.resync_frames)
-        self.judges = {agent: FrameJudge(self.cells, bounds, self.scale, self.counts, key)
-                       for agent, key in (("prey", "frames_lost"), ("predator", "predator_frames_lost"))}
+        self.judges = {agent: FrameJudge(self.cells, bounds, self.scale, self.counts, keys)
+                       for agent, keys in (("prey", PREY_KEYS), ("predator", PREDATOR_KEYS))}
         self.prey_step: dict[str, Any] | None = None
         self.predator_step: dict[str, Any] | None = None
         self.active = False
@@ -247,8 +247,8 @@ class HabitatTransport:
 
     @staticmethod
     def _zero() -> dict[str, int]:
-        return {k: 0 for k in ("frames_lost", "predator_frames_lost", "malformed", "rejected", "old", "resyncs",
-                               "tracker_restarts", "delayed_frames", "stale", "late_decisions", "dropped_decisions",
+        return {k: 0 for k in ("frames_lost", "predator_frames_lost", "malformed", "rejected", "predator_rejected", "old",
+                               "resyncs", "tracker_restarts", "predator_resyncs", "delayed_frames", "stale", "late_decisions", "dropped_decisions",
                                "illegal_decisions", "resends", "commands_sent", "commands_acknowledged", "prey_refused",
                                "commands_unanswered", "prey_reconnects", "tracking_reconnects", "stop_sent", "stop_failed",
                                "finish_failed", "start_failed", "interrupted", "throughput_unanswered")}
