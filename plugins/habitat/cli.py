@@ -167,16 +167,18 @@ def add_habitat_commands(root: typer.Typer) -> None:
         predator_port: int = typer.Option(4590, "--predator-port"),
         seconds: float = typer.Option(1.0, "--seconds", help="How long to listen to tracking."),
         timeout: float = typer.Option(1.0, "--timeout", help="Seconds to wait for each answer."),
+        probe: bool = typer.Option(False, "--probe-controller",
+                                   help="Also read the controllers' manifests and send the prey controller a stop (the rig's first session)."),
         allow_remote: bool = typer.Option(False, "--allow-remote"),
     ) -> None:
-        """Pre-flight: every service answers, tracking flows (frame rate, loss), nothing is sent to a robot."""
+        """Pre-flight: every service answers, through the guard to the prey controller; tracking flows (frame rate, loss, clock)."""
         from hexplan_plugins.habitat.preflight import preflight
 
         _check_host(host, allow_remote)
         _ports(tracking_port=tracking_port, experiment_port=experiment_port, prey_port=prey_port, predator_port=predator_port)
         _positive(seconds=seconds, timeout=timeout)
         report = preflight(host, {"tracking": tracking_port, "experiment": experiment_port, "prey": prey_port,
-                                  "predator": predator_port}, seconds, timeout)
+                                  "predator": predator_port}, seconds, timeout, probe)
         typer.echo(json.dumps(report, indent=1))
         if not report["ok"]:
             raise typer.Exit(1)

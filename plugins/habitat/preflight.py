@@ -17,7 +17,10 @@ from hexplan_plugins.habitat._wire import Connection, WireError, load_json
 from hexplan_plugins.habitat.transport import parse_step
 
 
-def preflight(host: str, ports: dict[str, int], seconds: float, timeout: float) -> dict[str, Any]:
+def preflight(host: str, ports: dict[str, int], seconds: float, timeout: float, probe: bool = False) -> dict[str, Any]:
+    """The pre-flight report (``ok`` and what each service answered). ``probe``: also ask the prey and
+    predator controllers for their ``!manifest`` (what ``set_destination`` takes) and send the prey
+    controller a ``stop`` (a robot at rest stays at rest), for the rig's first session."""
     report: dict[str, Any] = {"host": host, "services": {}}
     for name, port in ports.items():
         t0 = time.perf_counter()
@@ -29,6 +32,13 @@ def preflight(host: str, ports: dict[str, int], seconds: float, timeout: float) 
                                             "ms": round((time.perf_counter() - t0) * 1000.0, 3)}
                 if name == "prey":
                     report["services"][name].update(_behind_guard(conn, timeout))
+                if probe and name in ("prey", "predator"):
+                    report["services"][name]["manifest"] = _manifest(conn, timeout)
+                if probe and name == "prey":
+                    try:
+                        report["services"][name]["stop"] = conn.request("stop", "", timeout=timeout).body
+                    except WireError as exc:
+                        report["services"][name]["stop"] = f"no answer ({exc})"
             finally:
                 conn.close()
         except WireError as exc:
@@ -37,11 +47,14 @@ def preflight(host: str, ports: dict[str, int], seconds: float, timeout: float) 
     last: dict[str, Any] = {}
     lock = threading.Lock()
 
+    clocks: dict[str, list[tuple[float, float]]] = {"prey": [], "predator": []}  # (arrival, time stamp)
+
     def on_step(message) -> None:
         step = parse_step(message.body)
         if step is not None and step["agent"] in frames:
             with lock:
                 frames[step["agent"]].append(step["frame"])
+                clocks[step["agent"]].append((time.perf_counter(), step["time_stamp"]))
                 last[step["agent"]] = {"x": step["x"], "y": step["y"], "rotation": step["rotation"], "time_stamp": step["time_stamp"]}
 
     tracking: dict[str, Any] = {}
@@ -57,13 +70,31 @@ def preflight(host: str, ports: dict[str, int], seconds: float, timeout: float) 
             for agent, seen in frames.items():
                 span = max(seen) - min(seen) + 1 if seen else 0
                 tracking[agent] = {"steps": len(seen), "frames_per_s": round(len(seen) / seconds, 1),
-                                   "lost": round(1 - len(set(seen)) / span, 4) if span else None, "last": last.get(agent)}
+                                   "lost": round(1 - len(set(seen)) / span, 4) if span else None, "last": last.get(agent),
+                                   **_clock(clocks[agent])}
     report["tracking"] = tracking
     prey = report["services"].get("prey", {})
     report["ok"] = all(s.get("answers") for s in report["services"].values()) and \
         all(tracking.get(a, {}).get("steps", 0) > 0 for a in ("prey", "predator")) and \
         prey.get("prey_controller", True) is True and prey.get("agent") is None
     return report
+
+
+def _clock(pairs: list[tuple[float, float]]) -> dict[str, Any]:
+    """How the tracker's time stamps run against arrival: their rate (1 when stamps are seconds) and the
+    spread of arrival less stamp (what the agent's delay measure sees)."""
+    if len(pairs) < 2 or pairs[-1][0] - pairs[0][0] <= 0:
+        return {}
+    rate = (pairs[-1][1] - pairs[0][1]) / (pairs[-1][0] - pairs[0][0])
+    late = sorted(a - t for a, t in pairs)
+    return {"stamp_rate": round(rate, 4), "delay_spread_ms": round((late[int(0.99 * (len(late) - 1))] - late[0]) * 1000.0, 3)}
+
+
+def _manifest(conn: Connection, timeout: float) -> Any:
+    try:
+        return load_json(conn.request("!manifest", timeout=timeout).body)
+    except (WireError, ValueError) as exc:
+        return f"no manifest ({exc})"
 
 
 def _behind_guard(conn: Connection, timeout: float) -> dict[str, Any]:
