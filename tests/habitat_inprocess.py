@@ -19,6 +19,16 @@ from hexplan_plugins.habitat.fake import FakeFaults, FakeHabitat
 from hexplan_plugins.habitat.guard import PreyGuard
 
 
+def lab_installed() -> bool:
+    """The lab's Python servers can be imported (the ``dev`` or ``habitat-lab`` extra)."""
+    try:
+        import cellworld_experiment_service  # noqa: F401
+        import cellworld_tracking  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 class LabServers:
     """``hexplan habitat lab tracking`` and ``... experiment`` as child processes on free ports."""
 

@@ -68,7 +68,7 @@ def test_twenty_tlppo_episodes_in_the_fake_habitat(tmp_path):
         assert check["ok"], check
         assert check["tracking"]["prey"]["steps"] > 0 and check["tracking"]["predator"]["steps"] > 0
         # generous limits: a loaded machine may stall a process for a while, and that is not what this tests
-        options = {**habitat.options, "stop_after": 5.0, "tracking_timeout": 10.0}
+        options = {**habitat.options, "stop_after": 5.0, "tracking_timeout": 10.0, "max_delay_ms": 5000.0}
         with Session(ARENA, "tlppo", 100, transport="habitat", transport_options=options) as session:
             results = session.play(5, range(episodes), log=tmp_path / "run.jsonl")
         reports = habitat.stop()
@@ -119,7 +119,7 @@ def test_faults_tracker_stall_prey_restart_and_agent_killed(tmp_path):
     # a backlog (a backlog would hide part of the stall from the agent)
     with Habitat(ARENA, tmp_path, time_scale=2.0, seed=1, fake_flags=flags, agent_timeout=1.0) as habitat:
         # the 2 s stall must stay a stall, not a lost tracker (tracking_timeout is habitat seconds)
-        opts = [f"-o{k}={v}" for k, v in {**habitat.options, "stop_after": 5.0, "tracking_timeout": 8.0}.items()]
+        opts = [f"-o{k}={v}" for k, v in {**habitat.options, "stop_after": 5.0, "tracking_timeout": 8.0, "max_delay_ms": 5000.0}.items()]
         agent = subprocess.Popen([sys.executable, "-m", "hexplan", "run", str(ARENA), "-p", "tlppo", "-b", "100", "-n", "3",
                                   "--seed", "2", "-t", "habitat", *opts, "--log", str(log), "--quiet"],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

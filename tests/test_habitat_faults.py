@@ -30,20 +30,11 @@ from hexplan_plugins.habitat.fake import FakeFaults
 from hexplan_plugins.habitat.transport import HabitatParams
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from habitat_inprocess import InProcessHabitat, LabServers  # noqa: E402
+from habitat_inprocess import InProcessHabitat, LabServers, lab_installed  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ARENA = ROOT / "arenas" / "cellworld-2022.yaml"
 PLAYED = ("goal", "capture", "timeout")
-
-
-def lab_installed() -> bool:
-    try:
-        import cellworld_experiment_service  # noqa: F401
-        import cellworld_tracking  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 needs_lab = pytest.mark.skipif(not lab_installed(), reason="the lab's servers are not installed: pip install -e '.[dev]'")

@@ -296,3 +296,40 @@ def test_bad_input_is_a_message_and_an_exit_status(capsys, args, code, message):
     assert main(argv) == code
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+# --- frames judged on sense ----------------------------------------------------------------------------
+
+def test_frame_judge_follows_a_restart_rejects_forgeries_and_drops_overtaken_frames(problem):
+    from hexplan_plugins.habitat._frames import FrameBounds, FrameJudge
+
+    cells = Cells(problem)
+    counts = {k: 0 for k in ("frames_lost", "rejected", "old", "resyncs", "tracker_restarts")}
+    judge = FrameJudge(cells, FrameBounds(), 1.0, counts)
+    start = cells.xy[int(problem.world.start)]
+    goal = cells.xy[int(problem.world.goal)]
+    clock = {"wall": 100.0}
+
+    def step(frame, stamp, xy=start):
+        clock["wall"] += 1 / 90
+        return judge.judge({"frame": frame, "time_stamp": stamp, "x": float(xy[0]), "y": float(xy[1]), "wall": clock["wall"]})
+
+    on = 60.0  # the tracker has been running for a minute
+    assert [step(f, on + f / 90) for f in range(1, 11)] == ["accept"] * 10
+    assert step(10**9, on + 11 / 90) == "rejected"  # a forged number
+    assert step(11, on + 11 / 90, goal) == "rejected"  # a jump across the arena in one frame
+    assert step(12, on + 12 / 90) == "accept" and judge.track.last["frame"] == 12  # the real track goes on
+    assert step(9, on + 9 / 90) == "old" and step(12, on + 12 / 90) == "old"  # overtaken on its way, or twice
+    assert step(13, on + 13 / 90, (5.0, 5.0)) == "rejected"  # off the arena
+    t_before = judge.track.last["t"]
+    # the tracker restarts: numbers from 1, time stamps from 0; followed after resync_frames frames
+    assert [step(f, f / 90) for f in (1, 2, 3)] == ["rejected", "rejected", "resync"]
+    assert counts["tracker_restarts"] == 1 and judge.track.last["frame"] == 3
+    assert judge.track.last["t"] > t_before  # the episode's clock did not jump back
+    assert step(4, 4 / 90) == "accept"
+    assert counts["rejected"] == 3 and counts["frames_lost"] == 1  # frame 11 (rejected) is the one lost
+    # delay: frames arriving later than the least delayed one by more and more
+    for f in range(5, 15):
+        clock["wall"] += 0.05
+        judge.judge({"frame": f, "time_stamp": f / 90, "x": float(start[0]), "y": float(start[1]), "wall": clock["wall"]})
+    assert judge.track.last["delay"] > 0.3

@@ -101,17 +101,21 @@ def nesting(text: str) -> int:
 
 
 def load_json(text: str) -> Any:
-    """``json.loads`` for what a peer sends: no NaN or infinities, at most :data:`MAX_DEPTH` levels deep
+    """``json.loads`` for what a peer sends: no NaN or infinities anywhere, at most :data:`MAX_DEPTH` levels deep
     (checked before parsing, so a hostile payload never reaches the parser's recursion).
     Raises ValueError."""
     if nesting(text) > MAX_DEPTH:
         raise ValueError(f"nested deeper than {MAX_DEPTH} levels")
     try:
-        value = json.loads(text, parse_constant=_reject_constant)
+        return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float)
     except RecursionError:
         raise ValueError("nested too deeply") from None
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ValueError("not a finite number")
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e999
+        raise ValueError(f"{text[:40]} is not a finite number")
     return value
 
 

@@ -190,7 +190,10 @@ class FakeHabitat:
     # --- controllers ----------------------------------------------------------------------------
     def _prey_routes(self) -> dict[str, Callable[[str, Connection], Any]]:
         def set_destination(body: str, conn: Connection) -> bool:
-            cell = self.cells.cell_of(load_json(body))
+            where = load_json(body)
+            # cell coordinates (integers), or a location in canonical units (the lab's controller client's form)
+            located = isinstance(where, dict) and any(isinstance(where.get(k), float) for k in ("x", "y"))
+            cell = self.cells.nearest(float(where["x"]), float(where["y"])) if located else self.cells.cell_of(where)
             with self.lock:
                 if cell < 0 or not self.cells.free[cell]:
                     self.counts["destinations_refused"] += 1

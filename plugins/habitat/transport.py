@@ -92,6 +92,7 @@ class HabitatParams:
     max_delay_ms: float = 150.0
     controller_timeout: float = 1.0
     health_wait: float = 30.0
+    destination: str = "cell"
     prefix: str = "hexplan"
     suffix: str = ""
     subject: str = "hexplan"
@@ -126,6 +127,8 @@ def check_params(p: HabitatParams) -> None:
             issues.append(Issue("--set", 0, 0, f"{where}.{name}", f"must be a number > 0, got {v!r}"))
     if type(p.predator_frames) is not int or p.predator_frames < 0:
         issues.append(Issue("--set", 0, 0, f"{where}.predator_frames", "must be an integer >= 0"))
+    if p.destination not in ("cell", "location"):
+        issues.append(Issue("--set", 0, 0, f"{where}.destination", f"must be cell or location, got {p.destination!r}"))
     if type(p.resync_frames) is not int or p.resync_frames < 2:
         issues.append(Issue("--set", 0, 0, f"{where}.resync_frames", "must be an integer >= 2"))
     for name in ("prefix", "suffix", "subject", "occlusions"):
@@ -347,7 +350,7 @@ class HabitatTransport:
                 if self.active:
                     self.prey_frames += 1
                     if previous is not None:
-                        self.longest_gap = max(self.longest_gap, step["wall"] - previous["wall"])
+                        self.longest_gap = max(self.longest_gap, (step["wall"] - previous["wall"]) * self.scale)
                     self.delays.append(step["delay"])
                     if step["delay"] * 1000.0 > self.params.max_delay_ms:
                         self.counts["delayed_frames"] += 1
@@ -398,7 +401,12 @@ class HabitatTransport:
                     pass
 
     def _send_destination(self, cell: int) -> str | None:
-        ident = self.prey.post("set_destination", json.dumps(self.cells.coordinates_of(cell)))
+        if self.params.destination == "location":
+            x, y = self.cells.xy[cell]
+            body = json.dumps({"x": round(float(x), 7), "y": round(float(y), 7)})
+        else:
+            body = json.dumps(self.cells.coordinates_of(cell))
+        ident = self.prey.post("set_destination", body)
         with self.cond:
             now = time.perf_counter()
             self.destination, self.sent_at = cell, now
