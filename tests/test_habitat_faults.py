@@ -181,10 +181,11 @@ def test_one_forged_frame_at_the_goal_does_not_end_the_episode(problem, lab, tmp
             results = session.play(0, range(1), log=log)
             thread.join(5)
     assert "frame" in box
+    # it went on well past the forged frame (the start is 20 cells from the goal), which it never decided on
+    assert results[0]["steps"] > 10
     steps = [r for r in read_log(log) if r["type"] == "step"]
     assert all(s["tracking"]["frame"] != box["frame"] for s in steps)
     assert results[0]["faults"]["rejected"] >= 1
-    assert results[0]["steps"] > 5  # it went on well past the forged frame
 
 
 @needs_lab
@@ -211,17 +212,17 @@ def test_a_lab_server_restarts_in_place_after_a_crash(tmp_path):
         client.sendall(encode(Message("!ping", "", "1")))
         client.settimeout(2.0)
         assert client.recv(4096)  # the server has accepted the connection and answered
-        os.kill(first.proc.pid, signal.SIGKILL)
+        os.kill(first.proc.pid, signal.SIGKILL)  # its end of the connection closes first ...
         first.proc.wait(timeout=10)
-        second = Child("lab tracking server", ["habitat", "lab", "tracking", "--port", str(port)])
-        try:
-            second.wait(timeout=30.0)
-            assert second.proc.poll() is None
-        finally:
-            second.stop(timeout=5.0)
     finally:
-        client.close()
+        client.close()  # ... then the client's: the server's side of it waits in TIME_WAIT for a minute
         first.stop(timeout=5.0)
+    second = Child("lab tracking server", ["habitat", "lab", "tracking", "--port", str(port)])
+    try:
+        second.wait(timeout=30.0)  # raises unless it said it listens
+        assert second.ready and second.proc.poll() is None
+    finally:
+        second.stop(timeout=5.0)
 
 
 @needs_lab

@@ -49,18 +49,20 @@ class Child:
                                      text=True, env=env)
         self.lines: list[str] = []
         self.up = threading.Event()
+        self.ready = False  # the ready word was seen (not just the end of its output)
 
         def read() -> None:
             for line in self.proc.stderr:
                 self.lines.append(line.rstrip())
                 if ready_word in line:
+                    self.ready = True
                     self.up.set()
             self.up.set()
 
         threading.Thread(target=read, daemon=True).start()
 
     def wait(self, timeout: float = 60.0) -> "Child":
-        if not self.up.wait(timeout) or self.proc.poll() is not None:
+        if not self.up.wait(timeout) or not self.ready or self.proc.poll() is not None:
             self.stop()
             raise HexplanError(f"{self.name} did not start: " + " / ".join(self.lines[-12:]))
         return self
