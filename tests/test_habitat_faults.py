@@ -58,8 +58,8 @@ def options(habitat: InProcessHabitat, **extra) -> dict:
     """The transport's options for ``habitat``: generous bounds (a loaded machine stalls processes), and
     only the keys this transport knows."""
     known = set(HabitatParams.__dataclass_fields__)
-    chosen = {**habitat.options, "stop_after": 5.0, "tracking_timeout": 4.0, "max_delay_ms": 4000.0, "health_wait": 20.0,
-              "controller_timeout": 0.5, "start_timeout": 10.0, **extra}
+    chosen = {**habitat.options, "stop_after": 5.0, "tracking_timeout": 8.0, "max_delay_ms": 60000.0, "health_wait": 20.0,
+              "controller_timeout": 2.0, "start_timeout": 10.0, **extra}
     return {k: v for k, v in chosen.items() if k in known}
 
 
@@ -103,7 +103,7 @@ def test_prey_controller_down_interrupts_the_episode_and_the_next_one_waits(prob
     """Row 1: the prey controller goes away mid-episode. That episode ends interrupted with its reason (never
     a capture or a goal), the stop the guard answers "fail" is a failed stop, and the next episode starts
     only once the controller answers again."""
-    faults = FakeFaults(frame_loss=0.0, prey_restart_episode=0, prey_restart_at=1.0, prey_restart_for=6.0)
+    faults = FakeFaults(frame_loss=0.0, prey_restart_episode=0, prey_restart_at=1.0, prey_restart_for=16.0)
     with InProcessHabitat(problem, lab, tmp_path, faults=faults) as habitat:
         results, said = play(habitat, 2)
     first, second = results

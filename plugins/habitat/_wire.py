@@ -269,9 +269,9 @@ class Connection:
             self._shut()
             raise WireError(f"send failed: {failure or 'timed out'}")
 
-    def post(self, header: str, body: str = "") -> str:
-        """Send a message without waiting for its answer; returns its id."""
-        ident = new_id()
+    def post(self, header: str, body: str = "", ident: str | None = None) -> str:
+        """Send a message without waiting for its answer; returns its id (``ident``, or a new one)."""
+        ident = ident or new_id()
         self.send(Message(header, body, ident))
         return ident
 

@@ -50,7 +50,7 @@ from hexplan.components import NO_CELL, Decision, Observation, Problem
 from hexplan.errors import ConfigError, HexplanError, Issue
 from hexplan_plugins.habitat._cells import Cells
 from hexplan_plugins.habitat._frames import PREDATOR_KEYS, PREY_KEYS, FrameBounds, FrameJudge
-from hexplan_plugins.habitat._wire import Connection, Message, WireError, finite, load_json
+from hexplan_plugins.habitat._wire import Connection, Message, WireError, finite, load_json, new_id
 from hexplan_plugins.transports._link import is_loopback
 
 
@@ -178,12 +178,12 @@ class _PreyLink:
                 self.counts["prey_reconnects"] += 1
         return self.conn
 
-    def post(self, header: str, body: str = "") -> str | None:
+    def post(self, header: str, body: str = "", ident: str | None = None) -> str | None:
         """Send without waiting; the message's id (its answer comes to ``on_message``), None if it cannot go."""
         with self.lock:
             for attempt in range(2):
                 try:
-                    return self._connection().post(header, body)
+                    return self._connection().post(header, body, ident)
                 except WireError:
                     continue
         return None
@@ -406,19 +406,21 @@ class HabitatTransport:
             body = json.dumps({"x": round(float(x), 7), "y": round(float(y), 7)})
         else:
             body = json.dumps(self.cells.coordinates_of(cell))
-        ident = self.prey.post("set_destination", body)
-        with self.cond:
+        ident = new_id()
+        with self.cond:  # before it goes: its answer may come back before post() returns
             now = time.perf_counter()
-            self.destination, self.sent_at = cell, now
+            self.pending[ident] = now
+            if self.unacked_since is None:
+                self.unacked_since = now
+        sent = self.prey.post("set_destination", body, ident) is not None
+        with self.cond:
+            self.destination, self.sent_at = cell, time.perf_counter()
             self.counts["commands_sent"] += 1
-            if ident is None:
+            if not sent:
+                self.pending.pop(ident, None)
                 self.link_down = True
-            else:
-                self.pending[ident] = now
-                if self.unacked_since is None:
-                    self.unacked_since = now
             self.cond.notify_all()
-        return ident
+        return ident if sent else None
 
     def _experiment_request(self, header: str, body: dict[str, Any] | str) -> Message | None:
         p = self.params
