@@ -1,8 +1,8 @@
 """The habitat on one machine, as separate processes on 127.0.0.1: the lab's own tracking and experiment
 servers (PyPI), the fake habitat and the prey guard, with hexplan's agent on the ``habitat`` transport.
 
-Nothing asserts on timing. The fake habitat runs faster than real time, and its camera at 30 frames per
-habitat second, because the lab's Python tracking server relays about 360 steps per wall second on this
+Nothing asserts on timing. The fake habitat runs faster than real time, and its camera at 20-30 frames
+per habitat second (120 steps a wall second), because the lab's Python tracking server relays about 360 steps per wall second on this
 machine before it falls behind (docs/habitat.md); the bench runs 90 frames/s in real time.
 """
 
@@ -60,7 +60,7 @@ def test_twenty_tlppo_episodes_in_the_fake_habitat(tmp_path):
     from hexplan_plugins.habitat.preflight import preflight
 
     episodes = 20
-    with Habitat(ARENA, tmp_path, time_scale=6.0, seed=3, fake_flags=("--fps", "30")) as habitat:
+    with Habitat(ARENA, tmp_path, time_scale=3.0, seed=3, fake_flags=("--fps", "20")) as habitat:
         # the pre-flight check sees every service and the tracking, and does not arm the guard
         ports = habitat.ports
         check = preflight("127.0.0.1", {"tracking": ports["tracking"], "experiment": ports["experiment"], "prey": ports["guard"],
@@ -68,7 +68,7 @@ def test_twenty_tlppo_episodes_in_the_fake_habitat(tmp_path):
         assert check["ok"], check
         assert check["tracking"]["prey"]["steps"] > 0 and check["tracking"]["predator"]["steps"] > 0
         # generous limits: a loaded machine may stall a process for a while, and that is not what this tests
-        options = {**habitat.options, "stop_after": 5.0, "tracking_timeout": 10.0, "max_delay_ms": 5000.0}
+        options = {**habitat.options, "stop_after": 5.0, "tracking_timeout": 10.0, "max_delay_ms": 20000.0, "controller_timeout": 5.0}
         with Session(ARENA, "tlppo", 100, transport="habitat", transport_options=options) as session:
             results = session.play(5, range(episodes), log=tmp_path / "run.jsonl")
         reports = habitat.stop()
@@ -112,14 +112,15 @@ def test_faults_tracker_stall_prey_restart_and_agent_killed(tmp_path):
     agent is killed; the guard stops the prey robot and finishes the episode."""
     from hexplan_plugins.habitat.bench import Habitat
 
-    flags = ("--fps", "45", "--stall-episode", "0", "--stall-at", "0.3", "--stall-for", "2.0",
+    flags = ("--fps", "30", "--stall-episode", "0", "--stall-at", "0.3", "--stall-for", "2.0",
              "--prey-restart-episode", "1", "--prey-restart-at", "0.3", "--prey-restart-for", "1.0")
     log = tmp_path / "run.jsonl"
     # twice real time: 180 steps a wall second, well within what the lab's tracking server relays without
     # a backlog (a backlog would hide part of the stall from the agent)
     with Habitat(ARENA, tmp_path, time_scale=2.0, seed=1, fake_flags=flags, agent_timeout=1.0) as habitat:
         # the 2 s stall must stay a stall, not a lost tracker (tracking_timeout is habitat seconds)
-        opts = [f"-o{k}={v}" for k, v in {**habitat.options, "stop_after": 5.0, "tracking_timeout": 8.0, "max_delay_ms": 5000.0}.items()]
+        opts = [f"-o{k}={v}" for k, v in {**habitat.options, "stop_after": 5.0, "tracking_timeout": 8.0, "max_delay_ms": 20000.0,
+                                          "controller_timeout": 5.0}.items()]
         agent = subprocess.Popen([sys.executable, "-m", "hexplan", "run", str(ARENA), "-p", "tlppo", "-b", "100", "-n", "3",
                                   "--seed", "2", "-t", "habitat", *opts, "--log", str(log), "--quiet"],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

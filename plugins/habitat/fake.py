@@ -336,6 +336,9 @@ class FakeHabitat:
                         self._advance(dt * (1 + skipped))
                     self._faults()
                     stalled = self.running and self.stall is not None and self.stall[0] <= self.time < self.stall[1]
+                    if self.running and self.stall is not None:  # skipped frames inside the stall count as stalled too
+                        self.counts["frames_stalled"] += sum(1 for k in range(self.frame - skipped, self.frame)
+                                                             if self.stall[0] <= k * dt < self.stall[1])
                 self.counts["frames"] += 1
                 self._send_late()
                 if stalled:
