@@ -21,7 +21,8 @@ Note = Callable[[dict, int], None]
 
 class Tap:
     """Listens on ``port`` (0: any) and relays each connection to ``upstream``; parts going *down*
-    (upstream -> client) go to ``down``, parts going *up* to ``up``, each with the time they were passed on."""
+    (upstream -> client) go to ``down``, parts going *up* to ``up``, each with the time they reached the relay
+    (they are passed on at once)."""
 
     def __init__(self, upstream: int, port: int = 0, down: Note | None = None, up: Note | None = None, host: str = "127.0.0.1"):
         self.host, self.upstream = host, upstream
@@ -63,10 +64,10 @@ class Tap:
         try:
             while True:
                 data = source.recv(65536)
+                passed = time.perf_counter_ns()  # before passing it on: a thread switch after sendall must not count
                 if not data:
                     break
                 target.sendall(data)
-                passed = time.perf_counter_ns()
                 if note is None:
                     continue
                 pending += data

@@ -56,7 +56,7 @@ def latency(records: list[dict[str, Any]], frames: dict[int, int], commands: dic
         over.append(ms - r["ms"])
     hop, k = [], 0
     for t, body in sent:  # the guard passes destinations on in the order they came
-        while k < len(hops) and (hops[k][1] != body or hops[k][0] < t):
+        while k < len(hops) and hops[k][1] != body:
             k += 1
         if k == len(hops):
             break
