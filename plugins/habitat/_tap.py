@@ -13,7 +13,7 @@ import threading
 import time
 from typing import Callable
 
-from hexplan_plugins.habitat._wire import MAX_MESSAGE, WireError, load_json
+from hexplan_plugins.habitat._wire import MAX_MESSAGE, listen, load_json
 
 #: ``note(part, nanoseconds)`` for every whole part that went one way (``part``: the decoded part)
 Note = Callable[[dict, int], None]
@@ -27,14 +27,7 @@ class Tap:
     def __init__(self, upstream: int, port: int = 0, down: Note | None = None, up: Note | None = None, host: str = "127.0.0.1"):
         self.host, self.upstream = host, upstream
         self.down, self.up = down, up
-        self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            self.listener.bind((host, port))
-        except OSError as exc:
-            self.listener.close()
-            raise WireError(f"tap: cannot listen on {host}:{port}: {exc.strerror or exc}") from None
-        self.listener.listen(8)
+        self.listener = listen(host, port, "tap", backlog=8)
         self.port = self.listener.getsockname()[1]
         self.running = True
         self.sockets: list[socket.socket] = []

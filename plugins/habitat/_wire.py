@@ -341,6 +341,19 @@ def reply_body(value: Any) -> str:
     return json.dumps(value, separators=(",", ":"))
 
 
+def listen(host: str, port: int, name: str, backlog: int = 16) -> socket.socket:
+    """A listening socket on ``host:port`` (0: any free port), reusable at once after a crash (SO_REUSEADDR)."""
+    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        listener.bind((host, port))
+    except OSError as exc:
+        listener.close()
+        raise WireError(f"{name}: cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+    listener.listen(backlog)
+    return listener
+
+
 class Server:
     """A tcp-messages server on ``host:port`` (port 0: any free one): routes, ``!subscribe``, broadcasts.
 
@@ -361,14 +374,7 @@ class Server:
         self.connections: set[Connection] = set()
         self.subscribers: set[Connection] = set()
         self.guard = threading.Lock()
-        self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            self.listener.bind((host, port))
-        except OSError as exc:
-            self.listener.close()
-            raise WireError(f"{name}: cannot listen on {host}:{port}: {exc.strerror or exc}") from None
-        self.listener.listen(16)
+        self.listener = listen(host, port, name)
         self.port = self.listener.getsockname()[1]
         self.running = True
         self.acceptor = threading.Thread(target=self._accept, name=f"{name}-accept", daemon=True)
