@@ -335,3 +335,31 @@ def markdown_table(rows: Sequence[dict[str, Any]], confidence: float = 0.95) -> 
         lines.append(f"| {r['planner']} | {r['budget']} | {r['tracks']} | {r['steps']} | {r['loglik']:.1f} | "
                      f"{r['per_step']:.3f} [{lo:.3f}, {hi:.3f}] | {r['vs_best']:+.3f} [{dlo:+.3f}, {dhi:+.3f}] | {cpu} |")
     return "\n".join(lines)
+
+
+def logged_arena(path: str) -> tuple[str, list[tuple[str, Any]]]:
+    """The arena file and ``--set`` overrides that the run header of hexplan log ``path`` names.
+
+    For scoring a log without ``--arena``; raises :class:`InputError` when ``path`` is not such a log
+    or its arena file is gone.
+    """
+    import json
+    import os
+
+    from hexplan.fitting.tracks import MAX_TRACK_BYTES
+    from hexplan.io import read_regular_file
+
+    head = read_regular_file(path, MAX_TRACK_BYTES, "track file").split(b"\n", 1)[0]
+    try:
+        record = json.loads(head)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        record = None
+    if not isinstance(record, dict) or record.get("type") != "run" or not isinstance(record.get("arena"), dict):
+        raise InputError(f"{path}:1: not a hexplan log with a run header: give the arena with --arena")
+    source = record["arena"].get("source")
+    if not isinstance(source, str) or not os.path.isfile(source):
+        raise InputError(f"{path}:1: the log's arena file {source!r} is not there: give the arena with --arena")
+    pairs = record.get("overrides") or []
+    if not isinstance(pairs, list) or not all(isinstance(p, list) and len(p) == 2 and isinstance(p[0], str) for p in pairs):
+        raise InputError(f"{path}:1: the run header's overrides are not [key, value] pairs")
+    return source, [(k, v) for k, v in pairs]

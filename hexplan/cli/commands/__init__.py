@@ -18,3 +18,4 @@ from hexplan.cli.commands import bench_startup  # noqa: F401
 from hexplan.cli.commands import bench_gym  # noqa: F401
 from hexplan.cli.commands import bench_overhead  # noqa: F401
 from hexplan.cli.commands import fit  # noqa: F401
+from hexplan.cli.commands import score  # noqa: F401
