@@ -52,7 +52,7 @@ def score_command(
     budgets: list[str] = typer.Option(["100"], "--budget", "-b", callback=split_commas, help="Budget(s) per decision (comma list, as sweep's: 100, 20ms, 1000/20ms)."),
     arena: Optional[Path] = typer.Option(None, "--arena", metavar="FILE", help=ARENA_HELP),
     sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter (repeatable)."),
-    repeats: int = typer.Option(20, "--repeats", "-k", min=1, max=10_000, help="Decisions per step, each on its own stream (K)."),
+    repeats: int = typer.Option(20, "--repeats", min=1, max=10_000, help="Decisions per step, each on its own stream (K)."),
     alpha: float = typer.Option(0.1, "--alpha", help="Add-alpha pseudo-count per legal move (> 0): no move has probability 0."),
     belief: str = typer.Option("particle", "--filter", "-f", help="Belief filter name (as run's)."),
     kind: str = typer.Option("auto", "--format", help="Trajectory format: auto, log, lab or csv."),
