@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 import typer
 
-from hexplan.cli.app import app, stderr
+from hexplan.cli.app import app, bench_app, stderr
 from hexplan.cli.options import KEY_VALUE, split_commas
 
 
@@ -109,3 +109,138 @@ def score_command(
     if out is not None:
         lines.append(f"every step's distribution written to {out}")
     typer.echo("\n".join(lines))
+
+
+def parse_candidates(items: list[str]) -> list[tuple[str, Any]]:
+    """``planner@budget`` items (budget as sweep's: 100, 20ms, 1000/20ms)."""
+    from hexplan.errors import InputError
+    from hexplan.sweep import parse_budgets
+
+    out = []
+    for item in items:
+        planner, sep, budget = item.partition("@")
+        if not sep or not planner or not budget:
+            raise InputError(f"--candidates: expected planner@budget (e.g. tlppo@100), got {item!r}")
+        out.append((planner, parse_budgets(budget)[0]))
+    return list(dict.fromkeys(out))
+
+
+@bench_app.command("recovery")
+def bench_recovery_command(
+    logs: list[Path] = typer.Argument(..., help="hexplan logs, one per generator (its planner and budget read from the header).", show_default=False),
+    candidates: list[str] = typer.Option([], "--candidates", "-c", callback=split_commas, help="planner@budget to score under (comma list; default: the logs' generators)."),
+    arena: Optional[Path] = typer.Option(None, "--arena", metavar="FILE", help=ARENA_HELP),
+    sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter (repeatable)."),
+    repeats: int = typer.Option(20, "--repeats", min=1, max=10_000, help="Decisions per step, each on its own stream (K)."),
+    alpha: float = typer.Option(0.1, "--alpha", help="Add-alpha pseudo-count per legal move (> 0)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the scoring's streams."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout instead of the table."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress lines."),
+) -> None:
+    """Model recovery: each log scored under every candidate; how often its own generator explains it best (per episode, pooled)."""
+    from hexplan.errors import InputError
+    from hexplan.scoring import score_tracks
+    from hexplan.scoring.recovery import RecoveryRow, generator_of, markdown, recovery_table
+
+    if not alpha > 0:
+        raise InputError(f"--alpha must be > 0, got {alpha}")
+    generators = [generator_of(str(p)) for p in logs]
+    if len(set(generators)) != len(generators):
+        raise InputError(f"two logs of the same generator: {', '.join(generators)}")
+    pairs = parse_candidates(candidates) if candidates else parse_candidates(generators)
+    data = [load_tracks([p], arena, sets, "log", None) for p in logs]  # every file checked before any work
+    rows = []
+    for gen, (loaded, tracks) in zip(generators, data):
+        scores = []
+        for planner, budget in pairs:
+            scores.append(score_tracks(loaded, tracks, planner, budget, repeats=repeats, alpha=alpha, seed=seed, bootstrap=1))
+            if not quiet:
+                stderr.print(f"bench recovery: {gen} under {scores[-1].label}: {scores[-1].steps} steps, {scores[-1].cpu_s:.1f} CPU-s",
+                             markup=False, highlight=False)
+        rows.append(RecoveryRow(gen, scores))
+    table = recovery_table(rows)
+    if as_json:
+        typer.echo(json.dumps({"logs": [str(p) for p in logs], "repeats": repeats, "alpha": alpha, "seed": seed, "rows": table}))
+        return
+    typer.echo(markdown(table))
+
+
+@app.command("behaviour")
+def behaviour_command(
+    trajectories: list[Path] = typer.Argument(..., help=TRAJECTORIES_HELP + " Each file is one set, a column of the table.", show_default=False),
+    arena: Optional[Path] = typer.Option(None, "--arena", metavar="FILE", help=ARENA_HELP),
+    sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter (repeatable)."),
+    kind: str = typer.Option("auto", "--format", help="Trajectory format: auto, log, lab or csv."),
+    step_s: Optional[float] = typer.Option(None, "--step-s", help="Seconds per prey step for timed tracks (default: one cell at the prey's speed)."),
+    planner: Optional[str] = typer.Option(None, "--planner", "-p", help="Also the moves that depart from this planner's most likely move."),
+    budget: str = typer.Option("100", "--budget", "-b", help="The planner's budget (as sweep's)."),
+    repeats: int = typer.Option(20, "--repeats", min=1, max=10_000, help="Decisions per step of the planner (K)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the planner's streams."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="The departure map (PNG), a panel per set; needs --planner."),
+    as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout instead of the table."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress lines."),
+) -> None:
+    """Behaviour of sets of trajectories side by side: survival, steps, detour, time in view, sighting distance, waits, LPPO visits, departures."""
+    from hexplan.assemble import make_problem
+    from hexplan.errors import InputError
+    from hexplan.fitting import TrackWorld, read_tracks
+    from hexplan.scoring import score_tracks
+    from hexplan.scoring.behaviour import departure_summary, departures, measure, plot_departures, summarise
+    from hexplan.sweep import parse_budgets
+
+    if plot is not None and planner is None:
+        raise InputError("--plot draws departures from a planner's moves: give --planner")
+    the_budget = parse_budgets(budget)[0]
+    loaded, _ = load_tracks(trajectories[:1], arena, sets, kind, step_s)
+    world = make_problem(loaded).world
+    track_world = TrackWorld.of(make_problem(loaded, side="world"))
+    groups = [(str(p), read_tracks([p], track_world, kind, step_s)) for p in trajectories]  # all read before any work
+    summaries, panels, listed = [], [], []
+    for name, tracks in groups:
+        s = summarise(name, [measure(t, world) for t in tracks])
+        if planner is not None:
+            result = score_tracks(loaded, tracks, planner, the_budget, repeats=repeats, seed=seed, bootstrap=1)
+            s.departures = departure_summary(result)
+            panels.append((name, result))
+            listed.append(departures(result))
+            if not quiet:
+                stderr.print(f"behaviour: {name} under {result.label}: {result.cpu_s:.1f} CPU-s", markup=False, highlight=False)
+        summaries.append(s)
+    if plot is not None:
+        plot_departures(world, panels, plot, f"{loaded.name}: departures from {planner}'s most likely move")
+    if as_json:
+        typer.echo(json.dumps({"arena": loaded.name, "sets": [s.to_dict() for s in summaries],
+                               "departures": listed if planner is not None else None}))
+        return
+    typer.echo(behaviour_table(summaries) + (f"\nmap written to {plot}" if plot is not None else ""))
+
+
+def behaviour_table(summaries: list) -> str:
+    """The measures as a Markdown table, a column per set."""
+    def num(x: Any, fmt: str = "{:.2f}") -> str:
+        return "n/a" if x is None else fmt.format(x)
+
+    rows: list[tuple[str, list[str]]] = []
+    for s in summaries:
+        d = s.to_dict()
+        lo, hi = d["survival_interval"]
+        cells = ", ".join(f"{c} ({n})" for c, n in s.wait_cells) or "none"
+        values = [
+            f"{s.survived}/{s.known} = {num(s.survival)} [{num(lo)}, {num(hi)}]" if s.known else "unknown",
+            num(s.steps_mean, "{:.1f}"), num(s.detour_mean), num(s.seen_mean),
+            f"{num(s.sighting_hops_median, '{:.0f}')} / {num(s.sighting_hops_mean, '{:.1f}')} ({s.sightings})",
+            f"{num(s.waits_per_step)} (longest {s.longest_wait})", cells, num(s.lppo_steps_per_step), num(s.lppos_mean, "{:.1f}"),
+        ]
+        if s.departures is not None:
+            dep = s.departures
+            values.append(f"{dep['departures']}/{dep['steps']} = {num(dep['share'])} ({dep['planner']})")
+        rows.append((s.name, values))
+    labels = ["survival (95% Wilson)", "steps (mean)", "detour: hops / shortest", "share of steps in view",
+              "hops to the predator at sightings: median / mean (n)", "waits per step", "most waited-in cells (waits)",
+              "share of steps on an LPPO", "distinct LPPOs visited (mean)"]
+    if any(s.departures is not None for s in summaries):
+        labels.append("moves departing from the planner's most likely")
+    lines = ["| measure | " + " | ".join(name for name, _ in rows) + " |", "|---|" + "---|" * len(rows)]
+    for i, label in enumerate(labels):
+        lines.append(f"| {label} | " + " | ".join(v[i] if i < len(v) else "" for _, v in rows) + " |")
+    return "\n".join(lines)
