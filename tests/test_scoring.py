@@ -150,3 +150,64 @@ def test_bad_trajectories_name_file_and_line(recorded, tmp_path, capsys):
     assert main(["score", str(csv), "-p", "shortest-path", "-q"]) == 2
     assert "give the arena with --arena" in capsys.readouterr().err
     assert not out.exists()
+
+
+# -- behaviour (item 3) and recovery (item 4) ---------------------------------------------------------
+
+def test_behaviour_measures_of_a_track_drawn_by_hand(recorded):
+    from hexplan.fitting import Track
+    from hexplan.scoring.behaviour import measure, summarise
+
+    arena_path, _ = recorded
+    arena = load_arena(arena_path)
+    world = make_problem(arena).world
+    s = int(world.start)
+    a = int(world.next_hop[s, world.goal])
+    b = int(world.next_hop[a, world.goal])
+    far = int(world.goal)
+    prey = np.array([s, a, a, b], np.int32)
+    predator = np.full(4, far, np.int32)
+    seen = np.array([bool(world.visible[c, far]) for c in prey])
+    m = measure(Track("hand", prey, predator, seen, "capture"), world)
+    assert (m.steps, m.hops, m.waits, m.wait_cells, m.longest_wait, m.shortest) == (3, 2, 1, [a], 1, 2)
+    assert m.detour == 1.0 and m.survived is False
+    assert m.seen == pytest.approx(seen.mean())
+    assert m.sighting_hops == [int(world.distance[c, far]) for c in prey[seen]]
+    lppo = set(np.asarray(world.lppo).tolist()) - {s, int(world.goal)}
+    assert m.lppo_steps == sum(int(c) in lppo for c in prey)
+    unknown = measure(Track("hand", prey, predator, seen, ""), world)
+    assert unknown.survived is None  # the file does not say and the track does not end on the goal
+    summary = summarise("set", [m, unknown])
+    assert (summary.known, summary.survived, summary.wait_cells) == (1, 0, [(a, 2)])
+
+
+def test_behaviour_command_departures_table_and_map(recorded, tmp_path, capsys):
+    arena_path, logs = recorded
+    png = tmp_path / "departures.png"
+    code = main(["behaviour", str(logs["tlppo"]), str(logs["shortest-path"]), "-p", "shortest-path", "--repeats", "2",
+                 "--plot", str(png), "-q", "--json"])
+    report = json.loads(capsys.readouterr().out)
+    assert code == 0
+    tl, sp = report["sets"]
+    assert sp["survival_known"] == 4 and tl["tracks"] == 4
+    assert sp["departures"]["departures"] == 0  # the shortest path never departs from itself
+    assert tl["departures"]["departures"] == len(report["departures"][0]) > 0
+    assert all(d["moved"] != d["planner"] for d in report["departures"][0])
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    assert main(["behaviour", str(logs["tlppo"]), "--plot", str(tmp_path / "x.png"), "-q"]) == 2
+    assert "give --planner" in capsys.readouterr().err and not (tmp_path / "x.png").exists()
+
+
+def test_recovery_finds_the_generators_of_a_small_case(recorded, capsys):
+    _, logs = recorded
+    code = main(["bench", "recovery", str(logs["tlppo"]), str(logs["shortest-path"]), "-n", "2,4", "--repeats", "3", "-q", "--json"])
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert code == 0
+    assert [(r["episodes"], r["generator"], r["datasets"]) for r in rows] == \
+        [(2, "tlppo@30", 2), (2, "shortest-path@1", 2), (4, "tlppo@30", 1), (4, "shortest-path@1", 1)]
+    by = {(r["episodes"], r["generator"]): r for r in rows}
+    assert by[4, "shortest-path@1"]["recovered_episodes"] == 1.0 and by[4, "shortest-path@1"]["pooled_recovered"] == 1.0
+    assert by[4, "tlppo@30"]["pooled_recovered"] == 1.0
+    assert by[4, "tlppo@30"]["wins"]["tlppo@30"] + by[4, "tlppo@30"]["wins"]["shortest-path@1"] == pytest.approx(1.0)
+    assert main(["bench", "recovery", str(logs["tlppo"]), "-n", "5", "-q"]) == 2
+    assert "fewer episodes" in capsys.readouterr().err

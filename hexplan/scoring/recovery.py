@@ -3,12 +3,14 @@
 Each data set is the tracks one generator (a planner at a budget) played; every data set is scored
 under every candidate with :func:`hexplan.scoring.score_tracks` on the same seed. A generator is
 *recovered* by an episode when its own candidate gives that episode the highest log-likelihood
-(a tie of t candidates counts 1/t), and *pooled* when it gives the whole data set the highest total.
+(a tie of t candidates counts 1/t); a data set of n episodes (consecutive blocks of a log: disjoint
+seeds) is recovered when its generator gives the set's episodes together the highest total.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, replace
 from typing import Any, Sequence
 
 import numpy as np
@@ -34,19 +36,33 @@ class RecoveryRow:
         return self.scores[int(np.argmax(totals))].label
 
 
-def recovery_table(rows: Sequence[RecoveryRow]) -> list[dict[str, Any]]:
-    """Per generator: episodes, the share of episodes recovered, the pooled winner, each candidate's
-    share of episodes and log-likelihood per step, and CPU seconds per scored step of each candidate."""
+    def block(self, start: int, size: int) -> "RecoveryRow":
+        """The row of episodes ``start .. start + size - 1`` alone (their scores do not depend on the others)."""
+        return RecoveryRow(self.generator, [replace(r, tracks=r.tracks[start:start + size]) for r in self.scores])
+
+
+def recovery_table(rows: Sequence[RecoveryRow], sizes: Sequence[int] | None = None) -> list[dict[str, Any]]:
+    """Per data-set size and generator: the share of episodes recovered (each candidate's share of the
+    episodes it explains best), and over the disjoint data sets of that size (consecutive blocks of the
+    episodes) the share whose pooled log-likelihood is highest under the generator; the log-likelihood
+    per step and the CPU seconds per scored step of each candidate (over all the episodes)."""
     out = []
-    for row in rows:
-        labels = [r.label for r in row.scores]
-        wins = row.episode_wins()
-        own = labels.index(row.generator) if row.generator in labels else None
-        out.append({"generator": row.generator, "episodes": len(row.scores[0].tracks), "steps": row.scores[0].steps,
-                    "recovered_episodes": float(wins[own]) if own is not None else None,
-                    "pooled": row.pooled_best(), "pooled_recovered": row.pooled_best() == row.generator,
-                    "wins": dict(zip(labels, wins.tolist())), "per_step": {r.label: r.per_step for r in row.scores},
-                    "cpu_s_per_step": {r.label: r.cpu_s / r.steps if r.steps else None for r in row.scores}})
+    for size in sizes or [len(rows[0].scores[0].tracks)]:
+        for row in rows:
+            n = len(row.scores[0].tracks)
+            blocks = [row.block(b * size, size) for b in range(n // size)]
+            if not blocks:
+                continue
+            used = row.block(0, size * len(blocks))
+            labels = [r.label for r in used.scores]
+            wins = used.episode_wins()
+            own = labels.index(row.generator) if row.generator in labels else None
+            pooled = [b.pooled_best() for b in blocks]
+            out.append({"generator": row.generator, "episodes": size, "datasets": len(blocks), "steps": used.scores[0].steps,
+                        "recovered_episodes": float(wins[own]) if own is not None else None,
+                        "pooled": dict(Counter(pooled)), "pooled_recovered": sum(p == row.generator for p in pooled) / len(blocks),
+                        "wins": dict(zip(labels, wins.tolist())), "per_step": {r.label: r.per_step for r in used.scores},
+                        "cpu_s_per_step": {r.label: r.cpu_s / r.steps if r.steps else None for r in row.scores}})
     return out
 
 
@@ -55,15 +71,16 @@ def markdown(table: Sequence[dict[str, Any]]) -> str:
     if not table:
         return ""
     labels = list(table[0]["wins"])
-    head = "| generator | episodes | steps | " + " | ".join(labels) + " | recovered (episodes) | pooled best |"
-    lines = [head, "|---|---:|---:|" + "---:|" * len(labels) + "---:|---|"]
+    head = "| episodes per data set | generator | data sets | steps | " + " | ".join(labels) + " | recovered: episodes | recovered: data sets (pooled) |"
+    lines = [head, "|---:|---|---:|---:|" + "---:|" * len(labels) + "---:|---:|"]
     for r in table:
         rec = "" if r["recovered_episodes"] is None else f"{r['recovered_episodes']:.2f}"
-        lines.append(f"| {r['generator']} | {r['episodes']} | {r['steps']} | " + " | ".join(f"{r['wins'][k]:.2f}" for k in labels)
-                     + f" | {rec} | {r['pooled']}{' ✓' if r['pooled_recovered'] else ''} |")
+        lines.append(f"| {r['episodes']} | {r['generator']} | {r['datasets']} | {r['steps']} | " + " | ".join(f"{r['wins'][k]:.2f}" for k in labels)
+                     + f" | {rec} | {r['pooled_recovered']:.2f} |")
     cpu = {k: [r["cpu_s_per_step"][k] for r in table if r["cpu_s_per_step"].get(k) is not None] for k in labels}
     lines.append("")
-    lines.append("CPU seconds per scored step: " + ", ".join(f"{k} {np.mean(v):.4f}" for k, v in cpu.items() if v))
+    lines.append("CPU seconds per scored step (K decisions and the belief's update), mean over the data sets: "
+                 + ", ".join(f"{k} {np.mean(v):.4f}" for k, v in cpu.items() if v))
     return "\n".join(lines)
 
 

@@ -131,6 +131,7 @@ def bench_recovery_command(
     candidates: list[str] = typer.Option([], "--candidates", "-c", callback=split_commas, help="planner@budget to score under (comma list; default: the logs' generators)."),
     arena: Optional[Path] = typer.Option(None, "--arena", metavar="FILE", help=ARENA_HELP),
     sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter (repeatable)."),
+    episodes: list[str] = typer.Option([], "--episodes", "-n", callback=split_commas, help="Episodes per data set (comma list: rows per size over disjoint consecutive blocks; default all; the first max(sizes) of each log are scored)."),
     repeats: int = typer.Option(20, "--repeats", min=1, max=10_000, help="Decisions per step, each on its own stream (K)."),
     alpha: float = typer.Option(0.1, "--alpha", help="Add-alpha pseudo-count per legal move (> 0)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the scoring's streams."),
@@ -148,7 +149,17 @@ def bench_recovery_command(
     if len(set(generators)) != len(generators):
         raise InputError(f"two logs of the same generator: {', '.join(generators)}")
     pairs = parse_candidates(candidates) if candidates else parse_candidates(generators)
+    sizes = []
+    for v in episodes:
+        if not v.isdigit() or int(v) < 1:
+            raise InputError(f"--episodes: expected positive whole numbers, got {v!r}")
+        sizes.append(int(v))
     data = [load_tracks([p], arena, sets, "log", None) for p in logs]  # every file checked before any work
+    if sizes:
+        short = [f"{p} ({len(t)})" for p, (_, t) in zip(logs, data) if len(t) < max(sizes)]
+        if short:
+            raise InputError(f"--episodes {max(sizes)}: fewer episodes in {', '.join(short)}")
+        data = [(loaded, tracks[: max(sizes)]) for loaded, tracks in data]
     rows = []
     for gen, (loaded, tracks) in zip(generators, data):
         scores = []
@@ -158,7 +169,7 @@ def bench_recovery_command(
                 stderr.print(f"bench recovery: {gen} under {scores[-1].label}: {scores[-1].steps} steps, {scores[-1].cpu_s:.1f} CPU-s",
                              markup=False, highlight=False)
         rows.append(RecoveryRow(gen, scores))
-    table = recovery_table(rows)
+    table = recovery_table(rows, sorted(set(sizes)) or None)
     if as_json:
         typer.echo(json.dumps({"logs": [str(p) for p in logs], "repeats": repeats, "alpha": alpha, "seed": seed, "rows": table}))
         return
