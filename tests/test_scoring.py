@@ -103,13 +103,13 @@ def test_a_move_that_is_not_legal_is_counted_not_scored(recorded, tmp_path):
 def test_score_command_table_json_and_out(recorded, tmp_path, capsys):
     arena_path, logs = recorded
     out = tmp_path / "score.json"
-    code = main(["score", str(logs["tlppo"]), "-p", "tlppo,shortest-path", "-b", "30", "--repeats", "3", "--bootstrap", "50",
+    code = main(["score", str(logs["tlppo"]), "-p", "tlppo", "-p", "shortest-path@1", "-b", "30", "--repeats", "3", "--bootstrap", "50",
                  "-q", "--out", str(out)])
     text = capsys.readouterr().out
     assert code == 0
-    assert "| tlppo | 30 |" in text and "| shortest-path | 30 |" in text
+    assert "| tlppo | 30 |" in text and "| shortest-path | 1 |" in text
     report = json.loads(out.read_text())
-    assert [r["label"] for r in report["rows"]] == ["tlppo@30", "shortest-path@30"]
+    assert [r["label"] for r in report["rows"]] == ["tlppo@30", "shortest-path@1"]
     steps = report["results"][0]["per_track"][0]["steps"]
     assert len(steps["p"]) == len(steps["moves"]) == len(steps["counts"]) and all(sum(c) == 3 for c in steps["counts"])
     # the same scores from a CSV of the same tracks (--arena given: CSV names no arena)
@@ -126,6 +126,7 @@ def test_score_command_table_json_and_out(recorded, tmp_path, capsys):
     (["-p", "nope"], "unknown planner 'nope'"),
     (["-p", "tlppo", "-b", "0"], "'0' is not a positive whole number"),
     (["-p", "tlppo", "--alpha", "0"], "--alpha must be > 0"),
+    (["-p", "tlppo@"], "expected planner@budget"),
 ])
 def test_bad_options_exit_2_and_write_nothing(recorded, tmp_path, capsys, args, message):
     _, logs = recorded

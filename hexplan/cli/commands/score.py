@@ -31,14 +31,15 @@ def load_tracks(trajectories: list[Path], arena: Optional[Path], sets: list[str]
 
 
 def scorers(planners: list[str], budgets: list[str]) -> list[tuple[str, Any]]:
-    """Every planner × budget of ``-p`` and ``-b`` (comma lists, budgets as ``sweep``'s)."""
+    """Every planner × budget of ``-p`` and ``-b`` (comma lists, budgets as ``sweep``'s); a ``-p`` item
+    ``planner@budget`` brings its own budget instead (``-p shortest-path@1``: a planner without one)."""
     from hexplan.errors import InputError
     from hexplan.sweep import parse_budgets
 
-    names = [p for p in planners if p]
-    if len(names) != len(planners) or not names:
+    if not planners or any(not p or p.startswith("@") for p in planners):
         raise InputError("--planner: an empty planner name")
-    return [(p, b) for p in dict.fromkeys(names) for b in dict.fromkeys(parse_budgets(",".join(budgets)))]
+    crossed = [(p, b) for p in dict.fromkeys(p for p in planners if "@" not in p) for b in dict.fromkeys(parse_budgets(",".join(budgets)))]
+    return list(dict.fromkeys(crossed + parse_candidates([p for p in planners if "@" in p])))
 
 
 TRAJECTORIES_HELP = "Trajectory files: hexplan logs (.jsonl), the lab's experiment files (.json) or CSV (docs/fitting.md)."
@@ -48,7 +49,7 @@ ARENA_HELP = "The arena the trajectories were recorded in (YAML; default: the on
 @app.command("score")
 def score_command(
     trajectories: list[Path] = typer.Argument(..., help=TRAJECTORIES_HELP, show_default=False),
-    planners: list[str] = typer.Option(..., "--planner", "-p", callback=split_commas, help="Planner(s) to score under (comma list or repeated)."),
+    planners: list[str] = typer.Option(..., "--planner", "-p", callback=split_commas, help="Planner(s) to score under (comma list or repeated); planner@budget for one budget of its own."),
     budgets: list[str] = typer.Option(["100"], "--budget", "-b", callback=split_commas, help="Budget(s) per decision (comma list, as sweep's: 100, 20ms, 1000/20ms)."),
     arena: Optional[Path] = typer.Option(None, "--arena", metavar="FILE", help=ARENA_HELP),
     sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter (repeatable)."),
@@ -120,7 +121,7 @@ def parse_candidates(items: list[str]) -> list[tuple[str, Any]]:
     for item in items:
         planner, sep, budget = item.partition("@")
         if not sep or not planner or not budget:
-            raise InputError(f"--candidates: expected planner@budget (e.g. tlppo@100), got {item!r}")
+            raise InputError(f"expected planner@budget (e.g. tlppo@100), got {item!r}")
         out.append((planner, parse_budgets(budget)[0]))
     return list(dict.fromkeys(out))
 
