@@ -20,7 +20,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -150,6 +150,26 @@ def departure_summary(result: Any) -> dict[str, Any]:
     return {"planner": result.label, "steps": result.steps, "departures": len(rows),
             "share": len(rows) / result.steps if result.steps else None,
             "cells": sorted(cells.items(), key=lambda kv: (-kv[1], kv[0]))[:10]}
+
+
+def behaviour_of_sets(arena: Any, world: Any, groups: Sequence[tuple[str, Sequence[Any]]], planner: str | None = None,
+                      budget: Any = 100, *, repeats: int = 20, seed: int = 0,
+                      on_score: Callable[[str, Any], None] | None = None) -> tuple[list[Summary], list[tuple[str, Any]]]:
+    """The :class:`Summary` of each ``(name, tracks)`` set, with its departures from ``planner`` at
+    ``budget`` when one is named; and the ``(name, ScoreResult)`` pairs for :func:`plot_departures`."""
+    from hexplan.scoring.score import score_tracks
+
+    summaries, panels = [], []
+    for name, tracks in groups:
+        s = summarise(name, [measure(t, world) for t in tracks])
+        if planner is not None:
+            result = score_tracks(arena, tracks, planner, budget, repeats=repeats, seed=seed, bootstrap=1)
+            s.departures = departure_summary(result)
+            panels.append((name, result))
+            if on_score is not None:
+                on_score(name, result)
+        summaries.append(s)
+    return summaries, panels
 
 
 def plot_departures(world: Any, panels: Sequence[tuple[str, Any]], path: str | Path, title: str = "") -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, replace
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -39,6 +39,22 @@ class RecoveryRow:
     def block(self, start: int, size: int) -> "RecoveryRow":
         """The row of episodes ``start .. start + size - 1`` alone (their scores do not depend on the others)."""
         return RecoveryRow(self.generator, [replace(r, tracks=r.tracks[start:start + size]) for r in self.scores])
+
+
+def score_generators(data: Sequence[tuple[str, Any, Sequence[Any]]], candidates: Sequence[tuple[str, Any]], *, repeats: int,
+                     alpha: float, seed: int, on_score: Callable[[str, ScoreResult], None] | None = None) -> list[RecoveryRow]:
+    """Each ``(generator label, arena, tracks)`` of ``data`` scored under every ``(planner, budget)`` candidate."""
+    from hexplan.scoring.score import score_tracks
+
+    rows = []
+    for generator, arena, tracks in data:
+        scores = []
+        for planner, budget in candidates:
+            scores.append(score_tracks(arena, tracks, planner, budget, repeats=repeats, alpha=alpha, seed=seed, bootstrap=1))
+            if on_score is not None:
+                on_score(generator, scores[-1])
+        rows.append(RecoveryRow(generator, scores))
+    return rows
 
 
 def recovery_table(rows: Sequence[RecoveryRow], sizes: Sequence[int] | None = None) -> list[dict[str, Any]]:

@@ -141,8 +141,7 @@ def bench_recovery_command(
 ) -> None:
     """Model recovery: each log scored under every candidate; how often its own generator explains it best (per episode, pooled)."""
     from hexplan.errors import InputError
-    from hexplan.scoring import score_tracks
-    from hexplan.scoring.recovery import RecoveryRow, generator_of, markdown, recovery_table
+    from hexplan.scoring.recovery import generator_of, markdown, recovery_table, score_generators
 
     if not alpha > 0:
         raise InputError(f"--alpha must be > 0, got {alpha}")
@@ -161,15 +160,14 @@ def bench_recovery_command(
         if short:
             raise InputError(f"--episodes {max(sizes)}: fewer episodes in {', '.join(short)}")
         data = [(loaded, tracks[: max(sizes)]) for loaded, tracks in data]
-    rows = []
-    for gen, (loaded, tracks) in zip(generators, data):
-        scores = []
-        for planner, budget in pairs:
-            scores.append(score_tracks(loaded, tracks, planner, budget, repeats=repeats, alpha=alpha, seed=seed, bootstrap=1))
-            if not quiet:
-                stderr.print(f"bench recovery: {gen} under {scores[-1].label}: {scores[-1].steps} steps, {scores[-1].cpu_s:.1f} CPU-s",
-                             markup=False, highlight=False)
-        rows.append(RecoveryRow(gen, scores))
+
+    def said(generator: str, result: Any) -> None:
+        if not quiet:
+            stderr.print(f"bench recovery: {generator} under {result.label}: {result.steps} steps, {result.cpu_s:.1f} CPU-s",
+                         markup=False, highlight=False)
+
+    rows = score_generators([(g, loaded, tracks) for g, (loaded, tracks) in zip(generators, data)], pairs, repeats=repeats,
+                            alpha=alpha, seed=seed, on_score=said)
     table = recovery_table(rows, sorted(set(sizes)) or None)
     if as_json:
         typer.echo(json.dumps({"logs": [str(p) for p in logs], "repeats": repeats, "alpha": alpha, "seed": seed, "rows": table}))
@@ -196,8 +194,7 @@ def behaviour_command(
     from hexplan.assemble import make_problem
     from hexplan.errors import InputError
     from hexplan.fitting import TrackWorld, read_tracks
-    from hexplan.scoring import score_tracks
-    from hexplan.scoring.behaviour import departure_summary, departures, measure, plot_departures, summarise
+    from hexplan.scoring.behaviour import behaviour_of_sets, departures, plot_departures
     from hexplan.sweep import parse_budgets
 
     if plot is not None and planner is None:
@@ -207,17 +204,13 @@ def behaviour_command(
     world = make_problem(loaded).world
     track_world = TrackWorld.of(make_problem(loaded, side="world"))
     groups = [(str(p), read_tracks([p], track_world, kind, step_s)) for p in trajectories]  # all read before any work
-    summaries, panels, listed = [], [], []
-    for name, tracks in groups:
-        s = summarise(name, [measure(t, world) for t in tracks])
-        if planner is not None:
-            result = score_tracks(loaded, tracks, planner, the_budget, repeats=repeats, seed=seed, bootstrap=1)
-            s.departures = departure_summary(result)
-            panels.append((name, result))
-            listed.append(departures(result))
-            if not quiet:
-                stderr.print(f"behaviour: {name} under {result.label}: {result.cpu_s:.1f} CPU-s", markup=False, highlight=False)
-        summaries.append(s)
+
+    def said(name: str, result: Any) -> None:
+        if not quiet:
+            stderr.print(f"behaviour: {name} under {result.label}: {result.cpu_s:.1f} CPU-s", markup=False, highlight=False)
+
+    summaries, panels = behaviour_of_sets(loaded, world, groups, planner, the_budget, repeats=repeats, seed=seed, on_score=said)
+    listed = [departures(result) for _, result in panels]
     if plot is not None:
         plot_departures(world, panels, plot, f"{loaded.name}: departures from {planner}'s most likely move")
     if as_json:
