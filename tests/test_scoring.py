@@ -125,7 +125,8 @@ def test_score_command_table_json_and_out(recorded, tmp_path, capsys):
 @pytest.mark.parametrize("args, message", [
     (["-p", "nope"], "unknown planner 'nope'"),
     (["-p", "tlppo", "-b", "0"], "'0' is not a positive whole number"),
-    (["-p", "tlppo", "--alpha", "0"], "--alpha must be > 0"),
+    (["-p", "tlppo", "--alpha", "0"], "--alpha must be a finite number > 0"),
+    (["-p", "tlppo", "--alpha", "inf"], "--alpha must be a finite number > 0"),
     (["-p", "tlppo@"], "expected planner@budget"),
 ])
 def test_bad_options_exit_2_and_write_nothing(recorded, tmp_path, capsys, args, message):

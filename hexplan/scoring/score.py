@@ -154,6 +154,14 @@ class ScoreResult:
         return out
 
 
+def check_alpha(alpha: float, flag: str = "alpha") -> None:
+    """Refuse a smoothing pseudo-count that is not a finite number > 0 (:class:`InputError`)."""
+    import math
+
+    if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and alpha > 0):
+        raise InputError(f"{flag} must be a finite number > 0 (no move may have probability 0), got {alpha}")
+
+
 def budget_label(budget: Budget) -> str:
     parts = []
     if budget.branches is not None:
@@ -210,8 +218,7 @@ def score_tracks(arena: Any, tracks: Sequence[Any], planner: str, budget: Budget
         budget = Budget(branches=int(budget))
     if repeats < 1:
         raise InputError(f"repeats must be at least 1, got {repeats}")
-    if not alpha > 0:
-        raise InputError(f"alpha must be > 0 (no move may have probability 0), got {alpha}")
+    check_alpha(alpha)
     session = Session(arena, planner, budget, filter=filter, transport="sim")
     try:
         session.warm_up()  # compiling is not scoring

@@ -58,7 +58,7 @@ def score_command(
     belief: str = typer.Option("particle", "--filter", "-f", help="Belief filter name (as run's)."),
     kind: str = typer.Option("auto", "--format", help="Trajectory format: auto, log, lab or csv."),
     step_s: Optional[float] = typer.Option(None, "--step-s", help="Seconds per prey step for timed tracks (default: one cell at the prey's speed)."),
-    bootstrap: int = typer.Option(1000, "--bootstrap", min=1, max=1_000_000, help="Bootstrap resamples of the episodes for the intervals."),
+    bootstrap: int = typer.Option(1000, "--bootstrap", min=1, max=100_000, help="Bootstrap resamples of the episodes for the intervals."),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the belief's and the decisions' streams and of the bootstrap."),
     as_json: bool = typer.Option(False, "--json", help="One JSON object on stdout (with every step's distribution) instead of the table."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Also write that JSON object here (once everything is scored)."),
@@ -67,11 +67,10 @@ def score_command(
     """Log-likelihood of a trajectory's moves under planners: each step's move distribution from K decisions on the prey's own belief."""
     import time
 
-    from hexplan.errors import InputError
     from hexplan.scoring import compare, markdown_table, score_tracks
+    from hexplan.scoring.score import check_alpha
 
-    if not alpha > 0:
-        raise InputError(f"--alpha must be > 0, got {alpha}")
+    check_alpha(alpha, "--alpha")
     pairs = scorers(planners, budgets)
     loaded, tracks = load_tracks(trajectories, arena, sets, kind, step_s)
     total = sum(len(t) - 1 for t in tracks)
@@ -142,9 +141,9 @@ def bench_recovery_command(
     """Model recovery: each log scored under every candidate; how often its own generator explains it best (per episode, pooled)."""
     from hexplan.errors import InputError
     from hexplan.scoring.recovery import generator_of, markdown, recovery_table, score_generators
+    from hexplan.scoring.score import check_alpha
 
-    if not alpha > 0:
-        raise InputError(f"--alpha must be > 0, got {alpha}")
+    check_alpha(alpha, "--alpha")
     generators = [generator_of(str(p)) for p in logs]
     if len(set(generators)) != len(generators):
         raise InputError(f"two logs of the same generator: {', '.join(generators)}")
