@@ -265,8 +265,10 @@ def _score_track(index: int, track: Any, world: Any, planner: Any, belief: Any, 
             planner.reset(rng)
             choice = int(planner.decide(obs[t], belief, budget, rng).cell)
             hit = np.flatnonzero(legal == choice)
-            if not hit.size:  # the simulator would refuse it too (hexplan.simulation.InvalidMove)
-                raise RuntimeError(f"{track.source}: step {t}: the planner chose cell {choice}, not a legal move from {here}")
+            if not hit.size:  # a planner bug: the simulator refuses it as well
+                from hexplan.simulation import InvalidMove
+
+                raise InvalidMove(f"{track.source}: step {t}: the planner chose cell {choice}, not a legal move from {here}")
             counts[t, hit[0]] += 1
         if on_step is not None:
             on_step(index, t)
