@@ -20,3 +20,4 @@ from hexplan.cli.commands import bench_gym  # noqa: F401
 from hexplan.cli.commands import bench_overhead  # noqa: F401
 from hexplan.cli.commands import reproduce  # noqa: F401
 from hexplan.cli.commands import fit  # noqa: F401
+from hexplan.cli.commands import score  # noqa: F401
