@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 import typer
 
-from hexplan.cli.app import app, bench_app, stderr
+from hexplan.cli.groups import app, bench_app, stderr
 from hexplan.cli.options import KEY_VALUE, split_commas
 
 
