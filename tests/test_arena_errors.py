@@ -414,3 +414,119 @@ def test_a_component_whose_plugin_failed_says_so():
     reg = SimpleNamespace(failures=[SimpleNamespace(name="tlppo", distribution="hexplan", error="ImportError: numba")])
     assert _failed_hint(reg, "tlppo") == " (plugin 'tlppo' from hexplan failed to load: ImportError: numba)"
     assert _failed_hint(reg, "pomcp") == ""
+
+
+# -- hostile files (issue 26): every one a positioned error, exit 2, no traceback ----------------------
+
+
+@pytest.mark.parametrize("value, kind", [("maybe", "bool"), ("''", "int"), ("''", "float"), ("x", "timestamp"), ("'-'", "int")])
+def test_values_pyyaml_cannot_construct_are_positioned_errors(tmp_path, capsys, value, kind):
+    path = write(tmp_path, f"layout: {{radius: 3}}\nx: !!{kind} {value}\n")
+    rc, _, lines = validate(capsys, str(path))
+    (issue,) = located(lines)
+    assert rc == 2 and (issue["line"], issue["col"], issue["path"]) == ("2", "4", "x")
+    assert f"is not a valid !!{kind}" in issue["message"]
+
+
+@pytest.mark.parametrize("text", [
+    "x: " + "[" * 1000 + "]" * 1000,
+    "x: " + "{a: " * 1000 + "1" + "}" * 1000,
+    "x:\n" + "".join("  " * i + "- \n" for i in range(400)),
+])
+def test_deep_nesting_is_refused_at_its_line(tmp_path, capsys, text):
+    path = write(tmp_path, "layout: {radius: 3}\n" + text + "\n")
+    rc, _, lines = validate(capsys, str(path))
+    (line,) = lines
+    m = re.match(rf"^error: {re.escape(str(path))}:(\d+):(\d+): nested more than 64 levels deep$", line)
+    assert rc == 2 and m and int(m.group(1)) >= 2, line
+
+
+def test_a_file_of_too_many_values_is_refused_while_read(tmp_path, capsys):
+    from hexplan.limits import MAX_NODES
+
+    path = write(tmp_path, "layout: {radius: 3}\n" + "".join(f"k{i}: 1\n" for i in range(MAX_NODES // 2 + 10)))
+    rc, _, lines = validate(capsys, str(path))
+    (line,) = lines
+    assert rc == 2 and re.match(rf"^error: {re.escape(str(path))}:\d+:\d+: more than {MAX_NODES:,} YAML values", line)
+
+
+@pytest.mark.parametrize("cyclic", [False, True])
+def test_a_long_chain_of_obstacle_sets_is_refused_without_recursion(tmp_path, capsys, cyclic):
+    n = 400
+    last = "  s{n}: [5]\n".format(n=n) if not cyclic else ""
+    sets = "".join(f"  s{i}: [{{set: s{(i + 1) % n if cyclic else i + 1}}}]\n" for i in range(n)) + last
+    path = write(tmp_path, "layout: {radius: 4}\nobstacle_sets:\n" + sets + "obstacles: s0\n")
+    rc, _, lines = validate(capsys, str(path))
+    issues = located(lines)
+    assert rc == 2 and issues and all("more than 64 deep" in i["message"] for i in issues)
+    # where s63 names s64 (line 3 + 63)
+    assert issues[0]["path"] == "obstacle_sets.s64" and issues[0]["line"] == "66"
+
+
+def test_a_short_chain_of_sets_and_a_cycle_still_work(tmp_path, capsys):
+    chain = write(tmp_path, """\
+        layout: {radius: 4}
+        obstacle_sets:
+          a: [{set: b}, 1]
+          b: [{set: c}, {clear: [{set: d}]}]
+          c: [2, 3]
+          d: [3]
+        obstacles: a
+    """, "chain.yaml")
+    assert load_arena(chain).obstacles == (1, 2)
+    loop = write(tmp_path, "layout: {radius: 4}\nobstacle_sets:\n  a: [{set: b}]\n  b: [{clear: [{set: a}]}]\nobstacles: a\n", "loop.yaml")
+    rc, _, lines = validate(capsys, str(loop))
+    assert rc == 2 and any("obstacle sets include each other: a -> b -> a" in i["message"] for i in located(lines))
+
+
+def test_obstacles_past_the_load_budget_are_refused_before_they_are_placed(tmp_path, capsys):
+    from hexplan.limits import OBSTACLE_WORK
+
+    blob = 3 * 60 * 61 + 1  # a blob of radius 60 covers a radius-60 layout
+    items = OBSTACLE_WORK // blob + 2
+    path = write(tmp_path, "layout: {radius: 60}\nobstacles:\n" + "  - blob: {center: 0, radius: 60}\n" * items)
+    rc, _, lines = validate(capsys, str(path))
+    (issue,) = located(lines)
+    assert rc == 2 and f"the load budget of {OBSTACLE_WORK:,} cell placements" in issue["message"]
+    assert issue["path"] == f"obstacles[{OBSTACLE_WORK // blob}].blob"
+
+
+def test_extends_through_a_loop_of_links(tmp_path, capsys):
+    (tmp_path / "self.yaml").symlink_to("self.yaml")
+    (tmp_path / "a.yaml").symlink_to("b.yaml")
+    (tmp_path / "b.yaml").symlink_to("a.yaml")
+    for name in ("self.yaml", "a.yaml"):
+        path = write(tmp_path, f"extends: {name}\nlayout: {{radius: 3}}\n", f"x-{name}")
+        rc, _, lines = validate(capsys, str(path))
+        (issue,) = located(lines)
+        assert rc == 2 and issue["path"] == "extends" and (issue["line"], issue["col"]) == ("1", "10")
+
+
+SECRET = "password: hunter2\ntoken: s3cr3t\n"
+
+
+@pytest.mark.parametrize("target", ["/etc/passwd", "secret.txt", "link.yaml", "secret.yaml", "../outside/base.yaml", "sub"])
+def test_extends_reads_only_arena_files_and_never_echoes_others(tmp_path, capsys, target):
+    home = tmp_path / "arenas"
+    (home / "sub").mkdir(parents=True)
+    (home / "secret.txt").write_text(SECRET)
+    (home / "secret.yaml").write_text(SECRET)
+    (home / "link.yaml").symlink_to(home / "secret.txt")
+    write(tmp_path, "layout: {radius: 3}\n", "outside/base.yaml")
+    path = write(home, f"extends: {target}\nlayout: {{radius: 3}}\n")
+    rc = main(["validate", str(path)])
+    out, err = capsys.readouterr()
+    assert rc == 2 and "Traceback" not in err
+    assert "hunter2" not in err + out and "password" not in err + out and "root:" not in err + out
+    (line,) = [x for x in err.splitlines() if x.startswith("error:")]
+    assert line.startswith(f"error: {path}:1:10: extends: ")
+
+
+def test_extends_from_allows_another_folder(tmp_path, capsys, monkeypatch):
+    base = write(tmp_path, "layout: {radius: 3}\nstart: 1\n", "shared/base.yaml")
+    path = write(tmp_path, "extends: ../shared/base.yaml\n", "mine/arena.yaml")
+    with pytest.raises(ConfigError, match="outside the arena's folder"):
+        load_arena(path)
+    monkeypatch.setenv("HEXPLAN_EXTENDS_FROM", "")  # restored after main() sets it
+    assert main(["--extends-from", str(base.parent), "validate", str(path)]) == 0
+    assert "OK" in capsys.readouterr().err

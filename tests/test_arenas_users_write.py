@@ -15,6 +15,7 @@ from hexplan.agent import run_episodes
 from hexplan.arena import load_arena, parse_overrides
 from hexplan.cli import main
 from hexplan.lint import arena_warnings, options_dead_ends
+from hexplan.limits import MAX_VALUES
 from hexplan.world import build_world
 from hexplan.world.lppo import tlppo_options
 
@@ -266,7 +267,9 @@ def test_an_alias_bomb_is_refused_at_the_alias(tmp_path, capsys):
         lines.append(f"{cur}: &{cur} [" + ", ".join([f"*{prev}"] * 10) + "]")
     path = write(tmp_path, "\n".join(lines) + "\n")
     rc, _, err = run_cli(capsys, "validate", str(path))
-    assert rc == 2 and f"{path}:8:" in err and "more than 2000000 values once aliases are expanded" in err
+    # the first alias that stands for more than the budget: *f on line 7 (about 10**6 values)
+    assert MAX_VALUES < 10**6
+    assert rc == 2 and f"{path}:7:8:" in err and f"more than {MAX_VALUES} values once aliases are expanded" in err
 
 
 def test_a_mapping_that_merges_itself(tmp_path, capsys):

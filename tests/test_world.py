@@ -161,6 +161,39 @@ def test_parallel_and_serial_visibility_agree(seed, monkeypatch):
     assert (serial == parallel).all() and serial[free][:, free].sum() > free.sum()
 
 
+@pytest.mark.parametrize("chunk", [1, 7, 500])
+@pytest.mark.parametrize("seed", [0, 3])
+def test_numpy_visibility_in_blocks_of_pairs_is_the_same_matrix(seed, chunk):
+    """The numpy method takes the pairs a block of rows at a time (its memory bounded whatever the
+    world's size): any block size gives the matrix of the all-obstacles kernel."""
+    from hexplan.world.visibility import _visibility_numpy, tile_vertices
+
+    grid = HexGrid(6)
+    free = random_free(grid, 0.2, seed)
+    centres = grid.positions / grid.spacing
+    ref = visibility_matrix(centres, free, "lab", "blocks", method="all")
+    obstacles = np.flatnonzero(~free)
+    tile = 1 / np.sqrt(3.0)
+    verts = tile_vertices(centres[obstacles], tile, np.radians(30.0))
+    packed = np.concatenate([verts, centres[obstacles][:, None, :]], axis=1)
+    got = _visibility_numpy(centres, free, packed, tile + 1e-9 + 1e-12, 1e-9, chunk=chunk)
+    assert ref[free][:, free].sum() < free.sum() ** 2  # something is blocked
+    assert (got == ref).all()
+
+
+def test_an_open_world_is_not_tested_pair_by_pair():
+    """No obstacle: every method answers all-visible; auto/numpy/corridor without testing pairs (a radius-60
+    open layout took 6.8 GB of temporaries in the numpy method)."""
+    grid = HexGrid(5)
+    free = np.ones(grid.size, dtype=bool)
+    centres = grid.positions / grid.spacing
+    ref = visibility_matrix(centres, free, method="all")
+    assert ref.all()
+    for method in ("auto", "numpy", "corridor"):
+        got = visibility_matrix(centres, free, coordinates=grid.coordinates, radius=grid.radius, method=method)
+        assert got.shape == ref.shape and got.dtype == np.bool_ and (got == ref).all()
+
+
 def test_open_arena_sees_everything():
     grid = HexGrid(4)
     free = np.ones(grid.size, dtype=bool)

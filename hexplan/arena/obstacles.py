@@ -10,6 +10,7 @@ from hexplan.arena import primitives
 from hexplan.arena.schema import PRIMITIVES
 from hexplan.arena.yaml_positions import BAD, Where, YMap, YSeq, shown, type_name
 from hexplan.errors import did_you_mean
+from hexplan.limits import MAX_SET_DEPTH, OBSTACLE_WORK
 
 if TYPE_CHECKING:
     from hexplan.arena.checks import ArenaBuilder
@@ -24,11 +25,81 @@ class ObstacleExpander:
         self.start = start if isinstance(start, int) else None
         self.goal = goal if isinstance(goal, int) else None
         self.expanded: dict[str, Any] = {}
+        self.work = 0
+        self.over = False
+
+    def charge(self, cells: int, at: Where, path: str) -> bool:
+        """Count ``cells`` placements against :data:`~hexplan.limits.OBSTACLE_WORK`, before they are made;
+        ``False`` (and one issue, the first time) once the budget is spent."""
+        self.work += cells
+        if self.work <= OBSTACLE_WORK:
+            return True
+        if not self.over:
+            self.over = True
+            self.b.error(at, path, f"the obstacles cost more than the load budget of {OBSTACLE_WORK:,} cell placements "
+                                   f"(items x the cells each may place; reached {self.work:,} here): use fewer or smaller items")
+        return False
+
+    def _prepare(self, name: str, at: Where) -> None:
+        """Mark as failed every set reached from ``name`` that lies on a cycle or too deep a chain, without
+        recursion, then expand the rest deepest first: :meth:`resolve_set` then never nests more than one level."""
+        order: list[str] = []
+        state: dict[str, int] = {}  # 1: on the current path, 2: done
+        path: list[str] = [name]
+        todo: list[list[tuple[str, Where]]] = [self._references(name)]
+        state[name] = 1
+        while todo:
+            if not todo[-1]:
+                done = path.pop()
+                todo.pop()
+                state[done] = 2
+                order.append(done)
+                continue
+            ref, ref_at = todo[-1].pop()
+            if ref in self.expanded or state.get(ref) == 2:
+                continue
+            if state.get(ref) == 1:
+                loop = " -> ".join(path[path.index(ref):] + [ref])
+                self.expanded[ref] = self.b.error(ref_at, f"obstacle_sets.{ref}", f"obstacle sets include each other: {loop}")
+                continue
+            if len(path) >= MAX_SET_DEPTH:
+                chain = " -> ".join(path[:3] + ["..."] + path[-2:] + [ref])
+                self.expanded[ref] = self.b.error(ref_at, f"obstacle_sets.{ref}",
+                                                  f"obstacle sets include one another more than {MAX_SET_DEPTH} deep: {chain}")
+                continue
+            state[ref] = 1
+            path.append(ref)
+            todo.append(self._references(ref))
+        for set_name in order[:-1]:
+            self.resolve_set(set_name, self.sets.key_at.get(set_name, at), [name])
+
+    def _references(self, name: str) -> list[tuple[str, Where]]:
+        """The sets that set ``name``'s items (``clear`` lists included) name, with where they name them."""
+        out: list[tuple[str, Where]] = []
+        lists = [self.sets.get(name)]
+        while lists:
+            items = lists.pop()
+            if not isinstance(items, YSeq):
+                continue
+            for item in items:
+                if isinstance(item, YMap) and len(item) == 1:
+                    kind = next(iter(item))
+                    value = item[kind]
+                    if kind == "set" and isinstance(value, str) and value in self.sets:
+                        out.append((value, item.value_at[kind]))
+                    elif kind == "clear":
+                        lists.append(value)
+        out.reverse()
+        return out
 
     def resolve_set(self, name: str, at: Where, stack: list[str]) -> Any:
         """The cells of set ``name`` -> the item that placed each (``BAD`` after an issue)."""
         if name in self.expanded:
             return self.expanded[name]
+        if not stack:
+            self._prepare(name, at)
+            if name in self.expanded:
+                return self.expanded[name]
         path = f"obstacle_sets.{name}"
         if name in stack:
             loop = " -> ".join(stack[stack.index(name):] + [name])
@@ -80,7 +151,7 @@ class ObstacleExpander:
         assert grid is not None
         if not isinstance(item, YMap):
             c = b.cell(item, at, path)
-            return BAD if c is BAD else [c]
+            return BAD if c is BAD or not self.charge(1, at, path) else [c]
         if len(item) != 1:
             keys = ", ".join(item) or "none"
             return b.error(at, path, f"an obstacle item has exactly one key ({', '.join(PRIMITIVES)}); got {keys}")
@@ -93,18 +164,22 @@ class ObstacleExpander:
             if not isinstance(value, YSeq) or len(value) < 2:
                 return b.error(vat, sub, f"expected a list of at least 2 cells, got {shown(value)}")
             ends = [b.cell(v, a, f"{sub}[{i}]") for i, (v, a) in enumerate(zip(value, value.item_at))]
-            return BAD if BAD in ends else primitives.polyline(grid, ends)
+            if BAD in ends or not self.charge((len(ends) - 1) * (2 * grid.radius + 1), vat, sub):
+                return BAD
+            return primitives.polyline(grid, ends)
         if kind == "set":
             if not isinstance(value, str):
                 return b.error(vat, sub, f"expected the name of an obstacle set, got {type_name(value)}")
             if value not in self.sets:
                 return b.error(vat, sub, f"unknown obstacle set {value!r}{did_you_mean(value, self.sets)}")
             got = self.resolve_set(value, vat, stack)
-            return BAD if got is BAD else list(got)
+            if got is BAD or not self.charge(len(got), vat, sub):
+                return BAD
+            return list(got)
         if kind == "clear":  # pragma: no cover - handled by resolve_items
             return []
         params = self._params(value, vat, sub, kind)
-        if params is BAD:
+        if params is BAD or not self.charge(_cost(grid, kind, params), vat, sub):
             return BAD
         if kind == "ring":
             return primitives.ring(grid, params["center"], params["radius"])
@@ -169,6 +244,8 @@ class ObstacleExpander:
         b = self.b
         grid = b.grid
         assert grid is not None
+        if not self.charge(grid.size, at, path):  # a search over the whole layout
+            return BAD
         blocked = np.zeros(grid.size, dtype=bool)
         blocked[list(cells)] = True
         ok = True
@@ -183,3 +260,18 @@ class ObstacleExpander:
                 b.error(where, "goal", f"goal cell {self.goal} cannot be reached from start cell {self.start} with the obstacles of {path}")
                 ok = False
         return cells if ok else BAD
+
+
+def _cost(grid, kind: str, params: dict[str, Any]) -> int:
+    """The most cells a ``ring``, ``blob`` or ``random`` item may place (or visit), known before it runs."""
+    if kind == "ring":
+        return min(grid.size, 6 * max(1, params["radius"]))
+    if kind == "blob":
+        r = params["radius"]
+        return min(grid.size, 3 * r * (r + 1) + 1)
+    return RANDOM_FILL_WEIGHT * grid.size  # random: every cell drawn in turn, each with a test of its neighbours
+
+
+#: A ``random`` item's cost per cell of the layout, relative to placing one cell (measured: its draw
+#: tests each cell's neighbours, about 8 times the work of placing a listed cell).
+RANDOM_FILL_WEIGHT = 8

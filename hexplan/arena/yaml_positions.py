@@ -18,14 +18,8 @@ from yaml.constructor import ConstructorError, SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from hexplan.errors import ConfigError, InputError, Issue
-
-#: Deeper nesting than this is not an arena file (and would exhaust Python's recursion).
-MAX_DEPTH = 64
-#: Values after alias expansion: guards against "billion laughs" documents.
-MAX_VALUES = 2_000_000
-#: The largest arena file read: the largest shipped one is under 2 KB; an obstacle list of every cell
-#: of the largest layout (radius 60) is about 80 KB.
-MAX_FILE_BYTES = 4 * 1024 * 1024
+# the load budget (docs/arena-dsl.md, "What a file may cost"), re-exported under the names it had here
+from hexplan.limits import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, MAX_VALUES  # noqa: F401
 
 _MAP_TAG = "tag:yaml.org,2002:map"
 _SEQ_TAG = "tag:yaml.org,2002:seq"
@@ -146,6 +140,14 @@ class _Converter:
                 why = f"an integer of {digits} digits is too long" if "digits" in str(exc) else str(exc)[:120]
                 self.issues.append(_at(self.file, node).issue(path, f"cannot read value: {why}"))
                 return None
+            except (KeyError, IndexError, AttributeError, TypeError):
+                # PyYAML's constructors index the text without checking it: `!!bool maybe` (KeyError),
+                # `!!int ''` (IndexError), `!!timestamp x` (AttributeError on a failed match)
+                kind = str(node.tag).rsplit(":", 1)[-1]
+                text = str(node.value)
+                shown_text = repr(text) if len(text) <= 40 else repr(text[:37]) + "..."
+                self.issues.append(_at(self.file, node).issue(path, f"cannot read value: {shown_text} is not a valid !!{kind}"))
+                return None
         self.active.add(id(node))
         try:
             if isinstance(node, MappingNode):
@@ -230,7 +232,30 @@ class ArenaLoader(yaml.SafeLoader):
             node = super().compose_node(parent, index)
             self.alias_uses.append((node, event.start_mark))
             return node
-        return super().compose_node(parent, index)
+        # PyYAML composes recursively (a few frames a level): stop at the first node too deep, with its
+        # position, before Python's recursion limit does without one
+        if self.depth >= MAX_DEPTH + 1 and not self.check_event(yaml.ScalarEvent):
+            raise _TooDeep(self.peek_event().start_mark, f"nested more than {MAX_DEPTH} levels deep")
+        self.nodes += 1
+        if self.nodes > MAX_NODES:
+            raise _TooDeep(self.peek_event().start_mark, f"more than {MAX_NODES:,} YAML values (keys, values and list "
+                                                         f"items) in one file, the load budget of an arena file")
+        self.depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
+
+    depth = 0
+    nodes = 0
+
+
+class _TooDeep(Exception):
+    """The composer stopped at ``mark``: the text is past the load budget (depth or size)."""
+
+    def __init__(self, mark: Any, message: str):
+        super().__init__(message)
+        self.mark = mark
 
 
 ArenaLoader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
@@ -291,7 +316,9 @@ def parse_yaml(text: str, file: str) -> Any:
         raise ConfigError([make_issue(file, line, col, "", f"not valid YAML: character U+{_code(exc.character):04X} is not allowed")]) from None
     except yaml.YAMLError as exc:
         raise ConfigError([make_issue(file, 0, 0, "", f"not valid YAML: {exc}")]) from None
-    except RecursionError:
+    except _TooDeep as exc:
+        raise ConfigError([make_issue(file, exc.mark.line + 1, exc.mark.column + 1, "", str(exc))]) from None
+    except RecursionError:  # pragma: no cover - the composer stops at MAX_DEPTH first
         raise ConfigError([make_issue(file, 0, 0, "", "not valid YAML: nested too deeply")]) from None
     if node is None:
         return None

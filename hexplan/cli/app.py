@@ -70,16 +70,18 @@ def _root(
     plugins: str = typer.Option(None, "--plugins", metavar="NAMES", help="Load only these plugins (entry-point names: repeat, or a comma list; '' for none). Same as HEXPLAN_LOAD_PLUGINS."),
     no_plugins: str = typer.Option(None, "--disable-plugins", metavar="NAMES", help="Do not load these plugins. Same as HEXPLAN_DISABLE_PLUGINS."),
     version: bool = typer.Option(False, "--version", is_eager=True, callback=_print_version, help="Print hexplan's version and exit."),
+    extends_from: list[str] = typer.Option([], "--extends-from", metavar="DIR", help="Let arena files extend files under DIR too, besides their own folder (repeatable). Same as HEXPLAN_EXTENDS_FROM."),
 ) -> None:
     """Real-time strategic planning in hexagonal predator-prey arenas."""
 
 
 def _plugin_flags(argv: list[str]) -> list[str]:
-    """Apply the root ``--plugins``/``--disable-plugins`` flags before any plugin loads.
+    """Apply the root ``--plugins``/``--disable-plugins`` (and ``--extends-from``) flags before any plugin loads.
 
     Plugins add commands, so which plugins load must be known before the command line is parsed.
     """
-    flags = {"--plugins": "HEXPLAN_LOAD_PLUGINS", "--disable-plugins": "HEXPLAN_DISABLE_PLUGINS"}
+    flags = {"--plugins": "HEXPLAN_LOAD_PLUGINS", "--disable-plugins": "HEXPLAN_DISABLE_PLUGINS",
+             "--extends-from": "HEXPLAN_EXTENDS_FROM"}
     given: dict[str, list[str]] = {}
     rest: list[str] = []
     i = 0
@@ -93,7 +95,8 @@ def _plugin_flags(argv: list[str]) -> list[str]:
                 value, i = argv[i + 1], i + 1
             # repeated, each a comma list, like every list option (docs/cli.md, "Conventions")
             given.setdefault(name, []).append(value)
-            os.environ[flags[name]] = ",".join(given[name])
+            # folders may hold commas: --extends-from joins its folders as PATH does
+            os.environ[flags[name]] = (os.pathsep if name == "--extends-from" else ",").join(given[name])
         else:
             rest.append(arg)
         i += 1

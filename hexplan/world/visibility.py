@@ -209,13 +209,38 @@ def _visibility_corridor_serial(centres, free, lookup, radius, near_ptr, near_id
 NUMPY_TESTS = 20_000_000
 
 
-def _visibility_numpy(centres, free, verts, reach, eps):
+#: Pairs the numpy method tests at once: its intermediates (a dozen float arrays of this length) stay
+#: near 100 MB whatever the world's size, where one batch of every pair took 6.8 GB at radius 60.
+NUMPY_CHUNK_PAIRS = 1 << 20
+
+
+def _visibility_numpy(centres, free, verts, reach, eps, chunk=NUMPY_CHUNK_PAIRS):
     """:func:`_visibility_all_obstacles` with numpy: every pair of free cells against every tile, one
-    tile at a time, with the kernels' float64 arithmetic in their order (the same matrix)."""
+    tile at a time, with the kernels' float64 arithmetic in their order (the same matrix). The pairs are
+    taken a block of rows at a time, about ``chunk`` pairs each: each pair's answer is its own."""
     n = centres.shape[0]
     cells = np.flatnonzero(free)
-    first, second = np.triu_indices(len(cells), 1)
-    a, b = cells[first], cells[second]
+    vis = np.zeros((n, n), dtype=np.bool_)
+    vis[cells, cells] = True
+    m = len(cells)
+    row = 0
+    while row < m - 1:
+        # rows row..end-1 of the upper triangle: row i holds m - 1 - i pairs
+        end, pairs = row, 0
+        while end < m - 1 and (pairs == 0 or pairs + (m - 1 - end) <= chunk):
+            pairs += m - 1 - end
+            end += 1
+        lengths = m - 1 - np.arange(row, end)
+        first = np.repeat(np.arange(row, end), lengths)
+        starts = np.cumsum(lengths) - lengths
+        second = np.arange(pairs) - np.repeat(starts, lengths) + first + 1
+        _numpy_pairs(cells[first], cells[second], centres, verts, reach, eps, vis)
+        row = end
+    return vis
+
+
+def _numpy_pairs(a, b, centres, verts, reach, eps, vis):
+    """The pairs ``(a[i], b[i])`` of :func:`_visibility_numpy`, their answers written into ``vis``."""
     ax, ay, bx, by = centres[a, 0], centres[a, 1], centres[b, 0], centres[b, 1]
     dx, dy = bx - ax, by - ay
     seg2 = dx * dx + dy * dy
@@ -231,11 +256,8 @@ def _visibility_numpy(centres, free, verts, reach, eps):
         near = np.flatnonzero(~blocked & ~(cx * cx + cy * cy > reach * reach))
         if len(near):
             blocked[near] = _hits_convex(ax[near], ay[near], bx[near], by[near], verts[k, :6], eps)
-    vis = np.zeros((n, n), dtype=np.bool_)
-    vis[cells, cells] = True
     vis[a[~blocked], b[~blocked]] = True
     vis[b[~blocked], a[~blocked]] = True
-    return vis
 
 
 def _hits_convex(px, py, qx, qy, verts, eps):
@@ -359,6 +381,9 @@ def visibility_matrix(
     if method not in ("auto", "numpy", "corridor", "all"):
         raise ValueError(f"unknown method {method!r}; expected 'auto', 'numpy', 'corridor' or 'all'")
     n_free = int(free.sum())
+    if len(obstacle_ids) == 0 and method != "all":
+        # nothing blocks: every cell sees every other (the tests compare this with method="all")
+        return np.ones((len(free), len(free)), dtype=np.bool_)
     if method == "auto":
         method = "numpy" if n_free * (n_free - 1) // 2 * len(obstacle_ids) <= NUMPY_TESTS else "corridor"
     if method == "numpy":
