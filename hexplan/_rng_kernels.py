@@ -8,6 +8,10 @@ from llvmlite import ir
 from numba.core import types
 from numba.core.extending import intrinsic
 
+from hexplan._numba_cache import install as _guard_numba_cache
+
+_guard_numba_cache()  # before any cached kernel loads (a broken or shared numba cache never crashes a run)
+
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _rotl(x, k):

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numba
 
+from hexplan._numba_cache import install as _guard_numba_cache
 from hexplan.rules import SAME_CELL
+
+_guard_numba_cache()  # before any cached kernel loads (a broken or shared numba cache never crashes a run)
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)

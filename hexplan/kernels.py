@@ -63,7 +63,10 @@ from typing import Any
 import numba
 import numpy as np
 
+from hexplan._numba_cache import install as _guard_numba_cache
 from hexplan.errors import InputError
+
+_guard_numba_cache()  # before any cached kernel loads (a broken or shared numba cache never crashes a run)
 
 #: Bumped when the generated files' layout changes, so that older copies are never imported.
 FORMAT = 1
@@ -126,11 +129,17 @@ class CacheError(InputError):
     """A kernel cache folder that others could write (exit status 2): using it would run their code."""
 
 
-def private_folder(folder: Path, root: Path | None = None) -> None:
+#: What :func:`private_folder` says of the kernel cache when it refuses one.
+KERNEL_CACHE_RISK = ("kernel cache folder", "numba unpickles the index files it keeps there, so whoever can write it can run code as you",
+                     "point HEXPLAN_KERNELS at one, or set HEXPLAN_KERNELS=off to compile in memory")
+
+
+def private_folder(folder: Path, root: Path | None = None, risk: tuple[str, str, str] = KERNEL_CACHE_RISK) -> None:
     """Create ``folder`` (and its missing parents below ``root``) with mode 0700, and check it is private.
 
     ``folder``, ``root`` and every folder between them must be owned by this user and writable by
-    nobody else; otherwise :class:`CacheError`. ``OSError`` when the folder cannot be made at all.
+    nobody else; otherwise :class:`CacheError`, naming the folder as ``risk[0]``, why that matters
+    (``risk[1]``) and what else to do (``risk[2]``). ``OSError`` when the folder cannot be made at all.
     """
     folder = Path(folder).absolute()
     root = Path(root).absolute() if root is not None else folder
@@ -154,10 +163,9 @@ def private_folder(folder: Path, root: Path | None = None) -> None:
         elif info.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
             problem = f"is writable by {'group and others' if info.st_mode & stat.S_IWGRP and info.st_mode & stat.S_IWOTH else 'group' if info.st_mode & stat.S_IWGRP else 'others'} (mode {stat.S_IMODE(info.st_mode):04o})"
         if problem is not None:
-            raise CacheError(
-                f"kernel cache folder {path} {problem}: numba unpickles the index files it keeps there, so whoever can "
-                f"write it can run code as you. Use a private folder (chmod 700 {path}, owned by you), point HEXPLAN_KERNELS "
-                "at one, or set HEXPLAN_KERNELS=off to compile in memory (docs/sweeps.md).")
+            what, why, fix = risk
+            raise CacheError(f"{what} {path} {problem}: {why}. Use a private folder (chmod 700 {path}, owned by you), "
+                             f"{fix} (docs/sweeps.md).")
 
 
 class Slot:

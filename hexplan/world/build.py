@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from hexplan.arena.model import Arena
+from hexplan.errors import HexplanWarning
 from hexplan.grid import HexGrid
 from hexplan.world import lppo as lppo_mod
 from hexplan.world.model import World
@@ -144,14 +146,17 @@ def _freeze(world: World) -> World:
     return world
 
 
-def _make_folder(folder: Path) -> None:
-    """The world cache folder, made 0700 like the kernel cache beside it (which refuses a shared root)."""
-    from hexplan.kernels import CacheError, cache_root, private_folder
+#: What a shared world cache folder risks, in the refusal (:func:`hexplan.kernels.private_folder`).
+WORLD_CACHE_RISK = ("world cache folder", "whoever can write it can hand every run a world of their making",
+                    "point HEXPLAN_CACHE at one, or set HEXPLAN_CACHE=off to build worlds afresh")
 
-    try:
-        private_folder(folder, cache_root())
-    except CacheError:
-        pass  # worlds are plain arrays, loaded without pickles: a shared folder is the user's choice
+
+def _make_folder(folder: Path) -> None:
+    """The world cache folder, made 0700 like the kernel cache beside it; one that belongs to another user or
+    that group or others may write is refused (:class:`~hexplan.kernels.CacheError`, exit status 2)."""
+    from hexplan.kernels import cache_root, private_folder
+
+    private_folder(folder, cache_root(), WORLD_CACHE_RISK)
 
 
 #: The largest cached world read back (docs/cli.md, "Input limits"): a radius-100 world is ~120 MB.
@@ -185,11 +190,93 @@ def _loaded(data, key: str, arena: Arena) -> World:
     if packed.dtype != np.uint8 or packed.shape != (grid.size, (grid.size + 7) // 8):
         raise ValueError("visibility of the wrong shape")
     arrays["visible"] = np.unpackbits(packed, axis=1, count=grid.size).view(np.bool_)
+    check_arrays(arrays, arena, grid)
     if large:
         arrays["distance"] = arrays["next_hop"] = np.zeros((0, 0), dtype=np.int16)  # replaced by _routes
     world = _freeze(World(key=key, grid=grid, start=arena.start, goal=arena.goal,
                           tie_positions=grid.canonical_positions if large else None, tie=TIE_RULES[arena.paths.tie], **arrays))
     return _routes(world) if large else world
+
+
+def check_arrays(arrays: dict[str, np.ndarray], arena: Arena, grid: HexGrid) -> None:
+    """Raise ``ValueError`` unless a cache entry's arrays could be ``arena``'s world: shapes, dtypes and ranges
+    the kernels index with unchecked (cell ids, CSR pointers, next hops), and what is cheap to recompute
+    (the free cells, the movement graph) equal to it. A kernel reading a tampered entry would read out of bounds."""
+    n = grid.size
+
+    def cells(name: str, values: np.ndarray, low: int = 0) -> None:
+        if values.dtype.kind != "i":
+            raise ValueError(f"{name}: {values.dtype}, not integers")
+        if values.size and (int(values.min()) < low or int(values.max()) >= n):
+            raise ValueError(f"{name}: values outside [{low}, {n})")
+
+    def shape(name: str, *dims: int) -> np.ndarray:
+        a = arrays[name]
+        if not isinstance(a, np.ndarray) or a.shape[1:] != dims[1:] or (dims[0] >= 0 and a.shape[0] != dims[0]) or a.ndim != len(dims):
+            raise ValueError(f"{name}: shape {getattr(a, 'shape', None)}, expected {dims}")
+        return a
+
+    free = np.ones(n, dtype=bool)
+    free[list(arena.obstacles)] = False
+    if shape("free", n).dtype != np.bool_ or not np.array_equal(arrays["free"], free):
+        raise ValueError("free: not the arena's free cells")
+    if not np.array_equal(shape("neighbours", n, 6), movement_neighbours(grid.neighbours, free)):
+        raise ValueError("neighbours: not the arena's movement graph")
+    for name in ("centrality", "derivative_product"):
+        if shape(name, n).dtype != np.float64 or not np.isfinite(arrays[name]).all():
+            raise ValueError(f"{name}: not finite float64")
+    cells("component", shape("component", n), -1)
+    for name in ("lppo", "spawn_cells", "destination_cells"):
+        cells(name, shape(name, -1))
+        if not free[arrays[name]].all():
+            raise ValueError(f"{name}: an obstacle among them")
+    if (np.diff(arrays["lppo"]) <= 0).any():
+        raise ValueError("lppo: not sorted")
+    ptr, idx = shape("options_ptr", n + 1), shape("options_idx", -1)
+    cells("options_idx", idx)
+    if ptr.dtype.kind != "i" or ptr[0] != 0 or ptr[-1] != len(idx) or (np.diff(ptr) < 0).any():
+        raise ValueError("options_ptr: not pointers into options_idx")
+    cells("forward_options", shape("forward_options", -1, 2))
+    if "distance" in arrays:
+        _check_tables(shape("distance", n, n), shape("next_hop", n, n), arrays["neighbours"])
+
+
+def _check_tables(distance: np.ndarray, next_hop: np.ndarray, neighbours: np.ndarray, rows: int = 256) -> None:
+    """All-pairs tables that kernels may walk: int16; ``next_hop[a, b]`` -1 exactly where ``distance[a, b]``
+    is, ``a`` itself at distance 0, else a neighbour of ``a`` one step nearer to ``b`` (so every walk ends)."""
+    n = len(distance)
+    if distance.dtype != np.int16 or next_hop.dtype != np.int16:
+        raise ValueError("distance and next_hop: not int16")
+    for r0 in range(0, n, rows):
+        d, h = distance[r0:r0 + rows].astype(np.int64), next_hop[r0:r0 + rows].astype(np.int64)
+        if d.min() < -1 or d.max() >= n or h.min() < -1 or h.max() >= n:
+            raise ValueError("distance or next_hop: values out of range")
+        a = np.arange(r0, r0 + len(d))[:, None]
+        if ((h < 0) != (d < 0)).any() or ((d == 0) & (h != a)).any() or ((h == a) & (d != 0)).any():
+            raise ValueError("next_hop: does not match distance")
+        step = d > 0
+        rows_a, cols_b = np.nonzero(step)
+        hop = h[rows_a, cols_b]
+        if not (neighbours[rows_a + r0] == hop[:, None]).any(axis=1).all():
+            raise ValueError("next_hop: not a neighbour")
+        if (distance[hop, cols_b] != d[rows_a, cols_b] - 1).any():
+            raise ValueError("next_hop: not a step nearer")
+
+
+def _set_aside(path: Path, exc: BaseException) -> None:
+    """Move a cache entry that failed to load to ``<name>.bad`` (deleted if that fails), with one warning."""
+    target = path.with_name(path.name + ".bad")
+    try:
+        os.replace(path, target)
+        done = f"moved to {target.name}"
+    except OSError:
+        try:
+            path.unlink()
+            done = "deleted"
+        except OSError:
+            done = "left in place"
+    warnings.warn(f"world cache entry {path} could not be used ({type(exc).__name__}: {str(exc)[:120]}); {done}, "
+                  "and the world is built again", HexplanWarning, stacklevel=3)
 
 
 def build_world(arena: Arena, cache: bool = True) -> World:
@@ -202,17 +289,22 @@ def build_world(arena: Arena, cache: bool = True) -> World:
     form = "" if all_pairs(arena_cells(arena)) else "-routes"
     path = folder / f"{key}-v{CACHE_VERSION}{form}.npz" if folder else None
     world = None
+    if path is not None:
+        try:
+            _make_folder(path.parent)  # refused (CacheError) if others may write it: before anything is read
+        except OSError:
+            path = None  # a read-only home is not an error: the cache is an optimisation
     if path is not None and _cache_entry_ok(path):
         try:
-            with np.load(path) as data:
+            with np.load(path, allow_pickle=False) as data:
                 world = _loaded(data, key, arena)
-        except (OSError, KeyError, ValueError):
-            world = None  # a damaged cache entry is recomputed, never trusted
+        except Exception as exc:  # a truncated, altered or foreign file: anything may fail in reading it
+            _set_aside(path, exc)
+            world = None
     if world is None:
         world = compute_world(arena)
         if path is not None:
             try:
-                _make_folder(path.parent)
                 tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
                 np.savez(tmp, **_saved(world))
                 os.replace(tmp, path)

@@ -17,6 +17,10 @@ import math
 import numba
 import numpy as np
 
+from hexplan._numba_cache import install as _guard_numba_cache
+
+_guard_numba_cache()  # before any cached kernel loads (a broken or shared numba cache never crashes a run)
+
 #: Tie rules of :func:`next_hops`, as the kernels number them.
 TIE_RULES = {"first": 0, "euclidean": 1}
 #: Worlds of at least this many cells get their tables from the numba kernels (``method="auto"``).

@@ -7,6 +7,10 @@ import math
 import numba
 import numpy as np
 
+from hexplan._numba_cache import install as _guard_numba_cache
+
+_guard_numba_cache()  # before any cached kernel loads (a broken or shared numba cache never crashes a run)
+
 #: The lab's tile rotation: 30 degrees converted to radians twice (see the reference README).
 LAB_TILE_ROTATION_DEG = math.radians(30.0)
 #: Offset applied to tile edges so that a sight line that only touches a tile is blocked (>0) or not (<0).
