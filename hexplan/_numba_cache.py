@@ -83,18 +83,10 @@ def install() -> None:
 
 
 def set_aside(path: Path, exc: BaseException) -> None:
-    """Move a cache file that failed to load to ``<name>.bad`` (one warning); delete it if that fails."""
-    target = path.with_name(path.name + ".bad")
-    try:
-        os.replace(path, target)
-        where = f"moved to {target}"
-    except OSError:
-        try:
-            os.unlink(path)
-            where = "deleted"
-        except OSError:
-            where = "left in place (cannot move it)"
-    warnings.warn(f"numba cache file {path} could not be read ({type(exc).__name__}): {where}; the kernel is compiled again",
+    """Move a numba cache file that failed to load aside (:func:`hexplan.io.set_aside`), with one warning."""
+    from hexplan.io import set_aside as move
+
+    warnings.warn(f"numba cache file {path} could not be read ({type(exc).__name__}): {move(path)}; the kernel is compiled again",
                   HexplanWarning, stacklevel=3)
 
 

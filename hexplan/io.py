@@ -57,3 +57,20 @@ def open_for_writing(path: str | Path) -> IO[str]:
     except BaseException:
         os.close(fd)
         raise
+
+
+def set_aside(path: Path) -> str:
+    """Move a cache file that failed to load to ``<name>.bad`` (deleted if that fails); what was done, for a warning.
+
+    The next run then builds afresh instead of failing on the same file, and the bad copy stays to look at.
+    """
+    target = path.with_name(path.name + ".bad")
+    try:
+        os.replace(path, target)
+        return f"moved to {target}"
+    except OSError:
+        try:
+            path.unlink()
+            return "deleted"
+        except OSError:
+            return "left in place (it can be neither moved nor deleted)"

@@ -10,6 +10,7 @@ import numpy as np
 
 from hexplan.arena.model import Arena
 from hexplan.errors import HexplanWarning
+from hexplan.io import set_aside
 from hexplan.grid import HexGrid
 from hexplan.world import lppo as lppo_mod
 from hexplan.world.model import World
@@ -264,18 +265,8 @@ def _check_tables(distance: np.ndarray, next_hop: np.ndarray, neighbours: np.nda
 
 
 def _set_aside(path: Path, exc: BaseException) -> None:
-    """Move a cache entry that failed to load to ``<name>.bad`` (deleted if that fails), with one warning."""
-    target = path.with_name(path.name + ".bad")
-    try:
-        os.replace(path, target)
-        done = f"moved to {target.name}"
-    except OSError:
-        try:
-            path.unlink()
-            done = "deleted"
-        except OSError:
-            done = "left in place"
-    warnings.warn(f"world cache entry {path} could not be used ({type(exc).__name__}: {str(exc)[:120]}); {done}, "
+    """Move a cache entry that failed to load aside (:func:`hexplan.io.set_aside`), with one warning."""
+    warnings.warn(f"world cache entry {path} could not be used ({type(exc).__name__}: {str(exc)[:120]}); {set_aside(path)}, "
                   "and the world is built again", HexplanWarning, stacklevel=3)
 
 
