@@ -10,7 +10,7 @@ import typer
 from rich.console import Console
 from rich.text import Text
 
-from hexplan.errors import HexplanError
+from hexplan.errors import HexplanError, InputError
 
 app = typer.Typer(name="hexplan", help="Real-time strategic planning in hexagonal predator-prey arenas.", no_args_is_help=True, add_completion=False)
 import_app = typer.Typer(help="Import arenas from other tools' formats.", no_args_is_help=True)
@@ -91,7 +91,7 @@ def _plugin_flags(argv: list[str]) -> list[str]:
         if name in flags and not rest:
             if not eq:
                 if i + 1 >= len(argv):
-                    raise HexplanError(f"{name} needs a value")
+                    raise InputError(f"{name} needs a value")
                 value, i = argv[i + 1], i + 1
             # repeated, each a comma list, like every list option (docs/cli.md, "Conventions")
             given.setdefault(name, []).append(value)

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 import stat
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from hexplan.errors import HexplanError
 from hexplan.sweep.spec import SweepError, UnitKey
@@ -61,6 +62,10 @@ def _complete_episode(rec: dict[str, Any]) -> bool:
     return all(type(k) is str for k in key[:3]) and "outcome" in rec
 
 
+#: The longest line read (an episode record is about 1 KB; a step log is not kept in the results file).
+MAX_LINE_BYTES = 16 << 20
+
+
 def parse_results(data: bytes, where: str) -> Results:
     """The records of a results file's bytes (see :class:`Results`); ``where`` names it in errors.
 
@@ -68,20 +73,35 @@ def parse_results(data: bytes, where: str) -> Results:
     unit key and outcome. Only the last line may be incomplete (a crash mid-write): it is ignored.
     A complete last line that lacks only its newline still counts.
     """
+    return parse_lines(io.BytesIO(data), where)
+
+
+def parse_lines(stream: BinaryIO, where: str, limit: int = MAX_RESULTS_BYTES) -> Results:
+    """:func:`parse_results` of a binary stream read a line at a time: only the records are held, never
+    the file's text (a 2 GiB file of anything else costs a line's memory). At most ``limit`` bytes are read."""
     out = Results()
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        if data.find(b"\n", exc.start) != -1:
-            raise SweepError(f"{where}: not UTF-8 text (byte {exc.start}); is this a sweep results file?") from None
-        # a crash can cut a multi-byte character in the last line only: that line is torn
-        text, out.torn = data[: data.rfind(b"\n", 0, exc.start) + 1].decode("utf-8"), True
-    lines = text.split("\n")
     seen: set = set()
-    for n, line in enumerate(lines, 1):
+    n = total = 0
+    while True:
+        raw = stream.readline(MAX_LINE_BYTES + 1)
+        if not raw:
+            break
+        n += 1
+        total += len(raw)
+        if total > limit:
+            raise SweepError(f"{where}: more than the {limit:,} bytes a results file may hold")
+        last = not raw.endswith(b"\n")  # no newline after it: the end of the file
+        if len(raw) > MAX_LINE_BYTES:
+            raise SweepError(f"{where}:{n}: a line longer than {MAX_LINE_BYTES:,} bytes; is this a sweep results file?")
+        try:
+            line = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            if not last:
+                raise SweepError(f"{where}:{n}: not UTF-8 text (byte {exc.start} of the line); is this a sweep results file?") from None
+            out.torn = True  # a crash can cut a multi-byte character in the last line only: that line is torn
+            break
         if not line.strip():
             continue
-        last = n == len(lines)  # no newline after it
         try:
             rec = json.loads(line)
         except (json.JSONDecodeError, RecursionError):
@@ -114,26 +134,22 @@ def parse_results(data: bytes, where: str) -> Results:
     return out
 
 
-def _read_bytes(path: Path) -> bytes:
-    from hexplan.io import read_regular_file
-
+def _open_regular(path: Path) -> BinaryIO:
+    """``path`` opened for reading, checked on its descriptor: a regular file of at most :data:`MAX_RESULTS_BYTES`."""
     try:
-        data = read_regular_file(path, MAX_RESULTS_BYTES, "results file")
-    except HexplanError as exc:
-        raise SweepError(str(exc)) from None
-    if path.suffix != ".gz":
-        return data
-    import gzip
-    import io
-
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise SweepError(f"{path}: cannot read results file: {exc.strerror or exc}") from None
     try:
-        with gzip.GzipFile(fileobj=io.BytesIO(data)) as archive:
-            unpacked = archive.read(MAX_RESULTS_BYTES + 1)
-    except (OSError, EOFError) as exc:
-        raise SweepError(f"cannot read results file {path}: {exc}") from None
-    if len(unpacked) > MAX_RESULTS_BYTES:
-        raise SweepError(f"{path}: unpacks to more than {MAX_RESULTS_BYTES:,} bytes")
-    return unpacked
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise SweepError(f"{path}: results file is not a regular file")
+        if info.st_size > MAX_RESULTS_BYTES:
+            raise SweepError(f"{path}: results file is {info.st_size:,} bytes, more than the {MAX_RESULTS_BYTES:,} allowed")
+    except BaseException:
+        os.close(fd)
+        raise
+    return os.fdopen(fd, "rb", buffering=1 << 20)
 
 
 def read_results(path: str | Path) -> tuple[dict[str, Any] | None, list[dict[str, Any]], list[dict[str, Any]]]:
@@ -141,11 +157,30 @@ def read_results(path: str | Path) -> tuple[dict[str, Any] | None, list[dict[str
 
     A torn last line is ignored; an episode whose unit key came before is left out (see
     :func:`parse_results`). Several files (e.g. from different machines) can be summarised together
-    by concatenating the episodes of each.
+    by concatenating the episodes of each. The file is read a line at a time (:func:`parse_lines`);
+    a ``.gz`` archive is unpacked as it is read, to at most :data:`MAX_RESULTS_BYTES`.
     """
     path = Path(path)
-    got = parse_results(_read_bytes(path), str(path))
+    with _open_regular(path) as f:
+        try:
+            if path.suffix != ".gz":
+                got = parse_lines(f, str(path))
+            else:
+                import gzip
+
+                with gzip.GzipFile(fileobj=f) as archive:
+                    got = parse_lines(archive, str(path))
+        except (OSError, EOFError) as exc:  # a damaged archive, a read error
+            raise SweepError(f"cannot read results file {path}: {getattr(exc, 'strerror', None) or exc}") from None
     return got.header, got.runs, got.episodes
+
+
+#: Folders whose "regular files" are the kernel's (process memory, settings): never a results file.
+_NOT_FILES = (Path("/proc"), Path("/sys"), Path("/dev"))
+
+
+class ResultsWriteError(HexplanError):
+    """Appending to the results file failed (exit status 1: the machine's failure; what was written stays)."""
 
 
 class ResultsLocked(SweepError):
@@ -166,6 +201,8 @@ class ResultsWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.path.exists() and not self.path.is_file():
             raise SweepError(f"{self.path}: a results file must be a regular file")
+        if any(self.path.resolve().is_relative_to(p) for p in _NOT_FILES):
+            raise SweepError(f"{self.path}: a results file must be a file on disk, not an entry of /{self.path.resolve().parts[1]}")
         flags = os.O_RDWR | os.O_CREAT | os.O_APPEND | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
         try:
             self._fd = os.open(self.path, flags, 0o644)
@@ -191,13 +228,26 @@ class ResultsWriter:
                                 "wait for that sweep to finish, or give this one another --out") from None
 
     def read(self) -> Results:
-        """The file's records (:func:`parse_results`), read under the lock; :meth:`mend` then fixes its end."""
+        """The file's records (:func:`parse_lines`), read under the lock a line at a time; :meth:`mend` then
+        fixes its end."""
         size = os.fstat(self._fd).st_size
         if size > MAX_RESULTS_BYTES:
             raise SweepError(f"{self.path}: results file is {size:,} bytes, more than the {MAX_RESULTS_BYTES:,} allowed")
-        data = os.pread(self._fd, size, 0) if size else b""
-        self._tail = None if not data or data.endswith(b"\n") else data.rfind(b"\n") + 1
-        return parse_results(data, str(self.path))
+        try:
+            with os.fdopen(os.dup(self._fd), "rb", buffering=1 << 20) as f:
+                f.seek(0)
+                got = parse_lines(f, str(self.path))
+                # where the last line starts when it lacks its newline (mend cuts or ends it)
+                self._tail = None
+                if size:
+                    f.seek(size - 1)
+                    if f.read(1) != b"\n":
+                        start = max(0, size - MAX_LINE_BYTES - 1)
+                        f.seek(start)
+                        self._tail = start + f.read(size - start).rfind(b"\n") + 1
+        except OSError as exc:
+            raise SweepError(f"cannot read results file {self.path}: {exc.strerror or exc}") from None
+        return got
 
     def mend(self, got: Results) -> None:
         """Before appending to what :meth:`read` returned: a torn last line is cut off, a complete one
@@ -213,9 +263,12 @@ class ResultsWriter:
     def write(self, records: Iterable[dict[str, Any]]) -> None:
         data = "".join(json.dumps(r, separators=(",", ":")) + "\n" for r in records).encode()
         view = memoryview(data)
-        while view:
-            view = view[os.write(self._fd, view):]
-        os.fsync(self._fd)
+        try:
+            while view:
+                view = view[os.write(self._fd, view):]
+            os.fsync(self._fd)
+        except OSError as exc:  # a full disk, or a file that takes no writes (/proc/self/mem)
+            raise ResultsWriteError(f"cannot write results file {self.path}: {exc.strerror or exc}") from None
 
     def close(self) -> None:
         if self._fd >= 0:

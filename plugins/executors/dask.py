@@ -16,7 +16,7 @@ from itertools import islice
 from typing import Any, Callable, Iterator
 
 from hexplan import hookimpl
-from hexplan.errors import HexplanError
+from hexplan.errors import HexplanError, InputError
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ class DaskExecutor:
                 self._client = Client(params.scheduler, timeout=params.connect_timeout)
             else:
                 if params.workers is not None and params.workers < 1:
-                    raise HexplanError(f"executor dask: workers must be at least 1, not {params.workers}")
+                    raise InputError(f"executor dask: workers must be at least 1, not {params.workers}")
                 with _children_ignore_ctrl_c():
                     self._cluster = LocalCluster(n_workers=params.workers, threads_per_worker=params.threads_per_worker, processes=True,
                                                  memory_limit=params.memory_limit,

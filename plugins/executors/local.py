@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterator
 
 from hexplan import hookimpl
-from hexplan.errors import HexplanError
+from hexplan.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -70,9 +70,9 @@ class LocalExecutor:
 
     def __init__(self, workers: int | None = None, start_method: str = "spawn", max_pending: int = 4):
         if workers is not None and workers < 0:
-            raise HexplanError(f"executor local: workers must be 0 or more, not {workers}")
+            raise InputError(f"executor local: workers must be 0 or more, not {workers}")
         if start_method not in multiprocessing.get_all_start_methods():
-            raise HexplanError(f"executor local: start method {start_method!r} is not available here; choose one of {', '.join(multiprocessing.get_all_start_methods())}")
+            raise InputError(f"executor local: start method {start_method!r} is not available here; choose one of {', '.join(multiprocessing.get_all_start_methods())}")
         self.workers = (os.cpu_count() or 1) if workers is None else workers
         self.start_method = start_method
         self.max_pending = max(1, max_pending)

@@ -33,7 +33,7 @@ from typing import Any, Literal
 
 from hexplan import hookimpl
 from hexplan.components import NO_CELL, Decision, Observation, Problem
-from hexplan.errors import HexplanError
+from hexplan.errors import HexplanError, InputError
 from hexplan.limits import out_of_range
 from hexplan_plugins.transports import _protocol as proto
 from hexplan_plugins.transports._link import KEY_USER, MODES, default_key_file, open_session, parse_endpoint, rig_password, session_config
@@ -192,6 +192,8 @@ class ZenohTransport:
                 self._close_session()
                 try:
                     self._open()
+                except InputError:
+                    raise  # the key file (missing, others', malformed): waiting longer will not mend it
                 except HexplanError as exc:
                     reason = str(exc)
             with self.cond:

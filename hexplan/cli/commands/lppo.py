@@ -12,7 +12,7 @@ import typer
 
 from hexplan.cli.app import app, plain_console, stderr
 from hexplan.cli.options import KEY_VALUE
-from hexplan.errors import HexplanError
+from hexplan.errors import HexplanError, InputError
 
 
 def lppo_rows(world: Any, cells: Any = None) -> list[dict[str, Any]]:
@@ -137,7 +137,7 @@ def lppo_command(
     added_at = sorted({int(c) for c, _ in world.forward_options.tolist()})
     if plot is not None:
         if plot.suffix.lower() not in (".png", ".pdf", ".svg"):
-            raise HexplanError(f"{plot}: --plot writes .png, .pdf or .svg files")
+            raise InputError(f"{plot}: --plot writes .png, .pdf or .svg files")
         try:
             plot_lppo(loaded, world, plot)
         except OSError as exc:

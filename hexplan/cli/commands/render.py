@@ -158,7 +158,7 @@ def read_replay(path: Path, episode: int | None = None) -> Replay:
     if chosen is None or not chosen.steps:
         listed = ", ".join(map(str, episodes[:20])) or "none"
         which = f"episode {episode}" if episode is not None else "any episode"
-        raise HexplanError(f"{path}: no steps of {which} in the log (episodes: {listed})")
+        raise InputError(f"{path}: no steps of {which} in the log (episodes: {listed})")
     return chosen
 
 
