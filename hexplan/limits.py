@@ -30,9 +30,9 @@ def out_of_range(value: Any, low: float, high: float, *, exclude_low: bool = Fal
 #: listed as an obstacle is about 200 KB).
 MAX_FILE_BYTES = 4 * 1024 * 1024
 #: YAML nodes composed from one file's text (keys, values and items, aliases not expanded): the YAML
-#: reader spends about 45 us on each, so this bounds reading a file to two or three CPU-seconds (a list of every
-#: cell of a radius-100 layout is 30,301).
-MAX_NODES = 50_000
+#: reader spends about 45 us on each, so this bounds reading a file to about a CPU-second. The largest
+#: shipped arena has under 200; the obstacles of a radius-100 layout at 11% density are 3,333 items.
+MAX_NODES = 20_000
 #: Values once aliases are expanded (guards against "billion laughs" documents).
 MAX_VALUES = 250_000
 #: Levels of nesting of mappings and lists (deeper is not an arena, and would exhaust Python's recursion).
@@ -42,5 +42,6 @@ MAX_SET_DEPTH = 64
 #: Cell placements of all obstacle items together: each item counts the most cells it may place (a
 #: ``blob`` of radius r: 3r(r+1)+1, a ``random`` fill: 8 per layout cell), each ``set:`` use the cells
 #: it copies, each set's reachability check the layout's cells. 2,000 blobs covering a radius-100
-#: layout would be 60 million (29 s); this budget is about a second of work.
-OBSTACLE_WORK = 3_000_000
+#: layout would be 60 million (29 s); this budget is well under a second of work on an idle core, and
+#: far above a radius-100 layout with a random fill (8 x 30,301 for the fill, 30,301 for its check).
+OBSTACLE_WORK = 1_000_000

@@ -89,6 +89,7 @@ class Case:
     files: dict[str, str] = field(default_factory=dict)  # relative path -> text to write before the run
     links: dict[str, str] = field(default_factory=dict)  # relative path -> special file it stands for
     salt: int | None = None  # which mutation of the good episode log (render cases)
+    symlinks: dict[str, str] = field(default_factory=dict)  # relative path -> what the link points to (as written)
 
 
 class Workspace:
@@ -124,7 +125,7 @@ def _flag_value(flags: list[tuple[str, str]]):
 def cases(draw) -> Case:
     """One hostile command line of any of the classes of issue 13 (see the module docstring)."""
     kind = draw(st.sampled_from(["run", "run", "run-transport", "run-zenoh", "sweep", "validate", "lppo", "rig",
-                                 "render", "import", "export", "plot"]))
+                                 "render", "import", "export", "plot", "arena", "arena"]))
     text = st.text(st.characters(codec="utf-8"), max_size=12)
     value = st.one_of(st.sampled_from(HOSTILE), st.sampled_from(GENTLE), text)
     arena = "{arena}"
@@ -190,6 +191,8 @@ def cases(draw) -> Case:
             argv[1] = "{dir}/mutant.yaml"
             sources = ["{dir}/mutant.yaml"]
         return Case(argv, sources, kind, files)
+    if kind == "arena":
+        return draw(hostile_arenas())
     if kind == "rig":
         flag, bad = draw(st.sampled_from(RIG_BAD))
         return Case(["rig", arena, f"{flag}={bad}" if bad.startswith("-") else flag, *([] if bad.startswith("-") else [bad])],
@@ -216,6 +219,76 @@ def cases(draw) -> Case:
     return Case(["export", "cellworld", arena, "--out", "{dir}/export", "--name", name], ["--name"], "export")
 
 
+#: A file of ``key: value`` lines that is no arena: its content must never be printed (issue 26).
+SECRET_MARK = "hunter2-not-for-print"
+SECRET = f"password: {SECRET_MARK}\ntoken: {SECRET_MARK}\n"
+#: Scalars PyYAML's constructors fail on with something other than a YAML error.
+BAD_TAGS = ["!!bool maybe", "!!int ''", "!!float ''", "!!timestamp x", "!!int '-'", "!!float '+'", "!!int 0x",
+            "!!timestamp 2020-13-45", "!!binary '=='", "!!int '1:'", "!!float '.'", "!!set 5", "!!omap [1]"]
+
+
+@st.composite
+def hostile_arenas(draw) -> Case:
+    """An arena file of the shapes issue 26 found: ``extends`` loops (through links too) and non-arena
+    targets, chains and cycles of obstacle sets, values PyYAML cannot construct, deep nesting, many keys
+    or items, and obstacle items whose cost grows with the radius. ``validate`` loads each (without
+    building its world: the load budget is what is fuzzed)."""
+    shape = draw(st.sampled_from(["extends-loop", "extends-link-loop", "extends-other", "set-chain", "bad-tag", "deep",
+                                  "many-keys", "many-items", "costly-obstacles", "open-radius"]))
+    files: dict[str, str] = {}
+    links: dict[str, str] = {}
+    body = "layout: {radius: 3}\n"
+    if shape == "extends-loop":
+        n = draw(st.integers(1, 40))
+        for i in range(1, n):
+            files[f"loop{i}.yaml"] = f"extends: loop{(i + 1) % n}.yaml\nlayout: {{radius: 3}}\n"
+        body = f"extends: loop{1 % n}.yaml\n" + body
+        files.setdefault("loop0.yaml", "extends: loop1.yaml\n")
+    elif shape == "extends-link-loop":
+        n = draw(st.integers(1, 5))
+        for i in range(n):
+            links[f"l{i}.yaml"] = f"l{(i + 1) % n}.yaml"
+        body = f"extends: l{draw(st.integers(0, n - 1))}.yaml\n" + body
+    elif shape == "extends-other":
+        target = draw(st.sampled_from(["/etc/passwd", "/etc/shadow", "/dev/zero", "/proc/self/environ", "secret.txt",
+                                       "secret.yaml", "link.yaml", "..", "sub", "empty.yaml", "list.yaml", "../../tiny.yaml"]))
+        files.update({"secret.txt": SECRET, "secret.yaml": SECRET, "empty.yaml": "", "list.yaml": "- 1\n- 2\n",
+                      "sub/keep.yaml": "layout: {radius: 3}\n"})
+        links["link.yaml"] = "secret.txt"
+        body = f"extends: {target}\n" + body
+    elif shape == "set-chain":
+        n = draw(st.integers(2, 600))
+        cyclic = draw(st.booleans())
+        sets = "".join(f"  s{i}: [{{set: s{(i + 1) % n if cyclic else i + 1}}}, {i % 30}]\n" for i in range(n))
+        body += "obstacle_sets:\n" + sets + ("" if cyclic else f"  s{n}: [1]\n") + "obstacles: s0\n"
+    elif shape == "bad-tag":
+        body += f"{draw(st.sampled_from(['x', 'lppo', 'name', 'start']))}: {draw(st.sampled_from(BAD_TAGS))}\n"
+    elif shape == "deep":
+        depth = draw(st.integers(60, 3000))
+        form = draw(st.sampled_from(["flow-seq", "flow-map", "block"]))
+        if form == "flow-seq":
+            body += "x: " + "[" * depth + "]" * depth + "\n"
+        elif form == "flow-map":
+            body += "x: " + "{a: " * depth + "1" + "}" * depth + "\n"
+        else:
+            body += "x:\n" + "".join("  " * i + "- \n" for i in range(min(depth, 400)))
+    elif shape == "many-keys":
+        body += "".join(f"k{i}: {i}\n" for i in range(draw(st.sampled_from([10, 1000, 12_000]))))
+    elif shape == "many-items":
+        body = "layout: {radius: 100}\nobstacles: [" + ",".join(str(1 + i % 30000) for i in range(draw(st.sampled_from([100, 5_000, 25_000])))) + "]\n"
+    elif shape == "costly-obstacles":
+        radius = draw(st.integers(1, 100))
+        item = draw(st.sampled_from([f"blob: {{center: 0, radius: {radius}}}", f"ring: {{center: 0, radius: {radius}}}",
+                                     "random: {density: 0.1, seed: 1}", f"line: [0, {radius}]"]))
+        count = draw(st.sampled_from([1, 50, 2000]))
+        body = f"layout: {{radius: {radius}}}\nobstacles:\n" + f"  - {item}\n" * count
+    else:
+        body = f"layout: {{radius: {draw(st.integers(1, 200))}}}\n"
+    files["mutant.yaml"] = body
+    return Case(["validate", "--no-warnings", "{dir}/mutant.yaml"], ["{dir}/mutant.yaml"], "arena-" + shape, files,
+                symlinks=links)
+
+
 @dataclass
 class Outcome:
     case: Case
@@ -227,6 +300,7 @@ class Outcome:
     hang: bool
     located: bool  # an exit-2 message names where its input came from (always true for other statuses)
     escaped_to: Path | None = None  # a file written outside the case's folder
+    echoed: bool = False  # printed what a file that is no arena holds (SECRET_MARK, /etc/passwd's lines)
 
 
 class _Hang(Exception):
@@ -282,6 +356,8 @@ def run_case(ws: Workspace, case: Case, case_dir: Path, timeout_s: float = 30.0,
             salt = salt if case.salt is None else case.salt
             text = _mutate_log(ws, salt, HOSTILE[salt % len(HOSTILE)])
         path.write_text(text, encoding="utf-8", errors="surrogatepass")
+    for rel, target in case.symlinks.items():
+        (case_dir / rel).symlink_to(target)
     for rel, special in case.links.items():
         path = case_dir / "cellworld" / rel
         path.unlink(missing_ok=True)
@@ -308,8 +384,10 @@ def run_case(ws: Workspace, case: Case, case_dir: Path, timeout_s: float = 30.0,
     seconds = time.perf_counter() - start
     text_out, text_err = out.getvalue(), err.getvalue()
     traceback = traceback or "Traceback" in text_out or "Traceback" in text_err
+    echoed = SECRET_MARK in text_out + text_err or "root:" in text_out + text_err
     return Outcome(case, status, text_out, text_err, seconds, traceback, hang,
-                   located(status, text_err, sources), escaped(case_dir))
+                   located(status, text_err, sources), escaped(case_dir, {Path(r).parts[0] for r in [*case.files, *case.symlinks]}),
+                   echoed)
 
 
 def located(status: int | None, err: str, sources: list[str]) -> bool:
@@ -336,10 +414,11 @@ def located(status: int | None, err: str, sources: list[str]) -> bool:
 EXPECTED = {"log.jsonl", "a.yaml", "out.jsonl", "mutant.yaml", "x.png", "x.gif", "cellworld", "export"}
 
 
-def escaped(case_dir: Path) -> Path | None:
-    """A file written outside where the case was told to write (``export --name ../../x``)."""
+def escaped(case_dir: Path, own: set[str] = frozenset()) -> Path | None:
+    """A file written outside where the case was told to write (``export --name ../../x``); ``own``: the
+    names the case's own files took in its folder."""
     for path in list(case_dir.iterdir()) + list(case_dir.parent.iterdir()):
-        if path.parent == case_dir and path.name not in EXPECTED:
+        if path.parent == case_dir and path.name not in EXPECTED | own:
             return path
         if path.parent == case_dir.parent and path != case_dir:
             return path

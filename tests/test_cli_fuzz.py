@@ -10,7 +10,7 @@ import re
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from fuzz_cli_cases import Case, Workspace, cases, run_case
+from fuzz_cli_cases import Case, Workspace, cases, hostile_arenas, run_case
 
 EXAMPLES = int(os.environ.get("HEXPLAN_FUZZ_EXAMPLES", "40"))
 
@@ -28,6 +28,7 @@ def check(workspace: Workspace, case: Case, salt: int = 0) -> None:
     assert got.status in (0, 2), shown
     assert got.located, f"exit 2 without a position ({case.sources}): {shown}"
     assert got.escaped_to is None, f"wrote {got.escaped_to}: {shown}"
+    assert not got.echoed, f"printed a non-arena file's content: {shown}"
 
 
 @settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
@@ -127,3 +128,20 @@ def test_render_refuses_hostile_logs(workspace):
     for salt in range(0, 13 * len(workspace.log_lines), len(workspace.log_lines) - 1):
         check(workspace, Case(["render", "{dir}/log.jsonl", "--out", "{dir}/x.png"], ["{dir}/log.jsonl"], "render",
                               {"log.jsonl": "{log}"}), salt)
+
+
+#: Hostile arena files per run of the suite (issue 26): ``HEXPLAN_FUZZ_ARENAS=N`` runs more.
+ARENA_EXAMPLES = int(os.environ.get("HEXPLAN_FUZZ_ARENAS", "200"))
+
+
+@settings(max_examples=ARENA_EXAMPLES, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large])
+@given(case=hostile_arenas())
+def test_generated_hostile_arena_files(workspace, case):
+    """extends loops and non-arena targets, set chains, PyYAML's failing constructors, deep nesting, many
+    values, costly obstacles: each exits 0 or 2 with a position, echoes nothing it should not, and is
+    answered within the load budget's time."""
+    got = run_case(workspace, case, workspace.root / "cases" / "c", timeout_s=60.0)
+    shown = f"{case.kind}: {case.files.get('mutant.yaml', '')[:300]!r}\nstatus {got.status}\n{got.err[-1500:]}"
+    assert not got.hang and not got.traceback and got.status in (0, 2), shown
+    assert got.located and not got.echoed and got.escaped_to is None, shown

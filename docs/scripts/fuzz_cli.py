@@ -1,11 +1,12 @@
-"""The large CLI fuzz run of issue 13: N generated hostile command lines, in-process, counted.
+"""The large CLI fuzz run (issues 13 and 26): N generated hostile command lines, in-process, counted.
 
     python docs/scripts/fuzz_cli.py --examples 10000 [--timeout 30] [--seed 0]
 
 Cases come from ``tests/fuzz_cli_cases.py`` (the same generator as tests/test_cli_fuzz.py), drawn by
 hypothesis; each runs ``hexplan.cli.main`` in this process under a wall-clock alarm. Prints the counts
 docs/fuzzing.md records: tracebacks, hangs, exits by status, exit-2 messages without a position, files
-written outside their folder, peak memory, and the slowest cases.
+written outside their folder, non-arena files echoed, cases over 10 s or that raised the peak memory
+by over 500 MB, peak memory, and the slowest cases. The nightly run is ``--examples 10000``.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ def main() -> int:
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         ws = Workspace(Path(tmp))
+        peak = [resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024]
         salt = iter(range(10 ** 9))
 
         @seed(args.seed)
@@ -58,8 +60,13 @@ def main() -> int:
             slowest.append((got.seconds, case.argv))
             slowest.sort(key=lambda t: -t[0])
             del slowest[5:]
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            grew = rss - peak[0]
+            peak[0] = max(peak[0], rss)
             for name, bad in (("traceback", got.traceback), ("hang", got.hang), ("exit-2 without position", not got.located),
-                              ("exit outside {0, 2}", got.status not in (0, 2)), ("wrote outside its folder", got.escaped_to is not None)):
+                              ("exit outside {0, 2}", got.status not in (0, 2)), ("wrote outside its folder", got.escaped_to is not None),
+                              ("echoed a non-arena file", got.echoed), ("over 10 s", got.seconds > 10.0),
+                              ("raised the peak by over 500 MB", grew > 500)):
                 if bad:
                     counts[name] += 1
                     if len(failures[name]) < args.show:
@@ -73,7 +80,8 @@ def main() -> int:
     report = {
         "cases": counts["cases"], "seconds": round(elapsed, 1), "tracebacks": counts["traceback"], "hangs": counts["hang"],
         "exits": exits, "exit_2_without_position": counts["exit-2 without position"],
-        "wrote_outside_folder": counts["wrote outside its folder"],
+        "wrote_outside_folder": counts["wrote outside its folder"], "echoed_non_arena": counts["echoed a non-arena file"],
+        "over_10_s": counts["over 10 s"], "raised_peak_over_500_mb": counts["raised the peak by over 500 MB"],
         "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "cases_by_kind": dict(sorted(by_kind.items())),
         "seconds_by_kind": {k: round(v, 1) for k, v in sorted(seconds_by_kind.items())},
@@ -87,7 +95,8 @@ def main() -> int:
         print(f"\n{name}:")
         for line in shown:
             print("  " + line)
-    bad = counts["traceback"] + counts["hang"] + counts["exit-2 without position"] + counts["wrote outside its folder"]
+    bad = sum(counts[k] for k in ("traceback", "hang", "exit-2 without position", "wrote outside its folder", "exit outside {0, 2}",
+                                  "echoed a non-arena file", "over 10 s", "raised the peak by over 500 MB"))
     return 1 if bad else 0
 
 
