@@ -301,6 +301,7 @@ class Outcome:
     located: bool  # an exit-2 message names where its input came from (always true for other statuses)
     escaped_to: Path | None = None  # a file written outside the case's folder
     echoed: bool = False  # printed what a file that is no arena holds (SECRET_MARK, /etc/passwd's lines)
+    cpu_seconds: float = 0.0  # this process's CPU time for the case (wall time grows with the machine's load)
 
 
 class _Hang(Exception):
@@ -369,7 +370,7 @@ def run_case(ws: Workspace, case: Case, case_dir: Path, timeout_s: float = 30.0,
     hang = traceback = False
     previous = signal.signal(signal.SIGALRM, _on_alarm)
     signal.setitimer(signal.ITIMER_REAL, timeout_s)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             status = main(argv)
@@ -381,13 +382,13 @@ def run_case(ws: Workspace, case: Case, case_dir: Path, timeout_s: float = 30.0,
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
-    seconds = time.perf_counter() - start
+    seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start
     text_out, text_err = out.getvalue(), err.getvalue()
     traceback = traceback or "Traceback" in text_out or "Traceback" in text_err
     echoed = SECRET_MARK in text_out + text_err or "root:" in text_out + text_err
     return Outcome(case, status, text_out, text_err, seconds, traceback, hang,
                    located(status, text_err, sources), escaped(case_dir, {Path(r).parts[0] for r in [*case.files, *case.symlinks]}),
-                   echoed)
+                   echoed, cpu_seconds)
 
 
 def located(status: int | None, err: str, sources: list[str]) -> bool:

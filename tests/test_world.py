@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hexplan.arena.model import Arena, LppoRule, PathRule, VisibilityRule
+from hexplan.errors import HexplanWarning
 from hexplan.grid import HexGrid
 from hexplan.world import build, build_world, compute_world
 from hexplan.world.lppo import derivative_product, eigenvector_centrality, select_lppo, tlppo_options, truncated_centrality
@@ -368,8 +369,9 @@ def test_cache_memory_and_disk(tmp_path, monkeypatch):
     # a damaged cache file is recomputed, never trusted
     build._memory.clear()
     files[0].write_bytes(b"not a zip file")
-    third = build_world(arena)
-    assert (third.visible == first.visible).all()
+    with pytest.warns(HexplanWarning, match="could not be used.*moved to"):
+        third = build_world(arena)
+    assert (third.visible == first.visible).all() and files[0].with_name(files[0].name + ".bad").exists()
     # another arena has another key
     other = small_arena(lppo=LppoRule(depth=1))
     assert other.world_key() != arena.world_key()

@@ -5,8 +5,8 @@
 Cases come from ``tests/fuzz_cli_cases.py`` (the same generator as tests/test_cli_fuzz.py), drawn by
 hypothesis; each runs ``hexplan.cli.main`` in this process under a wall-clock alarm. Prints the counts
 docs/fuzzing.md records: tracebacks, hangs, exits by status, exit-2 messages without a position, files
-written outside their folder, non-arena files echoed, cases over 10 s or that raised the peak memory
-by over 500 MB, peak memory, and the slowest cases. The nightly run is ``--examples 10000``.
+written outside their folder, non-arena files echoed, cases over 10 CPU-seconds (and, reported only,
+over 10 s of wall time) or that raised the peak memory by over 500 MB, peak memory, and the slowest cases. The nightly run is ``--examples 10000``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from hypothesis import HealthCheck, given, seed, settings  # noqa: E402
 
-from fuzz_cli_cases import Workspace, cases, run_case  # noqa: E402
+from fuzz_cli_cases import Workspace, cases, hostile_arenas, run_case  # noqa: E402
 
 
 def main() -> int:
@@ -34,6 +34,8 @@ def main() -> int:
     parser.add_argument("--timeout", type=float, default=30.0, help="wall seconds before a case counts as a hang")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--show", type=int, default=5, help="failing cases printed per kind of failure")
+    parser.add_argument("--only", default="", metavar="PREFIX",
+                        help="only cases whose kind starts with PREFIX ('arena': the hostile arena files of issue 26)")
     args = parser.parse_args()
 
     counts: collections.Counter[str] = collections.Counter()
@@ -50,14 +52,17 @@ def main() -> int:
         @seed(args.seed)
         @settings(max_examples=args.examples, deadline=None, database=None, phases=["generate"],
                   suppress_health_check=list(HealthCheck))
-        @given(case=cases())
+        @given(case=hostile_arenas() if args.only.startswith("arena") else cases())
         def one(case):
+            if not case.kind.startswith(args.only):
+                return
             got = run_case(ws, case, ws.root / "cases" / "c", args.timeout, next(salt))
             counts["cases"] += 1
             by_kind[case.kind] += 1
             seconds_by_kind[case.kind] += got.seconds
             counts[f"exit {got.status}"] += 1
-            slowest.append((got.seconds, case.argv))
+            counts["over 10 s wall"] += got.seconds > 10.0  # reported, not a failure: a loaded machine stretches it
+            slowest.append((got.seconds, [f"({case.kind})", *case.argv]))
             slowest.sort(key=lambda t: -t[0])
             del slowest[5:]
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -65,7 +70,7 @@ def main() -> int:
             peak[0] = max(peak[0], rss)
             for name, bad in (("traceback", got.traceback), ("hang", got.hang), ("exit-2 without position", not got.located),
                               ("exit outside {0, 2}", got.status not in (0, 2)), ("wrote outside its folder", got.escaped_to is not None),
-                              ("echoed a non-arena file", got.echoed), ("over 10 s", got.seconds > 10.0),
+                              ("echoed a non-arena file", got.echoed), ("over 10 CPU-s", got.cpu_seconds > 10.0),
                               ("raised the peak by over 500 MB", grew > 500)):
                 if bad:
                     counts[name] += 1
@@ -81,7 +86,8 @@ def main() -> int:
         "cases": counts["cases"], "seconds": round(elapsed, 1), "tracebacks": counts["traceback"], "hangs": counts["hang"],
         "exits": exits, "exit_2_without_position": counts["exit-2 without position"],
         "wrote_outside_folder": counts["wrote outside its folder"], "echoed_non_arena": counts["echoed a non-arena file"],
-        "over_10_s": counts["over 10 s"], "raised_peak_over_500_mb": counts["raised the peak by over 500 MB"],
+        "over_10_cpu_s": counts["over 10 CPU-s"], "over_10_s_wall": counts["over 10 s wall"],
+        "raised_peak_over_500_mb": counts["raised the peak by over 500 MB"], "cpu_seconds": round(time.process_time(), 1),
         "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "cases_by_kind": dict(sorted(by_kind.items())),
         "seconds_by_kind": {k: round(v, 1) for k, v in sorted(seconds_by_kind.items())},
@@ -96,7 +102,7 @@ def main() -> int:
         for line in shown:
             print("  " + line)
     bad = sum(counts[k] for k in ("traceback", "hang", "exit-2 without position", "wrote outside its folder", "exit outside {0, 2}",
-                                  "echoed a non-arena file", "over 10 s", "raised the peak by over 500 MB"))
+                                  "echoed a non-arena file", "over 10 CPU-s", "raised the peak by over 500 MB"))
     return 1 if bad else 0
 
 
