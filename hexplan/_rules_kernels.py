@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numba
 
+from hexplan._capture_codes import SAME_CELL
 from hexplan._numba_cache import install as _guard_numba_cache
-from hexplan.rules import SAME_CELL
 
 _guard_numba_cache()  # before any cached kernel loads (a broken or shared numba cache never crashes a run)
 

@@ -1,5 +1,5 @@
 """The rows of issue 26's table that concern arena files, caches, exit codes and result files, each run
-once in a fresh process: exit status, wall seconds, peak memory and the last line it printed.
+once in a fresh process: exit status, wall seconds, peak memory and its last error or cache line.
 
     python docs/scripts/hostile_table.py [--rows 1a,3,...] [--big-results-gib 1]
 
@@ -121,7 +121,8 @@ def measure(argv: list[str], env: dict[str, str]) -> tuple[int, float, float, st
             peak = int(line.split()[1]) / 1024
         elif line.strip():
             lines.append(line)
-    last = lines[-1] if lines else ""
+    telling = [line for line in lines if line.startswith("error:") or "cache" in line or "Traceback" in line]
+    last = (telling or lines or [""])[-1]
     if "Traceback" in err:
         last = "Traceback: " + last
     return status, seconds, peak, last[:150].replace("|", "/")
