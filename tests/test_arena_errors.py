@@ -541,4 +541,5 @@ def test_extends_from_allows_another_folder(tmp_path, capsys, monkeypatch):
         load_arena(path)
     monkeypatch.setenv("HEXPLAN_EXTENDS_FROM", "")  # restored after main() sets it
     assert main(["--extends-from", str(base.parent), "validate", str(path)]) == 0
-    assert "OK" in capsys.readouterr().err
+    out, err = capsys.readouterr()
+    assert f"OK {path}" in out + err and "error" not in err
