@@ -41,8 +41,10 @@ def rows(tmp: Path, big_gib: float) -> list[tuple[str, str, list[str], dict[str,
     (tmp / "blobs.yaml").write_text("layout: {radius: 100}\nobstacles:\n" + "  - blob: {center: 5, radius: 100, density: 0.5}\n" * 2000)
     (tmp / "plotdir").mkdir()
     big = tmp / "big.jsonl"
-    subprocess.run([sys.executable, "-m", "hexplan", "sweep", str(tmp / "small.yaml"), "-p", "shortest-path", "-n", "2",
-                    "-w", "0", "-q", "-o", str(big)], env=env_for(tmp, {}), capture_output=True, check=True)
+    done = subprocess.run([sys.executable, "-m", "hexplan", "sweep", str(tmp / "small.yaml"), "-p", "shortest-path", "-n", "2",
+                    "-w", "0", "-q", "-o", str(big)], env=env_for(tmp, {}), capture_output=True, text=True)
+    if not big.exists():
+        raise SystemExit(f"the sweep that makes row 13b's results file failed:\n{done.stderr[-2000:]}")
     with open(big, "ab") as f:
         pad = (b" " * 4095 + b"\n") * 1024
         for _ in range(int(big_gib * 256)):
