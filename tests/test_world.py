@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hexplan.arena.model import Arena, LppoRule, PathRule, VisibilityRule
+from hexplan.errors import HexplanWarning
 from hexplan.grid import HexGrid
 from hexplan.world import build, build_world, compute_world
 from hexplan.world.lppo import derivative_product, eigenvector_centrality, select_lppo, tlppo_options, truncated_centrality
@@ -159,6 +160,39 @@ def test_parallel_and_serial_visibility_agree(seed, monkeypatch):
     monkeypatch.setattr(visibility, "PARALLEL_CELLS", 0)
     parallel = visibility_matrix(*args, coordinates=grid.coordinates, radius=grid.radius)
     assert (serial == parallel).all() and serial[free][:, free].sum() > free.sum()
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 500])
+@pytest.mark.parametrize("seed", [0, 3])
+def test_numpy_visibility_in_blocks_of_pairs_is_the_same_matrix(seed, chunk):
+    """The numpy method takes the pairs a block of rows at a time (its memory bounded whatever the
+    world's size): any block size gives the matrix of the all-obstacles kernel."""
+    from hexplan.world.visibility import _visibility_numpy, tile_vertices
+
+    grid = HexGrid(6)
+    free = random_free(grid, 0.2, seed)
+    centres = grid.positions / grid.spacing
+    ref = visibility_matrix(centres, free, "lab", "blocks", method="all")
+    obstacles = np.flatnonzero(~free)
+    tile = 1 / np.sqrt(3.0)
+    verts = tile_vertices(centres[obstacles], tile, np.radians(30.0))
+    packed = np.concatenate([verts, centres[obstacles][:, None, :]], axis=1)
+    got = _visibility_numpy(centres, free, packed, tile + 1e-9 + 1e-12, 1e-9, chunk=chunk)
+    assert ref[free][:, free].sum() < free.sum() ** 2  # something is blocked
+    assert (got == ref).all()
+
+
+def test_an_open_world_is_not_tested_pair_by_pair():
+    """No obstacle: every method answers all-visible; auto/numpy/corridor without testing pairs (a radius-60
+    open layout took 6.8 GB of temporaries in the numpy method)."""
+    grid = HexGrid(5)
+    free = np.ones(grid.size, dtype=bool)
+    centres = grid.positions / grid.spacing
+    ref = visibility_matrix(centres, free, method="all")
+    assert ref.all()
+    for method in ("auto", "numpy", "corridor"):
+        got = visibility_matrix(centres, free, coordinates=grid.coordinates, radius=grid.radius, method=method)
+        assert got.shape == ref.shape and got.dtype == np.bool_ and (got == ref).all()
 
 
 def test_open_arena_sees_everything():
@@ -335,8 +369,9 @@ def test_cache_memory_and_disk(tmp_path, monkeypatch):
     # a damaged cache file is recomputed, never trusted
     build._memory.clear()
     files[0].write_bytes(b"not a zip file")
-    third = build_world(arena)
-    assert (third.visible == first.visible).all()
+    with pytest.warns(HexplanWarning, match="could not be used.*moved to"):
+        third = build_world(arena)
+    assert (third.visible == first.visible).all() and files[0].with_name(files[0].name + ".bad").exists()
     # another arena has another key
     other = small_arena(lppo=LppoRule(depth=1))
     assert other.world_key() != arena.world_key()
