@@ -139,5 +139,6 @@ def test_the_choice_kernel_decides_as_the_python_rules_did():
                                          np.array(n, np.int64), np.array(q), np.asarray(w.next_hop), np.asarray(w.distance),
                                          prey, int(w.goal), params.prior, int(params.min_visits or 0), float(params.min_share),
                                          params.choose == "visits", float(params.detour_margin), params.shortest_path_arm,
-                                         -1 if carried is None else carried, float(params.commit))
+                                         -1 if carried is None else carried, float(params.commit),
+                                         0, 1.0, np.zeros(m), np.zeros((3, m)))
             assert got == _old_choice(w, params, prey, targets, n, q, carried), (k, params, prey, targets, n, q, carried)

@@ -245,7 +245,8 @@ def _choice(planner, prey, targets, q, tried):
     n = np.asarray(tried, np.int64)
     return planner.kernels.choose(np.zeros(1, np.int64), np.array([len(targets)], np.int32), np.asarray(targets, np.int32), n,
                                   np.asarray(q, np.float64), np.asarray(w.next_hop), np.asarray(w.distance), prey, int(w.goal),
-                                  0, 0, float(p.min_share), False, float(p.detour_margin), bool(p.shortest_path_arm), -1, 0.0)
+                                  0, 0, float(p.min_share), False, float(p.detour_margin), bool(p.shortest_path_arm), -1, 0.0,
+                                  0, 1.0, np.zeros(len(targets)), np.zeros((3, len(targets))))
 
 
 def test_tlppo_shortest_path_arm_is_the_fallback(walled_problem):
@@ -419,7 +420,7 @@ def test_tlppo_copy_subtree_copies_every_visited_node(walled_problem):
     dst = type(src)(src.max_options, nodes=int(src.counts[0]) + 1)
     dst.clear(prey)
     stack = np.empty((int(src.counts[0]), 2), np.int64)
-    copied = planner.kernels.copy_subtree(*src.args()[:9], *dst.args(), 0, 0, 1.0, stack)
+    copied = planner.kernels.copy_subtree(*src.arrays(), *dst.args(), 0, 0, 1.0, stack)
     assert copied == int(src.counts[0]) == int(dst.counts[0])  # every node of a fresh tree is reachable
     assert int(dst.counts[1]) == int(src.counts[1])
     assert np.array_equal(np.sort(dst.a["node_cell"][:copied]), np.sort(src.a["node_cell"][:copied]))

@@ -80,7 +80,7 @@ def _cost(step, gamma, steps):
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts, opt_ptr, opt_idx,
+def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, edge_m2, counts, opt_ptr, opt_idx,
            w, rewards, steps_left, prior):
     """Give ``node`` its cell's options; with ``prior`` > 0 each starts with that many virtual visits
     at its predator-free return (:func:`free_run_value`), else unvisited."""
@@ -90,6 +90,7 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
     for k in range(b - a):
         edge_target[e0 + k] = opt_idx[a + k]
         edge_child[e0 + k] = -1
+        edge_m2[e0 + k] = 0.0
         if prior > 0:
             edge_n[e0 + k] = prior
             edge_q[e0 + k] = _free_run_value(w.distance, w.next_hop, w.goal, np.int64(cell), np.int64(opt_idx[a + k]),
@@ -104,7 +105,7 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge, node_visits,
-             edge_target, edge_child, edge_n, edge_q, counts):
+             edge_target, edge_child, edge_n, edge_q, edge_m2, counts):
     """Clear the tree to a root at ``root_cell`` whose options are ``targets``, each with ``prior``
     virtual visits at its predator-free return (:func:`free_run_value`), the root's visits their sum.
 
@@ -122,6 +123,7 @@ def set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, 
     for e in range(m):
         edge_target[e] = targets[e]
         edge_child[e] = -1
+        edge_m2[e] = 0.0
         if prior > 0:
             edge_n[e] = prior
             edge_q[e] = _free_run_value(distance, next_hop, goal, np.int64(root_cell), np.int64(targets[e]), np.int64(steps_left), rewards)
@@ -131,14 +133,21 @@ def set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, 
     return m
 
 
+#: ``detour_rule`` of the choice (the order of ``tlppo.DETOUR_RULES``): a fixed margin in reward units, the
+#: detour's lower confidence bound against the fallback's upper one, or the paired difference's.
+MARGIN, LCB, PAIRED = 0, 1, 2
+
+
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_visits,
-           min_share, by_visits, detour_margin, arm, carried, commit):
+           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs):
     """The root option decided on (its index among the root's edges; -1: no branch reached any), by
     the rules of :class:`hexplan_plugins.planners.tlppo.TlppoParams` (``choose``, ``min_visits`` (0:
-    unset) and ``min_share``, ``detour_margin`` with or without the shortest path's ``arm``, ``commit``
-    to the ``carried`` option (-1: none)). The prior's virtual visits are not evidence: only branches
-    count. Ties go to the first option, as Python's ``max`` and ``min`` give them.
+    unset) and ``min_share``, the detour ``rule`` (``MARGIN``: ``detour_margin``, 0 off; ``LCB`` and
+    ``PAIRED``: ``z`` standard errors of ``edge_m2`` or of the paired differences ``pairs``) with or
+    without the shortest path's ``arm``, ``commit`` to the ``carried`` option (-1: none)). The prior's
+    virtual visits are not evidence: only branches count. Ties go to the first option, as Python's
+    ``max`` and ``min`` give them.
     """
     e0, m = node_edge0[0], node_nedge[0]
     most = 0
@@ -156,9 +165,9 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
                 best = i
         elif v >= floor and (best < 0 or q > edge_q[e0 + best]):  # the best value among the eligible
             best = i
-    if detour_margin > 0:
+    if rule != MARGIN or detour_margin > 0:
         best = _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior,
-                                         detour_margin, arm, best)
+                                         detour_margin, arm, best, rule, z, edge_m2, pairs)
     if carried >= 0 and commit > 0:
         for i in range(m):
             if edge_target[e0 + i] == carried:
@@ -169,10 +178,14 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, margin, arm, best):
-    """``best``, unless it leaves the shortest path to the goal without beating the fallback by
-    ``margin``: then the fallback (the shortest path is what a search must beat). The fallback is the
-    shortest path's arm when the root has one (``arm``), else the best tried option on a shortest path."""
+def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, margin, arm, best,
+                              rule, z, edge_m2, pairs):
+    """``best``, unless it leaves the shortest path to the goal without evidence that it beats the
+    fallback: then the fallback (the shortest path is what a search must beat). The fallback is the
+    shortest path's arm when the root has one (``arm``), else the best tried option on a shortest path.
+    The evidence (``rule``): a value higher by ``margin``; a lower confidence bound (``z`` standard
+    errors) above the fallback's upper one; or the paired differences with the arm (``pairs``: count,
+    mean and sum of squared deviations per root option) with a lower bound above 0."""
     target = edge_target[e0 + best]
     if arm:
         fallback = -1
@@ -194,18 +207,62 @@ def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, dist
                     fallback = i
         if fallback < 0:
             return best
+    if rule == LCB:
+        lower = edge_q[e0 + best] - z * _standard_error(edge_n[e0 + best] - prior, edge_m2[e0 + best])
+        upper = edge_q[e0 + fallback] + z * _standard_error(edge_n[e0 + fallback] - prior, edge_m2[e0 + fallback])
+        return best if lower > upper else fallback
+    if rule == PAIRED:
+        n = np.int64(pairs[0, best])
+        return best if n >= 2 and pairs[1, best] - z * _standard_error(n, pairs[2, best]) > 0.0 else fallback
     return best if edge_q[e0 + best] > edge_q[e0 + fallback] + margin else fallback
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def pair_targets(node_edge0, node_nedge, edge_target, next_hop, distance, prey, goal, rivals):
+    """The root's edges off the shortest path to the goal (detours and waits: the options the arm must be
+    paired with), into ``rivals``; returns ``(arm, n)``, the arm's edge (-1: the root has none, or no
+    option to pair with it) and the number of rivals."""
+    e0, m = node_edge0[0], node_nedge[0]
+    arm = -1
+    n = 0
+    first = table_next(distance, next_hop, prey, goal)
+    for i in range(max(m, 0)):
+        t = edge_target[e0 + i]
+        if t == goal:
+            if arm < 0:
+                arm = e0 + i
+        elif t == prey or table_next(distance, next_hop, prey, t) != first:
+            rivals[n] = e0 + i
+            n += 1
+    return (arm if n > 0 else -1), n
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _standard_error(n, m2):
+    """The standard error of a mean of ``n`` samples whose squared deviations sum to ``m2`` (Welford's);
+    infinite below two samples (no evidence)."""
+    if n < 2:
+        return np.inf
+    return math.sqrt(m2 / (n - 1) / n)
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
-           edge_target, edge_child, edge_n, edge_q, counts, rng, path_index, path_value, state):
+           edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
+           arm, rivals, n_rivals, crn, pairs):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
 
     ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
     for one node and one node's edges per branch. ``path_index``, ``path_value`` (``(2, horizon + 2)``
-    at least) and ``state`` (a state's size) are working arrays (``tlppo.search_workspace``).
+    at least) and ``state`` (a state's size) are working arrays (``tlppo.search_workspace``). Each
+    edge keeps its visits, mean return and the sum of squared deviations from it (``edge_m2``, Welford's).
+
+    With ``arm`` >= 0 (the edge of the shortest path's arm; the root expanded), branches run in pairs,
+    rows ``2k`` and ``2k + 1`` of ``states``: the first takes the root option among the first
+    ``n_rivals`` edges of ``rivals`` that UCB1 picks, the second the arm, and the difference of their
+    returns goes to ``pairs[:, rival]`` (count, mean, Welford's sum of squares; by root option). With
+    ``crn`` the second replays the first's random stream: the two differ only by the prey's moves.
     """
     # views numba does not reference-count (see borrowed), of the same types: the kernels the loop calls
     # see no reference counts, and no second function is compiled to receive them. The arguments are
@@ -219,10 +276,24 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                                                                  borrowed(node_edge0), borrowed(node_nedge),
                                                                  borrowed(node_visits))
     edge_target, edge_child, edge_n, edge_q = borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q)
+    edge_m2 = borrowed(edge_m2)
     n_branches = states.shape[0]
+    rival = -1
+    rival_return = 0.0
+    rng0, rng1 = rng[0], rng[1]
     for b in range(n_branches):
         for k in range(states.shape[1]):
             state[k] = states[b, k]
+        forced = -1  # the root's edge, when the pair decides it
+        if arm >= 0:
+            if b % 2 == 0:
+                rival = _ucb1_among(rivals, n_rivals, edge_n, edge_q, node_visits[0], exploration)
+                forced = rival
+                rng0, rng1 = rng[0], rng[1]
+            else:
+                forced = arm
+                if crn:
+                    rng[0], rng[1] = rng0, rng1
         node = 0
         prey = root_cell
         t = 0
@@ -244,7 +315,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
         while True:
             if descending:
                 if node_nedge[node] < 0:
-                    expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, counts,
+                    expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
                            opt_ptr, opt_idx, w, rewards, np.int64(horizon - t), prior)
                 m = node_nedge[node]
                 if m == 0:
@@ -257,6 +328,9 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 best_score = -np.inf
                 logn = np.log(max(node_visits[node], 1))
                 offset = integer(rng, m)
+                if levels == 0 and forced >= 0:
+                    best = forced
+                    m = 0  # no choice to make: the loop below is skipped
                 for j in range(m):
                     e = e0 + (j + offset) % m
                     if edge_n[e] == 0:
@@ -329,16 +403,46 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
             g = path_r[lv] + path_df[lv] * g
             e = path_edge[lv]
             edge_n[e] += 1
-            edge_q[e] += (g - edge_q[e]) / edge_n[e]
+            before = edge_q[e]
+            edge_q[e] += (g - before) / edge_n[e]
+            edge_m2[e] += (g - before) * (g - edge_q[e])
             node_visits[path_node[lv]] += 1
+        if arm >= 0 and levels > 0:
+            if b % 2 == 0:
+                rival_return = g
+            else:
+                i = rival - node_edge0[0]
+                pairs[0, i] += 1.0
+                d = rival_return - g
+                before = pairs[1, i]
+                pairs[1, i] += (d - before) / pairs[0, i]
+                pairs[2, i] += (d - before) * (d - pairs[1, i])
     return n_branches
 
 
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _ucb1_among(edges, n, edge_n, edge_q, visits, exploration):
+    """The edge among ``edges[:n]`` that UCB1 picks (an untried one first)."""
+    logn = np.log(max(visits, 1))
+    best = edges[0]
+    best_score = -np.inf
+    for j in range(n):
+        e = edges[j]
+        if edge_n[e] == 0:
+            return e
+        score = edge_q[e] + exploration * np.sqrt(logn / edge_n[e])
+        if score > best_score:
+            best_score = score
+            best = e
+    return best
+
+
 @numba.njit(cache=True, no_cfunc_wrapper=True)
-def copy_subtree(src_cell, src_time, src_edge0, src_nedge, src_visits, src_target, src_child, src_n, src_q,
-                 dst_cell, dst_time, dst_edge0, dst_nedge, dst_visits, dst_target, dst_child, dst_n, dst_q,
+def copy_subtree(src_cell, src_time, src_edge0, src_nedge, src_visits, src_target, src_child, src_n, src_q, src_m2,
+                 dst_cell, dst_time, dst_edge0, dst_nedge, dst_visits, dst_target, dst_child, dst_n, dst_q, dst_m2,
                  dst_counts, src_node, dst_node, keep, stack):
-    """Copy the subtree under ``src_node`` into the tree ``dst_*`` as node ``dst_node``, visits scaled by ``keep``.
+    """Copy the subtree under ``src_node`` into the tree ``dst_*`` as node ``dst_node``, visits (and the
+    sums of squared deviations, which grow with them) scaled by ``keep``.
 
     Node times are shifted so that ``dst_node`` is at time 0. An edge whose scaled visits round to 0
     starts afresh (no child). ``dst_node`` must already be allocated in ``dst_counts``; ``stack`` is
@@ -372,6 +476,7 @@ def copy_subtree(src_cell, src_time, src_edge0, src_nedge, src_visits, src_targe
             n = np.int64(src_n[se] * keep + 0.5)
             dst_n[de] = n
             dst_q[de] = src_q[se] if n > 0 else 0.0
+            dst_m2[de] = src_m2[se] * keep if n > 0 else 0.0
             dst_child[de] = -1
             if n > 0 and src_child[se] >= 0:
                 c = dst_counts[0]

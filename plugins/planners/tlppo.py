@@ -39,6 +39,8 @@ from ._store import carried_over
 
 Rollout = Literal["goal", "options", "none"]
 ROLLOUTS = get_args(Rollout)
+DetourRule = Literal["margin", "lcb", "paired"]
+DETOUR_RULES = get_args(DetourRule)  # the kernels' MARGIN, LCB, PAIRED
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,15 @@ class TlppoParams:
     search. A first step other than the shortest path's must then beat that arm by ``detour_margin``
     (in place of the best on-path option): with few branches, a route through LPPOs (open, well-seen
     cells) looked as good as the shortest path and was not, against a fast predator in clutter.
+    ``detour_rule``: what evidence a detour (or a wait) needs against that fallback: ``"margin"`` (a
+    value higher by ``detour_margin``), ``"lcb"`` (its mean less ``detour_z`` standard errors above the
+    fallback's mean plus as many: each edge keeps its returns' variance, Welford's) or ``"paired"``
+    (the mean of paired differences with the arm, less ``detour_z`` standard errors, above 0; needs
+    ``shortest_path_arm`` and ``close_share``).
+    ``close_share``: the share of a decision's branches, at its end, spent in pairs on the arm and the
+    root's options off the shortest path (UCB1 picks which), the close decision (0: none). With
+    ``close_crn`` the two branches of a pair share the belief's sample and the random stream (common
+    random numbers), so that their difference is the prey's route's alone.
     ``prior``: virtual visits each new option starts with, at the return of walking there and on to
     the goal with no predator (0: options start unvisited and are each tried once first). A prior
     makes few branches go to the options that are short ways to the goal and spends the rest
@@ -123,6 +134,10 @@ class TlppoParams:
     horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
     patience: int = 20
     detour_margin: float = 1.0
+    detour_rule: DetourRule = "margin"
+    detour_z: float = 1.0
+    close_share: float = 0.0
+    close_crn: bool = True
     shortest_path_arm: bool = True
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
@@ -156,12 +171,22 @@ class TlppoParams:
         check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_patience(self.patience)
         check_positive(self.detour_margin, "detour_margin", strict=False)
+        check_choice(self.detour_rule, "detour_rule", DETOUR_RULES)
+        check_positive(self.detour_z, "detour_z", strict=False)
+        if not 0.0 <= self.close_share < 1.0:
+            raise ValueError(f"close_share must be in [0, 1), got {self.close_share!r}")
+        if self.close_share > 0 and not self.shortest_path_arm:
+            raise ValueError("close_share pairs options with the shortest path's arm: set shortest_path_arm: true")
+        if self.detour_rule == "paired" and not (self.shortest_path_arm and self.close_share > 0):
+            raise ValueError("detour_rule: paired compares with the arm in paired branches: set shortest_path_arm: true "
+                             "and close_share > 0")
 
 
 @dataclass(frozen=True)
 class _Carry:
     """A decision as the next one sees it: the step it was made at, the cell it sent the prey to, the
-    option it headed for, and that option's edge (child node, visits, mean return) in its tree."""
+    option it headed for, and that option's edge (child node, visits, mean return, sum of squared
+    deviations) in its tree."""
 
     step: int
     cell: int
@@ -169,6 +194,7 @@ class _Carry:
     child: int
     n: int
     q: float
+    m2: float = 0.0
 
 
 def search_workspace(horizon: int, state_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -176,6 +202,12 @@ def search_workspace(horizon: int, state_size: int) -> tuple[np.ndarray, np.ndar
     nodes; rewards and discounts) and the state it simulates."""
     depth = int(horizon) + 2
     return np.zeros((2, depth), np.int64), np.zeros((2, depth), np.float64), np.zeros(int(state_size), np.int32)
+
+
+def pairs_workspace(max_options: int) -> tuple[np.ndarray, np.ndarray]:
+    """The search kernel's arrays for paired branches (``close_share``): the root's edges to pair with
+    the arm, and per root option the paired differences' count, mean and sum of squared deviations."""
+    return np.zeros(max_options, np.int64), np.zeros((3, max_options), np.float64)
 
 
 class TreeStore:
@@ -193,12 +225,12 @@ class TreeStore:
             "node_edge0": np.zeros(nodes, np.int64), "node_nedge": np.full(nodes, -1, np.int32),
             "node_visits": np.zeros(nodes, np.int64),
             "edge_target": np.zeros(edges, np.int32), "edge_child": np.full(edges, -1, np.int64),
-            "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64),
+            "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64), "edge_m2": np.zeros(edges, np.float64),
         }, keep)
         self.capacity = nodes
         a = self.a
         self._args = (a["node_cell"], a["node_time"], a["node_edge0"], a["node_nedge"], a["node_visits"],
-                      a["edge_target"], a["edge_child"], a["edge_n"], a["edge_q"], self.counts)
+                      a["edge_target"], a["edge_child"], a["edge_n"], a["edge_q"], a["edge_m2"], self.counts)
         self.root_args = (a["node_edge0"], a["node_nedge"], a["edge_target"], a["edge_n"], a["edge_q"])  # choose's
 
     def clear(self, root_cell: int) -> None:
@@ -226,6 +258,10 @@ class TreeStore:
     def args(self) -> tuple:
         """The tree's arrays in the order the kernels take them (nodes, edges, counts)."""
         return self._args
+
+    def arrays(self) -> tuple:
+        """The tree's arrays without ``counts`` (the source of ``copy_subtree``)."""
+        return self._args[:-1]
 
     def root_lists(self) -> tuple[list[int], list[int], list[float]]:
         """(targets, visits, mean returns) of the root's options, as lists."""
@@ -288,6 +324,8 @@ class Tlppo:
         self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
+        self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
+        self._unpaired = (-1, self._rivals, 0, False, self._pairs)  # the search's last arguments, without pairs
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
         # what set_root and choose read of the world: its two tables as the kernels have them (a large
@@ -297,6 +335,7 @@ class Tlppo:
         self._choose_mid = (tables[1], tables[0], int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
+        self._rule = (DETOUR_RULES.index(p.detour_rule), float(p.detour_z))
         # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
         self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))
         self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
@@ -316,7 +355,13 @@ class Tlppo:
         start = int(self.world.start)
         self._seed_stream(generator_source(np.random.default_rng(0)), self._kernel_rng)
         self._set_root(self.tree, start, np.array([start], np.int32), 1, self.game.rewards.copy())
-        self.kernels.choose(*self.tree.root_args, *self._choose_mid[:2], start, *self._choose_mid[2:], -1, self._commit)
+        self._choose(start, -1)
+        self.kernels.pair_targets(*self.tree.root_args[:3], *self._choose_mid[:2], start, self._choose_mid[2], self._rivals)
+
+    def _choose(self, prey: int, carried: int) -> int:
+        """The kernel ``choose`` on the root of ``self.tree`` (its edge offset; -1: none)."""
+        return self.kernels.choose(*self.tree.root_args, *self._choose_mid[:2], prey, *self._choose_mid[2:], carried, self._commit,
+                                   *self._rule, self.tree.a["edge_m2"], self._pairs)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
@@ -356,7 +401,7 @@ class Tlppo:
                 new.clear(prey)
                 if last.child >= 0:
                     new.a["node_nedge"][0] = -1
-                    self.kernels.copy_subtree(*old.args()[:9], *new.args(), last.child, 0, keep, stack)
+                    self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, 0, keep, stack)
             else:
                 self._set_root(new, prey, self._root_targets(prey, last.target), steps_left, rewards)
                 e = int(np.flatnonzero(new.a["edge_target"][: int(new.counts[1])] == last.target)[0])
@@ -366,12 +411,13 @@ class Tlppo:
                     a["edge_n"][e] += n
                     # the step already taken was survived: take its reward out of the option's mean
                     a["edge_q"][e] = (last.q - self.game.rewards[0]) / self.game.rewards[1]
+                    a["edge_m2"][e] = last.m2 * keep / self.game.rewards[1] ** 2
                     a["node_visits"][0] += n
                     if last.child >= 0:
                         child = int(new.counts[0])
                         new.counts[0] += 1
                         a["edge_child"][e] = child
-                        self.kernels.copy_subtree(*old.args()[:9], *new.args(), last.child, child, keep, stack)
+                        self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, child, keep, stack)
             self.tree, self._spare = new, old
         elif walking:
             self._set_root(self.tree, prey, self._root_targets(prey, last.target), steps_left, rewards)
@@ -428,24 +474,58 @@ class Tlppo:
         kernel_rng = self._seed_stream(generator_source(rng), self._kernel_rng)  # stream(rng), into a kept array
         search, head, tail, workspace = self.kernels.search, self._search_head, self._search_tail, self._workspace
 
+        last = self._unpaired
+
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace)
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *last)
 
-        branches, elapsed = s.run_anytime(run, budget)
+        share = params.close_share
+        if share <= 0:
+            branches, elapsed = s.run_anytime(run, budget)
+        else:
+            branches, elapsed = self._search_then_pair(run, budget, share, prey, belief, rng, search, head, tail, rewards, horizon,
+                                                       kernel_rng, workspace)
         a = tree.a
-        best = self.kernels.choose(*tree.root_args, *self._choose_mid[:2], prey, *self._choose_mid[2:], -1 if carried is None else carried.target,
-                                   self._commit)
+        best = self._choose(prey, -1 if carried is None else carried.target)
         if best < 0:
             return Decision(cell=s.fallback_move(w, prey), branches=branches, elapsed_ms=elapsed)
         e = int(a["node_edge0"][0]) + best
         target, visits, value = int(a["edge_target"][e]), max(int(a["edge_n"][e]) - params.prior, 0), float(a["edge_q"][e])
         cell = prey if target == prey else int(w.next_hop[prey, target])
         if params.reuse > 0 or params.commit > 0:
-            self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value)
+            self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value, float(a["edge_m2"][e]))
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
                         info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])})
+
+
+    def _search_then_pair(self, run, budget: Budget, share: float, prey: int, belief, rng, search, head, tail, rewards, horizon,
+                          kernel_rng, workspace) -> tuple[int, float]:
+        """The search of ``run`` for the budget less ``share`` of it, then that share in pairs of branches
+        on the arm and the root's options off the shortest path (``close_share``); (branches, ms)."""
+        s, tree = self._search, self.tree
+        first = Budget(branches=None if budget.branches is None else max(1, budget.branches - 2 * int(budget.branches * share / 2)),
+                       ms=None if budget.ms is None else budget.ms * (1.0 - share))
+        branches, elapsed = s.run_anytime(run, first)
+        self._pairs[:] = 0.0
+        arm, n_rivals = self.kernels.pair_targets(*tree.root_args[:3], *self._choose_mid[:2], prey, self._choose_mid[2], self._rivals)
+        left = Budget(branches=None if budget.branches is None else budget.branches - branches,
+                      ms=None if budget.ms is None else budget.ms - elapsed)
+        if arm < 0 or (left.branches is not None and left.branches < 2) or (left.ms is not None and left.ms <= 0):
+            return branches, elapsed
+        crn = bool(self.params.close_crn)
+        pairs = (arm, self._rivals, n_rivals, crn, self._pairs)
+
+        def run_pairs(n: int) -> int:
+            k = max(1, n // 2)
+            tree.ensure(2 * k)
+            sample = np.ascontiguousarray(belief.sample(k if crn else 2 * k, rng), dtype=np.int32)
+            states = np.repeat(sample, 2, axis=0) if crn else sample
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *pairs)
+
+        more, ms = s.run_anytime(run_pairs, left, first_chunk=2)
+        return branches + more, elapsed + ms
 
 
 def build(problem: Problem, params: TlppoParams) -> Tlppo:
