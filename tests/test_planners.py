@@ -238,15 +238,115 @@ def test_tlppo_root_actions_are_the_cells_options(walled_problem, arm):
         assert d.cell == (prey if option == prey else int(w.next_hop[prey, option]))
 
 
-def _choice(planner, prey, targets, q, tried):
+def _choice(planner, prey, targets, q, tried, m2=None, pairs=None):
     """The root option the kernel ``choose`` decides on (value rule, no prior), where option 0 is the best
-    valued of those tried: what the shortest-path rule makes of it."""
+    valued of those tried: what the shortest-path rule makes of it. ``tried`` may be visit counts;
+    ``m2`` the options' sums of squared deviations, ``pairs`` their paired statistics with the arm."""
+    from hexplan_plugins.planners.tlppo import DETOUR_RULES
+
     p, w = planner.params, planner.world
     n = np.asarray(tried, np.int64)
+    m2 = np.zeros(len(targets)) if m2 is None else np.asarray(m2, np.float64)
+    pairs = np.zeros((3, len(targets))) if pairs is None else np.asarray(pairs, np.float64)
     return planner.kernels.choose(np.zeros(1, np.int64), np.array([len(targets)], np.int32), np.asarray(targets, np.int32), n,
                                   np.asarray(q, np.float64), np.asarray(w.next_hop), np.asarray(w.distance), prey, int(w.goal),
                                   0, 0, float(p.min_share), False, float(p.detour_margin), bool(p.shortest_path_arm), -1, 0.0,
-                                  0, 1.0, np.zeros(len(targets)), np.zeros((3, len(targets))))
+                                  DETOUR_RULES.index(p.detour_rule), float(p.detour_z), m2, pairs)
+
+
+def test_tlppo_lcb_rule_takes_a_detour_on_its_standard_errors(walled_problem):
+    """``detour_rule: lcb``: the wait's mean less z standard errors must beat the arm's plus as many."""
+    w = walled_problem.world
+    planner = Tlppo(walled_problem, TlppoParams(detour_rule="lcb", detour_z=2.0))
+    prey, goal = int(w.start), int(w.goal)
+    targets = np.array([prey, goal], np.int32)
+    n = [100, 100]
+    # means 5 and 4, both with variance 1 (m2 = 99): standard errors 0.1, bounds 4.8 > 4.2
+    assert _choice(planner, prey, targets, [5.0, 4.0], n, m2=[99.0, 99.0]) == 0
+    # variance 25 (standard errors 0.5): 4.0 against 5.0, the arm
+    assert _choice(planner, prey, targets, [5.0, 4.0], n, m2=[2475.0, 2475.0]) == 1
+    # one branch is no evidence, however good its value
+    assert _choice(planner, prey, targets, [9.0, 4.0], [1, 100], m2=[0.0, 99.0]) == 1
+    # a fixed margin of 1 would have taken the first detour and refused none of the others for it
+    margin = Tlppo(walled_problem, TlppoParams(detour_margin=0.5))
+    assert _choice(margin, prey, targets, [5.0, 4.0], n, m2=[2475.0, 2475.0]) == 0
+
+
+def test_tlppo_paired_rule_reads_the_paired_differences(walled_problem):
+    """``detour_rule: paired``: the mean difference with the arm less z standard errors must be above 0."""
+    w = walled_problem.world
+    planner = Tlppo(walled_problem, TlppoParams(detour_rule="paired", detour_z=1.0, close_share=0.5))
+    prey, goal = int(w.start), int(w.goal)
+    targets = np.array([prey, goal], np.int32)
+    # 50 pairs, mean difference 0.5 with variance 1 (m2 = 49): standard error 0.14, the wait
+    assert _choice(planner, prey, targets, [5.0, 4.0], [60, 60], pairs=[[50, 0], [0.5, 0], [49.0, 0]]) == 0
+    # the same mean with variance 25: standard error 0.71, the arm (the means alone would say wait)
+    assert _choice(planner, prey, targets, [5.0, 4.0], [60, 60], pairs=[[50, 0], [0.5, 0], [1225.0, 0]]) == 1
+    # no pairs: the arm
+    assert _choice(planner, prey, targets, [5.0, 4.0], [60, 60]) == 1
+
+
+def test_tlppo_pairs_play_the_arm_and_the_options_off_the_path(walled_problem):
+    """With ``close_share``, that share of the branches runs in pairs (an option off the shortest path,
+    then the arm), each pair's difference counted once under its option; the same seed, the same tree."""
+    w = walled_problem.world
+    prey = int(w.start)
+    for crn, rival in ((True, "ucb1"), (False, "ucb1"), (True, "best")):
+        trees = []
+        for _ in range(2):
+            planner = Tlppo(walled_problem, TlppoParams(detour_rule="paired", close_share=0.5, close_crn=crn, close_rival=rival))
+            d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=200), np.random.default_rng(5))
+            trees.append(planner.tree.root_edges())
+            assert d.branches == 200
+        targets, visits, _ = trees[0]
+        pairs = planner._pairs[:, :len(targets)]
+        assert pairs[0].sum() == 50  # 100 branches in pairs
+        arm = int(np.flatnonzero(targets == int(w.goal))[0])
+        assert pairs[0, arm] == 0
+        step = int(w.next_hop[prey, int(w.goal)])
+        for i, t in enumerate(targets.tolist()):
+            if pairs[0, i] > 0:
+                assert t == prey or int(w.next_hop[prey, t]) != step  # only detours and waits are paired
+        assert visits[arm] - planner.params.prior >= 50
+        for a, b in zip(*trees):
+            assert np.array_equal(a, b)
+
+
+def test_tlppo_welford_sums_of_squares(walled_problem):
+    """Each edge's ``edge_m2`` is the sum of its returns' squared deviations (Welford's); copied subtrees
+    scale it with their visits. The root's returns are read one branch at a time from its means."""
+    w = walled_problem.world
+    prey = int(w.start)
+    planner = Tlppo(walled_problem, TlppoParams(prior=0))
+    tree = planner.tree
+    tree.clear(prey)
+    tree.ensure(300)
+    rng = np.random.default_rng(2)
+    states = HiddenUniform(w, prey).sample(300, rng)
+    rewards, horizon = planner._rewards[0], 150
+    returns: dict[int, list[float]] = {}
+    for b in range(300):
+        before = tree.a["edge_n"].copy(), tree.a["edge_q"].copy()
+        planner.kernels.search(*planner._search_head, rewards, states[b:b + 1], prey, horizon, *planner._search_tail, *tree.args(),
+                               stream(rng), *planner._workspace, *planner._unpaired)
+        e0, m = int(tree.a["node_edge0"][0]), int(tree.a["node_nedge"][0])
+        e = e0 + int(np.flatnonzero(tree.a["edge_n"][e0:e0 + m] != before[0][e0:e0 + m])[0])
+        n = tree.a["edge_n"][e]
+        returns.setdefault(e, []).append(tree.a["edge_q"][e] * n - before[1][e] * (n - 1))
+    assert any(np.ptp(g) > 1 for g in returns.values())  # returns differ (captures and goals)
+    for e, g in returns.items():
+        assert tree.a["edge_m2"][e] == pytest.approx(np.var(g) * len(g), abs=1e-6)
+    src = planner.tree
+    dst = type(src)(src.max_options, nodes=int(src.counts[0]) + 1)
+    dst.clear(prey)
+    planner.kernels.copy_subtree(*src.arrays(), *dst.args(), 0, 0, 0.5, np.empty((int(src.counts[0]), 2), np.int64))
+    kept = dst.a["edge_n"][:int(dst.counts[1])]
+    e0 = int(src.a["node_edge0"][0])
+    m = int(src.a["node_nedge"][0])
+    d0 = int(dst.a["node_edge0"][0])
+    for i in range(m):
+        if kept[d0 + i] > 0:
+            assert dst.a["edge_m2"][d0 + i] == pytest.approx(0.5 * src.a["edge_m2"][e0 + i])
 
 
 def test_tlppo_shortest_path_arm_is_the_fallback(walled_problem):

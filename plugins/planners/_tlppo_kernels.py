@@ -250,7 +250,7 @@ def _standard_error(n, m2):
 def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
-           arm, rivals, n_rivals, crn, pairs):
+           arm, rivals, n_rivals, crn, pairs, best_rival):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
 
     ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
@@ -260,7 +260,8 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
 
     With ``arm`` >= 0 (the edge of the shortest path's arm; the root expanded), branches run in pairs,
     rows ``2k`` and ``2k + 1`` of ``states``: the first takes the root option among the first
-    ``n_rivals`` edges of ``rivals`` that UCB1 picks, the second the arm, and the difference of their
+    ``n_rivals`` edges of ``rivals`` that UCB1 picks (with ``best_rival``: the best valued of those
+    tried, the one the choice would weigh against the arm), the second the arm, and the difference of their
     returns goes to ``pairs[:, rival]`` (count, mean, Welford's sum of squares; by root option). With
     ``crn`` the second replays the first's random stream: the two differ only by the prey's moves.
     """
@@ -287,7 +288,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
         forced = -1  # the root's edge, when the pair decides it
         if arm >= 0:
             if b % 2 == 0:
-                rival = _ucb1_among(rivals, n_rivals, edge_n, edge_q, node_visits[0], exploration)
+                rival = _ucb1_among(rivals, n_rivals, edge_n, edge_q, node_visits[0], exploration, best_rival, prior)
                 forced = rival
                 rng0, rng1 = rng[0], rng[1]
             else:
@@ -421,8 +422,17 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _ucb1_among(edges, n, edge_n, edge_q, visits, exploration):
-    """The edge among ``edges[:n]`` that UCB1 picks (an untried one first)."""
+def _ucb1_among(edges, n, edge_n, edge_q, visits, exploration, best_valued, prior):
+    """The edge among ``edges[:n]`` that UCB1 picks (an untried one first); with ``best_valued`` the
+    best valued of those with branches beyond the ``prior`` (UCB1's pick if none has)."""
+    if best_valued:
+        best = -1
+        for j in range(n):
+            e = edges[j]
+            if edge_n[e] > prior and (best < 0 or edge_q[e] > edge_q[best]):
+                best = e
+        if best >= 0:
+            return best
     logn = np.log(max(visits, 1))
     best = edges[0]
     best_score = -np.inf

@@ -82,7 +82,8 @@ class TlppoParams:
     (the mean of paired differences with the arm, less ``detour_z`` standard errors, above 0; needs
     ``shortest_path_arm`` and ``close_share``).
     ``close_share``: the share of a decision's branches, at its end, spent in pairs on the arm and the
-    root's options off the shortest path (UCB1 picks which), the close decision (0: none). With
+    root's options off the shortest path, the close decision (0: none): ``close_rival`` picks which,
+    ``"ucb1"`` (UCB1 among them) or ``"best"`` (the best valued of those tried: the choice's rival). With
     ``close_crn`` the two branches of a pair share the belief's sample and the random stream (common
     random numbers), so that their difference is the prey's route's alone.
     ``prior``: virtual visits each new option starts with, at the return of walking there and on to
@@ -138,6 +139,7 @@ class TlppoParams:
     detour_z: float = 1.0
     close_share: float = 0.0
     close_crn: bool = True
+    close_rival: Literal["ucb1", "best"] = "ucb1"
     shortest_path_arm: bool = True
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
@@ -172,6 +174,7 @@ class TlppoParams:
         check_patience(self.patience)
         check_positive(self.detour_margin, "detour_margin", strict=False)
         check_choice(self.detour_rule, "detour_rule", DETOUR_RULES)
+        check_choice(self.close_rival, "close_rival", ("ucb1", "best"))
         check_positive(self.detour_z, "detour_z", strict=False)
         if not 0.0 <= self.close_share < 1.0:
             raise ValueError(f"close_share must be in [0, 1), got {self.close_share!r}")
@@ -325,7 +328,7 @@ class Tlppo:
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
         self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
-        self._unpaired = (-1, self._rivals, 0, False, self._pairs)  # the search's last arguments, without pairs
+        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False)  # the search's last arguments, without pairs
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
         # what set_root and choose read of the world: its two tables as the kernels have them (a large
@@ -515,7 +518,7 @@ class Tlppo:
         if arm < 0 or (left.branches is not None and left.branches < 2) or (left.ms is not None and left.ms <= 0):
             return branches, elapsed
         crn = bool(self.params.close_crn)
-        pairs = (arm, self._rivals, n_rivals, crn, self._pairs)
+        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best")
 
         def run_pairs(n: int) -> int:
             k = max(1, n // 2)
