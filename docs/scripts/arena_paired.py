@@ -56,7 +56,7 @@ def compare(mine: dict, base: dict) -> dict:
     g = np.array(gains)
     half = 1.96 * g.std(ddof=1) / math.sqrt(len(g))
     adj = holm(ps)
-    lowest = int(np.argmin(adj))
+    lowest = int(np.argmin(ps))
     return {"arenas": len(arenas), "gain": float(g.mean()), "interval": (float(g.mean() - half), float(g.mean() + half)),
             "worse": [a for a, q in zip(arenas, adj) if q < 0.05], "lowest": (arenas[lowest], ps[lowest], adj[lowest]),
             "episodes": len(mine)}
