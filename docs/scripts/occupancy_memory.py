@@ -8,8 +8,8 @@ Two measurements on an arena (the imported 21_05 with the fast predator's settin
 2. ``chase``: what the filter forgets. The predator sees the prey at ``p`` and starts chasing it; the
    prey then stands at an unseen cell ``q`` next to ``p``. After k unseen turns, where is the predator?
    The truth: the kernels played from the chasing state (destination ``p`` kept, as the particle
-   filter's particles keep it). The occupancy filter: its cell belief, moved by the exact turn and
-   conditioned on "unseen" each turn. Printed: the mean distance in hops from the predator to ``p``
+   filter's particles keep it). The occupancy filter: its cell belief, moved by the exact turn (without
+   its small ``mix``) and conditioned on "unseen" each turn. Printed: the mean distance in hops from the predator to ``p``
    (where the chase heads) by each, and their total variation distance.
 
     python docs/scripts/occupancy_memory.py 21_05.yaml --set lppo.depth=3 --set predator.speed=1.5 \
@@ -89,8 +89,8 @@ def main() -> None:
     print(f"rows: {a.pairs} (cell, prey) pairs, {a.draws} draws each: total variation exact turn vs kernels "
           f"median {np.median(tv):.4f}, max {np.max(tv):.4f} (sampling error ~{1 / np.sqrt(a.draws):.3f})")
 
-    near_true = np.zeros(a.turns)
-    near_occ = np.zeros(a.turns)
+    hops_true = np.zeros(a.turns)
+    hops_occ = np.zeros(a.turns)
     tvs = np.zeros(a.turns)
     done = 0
     start_hops = 0
@@ -98,12 +98,11 @@ def main() -> None:
     dist = np.asarray(problem.world.distance)
     while done < a.pairs:
         p = int(rng.choice(cells))
-        hidden = [int(q) for q in nb[p] if q >= 0 and not visible[:, q].all()]
-        seers = cells[visible[cells, p] & (np.asarray(problem.world.distance)[cells, p] >= 3)]
-        if not hidden or len(seers) == 0:
+        seers = cells[visible[cells, p] & (dist[cells, p] >= 3)]
+        if len(seers) == 0:
             continue
         c = int(rng.choice(seers))
-        q = next((q for q in hidden if not visible[c, q]), None)
+        q = next((int(q) for q in nb[p] if q >= 0 and not visible[c, q]), None)
         if q is None:
             continue
         # the chasing state: placed at c seeing the prey at p (destination p), then the prey steps to q
@@ -128,15 +127,15 @@ def main() -> None:
             row[:, k] = truth @ to_p, belief @ to_p, 0.5 * np.abs(truth - belief).sum()
         else:
             start_hops += dist[c, p]
-            near_true += row[0]
-            near_occ += row[1]
+            hops_true += row[0]
+            hops_occ += row[1]
             tvs += row[2]
             done += 1
     print(f"chase: {a.pairs} chases (predator sees the prey at p from 3+ hops, the prey steps to an unseen q)")
     print(f"the predator started {start_hops / done:.2f} hops from p on average")
     print("turn | mean hops from the predator to p: kernels (the particles' model) | occupancy filter | total variation")
     for k in range(a.turns):
-        print(f"{k + 1} | {near_true[k] / done:.3f} | {near_occ[k] / done:.3f} | {tvs[k] / done:.3f}")
+        print(f"{k + 1} | {hops_true[k] / done:.3f} | {hops_occ[k] / done:.3f} | {tvs[k] / done:.3f}")
 
 
 if __name__ == "__main__":

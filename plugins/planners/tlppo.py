@@ -477,12 +477,12 @@ class Tlppo:
         kernel_rng = self._seed_stream(generator_source(rng), self._kernel_rng)  # stream(rng), into a kept array
         search, head, tail, workspace = self.kernels.search, self._search_head, self._search_tail, self._workspace
 
-        last = self._unpaired
+        unpaired = self._unpaired
 
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *last)
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *unpaired)
 
         share = params.close_share
         if share <= 0:
@@ -501,7 +501,6 @@ class Tlppo:
             self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value, float(a["edge_m2"][e]))
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
                         info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])})
-
 
     def _search_then_pair(self, run, budget: Budget, share: float, prey: int, belief, rng, search, head, tail, rewards, horizon,
                           kernel_rng, workspace) -> tuple[int, float]:
