@@ -267,7 +267,7 @@ def test_tlppo_lcb_rule_takes_a_detour_on_its_standard_errors(walled_problem):
     assert _choice(planner, prey, targets, [5.0, 4.0], n, m2=[2475.0, 2475.0]) == 1
     # one branch is no evidence, however good its value
     assert _choice(planner, prey, targets, [9.0, 4.0], [1, 100], m2=[0.0, 99.0]) == 1
-    # a fixed margin of 1 would have taken the first detour and refused none of the others for it
+    # a fixed margin (0.5) takes the same detour whatever its variance
     margin = Tlppo(walled_problem, TlppoParams(detour_margin=0.5))
     assert _choice(margin, prey, targets, [5.0, 4.0], n, m2=[2475.0, 2475.0]) == 0
 
