@@ -641,3 +641,19 @@ def test_oracle_diagnostic_belief_is_the_simulators_state(tmp_path):
     session.planner.decide = checking
     session.play(0, range(2))
     assert len(checked) > 5
+
+
+def test_tlppo_detour_rule_params_are_validated():
+    with pytest.raises(ValueError, match="detour_rule"):
+        TlppoParams(detour_rule="bayes")
+    with pytest.raises(ValueError, match="close_share"):
+        TlppoParams(close_share=1.0)
+    with pytest.raises(ValueError, match="shortest_path_arm"):
+        TlppoParams(close_share=0.5, shortest_path_arm=False)
+    with pytest.raises(ValueError, match="close_share > 0"):
+        TlppoParams(detour_rule="paired")
+    with pytest.raises(ValueError, match="detour_z"):
+        TlppoParams(detour_rule="lcb", detour_z=-1.0)
+    with pytest.raises(ValueError, match="close_rival"):
+        TlppoParams(close_rival="worst")
+    assert TlppoParams(detour_rule="paired", close_share=0.25).close_crn
