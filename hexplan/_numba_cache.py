@@ -7,7 +7,7 @@ hand, and a folder others may write (an in-tree ``__pycache__`` at mode 0777) le
 the user. :func:`install` wraps numba's cache so that
 
 - a folder it would read that belongs to another user or that group or others may write is refused
-  with :class:`~hexplan.kernels.CacheError` (exit status 2), as the kernel cache is;
+  with :class:`~hexplan.errors.CacheError` (exit status 2), as the kernel cache is;
 - an index or data file that fails to load is moved aside (``<name>.bad``) with one warning, and the
   kernel compiled again (and cached afresh).
 
@@ -91,7 +91,7 @@ def set_aside(path: Path, exc: BaseException) -> None:
 
 
 def check_private(folder: str) -> None:
-    """Refuse (:class:`~hexplan.kernels.CacheError`) a numba cache folder that is not this user's alone.
+    """Refuse (:class:`~hexplan.errors.CacheError`) a numba cache folder that is not this user's alone.
 
     The folder must be owned by this user, and neither it nor its parent (the source folder above an
     in-tree ``__pycache__``; a sticky parent such as /tmp excepted) writable by group or others. A folder
@@ -103,7 +103,7 @@ def check_private(folder: str) -> None:
         _checked[folder] = _problem(Path(folder))
     problem = _checked[folder]
     if problem is not None:
-        from hexplan.kernels import CacheError
+        from hexplan.errors import CacheError
 
         raise CacheError(
             f"numba cache folder {problem}: numba unpickles the files it keeps there, so whoever can write it can "

@@ -73,3 +73,8 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
     """`` (did you mean 'x'?)`` for the closest choice, or an empty string."""
     close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+class CacheError(InputError):
+    """A cache folder (kernels, numba's, worlds) that others could write (exit status 2): using it would run
+    their code."""

@@ -64,7 +64,7 @@ import numba
 import numpy as np
 
 from hexplan._numba_cache import install as _guard_numba_cache
-from hexplan.errors import InputError
+from hexplan.errors import CacheError, InputError  # noqa: F401  (CacheError: raised here, re-exported)
 
 _guard_numba_cache()  # before any cached kernel loads (a broken or shared numba cache never crashes a run)
 
@@ -123,10 +123,6 @@ def cache_root() -> Path | None:
     if env == "off":
         return None
     return Path(env) if env else Path.home() / ".cache" / "hexplan"
-
-
-class CacheError(InputError):
-    """A kernel cache folder that others could write (exit status 2): using it would run their code."""
 
 
 #: What :func:`private_folder` says of the kernel cache when it refuses one.
