@@ -335,7 +335,7 @@ def test_importing_the_open_world_does_not_make_every_cell_an_lppo(tmp_path, cap
 
 
 def test_one_sided_fisher_test():
-    from hexplan.cli.commands.bench_arenas import one_sided_worse
+    from hexplan.bench.arenas import one_sided_worse
 
     # values of scipy.stats.fisher_exact(..., alternative="less")
     assert one_sided_worse(0, 100, 3, 100) == pytest.approx(0.1231155779, rel=1e-9)
@@ -406,3 +406,30 @@ def test_tlppo_leaves_the_shortest_path_only_for_a_better_value(tmp_path):
     cells = [free.decide(Observation(0, prey), FixedBelief(problem, [hidden]), Budget(branches=100), np.random.default_rng(s)).cell
              for s in range(20)]
     assert not all(on_path(c) for c in cells)
+
+
+def test_the_bench_pairs_episodes_by_seed_and_corrects_over_the_suite():
+    from hexplan.bench.arenas import analyse
+
+    def eps(arena, planner, wins, n=12):
+        return [{"arena": arena, "planner": planner, "index": i, "seed": 1000 + i, "outcome": "goal" if i in wins else "capture"}
+                for i in range(n)]
+
+    rows = [{"arena": f"a{k}"} for k in range(3)]
+    records = []
+    for k in range(3):
+        records += eps(f"a{k}", "shortest-path", set(range(11)))
+        # a0: TLPPO survives 1 of the 12 episodes, the shortest path 11: 11 discordant pairs against 1
+        records += eps(f"a{k}", "tlppo", {11} if k == 0 else set(range(11)))
+        records += eps(f"a{k}", "pomcp", set(range(11)))
+    report = analyse(rows, records, stall_steps=30)
+    a0 = report["arenas"][0]["tlppo"]
+    assert (a0["pairs"], a0["only_mine"], a0["only_base"]) == (12, 1, 11)
+    assert a0["p_worse"] == pytest.approx(13 / 4096)
+    assert a0["p_worse_holm"] == pytest.approx(3 * 13 / 4096)
+    assert report["suite"]["tlppo"]["significantly_worse"] == ["a0"] == report["suite"]["tlppo"]["significantly_worse_holm"]
+    # episodes of another run seed do not pair up
+    for r in records:
+        if r["planner"] == "tlppo":
+            r["seed"] += 1
+    assert analyse(rows, records, 30)["arenas"][0]["tlppo"]["pairs"] == 0

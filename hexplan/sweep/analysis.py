@@ -105,22 +105,25 @@ def is_real_time(row: dict[str, Any]) -> bool:
     return row.get("transport", "sim") not in LOCKSTEP_TRANSPORTS
 
 
-def paired_difference(before: Iterable[dict[str, Any]], after: Iterable[dict[str, Any]], confidence_z: float = 1.96) -> dict[str, Any] | None:
+def paired_difference(before: Iterable[dict[str, Any]], after: Iterable[dict[str, Any]], confidence: float = 0.95) -> dict[str, Any] | None:
     """Survival of ``after`` minus ``before`` over the episodes both played with the same seed.
 
     With common random numbers (``hexplan sweep --common-seeds``) two variants' episode ``i`` start
-    from the same seed, so their outcomes are compared episode by episode: the interval is that of the
-    mean of the paired differences (normal approximation), much narrower than the difference of two
-    independent intervals. None when no episode pairs up.
+    from the same seed, so their outcomes are compared episode by episode
+    (:func:`hexplan.stats.paired_proportions`): ``difference``, its interval ``low``, ``high``
+    (Newcombe's method 10 for paired proportions), ``p`` (McNemar's exact two-sided test on the
+    episodes only one of the two survived), ``only_before``, ``only_after`` and ``pairs``. None when
+    no episode pairs up.
     """
+    from hexplan.stats import paired_proportions
+
     first = {(r.get("index"), r.get("seed")): r.get("outcome") == "goal" for r in before}
-    diffs = [float(r.get("outcome") == "goal") - float(first[key]) for r in after
-             if (key := (r.get("index"), r.get("seed"))) in first]
-    if not diffs:
+    pairs = [(first[key], r.get("outcome") == "goal") for r in after if (key := (r.get("index"), r.get("seed"))) in first]
+    if not pairs:
         return None
-    d = np.asarray(diffs)
-    half = confidence_z * float(d.std(ddof=1)) / math.sqrt(d.size) if d.size > 1 else math.inf
-    return {"difference": float(d.mean()), "low": float(d.mean()) - half, "high": float(d.mean()) + half, "pairs": int(d.size)}
+    got = paired_proportions([a for a, _ in pairs], [b for _, b in pairs], confidence)
+    return {"difference": got["difference"], "low": got["low"], "high": got["high"], "pairs": got["pairs"], "p": got["p"],
+            "only_before": got["only_first"], "only_after": got["only_second"]}
 
 
 def curves(rows: Sequence[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:

@@ -114,7 +114,8 @@ def parse_results(data: bytes, where: str) -> Results:
     return out
 
 
-def _read_bytes(path: Path) -> bytes:
+def read_results_bytes(path: Path) -> bytes:
+    """The bytes of a results file, bounded and checked; a ``.gz`` archive unpacked (bounded too)."""
     from hexplan.io import read_regular_file
 
     try:
@@ -134,6 +135,9 @@ def _read_bytes(path: Path) -> bytes:
     if len(unpacked) > MAX_RESULTS_BYTES:
         raise SweepError(f"{path}: unpacks to more than {MAX_RESULTS_BYTES:,} bytes")
     return unpacked
+
+
+_read_bytes = read_results_bytes
 
 
 def read_results(path: str | Path) -> tuple[dict[str, Any] | None, list[dict[str, Any]], list[dict[str, Any]]]:

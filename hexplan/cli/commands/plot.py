@@ -191,14 +191,24 @@ def load_records(results: Sequence[Path], variants: Sequence[str] = ()) -> list[
     return records
 
 
+#: What the Δ of a by-budget table is, printed under it (the doc tables copy it).
+PAIRED_NOTE = ("Δ: survival minus the row above's, over the episodes both played from the same seeds (`--common-seeds`), "
+               "with its 95% interval for paired proportions (Newcombe 1998, method 10); p: McNemar's exact test, two-sided, "
+               "on the episodes only one of the two survived; Holm: p adjusted by Holm's step-down correction over the {m} "
+               "comparisons of this table.")
+
+
 def budget_grid(summary: dict[str, Any], budgets: Sequence[str], variants: Sequence[str] = (),
                 records: Sequence[dict[str, Any]] = ()) -> str:
     """A Markdown table: one row per (planner, variant), in ``variants`` order when given, one column
     per budget, each cell survival with its 95% interval and episodes (an ablation's table).
 
     Given the episode ``records``, a cell whose episodes share seeds with the row above's (a sweep
-    with ``--common-seeds``) adds the paired difference from that row: ``Δ +0.030 ± 0.024``.
+    with ``--common-seeds``) adds the paired difference from that row, its paired interval, McNemar's
+    exact p and that p after Holm's correction over every comparison of the table:
+    ``Δ +0.030 [+0.004, +0.058], p 0.03, Holm 0.4`` (:data:`PAIRED_NOTE` under the table says so).
     """
+    from hexplan.stats import holm
     from hexplan.sweep import paired_difference, record_transport
 
     episodes: dict[tuple[str, str, str, str], list[dict[str, Any]]] = {}
@@ -209,25 +219,44 @@ def budget_grid(summary: dict[str, Any], budgets: Sequence[str], variants: Seque
     keys = sorted(dict.fromkeys((r["planner"], r["variant"], r.get("transport", "sim")) for r in rows),
                   key=lambda k: (order.get(k[1], len(order)), k[0], k[2]))
     cell = {(r["planner"], r["variant"], r.get("transport", "sim"), r["budget"]): r for r in rows}
-    lines = ["| planner | variant | " + " | ".join(f"{b} branches" for b in budgets) + " |",
-             "|---|---|" + "---|" * len(budgets)]
     above: dict[str, tuple[str, str, str]] = {}
+    grid: list[tuple[tuple[str, str, str], list[tuple[dict[str, Any] | None, dict[str, Any] | None]]]] = []
     for planner, variant, transport in keys:
         cells = []
         for b in budgets:
             r = cell.get((planner, variant, transport, b))
-            text = "-" if r is None else f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] (n={r['episodes']})"
             prev = above.get(planner)
+            d = None
             if r is not None and prev is not None:
                 d = paired_difference(episodes.get((*prev, b), ()), episodes.get((planner, variant, transport, b), ()))
-                if d is not None and d["pairs"] == r["episodes"]:
-                    text += f"; Δ {d['difference']:+.3f} ± {(d['high'] - d['low']) / 2:.3f}"
-            cells.append(text)
+                if d is not None and d["pairs"] != r["episodes"]:
+                    d = None  # not every episode pairs up: not a paired comparison of the point
+            cells.append((r, d))
         above[planner] = (planner, variant, transport)
-        if any(c != "-" for c in cells):
+        grid.append(((planner, variant, transport), cells))
+    tests = [d for _, cells in grid for _, d in cells if d is not None]
+    for d, adjusted in zip(tests, holm([d["p"] for d in tests])):
+        d["p_holm"] = adjusted
+    lines = ["| planner | variant | " + " | ".join(f"{b} branches" for b in budgets) + " |",
+             "|---|---|" + "---|" * len(budgets)]
+    for (planner, variant, transport), cells in grid:
+        texts = []
+        for r, d in cells:
+            text = "-" if r is None else f"{r['survival']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] (n={r['episodes']})"
+            if d is not None:
+                text += f"; Δ {d['difference']:+.3f} [{d['low']:+.3f}, {d['high']:+.3f}], p {_p(d['p'])}, Holm {_p(d['p_holm'])}"
+            texts.append(text)
+        if any(t != "-" for t in texts):
             name = (variant or "-") + ("" if transport == "sim" else f" ({transport})")
-            lines.append(f"| {planner} | {name} | " + " | ".join(cells) + " |")
+            lines.append(f"| {planner} | {name} | " + " | ".join(texts) + " |")
+    if tests:
+        lines += ["", PAIRED_NOTE.format(m=len(tests))]
     return "\n".join(lines)
+
+
+def _p(p: float) -> str:
+    """A p-value to two significant digits (1 as 1)."""
+    return "1" if p >= 0.9995 else f"{p:.2g}" if p >= 0.001 else f"{p:.1e}"
 
 
 @app.command("plot")
@@ -244,7 +273,9 @@ def plot_command(
     markdown: bool = typer.Option(False, "--markdown", help="Print the summary as a Markdown table on stdout."),
     variant: list[str] = typer.Option([], "--variant", callback=split_commas, help="Only these variants' points (repeatable or a comma list; '-' for the unnamed one)."),
     by_budget: list[str] = typer.Option([], "--by-budget", callback=split_commas,
-                                        help="Print a Markdown table with a column per budget (repeat, or a comma list) and a row per variant, in --variant order."),
+                                        help="Print a Markdown table with a column per budget (repeat, or a comma list) and a row per variant, "
+                                        "in --variant order; with --common-seeds episodes, each cell's paired difference from the row above "
+                                        "(Newcombe's interval, McNemar's exact p, Holm over the table)."),
 ) -> None:
     """Plot survival and decision time against branches, and survival in real time, from sweep results."""
     from hexplan.cli.commands.sweep import markdown_table, print_summary
