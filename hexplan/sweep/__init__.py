@@ -54,8 +54,10 @@ from hexplan.sweep.runner import (
     make_executor,
     run_chunk,
     run_sweep,
+    seeds_of,
 )
 from hexplan.sweep.spec import (
+    CONFIRM_STREAM,
     ChunkFn,
     SweepError,
     SweepFailed,
@@ -75,9 +77,9 @@ from hexplan.sweep.spec import (
 )
 
 __all__ = [
-    "DEADLINE_MS", "FORMAT_VERSION", "MAX_RESULTS_BYTES", "MICE_SURVIVAL", "ChunkFn", "Results", "ResultsLocked", "ResultsWriter", "SweepError", "SweepFailed", "SweepRun",
+    "CONFIRM_STREAM", "DEADLINE_MS", "FORMAT_VERSION", "MAX_RESULTS_BYTES", "MICE_SURVIVAL", "ChunkFn", "Results", "ResultsLocked", "ResultsWriter", "SweepError", "SweepFailed", "SweepRun",
     "SweepSpec", "TaggedChunk", "UnitKey", "Variant", "arena_fingerprint", "branches_to_reach", "budget_label",
     "chunk_size_for", "curves", "episode_seed", "estimate", "iter_progress_description", "iter_records", "make_chunks",
     "make_executor", "parse_budgets", "parse_results", "parse_sets", "parse_variant", "plan", "point_seed", "read_results", "fits_deadline", "is_real_time", "paired_difference", "record_transport",
-    "record_key", "report", "run_chunk", "run_sweep", "summarize", "unit_key", "wilson",
+    "record_key", "report", "run_chunk", "run_sweep", "seeds_of", "summarize", "unit_key", "wilson",
 ]

@@ -17,6 +17,7 @@ from hexplan.sweep.results import (
     record_key,
 )
 from hexplan.sweep.spec import (
+    CONFIRM_STREAM,
     ChunkFn,
     SweepError,
     SweepFailed,
@@ -33,6 +34,7 @@ class TaggedChunk:
     """The function an executor runs: ``fn(tasks)`` with each result tagged by its unit key and seed."""
 
     fn: ChunkFn
+    seeds: str = ""  # the seed stream of the episodes: "" (tuning) or CONFIRM_STREAM, recorded on each
 
     def __call__(self, tasks: list[EpisodeTask]) -> list[dict[str, Any]]:
         results = self.fn(tasks)
@@ -42,7 +44,8 @@ class TaggedChunk:
         for t, r in zip(tasks, results):
             # the unit key is the sweep's, whatever the runner names its own fields
             out.append({"record": "episode", **r, "planner": t.planner, "budget": budget_label(t.budget), "branches": t.budget.branches,
-                        "ms": t.budget.ms, "variant": t.variant, "index": t.index, "point_seed": t.seed})
+                        "ms": t.budget.ms, "variant": t.variant, "index": t.index, "point_seed": t.seed,
+                        **({"seeds": self.seeds} if self.seeds else {})})
         return out
 
 
@@ -69,6 +72,9 @@ def _check_resume(out: Path, header: dict[str, Any], runs: list[dict[str, Any]],
         problems.append(f"--filter {header.get('filter')} (now {spec.filter})")
     if bool(header.get("common_seeds", False)) != spec.common_seeds:
         problems.append(f"--common-seeds {'on' if header.get('common_seeds') else 'off'} (now {'on' if spec.common_seeds else 'off'})")
+    if header.get("seeds", "") != seeds_of(spec):
+        problems.append(f"seeds {header.get('seeds') or 'tuning'} (now {seeds_of(spec) or 'tuning'}: "
+                        "confirmation episodes go to a results file of their own)")
     if header.get("transport", "sim") != spec.transport:
         problems.append(f"--transport {header.get('transport', 'sim')} (now {spec.transport})")
     if [list(p) for p in header.get("overrides", [])] != [list(p) for p in spec.overrides]:
@@ -135,13 +141,14 @@ def run_sweep(
         if header is None:
             writer.write([{"record": "sweep", "version": FORMAT_VERSION, "arena": str(Path(spec.arena_path)), "arena_hash": fingerprint,
                            "seed": spec.seed, "overrides": [list(p) for p in spec.overrides], "filter": spec.filter,
-                           "transport": spec.transport, "common_seeds": spec.common_seeds}])
+                           "transport": spec.transport, "common_seeds": spec.common_seeds,
+                           **({"seeds": seeds_of(spec)} if spec.confirm else {})}])
         writer.write([{"record": "run", "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "planners": list(spec.planners),
                        "budgets": [budget_label(b) for b in spec.budgets], "episodes": spec.episodes,
                        "variants": {v.name: [list(p) for p in v.overrides] for v in spec.variants}, "to_run": len(todo), **(run_info or {})}])
         if not todo:
             return result
-        tagged = TaggedChunk(fn or run_chunk)
+        tagged = TaggedChunk(fn or run_chunk, seeds_of(spec))
         chunks = make_chunks(todo, chunk_size)
         try:
             for records in executor.map(tagged, chunks):
@@ -157,6 +164,11 @@ def run_sweep(
         finally:
             result.elapsed_s = time.perf_counter() - t0
     return result
+
+
+def seeds_of(spec: SweepSpec) -> str:
+    """The seed stream a sweep plays: "" (tuning, every sweep's default) or :data:`CONFIRM_STREAM`."""
+    return CONFIRM_STREAM if spec.confirm else ""
 
 
 def make_executor(name: str, options: dict[str, Any] | None = None, raw_params: dict[str, Any] | None = None) -> Executor:

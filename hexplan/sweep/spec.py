@@ -74,7 +74,10 @@ class SweepSpec:
     ``filter`` and ``transport`` are the belief filter and the transport of every variant that does
     not choose its own. ``common_seeds``: every variant of a (planner, budget) plays the same episode
     seeds (common random numbers), so that variants are compared episode by episode, as an ablation
-    wants; by default each variant has seeds of its own.
+    wants; by default each variant has seeds of its own. ``confirm``: the episodes come from the
+    sweep seed's *confirmation stream* (:data:`CONFIRM_STREAM`), disjoint from the tuning stream every
+    sweep without ``confirm`` plays: a setting chosen on a sweep's results is then reported on
+    episodes it was not chosen on.
     """
 
     arena_path: str
@@ -87,6 +90,7 @@ class SweepSpec:
     filter: str = "particle"
     transport: str = "sim"
     common_seeds: bool = False
+    confirm: bool = False
 
     def __post_init__(self) -> None:
         problems = []
@@ -253,7 +257,11 @@ def _key_int(text: str) -> int:
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little")
 
 
-def point_seed(seed: int, planner: str, budget: str, variant: str) -> int:
+#: The stream of confirmation episodes (``sweep --confirm``); tuning episodes are the stream "".
+CONFIRM_STREAM = "confirm"
+
+
+def point_seed(seed: int, planner: str, budget: str, variant: str, stream: str = "") -> int:
     """The run seed of one point ``(planner, budget, variant)``, from the sweep seed (a numpy SeedSequence).
 
     Episode ``i`` of the point is then episode ``i`` of a run with this seed
@@ -261,16 +269,21 @@ def point_seed(seed: int, planner: str, budget: str, variant: str) -> int:
     budget, variant, index)`` only, and ``hexplan run ARENA --planner P --budget B --seed <point seed>``
     replays a point's episodes. Strings enter the spawn key through a hash that is the same in every
     process (never Python's salted ``hash``).
+
+    ``stream`` names a stream of seeds other than the tuning one (:data:`CONFIRM_STREAM`): its key
+    has one more element, so no point of it shares a seed sequence with a point of the tuning stream
+    of any sweep seed.
     """
-    ss = np.random.SeedSequence(entropy=seed, spawn_key=(_key_int(planner), _key_int(budget), _key_int(variant)))
+    key = (_key_int(planner), _key_int(budget), _key_int(variant)) + ((_key_int(stream),) if stream else ())
+    ss = np.random.SeedSequence(entropy=seed, spawn_key=key)
     return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
-def episode_seed(seed: int, planner: str, budget: str, variant: str, index: int) -> int:
+def episode_seed(seed: int, planner: str, budget: str, variant: str, index: int, stream: str = "") -> int:
     """The seed the episode engine gives unit ``(planner, budget, variant, index)`` of a sweep seeded ``seed``."""
     from hexplan.agent import episode_seed as run_episode_seed
 
-    return run_episode_seed(point_seed(seed, planner, budget, variant), index)
+    return run_episode_seed(point_seed(seed, planner, budget, variant, stream), index)
 
 
 def plan(spec: SweepSpec) -> list[EpisodeTask]:
@@ -278,7 +291,8 @@ def plan(spec: SweepSpec) -> list[EpisodeTask]:
     arena_path = str(Path(spec.arena_path).resolve())
     tasks = []
     for planner, budget, variant in spec.points:
-        seed = point_seed(spec.seed, planner, budget_label(budget), "" if spec.common_seeds else variant.name)
+        seed = point_seed(spec.seed, planner, budget_label(budget), "" if spec.common_seeds else variant.name,
+                          CONFIRM_STREAM if spec.confirm else "")
         overrides = spec.overrides + variant.arena_overrides
         for i in range(spec.episodes):
             tasks.append(EpisodeTask(arena_path, planner, budget, seed, i, overrides, variant.name, variant.filter or spec.filter,

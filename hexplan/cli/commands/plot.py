@@ -188,6 +188,14 @@ def load_records(results: Sequence[Path], variants: Sequence[str] = ()) -> list[
             raise SweepError(f"no episodes of variant(s) {', '.join(variants)}; the results have: {', '.join(present)}")
     if not records:
         raise SweepError(f"no episodes in {', '.join(str(r) for r in results)}")
+    streams: dict[tuple[str, str, str], set[str]] = {}
+    for r in records:
+        streams.setdefault((r["planner"], r.get("variant", ""), str(r["budget"])), set()).add(r.get("seeds", ""))
+    mixed = sorted(k for k, v in streams.items() if len(v) > 1)
+    if mixed:  # a point of tuning and confirmation episodes would report a tuned setting on the episodes it was chosen on
+        names = ", ".join(f"{p}{' (' + v + ')' if v else ''} at {b}" for p, v, b in mixed[:5])
+        raise SweepError(f"the results mix tuning and confirmation (sweep --confirm) episodes of the same point(s): {names}; "
+                         "plot the confirmation file on its own")
     return records
 
 

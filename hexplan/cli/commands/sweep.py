@@ -109,6 +109,9 @@ def sweep_command(
                                   "zenoh... (a variant may choose its own with transport=NAME; options as --set plugins.NAME.KEY=VALUE)."),
     common_seeds: bool = typer.Option(False, "--common-seeds", help="Every variant of a planner and budget plays the same episode seeds "
                                       "(paired comparisons, as an ablation wants); default: seeds of its own per variant."),
+    confirm: bool = typer.Option(False, "--confirm", help="Play the confirmation episodes of --seed: a seed stream disjoint from the "
+                                 "(tuning) episodes every sweep without --confirm plays, for reporting a setting chosen on those "
+                                 "on episodes it was not chosen on. Recorded in the results file (a file of their own)."),
     executor_name: str = typer.Option("local", "--executor", "-x", help="Executor plugin: local (process pool) or dask."),
     workers: Optional[int] = typer.Option(None, "--workers", "-w", help="Worker processes (default: one per core; local 0: in this process)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="dask: address of a running scheduler (e.g. tcp://host:8786)."),
@@ -138,7 +141,7 @@ def sweep_command(
     spec = SweepSpec(
         arena_path=str(arena), planners=tuple(planners), budgets=parse_budgets(",".join(budgets)), episodes=episodes, seed=seed,
         variants=tuple(parse_variant(v) for v in variants) or (Variant(""),), overrides=base, filter=filter_name, transport=transport,
-        common_seeds=common_seeds,
+        common_seeds=common_seeds, confirm=confirm,
     )
     for name in {filter_name} | {v.filter for v in spec.variants if v.filter}:
         registry().get("filter", name)
@@ -165,6 +168,9 @@ def sweep_command(
             progress.stop()
         executor.close()
     stderr.print(f"{run.done} episodes run in {run.elapsed_s:.1f} s, {run.skipped} already in {out}", highlight=False, soft_wrap=True)
+    if confirm:
+        stderr.print(f"confirmation episodes: the confirmation seed stream of --seed {seed}, disjoint from every sweep's tuning episodes",
+                     highlight=False, soft_wrap=True)
     _, _, records = read_results(out)
     wanted = {(p, lbl, v.name) for p in spec.planners for lbl in [_label(b) for b in spec.budgets] for v in spec.variants}
     rows = summarize([r for r in records if (r["planner"], str(r["budget"]), r.get("variant", "")) in wanted], planners=spec.planners)
