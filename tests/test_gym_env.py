@@ -252,3 +252,27 @@ def test_stepping_past_the_end_needs_a_reset():
         env.step(6)
     env.reset()
     env.step(6)
+
+
+def test_the_seeds_in_info_replay_the_hidden_predator_unless_hidden():
+    from hexplan.gym import ArenaVectorEnv
+
+    env = ArenaEnv(ARENA)
+    _, info = env.reset(seed=5)
+    # what info names replays the episode: a second env finds the predator's hidden spawn cell
+    twin = ArenaEnv(ARENA)
+    twin.reset(seed=info["run_seed"], options={"episode": info["episode"]})
+    assert int(twin.rows.state[0, 0]) == int(env.rows.state[0, 0])
+    assert info["episode_seed"] == episode_seed(5, 0)
+    hidden = ArenaEnv(ARENA, expose_seeds=False)
+    _, info = hidden.reset(seed=5)
+    _, _, _, _, step_info = hidden.step(6)
+    for got in (info, step_info):
+        assert not {"run_seed", "episode", "episode_seed"} & set(got) and "action_mask" in got
+    assert hidden.episode_seed == episode_seed(5, 0)  # kept for the experimenter, not in info
+    assert int(hidden.rows.state[0, 0]) == int(env.rows.state[0, 0])  # the same episode, only unnamed
+    vec = ArenaVectorEnv(2, arena=ARENA, expose_seeds=False)
+    _, info = vec.reset(seed=5)
+    assert "episode_seed" not in info and "episode_seed" in ArenaVectorEnv(2, arena=ARENA).reset(seed=5)[1]
+    made = gymnasium.make(ENV_ID, arena=ARENA, expose_seeds=False)
+    assert "episode_seed" not in made.reset(seed=1)[1]

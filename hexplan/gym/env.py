@@ -19,6 +19,10 @@ Seeds: ``reset(seed=s)`` plays episode 0 of ``hexplan run ARENA --seed s``, and 
 the same actions the prey, the predator and the outcome are those of ``hexplan run`` step for step.
 The steps run in the numba kernels of :mod:`hexplan.gym._kernels`, on the predator plugin's own
 kernels; ``info["episode_seed"]`` names the episode for ``hexplan run --first-episode``.
+
+The seeds in ``info`` (``run_seed``, ``episode``, ``episode_seed``) replay the episode, the hidden
+predator included: whatever reads ``info`` can know where the predator is. ``expose_seeds=False``
+leaves them out of ``info`` (for a learner that sees ``info``); the default, True, keeps them there.
 """
 
 from __future__ import annotations
@@ -61,18 +65,23 @@ class ArenaEnv(gymnasium.Env):
     belief : name of a belief filter plugin (``occupancy``, ``particle``) whose per-cell belief joins
         the observation; it is updated as ``hexplan run`` updates it (its own stream of the episode seed).
     render_mode : ``"rgb_array"`` or None.
+    expose_seeds : whether ``info`` names the episode (``run_seed``, ``episode``, ``episode_seed``),
+        True by default. They replay the episode, the predator's hidden cells included: pass False when
+        the policy (or anything it learns from) sees ``info``. ``env.unwrapped.episode_seed`` stays
+        for the experimenter.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 6}
 
     def __init__(self, arena: Any, *, rules: str | None = None, predator: str | None = None,
                  overrides: Mapping[str, Any] | Iterable[str] | None = None, belief: str | None = None,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, expose_seeds: bool = True):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         self.problem = load_problem(arena, rules, predator, overrides)
         self.rows = Rows(self.problem, 1)
         self.render_mode = render_mode
+        self.expose_seeds = bool(expose_seeds)
         self.action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = observation_space(self.problem, belief is not None)
         self.belief_name = belief
@@ -115,8 +124,9 @@ class ArenaEnv(gymnasium.Env):
             self._filter.reset(self._observation_record(), self._belief_rng)
         self._trail = [(int(rows.prey[0]), int(rows.state[0, 0]), bool(rows.seen[0] >= 0))]
         self._ended = False
-        info = {"run_seed": self._run_seed, "episode": self._episode, "episode_seed": self.episode_seed,
-                "action_mask": self.action_masks()}
+        info = {"action_mask": self.action_masks()}
+        if self.expose_seeds:
+            info.update(run_seed=self._run_seed, episode=self._episode, episode_seed=self.episode_seed)
         return self._obs(), info
 
     def step(self, action):

@@ -27,7 +27,7 @@ class ArenaVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, arena: Any = None, *, rules: str | None = None, predator: str | None = None,
                  overrides: Mapping[str, Any] | Iterable[str] | None = None, belief: str | None = None,
-                 render_mode: str | None = None):
+                 render_mode: str | None = None, expose_seeds: bool = True):
         if arena is None:
             raise TypeError("ArenaVectorEnv needs arena=PATH")
         if belief is not None:
@@ -40,6 +40,7 @@ class ArenaVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.rows = Rows(self.problem, self.num_envs)
         self.render_mode = None
+        self.expose_seeds = bool(expose_seeds)  # as ArenaEnv's: info["episode_seed"] replays the hidden predator
         self.single_observation_space = observation_space(self.problem, belief=False)
         self.single_action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -99,4 +100,6 @@ class ArenaVectorEnv(VectorEnv):
                 "last_seen": r.last_seen.astype(np.int64), "since_seen": r.since_seen.astype(np.int64)}
 
     def _info(self, started: np.ndarray) -> dict[str, Any]:
+        if not self.expose_seeds:
+            return {}
         return {"episode_seed": self._episode_seeds.copy(), "_episode_seed": started.copy()}
