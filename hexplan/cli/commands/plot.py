@@ -175,11 +175,16 @@ def summary_of(records: Sequence[dict[str, Any]], level: float, deadline_ms: flo
     return report(summarize(records, planners=planners), level, deadline_ms)
 
 
-def load_records(results: Sequence[Path], variants: Sequence[str] = ()) -> list[dict[str, Any]]:
-    """The episode records of ``results``; only those of ``variants`` when given ("-": none)."""
+def load_records(results: Sequence[Path], variants: Sequence[str] = (), planners: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """The episode records of ``results``; only those of ``variants`` ("-": none) and ``planners`` when given."""
     from hexplan.sweep import SweepError, iter_records
 
     records = list(iter_records(results))
+    if planners:
+        present_planners = sorted({r["planner"] for r in records})
+        records = [r for r in records if r["planner"] in planners]
+        if not records:
+            raise SweepError(f"no episodes of planner(s) {', '.join(planners)}; the results have: {', '.join(present_planners)}")
     if variants:
         wanted = {"" if v == "-" else v for v in variants}
         present = sorted({r.get("variant", "") or "-" for r in records})
@@ -280,6 +285,7 @@ def plot_command(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object on stdout."),
     markdown: bool = typer.Option(False, "--markdown", help="Print the summary as a Markdown table on stdout."),
     variant: list[str] = typer.Option([], "--variant", callback=split_commas, help="Only these variants' points (repeatable or a comma list; '-' for the unnamed one)."),
+    planner: list[str] = typer.Option([], "--planner", "-p", callback=split_commas, help="Only these planners' points (repeatable or a comma list)."),
     by_budget: list[str] = typer.Option([], "--by-budget", callback=split_commas,
                                         help="Print a Markdown table with a column per budget (repeat, or a comma list) and a row per variant, "
                                         "in --variant order; with --common-seeds episodes, each cell's paired difference from the row above "
@@ -295,7 +301,7 @@ def plot_command(
         raise SweepError(f"--level must be in (0, 1], not {level}")
     if not 0 < deadline_ms <= 3_600_000:  # also refuses nan
         raise SweepError(f"--deadline-ms must be in (0, 3600000], not {deadline_ms}")
-    records = load_records(results, variant)
+    records = load_records(results, variant, planner)
     summary = summary_of(records, level, deadline_ms)
     if out is not None:
         try:
