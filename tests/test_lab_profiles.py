@@ -64,6 +64,8 @@ def test_the_pomcp_and_particle_profiles(tmp_path):
     (("plugins.tlppo.profile=lab2022",), "lab-2022"),
     (("plugins.tlppo.backup=same",), "search: lab-2022"),
     (("plugins.pomcp.choose=ucb1",), "search: lab-2022"),
+    (("plugins.tlppo.descent=once",), "search: lab-2022"),
+    (("plugins.pomcp.profile=lab-2022", "plugins.pomcp.backup_path=last-best", "plugins.pomcp.backup=discounted"), "backup: same"),
 ])
 def test_bad_profiles_and_lab_rules_outside_the_lab_search_are_located_errors(tmp_path, sets, message):
     with pytest.raises(ConfigError) as err:
@@ -85,15 +87,16 @@ def far_state(problem, prey, hops=8):
     return state
 
 
-def run_one(lab: LabSearch, problem, root, state, horizon, backup, end, seed=0):
-    """One simulation of the lab's search from ``root``; the tree after it."""
+def run_one(lab: LabSearch, problem, root, state, horizon, backup, end, seed=0, once=False, last_best=False, clear=True):
+    """One simulation of the lab's search from ``root``; the tree after it (``clear=False``: added to it)."""
     tree = lab.tree
-    tree.clear(root)
+    if clear:
+        tree.clear(root)
     tree.ensure(1, horizon)
     rewards = np.array([-0.1, 0.99, -10.0, 10.0, end, 0.0])
     code, radius, los = lab.game.capture
     lab.kernels.search(lab.game.w, lab.game.pparams, code, radius, los, rewards, state[None, :].copy(), root, horizon,
-                       1.0, backup, lab.opt_ptr, lab.opt_idx, *tree.args(), stream(np.random.default_rng(seed)))
+                       1.0, backup, once, last_best, lab.opt_ptr, lab.opt_idx, *tree.args(), stream(np.random.default_rng(seed)))
     return tree
 
 
@@ -236,3 +239,47 @@ def test_the_lab_planners_play_legal_moves(tmp_path, planner):
     results = session.play(3, range(2))
     session.close()
     assert [r["outcome"] in ("goal", "capture", "timeout") for r in results] == [True, True]
+
+
+def test_the_labs_backup_follows_each_nodes_last_choice_past_the_simulated_path(tmp_path):
+    """The lab's ``update_reward`` (``backup_path: last-best``): a short simulation through the same root
+    edge as a longer one before it also backs up the deeper edges the longer one chose."""
+    problem, lab = lab_search(tmp_path, planner="pomcp")
+    root = int(problem.world.start)
+    counts = {}
+    for last_best in (False, True):
+        tree = run_one(lab, problem, root, far_state(problem, root), 5, _lab_kernels.SAME, -10.0, last_best=last_best)
+        a = tree.a
+        first = np.flatnonzero(a["edge_n"][: int(tree.counts[1])] > 0)
+        assert len(first) == 5  # one edge a step (the flat POMCP descends at every step)
+        e0, m = tree.root()
+        (taken,) = [e for e in range(e0, e0 + m) if a["edge_n"][e] > 0]
+        for e in range(e0, e0 + m):  # make the second simulation take the same root edge
+            if e != taken:
+                a["edge_n"][e], a["edge_q"][e] = 10**6, -1e9
+        tree = run_one(lab, problem, root, far_state(problem, root), 1, _lab_kernels.SAME, -10.0, seed=1,
+                       last_best=last_best, clear=False)
+        counts[last_best] = sorted(int(n) for n in a["edge_n"][first])
+    assert counts[False] == [1, 1, 1, 1, 2]  # the simulated path: the root edge only
+    assert counts[True] == [2, 2, 2, 2, 2]  # the last choices: the whole earlier path
+
+
+def test_one_descent_a_step_makes_a_wait_below_the_root_cost_a_step(tmp_path):
+    """TLPPO's LPPOs are their own options (a wait): with ``descent: repeat`` a wait chosen below the
+    root is followed by another descent in the same step; with ``once`` (the lab's loop) it holds the prey
+    a step, so a simulation's path never has more edges than its steps plus the root's."""
+    problem, lab = lab_search(tmp_path, planner="tlppo")
+    w = problem.world
+    waits = [c for c in range(w.size) if lab.opt_ptr[c + 1] > lab.opt_ptr[c] and c in lab.opt_idx[lab.opt_ptr[c]:lab.opt_ptr[c + 1]]
+             and any(w.distance[c, x] >= 8 and not w.visible[c, x] for x in w.free_cells)]
+    assert waits, "the arena has LPPOs that are their own option"
+    horizon = 3
+    most = {}
+    for once in (False, True):
+        levels = []
+        for seed in range(400):
+            root = int(waits[seed % len(waits)])
+            tree = run_one(lab, problem, root, far_state(problem, root), horizon, _lab_kernels.SAME, -10.0, seed=seed, once=once)
+            levels.append(int((tree.a["edge_n"][: int(tree.counts[1])] > 0).sum()))
+        most[once] = max(levels)
+    assert most[True] <= horizon + 1 < most[False]

@@ -24,6 +24,30 @@ from ._store import carried_over
 
 BACKUPS = ("same", "discounted")
 CHOICES = ("ucb1", "visits", "value")
+DESCENTS = ("repeat", "once")
+BACKUP_PATHS = ("simulated", "last-best")
+
+
+def check_lab_rules(params) -> None:
+    """Check the two rules of the lab's C++ search (``tree_search.cpp``) that are declared options.
+
+    ``descent``: ``"repeat"`` descends, within one time step, as long as the prey stands on its
+    target, so a wait chosen below the root costs no step (``lab-2022.md``'s reading); ``"once"``
+    descends at most once per time step, as the lab's loop does, so a wait chosen below the root
+    holds the prey for a step. ``backup_path``: ``"simulated"`` backs up the edges the simulation
+    went through; ``"last-best"`` follows, from the root, each node's last chosen edge for as long as
+    there is one, past the simulated path into nodes earlier simulations reached (the lab's recursive
+    ``update_reward``), with the same value (``backup: same``). Both default to hexplan's reading in
+    both profiles; they apply to ``search: lab-2022`` only.
+    """
+    from ._search import check_choice
+
+    check_choice(params.descent, "descent", DESCENTS)
+    check_choice(params.backup_path, "backup_path", BACKUP_PATHS)
+    if params.search != "lab-2022" and (params.descent != "repeat" or params.backup_path != "simulated"):
+        raise ValueError("descent and backup_path are rules of the lab's search: set search: lab-2022")
+    if params.backup_path == "last-best" and params.backup != "same":
+        raise ValueError("backup_path: last-best backs up the same value beyond the simulated path: set backup: same")
 
 
 def flat_options(w) -> tuple[np.ndarray, np.ndarray]:
@@ -47,7 +71,7 @@ class TargetTree:
     def _alloc(self, nodes: int, keep: dict | None = None) -> None:
         edges = nodes * self.max_options
         self.a = carried_over({
-            "node_cell": np.zeros(nodes, np.int32), "node_edge0": np.zeros(nodes, np.int64),
+            "node_cell": np.zeros(nodes, np.int32), "node_edge0": np.zeros(nodes, np.int64), "node_last": np.full(nodes, -1, np.int64),
             "node_nedge": np.full(nodes, -1, np.int32), "node_visits": np.zeros(nodes, np.int64),
             "edge_target": np.zeros(edges, np.int32), "edge_child": np.full(edges, -1, np.int64),
             "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64),
@@ -60,6 +84,7 @@ class TargetTree:
         a["node_cell"][0] = root_cell
         a["node_nedge"][0] = -1
         a["node_visits"][0] = 0
+        a["node_last"][0] = -1
 
     def ensure(self, simulations: int, horizon: int) -> None:
         """Room for ``simulations`` more simulations, each adding at most ``horizon + 2`` nodes."""
@@ -69,8 +94,8 @@ class TargetTree:
 
     def args(self) -> tuple:
         a = self.a
-        return (a["node_cell"], a["node_edge0"], a["node_nedge"], a["node_visits"], a["edge_target"], a["edge_child"],
-                a["edge_n"], a["edge_q"], self.counts)
+        return (a["node_cell"], a["node_edge0"], a["node_nedge"], a["node_visits"], a["node_last"], a["edge_target"],
+                a["edge_child"], a["edge_n"], a["edge_q"], self.counts)
 
     def root(self) -> tuple[int, int]:
         """(first edge, number of edges) of the root (0 edges before any simulation)."""
@@ -122,6 +147,8 @@ class LabSearch:
         tree.clear(prey)
         kernel_rng = stream(rng)
         backup = _lab_kernels.SAME if p.backup == "same" else _lab_kernels.DISCOUNTED
+        once = p.descent == "once"
+        last_best = p.backup_path == "last-best"
 
         def run(n: int) -> int:
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
@@ -129,7 +156,8 @@ class LabSearch:
                 return 0  # no particle left: the shortest path (the lab's rule)
             tree.ensure(len(states), horizon)
             return self.kernels.search(self.game.w, self.game.pparams, code, radius, los, rewards, states, prey, horizon,
-                                       float(p.exploration), backup, self.opt_ptr, self.opt_idx, *tree.args(), kernel_rng)
+                                       float(p.exploration), backup, once, last_best, self.opt_ptr, self.opt_idx, *tree.args(),
+                                       kernel_rng)
 
         sims, elapsed = run_anytime(run, budget)
         e0, m = tree.root()

@@ -5,7 +5,8 @@ Bound to a :class:`hexplan.PredatorModel`'s ``step`` and ``moves`` by :func:`hex
 ``../shared/reference/lab-2022.md`` ("The search"): each simulation picks a root child by UCB1, then
 plays up to ``horizon`` time steps, each worth the step reward, the goal's reward or the capture's
 (checked at the start of the step, where the predator's last turn left it), descending to a child
-of the current node whenever the prey stands on its target (descending to its own cell costs no step);
+of the current node whenever the prey stands on its target (descending to its own cell costs no step;
+with ``once``, at most one descent a step, as the lab's loop);
 a simulation still going at the horizon gets the end reward; the total is averaged into every edge of
 the path (``backup`` 0), or each edge gets the return from its own descent on (``backup`` 1).
 """
@@ -66,12 +67,15 @@ def ucb1(e0, m, visits, edge_n, edge_q, c, rng):
 
 
 @numba.njit(cache=True)
-def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, c, backup, opt_ptr, opt_idx,
-           node_cell, node_edge0, node_nedge, node_visits, edge_target, edge_child, edge_n, edge_q, counts, rng):
+def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, c, backup, once, last_best, opt_ptr, opt_idx,
+           node_cell, node_edge0, node_nedge, node_visits, node_last, edge_target, edge_child, edge_n, edge_q, counts, rng):
     """Run one simulation per row of ``states`` (predator states drawn from the belief); returns how many.
 
     Node 0 is the root at ``root_cell``; ``node_visits`` counts the visits of a node's edges (UCB1's
-    ``sum_j n_j``). ``rewards``: step, discount, capture, goal, then what a simulation the horizon
+    ``sum_j n_j``), ``node_last`` the edge last chosen at a node (-1: none yet). ``once``: at most one
+    descent per time step (the lab's loop), else as many as the prey stands on targets; ``last_best``:
+    the backup follows ``node_last`` from the root (the lab's ``update_reward``), else the simulated
+    path. ``rewards``: step, discount, capture, goal, then what a simulation the horizon
     stops gets (:func:`~hexplan_plugins.planners._search.end_value`). The caller guarantees room for ``horizon + 2`` nodes per simulation and their edges.
     """
     cap = horizon + 2
@@ -90,6 +94,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, c
         e = ucb1(node_edge0[0], node_nedge[0], node_visits[0], edge_n, edge_q, c, rng)
         if e < 0:
             return 0
+        node_last[0] = e
         levels = 0
         path[0] = e
         path_node[0] = 0
@@ -111,7 +116,9 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, c
                 value += g * (r + capture_r)
                 stopped = True
                 break
-            while prey == target and levels < cap:
+            descents = 0
+            while prey == target and levels < cap and not (once and descents == 1):
+                descents += 1
                 child = edge_child[e]
                 if child < 0:
                     child = counts[0]
@@ -119,6 +126,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, c
                     node_cell[child] = target
                     node_nedge[child] = -1
                     node_visits[child] = 0
+                    node_last[child] = -1
                     edge_child[e] = child
                 node = child
                 if node_nedge[node] < 0:
@@ -126,6 +134,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, c
                 e = ucb1(node_edge0[node], node_nedge[node], node_visits[node], edge_n, edge_q, c, rng)
                 if e < 0:
                     break
+                node_last[node] = e
                 path[levels] = e
                 path_node[levels] = node
                 before[levels] = value
@@ -142,6 +151,20 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, c
             g *= gamma
         if not stopped:
             value += g * end_value(w, prey, rewards)
+        if last_best:
+            # the lab's update_reward: from the root along each node's last chosen edge, while there is one
+            node = 0
+            for _lv in range(counts[0]):
+                e = node_last[node]
+                if e < 0:
+                    break
+                edge_n[e] += 1
+                edge_q[e] += (value - edge_q[e]) / edge_n[e]
+                node_visits[node] += 1
+                node = edge_child[e]
+                if node < 0:
+                    break
+            continue
         for lv in range(levels):
             e = path[lv]
             ret = value if backup == SAME else (value - before[lv]) / g_at[lv]

@@ -72,7 +72,7 @@ class PomcpParams:
     6-neighbour moves as options, no wait; it reads ``exploration``, ``horizon``, ``backup``,
     ``choose``, ``horizon_value``, ``patience``, ``deadline`` and ``discount``. ``backup`` and ``choose``
     as for ``tlppo`` (``choose``: ``"visits"``, the most visited move, is this module's rule and the
-    only one its own search has).
+    only one its own search has), and so are ``descent`` and ``backup_path``.
 
     ``profile``: a named parameter set that the keys the arena or ``--set`` gives still override.
     ``lab-2022`` (:attr:`PROFILES`): the lab's flat POMCP, with its 50-step horizon, incompleteness
@@ -96,6 +96,8 @@ class PomcpParams:
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
     choose: Literal["visits", "value", "ucb1"] = "visits"
+    descent: Literal["repeat", "once"] = "repeat"
+    backup_path: Literal["simulated", "last-best"] = "simulated"
     profile: Literal["default", "lab-2022"] = "default"
     workers: int | Literal["auto"] = 1
     reuse: bool = False
@@ -105,6 +107,9 @@ class PomcpParams:
 
         check_choice(self.search, "search", ("hexplan", "lab-2022"))
         check_choice(self.backup, "backup", ("discounted", "same"))
+        from ._lab import check_lab_rules
+
+        check_lab_rules(self)
         check_choice(self.choose, "choose", ("visits", "value", "ucb1"))
         if self.search == "hexplan" and (self.backup == "same" or self.choose != "visits"):
             raise ValueError("backup: same and choose: value or ucb1 are rules of the lab's search: set search: lab-2022")

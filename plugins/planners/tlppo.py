@@ -88,7 +88,9 @@ class TlppoParams:
     ``options`` and the rewards. ``backup`` (lab search): ``"same"`` (the lab's: the simulation's total
     return averaged into every edge of its path) or ``"discounted"`` (each edge the return from its own
     descent on). ``choose`` adds ``"ucb1"`` (lab search: the lab's final choice, UCB1 with its
-    exploration term, so an unvisited option wins: a bug of its program).
+    exploration term, so an unvisited option wins: a bug of its program). ``descent`` and
+    ``backup_path`` (lab search): two rules of the lab's C++ that ``lab-2022.md`` does not state, as
+    :func:`._lab.check_lab_rules` says; off (``"repeat"``, ``"simulated"``) in both profiles.
 
     ``profile``: a named parameter set; the keys the arena or ``--set`` gives still override it.
     ``lab-2022`` (:attr:`PROFILES`) is the lab's 2022 TLPPO as ``../shared/reference/lab-2022.md`` states
@@ -128,12 +130,17 @@ class TlppoParams:
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
     profile: Literal["default", "lab-2022"] = "default"
+    descent: Literal["repeat", "once"] = "repeat"
+    backup_path: Literal["simulated", "last-best"] = "simulated"
 
     def __post_init__(self) -> None:
         from ._search import check_choice, check_discount, check_patience, check_positive
 
         check_choice(self.search, "search", ("hexplan", "lab-2022"))
         check_choice(self.backup, "backup", ("discounted", "same"))
+        from ._lab import check_lab_rules
+
+        check_lab_rules(self)
         if self.search == "hexplan" and (self.backup == "same" or self.choose == "ucb1"):
             raise ValueError("backup: same and choose: ucb1 are rules of the lab's search: set search: lab-2022")
         check_positive(self.exploration, "exploration", strict=False)
