@@ -137,9 +137,6 @@ def read_results_bytes(path: Path) -> bytes:
     return unpacked
 
 
-_read_bytes = read_results_bytes
-
-
 def read_results(path: str | Path) -> tuple[dict[str, Any] | None, list[dict[str, Any]], list[dict[str, Any]]]:
     """``(header, runs, episodes)`` of a results file: complete records only, one per unit key.
 
@@ -148,7 +145,7 @@ def read_results(path: str | Path) -> tuple[dict[str, Any] | None, list[dict[str
     by concatenating the episodes of each.
     """
     path = Path(path)
-    got = parse_results(_read_bytes(path), str(path))
+    got = parse_results(read_results_bytes(path), str(path))
     return got.header, got.runs, got.episodes
 
 
