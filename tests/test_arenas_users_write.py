@@ -382,6 +382,16 @@ def test_bench_arenas_runs_resumes_and_reports(tmp_path, capsys):
     assert json.loads(stdout)["arenas"] == report["arenas"]
     rc, _, err = run_cli(capsys, *[a if a != "2" else "3" for a in args])
     assert rc != 0 and "other settings" in err
+    # the stored records are read as they are kept, gzipped; an archive missing episodes is not played into
+    import gzip
+
+    packed = tmp_path / "bench.jsonl.gz"
+    packed.write_bytes(gzip.compress(out.read_bytes()))
+    rc, stdout, _ = run_cli(capsys, *[str(packed) if a == str(out) else a for a in args])
+    assert rc == 0 and json.loads(stdout)["arenas"] == report["arenas"]
+    packed.write_bytes(gzip.compress("".join(out.read_text().splitlines(keepends=True)[:-2]).encode()))
+    rc, _, err = run_cli(capsys, *[str(packed) if a == str(out) else a for a in args])
+    assert rc == 2 and "compressed archive" in err and "Traceback" not in err
 
 
 def test_tlppo_leaves_the_shortest_path_only_for_a_better_value(tmp_path):

@@ -43,7 +43,8 @@ def bench_arenas(
     from hexplan.bench import arenas as bench
     from hexplan.sweep import make_executor
 
-    folder = arenas_dir or out.with_name(out.stem + "-arenas")
+    plain = out.with_suffix("") if out.suffix == ".gz" else out  # the stored records are kept gzipped
+    folder = arenas_dir or plain.with_name(plain.stem + "-arenas")
     parse_overrides(sets)  # bad pairs are reported before anything runs
     settings = bench.settings_of(count, suite_seed, episodes, pomcp_episodes, seed, budget, sets)
     header, done = bench.read_results(out)
