@@ -284,7 +284,8 @@ def command_line(count: int, suite_seed: int, episodes: int, pomcp_episodes: int
             + f"--seed {seed} --budget {budget} --out {out}")
 
 
-def _fmt(p: dict[str, Any]) -> str:
+def survival_text(p: dict[str, Any]) -> str:
+    """A planner's survival on an arena with its interval, ``0.66 [0.56, 0.75]`` (``-`` without episodes)."""
     if not p["n"]:
         return "-"
     lo, hi = p["interval"]
@@ -303,7 +304,7 @@ def markdown(report: dict[str, Any], command: str) -> str:
         gain = f"{t['gain']:+.2f}" if t.get("gain") is not None else "-"
         lines.append(
             f"| {e['arena']} | {e['family']} | {e['radius']} | {e['density']:.2f} | {e['rules']} | {e['speed']:.1f} | "
-            f"{e['centrality']}, {e['select']}, {e['options']} | {_fmt(s)} | {_fmt(t)} | {_fmt(p)} | {gain} | "
+            f"{e['centrality']}, {e['select']}, {e['options']} | {survival_text(s)} | {survival_text(t)} | {survival_text(p)} | {gain} | "
             f"{t['only_base']} / {t['only_mine']} | {t['p_worse']:.3f} | {t['p_worse_holm']:.3f} | "
             f"{t['timeouts']}/{p['timeouts']}/{s['timeouts']} | {t['stalls']}/{p['stalls']}/{s['stalls']} |")
     out = ["<!-- made by: " + command + " -->", "", *lines, ""]

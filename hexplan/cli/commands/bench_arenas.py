@@ -86,13 +86,13 @@ def bench_arenas(
 def _print(report: dict[str, Any]) -> None:
     from rich.table import Table
 
-    from hexplan.bench.arenas import BASELINE, _fmt
+    from hexplan.bench.arenas import BASELINE, survival_text
 
     table = Table("arena", "density", "rules", "speed", "lppo", "SP", "TLPPO", "POMCP", "SP/T only", "p(T<SP)", "Holm", "stalls T/P")
     for e in report["arenas"]:
         t, p = e["tlppo"], e["pomcp"]
         table.add_row(e["arena"], f"{e['density']:.2f}", e["rules"], f"{e['speed']:.1f}",
-                      f"{e['centrality'][:3]} {e['select']} {e['options'][:3]}", _fmt(e[BASELINE]), _fmt(t), _fmt(p),
+                      f"{e['centrality'][:3]} {e['select']} {e['options'][:3]}", survival_text(e[BASELINE]), survival_text(t), survival_text(p),
                       f"{t['only_base']}/{t['only_mine']}", f"{t['p_worse']:.3f}", f"{t['p_worse_holm']:.3f}", f"{t['stalls']}/{p['stalls']}")
     plain_console(width=180).print(table)
     typer.echo(f"tests: {report['test']}")
