@@ -8,11 +8,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: Commands another change moves this session (issue 24, "The CLI only parses and prints"): their import of
-#: hexplan.cli.app becomes hexplan.cli.groups with that move.
-MOVING = {"hexplan.cli.commands.bench_arenas", "hexplan.cli.commands.plot", "hexplan.cli.commands.sweep"}
-
-
 def modules() -> dict[str, Path]:
     found = {}
     for path in (ROOT / "hexplan").rglob("*.py"):
@@ -52,6 +47,6 @@ def test_no_two_core_modules_import_each_other():
 def test_no_command_module_imports_the_app_that_loads_it():
     known = modules()
     for name, path in known.items():
-        if name.startswith("hexplan.cli.commands.") and name not in MOVING:
+        if name.startswith("hexplan.cli.commands."):
             assert "hexplan.cli.app" not in imports(name, path, known), name
     assert "hexplan.cli.commands" in imports("hexplan.cli.app", known["hexplan.cli.app"], known)

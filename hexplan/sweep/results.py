@@ -152,6 +152,23 @@ def _open_regular(path: Path) -> BinaryIO:
     return os.fdopen(fd, "rb", buffering=1 << 20)
 
 
+def iter_lines(path: str | Path) -> Iterator[bytes]:
+    """The lines of a results file of any record kind (a sweep's, ``bench arenas``'), read as a stream from
+    a checked regular file; a ``.gz`` archive unpacked as it is read."""
+    path = Path(path)
+    with _open_regular(path) as f:
+        try:
+            if path.suffix != ".gz":
+                yield from f
+            else:
+                import gzip
+
+                with gzip.GzipFile(fileobj=f) as archive:
+                    yield from archive
+        except (OSError, EOFError) as exc:  # a damaged archive, a read error
+            raise SweepError(f"cannot read results file {path}: {getattr(exc, 'strerror', None) or exc}") from None
+
+
 def read_results(path: str | Path) -> tuple[dict[str, Any] | None, list[dict[str, Any]], list[dict[str, Any]]]:
     """``(header, runs, episodes)`` of a results file: complete records only, one per unit key.
 
