@@ -122,18 +122,22 @@ def test_counters_are_per_episode(arena_file):
     assert t.totals["deadline_misses"] > 0
 
 
-def test_predator_moves_at_its_own_rate(arena_file):
-    problem = problem_for(arena_file, ("predator.speed", 0.5))
-    world = ClockedWorld(problem)
+def test_the_predator_takes_its_turn_after_each_prey_step_spread_over_the_period(arena_file):
+    # speed 2 in the sub-step form: moves() is always 2, so the turn after prey step k has its
+    # sub-steps at k and k + 1/2 periods (hexplan.clock); none before the first prey step
+    fast = ClockedWorld(problem_for(arena_file, ("predator.speed", 2.0)))
+    fast.reset(5)
+    fast.advance(0.99 * fast.period)
+    assert fast.predator_moves == 0 and fast.next_predator == pytest.approx(fast.period)
+    fast.advance(2.25 * fast.period)
+    assert fast.next_predator == pytest.approx(2.5 * fast.period) or fast.done
+    # speed 0.5: a turn of 0 or 1 sub-step after each prey step, at its instant; the next event is the
+    # turn that follows the next prey step
+    world = ClockedWorld(problem_for(arena_file, ("predator.speed", 0.5)))
     world.reset(5)
     world.advance(4.5 * world.period)  # no decisions: the prey holds at the start
     assert world.step == 4 and world.misses == 4
-    # sub-steps every 2 prey periods: at 2 and 4 periods; the next one is due at 6
-    assert world.next_predator == pytest.approx(6 * world.period) or world.done
-    fast = ClockedWorld(problem_for(arena_file, ("predator.speed", 2.0)))
-    fast.reset(5)
-    fast.advance(2.25 * fast.period)
-    assert fast.next_predator == pytest.approx(2.5 * fast.period) or fast.done
+    assert world.next_predator == pytest.approx(5 * world.period) or world.done
 
 
 def test_the_predator_is_seen_only_with_line_of_sight(arena_file):

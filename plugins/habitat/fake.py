@@ -6,9 +6,9 @@ It stands in for the lab's C++ programs and speaks their messages on their ports
   sends ``send_step`` with the predator's Step then the prey's (canonical location, rotation in degrees,
   frame number, time stamp in seconds); a frame is lost with probability ``frame_loss`` (5%);
 - the *predator* is driven by the arena's predator plugin (``cellworld-2022``: the reactive robot) in
-  continuous time: one kernel sub-step every step time over the predator's speed, gliding from cell
-  centre to cell centre meanwhile; its controller serves ``set_destination``, ``set_behavior``,
-  ``pause``, ``resume`` and ``stop``, and reports a capture (the arena's capture rule on the two tracked
+  continuous time: a turn of kernel sub-steps every prey step time, as in lockstep (the one rule of
+  :mod:`hexplan.clock`), gliding from cell centre to cell centre over each sub-step's share of the
+  turn; its controller serves ``set_destination``, ``set_behavior``, ``pause``, ``resume`` and ``stop``, and reports a capture (the arena's capture rule on the two tracked
   cells) to the experiment service with the frame number, once per episode;
 - the *prey robot* moves in a straight line towards its destination at the prey's speed (0.76 m/s);
   its controller serves ``set_destination`` (cell coordinates; dropped after 5 s, as the lab's is) and
@@ -32,6 +32,7 @@ from typing import Any, Callable
 import numpy as np
 
 from hexplan import rng as kernel_rng
+from hexplan.clock import PredatorClock
 from hexplan.components import Problem
 from hexplan.rules import capture_args, captured
 from hexplan_plugins.habitat._cells import Cells
@@ -73,8 +74,7 @@ class FakeHabitat:
         self.model = problem.predator
         self.capture = capture_args(problem.arena.capture)
         self.period = problem.arena.spacing / problem.arena.prey.speed_mps
-        speed = problem.arena.predator.speed
-        self.predator_interval = self.period / speed if speed > 0 else math.inf
+        self.clock = PredatorClock(self.model, self.period)
         self.prey_speed = problem.arena.prey.speed_mps / self.cells.metres  # canonical units per second
         self.rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(2**31,)))
         self.lock = threading.Lock()
@@ -121,7 +121,7 @@ class FakeHabitat:
         self.predator_xy = self.cells.xy[int(self.state[0])].copy()
         self.predator_from = self.predator_to = self.predator_xy.copy()
         self.episode_origin = self.time
-        self.next_substep = self.time + self.predator_interval
+        self.clock.reset(self.stream, origin=self.time)
         self.captured = False
         self.paused = False
         self.running = True
@@ -144,9 +144,12 @@ class FakeHabitat:
                 step = min(gap, self.prey_speed * dt)
                 self.prey_xy = self.prey_xy + delta / gap * step
                 self.prey_heading = math.degrees(math.atan2(delta[1], delta[0]))
-        # robot predator: a kernel sub-step at each interval, gliding to the chosen cell until the next one
+        # robot predator: its turns' sub-steps as they fall due, gliding to the chosen cell over the sub-step's slot
         if not self.paused:
-            while self.next_substep <= t:
+            while self.clock.due <= t:
+                due = self.clock.due
+                if not self.clock.take():
+                    continue
                 prey_cell = self.cells.nearest(*self.prey_xy)
                 before = int(self.state[0])
                 self.model.step(self.w, self.model.params, self.state, prey_cell, self.stream)
@@ -155,8 +158,7 @@ class FakeHabitat:
                 if int(self.state[0]) != before:
                     d = self.predator_to - self.predator_from
                     self.predator_heading = math.degrees(math.atan2(d[1], d[0]))
-                self.segment = (self.next_substep, self.predator_interval)
-                self.next_substep += self.predator_interval
+                self.segment = (due, self.clock.slot)
             began, length = self.segment
             f = min(1.0, max(0.0, (t - began) / length)) if math.isfinite(length) else 1.0
             self.predator_xy = self.predator_from + (self.predator_to - self.predator_from) * f

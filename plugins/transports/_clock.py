@@ -1,24 +1,24 @@
 """The world on a clock: what ``sim-realtime`` and the rig emulator both run.
 
 Time is world seconds since the episode began. The prey takes one step every ``period`` seconds
-(the cell spacing over ``arena.prey.speed_mps``: 0.1097 m / 0.76 m/s = 144 ms); the predator takes a
-sub-step every ``period / arena.predator.speed`` seconds, each through the predator plugin's own
-``step`` kernel, so its speed is a rate rather than a count per prey step. At a prey step the prey
+(the cell spacing over ``arena.prey.speed_mps``: 0.1097 m / 0.76 m/s = 144 ms); after each prey step the
+predator takes its turn, the ``moves()`` sub-steps of its plugin's ``step`` kernel spread evenly over
+the period, by the one rule of :mod:`hexplan.clock` (so the predator moves as in lockstep, whatever the
+form of its kernels). At a prey step the prey
 moves one cell towards its current target: the decision received since the last step if any, else the
 waypoint it is still heading for; with neither the step is a *deadline miss* and the prey holds, or
 keeps its heading (``late="heading"``) if the next cell that way is free. Ties in time: the prey moves
-first, then the predator, as in the lockstep engine; with speed 1 and decisions on time the two agree.
-Capture is checked after every prey step and predator sub-step; the episode times out after
-``max_steps`` prey steps.
+first, then the predator, as in the lockstep engine. Capture is checked after every prey step and
+predator sub-step; the episode times out after ``max_steps`` prey steps and the predator's turn that
+follows the last (as in lockstep).
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from hexplan import rng as kernel_rng
+from hexplan.clock import PredatorClock
 from hexplan.components import NO_CELL, Observation, Problem
 from hexplan.rules import capture_args
 
@@ -38,8 +38,7 @@ class ClockedWorld:
         self.model = problem.predator
         self.late = late
         self.period = arena.spacing / arena.prey.speed_mps
-        speed = arena.predator.speed
-        self.predator_interval = self.period / speed if speed > 0 else math.inf
+        self.clock = PredatorClock(self.model, self.period)
         self.capture = capture_args(arena.capture)
         self.max_steps = arena.episode.max_steps
         self.metres = np.asarray(problem.world.grid.positions, dtype=np.float64)
@@ -52,9 +51,9 @@ class ClockedWorld:
         self.prey = int(self.w.start)
         self.state = np.zeros(self.model.state_size, dtype=np.int32)
         self.model.spawn(self.w, self.model.params, self.prey, self.stream, self.state)
+        self.clock.reset(self.stream)
         self.step = 0
         self.time = 0.0
-        self.next_predator = self.predator_interval
         self.target = self.prey
         self.fresh = False
         self.heading = -1
@@ -69,6 +68,11 @@ class ClockedWorld:
     @property
     def done(self) -> bool:
         return self.outcome is not None
+
+    @property
+    def next_predator(self) -> float:
+        """World time of the predator's next event (a turn's start or a sub-step)."""
+        return self.clock.due
 
     @property
     def next_step_time(self) -> float:
@@ -94,15 +98,13 @@ class ClockedWorld:
         """Run every prey step and predator sub-step due by world time ``t``; returns prey steps taken."""
         steps = 0
         while self.outcome is None:
-            tick = self.next_step_time
-            if tick <= self.next_predator and tick <= t:
+            tick, due = self.next_step_time, self.clock.due
+            if tick <= due and tick <= t:
                 self.time = tick
                 self._prey_step()
                 steps += 1
-            elif self.next_predator < tick and self.next_predator <= t:
-                self.time = self.next_predator
-                self.next_predator += self.predator_interval
-                self._predator_substep()
+            elif due < tick and due <= t:
+                self._predator_event(due)
             else:
                 break
         if self.outcome is None:
@@ -132,12 +134,18 @@ class ClockedWorld:
         elif self._caught():
             self.outcome = "capture"
         elif self.step >= self.max_steps:
-            # the predator's moves due at this same instant still happen (lockstep order), then time is up
-            while self.outcome is None and self.next_predator <= self.time:
-                self.next_predator += self.predator_interval
-                self._predator_substep()
+            # the predator's turn after the last prey step still happens (lockstep order), then time is up
+            now, end = self.time, self.next_step_time
+            while self.outcome is None and self.clock.due < end:
+                self._predator_event(self.clock.due)
+            self.time = now
             if self.outcome is None:
                 self.outcome = "timeout"
+
+    def _predator_event(self, due: float) -> None:
+        self.time = due
+        if self.clock.take():
+            self._predator_substep()
 
     def _predator_substep(self) -> None:
         self.predator_moves += self.model.step(self.w, self.model.params, self.state, self.prey, self.stream)
