@@ -306,3 +306,33 @@ def measure(arena_path, condition: Condition, episodes: int, seed: int, policy: 
     measured = {name: MEASURES[name](problem, episodes, seed + (0 if same_seeds else j * episodes), policy)
                 for j, name in enumerate(names)}
     return compare(condition.name, measured)
+
+
+def holm(pvalues: list[float], alpha: float) -> list[bool]:
+    """Which of ``pvalues`` Holm's step-down procedure rejects at family-wise level ``alpha``."""
+    order = sorted(range(len(pvalues)), key=lambda i: pvalues[i])
+    rejected = [False] * len(pvalues)
+    for rank, i in enumerate(order):
+        if not pvalues[i] <= alpha / (len(pvalues) - rank):
+            break
+        rejected[i] = True
+    return rejected
+
+
+def _p(value: float | None) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.3g}" if value >= 1e-4 else f"{value:.1e}"
+
+
+def format_rows(rows: list[Row], markdown: bool = False) -> str:
+    """The comparison as a table (plain text, or markdown for the docs)."""
+    head = ["condition", "world", "behaviour", "prey steps", "change rate", "mean hops", "hops 0/1/2/3+",
+            "p change", "p hops"]
+    body = [[r.condition, r.world, r.behaviour, str(r.steps), f"{r.change_rate:.3f}", f"{r.mean_hops:.3f}",
+             "/".join(f"{h:.2f}" for h in r.hops), _p(r.p_change), _p(r.p_hops)] for r in rows]
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" if i < 3 else "---:" for i in range(len(head))) + "|"]
+        return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in body])
+    widths = [max(len(x) for x in col) for col in zip(head, *body)]
+    return "\n".join("  ".join(x.ljust(w) for x, w in zip(row, widths)).rstrip() for row in [head] + body)
