@@ -94,7 +94,8 @@ class PredatorModel:
     - ``spawn(w, params, prey, rng, state)``: write a spawn state into ``state``;
     - ``step(w, params, state, prey, rng) -> int``: advance one *sub-step* in place (one cell at most)
       towards its goal given the prey's cell; returns the number of cells moved (0 or 1);
-    - ``moves(params, rng) -> int``: how many sub-steps the predator takes in this prey step (speed);
+    - ``moves(params, rng) -> int``: how many sub-steps the predator takes in this prey step (speed); a
+      clocked world spreads them over the prey's step period (:mod:`hexplan.clock`);
     - ``place(w, params, cell, prey, rng, state)`` (optional): write a plausible state with the predator
       at ``cell`` while the prey is at ``prey`` (belief filters refill and sample with it; when absent,
       every element of the state is set to ``cell``).

@@ -12,8 +12,7 @@ The world waits for the agent (as in the paper's simulations). One step, for a d
 A capture at the spawn (only possible with a ``cells`` spawn rule that puts the predator within reach
 of the start) ends the episode at step 0. Survival is ``goal`` only: a timeout is a failure. See
 docs/episodes.md. The world knows the predator only through its :class:`PredatorModel` kernels and
-never knows the planner; real-time transports reuse :meth:`LockstepWorld.move_prey` and
-:meth:`LockstepWorld.move_predator` on their own clocks.
+never knows the planner. Clocked worlds play the same turns in time by the rule of :mod:`hexplan.clock`.
 """
 
 from __future__ import annotations

@@ -52,7 +52,7 @@ def test_holm_rejects_step_down():
 @pytest.mark.parametrize("condition", CONDITIONS, ids=[c.name for c in CONDITIONS])
 def test_every_clocked_world_moves_the_predator_as_lockstep_does(condition):
     rows = clock_bench.measure(ARENA, condition, EPISODES, seed=7, policy="random")
-    tested = [r for r in rows if r.world != "lockstep"]
+    tested = [r for r in rows if r.world != "lockstep" and r.behaviour != "all"]
     assert {(r.world, r.behaviour) for r in tested} == {(w, b) for w in ("clocked", "habitat")
                                                           for b in ("exploring", "pursuing")}
     for r in rows:
@@ -117,3 +117,18 @@ def test_a_bad_period_is_refused():
     for period in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="period"):
             PredatorClock(model, period)
+
+
+def test_bench_clock_prints_the_table_and_refuses_bad_input(capsys):
+    from hexplan.cli import main
+
+    code = main(["bench", "clock", str(ARENA), "-n", "2", "--rules", "cellworld-2022", "--speeds", "0.4",
+                 "--split", "", "--worlds", "clocked", "--markdown"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert out.splitlines()[0].startswith("| condition | world | behaviour |")
+    assert "| cellworld-2022 speed=0.4 | clocked | pursuing |" in out
+    for bad in (["--prey", "fly"], ["--speeds", "0.4,x"], ["--split", "0.4"], ["--worlds", "lockstep"],
+                ["--speeds", "-1"], ["--set", "nokey"]):
+        assert main(["bench", "clock", str(ARENA), "-n", "1", *bad]) == 2, bad
+        assert "Traceback" not in capsys.readouterr().err

@@ -100,7 +100,8 @@ class PredatorRule:
 
     ``speed``: cells per prey step; the fractional part is the probability of one more step.
     ``exploration_speed`` and ``pursuit_speed`` (0: ``speed``) replace it while wandering and while
-    pursuing, as the lab's 2022 simulator had them; real-time transports use ``speed``.
+    pursuing, as the lab's 2022 simulator had them; clocked worlds (``sim-realtime``, the rig, the fake
+    habitat) play the same turns in time (:mod:`hexplan.clock`).
 
     ``randomness``: the probability of a uniformly random move among the 6 neighbour offsets (a wall:
     it stays). ``randomness_per``: ``"step"``, each sub-step after the speed draw; or ``"turn"``, the

@@ -29,7 +29,7 @@ from hexplan.components import Problem
 
 WORLDS = ("lockstep", "clocked", "habitat")
 POLICIES = ("shortest-path", "random", "hold")
-BEHAVIOURS = ("exploring", "pursuing")
+BEHAVIOURS = ("exploring", "pursuing", "all")
 Policy = Literal["shortest-path", "random", "hold"]
 
 
@@ -252,7 +252,8 @@ class Row:
 
 
 def compare(condition: str, measured: dict[str, Transitions]) -> list[Row]:
-    """Rows for every world in ``measured`` (which holds ``lockstep``) and behaviour, with the tests."""
+    """Rows for every world in ``measured`` (which holds ``lockstep``) and behaviour (``exploring``,
+    ``pursuing``, and ``all`` prey steps together), with the tests."""
     rows = []
     for behaviour in BEHAVIOURS:
         ref_changed, ref_hops = measured["lockstep"].of(behaviour)

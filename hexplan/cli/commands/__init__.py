@@ -17,3 +17,4 @@ from hexplan.cli.commands import warmup  # noqa: F401
 from hexplan.cli.commands import bench_startup  # noqa: F401
 from hexplan.cli.commands import bench_gym  # noqa: F401
 from hexplan.cli.commands import bench_overhead  # noqa: F401
+from hexplan.cli.commands import bench_clock  # noqa: F401
