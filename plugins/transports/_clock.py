@@ -1,14 +1,14 @@
 """The world on a clock: what ``sim-realtime`` and the rig emulator both run.
 
 Time is world seconds since the episode began. The prey takes one step every ``period`` seconds
-(the cell spacing over ``arena.prey.speed_mps``: 0.1097 m / 0.76 m/s = 144 ms); after each prey step the
-predator takes its turn, the ``moves()`` sub-steps of its plugin's ``step`` kernel spread evenly over
-the period, by the one rule of :mod:`hexplan.clock` (so the predator moves as in lockstep, whatever the
-form of its kernels). At a prey step the prey
-moves one cell towards its current target: the decision received since the last step if any, else the
-waypoint it is still heading for; with neither the step is a *deadline miss* and the prey holds, or
-keeps its heading (``late="heading"``) if the next cell that way is free. Ties in time: the prey moves
-first, then the predator, as in the lockstep engine. Capture is checked after every prey step and
+(the cell spacing over ``arena.prey.speed_mps``: 0.1097 m / 0.76 m/s = 144 ms); after each prey step
+the predator takes its turn, the ``moves()`` sub-steps of its plugin's ``step`` kernel spread evenly
+over the period, by the one rule of :mod:`hexplan.clock` (so the predator moves as in lockstep,
+whatever the form of its kernels). At a prey step the prey moves one cell towards its current target:
+the decision received since the last step if any, else the waypoint it is still heading for; with
+neither the step is a *deadline miss* and the prey holds, or keeps its heading (``late="heading"``) if
+the next cell that way is free. Ties in time: the prey moves first, then the predator, as in the
+lockstep engine. Capture is checked after every prey step and
 predator sub-step; the episode times out after ``max_steps`` prey steps and the predator's turn that
 follows the last (as in lockstep).
 """
