@@ -17,13 +17,13 @@ from hexplan.cli.options import KEY_VALUE, split_commas
 from hexplan.errors import InputError
 
 
-def _floats(text: str, flag: str) -> tuple[float, ...]:
+def _floats(texts: list[str], flag: str) -> tuple[float, ...]:
     try:
-        values = tuple(float(v) for v in text.split(",") if v.strip())
+        values = tuple(float(v) for v in texts if v.strip())
     except ValueError:
-        raise InputError(f"{flag}: expected numbers separated by commas, got {text!r}") from None
+        raise InputError(f"{flag}: expected numbers (repeat, or a comma list), got {','.join(texts)!r}") from None
     if any(not v > 0 for v in values):
-        raise InputError(f"{flag}: speeds must be > 0, got {text!r}")
+        raise InputError(f"{flag}: speeds must be > 0, got {','.join(texts)!r}")
     return values
 
 
@@ -33,10 +33,10 @@ def bench_clock(
     episodes: int = typer.Option(30, "--episodes", "-n", min=1, max=100_000, help="Episodes per world and condition."),
     seed: int = typer.Option(0, "--seed", min=0, help="First episode seed (each world plays its own seeds)."),
     prey: str = typer.Option("shortest-path", "--prey", help="The prey's walk: shortest-path, random or hold."),
-    rules: list[str] = typer.Option(["paper,cellworld-2022"], "--rules", help="Rule sets (comma list)."),
-    speeds: str = typer.Option("0.4,1.0,1.5", "--speeds", help="Predator speeds (comma list)."),
-    split: str = typer.Option("0.4,1.5", "--split", help="Exploration and pursuit speeds of one more condition ('' for none)."),
-    worlds: list[str] = typer.Option(["clocked,habitat"], "--worlds", help="Clocked worlds to compare with lockstep: clocked, habitat."),
+    rules: list[str] = typer.Option(["paper,cellworld-2022"], "--rules", callback=split_commas, help="Rule sets: repeat, or a comma list."),
+    speeds: list[str] = typer.Option(["0.4,1.0,1.5"], "--speeds", callback=split_commas, help="Predator speeds: repeat, or a comma list."),
+    split: list[str] = typer.Option(["0.4,1.5"], "--split", callback=split_commas, help="Exploration and pursuit speeds of one more condition: two values ('' for none)."),
+    worlds: list[str] = typer.Option(["clocked,habitat"], "--worlds", callback=split_commas, help="Clocked worlds to compare with lockstep (clocked, habitat): repeat, or a comma list."),
     sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena key (repeatable), e.g. lppo.depth=3."),
     markdown: bool = typer.Option(False, "--markdown", help="Print the table as Markdown."),
     as_json: bool = typer.Option(False, "--json", help="Print the rows as JSON lines."),
@@ -47,14 +47,14 @@ def bench_clock(
 
     if prey not in clock_bench.POLICIES:
         raise InputError(f"--prey: expected one of {', '.join(clock_bench.POLICIES)}, got {prey!r}")
-    chosen = tuple(split_commas(worlds))
+    chosen = tuple(worlds)
     bad = [w for w in chosen if w not in clock_bench.WORLDS or w == "lockstep"]
     if bad:
         raise InputError(f"--worlds: unknown {', '.join(map(repr, bad))} (expected clocked, habitat)")
-    rule_sets = tuple(split_commas(rules))
-    split_speeds = _floats(split, "--split") if split.strip() else ()
+    rule_sets = tuple(rules)
+    split_speeds = _floats(split, "--split")
     if split_speeds and len(split_speeds) != 2:
-        raise InputError(f"--split: expected two speeds (exploration,pursuit), got {split!r}")
+        raise InputError(f"--split: expected two speeds (exploration,pursuit), got {','.join(split)!r}")
     extra = tuple(parse_overrides(sets))  # bad pairs are reported before anything runs
     conditions = clock_bench.conditions(_floats(speeds, "--speeds"), split_speeds or None, rule_sets)
     rows = []
