@@ -151,10 +151,11 @@ def habitat(problem: Problem, episodes: int, seed: int, policy: Policy = "shorte
 
     Its prey robot is sent to the next cell of ``policy`` one step time ahead, so that it reaches the
     cell at the prey step's time; the predator's kernel is given the prey's tracked (nearest) cell,
-    which in the second half of a step time is already the next one. An episode
-    ends by the arena's capture rule on the kernel's cells, checked as lockstep checks it (after each
-    sub-step, and where the prey arrives), not by the fake's report on the tracked positions, whose
-    glide lags the kernel: what is measured is the fake's clock, not its tracking.
+    which in the second half of a step time is already the next one. An episode ends by the arena's
+    capture rule on the kernel's cells, checked as lockstep checks it (after each sub-step, and where
+    the prey arrives), not by the fake's report on the tracked positions, whose glide lags the kernel:
+    what is measured is the fake's clock, not its tracking. It drives the fake through its own world
+    methods (``_reset``, ``_advance``), as its serving loop does, without the loop's sockets and sleeps.
     """
     from hexplan.rules import capture_args, captured
     from hexplan_plugins.habitat.fake import FakeFaults, FakeHabitat
@@ -170,7 +171,9 @@ def habitat(problem: Problem, episodes: int, seed: int, policy: Policy = "shorte
     frame = 0
     out = Transitions()
     for i in range(episodes):
-        fake.episode = seed + i - 1  # _reset counts it up: episode seeds (seed, seed + i) as in the others
+        # _reset counts the episode up and seeds it from (seed, episode): the fake's own streams (the
+        # lab's protocol carries no seed), so its episodes are not lockstep's draws, only their law
+        fake.episode = seed + i - 1
         fake._reset()
         origin = fake.time
         walk = _policy(problem, policy, seed + i)
