@@ -6,7 +6,8 @@ One episode::
     belief.reset(obs); planner.reset()
     while not obs.done:
         decision = planner.decide(obs, belief, budget)  # timed here
-        log(step record)                                 # flushed at once
+        transport.send(decision)                         # real-time transports: the command first
+        log(step record)                                 # flushed at once, off the frame -> command path
         obs = transport.act(decision)
         belief.update(obs)
     log(end record)
@@ -31,7 +32,7 @@ import numpy as np
 
 from hexplan.arena import Arena, load_arena, parse_overrides
 from hexplan.components import NO_CELL, BeliefFilter, Budget, Decision, EpisodeTask, Observation, Planner, Problem, Transport
-from hexplan.errors import HexplanError
+from hexplan.errors import HexplanError, PluginError
 from hexplan.io import open_for_writing
 from hexplan.stats import percentile, wilson_interval
 from hexplan.waiting import Waiting
@@ -47,6 +48,15 @@ WARM_UP_MS = 20.0
 
 #: How many of the belief's most probable cells a step record keeps (for heat maps in ``render``).
 BELIEF_TOP = 24
+
+#: The alphabet of a step record's quantised belief (``belief.heat``, :func:`belief_heat`): the
+#: character at index ``k`` is level ``k`` of :data:`HEAT_LEVELS`; URL-safe base64's order.
+HEAT_ALPHABET = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz-_"
+HEAT_LEVELS = len(HEAT_ALPHABET) - 1
+_HEAT_CODES = np.frombuffer(HEAT_ALPHABET.encode("ascii"), dtype=np.uint8)
+
+#: How many of the planner's root options a step record keeps (``options``; see ``Decision.options``).
+LOG_OPTIONS = 8
 
 LOG_VERSION = 1
 
@@ -103,26 +113,36 @@ class LogWriteError(HexplanError):
 
 
 class EpisodeLog:
-    """A JSON-lines episode log, each record written and flushed at once (Ctrl-C loses nothing)."""
+    """A JSON-lines episode log, each record written and flushed at once (Ctrl-C loses nothing).
 
-    def __init__(self, target: str | Path | IO[str]):
+    ``target`` None writes no file: the records go to ``listeners`` only (a live view without
+    ``--log``). Each listener is called with every record after it is written, in the agent's
+    thread, so it must be quick (:class:`hexplan.view.LiveView` queues the record and returns).
+    """
+
+    def __init__(self, target: str | Path | IO[str] | None, listeners: Sequence[Callable[[dict[str, Any]], None]] = ()):
         self.name = str(target) if isinstance(target, (str, Path)) else getattr(target, "name", "the log")
+        self.listeners = list(listeners)
+        self._file: IO[str] | None
         if isinstance(target, (str, Path)):
-            self._file: IO[str] = open_for_writing(target)
+            self._file = open_for_writing(target)
             self._owned = True
         else:
             self._file = target
             self._owned = False
 
     def write(self, record: dict[str, Any]) -> None:
-        try:
-            self._file.write(json.dumps(record, separators=(",", ":"), default=_jsonable) + "\n")
-            self._file.flush()
-        except OSError as exc:
-            raise LogWriteError(f"{self.name}: cannot write the log: {exc.strerror or exc}") from None
+        if self._file is not None:
+            try:
+                self._file.write(json.dumps(record, separators=(",", ":"), default=_jsonable) + "\n")
+                self._file.flush()
+            except OSError as exc:
+                raise LogWriteError(f"{self.name}: cannot write the log: {exc.strerror or exc}") from None
+        for listener in self.listeners:
+            listener(record)
 
     def close(self) -> None:
-        if self._owned:
+        if self._owned and self._file is not None:
             try:
                 self._file.close()
             except OSError:  # the failed write already said so; what was flushed stays
@@ -165,15 +185,52 @@ def belief_top(probabilities: np.ndarray, k: int = BELIEF_TOP) -> list[list[floa
     return [[int(c), round(float(p[c]), 4)] for c in idx if p[c] > 0]
 
 
+def belief_heat(probabilities: np.ndarray) -> dict[str, Any]:
+    """The whole belief over cells, quantised for a log: ``{"max": p_max, "levels": "..."}``.
+
+    ``levels`` has one character per cell id (:data:`HEAT_ALPHABET`; trailing zeros dropped, so its
+    length may be below the cell count): cell ``i``'s probability is about ``max * level / 63``, with
+    levels rounded up so that a cell with any mass is never level 0. One byte a cell: 331 for the
+    lab's arena, where the 24 ``top`` cells alone leave most of a spread belief out.
+    """
+    p = np.asarray(probabilities, dtype=np.float64)
+    peak = float(p.max()) if p.size else 0.0
+    if not peak > 0:
+        return {"max": 0.0, "levels": ""}
+    levels = np.clip(np.ceil(p * (HEAT_LEVELS / peak)), 0, HEAT_LEVELS).astype(np.intp)  # peak * (63 / peak) may round above 63
+    nonzero = np.flatnonzero(levels)
+    return {"max": round(peak, 6), "levels": _HEAT_CODES[levels[: nonzero[-1] + 1]].tobytes().decode("ascii")}
+
+
+def belief_record(belief: BeliefFilter) -> dict[str, Any]:
+    """A step record's ``belief``: the filter's summary, its ``top`` cells and the whole belief quantised (``heat``)."""
+    p = belief.probabilities()
+    return {**belief.summary(), "top": belief_top(p), "heat": belief_heat(p)}
+
+
+def decode_heat(heat: dict[str, Any], cells: int) -> np.ndarray:
+    """``(cells,)`` float64 probabilities back from :func:`belief_heat`'s form (to within a level)."""
+    out = np.zeros(cells)
+    levels = str(heat.get("levels", ""))[:cells]
+    codes = np.frombuffer(levels.encode("ascii", "replace"), dtype=np.uint8)
+    lookup = np.zeros(256, np.float64)
+    lookup[_HEAT_CODES] = np.arange(len(_HEAT_CODES))
+    out[: len(codes)] = lookup[codes] * (float(heat.get("max", 0.0)) / HEAT_LEVELS)
+    return out
+
+
 def run_header(problem: Problem, planner: str, budget: Budget, filter: str, transport: str, seed: int,
-               overrides: Sequence[tuple[str, Any]] = (), setup: dict[str, Any] | None = None) -> dict[str, Any]:
+               overrides: Sequence[tuple[str, Any]] = (), setup: dict[str, Any] | None = None,
+               model: Problem | None = None) -> dict[str, Any]:
     """The first record of a log: enough of the arena to draw it, and the run's settings.
 
-    ``setup`` is what the planner says of its own set-up (:func:`planner_setup`), e.g. the options it
-    added to keep a way forward.
+    ``problem`` is the world's (the predator that played); ``model``, the planners' when it differs
+    (then the header's ``model`` holds its predator and what differs from the world's). ``setup`` is
+    what the planner says of its own set-up (:func:`planner_setup`), e.g. the options it added to keep
+    a way forward.
     """
     arena, world = problem.arena, problem.world
-    return {
+    header = {
         "type": "run", "version": LOG_VERSION,
         "arena": {"name": arena.name, "source": arena.source, "rules": arena.rules, "radius": arena.radius,
                   "spacing": arena.spacing, "obstacles": list(arena.obstacles), "start": int(world.start),
@@ -188,6 +245,17 @@ def run_header(problem: Problem, planner: str, budget: Budget, filter: str, tran
         "planner_setup": setup or {},
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+    if arena.model_differs:
+        header["model"] = model_record(arena)
+    return header
+
+
+def model_record(arena: Arena) -> dict[str, Any]:
+    """The planners' model of the predator where it differs from the world's: ``{"predator": {...},
+    "differs": {"predator.key": [world, model]}}`` (logs, ``--json`` and sweep records)."""
+    assert arena.model is not None
+    return {"predator": dataclasses.asdict(arena.model.predator),
+            "differs": {k: list(v) for k, v in arena.model_differences().items()}}
 
 
 def planner_setup(planner: Any) -> dict[str, Any]:
@@ -205,6 +273,41 @@ def without_truth(observation: Observation) -> Observation:
     depends on what the prey sees alone (the replay test in tests/test_replay.py holds the agent to it).
     """
     return observation if observation.truth == NO_CELL else replace(observation, truth=NO_CELL)
+
+
+def plugin_of(component: Any, kind: str, name: str | None = None) -> str:
+    """``planner 'greedy' of plugin 'greedy' (package hexplan-greedy 0.2.0)`` for messages about a component;
+    without a registered name, its class and the package its module comes from."""
+    from hexplan.plugins import registry
+
+    if name is not None and name in registry().components.get(kind, {}):
+        return registry().describe(kind, name)
+    cls = type(component)
+    top = cls.__module__.split(".")[0]
+    try:
+        from importlib.metadata import packages_distributions
+
+        dists = packages_distributions().get(top, [])
+    except Exception:  # metadata of a broken environment: the module's name alone still says where to look
+        dists = []
+    return f"{kind} {cls.__module__}.{cls.__qualname__}" + (f" (package {', '.join(dists)})" if dists else "")
+
+
+def handed_over(decision: Any, planner: Any, name: str | None = None) -> Decision:
+    """``decision`` if it is a :class:`Decision` with an integer cell: what a planner hands the core is checked
+    where it hands it over, so a mistake names the plugin rather than surfacing as a core traceback."""
+    if not isinstance(decision, Decision):
+        raise PluginError(f"{plugin_of(planner, 'planner', name)}: decide() returned {type(decision).__name__} "
+                          f"{_short(decision)}, not a hexplan.Decision (return Decision(cell=...))")
+    if isinstance(decision.cell, bool) or not isinstance(decision.cell, (int, np.integer)):
+        raise PluginError(f"{plugin_of(planner, 'planner', name)}: decide() returned a Decision whose cell is "
+                          f"{type(decision.cell).__name__} {_short(decision.cell)}, not an int cell id")
+    return decision
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 @dataclass
@@ -230,6 +333,10 @@ class Agent:
         stale = 0
         obs: Observation | None = None
         progress = Waiting(self.problem.world)
+        report = getattr(self.planner, "report_options", None)
+        if report is not None:  # the root's options only when something records them (Decision.options)
+            report(LOG_OPTIONS if self.log is not None else 0)
+        send = getattr(self.transport, "send", None)  # optional: see Transport.send
         try:
             obs = self.transport.start_episode(index, ep_seed)
             progress.see(obs)
@@ -243,11 +350,14 @@ class Agent:
                     # tracking missing or old (real-time transports): hold instead of planning on a stale world
                     decision = Decision(cell=obs.prey, info={"hold": "stale"})
                 else:
-                    decision = self.planner.decide(without_truth(obs), self.belief, budget, planner_rng)
+                    decision = handed_over(self.planner.decide(without_truth(obs), self.belief, budget, planner_rng),
+                                           self.planner, self.labels.get("planner"))
                 ms = (time.perf_counter() - t0) * 1000.0
                 decision_ms.append(ms)
                 branches.append(int(decision.branches))
                 stale += bool(obs.stale)
+                if send is not None:
+                    send(decision)
                 if self.log is not None:
                     self.log.write(self._step_record(index, obs, decision, ms))
                 obs = self.transport.act(decision)
@@ -258,8 +368,9 @@ class Agent:
                 progress.see(obs)
                 if self.on_step is not None:
                     self.on_step(index, obs.step)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as stop:
             result = self._result(index, ep_seed, obs, "interrupted", decision_ms, branches, stale, started, progress)
+            stop.episode_result = result  # Session.play counts the episode the Ctrl-C cut short
             if self.log is not None:
                 self.log.write({"type": "end", **result})
             raise
@@ -284,7 +395,8 @@ class Agent:
                         ms=None if b.ms is None else min(b.ms, WARM_UP_MS))
         self.belief.reset(Observation(step=0, prey=start), rng)
         self.planner.reset(rng)
-        decision = self.planner.decide(Observation(step=0, prey=start), self.belief, budget, rng)
+        decision = handed_over(self.planner.decide(Observation(step=0, prey=start), self.belief, budget, rng),
+                               self.planner, self.labels.get("planner"))
         self.belief.update(Observation(step=1, prey=int(decision.cell)), rng)
 
     _last_update_ms = 0.0  # the belief update that led to the observation being decided on
@@ -301,8 +413,10 @@ class Agent:
             "type": "step", "episode": index, "step": obs.step, "prey": obs.prey, "predator": obs.truth,
             "seen": obs.predator, "decision": int(decision.cell), "ms": round(ms, 3),
             "update_ms": round(self._last_update_ms, 3), "branches": int(decision.branches),
-            "belief": {**self.belief.summary(), "top": belief_top(self.belief.probabilities())},
+            "belief": belief_record(self.belief),
         }
+        if decision.options:
+            record["options"] = [[o.target, o.cell, o.visits, round(o.value, 4)] for o in decision.options]
         if obs.stale:
             record["stale"] = True
         if obs.time:
@@ -316,13 +430,19 @@ class Agent:
     def _result(self, index: int, ep_seed: int, obs: Observation | None, outcome: str, decision_ms: list[float],
                 branches: list[int], stale: int, started: float, progress: Waiting) -> dict[str, Any]:
         steps = obs.step if obs is not None else 0
+        extra: dict[str, Any] = {}
+        if outcome == "interrupted":
+            extra["reason"] = (obs.meta or {}).get("reason") if obs is not None else None
+        health = getattr(self.transport, "health", None)  # optional: see Transport.health
+        if health is not None:
+            extra["health"] = health()
         return {
             "episode": index, "seed": ep_seed, **self.labels, "outcome": outcome, "survived": outcome == "goal",
             "steps": steps, "prey": obs.prey if obs is not None else -1, "predator": obs.truth if obs is not None else -1,
             "decisions": len(decision_ms), "branches_mean": round(float(np.mean(branches)), 2) if branches else 0.0,
             "stale_steps": stale, "longest_wait": progress.longest, "decision_ms": [round(x, 4) for x in decision_ms],
             "ms_p50": _round(percentile(decision_ms, 50)), "ms_p99": _round(percentile(decision_ms, 99)),
-            "faults": dict(self.transport.faults()), "elapsed_s": round(time.perf_counter() - started, 4),
+            "faults": dict(self.transport.faults()), "elapsed_s": round(time.perf_counter() - started, 4), **extra,
         }
 
 
@@ -352,9 +472,12 @@ class Session:
         self.names = {"planner": planner, "filter": filter, "transport": transport}
         # the budget travels with the problem: a filter may size itself by it (Problem.budget)
         self.problem = dataclasses.replace(make_problem(arena), budget=self.budget)
+        # the world plays its own predator; planners and filters know only the model (Arena.model)
+        self.world_problem = dataclasses.replace(make_problem(arena, side="world"), budget=self.budget) \
+            if arena.model_differs else self.problem
         self.planner = make_planner(planner, self.problem)
         self.belief = make_filter(filter, self.problem)
-        self.transport = make_transport(transport, self.problem, transport_options)
+        self.transport = make_transport(transport, self.world_problem, transport_options)
         self.labels = {"planner": planner, "budget_branches": self.budget.branches, "budget_ms": self.budget.ms,
                        "filter": filter, "transport": transport, **(labels or {})}
         self.warm_s: float | None = None  # how long warm_up() took, once it has run
@@ -367,7 +490,7 @@ class Session:
         """
         if self.warm_s is None:
             t0 = time.perf_counter()
-            Agent(self.problem, self.planner, self.belief, self.transport, self.budget).warm_up()
+            Agent(self.problem, self.planner, self.belief, self.transport, self.budget, labels=self.labels).warm_up()
             self.warm_s = time.perf_counter() - t0
         return self.warm_s
 
@@ -383,11 +506,20 @@ class Session:
         try:
             if log is not None:
                 n = self.names
-                log.write(run_header(self.problem, n["planner"], self.budget, n["filter"], n["transport"], seed, self.overrides,
-                                     planner_setup(self.planner)))
+                log.write(run_header(self.world_problem, n["planner"], self.budget, n["filter"], n["transport"], seed,
+                                     self.overrides, planner_setup(self.planner), model=self.problem))
             self.warm_up()  # compile time is not decision time, in any transport
             for index in indices:
-                result = agent.run_episode(int(index), seed)
+                try:
+                    result = agent.run_episode(int(index), seed)
+                except KeyboardInterrupt as stop:
+                    # the episode under way ends as "interrupted", in the results as in the log
+                    cut = getattr(stop, "episode_result", None)
+                    if cut is not None:
+                        results.append(cut)
+                        if on_episode is not None:
+                            on_episode(cut)
+                    raise
                 results.append(result)
                 if on_episode is not None:
                     on_episode(result)

@@ -45,7 +45,7 @@ def _problem(arena: Path, sets: list[str]):
 
     if not arena.is_file():
         raise ConfigError([Issue(str(arena), 0, 0, "", "arena file not found")])
-    return make_problem(load_arena(arena, parse_overrides(sets)))
+    return make_problem(load_arena(arena, parse_overrides(sets)), side="world")
 
 
 def _serve(server: Any, what: str, ready: Any) -> Any:
@@ -99,6 +99,13 @@ def add_habitat_commands(root: typer.Typer) -> None:
         prey_restart_episode: Optional[int] = typer.Option(None, "--prey-restart-episode", help="Episode in which the prey controller restarts."),
         prey_restart_at: float = typer.Option(0.5, "--prey-restart-at"),
         prey_restart_for: float = typer.Option(0.3, "--prey-restart-for", help="How long it is down, seconds."),
+        tracker_restart_episode: Optional[int] = typer.Option(None, "--tracker-restart-episode",
+                                                              help="Episode in which the camera tracker restarts (frame numbers from 1)."),
+        tracker_restart_at: float = typer.Option(0.5, "--tracker-restart-at"),
+        delay_episode: Optional[int] = typer.Option(None, "--delay-episode", help="Episode from which the tracker's steps leave late."),
+        delay_at: float = typer.Option(0.5, "--delay-at", help="Seconds into that episode."),
+        delay: float = typer.Option(0.0, "--delay", help="Wall seconds each step leaves late."),
+        jitter: float = typer.Option(0.0, "--jitter", help="Plus a uniform draw in [0, JITTER] wall seconds."),
         allow_remote: bool = typer.Option(False, "--allow-remote"),
         sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter: key.path=value."),
     ) -> None:
@@ -110,11 +117,14 @@ def add_habitat_commands(root: typer.Typer) -> None:
         _positive(fps=fps, time_scale=time_scale)
         if not 0.0 <= frame_loss <= 1.0:
             raise ConfigError([Issue("--frame-loss", 0, 0, str(frame_loss), "a probability in [0, 1]")])
-        if min(stall_at, stall_for, prey_restart_at, prey_restart_for) < 0:
-            raise ConfigError([Issue("--stall-at/--stall-for/--prey-restart-*", 0, 0, "", "must be >= 0")])
+        if min(stall_at, stall_for, prey_restart_at, prey_restart_for, tracker_restart_at, delay_at, delay, jitter) < 0:
+            raise ConfigError([Issue("--stall-at/--stall-for/--prey-restart-*/--tracker-restart-at/--delay*/--jitter", 0, 0, "",
+                                     "must be >= 0")])
         problem = _problem(arena, sets)
         faults = FakeFaults(frame_loss=frame_loss, stall_episode=stall_episode, stall_at=stall_at, stall_for=stall_for,
-                            prey_restart_episode=prey_restart_episode, prey_restart_at=prey_restart_at, prey_restart_for=prey_restart_for)
+                            prey_restart_episode=prey_restart_episode, prey_restart_at=prey_restart_at, prey_restart_for=prey_restart_for,
+                            tracker_restart_episode=tracker_restart_episode, tracker_restart_at=tracker_restart_at,
+                            delay_episode=delay_episode, delay_at=delay_at, delay_s=delay, jitter_s=jitter)
         fake = FakeHabitat(problem, host=host, tracking_port=tracking_port, experiment_port=experiment_port, prey_port=prey_port,
                            predator_port=predator_port, fps=fps, time_scale=time_scale, seed=seed, faults=faults)
         with StopOnSignals(fake.stop) as signals:
@@ -157,16 +167,18 @@ def add_habitat_commands(root: typer.Typer) -> None:
         predator_port: int = typer.Option(4590, "--predator-port"),
         seconds: float = typer.Option(1.0, "--seconds", help="How long to listen to tracking."),
         timeout: float = typer.Option(1.0, "--timeout", help="Seconds to wait for each answer."),
+        probe: bool = typer.Option(False, "--probe-controller",
+                                   help="Also read the controllers' manifests and send the prey controller a stop (the rig's first session)."),
         allow_remote: bool = typer.Option(False, "--allow-remote"),
     ) -> None:
-        """Pre-flight: every service answers, tracking flows (frame rate, loss), nothing is sent to a robot."""
+        """Pre-flight: every service answers, through the guard to the prey controller; tracking flows (frame rate, loss, clock)."""
         from hexplan_plugins.habitat.preflight import preflight
 
         _check_host(host, allow_remote)
         _ports(tracking_port=tracking_port, experiment_port=experiment_port, prey_port=prey_port, predator_port=predator_port)
         _positive(seconds=seconds, timeout=timeout)
         report = preflight(host, {"tracking": tracking_port, "experiment": experiment_port, "prey": prey_port,
-                                  "predator": predator_port}, seconds, timeout)
+                                  "predator": predator_port}, seconds, timeout, probe)
         typer.echo(json.dumps(report, indent=1))
         if not report["ok"]:
             raise typer.Exit(1)
@@ -184,16 +196,17 @@ def add_habitat_commands(root: typer.Typer) -> None:
         compare: bool = typer.Option(False, "--compare", help="Also play the same episodes on sim-realtime."),
         workdir: Optional[Path] = typer.Option(None, "--workdir", help="Where logs and experiment files go (default: a temporary folder)."),
         sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter: key.path=value."),
+        as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
     ) -> None:
-        """Play episodes in a fake habitat behind the lab's servers; print frame-to-destination latency and survival."""
-        from hexplan_plugins.habitat.benchmark import run_bench
+        """Play episodes in a fake habitat behind the lab's servers; frame-to-command latency from outside the agent, and survival."""
+        from hexplan_plugins.habitat.benchmark import describe, run_bench
 
         _positive(time_scale=time_scale)
         if not arena.is_file():
             raise ConfigError([Issue(str(arena), 0, 0, "", "arena file not found")])
         folder = workdir or Path(tempfile.mkdtemp(prefix="hexplan-habitat-"))
         report: dict[str, Any] = run_bench(arena, planner, budget, episodes, seed, time_scale, belief, compare, folder, sets)
-        typer.echo(json.dumps(report, indent=1))
+        typer.echo(json.dumps(report, indent=1) if as_json else describe(report))
 
     habitat.command("bench")(bench_command)
     if bench_group is not None:  # also as `hexplan bench habitat`, beside the other benchmarks

@@ -34,6 +34,7 @@ import numpy as np
 from hexplan import Budget, Decision, Observation, Problem, Waiting, hookimpl
 from hexplan.rng import generator_source, stream
 
+from ._options import top_options
 from ._store import carried_over
 
 # the search modules import numba: imported when a planner is built or its parameters checked, so
@@ -263,11 +264,18 @@ class Pomcp:
         self._move_targets = moves.tolist()
         self._valid_moves = [[a for a, cell in enumerate(row) if cell >= 0] for row in self._move_targets]
         self._waiting = Waiting(self.world)
+        self._report = 0  # options per decision in Decision.options (report_options; 0: none)
         self._lab = None
         if params.search == "lab-2022":
             from ._lab import LabSearch, flat_options
 
             self._lab = LabSearch(problem, params, *flat_options(self.world), self.game)
+
+    def report_options(self, k: int) -> None:
+        """Fill ``Decision.options`` with up to ``k`` root moves from now on (0: stop; see :class:`hexplan.Planner`)."""
+        self._report = max(int(k), 0)
+        if self._lab is not None:
+            self._lab.report = self._report
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start counting the prey's waiting afresh and forget the last tree (a new episode reuses nothing)."""
@@ -328,7 +336,12 @@ class Pomcp:
             info["workers"] = self.workers
         if params.reuse:
             info["reused"] = self._last_reused
-        return Decision(cell=self._move_targets[prey][best], branches=sims, elapsed_ms=elapsed, info=info)
+        options = ()
+        if self._report:  # a move's option is its own cell
+            moves = self._valid_moves[prey]
+            cells = [self._move_targets[prey][a] for a in moves]
+            options = top_options(cells, [visits[a] for a in moves], [q[a] for a in moves], self._report, moves.index(best), int)
+        return Decision(cell=self._move_targets[prey][best], branches=sims, elapsed_ms=elapsed, info=info, options=options)
 
     def _reuse(self, observation: Observation) -> list[bool]:
         """Per worker, whether its tree now holds the last decision's subtree under the move made and

@@ -12,7 +12,7 @@ from typing import Optional
 
 import typer
 
-from hexplan.cli.app import bench_app, plain_console, stderr
+from hexplan.cli.groups import bench_app, plain_console, stderr
 from hexplan.cli.options import KEY_VALUE, split_commas
 from hexplan.errors import InputError
 
