@@ -96,7 +96,7 @@ figures:
     commands: ["hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 1 --variant rt:transport=sim-realtime -p tlppo -b 1000,10000 -n 100 -o realtime-21_05.jsonl",
                "hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 1 --common-seeds --variant lab:... --variant rt-lab:transport=sim-realtime,... -p pomcp -b 1000 -n 40 -o realtime-lab-paired-21_05.jsonl",
                "hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --set plugins.zenoh.connect=tcp/127.0.0.1:17521 --workers 0 --variant rig:transport=zenoh ... -o rig-tlppo-21_05.jsonl"]
-    results: [docs/results/realtime-21_05.jsonl.gz, docs/results/realtime-lab-paired-21_05.jsonl.gz, docs/results/rig-tlppo-21_05.jsonl.gz, docs/results/rig-pomcp-21_05.jsonl.gz]
+    results: [docs/results/realtime-21_05.jsonl.gz, docs/results/realtime-lab-paired-21_05.jsonl.gz, docs/results/rig-tlppo-21_05.jsonl.gz, docs/results/rig-pomcp-21_05.jsonl.gz, docs/results/realtime-paper-21_05.jsonl.gz]
 
   fig4-realtime-21_05-old-clock:
     status: history
