@@ -21,3 +21,4 @@ from hexplan.cli.commands import bench_overhead  # noqa: F401
 from hexplan.cli.commands import reproduce  # noqa: F401
 from hexplan.cli.commands import fit  # noqa: F401
 from hexplan.cli.commands import score  # noqa: F401
+from hexplan.cli.commands import bench_clock  # noqa: F401
