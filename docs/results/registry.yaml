@@ -27,7 +27,7 @@ figures:
 
   rl-21_05-baselines:
     status: current
-    digest: de029ff978a5ae6f
+    digest: 98e71bcd8d7c9e02
     doc: docs/rl.md
     section: A training recipe and a measured answer
     seeds: run seed 2026, episodes 0-199 (the PPO evaluation episodes)
@@ -136,11 +136,11 @@ figures:
 
   arena-bench:
     status: history
-    commit: 077c465
+    commit: 088ba88
     doc: docs/arena-bench.md
     section: Results
     digestible: false
-    note: "bench arenas; paired tests and Holm come with issue 19, item 4 (the stats helper), who regenerates it"
+    note: "bench arenas (not a sweep: no digest); played again on 2026-12-23 on the code of 088ba88, with paired tests and Holm"
     commands: ["hexplan bench arenas --count 60 --episodes 100 --pomcp-episodes 50 --set plugins.particle.particles=250 ... (docs/arena-bench.md)"]
     results: [docs/results/arena-bench.jsonl.gz, docs/results/arena-bench.md]
 
