@@ -16,7 +16,7 @@ arenas:
 figures:
   planners-21_05-survival:
     status: current
-    digest: f00e3034eef01fef
+    digest: 3c1d861879bbddb6
     doc: docs/planners.md
     section: Survival on the lab's 21_05 world
     seeds: sweep seed 0 (the settings were tuned on run seed 1)
