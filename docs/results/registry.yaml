@@ -54,7 +54,7 @@ figures:
 
   lab-21_05-curve-tlppo:
     status: current
-    digest: 28b5432a2dda9295
+    digest: 16b6e0763e6f84cb
     doc: docs/reproduce.md
     section: The lab's curve, regenerated
     seeds: sweep seed 2026

@@ -109,7 +109,9 @@ class PredatorRule:
     ``targeting``: ``"step"``, it re-targets (pursues a prey it sees, draws a destination on arrival)
     before every sub-step; or ``"turn"``, the lab's 2022 rule: destination and behaviour are chosen at
     the start of the turn and kept for all its sub-steps, then updated to the prey's cell if it sees the
-    prey after moving. See docs/arena-dsl.md ("The predator's turn").
+    prey after moving. ``pursue_after_random_turn`` (``targeting: turn`` only): a random turn ends with
+    that update too, as the lab's C++ does (its ``lab-2022.md`` reading, the preset, skips it). See
+    docs/arena-dsl.md ("The predator's turn").
     """
 
     plugin: str = "reactive"
@@ -122,6 +124,7 @@ class PredatorRule:
     randomness: float = 0.0
     randomness_per: Literal["step", "turn"] = "step"
     targeting: Literal["step", "turn"] = "step"
+    pursue_after_random_turn: bool = False
     spawn: SpawnRule = field(default_factory=SpawnRule)
 
     def speeds(self) -> tuple[float, float]:

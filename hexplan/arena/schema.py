@@ -152,6 +152,7 @@ HELP: dict[str, str] = {
     "predator.randomness": "Probability of a uniformly random move instead of the planned one (per sub-step or per turn: randomness_per).",
     "predator.randomness_per": "step: each sub-step may be random; turn: the whole turn is one random move, whatever the speed (the lab's 2022 simulator).",
     "predator.targeting": "step: re-target before every sub-step; turn: destination and behaviour fixed at the start of the turn, updated after it (the lab's 2022 simulator).",
+    "predator.pursue_after_random_turn": "targeting turn only: a random turn also ends with the pursuit update (a prey seen from where it ended becomes the destination), as the lab's C++ does.",
     "predator.exploration_speed": "Speed while wandering (0: speed); the lab's 2022 simulator had separate speeds.",
     "predator.pursuit_speed": "Speed while pursuing a prey it sees or saw (0: speed).",
     "predator.own_cell": "Whether its own cell may be drawn as a destination (included: the lab's 2022 simulator; it idles one turn).",

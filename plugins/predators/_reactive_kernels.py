@@ -13,8 +13,8 @@ from hexplan.rng import integer, uniform
 from hexplan.views import borrowed
 from hexplan.world.routes import table_distance, table_next, table_reachable_apart
 from hexplan_plugins.predators.reactive import (
-    BEHAVIOUR, CELL, DESTINATION, DESTINATIONS, EXPLORING, OWN_CELL, PLANNED, PURSUING, PURSUIT_SPEED, RANDOM_MOVE,
-    RANDOM_TURN, RANDOMNESS, REACH, SPEED, SUBSTEP, TARGET_TURN, TRIES, TURN_FORM, VISIBLE, WHOLE_TURN,
+    BEHAVIOUR, CELL, DESTINATION, DESTINATIONS, EXPLORING, OWN_CELL, PLANNED, PURSUE_AFTER_RANDOM, PURSUING, PURSUIT_SPEED,
+    RANDOM_MOVE, RANDOM_TURN, RANDOMNESS, REACH, SPEED, SUBSTEP, TARGET_TURN, TRIES, TURN_FORM, VISIBLE, WHOLE_TURN,
 )
 
 
@@ -249,7 +249,9 @@ def turn_step(w, params, state, prey, rng):
         i += 1
         if i >= reach:
             i = 0
-            if target_turn and planned != RANDOM_MOVE and prey >= 0 and visible[state[CELL], prey]:
+            # the lab's C++ updates after a random turn too (predator.pursue_after_random_turn)
+            after_random = params.shape[0] > PURSUE_AFTER_RANDOM and params[PURSUE_AFTER_RANDOM] > 0.0
+            if target_turn and (planned != RANDOM_MOVE or after_random) and prey >= 0 and visible[state[CELL], prey]:
                 state[DESTINATION] = prey
                 state[BEHAVIOUR] = PURSUING
         state[SUBSTEP] = i

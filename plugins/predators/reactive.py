@@ -34,7 +34,7 @@ HIDDEN, VISIBLE = 0, 1
 EXPLORING, PURSUING = 0, 1
 # params layout: SPEED is the exploration speed (the only one in the sub-step form)
 (SPEED, RANDOMNESS, DESTINATIONS, TRIES, PURSUIT_SPEED, RANDOM_TURN, TARGET_TURN, OWN_CELL, REACH, TURN_FORM,
- WHOLE_TURN) = range(11)
+ WHOLE_TURN, PURSUE_AFTER_RANDOM) = range(12)
 # state layout: cell, destination, and in the turn form: behaviour, sub-step of the turn, hops planned
 # for this turn (RANDOM_MOVE: the turn is one random move)
 CELL, DESTINATION, BEHAVIOUR, SUBSTEP, PLANNED = range(5)
@@ -103,7 +103,8 @@ def parameters(rule, tries: int, whole_turn: bool = False) -> tuple[np.ndarray, 
     turn_form = random_turn or target_turn or exploration != pursuit or whole_turn
     reach = max(math.ceil(exploration), math.ceil(pursuit), 1 if random_turn and rule.randomness > 0 else 0)
     p = np.array([exploration, rule.randomness, VISIBLE if rule.destinations == "visible" else HIDDEN, tries,
-                  pursuit, random_turn, target_turn, rule.own_cell == "included", reach, turn_form, whole_turn],
+                  pursuit, random_turn, target_turn, rule.own_cell == "included", reach, turn_form, whole_turn,
+                  rule.pursue_after_random_turn],
                  dtype=np.float64)
     return p, (5 if turn_form else 2)
 
@@ -124,7 +125,7 @@ def build(arena, params: ReactiveParams) -> PredatorModel:
 def register_predators(register):
     register("reactive", build, params=ReactiveParams,
              rules=("destinations", "speed", "randomness", "randomness_per", "targeting", "own_cell", "exploration_speed",
-                    "pursuit_speed"),
+                    "pursuit_speed", "pursue_after_random_turn"),
              help="The paper's robot: pursue when seen, else wander to random (hidden or visible) cells.")
 
 
