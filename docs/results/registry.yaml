@@ -16,7 +16,7 @@ arenas:
 figures:
   planners-21_05-survival:
     status: current
-    digest: 3c1d861879bbddb6
+    digest: 4ac4aad6653a5927
     doc: docs/planners.md
     section: Survival on the lab's 21_05 world
     seeds: sweep seed 0 (the settings were tuned on run seed 1)
@@ -27,7 +27,7 @@ figures:
 
   rl-21_05-baselines:
     status: current
-    digest: 98e71bcd8d7c9e02
+    digest: 38a70ffacab37756
     doc: docs/rl.md
     section: A training recipe and a measured answer
     seeds: run seed 2026, episodes 0-199 (the PPO evaluation episodes)
@@ -54,7 +54,7 @@ figures:
 
   lab-21_05-curve-tlppo:
     status: current
-    digest: 16b6e0763e6f84cb
+    digest: f473dbd6e192e712
     doc: docs/reproduce.md
     section: The lab's curve, regenerated
     seeds: sweep seed 2026
