@@ -190,7 +190,6 @@ def check_arena_file(path, overrides=(), warnings: bool = True,
 
     from hexplan.arena.load import load_arena
     from hexplan.errors import ConfigError
-    from hexplan.world import build_world
 
     try:
         arena = load_arena(path, list(overrides))
@@ -198,6 +197,8 @@ def check_arena_file(path, overrides=(), warnings: bool = True,
         return {"file": str(path), "ok": False, "issues": list(exc.issues)}
     found: list[Issue] = []
     if warnings:
+        from hexplan.world import build_world  # numba: only when the warnings need the world
+
         with on_slow_world() if on_slow_world is not None else contextlib.nullcontext():
             found = arena_warnings(arena, build_world(arena))
     return {"file": str(path), "ok": True, "name": arena.name, "radius": arena.radius, "cells": 3 * arena.radius * (arena.radius + 1) + 1,

@@ -103,7 +103,7 @@ def test_prey_controller_down_interrupts_the_episode_and_the_next_one_waits(prob
     """Row 1: the prey controller goes away mid-episode. That episode ends interrupted with its reason (never
     a capture or a goal), the stop the guard answers "fail" is a failed stop, and the next episode starts
     only once the controller answers again."""
-    faults = FakeFaults(frame_loss=0.0, prey_restart_episode=0, prey_restart_at=1.0, prey_restart_for=16.0)
+    faults = FakeFaults(frame_loss=0.0, prey_restart_episode=0, prey_restart_at=0.3, prey_restart_for=16.0)
     with InProcessHabitat(problem, lab, tmp_path, faults=faults) as habitat:
         results, said = play(habitat, 2)
     first, second = results

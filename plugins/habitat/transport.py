@@ -448,6 +448,17 @@ class HabitatTransport:
             return f"tracking delayed beyond {self.params.max_delay_ms:g} ms"
         return None
 
+    def _unreached(self) -> str | None:
+        """Why an episode that ended by itself (capture, goal) was not the robot's to play (holding ``cond``):
+        the prey controller refused (the guard's "fail") or left unanswered past ``request_timeout`` a command
+        of this episode, before :meth:`_unhealthy` had seen it for ``controller_timeout``; or None."""
+        now = time.perf_counter()
+        if self.link_down:
+            return "prey guard unreachable" if self.guarded else "prey controller unreachable"
+        if self.counts["prey_refused"] or any(now - t >= self.params.request_timeout for t in self.pending.values()):
+            return "prey controller unreachable"
+        return None
+
     def _next_check(self) -> float:
         """Wall seconds until :meth:`_unhealthy` may change without a message (holding ``cond``)."""
         now, p = time.perf_counter(), self.params
@@ -678,9 +689,14 @@ class HabitatTransport:
                         outcome = "timeout"
                 if outcome is not None:
                     self.step += 1
+                    # a capture or a goal while the prey controller did not answer was not played by the robot
+                    unreached = self._unreached() if outcome in ("capture", "goal") else None
+                    if unreached is not None:
+                        self.counts["interrupted"] += 1
+                        outcome = "interrupted"
                     self.last = replace(self._observe(prey if newer else due), done=True, outcome=outcome)
                     if outcome == "interrupted":
-                        self.reason = "the episode was finished by the experiment service (the guard or an operator)"
+                        self.reason = unreached or "the episode was finished by the experiment service (the guard or an operator)"
                         self.last.meta["reason"] = self.reason
                     break
                 if newer and (prey["cell"] != due["cell"] or prey["t"] - due["t"] >= self.period - 1e-9):
