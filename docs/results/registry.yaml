@@ -160,3 +160,38 @@ figures:
     section: "Arenas users write: no planner waits forever"
     digestible: false
     commands: ["hexplan run ARENA --planner tlppo -n 60 --set plugins.tlppo.min_share=S ... (docs/planners.md)"]
+
+  pomcp-headline-21_05:
+    status: history
+    commit: 088ba88
+    doc: docs/reproduce.md
+    section: The lab's POMCP at the paper's budgets (issue 19, item 6)
+    digestible: false
+    note: played on 088ba88 before sweeps stamped digests; 175,000 still running (the commands resume)
+    commands:
+      - hexplan sweep 21_05.yaml --set lppo.depth=3 --workers 1 -p pomcp --variant lab:plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022 --seed 31337 -b 5000 -n 200 --out pomcp-5000-fresh-21_05.jsonl
+      - hexplan sweep 21_05.yaml --set lppo.depth=3 --workers 1 -p pomcp --variant lab:plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022 --seed 2026 -b 175000 -n 100 --out pomcp-headline-21_05.jsonl
+    results: [docs/results/pomcp-5000-fresh-21_05.jsonl.gz, docs/results/pomcp-headline-21_05.jsonl.gz]
+
+  lab-pursue-21_05:
+    status: current
+    digest: b1f0390b54314e40
+    doc: docs/planners.md
+    section: "The lab's 2022 planners: `profile: lab-2022`"
+    seeds: sweep seed 2026, common seeds
+    commands:
+      - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 -w 1 -q --common-seeds -p tlppo,pomcp -b 100 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022 --variant lab-pursue:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022,predator.pursue_after_random_turn=true -o lab-pursue-21_05.jsonl
+    results: docs/results/lab-pursue-21_05.jsonl.gz
+
+  fitting-21_05:
+    status: history
+    commit: 99615d7
+    doc: docs/fitting.md
+    section: "Recovery: does the fit find what played?"
+    digestible: false
+    note: hexplan bench fit (repeated fits, not a sweep); the mismatch tables of the same page are sweeps run by hexplan bench mismatch on the same commit
+    commands:
+      - hexplan bench fit 21_05.yaml -n 20 --repetitions 20 --seed 1000 -o recovery-lab.jsonl
+      - hexplan bench fit 21_05.yaml --set rules=paper -n 20 --repetitions 20 --seed 1000 -o recovery-paper.jsonl
+      - hexplan bench mismatch 21_05.yaml --set rules=cellworld-2022 -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-21_05-cellworld-2022.jsonl
+    results: [docs/results/recovery-lab-21_05.jsonl.gz, docs/results/recovery-paper-21_05.jsonl.gz, docs/results/mismatch-21_05-cellworld-2022.jsonl.gz, docs/results/mismatch-cluttered-cellworld-2022.jsonl.gz]
