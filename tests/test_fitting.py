@@ -170,7 +170,7 @@ def test_the_command_writes_nothing_on_bad_input_and_a_model_on_good(recorded, t
 
 def test_mismatch_pairs_episodes_and_the_shortest_path_ignores_the_model(recorded, tmp_path):
     from hexplan.components import Budget
-    from hexplan.fitting.mismatch import holm, mismatch_spec, mismatch_table
+    from hexplan.fitting.mismatch import mismatch_spec, mismatch_table
     from hexplan.sweep import make_executor, read_results, run_sweep
 
     arena_path, _ = recorded
@@ -184,4 +184,4 @@ def test_mismatch_pairs_episodes_and_the_shortest_path_ignores_the_model(recorde
     rows = mismatch_table(read_results(tmp_path / "mm.jsonl")[2])
     assert len(rows) == 7 and all(r["episodes"] == 6 for r in rows)
     assert all(r["difference"] == 0 and r["only_truth"] == r["only_error"] == 0 for r in rows)
-    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+

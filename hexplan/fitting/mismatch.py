@@ -15,6 +15,7 @@ from typing import Any, Iterable, Sequence
 
 from hexplan.arena import load_arena
 from hexplan.components import Budget
+from hexplan.stats import holm, mcnemar_exact
 from hexplan.sweep import SweepSpec, Variant
 
 
@@ -57,26 +58,6 @@ def mismatch_spec(arena_path: str | Path, planners: Sequence[str], budgets: Sequ
     variants = [Variant("truth")] + [Variant(e.name, e.keys) for e in model_errors(arena_path, overrides)]
     return SweepSpec(str(arena_path), tuple(planners), tuple(budgets), episodes, seed, tuple(variants),
                      tuple(overrides), filter=filter, common_seeds=True)
-
-
-def mcnemar_exact(only_a: int, only_b: int) -> float:
-    """Two-sided exact McNemar p-value from the discordant pair counts."""
-    from scipy.stats import binomtest
-
-    n = only_a + only_b
-    return 1.0 if n == 0 else float(binomtest(only_a, n, 0.5).pvalue)
-
-
-def holm(pvalues: Sequence[float]) -> list[float]:
-    """Holm's step-down adjusted p-values (family-wise error), in the input's order."""
-    order = sorted(range(len(pvalues)), key=lambda i: pvalues[i])
-    adjusted = [0.0] * len(pvalues)
-    running = 0.0
-    m = len(pvalues)
-    for rank, i in enumerate(order):
-        running = max(running, min(1.0, (m - rank) * pvalues[i]))
-        adjusted[i] = running
-    return adjusted
 
 
 def mismatch_table(episodes: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
