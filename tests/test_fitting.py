@@ -184,4 +184,3 @@ def test_mismatch_pairs_episodes_and_the_shortest_path_ignores_the_model(recorde
     rows = mismatch_table(read_results(tmp_path / "mm.jsonl")[2])
     assert len(rows) == 7 and all(r["episodes"] == 6 for r in rows)
     assert all(r["difference"] == 0 and r["only_truth"] == r["only_error"] == 0 for r in rows)
-
