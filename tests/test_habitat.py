@@ -107,14 +107,14 @@ def test_twenty_tlppo_episodes_in_the_fake_habitat(tmp_path):
 
 
 @needs_lab
-@pytest.mark.xfail(strict=False, reason="known regression of 2026-12-23 (issue 25's transport): a 2 s tracker stall now "
-                   "gives 0-1 stale steps where 5 or more are expected (longest gap 2.3 s is measured); not yet found")
 def test_faults_tracker_stall_prey_restart_and_agent_killed(tmp_path):
     """Episode 0: the tracker stalls for 2 s. Episode 1: the prey controller restarts. Episode 2: the
     agent is killed; the guard stops the prey robot and finishes the episode."""
     from hexplan_plugins.habitat.bench import Habitat
 
-    flags = ("--fps", "30", "--stall-episode", "0", "--stall-at", "0.3", "--stall-for", "2.0",
+    # the stall 1 s into the episode: an earlier one can fall before the agent's first frame, which its
+    # start waits for (the stall is then a slow start, with no stale step)
+    flags = ("--fps", "30", "--stall-episode", "0", "--stall-at", "1.0", "--stall-for", "2.0",
              "--prey-restart-episode", "1", "--prey-restart-at", "0.3", "--prey-restart-for", "1.0")
     log = tmp_path / "run.jsonl"
     # twice real time: 180 steps a wall second, well within what the lab's tracking server relays without
@@ -158,8 +158,9 @@ def test_faults_tracker_stall_prey_restart_and_agent_killed(tmp_path):
     assert stall["faults"]["stale"] >= 5 and stall["stale_steps"] >= 5
     assert stall["faults"]["frames_lost"] >= reports["fake habitat"]["counts"]["frames_stalled"] > 0  # every stalled frame counted
     assert all(s["decision"] == s["prey"] for s in eps[0]["steps"] if s.get("stale"))
-    # the restart: counted by the fake, the guard reconnected, the episode reached an outcome
-    assert eps[1]["end"]["outcome"] in ("goal", "capture", "timeout")
+    # the restart: counted by the fake, the guard reconnected; a destination the guard answered "fail" means
+    # the robot did not play the episode: interrupted with its reason, never scored (issue 25)
+    assert eps[1]["end"]["outcome"] == "interrupted" and eps[1]["end"]["reason"] == "prey controller unreachable"
     fake = reports["fake habitat"]
     guard = reports["prey guard"]["guard"]
     assert fake["counts"]["prey_restarts"] == 1 and guard["upstream_reconnects"] >= 1
