@@ -314,13 +314,9 @@ def measure(arena_path, condition: Condition, episodes: int, seed: int, policy: 
 
 def holm(pvalues: list[float], alpha: float) -> list[bool]:
     """Which of ``pvalues`` Holm's step-down procedure rejects at family-wise level ``alpha``."""
-    order = sorted(range(len(pvalues)), key=lambda i: pvalues[i])
-    rejected = [False] * len(pvalues)
-    for rank, i in enumerate(order):
-        if not pvalues[i] <= alpha / (len(pvalues) - rank):
-            break
-        rejected[i] = True
-    return rejected
+    from hexplan.stats import holm as adjusted
+
+    return [p <= alpha for p in adjusted(pvalues)]
 
 
 def _p(value: float | None) -> str:
