@@ -285,7 +285,7 @@ KNOWN_PARAMS = {
 def command_points(command: str, cwd: Path) -> list[Point]:
     """The points of a recorded ``hexplan run`` or ``hexplan sweep`` command, its paths taken from ``cwd``."""
     from hexplan.agent import episode_seed
-    from hexplan.sweep import SweepSpec, Variant, parse_budgets, parse_sets, parse_variant
+    from hexplan.sweep import parse_sets, sweep_spec
 
     try:
         argv = shlex.split(command)
@@ -311,10 +311,8 @@ def command_points(command: str, cwd: Path) -> list[Point]:
                 options[key] = p[key]
         return [Point(at(p["arena"]), parse_sets(p["sets"]), p["planner"], branches, ms, p["belief"], p["transport"], seeds,
                       tuple(sorted(options.items())))]
-    spec = SweepSpec(arena_path=at(p["arena"]), planners=tuple(p["planners"]), budgets=parse_budgets(",".join(p["budgets"])),
-                     episodes=int(p["episodes"]), seed=int(p["seed"]),
-                     variants=tuple(parse_variant(v) for v in p["variants"]) or (Variant(""),), overrides=parse_sets(p["sets"]),
-                     filter=p["filter_name"], transport=p["transport"], common_seeds=bool(p["common_seeds"]))
+    spec = sweep_spec(at(p["arena"]), p["planners"], p["budgets"], p["episodes"], p["seed"], p["variants"], p["sets"],
+                      p["filter_name"], p["transport"], p["common_seeds"])
     return spec_points(spec)
 
 

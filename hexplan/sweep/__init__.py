@@ -71,6 +71,7 @@ from hexplan.sweep.spec import (
     parse_budgets,
     parse_sets,
     parse_variant,
+    sweep_spec,
     plan,
     point_seed,
     unit_key,
@@ -80,6 +81,6 @@ __all__ = [
     "CONFIRM_STREAM", "DEADLINE_MS", "FORMAT_VERSION", "MAX_RESULTS_BYTES", "MICE_SURVIVAL", "ChunkFn", "Results", "ResultsLocked", "ResultsWriter", "SweepError", "SweepFailed", "SweepRun",
     "SweepSpec", "TaggedChunk", "UnitKey", "Variant", "arena_fingerprint", "branches_to_reach", "budget_label",
     "chunk_size_for", "curves", "episode_seed", "estimate", "iter_progress_description", "iter_records", "make_chunks",
-    "make_executor", "parse_budgets", "parse_results", "parse_sets", "parse_variant", "plan", "point_seed", "read_results", "fits_deadline", "is_real_time", "paired_difference", "record_transport",
+    "make_executor", "parse_budgets", "parse_results", "parse_sets", "parse_variant", "plan", "sweep_spec", "point_seed", "read_results", "fits_deadline", "is_real_time", "paired_difference", "record_transport",
     "record_key", "report", "run_chunk", "run_sweep", "seeds_of", "summarize", "unit_key", "wilson",
 ]

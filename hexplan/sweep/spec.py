@@ -257,6 +257,18 @@ def _key_int(text: str) -> int:
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little")
 
 
+def sweep_spec(arena: str | Path, planners: Sequence[str], budgets: Sequence[str], episodes: int, seed: int,
+               variants: Sequence[str] = (), sets: Sequence[str] = (), filter: str = "particle", transport: str = "sim",
+               common_seeds: bool = False, confirm: bool = False) -> SweepSpec:
+    """The :class:`SweepSpec` of ``hexplan sweep``'s options as given on its command line (budgets and
+    variants as text, ``--set`` pairs as ``key=value``): one reading for the command and for whatever
+    replays a recorded command (:mod:`hexplan.reproduce`)."""
+    return SweepSpec(arena_path=str(arena), planners=tuple(planners), budgets=parse_budgets(",".join(budgets)),
+                     episodes=int(episodes), seed=int(seed), variants=tuple(parse_variant(v) for v in variants) or (Variant(""),),
+                     overrides=parse_sets(sets), filter=filter, transport=transport, common_seeds=bool(common_seeds),
+                     confirm=bool(confirm))
+
+
 #: The stream of confirmation episodes (``sweep --confirm``); tuning episodes are the stream "".
 CONFIRM_STREAM = "confirm"
 

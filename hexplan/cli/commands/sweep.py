@@ -128,7 +128,7 @@ def sweep_command(
     """
     from hexplan.arena.load import parse_overrides
     from hexplan.plugins import registry
-    from hexplan.sweep import SweepError, SweepSpec, Variant, make_executor, parse_budgets, parse_sets, parse_variant, read_results, report, run_sweep, summarize
+    from hexplan.sweep import SweepError, make_executor, parse_sets, read_results, report, run_sweep, summarize, sweep_spec
 
     if not arena.is_file():
         raise SweepError(f"arena file not found: {arena}")
@@ -138,11 +138,7 @@ def sweep_command(
         registry().get("planner", name)
     base = parse_sets(sets)
     parse_overrides(f"{k}={v}" for k, v in base)
-    spec = SweepSpec(
-        arena_path=str(arena), planners=tuple(planners), budgets=parse_budgets(",".join(budgets)), episodes=episodes, seed=seed,
-        variants=tuple(parse_variant(v) for v in variants) or (Variant(""),), overrides=base, filter=filter_name, transport=transport,
-        common_seeds=common_seeds, confirm=confirm,
-    )
+    spec = sweep_spec(arena, planners, budgets, episodes, seed, variants, sets, filter_name, transport, common_seeds, confirm)
     for name in {filter_name} | {v.filter for v in spec.variants if v.filter}:
         registry().get("filter", name)
     for name in {transport} | {v.transport for v in spec.variants if v.transport}:
