@@ -333,3 +333,38 @@ def test_frame_judge_follows_a_restart_rejects_forgeries_and_drops_overtaken_fra
         clock["wall"] += 0.05
         judge.judge({"frame": f, "time_stamp": f / 90, "x": float(start[0]), "y": float(start[1]), "wall": clock["wall"]})
     assert judge.track.last["delay"] > 0.3
+
+
+@pytest.mark.parametrize("after", ["stall", "jump", "restart"])
+def test_a_late_frame_before_a_gap_hands_its_lateness_to_no_frame_after_it(problem, after):
+    """A frame that came 0.7 s late (a relay's backlog, a tracker that was held up), then a gap: the frames
+    after it, on time, read no delay, and the frames the tracker skipped are counted lost (a restart's
+    numbers cannot say how many). Before, the resync's shift carried the 0.7 s to every later frame."""
+    from hexplan_plugins.habitat._frames import FrameBounds, FrameJudge
+
+    cells = Cells(problem)
+    counts = {k: 0 for k in ("frames_lost", "rejected", "old", "resyncs", "tracker_restarts")}
+    judge = FrameJudge(cells, FrameBounds(), 1.0, counts)
+    start, goal = cells.xy[int(problem.world.start)], cells.xy[int(problem.world.goal)]
+    fps, on = 30, 60.0  # the tracker has been running for a minute
+
+    def step(frame, stamp, arrival, xy=start):
+        return judge.judge({"frame": frame, "time_stamp": stamp, "x": float(xy[0]), "y": float(xy[1]), "wall": 1000.0 + arrival})
+
+    assert [step(f, on + f / fps, f / fps) for f in range(1, 11)] == ["accept"] * 10
+    assert step(11, on + 11 / fps, 11 / fps + 0.7) == "accept"
+    assert judge.track.last["delay"] == pytest.approx(0.7, abs=1e-3)
+    if after == "stall":  # frames 12..100 never sent: the track goes on over the gap
+        last = 103
+        assert [step(f, on + f / fps, f / fps) for f in range(101, last + 1)] == ["accept"] * 3
+        assert counts["frames_lost"] == 89
+    elif after == "jump":  # frames 12 and 13 lost, and the prey is across the arena: on the tracker's own clock
+        last = 16
+        assert [step(f, on + f / fps, f / fps, goal) for f in range(14, last + 1)] == ["rejected", "rejected", "resync"]
+        assert counts["resyncs"] == 1 and counts["frames_lost"] == 2
+    else:  # 3 s on, numbers and time stamps from 1 and 0 again
+        last = 103
+        assert [step(f - 100, (f - 100) / fps, f / fps) for f in range(101, last + 1)] == ["rejected", "rejected", "resync"]
+        assert counts["tracker_restarts"] == 1 and counts["frames_lost"] == 0
+    assert judge.track.last["delay"] == pytest.approx(0.0, abs=1e-3)
+    assert judge.track.last["t"] == pytest.approx(on + last / fps, abs=1e-3)  # the episode's clock neither lost nor gained

@@ -10,7 +10,11 @@ it is, and never ends an episode.
 Rejected frames are kept as a candidate track. When ``resync_frames`` of them in a row follow each
 other plausibly while no frame of the old track comes, the tracker has restarted (numbers going back)
 or jumped: the candidate becomes the track (*resynchronised*, counted), and the episode's clock goes
-on from where it was (the new time stamps are shifted so that no time is lost or gained).
+on from where it was. A jump on the tracker's own clock (time stamps going on, as when the prey is put
+back at the start) keeps that clock, and the frames it skipped are counted lost. A restart's new time
+stamps are shifted so that its first frame came undelayed: an error there can only make a later frame
+look early, which lowers the baseline; shifting by the arrivals alone would hand a late last frame's
+lateness to every frame after it, for good.
 
 Delay: frame time against arrival time. The tracker's clock and this process's are not the same
 clock, so what is measured is how much later than the least delayed frame (the baseline) a frame
@@ -76,8 +80,9 @@ class FrameJudge:
         waited = max(0.0, (b["wall"] - a["wall"]) * self.scale)  # habitat seconds between their arrivals
         ahead = b["frame"] - a["frame"]
         elapsed = b["time_stamp"] - a["time_stamp"]
-        # the time stamps may run ahead of the arrivals by slack_s (frames held up on the way, then a burst)
-        if elapsed < 0 or elapsed > waited + bounds.slack_s:
+        # the time stamps may run ahead of the arrivals by slack_s (frames held up on the way, then a burst),
+        # and by as much as ``a`` itself came late: a late frame and then an on-time one
+        if elapsed < 0 or elapsed > waited + a.get("delay", 0.0) + bounds.slack_s:
             return False
         if not 0 < ahead <= bounds.max_fps * max(waited, elapsed) + REORDER_FRAMES:
             return False
@@ -114,10 +119,15 @@ class FrameJudge:
             return "rejected"
         # a new track: a restarted tracker (numbers back) or a jump the old track cannot explain
         first = track.candidates[0]
-        self.counts[self.keys["restarts" if first["frame"] < last["frame"] else "resyncs"]] += 1
+        restart = first["frame"] < last["frame"]
+        self.counts[self.keys["restarts" if restart else "resyncs"]] += 1
         self.counts[self.keys["rejected"]] -= len(track.candidates)  # they were the track after all
         waited = max(0.0, (first["wall"] - last["wall"]) * self.scale)
-        track.offset = last["t"] + waited - first["time_stamp"]
+        elapsed = first["time_stamp"] - last["time_stamp"]
+        if not restart and 0.0 <= elapsed <= waited + last["delay"] + self.bounds.slack_s:
+            self.counts[self.keys["lost"]] += first["frame"] - last["frame"] - 1  # the same clock: a jump
+        else:
+            track.offset = first["wall"] * self.scale - self._baseline(first["wall"]) - first["time_stamp"]
         previous = first
         for later in track.candidates:
             if later is not first:
@@ -131,10 +141,12 @@ class FrameJudge:
         track = self.track
         step["t"] = step["time_stamp"] + track.offset
         lateness = step["wall"] * self.scale - step["t"]
-        if track.baseline is None:
-            track.baseline = lateness
-        else:
-            track.baseline = min(lateness, track.baseline + DRIFT * (step["wall"] - track.baseline_wall) * self.scale)
+        track.baseline = lateness if track.baseline is None else min(lateness, self._baseline(step["wall"]))
         track.baseline_wall = step["wall"]
         step["delay"] = max(0.0, lateness - track.baseline)
         track.last = step
+
+    def _baseline(self, wall: float) -> float:
+        """The delay's baseline at arrival time ``wall``, risen by the clocks' drift since it was set."""
+        track = self.track
+        return track.baseline + DRIFT * (wall - track.baseline_wall) * self.scale

@@ -101,6 +101,7 @@ class FakeHabitat:
         self.captured = False
         self.paused = False
         self._place(int(self.w.start))
+        self._warm()
         self.prey_server: Server | None = None
         self.predator_server: Server | None = None
         self.tracker: Connection | None = None
@@ -124,6 +125,18 @@ class FakeHabitat:
         self.predator_from = self.predator_to = self.predator_xy.copy()
         self.predator_heading = 0.0
         self.segment = (0.0, 1.0)
+
+    def _warm(self) -> None:
+        """Run the predator's kernels once on scratch state: their first call loads (or compiles) them,
+        0.4 s and more, and inside the first episode's reset it held the camera loop up, so that frames
+        went out late and then skipped, a fault the agent was not asked to meet."""
+        state = np.zeros(self.model.state_size, dtype=np.int32)
+        stream = kernel_rng.stream(np.random.default_rng(0))
+        start = int(self.w.start)
+        self.model.spawn(self.w, self.model.params, start, stream, state)
+        self.model.step(self.w, self.model.params, state, start, stream)
+        code, radius, los = self.capture
+        captured(self.w, start, int(state[0]), code, radius, los)
 
     def _reset(self) -> None:
         self.episode += 1
