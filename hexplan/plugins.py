@@ -3,6 +3,12 @@
 Built-in plugins (``hexplan_plugins.*``) are entry points of this package, found exactly as a
 third-party package's are. ``HEXPLAN_LOAD_PLUGINS`` (comma-separated entry-point names; empty for
 none) restricts which load; ``HEXPLAN_DISABLE_PLUGINS`` excludes some.
+
+Commands come from a second group, ``hexplan.commands``: modules that only add typer commands
+(``register_commands``) and import what they run when they run it. The command line loads that group
+at start-up and the components (group ``hexplan``, whose modules import numpy and their kernels) on
+first use, so ``hexplan --help`` costs no numpy. A package of another distribution in group ``hexplan``
+may still add commands from its component module, as before: then the registry loads at start-up.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ from hexplan import hookspecs
 from hexplan.errors import HexplanError, PluginError, UnknownComponent
 
 GROUP = "hexplan"
+COMMANDS_GROUP = "hexplan.commands"
+OWN_DISTRIBUTION = "hexplan"
 KINDS = ("planner", "predator", "filter", "transport", "executor")
 
 
@@ -153,32 +161,71 @@ def load_registry() -> Registry:
         except Exception as exc:  # a broken plugin must not break the others
             if pm.get_plugin(ep.name) is not None:
                 pm.unregister(name=ep.name)
-            last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
-            where = f" ({last.filename}:{last.lineno})" if last else ""
-            registry.plugins.append(PluginInfo(ep.name, dist, version, ep.value, f"{type(exc).__name__}: {exc}{where}"))
+            registry.plugins.append(_failure(ep, exc))
             continue
         registry.plugins.append(PluginInfo(ep.name, dist, version, ep.value, None, tuple(provided)))
     return registry
 
 
-def add_commands(registry: Registry, cli: Any) -> None:
-    """Let every loaded plugin add its commands to ``cli``; a failing one is recorded, not fatal.
+#: plugin name -> the commands it added (filled at start-up, before the registry may have loaded)
+_added_commands: dict[str, tuple[str, ...]] = {}
+#: entry points of group ``hexplan.commands`` that failed, kept for the registry's plugin list
+_command_failures: list[PluginInfo] = []
 
-    The commands each adds are recorded on its :class:`PluginInfo` (``hexplan plugins`` lists them).
-    """
+
+def load_commands(cli: Any) -> list[PluginInfo]:
+    """Add every plugin's commands to ``cli``: the modules of group ``hexplan.commands`` (selected by
+    the same names as the components), then, when a package other than hexplan has entry points in
+    group ``hexplan``, whatever their modules add (which loads the registry). Returns the plugins that
+    failed (each also listed by ``hexplan plugins``); a failing one is not fatal."""
+    failures: list[PluginInfo] = []
+    pm = pluggy.PluginManager(GROUP)
+    pm.add_hookspecs(hookspecs)
+    eps = sorted(metadata.entry_points(group=COMMANDS_GROUP), key=lambda e: e.name)
+    selected = _selected([e.name for e in eps])
+    for ep in eps:
+        if ep.name not in selected or pm.has_plugin(ep.name):
+            continue
+        try:
+            pm.register(ep.load(), name=ep.name)
+        except Exception as exc:
+            failures.append(_failure(ep, exc))
+    failures += _add_commands(pm, cli)
+    components = [e for e in metadata.entry_points(group=GROUP) if e.name in _selected([e.name])]
+    if any(e.dist is not None and e.dist.name != OWN_DISTRIBUTION for e in components):
+        _command_failures[:] = failures
+        reg = registry()
+        failures += _add_commands(reg.manager, cli)
+        reg.plugins = _with_commands(reg.plugins) + [f for f in failures if f not in reg.plugins]
+    _command_failures[:] = failures
+    return failures
+
+
+def _with_commands(plugins: list[PluginInfo]) -> list[PluginInfo]:
     import dataclasses
 
-    for impl in registry.manager.hook.register_commands.get_hookimpls():
+    return [dataclasses.replace(p, commands=_added_commands.get(p.name, ())) if not p.error else p for p in plugins]
+
+
+def _add_commands(pm: pluggy.PluginManager, cli: Any) -> list[PluginInfo]:
+    failures = []
+    for impl in pm.hook.register_commands.get_hookimpls():
         before = _command_names(cli)
         try:
             impl.function(cli)
         except Exception as exc:
-            registry.plugins.append(PluginInfo(impl.plugin_name, "?", "?", "?", f"register_commands: {type(exc).__name__}: {exc}"))
+            failures.append(PluginInfo(impl.plugin_name, "?", "?", "?", f"register_commands: {type(exc).__name__}: {exc}"))
             continue
         added = tuple(n for n in _command_names(cli) if n not in before)
-        for i, p in enumerate(registry.plugins):
-            if p.name == impl.plugin_name and not p.error:
-                registry.plugins[i] = dataclasses.replace(p, commands=p.commands + added)
+        _added_commands[impl.plugin_name] = _added_commands.get(impl.plugin_name, ()) + added
+    return failures
+
+
+def _failure(ep: Any, exc: Exception) -> PluginInfo:
+    last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+    where = f" ({last.filename}:{last.lineno})" if last else ""
+    dist = ep.dist.name if ep.dist else "?"
+    return PluginInfo(ep.name, dist, ep.dist.version if ep.dist else "?", ep.value, f"{type(exc).__name__}: {exc}{where}")
 
 
 def _command_names(cli: Any) -> list[str]:
@@ -252,11 +299,19 @@ def _collect(registry: Registry, pm: pluggy.PluginManager, module: Any, plugin: 
 _registry: Registry | None = None
 
 
+#: called with the registry once it has loaded (the command line reports failed plugins from here)
+load_listeners: list[Callable[[Registry], None]] = []
+
+
 def registry() -> Registry:
-    """The process-wide registry (loaded on first use)."""
+    """The process-wide registry (loaded on first use), with the commands each plugin added."""
     global _registry
     if _registry is None:
-        _registry = load_registry()
+        loaded = load_registry()
+        loaded.plugins = _with_commands(loaded.plugins) + [f for f in _command_failures if f not in loaded.plugins]
+        _registry = loaded
+        for listener in load_listeners:
+            listener(loaded)
     return _registry
 
 

@@ -43,3 +43,15 @@ def test_quick_commands_load_no_numba(argv):
 def test_quick_commands_load_no_numba_with_every_plugin():
     numba, err = probe("--help")
     assert not numba, err
+
+
+def test_help_imports_no_numpy_and_still_lists_every_plugin_command():
+    """The built-in plugins' components load on first use; their commands come from the light modules of
+    group hexplan.commands (hexplan.plugins), so --help costs neither numpy nor a plugin's kernels."""
+    code = ("import sys; from hexplan.cli import main; code = main(['--help']); "
+            "print('MODULES', 'numpy' in sys.modules, any(m.startswith('hexplan_plugins.planners') for m in sys.modules), code)")
+    env = {k: v for k, v in os.environ.items() if k not in ("HEXPLAN_LOAD_PLUGINS", "HEXPLAN_DISABLE_PLUGINS")}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120, cwd=ROOT)
+    assert done.stdout.strip().splitlines()[-1] == "MODULES False False 0", done.stderr
+    for command in ("habitat", "rig", "import", "export"):
+        assert f"│ {command} " in done.stdout

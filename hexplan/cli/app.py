@@ -18,11 +18,14 @@ __all__ = ["CommandGroups", "app", "bench_app", "export_app", "import_app", "mai
 
 def _load_commands() -> None:
     from hexplan.cli import commands  # noqa: F401  (core commands register themselves on import)
-    from hexplan.plugins import add_commands, registry
+    from hexplan.plugins import load_commands, load_listeners
 
+    if _report_plugin_failures not in load_listeners:
+        load_listeners.append(_report_plugin_failures)
     # main() may run many times in one process (tests); a plugin's commands are added once.
     if not _commands_added:
-        add_commands(registry(), CommandGroups(app, import_app, export_app))
+        for p in load_commands(CommandGroups(app, import_app, export_app)):
+            _warn_failed(p)
         _commands_added.append(True)
 
 
@@ -80,16 +83,20 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     stderr.print(f"warning: {message}", markup=False, highlight=False, soft_wrap=True)
 
 
-def _report_plugin_failures() -> None:
-    """One stderr line per plugin that failed to load, whatever the command (the others still work)."""
-    from hexplan.plugins import registry
+def _report_plugin_failures(reg) -> None:
+    """One stderr line per plugin that failed to load, once the registry has loaded (the others still work)."""
+    from hexplan.plugins import _command_failures
 
-    reg = registry()
     for p in reg.failures:
-        stderr.print(f"warning: plugin {p.name!r} from {p.distribution} failed to load: {p.error}",
-                     markup=False, highlight=False, soft_wrap=True)
+        if p not in _command_failures:  # those were reported at start-up
+            _warn_failed(p)
     for kind, name in reg.conflicts:
         stderr.print(f"warning: {reg.conflict_message(kind, name)}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _warn_failed(p) -> None:
+    stderr.print(f"warning: plugin {p.name!r} from {p.distribution} failed to load: {p.error}",
+                 markup=False, highlight=False, soft_wrap=True)
 
 
 #: Exit status when standard output is a pipe whose reader has gone (128 + SIGPIPE, the shells' convention).
@@ -178,7 +185,6 @@ def _run(argv: list[str] | None) -> int:
 
         reset_registry()
         _load_commands()
-        _report_plugin_failures()
         # invoked here rather than through typer's main(), which turns Ctrl-C into a silent exit 130:
         # a command interrupted without saying so gets the one "interrupted" line below
         command = typer.main.get_command(app)

@@ -16,10 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from hexplan.paper import DEADLINE_MS, MICE_SURVIVAL  # noqa: F401  (re-exported by hexplan.sweep)
 from hexplan.sweep.spec import SweepSpec
-
-MICE_SURVIVAL = 0.86  # the mice's survival in the paper's arena (its Fig. 3a)
-DEADLINE_MS = 150.0  # one cell at the mouse's 0.76 m/s: the real-time limit per decision (Fig. 3b)
 
 
 def wilson(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:

@@ -810,9 +810,3 @@ def register_transports(register):
     register("habitat", build, params=HabitatParams,
              help="The lab's habitat: tracking, experiment and prey controller over tcp-messages.")
 
-
-@hookimpl
-def register_commands(cli):
-    from hexplan_plugins.habitat.cli import add_habitat_commands
-
-    add_habitat_commands(cli.root)

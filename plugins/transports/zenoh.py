@@ -490,9 +490,3 @@ def build(problem: Problem, params: ZenohParams, options: Any = None) -> ZenohTr
 def register_transports(register):
     register("zenoh", build, params=ZenohParams, help="A rig (or `hexplan rig`) over Zenoh: tracking in, commands out.")
 
-
-@hookimpl
-def register_commands(cli):
-    from hexplan_plugins.transports._rig_cli import add_rig_command
-
-    add_rig_command(cli.root)

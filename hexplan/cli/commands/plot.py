@@ -19,9 +19,8 @@ import typer
 
 from hexplan.cli.groups import app, stderr
 from hexplan.cli.options import split_commas
-from hexplan.sweep import DEADLINE_MS, MICE_SURVIVAL
+from hexplan.paper import DEADLINE_MS, MICE_SURVIVAL, PAPER_BRANCHES
 
-PAPER_BRANCHES = {"tlppo": 100, "pomcp": 175_000}  # branches each needs for the mice's survival in the paper
 SUFFIXES = ("survival", "time", "realtime")
 
 
