@@ -365,11 +365,15 @@ def test_the_suite_draws_every_variant_and_is_seeded():
     assert 0.05 <= min(densities) and max(densities) <= 0.40
 
 
-def test_bench_arenas_runs_resumes_and_reports(tmp_path, capsys):
+def test_bench_arenas_runs_resumes_and_reports(tmp_path, capsys, monkeypatch):
+    import hexplan.cli.progress
+
+    monkeypatch.setattr(hexplan.cli.progress, "EVERY_S", 0.0)
     out = tmp_path / "bench.jsonl"
     args = ["bench", "arenas", "--count", "2", "--episodes", "2", "--workers", "0", "--out", str(out),
             "--markdown", str(tmp_path / "t.md"), "--plot", str(tmp_path / "g.png"), "--json"]
-    rc, stdout, _ = run_cli(capsys, *args)
+    rc, stdout, err = run_cli(capsys, *args)
+    assert "episodes: 12/12 (" in err and "\x1b[" not in err  # progress lines off a terminal (a log, CI)
     report = json.loads(stdout)
     assert rc == 0 and len(report["arenas"]) == 2
     for entry in report["arenas"]:

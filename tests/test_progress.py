@@ -30,3 +30,18 @@ def test_a_heartbeat_says_a_slow_step_is_still_running():
     with Heartbeat("computing", said.append, every=5.0):
         pass
     assert said == []
+
+
+def test_sweep_prints_progress_lines_when_stderr_is_not_a_terminal(tmp_path, monkeypatch, capsys):
+    # sweep drew a rich bar only, which off a terminal shows nothing until the end
+    monkeypatch.setattr(hexplan.cli.progress, "EVERY_S", 0.0)
+    out = tmp_path / "r.jsonl"
+    assert main(["sweep", str(write_arena(tmp_path)), "-p", "shortest-path", "--budgets", "5", "-n", "3", "--chunk-size", "1",
+                 "--workers", "1", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    done = [line.split(": ", 1)[1].split("/")[0] for line in err.splitlines() if line.startswith("sweep: ")]
+    assert "3" in done, err
+    assert "\x1b[" not in err
+    assert main(["sweep", str(write_arena(tmp_path)), "-p", "shortest-path", "--budgets", "5", "-n", "4", "--chunk-size", "1",
+                 "--workers", "1", "--out", str(out), "--no-progress"]) == 0
+    assert "sweep: " not in capsys.readouterr().err  # --no-progress: no lines either

@@ -46,7 +46,7 @@ class Progress:
             self.status = status
         if self._bar is not None:
             self._bar.update(self._task, advance=advance, status=self.status)
-        elif time.monotonic() - self._last >= self.every:
+        elif self._t0 and time.monotonic() - self._last >= self.every:  # not started (quiet): nothing
             self._line()
 
     def stop(self) -> None:

@@ -57,17 +57,19 @@ def bench_arenas(
     if chunks:
         if out.suffix == ".gz":
             raise InputError(f"--out {out} is a compressed archive: gunzip it to play the {total} missing episodes into it")
-        from rich.progress import Progress
+        from hexplan.cli.progress import Progress
 
         executor = make_executor("local", {} if workers is None else {"workers": workers})
+        progress = Progress(stderr, "episodes", total)
         try:
-            with Progress(console=stderr, transient=True, disable=quiet) as progress:
-                task = progress.add_task("episodes", total=total)
-                bench.play(out, chunks, header, settings, executor, done, lambda results: progress.advance(task, len(results)))
+            if not quiet:
+                progress.start()
+            bench.play(out, chunks, header, settings, executor, done, lambda results: progress.update(advance=len(results)))
         except KeyboardInterrupt:
             stderr.print(f"interrupted: {out} keeps every finished chunk; rerun the same command to resume", soft_wrap=True)
             raise typer.Exit(130) from None
         finally:
+            progress.stop()
             executor.close()
     report = bench.analyse(rows, done, stall_steps)
     command = bench.command_line(count, suite_seed, episodes, pomcp_episodes, sets, seed, budget, out)

@@ -11,6 +11,7 @@ import typer
 
 from hexplan.cli.groups import app, plain_console, stderr
 from hexplan.cli.options import KEY_VALUE, split_commas
+from hexplan.cli.progress import Progress
 
 
 def summary_table(rows: list[dict[str, Any]], title: str | None = None):
@@ -192,30 +193,25 @@ def _executor_params(arena: Path, base: tuple[tuple[str, str], ...], name: str) 
 
 
 class _Progress:
-    """A rich progress bar on stderr: episodes done of those to run, the last point finished, ETA."""
+    """Episodes done of those to run, the last point finished: a bar on a terminal, a line every few
+    seconds elsewhere (:mod:`hexplan.cli.progress`)."""
 
     def __init__(self) -> None:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
-        self._bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                             TextColumn("eta"), TimeRemainingColumn(), console=stderr)
-        self._task = None
-        self._running = False
+        self._progress: Progress | None = None
 
     def start(self, planned: int, to_run: int) -> None:
         skipped = planned - to_run
-        self._task = self._bar.add_task("sweep" + (f" (resuming, {skipped} done)" if skipped else ""), total=to_run)
-        self._bar.start()
-        self._running = True
+        self._progress = Progress(stderr, "sweep" + (f" (resuming, {skipped} done)" if skipped else ""), to_run)
+        self._progress.start()
 
     def advance(self, records: list[dict[str, Any]]) -> None:
         from hexplan.sweep import iter_progress_description
 
-        self._bar.update(self._task, advance=len(records), description=f"sweep: {iter_progress_description(records)}")
+        self._progress.update(advance=len(records), status=iter_progress_description(records))
 
     def stop(self) -> None:
-        if self._running:
-            self._bar.stop()
-            self._running = False
+        if self._progress is not None:
+            self._progress.stop()
+            self._progress = None
 
 
