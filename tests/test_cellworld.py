@@ -150,13 +150,24 @@ def test_world_statistics_of_21_05(tmp_path):
     assert (world.derivative_product * connections.sum() ** 3).round().astype(int).tolist() == stats["spatial_connections_derivative"]
 
 
-def test_every_occlusion_set_imports_and_validates(tmp_path):
+def test_every_occlusion_set_reads_and_validates_and_a_spread_of_them_imports(tmp_path):
+    """All 754 occlusion sets are read and their arena files validated; the whole import (which also
+    builds each world to check its LPPO set against the stored one, 0.14 s a world) runs on every 30th
+    and on the worlds with stored graphs, which keeps this test at seconds rather than 100 s."""
     names = cw.available_worlds(REFERENCE)
     assert len(names) >= 724
+    grid = cw.check_layout(REFERENCE)
+    spacing = cw.lab_spacing(REFERENCE)
     for name in names:
-        arena = import_arena(name, tmp_path)
+        obstacles = cw.read_occlusions(REFERENCE, name, grid.size)
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(cw.arena_yaml(name, obstacles, spacing, str(REFERENCE), dict(cw.LAB_RULES["lppo"])))
+        arena = load_arena(path, components=False)
         assert list(arena.obstacles) == sorted(set(stored("cell_group", f"hexagonal.{name}.occlusions")))
         assert arena.name == f"cellworld-{name}"
+    for name in sorted(set(names[::30]) | set(GRAPH_WORLDS)):
+        arena = import_arena(name, tmp_path)
+        assert list(arena.obstacles) == sorted(set(stored("cell_group", f"hexagonal.{name}.occlusions")))
 
 
 def test_import_errors(tmp_path):

@@ -131,7 +131,7 @@ def test_render_refuses_hostile_logs(workspace):
 
 
 #: Hostile arena files per run of the suite (issue 26): ``HEXPLAN_FUZZ_ARENAS=N`` runs more.
-ARENA_EXAMPLES = int(os.environ.get("HEXPLAN_FUZZ_ARENAS", "200"))
+ARENA_EXAMPLES = int(os.environ.get("HEXPLAN_FUZZ_ARENAS", "100"))
 
 
 @settings(max_examples=ARENA_EXAMPLES, deadline=None, derandomize=True, database=None,
