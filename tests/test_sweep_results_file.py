@@ -165,3 +165,37 @@ def test_results_files_must_be_regular_files(tmp_path):
             ResultsWriter(path)
         with pytest.raises(Exception, match="regular file"):
             read_results(path)  # opened without blocking, refused on the open descriptor
+
+
+def test_a_sweep_written_before_or_while_a_neutral_key_was_hashed_still_resumes(tmp_path):
+    """``predator.pursue_after_random_turn`` was declared after long sweeps had been written; at its default
+    it plays the game as before, so neither a file from before it (hashed without it) nor one from while
+    it was hashed may be refused on resume. Another arena still is."""
+    import hashlib
+
+    from hexplan.arena.load import load_arena
+    from hexplan.sweep import arena_fingerprint
+    from hexplan.sweep.spec import SweepError
+    from hexplan.sweep.results import arena_fingerprints
+
+    arena = str(write_arena(tmp_path))
+    full = load_arena(arena).to_dict()
+    hashed_while = hashlib.sha256(json.dumps(full, sort_keys=True, default=list).encode()).hexdigest()[:16]
+    del full["predator"]["pursue_after_random_turn"]
+    hashed_before = hashlib.sha256(json.dumps(full, sort_keys=True, default=list).encode()).hexdigest()[:16]
+    assert arena_fingerprint(arena) == hashed_before and arena_fingerprints(arena) == [hashed_before, hashed_while]
+
+    def restamped(name, stamp):
+        out = tmp_path / name
+        sweep_into(tmp_path, out, episodes=3)
+        lines = out.read_text().splitlines()
+        out.write_text("\n".join([json.dumps({**json.loads(lines[0]), "arena_hash": stamp})] + lines[1:]) + "\n")
+        return out
+
+    for stamp in (hashed_before, hashed_while):
+        out = restamped(f"{stamp}.jsonl", stamp)
+        assert len(keys(out)) == 6
+        sweep_into(tmp_path, out, episodes=5)  # resumes: the 6 kept, 4 more played
+        assert len(keys(out)) == 10
+    with pytest.raises(SweepError, match="hash 0123456789abcdef"):
+        sweep_into(tmp_path, restamped("other.jsonl", "0123456789abcdef"), episodes=5)

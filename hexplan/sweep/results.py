@@ -23,16 +23,43 @@ def record_key(record: dict[str, Any]) -> UnitKey:
 
 
 
+#: Arena keys declared after results files were written, each with the value that plays the game as
+#: before it existed. At that value a key is left out of the fingerprint, so a sweep written before the
+#: key was declared still resumes (``(path, value)``, the path into :meth:`Arena.to_dict`).
+NEUTRAL_KEYS: tuple[tuple[tuple[str, ...], Any], ...] = (
+    (("predator", "pursue_after_random_turn"), False),
+)
+
+
 def arena_fingerprint(arena_path: str, overrides: Sequence[tuple[str, str]] = ()) -> str:
-    """A hash of the resolved arena (file, ``extends`` and presets applied, then ``overrides``).
+    """A hash of the resolved arena (file, ``extends`` and presets applied, then ``overrides``), keys of
+    :data:`NEUTRAL_KEYS` at their neutral values left out.
 
     Loading it also validates the arena and the overrides, so a typo fails before any worker starts.
     """
+    return arena_fingerprints(arena_path, overrides)[0]
+
+
+def arena_fingerprints(arena_path: str, overrides: Sequence[tuple[str, str]] = ()) -> list[str]:
+    """:func:`arena_fingerprint`, then the hashes a results file written by an earlier hexplan may hold
+    for the same game (every key kept: files written while a neutral key was hashed)."""
     from hexplan.arena.load import load_arena, parse_overrides
 
-    arena = load_arena(arena_path, parse_overrides(f"{k}={v}" for k, v in overrides))
-    blob = json.dumps(arena.to_dict(), sort_keys=True, default=list).encode()
-    return hashlib.sha256(blob).hexdigest()[:16]
+    plain = load_arena(arena_path, parse_overrides(f"{k}={v}" for k, v in overrides)).to_dict()
+    full = _hash(plain)
+    for path, value in NEUTRAL_KEYS:
+        *parents, key = path
+        holder = plain
+        for name in parents:
+            holder = holder.get(name, {}) if isinstance(holder, dict) else {}
+        if isinstance(holder, dict) and key in holder and holder[key] == value:
+            del holder[key]
+    canonical = _hash(plain)
+    return [canonical] + ([full] if full != canonical else [])
+
+
+def _hash(plain: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(plain, sort_keys=True, default=list).encode()).hexdigest()[:16]
 
 
 #: The largest results file read (and, for ``.gz`` archives, the most it may unpack to).

@@ -14,6 +14,7 @@ from hexplan.sweep.results import (
     FORMAT_VERSION,
     ResultsWriter,
     arena_fingerprint,
+    arena_fingerprints,
     record_key,
 )
 from hexplan.sweep.spec import (
@@ -60,14 +61,14 @@ class SweepRun:
     episodes: list[dict[str, Any]] = field(default_factory=list)
 
 
-def _check_resume(out: Path, header: dict[str, Any], runs: list[dict[str, Any]], spec: SweepSpec, fingerprint: str) -> None:
+def _check_resume(out: Path, header: dict[str, Any], runs: list[dict[str, Any]], spec: SweepSpec, fingerprints: list[str]) -> None:
     problems = []
     if header.get("version") != FORMAT_VERSION:
         problems.append(f"format version {header.get('version')} (this hexplan writes {FORMAT_VERSION})")
     if header.get("seed") != spec.seed:
         problems.append(f"seed {header.get('seed')} (now {spec.seed})")
-    if header.get("arena_hash") != fingerprint:
-        problems.append(f"arena {header.get('arena')} with hash {header.get('arena_hash')} (now {spec.arena_path}, hash {fingerprint})")
+    if header.get("arena_hash") not in fingerprints:
+        problems.append(f"arena {header.get('arena')} with hash {header.get('arena_hash')} (now {spec.arena_path}, hash {fingerprints[0]})")
     if header.get("filter", "particle") != spec.filter:
         problems.append(f"--filter {header.get('filter')} (now {spec.filter})")
     if bool(header.get("common_seeds", False)) != spec.common_seeds:
@@ -120,7 +121,8 @@ def run_sweep(
         A chunk failed (the results written so far stay; rerunning resumes).
     """
     out = Path(out)
-    fingerprint = arena_fingerprint(spec.arena_path, spec.overrides)
+    fingerprints = arena_fingerprints(spec.arena_path, spec.overrides)
+    fingerprint = fingerprints[0]
     for v in spec.variants:
         if v.arena_overrides:
             arena_fingerprint(spec.arena_path, spec.overrides + v.arena_overrides)
@@ -129,7 +131,7 @@ def run_sweep(
         existing = writer.read()
         header = existing.header
         if header is not None:
-            _check_resume(out, header, existing.runs, spec, fingerprint)
+            _check_resume(out, header, existing.runs, spec, fingerprints)
         writer.mend(existing)
         done_keys = {record_key(r) for r in existing.episodes}
         tasks = plan(spec)
