@@ -11,6 +11,16 @@ import os
 
 import pytest
 
+def pytest_configure(config: pytest.Config) -> None:
+    # A suite started in the background by a shell (``cmd &``, nohup) inherits SIGINT ignored, and the
+    # Ctrl-C tests (tests/test_ctrl_c.py, test_executors.py) then test nothing a terminal would send:
+    # give the process Python's own handler, as it has in the foreground.
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 _outcomes: dict[str, dict[str, str]] = {}  # file -> test id -> "skipped" / "ran"
 _reasons: dict[str, str] = {}
 _skipped_modules: dict[str, str] = {}
