@@ -375,6 +375,9 @@ class Agent:
                 self.log.write({"type": "end", **result})
             raise
         result = self._result(index, ep_seed, obs, obs.outcome or "interrupted", decision_ms, branches, stale, started, progress)
+        end = getattr(self.belief, "end_episode", None)  # optional: see BeliefFilter.end_episode
+        if end is not None and obs.done:
+            result["belief"] = end(without_truth(obs))
         if self.log is not None:
             self.log.write({"type": "end", **result})
         return result

@@ -214,7 +214,21 @@ class Problem:
 
 @runtime_checkable
 class BeliefFilter(Protocol):
-    """A belief over the hidden predator state, updated from what the prey sees."""
+    """A belief over the hidden predator state, updated from what the prey sees.
+
+    Two optional methods, for a belief that also learns the predator's parameters (``adaptive``):
+
+    - ``sample_with_params(n, rng) -> (states, params)``: ``n`` states as :meth:`sample` gives them and
+      ``(n, len(problem.predator.params))`` float64, the parameter array each state plays (same layout
+      as :attr:`PredatorModel.params`, same kernels). A planner that simulates asks for it when present
+      and plays each state with its own row; one that does not (or a belief without it) plays
+      ``problem.predator.params`` for every state.
+    - ``end_episode(observation) -> dict``: the episode ended at ``observation`` (``done``); the agent
+      calls it once per finished episode (never in its warm-up) and keeps the dict in the episode's
+      result as ``belief`` (the log's ``end`` record, ``hexplan run --json``). What a belief keeps for
+      the next episode it keeps here, so that a run is reproducible from its seed and the order of its
+      episodes.
+    """
 
     def reset(self, observation: Observation, rng: np.random.Generator) -> None:
         """Start an episode from its first observation (the predator spawned by the spawn rule)."""

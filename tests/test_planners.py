@@ -327,7 +327,7 @@ def test_tlppo_welford_sums_of_squares(walled_problem):
     returns: dict[int, list[float]] = {}
     for b in range(300):
         before = tree.a["edge_n"].copy(), tree.a["edge_q"].copy()
-        planner.kernels.search(*planner._search_head, rewards, states[b:b + 1], prey, horizon, *planner._search_tail, *tree.args(),
+        planner.kernels.search(*planner._search_head, rewards, states[b:b + 1], planner._fixed_rows, prey, horizon, *planner._search_tail, *tree.args(),
                                stream(rng), *planner._workspace, *planner._unpaired)
         e0, m = int(tree.a["node_edge0"][0]), int(tree.a["node_nedge"][0])
         e = e0 + int(np.flatnonzero(tree.a["edge_n"][e0:e0 + m] != before[0][e0:e0 + m])[0])

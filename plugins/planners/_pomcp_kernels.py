@@ -92,9 +92,12 @@ def free_run_leaf(w, prey, steps, rewards):
 
 
 @numba.njit(cache=True, nogil=True)  # root-parallel workers run it in threads of one process
-def simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
+def simulate(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout,
              h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng):
     """Run one simulation per row of ``states`` (sampled predator states); returns the simulations run.
+
+    ``rows``: each state's own predator parameters, ``(len(states), len(pparams))``, or
+    ``(0, len(pparams))``: every simulation plays ``pparams`` (see the TLPPO search's ``rows``).
 
     ``counts`` = (history nodes, observation entries) in use; node 0 is the root. The caller guarantees
     room for one node and one entry per simulation.
@@ -103,15 +106,16 @@ def simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon,
     path_action = np.empty(horizon + 1, dtype=np.int64)
     path_r = np.empty(horizon + 1, dtype=np.float64)
     state = np.empty(states.shape[1], dtype=np.int32)
-    return _simulate(borrowed_world(w), borrowed(pparams), code, radius, los, borrowed(rewards),
-                     borrowed(states), root_cell, horizon, exploration, rollout, borrowed(h_prey), borrowed(h_visits),
+    own = pparams.copy()  # what a simulation plays: its row is written here, never into the model's array
+    return _simulate(borrowed_world(w), borrowed(own), code, radius, los, borrowed(rewards),
+                     borrowed(states), borrowed(rows), root_cell, horizon, exploration, rollout, borrowed(h_prey), borrowed(h_visits),
                      borrowed(a_n), borrowed(a_q), borrowed(a_head), borrowed(o_obs), borrowed(o_node), borrowed(o_next),
                      borrowed(counts), borrowed(rng), borrowed(path_node), borrowed(path_action), borrowed(path_r),
                      borrowed(state))
 
 
 @numba.njit(cache=True)
-def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout,
+def _simulate(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout,
               h_prey, h_visits, a_n, a_q, a_head, o_obs, o_node, o_next, counts, rng, path_node, path_action, path_r, state):
     neighbours, visible = w.neighbours, w.visible
     unseen = neighbours.shape[0]
@@ -119,6 +123,9 @@ def _simulate(w, pparams, code, radius, los, rewards, states, root_cell, horizon
     for b in range(states.shape[0]):
         for k in range(states.shape[1]):
             state[k] = states[b, k]
+        if rows.shape[0] > 0:
+            for k in range(rows.shape[1]):
+                pparams[k] = rows[b, k]
         node = 0
         prey = root_cell
         depth = 0

@@ -42,6 +42,25 @@ class Game:
     turn: ModuleType
 
 
+def sample_states(belief, n: int, rng: np.random.Generator, fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` predator states from ``belief`` and the parameters each one plays, as the searches take them.
+
+    A belief that learns the predator's parameters hands each state its own row of them
+    (:meth:`hexplan.BeliefFilter.sample_with_params`); any other gives states alone, and ``fixed`` (the
+    empty ``(0, len(params))`` array the searches read as "the model's own parameters") is returned.
+    """
+    draw = getattr(belief, "sample_with_params", None)
+    if draw is None:
+        return np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32), fixed
+    states, rows = draw(n, rng)
+    states = np.ascontiguousarray(states, dtype=np.int32)
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    if rows.shape != (states.shape[0], fixed.shape[1]):
+        raise ValueError(f"the belief's sample_with_params gave parameter rows of shape {rows.shape} for {states.shape[0]} "
+                         f"states of a predator with {fixed.shape[1]} parameters")
+    return states, rows
+
+
 def turn_kernels(predator) -> ModuleType:
     """:mod:`hexplan_plugins.planners._turn` bound to ``predator``'s ``step`` and ``moves`` kernels.
 

@@ -247,11 +247,15 @@ def _standard_error(n, m2):
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
-def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
+def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
            arm, rivals, n_rivals, crn, pairs, best_rival):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
+
+    ``rows``: each state's own predator parameters, ``(len(states), len(pparams))`` (a belief that
+    learns them, :meth:`hexplan.BeliefFilter.sample_with_params`), or ``(0, len(pparams))``: every
+    branch plays ``pparams``. Neither array is written.
 
     ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
     for one node and one node's edges per branch. ``path_index``, ``path_value`` (``(2, horizon + 2)``
@@ -271,7 +275,10 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
     path_edge, path_node = borrowed(path_index[0]), borrowed(path_index[1])
     path_r, path_df = borrowed(path_value[0]), borrowed(path_value[1])
     state = borrowed(state)
-    w, pparams, rewards, states, rng = borrowed_world(w), borrowed(pparams), borrowed(rewards), borrowed(states), borrowed(rng)
+    # the parameters a branch plays: a copy, so that a branch's own row never reaches the model's array
+    own = pparams.copy()
+    w, pparams, rewards, states, rng = borrowed_world(w), borrowed(own), borrowed(rewards), borrowed(states), borrowed(rng)
+    rows = borrowed(rows)
     opt_ptr, opt_idx, counts = borrowed(opt_ptr), borrowed(opt_idx), borrowed(counts)
     node_cell, node_time, node_edge0, node_nedge, node_visits = (borrowed(node_cell), borrowed(node_time),
                                                                  borrowed(node_edge0), borrowed(node_nedge),
@@ -285,6 +292,9 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
     for b in range(n_branches):
         for k in range(states.shape[1]):
             state[k] = states[b, k]
+        if rows.shape[0] > 0:
+            for k in range(rows.shape[1]):
+                pparams[k] = rows[b, k]
         forced = -1  # the root's edge, when the pair decides it
         if arm >= 0:
             if b % 2 == 0:
@@ -418,7 +428,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 before = pairs[1, i]
                 pairs[1, i] += (d - before) / pairs[0, i]
                 pairs[2, i] += (d - before) * (d - pairs[1, i])
-    return n_branches
+    return n_branches + 0 * own.shape[0]  # ``own`` is used to the end: the view above does not keep it
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)

@@ -260,6 +260,7 @@ class Pomcp:
         code, radius, los = self.game.capture
         # the simulations' arguments that no decision changes, before and after the decision's own
         self._simulate_head = (self.game.w, self.game.pparams, code, radius, los)
+        self._fixed_rows = np.zeros((0, len(self.game.pparams)), np.float64)  # every simulation plays the model's parameters
         self._simulate_tail = (float(params.exploration), self._rollout)
         # per cell, the cell each move leads to (-1: a wall), in the kernels' action order
         nb = np.asarray(self.world.neighbours)
@@ -383,17 +384,18 @@ class Pomcp:
             tree.clear(prey)
         simulate, head, tail, sampling = self.kernels.simulate, self._simulate_head, self._simulate_tail, self._sampling
         alone = self.workers == 1  # no other thread samples the belief
+        fixed = self._fixed_rows
 
         def run(n: int) -> int:
             n = tree.ensure(n)
             if n == 0:
                 return 0
             if alone:
-                states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
+                states, rows = self._search_module.sample_states(belief, n, rng, fixed)
             else:
                 with sampling:
-                    states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return simulate(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng)
+                    states, rows = self._search_module.sample_states(belief, n, rng, fixed)
+            return simulate(*head, rewards, states, rows, prey, horizon, *tail, *tree.args(), kernel_rng)
 
         return self._search_module.run_anytime(run, budget)
 

@@ -332,6 +332,7 @@ class Tlppo:
         code, radius, los = self.game.capture
         # the search's arguments that no decision changes, before and after the decision's own
         self._search_head = (self.game.w, self.game.pparams, code, radius, los)
+        self._fixed_rows = np.zeros((0, len(self.game.pparams)), np.float64)  # every branch plays the model's parameters
         self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
@@ -494,10 +495,12 @@ class Tlppo:
 
         unpaired = self._unpaired
 
+        fixed = self._fixed_rows
+
         def run(n: int) -> int:
             tree.ensure(n)
-            states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *unpaired)
+            states, rows = s.sample_states(belief, n, rng, fixed)
+            return search(*head, rewards, states, rows, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *unpaired)
 
         share = params.close_share
         if share <= 0:
@@ -546,9 +549,10 @@ class Tlppo:
         def run_pairs(n: int) -> int:
             k = max(1, n // 2)
             tree.ensure(2 * k)
-            sample = np.ascontiguousarray(belief.sample(k if crn else 2 * k, rng), dtype=np.int32)
+            sample, sample_rows = s.sample_states(belief, k if crn else 2 * k, rng, self._fixed_rows)
             states = np.repeat(sample, 2, axis=0) if crn else sample
-            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *pairs)
+            rows = np.repeat(sample_rows, 2, axis=0) if crn and sample_rows.shape[0] else sample_rows
+            return search(*head, rewards, states, rows, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *pairs)
 
         more, ms = s.run_anytime(run_pairs, left, first_chunk=2)
         return branches + more, elapsed + ms

@@ -205,8 +205,11 @@ def run_command(
         "faults": _total_faults(results), "log": str(log) if log is not None else None,
         **({"model": model_record(loaded)} if loaded.model_differs else {}),
         "results": [{**{k: r[k] for k in ("episode", "seed", "outcome", "steps", "longest_wait", "ms_p50", "ms_p99")},
-                     **{k: r[k] for k in ("reason", "health") if k in r}} for r in results],
+                     **{k: r[k] for k in ("reason", "health", "belief") if k in r}} for r in results],
     }
+    learned = [r["belief"]["learned"] for r in results if isinstance(r.get("belief"), dict) and "learned" in r["belief"]]
+    if learned:  # a belief that learns the predator's parameters (BeliefFilter.end_episode): where it ended
+        report["learned"] = learned[-1]
     if as_json:
         typer.echo(json.dumps(report, default=str))
     else:
@@ -271,6 +274,10 @@ def _print_summary(r: dict[str, Any]) -> None:
         f"captures  {r['captures']}   timeouts  {r['timeouts']}" + (f"   interrupted  {r['interrupted']}" if r["interrupted"] else ""),
         f"decision time  p50 {_fmt_ms(r['ms_p50'])}   p99 {_fmt_ms(r['ms_p99'])}   ({r['decisions']} decisions)",
     ]
+    if r.get("learned"):
+        lines.append("learned  " + "   ".join(
+            f"{k} {v['mean']:.3g} [{v['interval'][0]:g}, {v['interval'][1]:g}]" for k, v in r["learned"].items()
+            if isinstance(v, dict)) + "   (the belief's posterior mean and 95% interval at the last episode's end)")
     faults = {k: v for k, v in r["faults"].items() if v}  # counters that stayed at zero say nothing
     if faults:
         lines.append("faults  " + "   ".join(f"{k} {v}" for k, v in sorted(faults.items())))
