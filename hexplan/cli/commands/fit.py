@@ -210,6 +210,71 @@ def bench_mismatch_command(
     typer.echo(json.dumps({"arena": str(arena), "rows": rows}) if as_json else text)
 
 
+@bench_app.command("adaptation")
+def bench_adaptation_command(
+    arena: Path = typer.Argument(..., help="Arena file (YAML): its predator (with --set) is the world's.", show_default=False),
+    wrong_speed: Optional[float] = typer.Option(None, "--wrong-speed", help="The fixed model's speed (model.predator.speed), which the world's predator does not have; without it the model is right and the table is what adaptation costs."),
+    planner: str = typer.Option("tlppo", "--planner", "-p", metavar="NAME", help="Planner name."),
+    budget: int = typer.Option(100, "--budget", "-b", min=1, max=10_000_000, help="Branches per decision."),
+    episodes: int = typer.Option(200, "--episodes", "-n", min=1, max=1_000_000, help="Episodes per condition (the same seeds in each)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Run seed: episode i of every condition is seeded from (seed, i)."),
+    sets: list[str] = typer.Option([], "--set", metavar=KEY_VALUE, help="Override an arena or plugin parameter (repeatable), e.g. predator.speed=0.6."),
+    conditions: list[str] = typer.Option([], "--conditions", callback=split_commas,
+                                         help="Conditions to play (comma list of wrong, adaptive, true; default all three, or adaptive,true without --wrong-speed)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Records file (JSON lines, one per episode, flushed as they go); a condition it holds whole is not played again."),
+    markdown_out: Optional[Path] = typer.Option(None, "--markdown", help="Also write the tables as Markdown here."),
+    as_json: bool = typer.Option(False, "--json", help="The tables as one JSON object on stdout."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress lines."),
+) -> None:
+    """Survival under a wrong fixed model of the predator's speed, under the adaptive belief and under the true model, paired by seed."""
+    import math
+
+    from hexplan.arena import parse_overrides
+    from hexplan.errors import InputError
+    from hexplan.fitting.adaptation import CONDITIONS, markdown, play_condition, read_records, table
+    from hexplan.io import open_for_writing
+
+    unknown = [c for c in conditions if c not in CONDITIONS]
+    if unknown:
+        raise InputError(f"--conditions: unknown {', '.join(map(repr, unknown))}; the conditions are {', '.join(CONDITIONS)}")
+    if wrong_speed is not None and (not math.isfinite(wrong_speed) or wrong_speed <= 0):
+        raise InputError(f"--wrong-speed must be a positive number of cells per prey step, got {wrong_speed}")
+    if wrong_speed is None and "wrong" in conditions:
+        raise InputError("--conditions: 'wrong' needs --wrong-speed")
+    conditions = conditions or (list(CONDITIONS) if wrong_speed is not None else ["adaptive", "true"])
+    if not arena.is_file():
+        raise InputError(f"arena file not found: {arena}")
+    overrides = parse_overrides(sets)
+    records = read_records(out) if out is not None and out.exists() else []
+    for condition in conditions:
+        held = {int(r["episode"]) for r in records if r["condition"] == condition}
+        if held >= set(range(episodes)):
+            continue
+        if not quiet:
+            stderr.print(f"bench adaptation: {condition}, {episodes} episodes", markup=False, highlight=False)
+        sink = open(out, "a", encoding="utf-8") if out is not None else None
+
+        def keep(row: dict) -> None:
+            records.append(row)
+            if sink is not None:
+                sink.write(json.dumps(row) + "\n")
+                sink.flush()
+
+        try:
+            play_condition(arena, condition, planner, budget, episodes, seed, wrong_speed, overrides, on_episode=keep)
+        finally:
+            if sink is not None:
+                sink.close()
+    wanted = [r for r in records if r["condition"] in conditions and int(r["episode"]) < episodes]
+    result = table(wanted)
+    text = markdown(result)
+    if markdown_out is not None:
+        with open_for_writing(markdown_out) as f:
+            f.write(text + "\n")
+    typer.echo(json.dumps({"arena": str(arena), "planner": planner, "budget": budget, "wrong_speed": wrong_speed,
+                           "sets": sets, **result}) if as_json else text)
+
+
 def _plot_mismatch(rows: list, path: Path, title: str) -> None:
     import matplotlib
 
