@@ -115,6 +115,8 @@ def table(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         if seeds_differ:
             raise ValueError(f"{first} and {second}: episode {seeds_differ[0]} was played on different seeds: not paired")
         pp = paired_proportions([bool(by[first][e]["survived"]) for e in common], [bool(by[second][e]["survived"]) for e in common])
+        if "wrong" not in by and (first, second) == ("true", "adaptive"):
+            label = "what adaptation costs, the model right"
         comparisons.append({"comparison": label, "first": first, "second": second, **pp})
     for row, adjusted in zip(comparisons, holm([c["p"] for c in comparisons])):
         row["holm"] = adjusted
