@@ -92,9 +92,10 @@ def read_records(path: Path) -> list[dict[str, Any]]:
     return out
 
 
-def table(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def table(records: Sequence[dict[str, Any]], model_right: bool = False) -> dict[str, Any]:
     """Survival per condition and the paired comparisons of :data:`COMPARISONS` (on the episodes both
-    conditions played), with McNemar's p and Holm's adjustment; the adaptive conditions' last posterior."""
+    conditions played), with McNemar's p and Holm's adjustment; the adaptive conditions' last posterior.
+    ``model_right``: the model was the world's predator (no wrong speed), which names the comparison."""
     from hexplan.stats import holm, paired_proportions, wilson_interval
 
     by: dict[str, dict[int, dict[str, Any]]] = {}
@@ -115,7 +116,7 @@ def table(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         if seeds_differ:
             raise ValueError(f"{first} and {second}: episode {seeds_differ[0]} was played on different seeds: not paired")
         pp = paired_proportions([bool(by[first][e]["survived"]) for e in common], [bool(by[second][e]["survived"]) for e in common])
-        if "wrong" not in by and (first, second) == ("true", "adaptive"):
+        if model_right and (first, second) == ("true", "adaptive"):
             label = "what adaptation costs, the model right"
         comparisons.append({"comparison": label, "first": first, "second": second, **pp})
     for row, adjusted in zip(comparisons, holm([c["p"] for c in comparisons])):

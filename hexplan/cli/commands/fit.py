@@ -266,7 +266,7 @@ def bench_adaptation_command(
             if sink is not None:
                 sink.close()
     wanted = [r for r in records if r["condition"] in conditions and int(r["episode"]) < episodes]
-    result = table(wanted)
+    result = table(wanted, model_right=wrong_speed is None)
     text = markdown(result)
     if markdown_out is not None:
         with open_for_writing(markdown_out) as f:
