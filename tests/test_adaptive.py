@@ -180,6 +180,9 @@ def test_bench_adaptation_pairs_the_conditions(lab_arena, tmp_path, capsys):
     capsys.readouterr()
     assert main(["bench", "adaptation", str(lab_arena), "--conditions", "wrong"]) == 2
     assert "needs --wrong-speed" in capsys.readouterr().err
+    capsys.readouterr()
+    assert main([*args[:-1], "--set", "predator.speed=0.6", "--json"]) == 2  # the file holds another measurement
+    assert "was measured with" in capsys.readouterr().err
     out.write_text("not json\n")
     assert main(args) == 2
     assert f"{out}:1: not a record of hexplan bench adaptation" in capsys.readouterr().err

@@ -72,14 +72,18 @@ class AdaptiveParams:
     ``jitter``: each particle's chance per update of moving to a neighbouring grid row. ``carry``: the
     posterior at an episode's end is the next episode's prior. ``floor``: share of the uniform
     distribution mixed into each episode's prior. ``rejuvenate`` and ``step``: as ``particle``'s.
+
+    ``jitter`` and ``floor`` (0.005 each) were chosen among (0.02, 0.02), (0.005, 0.005) and (0, 0) on
+    seeds 1000 onwards (POMCP, 21_05, the world at speed 0.6, docs/fitting.md); without either the
+    posterior collapses on one row for good, however wrong.
     """
 
     speeds: tuple[float, ...] = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
     randomness: tuple[float, ...] = (0.0, 0.05, 0.1, 0.2, 0.3)
     particles: int = 2000
-    jitter: float = 0.02
+    jitter: float = 0.005
     carry: bool = True
-    floor: float = 0.02
+    floor: float = 0.005
     rejuvenate: float = 0.0
     step: Literal["table", "kernel"] = "table"
 

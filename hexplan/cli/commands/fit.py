@@ -245,7 +245,13 @@ def bench_adaptation_command(
     if not arena.is_file():
         raise InputError(f"arena file not found: {arena}")
     overrides = parse_overrides(sets)
+    # what every record of the file must have been measured with: a file of another measurement is refused
+    measured = {"arena": str(arena), "planner": planner, "budget": budget, "seed": seed, "wrong_speed": wrong_speed, "sets": list(sets)}
     records = read_records(out) if out is not None and out.exists() else []
+    other = next((n for n, r in enumerate(records, 1) if r.get("measured") != measured), None)
+    if other is not None:
+        raise InputError(f"{out}: record {other} was measured with {records[other - 1].get('measured')}, not {measured}: "
+                         "use another --out file")
     for condition in conditions:
         held = {int(r["episode"]) for r in records if r["condition"] == condition}
         if held >= set(range(episodes)):
@@ -255,6 +261,7 @@ def bench_adaptation_command(
         sink = open(out, "a", encoding="utf-8") if out is not None else None
 
         def keep(row: dict) -> None:
+            row = {**row, "measured": measured}
             records.append(row)
             if sink is not None:
                 sink.write(json.dumps(row) + "\n")
