@@ -183,6 +183,25 @@ figures:
       - hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 -w 1 -q --common-seeds -p tlppo,pomcp -b 100 -n 200 --variant lab:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022 --variant lab-pursue:plugins.tlppo.profile=lab-2022,plugins.pomcp.profile=lab-2022,plugins.particle.profile=lab-2022,predator.pursue_after_random_turn=true -o lab-pursue-21_05.jsonl
     results: docs/results/lab-pursue-21_05.jsonl.gz
 
+  adaptation-21_05:
+    status: current
+    doc: docs/fitting.md
+    section: "Measured: a wrong fixed model, adaptation, the true model"
+    digestible: false
+    seeds: run seed 0 (jitter and floor chosen on seeds 1000 onwards)
+    note: hexplan bench adaptation (sequential runs of hexplan.Session, not sweeps, so no digest); a rerun of the commands on a records file that holds every condition prints the table without playing
+    commands:
+      - hexplan bench adaptation 21_05.yaml -p tlppo -b 100 -n 500 --seed 0 --wrong-speed 0.4 --set predator.speed=1.0 -o adaptation-tlppo-100-speed1.0.jsonl
+      - hexplan bench adaptation 21_05.yaml -p pomcp -b 100 -n 500 --seed 0 --wrong-speed 0.4 --set predator.speed=1.0 -o adaptation-pomcp-100-speed1.0.jsonl
+      - hexplan bench adaptation 21_05.yaml -p tlppo -b 100 -n 500 --seed 0 --wrong-speed 0.4 --set predator.speed=0.6 -o adaptation-tlppo-100-speed0.6.jsonl
+      - hexplan bench adaptation 21_05.yaml -p pomcp -b 100 -n 500 --seed 0 --wrong-speed 0.4 --set predator.speed=0.6 -o adaptation-pomcp-100-speed0.6.jsonl
+      - hexplan bench adaptation 21_05.yaml -p tlppo -b 1000 -n 200 --seed 0 --wrong-speed 0.4 --set predator.speed=1.0 -o adaptation-tlppo-1000-speed1.0.jsonl
+      - hexplan bench adaptation 21_05.yaml -p tlppo -b 100 -n 500 --seed 0 -o adaptation-tlppo-100-right.jsonl
+      - hexplan bench adaptation 21_05.yaml -p pomcp -b 100 -n 500 --seed 0 -o adaptation-pomcp-100-right.jsonl
+      - hexplan bench adaptation 21_05.yaml -p tlppo -b 1000 -n 200 --seed 0 -o adaptation-tlppo-1000-right.jsonl
+      - hexplan bench adaptation 21_05.yaml -p pomcp -b 100 -n 500 --seed 0 --wrong-speed 0.4 --set predator.speed=1.0 --set plugins.adaptive.carry=false --conditions adaptive,true -o adaptation-pomcp-100-speed1.0-nocarry.jsonl
+    results: [docs/results/adaptation-tlppo-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-right-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-nocarry-21_05.jsonl.gz]
+
   fitting-21_05:
     status: history
     commit: 99615d7
