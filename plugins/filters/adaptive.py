@@ -128,7 +128,6 @@ class AdaptiveFilter(ParticleFilter):
         i, j = np.divmod(np.arange(rows), nr)
         self.neighbours = np.stack([np.maximum(i - 1, 0) * nr + j, np.minimum(i + 1, ns - 1) * nr + j,
                                     i * nr + np.maximum(j - 1, 0), i * nr + np.minimum(j + 1, nr - 1)], axis=1)
-        self._row_speed, self._row_randomness = self.speeds[i], self.randomness[j]
 
     def _grid(self, problem: Problem) -> tuple[np.ndarray, list[np.ndarray]]:
         """Each grid row's parameter array (the model's predator rebuilt at that speed and randomness)
@@ -219,18 +218,17 @@ class AdaptiveFilter(ParticleFilter):
         seen = int(observation.predator)
         prey = int(self.prey)
         before = self.posterior()
-        kept = [0]
+        blocks: list[np.ndarray] = []  # each row's survivors, in the order _by_row leaves the particles
 
         def move(row: int, states: np.ndarray) -> None:
             alive = np.zeros(len(states), dtype=np.bool_)
-            kept[0] += int(self.kernels.propagate(self.w, self.table_params[row], states, prey, seen, bool(advance),
-                                                  bool(condition), code, radius, los, self._stream, alive, self.tables[row]))
-            self._alive_block.append(alive)
+            self.kernels.propagate(self.w, self.table_params[row], states, prey, seen, bool(advance), bool(condition),
+                                   code, radius, los, self._stream, alive, self.tables[row])
+            blocks.append(alive)
 
-        self._alive_block: list[np.ndarray] = []
         self._by_row(move)
-        alive = np.concatenate(self._alive_block)
-        self.kept = kept[0]
+        alive = np.concatenate(blocks)
+        self.kept = int(alive.sum())
         self.depleted = self.kept == 0
         if self.depleted:
             # nothing explains the observation: fresh states, their rows drawn from the belief before it
