@@ -11,7 +11,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from hexplan import Budget, ConfigError, Observation
+from hexplan import NO_CELL, Budget, ConfigError, Observation
 from hexplan.arena import load_arena
 from hexplan.assemble import make_component, make_problem
 from hexplan.rng import stream
@@ -511,6 +511,30 @@ def test_tlppo_reuse_carries_the_subtree(walled_problem):
     assert planner.tree.root_edges()[1].sum() == 10
 
 
+def test_tlppo_reuse_reset_drops_the_statistics_around_a_sighting(walled_problem):
+    # reuse_reset: sighting: a decision at which the predator is in view, or was at the previous one,
+    # searches a fresh tree; between two unseen decisions the subtree is carried as without it
+    w = walled_problem.world
+    prey = _far_from_options(walled_problem)
+
+    def root_visits(reset, seen_first, seen_second):
+        planner = Tlppo(walled_problem, TlppoParams(reuse=1.0, prior=0, reuse_reset=reset))
+        rng = np.random.default_rng(5)
+        hidden = HiddenUniform(w, prey)
+        predator = int(hidden.cells[0])
+        first = planner.decide(Observation(0, prey, predator if seen_first else NO_CELL), hidden, Budget(branches=200), rng)
+        carried = planner._last.n
+        planner.decide(Observation(1, first.cell, predator if seen_second else NO_CELL), HiddenUniform(w, first.cell),
+                       Budget(branches=1), rng)
+        return int(planner.tree.root_edges()[1].sum()), carried
+
+    visits, carried = root_visits("never", False, True)
+    assert carried > 10 and visits == carried + 1  # kept across a sighting without the rule
+    assert root_visits("sighting", False, False)[0] == root_visits("never", False, False)[0] > 1
+    assert root_visits("sighting", False, True)[0] == 1  # the predator comes into view: a fresh tree
+    assert root_visits("sighting", True, False)[0] == 1  # it goes out of view: a fresh tree too
+
+
 def test_tlppo_copy_subtree_copies_every_visited_node(walled_problem):
     planner = Tlppo(walled_problem, TlppoParams())
     w = walled_problem.world
@@ -536,6 +560,8 @@ def test_params_are_validated(tmp_path):
         TlppoParams(reuse=1.5)
     with pytest.raises(ValueError, match="commit"):
         TlppoParams(commit=-1.0)
+    with pytest.raises(ValueError, match="reuse_reset"):
+        TlppoParams(reuse_reset="always")
     with pytest.raises(ValueError, match="prior"):
         TlppoParams(prior=-1)
     with pytest.raises(ConfigError, match=r"arena.yaml:\d+:\d+: plugins.pomcp.rollout: .*(random|goal)"):

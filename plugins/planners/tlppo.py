@@ -62,6 +62,10 @@ class TlppoParams:
     ``reuse``: keep the previous decision's subtree under the option taken, its visits scaled by
     ``reuse`` (0: every decision searches a fresh tree; 1: all statistics kept). When the prey is
     still walking to that option, the new root gets it as an extra option if its cell lacks it.
+    ``reuse_reset``: when the kept statistics are dropped after all: ``"never"``, or ``"sighting"``
+    (a decision at which the predator is in view, or was at the previous decision, searches a fresh
+    tree: a sighting, or losing one, moves the belief by more than the predator's turn, and statistics
+    gathered against the old belief would outweigh the new search).
     ``commit``: while the prey walks to the option it chose, keep heading there unless another
     option's value is higher by more than ``commit`` reward units, or it has too few visits to be
     chosen (``min_visits``) (0: no commitment). The option is added to the root's options as for ``reuse``.
@@ -133,6 +137,7 @@ class TlppoParams:
     goal_reward: float | None = None
     timeout_reward: float | None = None
     reuse: float = 0.0
+    reuse_reset: Literal["never", "sighting"] = "never"
     commit: float = 0.0
     prior: int = 3
     horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
@@ -179,6 +184,7 @@ class TlppoParams:
         if self.prior < 0:
             raise ValueError(f"prior must be >= 0, got {self.prior!r}")
         check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
+        check_choice(self.reuse_reset, "reuse_reset", ("never", "sighting"))
         check_patience(self.patience)
         check_positive(self.detour_margin, "detour_margin", strict=False)
         check_choice(self.detour_rule, "detour_rule", DETOUR_RULES)
@@ -196,8 +202,8 @@ class TlppoParams:
 @dataclass(frozen=True)
 class _Carry:
     """A decision as the next one sees it: the step it was made at, the cell it sent the prey to, the
-    option it headed for, and that option's edge (child node, visits, mean return, sum of squared
-    deviations) in its tree."""
+    option it headed for, that option's edge (child node, visits, mean return, sum of squared
+    deviations) in its tree, and whether the predator was in view."""
 
     step: int
     cell: int
@@ -206,6 +212,7 @@ class _Carry:
     n: int
     q: float
     m2: float = 0.0
+    seen: bool = False
 
 
 def search_workspace(horizon: int, state_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -406,7 +413,8 @@ class Tlppo:
         """
         prey = int(observation.prey)
         last, self._last = self._last, None
-        if last is None or last.step + 1 != observation.step or last.cell != prey:
+        sighted = self.params.reuse_reset == "sighting" and last is not None and (last.seen or observation.predator >= 0)
+        if last is None or last.step + 1 != observation.step or last.cell != prey or sighted:
             self._fresh_root(prey, steps_left, rewards)
             return None
         walking = prey != last.target
@@ -513,7 +521,8 @@ class Tlppo:
         target, visits, value = int(a["edge_target"][e]), max(int(a["edge_n"][e]) - params.prior, 0), float(a["edge_q"][e])
         cell = prey if target == prey else int(w.next_hop[prey, target])
         if params.reuse > 0 or params.commit > 0:
-            self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value, float(a["edge_m2"][e]))
+            self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value, float(a["edge_m2"][e]),
+                                observation.predator >= 0)
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
                         info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])},
                         options=self._root_options(prey, best) if self._report else ())
