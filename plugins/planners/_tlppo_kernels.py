@@ -14,7 +14,7 @@ import numpy as np
 
 from hexplan.kernels import slot
 from hexplan.rng import integer
-from hexplan.world.routes import path_distance, path_next, table_distance, table_next
+from hexplan.world.routes import path_next, table_distance, table_next
 from hexplan_plugins.planners._search import ONGOING, borrowed, borrowed_world, end_value, step_reward
 
 play_step = slot("_turn.play_step, bound to the predator")
@@ -22,35 +22,8 @@ goal_rollout = slot("_turn.goal_rollout, bound to the predator (unused: the sear
 
 
 #: ``rollout`` of the search: 0 walks to the goal, 1 to random options, 2 (``"none"``) none (the order of
-#: ``tlppo.ROLLOUTS``): a new node is worth its walk alone; 3 (``"evade"``) walks to the goal a step at a
-#: time and, while the prey sees the predator, steps away from it (:func:`evasive_step`).
+#: ``tlppo.ROLLOUTS``): a new node is worth its walk alone.
 _NO_ROLLOUT = 2
-_EVADE = 3
-
-
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def evasive_step(w, prey, predator):
-    """The rollout's step when the prey sees the predator at ``predator``: the free neighbour (or the prey's
-    own cell) out of the predator's sight, else the farthest from it; ties go to the one nearer the goal."""
-    best = prey
-    best_hidden = not w.visible[predator, prey]
-    best_far = path_distance(w, predator, prey)
-    best_goal = path_distance(w, prey, w.goal)
-    for k in range(6):
-        c = w.neighbours[prey, k]
-        if c < 0 or c == predator:
-            continue
-        hidden = not w.visible[predator, c]
-        far = path_distance(w, predator, c)
-        to_goal = path_distance(w, c, w.goal)
-        if to_goal < 0:
-            continue
-        better = hidden and not best_hidden
-        if hidden == best_hidden:
-            better = far > best_far or (far == best_far and to_goal < best_goal)
-        if better:
-            best, best_hidden, best_far, best_goal = c, hidden, far, to_goal
-    return best
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
@@ -374,15 +347,6 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                     break
                 if roll == 0:
                     target = w.goal
-                elif roll == _EVADE:
-                    # one step at a time: away from a predator in sight, else towards the goal
-                    pc = state[0]
-                    if w.visible[prey, pc]:
-                        target = evasive_step(w, np.int64(prey), np.int64(pc))
-                    else:
-                        target = path_next(w, prey, w.goal)
-                        if target < 0:
-                            target = prey
                 else:
                     lo, hi = opt_ptr[prey], opt_ptr[prey + 1]
                     if hi == lo:
@@ -423,7 +387,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 node_visits[child] = 0
                 edge_child[best] = child
                 node_visits[child] += 1
-                roll = rollout if rollout != _NO_ROLLOUT else -1
+                roll = rollout if rollout < _NO_ROLLOUT else -1
                 if roll < 0:
                     break
                 descending = False
