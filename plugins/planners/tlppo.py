@@ -64,8 +64,9 @@ class TlppoParams:
     still walking to that option, the new root gets it as an extra option if its cell lacks it.
     ``reuse_reset``: when the kept statistics are dropped after all: ``"never"``, or ``"sighting"``
     (a decision at which the predator is in view, or was at the previous decision, searches a fresh
-    tree: a sighting, or losing one, moves the belief by more than the predator's turn, and statistics
-    gathered against the old belief would outweigh the new search).
+    tree and carries no option for ``commit``: a sighting, or losing one, moves the belief by more
+    than the predator's turn, and statistics gathered against the old belief would outweigh the new
+    search; docs/planners.md, "Why TLPPO still loses to the fast predator").
     ``commit``: while the prey walks to the option it chose, keep heading there unless another
     option's value is higher by more than ``commit`` reward units, or it has too few visits to be
     chosen (``min_visits``) (0: no commitment). The option is added to the root's options as for ``reuse``.
