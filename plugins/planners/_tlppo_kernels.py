@@ -30,14 +30,12 @@ _NO_ROLLOUT = 2
 def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards, rng):
     """Walk the shortest path ``prey -> target`` (one step of staying if they are equal).
 
-    Returns ``(cell, t, reward, discount_factor, outcome, seen)``: where the prey stopped (the target,
-    or where the walk ended by goal, capture or horizon), the time, the reward discounted to the walk's
-    start, the discount over the walk's duration, and whether the prey saw the predator after one of
-    its steps (what it would observe on the way).
+    Returns ``(cell, t, reward, discount_factor, outcome)``: where the prey stopped (the target, or
+    where the walk ended by goal, capture or horizon), the time, the reward discounted to the walk's
+    start, and the discount over the walk's duration.
     """
     total = 0.0
     g = 1.0
-    seen = False
     while True:
         nxt = target if target == prey else path_next(w, prey, target)
         if nxt < 0:
@@ -47,9 +45,8 @@ def walk(w, pparams, state, prey, target, t, horizon, code, radius, los, rewards
         g *= rewards[1]
         t += 1
         prey = nxt
-        seen = seen or w.visible[prey, state[0]]
         if out != ONGOING or prey == target or t >= horizon:
-            return prey, t, total, g, out, seen
+            return prey, t, total, g, out
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
@@ -253,7 +250,7 @@ def _standard_error(n, m2):
 def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
-           arm, rivals, n_rivals, crn, pairs, best_rival, edge_child_seen, split):
+           arm, rivals, n_rivals, crn, pairs, best_rival):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
 
     ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
@@ -267,11 +264,6 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
     tried, the one the choice would weigh against the arm), the second the arm, and the difference of their
     returns goes to ``pairs[:, rival]`` (count, mean, Welford's sum of squares; by root option). With
     ``crn`` the second replays the first's random stream: the two differ only by the prey's moves.
-
-    With ``split`` an edge has two children: ``edge_child`` for the branches whose walk did not see the
-    predator, ``edge_child_seen`` for those that did (-1 where none yet; the caller clears the root's
-    and the search each new node's), so that what follows an option is chosen knowing whether the prey
-    saw the predator on the way (``tree: sighting``).
     """
     # views numba does not reference-count (see borrowed), of the same types: the kernels the loop calls
     # see no reference counts, and no second function is compiled to receive them. The arguments are
@@ -285,7 +277,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                                                                  borrowed(node_edge0), borrowed(node_nedge),
                                                                  borrowed(node_visits))
     edge_target, edge_child, edge_n, edge_q = borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q)
-    edge_m2, edge_child_seen = borrowed(edge_m2), borrowed(edge_child_seen)
+    edge_m2 = borrowed(edge_m2)
     n_branches = states.shape[0]
     rival = -1
     rival_return = 0.0
@@ -326,9 +318,6 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 if node_nedge[node] < 0:
                     expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
                            opt_ptr, opt_idx, w, rewards, np.int64(horizon - t), prior)
-                    if split:
-                        for e in range(node_edge0[node], node_edge0[node] + node_nedge[node]):
-                            edge_child_seen[e] = -1
                 m = node_nedge[node]
                 if m == 0:
                     roll = 0
@@ -369,8 +358,8 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                         target = opt_idx[lo + integer(rng, hi - lo)]
                         if target != prey or hi - lo <= 1:
                             break
-            prey, t, r, df, out, saw = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code, radius,
-                                            los, rewards, rng)
+            prey, t, r, df, out = walk(w, pparams, state, np.int64(prey), np.int64(target), np.int64(t), horizon, code, radius,
+                                       los, rewards, rng)
             if not descending:
                 total += gr * r
                 gr *= df
@@ -388,8 +377,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
             if t >= horizon:
                 weight = 1.0
                 break
-            seen_child = split and saw
-            child = edge_child_seen[best] if seen_child else edge_child[best]
+            child = edge_child[best]
             if child < 0:
                 child = counts[0]
                 counts[0] += 1
@@ -397,10 +385,7 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 node_time[child] = t
                 node_nedge[child] = -1
                 node_visits[child] = 0
-                if seen_child:
-                    edge_child_seen[best] = child
-                else:
-                    edge_child[best] = child
+                edge_child[best] = child
                 node_visits[child] += 1
                 roll = rollout if rollout < _NO_ROLLOUT else -1
                 if roll < 0:

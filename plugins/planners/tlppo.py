@@ -139,7 +139,6 @@ class TlppoParams:
     timeout_reward: float | None = None
     reuse: float = 0.0
     reuse_reset: Literal["never", "sighting"] = "never"
-    tree: Literal["open-loop", "sighting"] = "open-loop"
     commit: float = 0.0
     prior: int = 3
     horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
@@ -187,9 +186,6 @@ class TlppoParams:
             raise ValueError(f"prior must be >= 0, got {self.prior!r}")
         check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_choice(self.reuse_reset, "reuse_reset", ("never", "sighting"))
-        check_choice(self.tree, "tree", ("open-loop", "sighting"))
-        if self.tree == "sighting" and (self.reuse > 0 or self.commit > 0):
-            raise ValueError("tree: sighting does not carry a tree from one decision to the next: set reuse: 0 and commit: 0")
         check_patience(self.patience)
         check_positive(self.detour_margin, "detour_margin", strict=False)
         check_choice(self.detour_rule, "detour_rule", DETOUR_RULES)
@@ -249,7 +245,6 @@ class TreeStore:
             "node_visits": np.zeros(nodes, np.int64),
             "edge_target": np.zeros(edges, np.int32), "edge_child": np.full(edges, -1, np.int64),
             "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64), "edge_m2": np.zeros(edges, np.float64),
-            "edge_child_seen": np.full(edges, -1, np.int64),
         }, keep)
         self.capacity = nodes
         a = self.a
@@ -359,7 +354,6 @@ class Tlppo:
         self._choose_mid = (tables[1], tables[0], int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
-        self._split = p.tree == "sighting"
         self._rule = (DETOUR_RULES.index(p.detour_rule), float(p.detour_z))
         # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
         self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))
@@ -509,15 +503,10 @@ class Tlppo:
 
         unpaired = self._unpaired
 
-        split = self._split
-        if split:  # the root's edges are the search's to fill (a fresh or set-up root: no seen children yet)
-            tree.a["edge_child_seen"][: int(tree.counts[1])] = -1
-
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *unpaired,
-                          tree.a["edge_child_seen"], split)
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *unpaired)
 
         share = params.close_share
         if share <= 0:
@@ -569,8 +558,7 @@ class Tlppo:
             tree.ensure(2 * k)
             sample = np.ascontiguousarray(belief.sample(k if crn else 2 * k, rng), dtype=np.int32)
             states = np.repeat(sample, 2, axis=0) if crn else sample
-            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *pairs,
-                          tree.a["edge_child_seen"], self._split)
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *pairs)
 
         more, ms = s.run_anytime(run_pairs, left, first_chunk=2)
         return branches + more, elapsed + ms
