@@ -3,9 +3,10 @@
 How much of what TLPPO loses is what the belief cannot know (issue 20)? The oracle's belief is the
 simulator's own predator state, every sample the same (``tlppo_variants.py``'s ``OracleBelief``):
 the search then plans against the predator as it is, and what it still loses is the search's (its
-open-loop tree over LPPO options, its rollout), not the belief's. Both play the run's episodes by the agent loop (``hexplan run``'s seeds: the
-particle filter's figure is ``hexplan run``'s with the same flags); printed: each one's survival with
-a 95% interval and McNemar's exact test on the episodes where they differ.
+open-loop tree over LPPO options, its rollout), not the belief's. Both play the run's episodes by
+the agent loop (``hexplan run``'s seeds: the particle filter's figure is ``hexplan run``'s with the
+same flags); printed: each one's survival with a 95% interval and McNemar's exact test on the
+episodes where they differ.
 
     python docs/scripts/tlppo_oracle.py 21_05.yaml -b 1000 -n 100 --seed 2026 --set lppo.depth=3 \
         --set predator.speed=1.5 --set predator.randomness=0.1 --set plugins.tlppo.detour_margin=0
