@@ -250,7 +250,7 @@ def _standard_error(n, m2):
 def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
-           arm, rivals, n_rivals, crn, pairs, best_rival, arm_cap):
+           arm, rivals, n_rivals, crn, pairs, best_rival):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
 
     ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
@@ -264,10 +264,6 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
     tried, the one the choice would weigh against the arm), the second the arm, and the difference of their
     returns goes to ``pairs[:, rival]`` (count, mean, Welford's sum of squares; by root option). With
     ``crn`` the second replays the first's random stream: the two differ only by the prey's moves.
-
-    With ``arm_cap`` < 1, UCB1 at the root passes over the option whose target is the goal (the
-    shortest path's arm, or the cell's own goal option) once it holds that share of the root's visits,
-    so that the rest of the budget grows the tree under the other options (``arm_cap``).
     """
     # views numba does not reference-count (see borrowed), of the same types: the kernels the loop calls
     # see no reference counts, and no second function is compiled to receive them. The arguments are
@@ -336,11 +332,8 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 if levels == 0 and forced >= 0:
                     best = forced
                     m = 0  # no choice to make: the loop below is skipped
-                capped = levels == 0 and m > 1 and arm_cap < 1.0
                 for j in range(m):
                     e = e0 + (j + offset) % m
-                    if capped and edge_target[e] == w.goal and edge_n[e] >= arm_cap * node_visits[node]:
-                        continue
                     if edge_n[e] == 0:
                         best = e
                         break

@@ -82,9 +82,6 @@ class TlppoParams:
     search. A first step other than the shortest path's must then beat that arm by ``detour_margin``
     (in place of the best on-path option): with few branches, a route through LPPOs (open, well-seen
     cells) looked as good as the shortest path and was not, against a fast predator in clutter.
-    ``arm_cap``: the largest share of the root's visits UCB1 gives the option that walks to the goal
-    (the arm, or a cell's own goal option) before passing over it (1: no cap): its walk ends the game
-    and grows no tree, so an arm the search keeps choosing leaves the other options' subtrees shallow.
     ``detour_rule``: what evidence a detour (or a wait) needs against that fallback: ``"margin"`` (a
     value higher by ``detour_margin``), ``"lcb"`` (its mean less ``detour_z`` standard errors above the
     fallback's mean plus as many: each edge keeps its returns' variance, Welford's) or ``"paired"``
@@ -153,7 +150,6 @@ class TlppoParams:
     close_crn: bool = True
     close_rival: Literal["ucb1", "best"] = "ucb1"
     shortest_path_arm: bool = True
-    arm_cap: float = 1.0
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
@@ -195,8 +191,6 @@ class TlppoParams:
         check_choice(self.detour_rule, "detour_rule", DETOUR_RULES)
         check_choice(self.close_rival, "close_rival", ("ucb1", "best"))
         check_positive(self.detour_z, "detour_z", strict=False)
-        if not 0.0 < self.arm_cap <= 1.0:
-            raise ValueError(f"arm_cap must be in (0, 1], got {self.arm_cap!r}")
         if not 0.0 <= self.close_share < 1.0:
             raise ValueError(f"close_share must be in [0, 1), got {self.close_share!r}")
         if self.close_share > 0 and not self.shortest_path_arm:
@@ -350,8 +344,7 @@ class Tlppo:
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
         self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
-        arm_cap = float(params.arm_cap)
-        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False, arm_cap)  # the search's last arguments, without pairs
+        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False)  # the search's last arguments, without pairs
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
         # what set_root and choose read of the world: its two tables as the kernels have them (a large
@@ -558,7 +551,7 @@ class Tlppo:
         if arm < 0 or (left.branches is not None and left.branches < 2) or (left.ms is not None and left.ms <= 0):
             return branches, elapsed
         crn = bool(self.params.close_crn)
-        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best", float(self.params.arm_cap))
+        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best")
 
         def run_pairs(n: int) -> int:
             k = max(1, n // 2)
