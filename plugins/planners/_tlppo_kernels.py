@@ -140,7 +140,7 @@ MARGIN, LCB, PAIRED = 0, 1, 2
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_visits,
-           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs, arm_free):
+           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs):
     """The root option decided on (its index among the root's edges; -1: no branch reached any), by
     the rules of :class:`hexplan_plugins.planners.tlppo.TlppoParams` (``choose``, ``min_visits`` (0:
     unset) and ``min_share``, the detour ``rule`` (``MARGIN``: ``detour_margin``, 0 off; ``LCB`` and
@@ -163,8 +163,8 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
             bv = max(edge_n[e0 + best] - prior, 0) if best >= 0 else -1
             if v > bv or (v == bv and q > edge_q[e0 + best]):
                 best = i
-        elif (v >= floor or (arm_free and v > 0 and edge_target[e0 + i] == goal)) and (best < 0 or q > edge_q[e0 + best]):
-            best = i  # the best value among the eligible (a capped arm is eligible with any branch)
+        elif v >= floor and (best < 0 or q > edge_q[e0 + best]):  # the best value among the eligible
+            best = i
     if rule != MARGIN or detour_margin > 0:
         best = _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior,
                                          detour_margin, arm, best, rule, z, edge_m2, pairs)
@@ -250,7 +250,7 @@ def _standard_error(n, m2):
 def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
-           arm, rivals, n_rivals, crn, pairs, best_rival, arm_cap, arm_edge):
+           arm, rivals, n_rivals, crn, pairs, best_rival):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
 
     ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
@@ -264,10 +264,6 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
     tried, the one the choice would weigh against the arm), the second the arm, and the difference of their
     returns goes to ``pairs[:, rival]`` (count, mean, Welford's sum of squares; by root option). With
     ``crn`` the second replays the first's random stream: the two differ only by the prey's moves.
-
-    With ``arm_cap`` < 1, UCB1 at the root passes over the edge ``arm_edge`` (the shortest path's arm
-    added to the root; -1: none) once it holds that share of the root's visits, so that the rest of
-    the budget grows the tree under the other options (``arm_cap``).
     """
     # views numba does not reference-count (see borrowed), of the same types: the kernels the loop calls
     # see no reference counts, and no second function is compiled to receive them. The arguments are
@@ -336,11 +332,8 @@ def search(w, pparams, code, radius, los, rewards, states, root_cell, horizon, e
                 if levels == 0 and forced >= 0:
                     best = forced
                     m = 0  # no choice to make: the loop below is skipped
-                capped = levels == 0 and arm_edge >= 0 and arm_cap < 1.0
                 for j in range(m):
                     e = e0 + (j + offset) % m
-                    if capped and e == arm_edge and edge_n[e] >= arm_cap * node_visits[node]:
-                        continue
                     if edge_n[e] == 0:
                         best = e
                         break

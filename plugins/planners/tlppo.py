@@ -82,10 +82,6 @@ class TlppoParams:
     search. A first step other than the shortest path's must then beat that arm by ``detour_margin``
     (in place of the best on-path option): with few branches, a route through LPPOs (open, well-seen
     cells) looked as good as the shortest path and was not, against a fast predator in clutter.
-    ``arm_cap``: the largest share of the root's visits UCB1 gives the shortest path's arm (where the
-    root's cell lacks the goal as an option of its own) before passing over it (1: no cap); a capped arm
-    may be chosen with any branch (no ``min_share`` floor). Its walk ends the game and grows no tree,
-    so an arm the search keeps choosing leaves the other options' subtrees shallow.
     ``detour_rule``: what evidence a detour (or a wait) needs against that fallback: ``"margin"`` (a
     value higher by ``detour_margin``), ``"lcb"`` (its mean less ``detour_z`` standard errors above the
     fallback's mean plus as many: each edge keeps its returns' variance, Welford's) or ``"paired"``
@@ -154,7 +150,6 @@ class TlppoParams:
     close_crn: bool = True
     close_rival: Literal["ucb1", "best"] = "ucb1"
     shortest_path_arm: bool = True
-    arm_cap: float = 1.0
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
@@ -196,8 +191,6 @@ class TlppoParams:
         check_choice(self.detour_rule, "detour_rule", DETOUR_RULES)
         check_choice(self.close_rival, "close_rival", ("ucb1", "best"))
         check_positive(self.detour_z, "detour_z", strict=False)
-        if not 0.0 < self.arm_cap <= 1.0:
-            raise ValueError(f"arm_cap must be in (0, 1], got {self.arm_cap!r}")
         if not 0.0 <= self.close_share < 1.0:
             raise ValueError(f"close_share must be in [0, 1), got {self.close_share!r}")
         if self.close_share > 0 and not self.shortest_path_arm:
@@ -351,8 +344,7 @@ class Tlppo:
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
         self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
-        arm_cap = float(params.arm_cap)
-        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False, arm_cap)  # the search's last arguments, without pairs
+        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False)  # the search's last arguments, without pairs
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
         # what set_root and choose read of the world: its two tables as the kernels have them (a large
@@ -395,7 +387,7 @@ class Tlppo:
     def _choose(self, prey: int, carried: int) -> int:
         """The kernel ``choose`` on the root of ``self.tree`` (its edge offset; -1: none)."""
         return self.kernels.choose(*self.tree.root_args, *self._choose_mid[:2], prey, *self._choose_mid[2:], carried, self._commit,
-                                   *self._rule, self.tree.a["edge_m2"], self._pairs, self.params.arm_cap < 1.0)
+                                   *self._rule, self.tree.a["edge_m2"], self._pairs)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
@@ -511,12 +503,10 @@ class Tlppo:
 
         unpaired = self._unpaired
 
-        arm_edge = self._arm_edge(prey)
-
         def run(n: int) -> int:
             tree.ensure(n)
             states = np.ascontiguousarray(belief.sample(n, rng), dtype=np.int32)
-            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *unpaired, arm_edge)
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *unpaired)
 
         share = params.close_share
         if share <= 0:
@@ -537,17 +527,6 @@ class Tlppo:
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
                         info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])},
                         options=self._root_options(prey, best) if self._report else ())
-
-    def _arm_edge(self, prey: int) -> int:
-        """The root's edge of the shortest path's arm when ``arm_cap`` caps it (-1: no cap, or the arm is
-        the cell's own goal option, or the root has none)."""
-        goal = int(self.world.goal)
-        if self.params.arm_cap >= 1.0 or not self.params.shortest_path_arm or (self.options(prey) == goal).any():
-            return -1
-        a = self.tree.a
-        e0, m = int(a["node_edge0"][0]), int(a["node_nedge"][0])
-        hits = np.flatnonzero(a["edge_target"][e0:e0 + max(m, 0)] == goal)
-        return e0 + int(hits[0]) if len(hits) else -1
 
     def _root_options(self, prey: int, chosen: int) -> tuple:
         """The root's most visited options and the ``chosen`` one as ``Decision.options`` (the prior's
@@ -572,14 +551,14 @@ class Tlppo:
         if arm < 0 or (left.branches is not None and left.branches < 2) or (left.ms is not None and left.ms <= 0):
             return branches, elapsed
         crn = bool(self.params.close_crn)
-        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best", float(self.params.arm_cap))
+        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best")
 
         def run_pairs(n: int) -> int:
             k = max(1, n // 2)
             tree.ensure(2 * k)
             sample = np.ascontiguousarray(belief.sample(k if crn else 2 * k, rng), dtype=np.int32)
             states = np.repeat(sample, 2, axis=0) if crn else sample
-            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *pairs, -1)
+            return search(*head, rewards, states, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *pairs)
 
         more, ms = s.run_anytime(run_pairs, left, first_chunk=2)
         return branches + more, elapsed + ms
