@@ -16,7 +16,7 @@ arenas:
 figures:
   planners-21_05-survival:
     status: current
-    digest: 4ac4aad6653a5927
+    digest: 4f8c829deff36853
     doc: docs/planners.md
     section: Survival on the lab's 21_05 world
     seeds: sweep seed 0 (the settings were tuned on run seed 1)
