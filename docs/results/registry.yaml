@@ -27,7 +27,7 @@ figures:
 
   rl-21_05-baselines:
     status: current
-    digest: 38a70ffacab37756
+    digest: cf9c2bc9e7cf4742
     doc: docs/rl.md
     section: A training recipe and a measured answer
     seeds: run seed 2026, episodes 0-199 (the PPO evaluation episodes)
@@ -54,7 +54,7 @@ figures:
 
   lab-21_05-curve-tlppo:
     status: current
-    digest: f473dbd6e192e712
+    digest: 4068fa8ad3757c01
     doc: docs/reproduce.md
     section: The lab's curve, regenerated
     seeds: sweep seed 2026
@@ -175,7 +175,7 @@ figures:
 
   lab-pursue-21_05:
     status: current
-    digest: b1f0390b54314e40
+    digest: 69f0743baaeefd09
     doc: docs/planners.md
     section: "The lab's 2022 planners: `profile: lab-2022`"
     seeds: sweep seed 2026, common seeds
