@@ -53,5 +53,5 @@ def test_help_imports_no_numpy_and_still_lists_every_plugin_command():
     env = {k: v for k, v in os.environ.items() if k not in ("HEXPLAN_LOAD_PLUGINS", "HEXPLAN_DISABLE_PLUGINS")}
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120, cwd=ROOT)
     assert done.stdout.strip().splitlines()[-1] == "MODULES False False 0", done.stderr
-    for command in ("habitat", "rig", "import", "export"):
-        assert f"│ {command} " in done.stdout
+    listed = [line.split()[0] for line in done.stdout.split("Commands:")[1].splitlines() if line.startswith("  ") and line[2] != " "]
+    assert {"run", "habitat", "rig", "import", "export", "fit", "bench"} <= set(listed), done.stdout

@@ -12,10 +12,31 @@ import typer
 from rich.console import Console
 from rich.text import Text
 
-app = typer.Typer(name="hexplan", help="Real-time strategic planning in hexagonal predator-prey arenas.", no_args_is_help=True, add_completion=False)
-import_app = typer.Typer(help="Import arenas from other tools' formats.", no_args_is_help=True)
-export_app = typer.Typer(help="Export arenas to other tools' formats.", no_args_is_help=True)
-bench_app = typer.Typer(help="Benchmarks: print timings (never asserted by the tests).", no_args_is_help=True)
+class CommandGroup(typer.core.TyperGroup):
+    """A group whose ``--help`` lists each command with its whole first sentence, wrapped, not cut at
+    the terminal's width with "..." as click's plain help does."""
+
+    def format_commands(self, ctx, formatter) -> None:
+        rows = []
+        for name in self.list_commands(ctx):
+            command = self.get_command(ctx, name)
+            if command is not None and not command.hidden:
+                rows.append((name, command.get_short_help_str(limit=10_000)))
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+
+def group(**options) -> typer.Typer:
+    """A typer app for a group of commands: plain help (click's, not rich's, which alone costs a
+    command's start-up 0.15 CPU-s), each command's first sentence in full. Plugins' groups use it too."""
+    return typer.Typer(cls=CommandGroup, rich_markup_mode=None, no_args_is_help=True, **options)
+
+
+app = group(name="hexplan", help="Real-time strategic planning in hexagonal predator-prey arenas.", add_completion=False)
+import_app = group(help="Import arenas from other tools' formats.")
+export_app = group(help="Export arenas to other tools' formats.")
+bench_app = group(help="Benchmarks: print timings (never asserted by the tests).")
 app.add_typer(import_app, name="import")
 app.add_typer(bench_app, name="bench")
 app.add_typer(export_app, name="export")

@@ -57,8 +57,9 @@ def _serve(server: Any, what: str, ready: Any) -> Any:
 
 
 def add_habitat_commands(root: typer.Typer) -> None:
-    habitat = typer.Typer(help="The lab's habitat: its servers, a fake habitat, the prey guard, checks and a bench (docs/habitat.md).",
-                          no_args_is_help=True)
+    from hexplan.cli.groups import group
+
+    habitat = group(help="The lab's habitat: its servers, a fake habitat, the prey guard, checks and a bench (docs/habitat.md).")
     root.add_typer(habitat, name="habitat")
 
     @habitat.command("lab")

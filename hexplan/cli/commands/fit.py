@@ -8,10 +8,10 @@ from typing import Optional
 
 import typer
 
-from hexplan.cli.groups import app, bench_app, stderr
+from hexplan.cli.groups import app, bench_app, group, stderr
 from hexplan.cli.options import KEY_VALUE, split_commas
 
-fit_app = typer.Typer(help="Fit models to recorded episodes (docs/fitting.md).", no_args_is_help=True)
+fit_app = group(help="Fit models to recorded episodes (docs/fitting.md).")
 app.add_typer(fit_app, name="fit")
 
 
