@@ -12,6 +12,10 @@
 arenas:
   21_05.yaml:
     command: hexplan import cellworld {reference}/cellworld_data --world 21_05 -o {out}
+  cluttered.yaml:
+    path: arenas/cluttered.yaml
+  bench-021-walls.yaml:
+    path: docs/results/bench-021-walls.yaml
 
 figures:
   planners-21_05-survival:
@@ -202,15 +206,34 @@ figures:
       - hexplan bench adaptation 21_05.yaml -p pomcp -b 100 -n 500 --seed 0 --wrong-speed 0.4 --set predator.speed=1.0 --set plugins.adaptive.carry=false --conditions adaptive,true -o adaptation-pomcp-100-speed1.0-nocarry.jsonl
     results: [docs/results/adaptation-tlppo-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-right-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-nocarry-21_05.jsonl.gz]
 
+  mismatch-models:
+    status: current
+    doc: docs/fitting.md
+    section: "What a wrong model costs"
+    digestible: false
+    seeds: sweep seed 0
+    note: hexplan bench mismatch (a sweep of model errors, written by its own command, so no digest); gunzip a record and pass it as -o to print its table without playing. bench-021-walls.yaml is kept beside the records.
+    commands:
+      - hexplan bench mismatch 21_05.yaml --set rules=cellworld-2022 -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-21_05-cellworld-2022.jsonl
+      - hexplan bench mismatch cluttered.yaml --set rules=cellworld-2022 -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-cluttered-cellworld-2022.jsonl
+      - hexplan bench mismatch bench-021-walls.yaml --set rules=cellworld-2022 -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-bench-021-walls-cellworld-2022.jsonl
+      - hexplan bench mismatch 21_05.yaml --set rules=paper -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-21_05-paper.jsonl
+      - hexplan bench mismatch cluttered.yaml --set rules=paper -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-cluttered-paper.jsonl
+      - hexplan bench mismatch bench-021-walls.yaml --set rules=paper -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-bench-021-walls-paper.jsonl
+      - hexplan bench mismatch 21_05.yaml --set rules=cellworld-2022 -p tlppo,pomcp -b 1000 -n 100 -w 1 -o mismatch-21_05-cellworld-2022-1000.jsonl
+      - hexplan bench mismatch 21_05.yaml --set rules=paper -p tlppo,pomcp -b 1000 -n 100 -w 1 -o mismatch-21_05-paper-1000.jsonl
+    results: [docs/results/mismatch-21_05-cellworld-2022.jsonl.gz, docs/results/mismatch-cluttered-cellworld-2022.jsonl.gz, docs/results/mismatch-bench-021-walls-cellworld-2022.jsonl.gz, docs/results/mismatch-21_05-paper.jsonl.gz, docs/results/mismatch-cluttered-paper.jsonl.gz, docs/results/mismatch-bench-021-walls-paper.jsonl.gz, docs/results/mismatch-21_05-cellworld-2022-1000.jsonl.gz, docs/results/mismatch-21_05-paper-1000.jsonl.gz]
+
   fitting-21_05:
     status: history
     commit: 99615d7
     doc: docs/fitting.md
     section: "Recovery: does the fit find what played?"
     digestible: false
-    note: hexplan bench fit (repeated fits, not a sweep); the mismatch tables of the same page are sweeps run by hexplan bench mismatch on the same commit
+    note: hexplan bench fit (repeated fits, not a sweep); the 500-episode rows were completed on 2026-12-23 on main after 907d94b (the fit's code unchanged since 99615d7)
     commands:
       - hexplan bench fit 21_05.yaml -n 20 --repetitions 20 --seed 1000 -o recovery-lab.jsonl
       - hexplan bench fit 21_05.yaml --set rules=paper -n 20 --repetitions 20 --seed 1000 -o recovery-paper.jsonl
-      - hexplan bench mismatch 21_05.yaml --set rules=cellworld-2022 -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-21_05-cellworld-2022.jsonl
-    results: [docs/results/recovery-lab-21_05.jsonl.gz, docs/results/recovery-paper-21_05.jsonl.gz, docs/results/mismatch-21_05-cellworld-2022.jsonl.gz, docs/results/mismatch-cluttered-cellworld-2022.jsonl.gz]
+      - hexplan bench fit 21_05.yaml -n 500 --repetitions 3 --seed 1000 -o recovery-lab.jsonl
+      - hexplan bench fit 21_05.yaml --set rules=paper -n 500 --repetitions 3 --seed 1000 -o recovery-paper.jsonl
+    results: [docs/results/recovery-lab-21_05.jsonl.gz, docs/results/recovery-paper-21_05.jsonl.gz]
