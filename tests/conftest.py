@@ -11,6 +11,7 @@ import os
 
 import pytest
 
+
 def pytest_configure(config: pytest.Config) -> None:
     # A suite started in the background by a shell (``cmd &``, nohup) inherits SIGINT ignored, and the
     # Ctrl-C tests (tests/test_ctrl_c.py, test_executors.py) then test nothing a terminal would send:

@@ -204,7 +204,9 @@ figures:
       - hexplan bench adaptation 21_05.yaml -p pomcp -b 100 -n 500 --seed 0 -o adaptation-pomcp-100-right.jsonl
       - hexplan bench adaptation 21_05.yaml -p tlppo -b 1000 -n 200 --seed 0 -o adaptation-tlppo-1000-right.jsonl
       - hexplan bench adaptation 21_05.yaml -p pomcp -b 100 -n 500 --seed 0 --wrong-speed 0.4 --set predator.speed=1.0 --set plugins.adaptive.carry=false --conditions adaptive,true -o adaptation-pomcp-100-speed1.0-nocarry.jsonl
-    results: [docs/results/adaptation-tlppo-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-right-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-nocarry-21_05.jsonl.gz]
+      - hexplan bench adaptation 21_05.yaml -p pomcp -b 100 -n 200 --seed 0 --wrong-speed 0.4 --set rules=paper --set predator.speed=1.0 -o adaptation-pomcp-100-speed1.0-paper.jsonl
+      - hexplan bench adaptation 21_05.yaml -p tlppo -b 100 -n 200 --seed 0 --wrong-speed 0.4 --set rules=paper --set predator.speed=1.0 -o adaptation-tlppo-100-speed1.0-paper.jsonl
+    results: [docs/results/adaptation-tlppo-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-right-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-nocarry-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-paper-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-speed1.0-paper-21_05.jsonl.gz]
 
   mismatch-models:
     status: current
