@@ -191,13 +191,14 @@ def load_commands(cli: Any) -> list[PluginInfo]:
         except Exception as exc:
             failures.append(_failure(ep, exc))
     failures += _add_commands(pm, cli)
-    components = [e for e in metadata.entry_points(group=GROUP) if e.name in _selected([e.name])]
-    if any(e.dist is not None and e.dist.name != OWN_DISTRIBUTION for e in components):
-        _command_failures[:] = failures
+    _command_failures[:] = failures  # before registry(): its listeners skip what start-up reported
+    components = list(metadata.entry_points(group=GROUP))
+    selected = _selected([e.name for e in components])
+    if any(e.name in selected and e.dist is not None and e.dist.name != OWN_DISTRIBUTION for e in components):
         reg = registry()
         failures += _add_commands(reg.manager, cli)
+        _command_failures[:] = failures
         reg.plugins = _with_commands(reg.plugins) + [f for f in failures if f not in reg.plugins]
-    _command_failures[:] = failures
     return failures
 
 

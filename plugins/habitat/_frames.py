@@ -80,14 +80,20 @@ class FrameJudge:
         waited = max(0.0, (b["wall"] - a["wall"]) * self.scale)  # habitat seconds between their arrivals
         ahead = b["frame"] - a["frame"]
         elapsed = b["time_stamp"] - a["time_stamp"]
-        # the time stamps may run ahead of the arrivals by slack_s (frames held up on the way, then a burst),
-        # and by as much as ``a`` itself came late: a late frame and then an on-time one
-        if elapsed < 0 or elapsed > waited + a.get("delay", 0.0) + bounds.slack_s:
+        if not self._same_clock(a, b):
             return False
         if not 0 < ahead <= bounds.max_fps * max(waited, elapsed) + REORDER_FRAMES:
             return False
         moved = math.hypot(b["x"] - a["x"], b["y"] - a["y"]) * self.metres
         return moved <= bounds.max_speed_mps * max(elapsed, ahead / bounds.max_fps) + JITTER_M
+
+    def _same_clock(self, a: dict[str, Any], b: dict[str, Any]) -> bool:
+        """``b``'s time stamp can follow ``a``'s on one tracker clock: not back, and ahead of the time
+        between their arrivals by at most slack_s (frames held up on the way, then a burst) plus as much
+        as ``a`` itself came late (a late frame, then an on-time one)."""
+        waited = max(0.0, (b["wall"] - a["wall"]) * self.scale)
+        elapsed = b["time_stamp"] - a["time_stamp"]
+        return 0.0 <= elapsed <= waited + a.get("delay", 0.0) + self.bounds.slack_s
 
     def judge(self, step: dict[str, Any]) -> str:
         """``accept``, ``resync`` (accepted as the start of a new track), ``old`` or ``rejected``.
@@ -122,9 +128,7 @@ class FrameJudge:
         restart = first["frame"] < last["frame"]
         self.counts[self.keys["restarts" if restart else "resyncs"]] += 1
         self.counts[self.keys["rejected"]] -= len(track.candidates)  # they were the track after all
-        waited = max(0.0, (first["wall"] - last["wall"]) * self.scale)
-        elapsed = first["time_stamp"] - last["time_stamp"]
-        if not restart and 0.0 <= elapsed <= waited + last["delay"] + self.bounds.slack_s:
+        if not restart and self._same_clock(last, first):
             self.counts[self.keys["lost"]] += first["frame"] - last["frame"] - 1  # the same clock: a jump
         else:
             track.offset = first["wall"] * self.scale - self._baseline(first["wall"]) - first["time_stamp"]
