@@ -140,7 +140,7 @@ MARGIN, LCB, PAIRED = 0, 1, 2
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_visits,
-           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs):
+           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs, arm_floor):
     """The root option decided on (its index among the root's edges; -1: no branch reached any), by
     the rules of :class:`hexplan_plugins.planners.tlppo.TlppoParams` (``choose``, ``min_visits`` (0:
     unset) and ``min_share``, the detour ``rule`` (``MARGIN``: ``detour_margin``, 0 off; ``LCB`` and
@@ -151,13 +151,21 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
     """
     e0, m = node_edge0[0], node_nedge[0]
     most = 0
+    others = 0
     for i in range(m):
         most = max(most, edge_n[e0 + i] - prior)
+        if not (arm_floor >= 0 and edge_target[e0 + i] == goal):
+            others = max(others, edge_n[e0 + i] - prior)
     if most <= 0:
         return -1
+    skip_arm = arm_floor >= 0 and others >= arm_floor and others > 0
+    if skip_arm:
+        most = others
     floor = min(min_visits if min_visits > 0 else max(1, math.ceil(most * min_share)), most)
     best = -1
     for i in range(m):
+        if skip_arm and edge_target[e0 + i] == goal:
+            continue
         v, q = max(edge_n[e0 + i] - prior, 0), edge_q[e0 + i]
         if by_visits:  # most visits, then value
             bv = max(edge_n[e0 + best] - prior, 0) if best >= 0 else -1
@@ -250,7 +258,7 @@ def _standard_error(n, m2):
 def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
-           arm, rivals, n_rivals, crn, pairs, best_rival):
+           arm, rivals, n_rivals, crn, pairs, best_rival, root_crn, streams, root_k):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
 
     ``rows``: each state's own predator parameters, ``(len(states), len(pparams))`` (a belief that
@@ -290,12 +298,41 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
     rival_return = 0.0
     rng0, rng1 = rng[0], rng[1]
     for b in range(n_branches):
+        forced = -1  # the root's edge, when the pair (or the root's common random numbers) decides it
+        src = b
+        if root_crn:
+            # the root's option first; its k-th branch of the decision plays the k-th sample and stream,
+            # as the k-th branch of every other option does: options compared on the same predators
+            if node_nedge[0] < 0:
+                expand(np.int64(0), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
+                       opt_ptr, opt_idx, w, rewards, np.int64(horizon), prior)
+            m0 = node_nedge[0]
+            if m0 > 0:
+                e00 = node_edge0[0]
+                logn0 = np.log(max(node_visits[0], 1))
+                off0 = integer(rng, m0)
+                pick = -1
+                pick_score = -np.inf
+                for j in range(m0):
+                    e = e00 + (j + off0) % m0
+                    if edge_n[e] == 0:
+                        pick = e
+                        break
+                    score = edge_q[e] + exploration * np.sqrt(logn0 / edge_n[e])
+                    if score > pick_score:
+                        pick_score = score
+                        pick = e
+                forced = pick
+                kk = root_k[pick - e00]
+                root_k[pick - e00] += 1
+                if kk < n_branches:
+                    src = kk
+                    rng[0], rng[1] = streams[kk, 0], streams[kk, 1]
         for k in range(states.shape[1]):
-            state[k] = states[b, k]
+            state[k] = states[src, k]
         if rows.shape[0] > 0:
             for k in range(rows.shape[1]):
-                pparams[k] = rows[b, k]
-        forced = -1  # the root's edge, when the pair decides it
+                pparams[k] = rows[src, k]
         if arm >= 0:
             if b % 2 == 0:
                 rival = _ucb1_among(rivals, n_rivals, edge_n, edge_q, node_visits[0], exploration, best_rival, prior)

@@ -150,6 +150,9 @@ class TlppoParams:
     close_crn: bool = True
     close_rival: Literal["ucb1", "best"] = "ucb1"
     shortest_path_arm: bool = True
+    arm_floor: int = -1
+    root_crn: bool = False
+    reuse_max: int = 0
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
@@ -345,7 +348,9 @@ class Tlppo:
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
         self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
-        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False)  # the search's last arguments, without pairs
+        self._root_k = np.zeros(self.tree.max_options, np.int64)
+        self._no_streams = np.ones((1, 2), np.uint64)
+        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False, False, self._no_streams, self._root_k)  # the search's last arguments, without pairs
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
         # what set_root and choose read of the world: its two tables as the kernels have them (a large
@@ -355,6 +360,8 @@ class Tlppo:
         self._choose_mid = (tables[1], tables[0], int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
+        self._arm_floor = int(p.arm_floor)
+        self._arm_added = [bool(p.shortest_path_arm) and c != w.goal and not (self.options(c) == w.goal).any() for c in range(len(self._option_counts))]
         self._rule = (DETOUR_RULES.index(p.detour_rule), float(p.detour_z))
         # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
         self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))
@@ -388,7 +395,8 @@ class Tlppo:
     def _choose(self, prey: int, carried: int) -> int:
         """The kernel ``choose`` on the root of ``self.tree`` (its edge offset; -1: none)."""
         return self.kernels.choose(*self.tree.root_args, *self._choose_mid[:2], prey, *self._choose_mid[2:], carried, self._commit,
-                                   *self._rule, self.tree.a["edge_m2"], self._pairs)
+                                   *self._rule, self.tree.a["edge_m2"], self._pairs,
+                                   self._arm_floor if self._arm_added[prey] else -1)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
@@ -425,6 +433,11 @@ class Tlppo:
             new.reserve(int(old.counts[0]) + 1)
             stack = np.empty((max(int(old.counts[0]), 1), 2), dtype=np.int64)
             keep = float(self.params.reuse)
+            cap = int(self.params.reuse_max)
+            if cap > 0:
+                kept = last.n if walking else (int(old.a["node_visits"][last.child]) if last.child >= 0 else 0)
+                if kept * keep > cap:
+                    keep = cap / kept
             if not walking:
                 new.clear(prey)
                 if last.child >= 0:
@@ -506,9 +519,17 @@ class Tlppo:
 
         fixed = self._fixed_rows
 
+        root_crn = params.root_crn
+        if root_crn:
+            self._root_k[:] = 0
+
         def run(n: int) -> int:
             tree.ensure(n)
             states, rows = s.sample_states(belief, n, rng, fixed)
+            if root_crn:
+                streams = rng.integers(1, 2**63, size=(n, 2), dtype=np.uint64)
+                return search(*head, rewards, states, rows, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace,
+                              *unpaired[:6], True, streams, self._root_k)
             return search(*head, rewards, states, rows, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *unpaired)
 
         share = params.close_share
@@ -554,7 +575,7 @@ class Tlppo:
         if arm < 0 or (left.branches is not None and left.branches < 2) or (left.ms is not None and left.ms <= 0):
             return branches, elapsed
         crn = bool(self.params.close_crn)
-        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best")
+        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best", False, self._no_streams, self._root_k)
 
         def run_pairs(n: int) -> int:
             k = max(1, n // 2)
