@@ -140,31 +140,34 @@ MARGIN, LCB, PAIRED = 0, 1, 2
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_visits,
-           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs, arm_floor):
+           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs, arm_until):
     """The root option decided on (its index among the root's edges; -1: no branch reached any), by
     the rules of :class:`hexplan_plugins.planners.tlppo.TlppoParams` (``choose``, ``min_visits`` (0:
     unset) and ``min_share``, the detour ``rule`` (``MARGIN``: ``detour_margin``, 0 off; ``LCB`` and
     ``PAIRED``: ``z`` standard errors of ``edge_m2`` or of the paired differences ``pairs``) with or
     without the shortest path's ``arm``, ``commit`` to the ``carried`` option (-1: none)). The prior's
-    virtual visits are not evidence: only branches count. Ties go to the first option, as Python's
-    ``max`` and ``min`` give them.
+    virtual visits are not evidence: only branches count. ``arm_until`` > 0 (the root's arm is the goal
+    added to the cell's options): once another option has that many branches the arm is out of the
+    choice, its own and as the fallback. Ties go to the first option, as Python's ``max`` and ``min``
+    give them.
     """
     e0, m = node_edge0[0], node_nedge[0]
     most = 0
-    others = 0
+    others = 0  # the most branches of an option other than the arm
     for i in range(m):
-        most = max(most, edge_n[e0 + i] - prior)
-        if not (arm_floor >= 0 and edge_target[e0 + i] == goal):
-            others = max(others, edge_n[e0 + i] - prior)
+        v = edge_n[e0 + i] - prior
+        most = max(most, v)
+        if edge_target[e0 + i] != goal:
+            others = max(others, v)
     if most <= 0:
         return -1
-    skip_arm = arm_floor >= 0 and others >= arm_floor and others > 0
-    if skip_arm:
+    drop_arm = arm_until > 0 and others >= arm_until
+    if drop_arm:
         most = others
     floor = min(min_visits if min_visits > 0 else max(1, math.ceil(most * min_share)), most)
     best = -1
     for i in range(m):
-        if skip_arm and edge_target[e0 + i] == goal:
+        if drop_arm and edge_target[e0 + i] == goal:
             continue
         v, q = max(edge_n[e0 + i] - prior, 0), edge_q[e0 + i]
         if by_visits:  # most visits, then value
@@ -175,7 +178,7 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
             best = i
     if rule != MARGIN or detour_margin > 0:
         best = _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior,
-                                         detour_margin, arm, best, rule, z, edge_m2, pairs)
+                                         detour_margin, arm and not drop_arm, best, rule, z, edge_m2, pairs, drop_arm)
     if carried >= 0 and commit > 0:
         for i in range(m):
             if edge_target[e0 + i] == carried:
@@ -187,13 +190,14 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, margin, arm, best,
-                              rule, z, edge_m2, pairs):
+                              rule, z, edge_m2, pairs, dropped):
     """``best``, unless it leaves the shortest path to the goal without evidence that it beats the
     fallback: then the fallback (the shortest path is what a search must beat). The fallback is the
     shortest path's arm when the root has one (``arm``), else the best tried option on a shortest path.
     The evidence (``rule``): a value higher by ``margin``; a lower confidence bound (``z`` standard
     errors) above the fallback's upper one; or the paired differences with the arm (``pairs``: count,
-    mean and sum of squared deviations per root option) with a lower bound above 0."""
+    mean and sum of squared deviations per root option) with a lower bound above 0. ``dropped``: the
+    root has an arm that is out of the choice (``arm_until``), not to be the fallback either."""
     target = edge_target[e0 + best]
     if arm:
         fallback = -1
@@ -208,6 +212,8 @@ def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, dist
         fallback = -1
         for i in range(m):
             t = edge_target[e0 + i]
+            if dropped and t == goal:
+                continue
             if edge_n[e0 + i] > prior and t != prey and table_distance(distance, next_hop, prey, t) + table_distance(distance, next_hop, t, goal) == to_goal:
                 if i == best:
                     return best
@@ -258,7 +264,7 @@ def _standard_error(n, m2):
 def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
-           arm, rivals, n_rivals, crn, pairs, best_rival, root_crn, streams, root_k):
+           arm, rivals, n_rivals, crn, pairs, best_rival):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
 
     ``rows``: each state's own predator parameters, ``(len(states), len(pparams))`` (a belief that
@@ -298,41 +304,12 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
     rival_return = 0.0
     rng0, rng1 = rng[0], rng[1]
     for b in range(n_branches):
-        forced = -1  # the root's edge, when the pair (or the root's common random numbers) decides it
-        src = b
-        if root_crn:
-            # the root's option first; its k-th branch of the decision plays the k-th sample and stream,
-            # as the k-th branch of every other option does: options compared on the same predators
-            if node_nedge[0] < 0:
-                expand(np.int64(0), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
-                       opt_ptr, opt_idx, w, rewards, np.int64(horizon), prior)
-            m0 = node_nedge[0]
-            if m0 > 0:
-                e00 = node_edge0[0]
-                logn0 = np.log(max(node_visits[0], 1))
-                off0 = integer(rng, m0)
-                pick = -1
-                pick_score = -np.inf
-                for j in range(m0):
-                    e = e00 + (j + off0) % m0
-                    if edge_n[e] == 0:
-                        pick = e
-                        break
-                    score = edge_q[e] + exploration * np.sqrt(logn0 / edge_n[e])
-                    if score > pick_score:
-                        pick_score = score
-                        pick = e
-                forced = pick
-                kk = root_k[pick - e00]
-                root_k[pick - e00] += 1
-                if kk < n_branches:
-                    src = kk
-                    rng[0], rng[1] = streams[kk, 0], streams[kk, 1]
         for k in range(states.shape[1]):
-            state[k] = states[src, k]
+            state[k] = states[b, k]
         if rows.shape[0] > 0:
             for k in range(rows.shape[1]):
-                pparams[k] = rows[src, k]
+                pparams[k] = rows[b, k]
+        forced = -1  # the root's edge, when the pair decides it
         if arm >= 0:
             if b % 2 == 0:
                 rival = _ucb1_among(rivals, n_rivals, edge_n, edge_q, node_visits[0], exploration, best_rival, prior)

@@ -67,6 +67,10 @@ class TlppoParams:
     tree and carries no option for ``commit``: a sighting, or losing one, moves the belief by more
     than the predator's turn, and statistics gathered against the old belief would outweigh the new
     search; docs/planners.md, "Why TLPPO still loses to the fast predator").
+    ``reuse_cap``: the kept statistics count for at most this many branches (the kept subtree's visits
+    scaled down further to it; 0: no cap). Kept evidence is older than the decision's own: with few
+    branches it steadies the choice, with many it only holds the new search back, and a fixed count
+    weighs it so at every budget (docs/planners.md, "Detours on evidence, third look").
     ``commit``: while the prey walks to the option it chose, keep heading there unless another
     option's value is higher by more than ``commit`` reward units, or it has too few visits to be
     chosen (``min_visits``) (0: no commitment). The option is added to the root's options as for ``reuse``.
@@ -76,12 +80,17 @@ class TlppoParams:
     ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``; at the episode's end it is
     the timeout reward either way.
     ``detour_margin``: a root option off the shortest path to the goal (a detour, or a wait) is chosen
-    only if its value beats the best option on that path by more than this (reward units; 0: off).
+    only if its value beats the best option on that path by more than this (reward units; 0: off, the
+    default since issue 20; it was 1).
     ``shortest_path_arm``: the root gets the goal itself as one more option (unless it has it), whose
     branches walk the shortest path all the way: the fallback's own value, estimated by the same
     search. A first step other than the shortest path's must then beat that arm by ``detour_margin``
     (in place of the best on-path option): with few branches, a route through LPPOs (open, well-seen
     cells) looked as good as the shortest path and was not, against a fast predator in clutter.
+    ``arm_until``: the arm is a choice (and the fallback of ``detour_rule``) only until another root
+    option has this many branches (0: always). It guards a choice made on thin evidence; once the
+    options are each estimated from tens of branches, the arm's walk (which ends the game and grows
+    no tree) only stood in their way (docs/planners.md, "Detours on evidence, third look").
     ``detour_rule``: what evidence a detour (or a wait) needs against that fallback: ``"margin"`` (a
     value higher by ``detour_margin``), ``"lcb"`` (its mean less ``detour_z`` standard errors above the
     fallback's mean plus as many: each edge keeps its returns' variance, Welford's) or ``"paired"``
@@ -137,22 +146,21 @@ class TlppoParams:
     capture_reward: float | None = None
     goal_reward: float | None = None
     timeout_reward: float | None = None
-    reuse: float = 0.0
-    reuse_reset: Literal["never", "sighting"] = "never"
+    reuse: float = 0.7
+    reuse_reset: Literal["never", "sighting"] = "sighting"
     commit: float = 0.0
-    prior: int = 3
+    prior: int = 1
     horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
     patience: int = 20
-    detour_margin: float = 1.0
+    detour_margin: float = 0.0
     detour_rule: DetourRule = "margin"
     detour_z: float = 1.0
     close_share: float = 0.0
     close_crn: bool = True
     close_rival: Literal["ucb1", "best"] = "ucb1"
     shortest_path_arm: bool = True
-    arm_floor: int = -1
-    root_crn: bool = False
-    reuse_max: int = 0
+    arm_until: int = 30
+    reuse_cap: int = 100
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
@@ -189,6 +197,10 @@ class TlppoParams:
             raise ValueError(f"prior must be >= 0, got {self.prior!r}")
         check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_choice(self.reuse_reset, "reuse_reset", ("never", "sighting"))
+        if self.reuse_cap < 0:
+            raise ValueError(f"reuse_cap must be >= 0, got {self.reuse_cap!r}")
+        if self.arm_until < 0:
+            raise ValueError(f"arm_until must be >= 0, got {self.arm_until!r}")
         check_patience(self.patience)
         check_positive(self.detour_margin, "detour_margin", strict=False)
         check_choice(self.detour_rule, "detour_rule", DETOUR_RULES)
@@ -348,9 +360,7 @@ class Tlppo:
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
         self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
-        self._root_k = np.zeros(self.tree.max_options, np.int64)
-        self._no_streams = np.ones((1, 2), np.uint64)
-        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False, False, self._no_streams, self._root_k)  # the search's last arguments, without pairs
+        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False)  # the search's last arguments, without pairs
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
         # what set_root and choose read of the world: its two tables as the kernels have them (a large
@@ -360,7 +370,8 @@ class Tlppo:
         self._choose_mid = (tables[1], tables[0], int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
-        self._arm_floor = int(p.arm_floor)
+        # per cell: whether a root there gets the arm added (the goal is not one of its own options)
+        self._arm_until = int(p.arm_until)
         self._arm_added = [bool(p.shortest_path_arm) and c != w.goal and not (self.options(c) == w.goal).any() for c in range(len(self._option_counts))]
         self._rule = (DETOUR_RULES.index(p.detour_rule), float(p.detour_z))
         # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
@@ -396,7 +407,7 @@ class Tlppo:
         """The kernel ``choose`` on the root of ``self.tree`` (its edge offset; -1: none)."""
         return self.kernels.choose(*self.tree.root_args, *self._choose_mid[:2], prey, *self._choose_mid[2:], carried, self._commit,
                                    *self._rule, self.tree.a["edge_m2"], self._pairs,
-                                   self._arm_floor if self._arm_added[prey] else -1)
+                                   self._arm_until if self._arm_added[prey] else 0)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
@@ -433,7 +444,7 @@ class Tlppo:
             new.reserve(int(old.counts[0]) + 1)
             stack = np.empty((max(int(old.counts[0]), 1), 2), dtype=np.int64)
             keep = float(self.params.reuse)
-            cap = int(self.params.reuse_max)
+            cap = int(self.params.reuse_cap)
             if cap > 0:
                 kept = last.n if walking else (int(old.a["node_visits"][last.child]) if last.child >= 0 else 0)
                 if kept * keep > cap:
@@ -519,17 +530,9 @@ class Tlppo:
 
         fixed = self._fixed_rows
 
-        root_crn = params.root_crn
-        if root_crn:
-            self._root_k[:] = 0
-
         def run(n: int) -> int:
             tree.ensure(n)
             states, rows = s.sample_states(belief, n, rng, fixed)
-            if root_crn:
-                streams = rng.integers(1, 2**63, size=(n, 2), dtype=np.uint64)
-                return search(*head, rewards, states, rows, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace,
-                              *unpaired[:6], True, streams, self._root_k)
             return search(*head, rewards, states, rows, prey, horizon, *tail, *tree.args(), kernel_rng, *workspace, *unpaired)
 
         share = params.close_share
@@ -575,7 +578,7 @@ class Tlppo:
         if arm < 0 or (left.branches is not None and left.branches < 2) or (left.ms is not None and left.ms <= 0):
             return branches, elapsed
         crn = bool(self.params.close_crn)
-        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best", False, self._no_streams, self._root_k)
+        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best")
 
         def run_pairs(n: int) -> int:
             k = max(1, n // 2)
