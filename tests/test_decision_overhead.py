@@ -140,5 +140,5 @@ def test_the_choice_kernel_decides_as_the_python_rules_did():
                                          prey, int(w.goal), params.prior, int(params.min_visits or 0), float(params.min_share),
                                          params.choose == "visits", float(params.detour_margin), params.shortest_path_arm,
                                          -1 if carried is None else carried, float(params.commit),
-                                         0, 1.0, np.zeros(m), np.zeros((3, m)))
+                                         0, 1.0, np.zeros(m), np.zeros((3, m)), 0)
             assert got == _old_choice(w, params, prey, targets, n, q, carried), (k, params, prey, targets, n, q, carried)

@@ -238,10 +238,11 @@ def test_tlppo_root_actions_are_the_cells_options(walled_problem, arm):
         assert d.cell == (prey if option == prey else int(w.next_hop[prey, option]))
 
 
-def _choice(planner, prey, targets, q, tried, m2=None, pairs=None):
+def _choice(planner, prey, targets, q, tried, m2=None, pairs=None, arm_until=0):
     """The root option the kernel ``choose`` decides on (value rule, no prior), where option 0 is the best
     valued of those tried: what the shortest-path rule makes of it. ``tried`` may be visit counts;
-    ``m2`` the options' sums of squared deviations, ``pairs`` their paired statistics with the arm."""
+    ``m2`` the options' sums of squared deviations, ``pairs`` their paired statistics with the arm;
+    ``arm_until`` as the planner passes it at a cell whose root has the arm added."""
     from hexplan_plugins.planners.tlppo import DETOUR_RULES
 
     p, w = planner.params, planner.world
@@ -251,7 +252,26 @@ def _choice(planner, prey, targets, q, tried, m2=None, pairs=None):
     return planner.kernels.choose(np.zeros(1, np.int64), np.array([len(targets)], np.int32), np.asarray(targets, np.int32), n,
                                   np.asarray(q, np.float64), np.asarray(w.next_hop), np.asarray(w.distance), prey, int(w.goal),
                                   0, 0, float(p.min_share), False, float(p.detour_margin), bool(p.shortest_path_arm), -1, 0.0,
-                                  DETOUR_RULES.index(p.detour_rule), float(p.detour_z), m2, pairs)
+                                  DETOUR_RULES.index(p.detour_rule), float(p.detour_z), m2, pairs, arm_until)
+
+
+def test_tlppo_arm_is_a_choice_until_another_option_has_arm_until_branches(walled_problem):
+    """``arm_until``: the arm (here the better valued) is chosen while the wait has fewer branches than
+    that, and is out of the choice, as a choice and as the margin's fallback, once the wait has them."""
+    w = walled_problem.world
+    planner = Tlppo(walled_problem, TlppoParams(detour_margin=0.0))
+    prey, goal = int(w.start), int(w.goal)
+    targets = np.array([prey, goal], np.int32)
+    assert _choice(planner, prey, targets, [4.0, 5.0], [29, 100], arm_until=30) == 1
+    assert _choice(planner, prey, targets, [4.0, 5.0], [30, 100], arm_until=30) == 0
+    assert _choice(planner, prey, targets, [4.0, 5.0], [30, 100], arm_until=0) == 1  # 0: always a choice
+    margin = Tlppo(walled_problem, TlppoParams(detour_margin=1.0))
+    assert _choice(margin, prey, targets, [5.0, 4.5], [30, 100], arm_until=0) == 1  # the margin falls back on the arm
+    assert _choice(margin, prey, targets, [5.0, 4.5], [30, 100], arm_until=30) == 0  # not on a dropped one
+    # the planner passes arm_until only where the arm is added: never where the goal is a cell's own option
+    own_goal = [c for c in range(w.size) if w.free[c] and (planner.options(c) == goal).any()]
+    assert own_goal and not any(planner._arm_added[c] for c in own_goal)
+    assert planner._arm_added[prey] == (not (planner.options(prey) == goal).any())
 
 
 def test_tlppo_lcb_rule_takes_a_detour_on_its_standard_errors(walled_problem):

@@ -47,6 +47,12 @@ too; the other ``cellworld-2022`` cases have no table (the turn form) and are un
 ``tlppo-particle-table`` was recorded again with the shortest path's arm (both changes came in the
 same stop, on separate branches; ``tlppo-particle-default`` is the arm under the kernel step).
 
+Issue 20 changed TLPPO's defaults (no detour margin, ``prior`` 1, ``reuse`` 0.7 reset at sightings and
+capped at 100 branches, the arm a choice until another option has 30 branches): the two cases of
+the old defaults, and every other TLPPO case recorded before, set the keys they left to them
+(``TLPPO_BEFORE_ISSUE_20``) and match their digests, and
+``tlppo-particle-evidence`` and ``tlppo-particle-evidence-table`` record the new ones.
+
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
 """
@@ -79,11 +85,23 @@ ARENA = """
       - line: [[1, 3], [2, 4]]
 """
 
+# TLPPO's defaults until issue 20 (the cases recorded with them set them)
+TLPPO_BEFORE_ISSUE_20 = ("plugins.tlppo.detour_margin=1", "plugins.tlppo.prior=3", "plugins.tlppo.reuse=0", "plugins.tlppo.reuse_reset=never",
+                         "plugins.tlppo.reuse_cap=0", "plugins.tlppo.arm_until=0")
+
+
+def _before_issue_20(sets: tuple) -> tuple:
+    """``sets`` with TLPPO's keys it leaves to the defaults pinned to their values before issue 20."""
+    given = {kv.split("=", 1)[0] for kv in sets}
+    return tuple(kv for kv in TLPPO_BEFORE_ISSUE_20 if kv.split("=", 1)[0] not in given) + tuple(sets)
+
+
 # name: (rules, planner, filter, overrides, episodes, branches)
 CASES = {
     "tlppo-particle": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.prior=0", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false"), 2, 100),
     "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false",), 2, 100),
     "tlppo-particle-default": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel",), 2, 100),
+    "tlppo-particle-evidence": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel",), 2, 100),
     "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
                                                                    "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false"), 2, 100),
     "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.particle.step=kernel", "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
@@ -101,6 +119,7 @@ CASES = {
                                                               "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 3, 100),
     # issue 14: the particle filter's default table turns (the cases above keep its kernel step)
     "tlppo-particle-table": ("paper", "tlppo", "particle", (), 2, 100),
+    "tlppo-particle-evidence-table": ("paper", "tlppo", "particle", (), 2, 100),
     "pomcp-particle-table": ("paper", "pomcp", "particle", (), 2, 100),
     # issue 9: the lab's 2022 planners and belief under the lab's rules
     "tlppo-lab-2022": ("cellworld-2022", "tlppo", "particle", ("plugins.tlppo.profile=lab-2022",
@@ -108,11 +127,15 @@ CASES = {
     "pomcp-lab-2022": ("cellworld-2022", "pomcp", "particle", ("plugins.pomcp.profile=lab-2022",
                                                               "plugins.particle.profile=lab-2022"), 2, 100),
 }
+# every TLPPO case recorded before issue 20 plays that search's defaults (the lab's profile sets its own)
+CASES = {name: (c[0], c[1], c[2], _before_issue_20(c[3]) if c[1] == "tlppo" and "evidence" not in name and "lab-2022" not in name else c[3], *c[4:])
+         for name, c in CASES.items()}
 
 GOLDEN = {
     "tlppo-particle": "2605cbb17d6aaff82b25d689",
     "tlppo-particle-prior": "79e9c3eb81bb0a09cd5a5e6e",
     "tlppo-particle-default": "1da616ed7c09ac81876fb032",
+    "tlppo-particle-evidence": "d7eb93f5360b860664b2d595",
     "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
     "pomcp-particle": "5878187e67e2f4740468af41",
     "pomcp-particle-default": "e2a8b2845a57f1fa5d612642",
@@ -121,6 +144,7 @@ GOLDEN = {
     "pomcp-occupancy-sampled": "ad72842bc312cbe5e09522a3",
     "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",
     "tlppo-particle-table": "91884f58c50a8cede5a72c7c",
+    "tlppo-particle-evidence-table": "cec613f3efa4dc2700f52412",
     "pomcp-particle-table": "d385f76662735669edaf00b4",
     "tlppo-lab-2022": "d3e00580c9fca3cb186b7b47",
     "pomcp-lab-2022": "03b9ed943ec2ee74021eebe0",
