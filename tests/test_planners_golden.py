@@ -51,7 +51,8 @@ Issue 20 changed TLPPO's defaults (no detour margin, ``prior`` 1, ``reuse`` 0.7 
 capped at 100 branches, the arm a choice until another option has 30 branches): the two cases of
 the old defaults, and every other TLPPO case recorded before, set the keys they left to them
 (``TLPPO_BEFORE_ISSUE_20``) and match their digests, and
-``tlppo-particle-evidence`` and ``tlppo-particle-evidence-table`` record the new ones.
+``tlppo-particle-evidence`` and ``tlppo-particle-evidence-table`` record the new ones. The profile
+``fixed-margin`` (those old defaults by name) plays ``tlppo-particle-default``'s digest.
 
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
@@ -102,6 +103,7 @@ CASES = {
     "tlppo-particle-prior": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false",), 2, 100),
     "tlppo-particle-default": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel",), 2, 100),
     "tlppo-particle-evidence": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel",), 2, 100),
+    "tlppo-particle-fixed-margin": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.profile=fixed-margin"), 2, 100),
     "tlppo-particle-reuse-commit": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel", "plugins.tlppo.reuse=0.5", "plugins.tlppo.commit=1",
                                                                    "plugins.tlppo.min_share=0.1", "plugins.tlppo.detour_margin=0", "plugins.tlppo.shortest_path_arm=false"), 2, 100),
     "pomcp-particle": ("paper", "pomcp", "particle", ("plugins.particle.step=kernel", "plugins.pomcp.horizon_value=zero", "plugins.pomcp.patience=0"), 2, 100),
@@ -128,7 +130,7 @@ CASES = {
                                                               "plugins.particle.profile=lab-2022"), 2, 100),
 }
 # every TLPPO case recorded before issue 20 plays that search's defaults (the lab's profile sets its own)
-CASES = {name: (c[0], c[1], c[2], _before_issue_20(c[3]) if c[1] == "tlppo" and "evidence" not in name and "lab-2022" not in name else c[3], *c[4:])
+CASES = {name: (c[0], c[1], c[2], _before_issue_20(c[3]) if c[1] == "tlppo" and not any(k in name for k in ("evidence", "fixed-margin", "lab-2022")) else c[3], *c[4:])
          for name, c in CASES.items()}
 
 GOLDEN = {
@@ -136,6 +138,7 @@ GOLDEN = {
     "tlppo-particle-prior": "79e9c3eb81bb0a09cd5a5e6e",
     "tlppo-particle-default": "1da616ed7c09ac81876fb032",
     "tlppo-particle-evidence": "d7eb93f5360b860664b2d595",
+    "tlppo-particle-fixed-margin": "1da616ed7c09ac81876fb032",  # tlppo-particle-default's: the profile is those defaults
     "tlppo-particle-reuse-commit": "a377fdc2c41e22bea14b8f11",
     "pomcp-particle": "5878187e67e2f4740468af41",
     "pomcp-particle-default": "e2a8b2845a57f1fa5d612642",

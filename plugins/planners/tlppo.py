@@ -123,7 +123,9 @@ class TlppoParams:
     ``lab-2022`` (:attr:`PROFILES`) is the lab's 2022 TLPPO as ``../shared/reference/lab-2022.md`` states
     it: its search with a 50-step horizon and the incompleteness reward -10, same-value backup, UCB1
     with c = 1 and ties at random, its final choice, no prior, no patience, no deadline rule, and its
-    rewards ("reward2"). Its belief is the particle filter's own ``lab-2022`` profile.
+    rewards ("reward2"). Its belief is the particle filter's own ``lab-2022`` profile. ``fixed-margin``
+    is hexplan's defaults before issue 20 (``detour_margin`` 1, ``prior`` 3, no reuse, the arm always a
+    choice): the settings of the results recorded before them.
     """
 
     PROFILES: ClassVar[dict[str, dict]] = {
@@ -132,6 +134,7 @@ class TlppoParams:
                      "choose": "ucb1", "prior": 0, "patience": 0, "horizon_value": "timeout", "deadline": False, "detour_margin": 0.0,
                      "shortest_path_arm": False, "reuse": 0.0, "commit": 0.0, "step_reward": -0.1, "discount": 0.99, "capture_reward": -10.0,
                      "goal_reward": 10.0, "timeout_reward": -10.0},
+        "fixed-margin": {"detour_margin": 1.0, "prior": 3, "reuse": 0.0, "reuse_reset": "never", "reuse_cap": 0, "arm_until": 0},
     }
 
     exploration: float = 1.0
@@ -164,7 +167,7 @@ class TlppoParams:
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
-    profile: Literal["default", "lab-2022"] = "default"
+    profile: Literal["default", "lab-2022", "fixed-margin"] = "default"
     descent: Literal["repeat", "once"] = "repeat"
     backup_path: Literal["simulated", "last-best"] = "simulated"
 
