@@ -164,7 +164,6 @@ class TlppoParams:
     shortest_path_arm: bool = True
     arm_until: int = 30
     reuse_cap: int = 100
-    reuse_siblings: bool = False
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
@@ -449,11 +448,8 @@ class Tlppo:
             stack = np.empty((max(int(old.counts[0]), 1), 2), dtype=np.int64)
             keep = float(self.params.reuse)
             cap = int(self.params.reuse_cap)
-            siblings = walking and self.params.reuse_siblings
             if cap > 0:
                 kept = last.n if walking else (int(old.a["node_visits"][last.child]) if last.child >= 0 else 0)
-                if siblings:
-                    kept = int(old.a["node_visits"][0]) - self.params.prior * max(int(old.a["node_nedge"][0]), 0)
                 if kept * keep > cap:
                     keep = cap / kept
             if not walking:
@@ -477,43 +473,12 @@ class Tlppo:
                         new.counts[0] += 1
                         a["edge_child"][e] = child
                         self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, child, keep, stack)
-                if siblings:
-                    self._carry_siblings(old, new, last.target, keep, stack)
             self.tree, self._spare = new, old
         elif walking:
             self._set_root(self.tree, prey, self._root_targets(prey, last.target), steps_left, rewards)
         else:
             self._fresh_root(prey, steps_left, rewards)
         return last if walking else None
-
-    def _carry_siblings(self, old: TreeStore, new: TreeStore, taken: int, keep: float, stack: np.ndarray) -> None:
-        """Give the new root's options other than ``taken`` the old root's statistics (and subtrees) of
-        the same options, visits scaled by ``keep`` (``reuse_siblings``): one step on, they are the same
-        walks less or more one step, estimated against a belief one turn older."""
-        oa, na = old.a, new.a
-        o0, om = int(oa["node_edge0"][0]), int(oa["node_nedge"][0])
-        n0, nm = int(na["node_edge0"][0]), int(na["node_nedge"][0])
-        if om <= 0 or nm <= 0:
-            return
-        where = {int(t): n0 + j for j, t in enumerate(na["edge_target"][n0:n0 + nm].tolist())}
-        prior = int(self.params.prior)
-        for i in range(o0, o0 + om):
-            t = int(oa["edge_target"][i])
-            j = where.get(t)
-            if t == taken or j is None:
-                continue
-            n = int((int(oa["edge_n"][i]) - prior) * keep + 0.5)
-            if n <= 0:
-                continue
-            na["edge_n"][j] += n
-            na["edge_q"][j] = oa["edge_q"][i]
-            na["edge_m2"][j] = oa["edge_m2"][i] * keep
-            na["node_visits"][0] += n
-            if int(oa["edge_child"][i]) >= 0:
-                child = int(new.counts[0])
-                new.counts[0] += 1
-                na["edge_child"][j] = child
-                self.kernels.copy_subtree(*old.arrays(), *new.args(), int(oa["edge_child"][i]), child, keep, stack)
 
     def _fresh_root(self, prey: int, steps_left: int, rewards: np.ndarray) -> None:
         """A root with no statistics: left for the search to expand, unless the shortest path's arm
