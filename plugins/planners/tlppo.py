@@ -380,6 +380,8 @@ class Tlppo:
         # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
         self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))
         self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
+        self._walking_roots: dict[tuple[int, int], tuple[np.ndarray, int]] = {}  # per (cell, carried option), _walking_root's
+        self._stack = np.empty((1024, 2), dtype=np.int64)  # copy_subtree's scratch, grown as the trees grow
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
         self._report = 0  # options per decision in Decision.options (report_options; 0: none)
@@ -445,7 +447,9 @@ class Tlppo:
         if self.params.reuse > 0:
             old, new = self.tree, self._spare
             new.reserve(int(old.counts[0]) + 1)
-            stack = np.empty((max(int(old.counts[0]), 1), 2), dtype=np.int64)
+            if len(self._stack) < int(old.counts[0]):
+                self._stack = np.empty((2 * int(old.counts[0]), 2), dtype=np.int64)
+            stack = self._stack
             keep = float(self.params.reuse)
             cap = int(self.params.reuse_cap)
             if cap > 0:
@@ -458,8 +462,8 @@ class Tlppo:
                     new.a["node_nedge"][0] = -1
                     self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, 0, keep, stack)
             else:
-                self._set_root(new, prey, self._root_targets(prey, last.target), steps_left, rewards)
-                e = int(np.flatnonzero(new.a["edge_target"][: int(new.counts[1])] == last.target)[0])
+                targets, e = self._walking_root(prey, last.target)
+                self._set_root(new, prey, targets, steps_left, rewards)
                 n = int(last.n * keep + 0.5)
                 if n > 0:
                     a = new.a
@@ -475,7 +479,7 @@ class Tlppo:
                         self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, child, keep, stack)
             self.tree, self._spare = new, old
         elif walking:
-            self._set_root(self.tree, prey, self._root_targets(prey, last.target), steps_left, rewards)
+            self._set_root(self.tree, prey, self._walking_root(prey, last.target)[0], steps_left, rewards)
         else:
             self._fresh_root(prey, steps_left, rewards)
         return last if walking else None
@@ -496,6 +500,16 @@ class Tlppo:
         """Clear ``store`` to a root at ``prey`` with options ``targets`` and the prior the search gives
         the options it expands (the kernel ``set_root``)."""
         self.kernels.set_root(*self._distance_goal, rewards, prey, targets, steps_left, int(self.params.prior), *store.args())
+
+    def _walking_root(self, prey: int, carried: int) -> tuple[np.ndarray, int]:
+        """The options of a root at ``prey`` on the way to ``carried`` (:meth:`_root_targets`) and the
+        index of ``carried`` among them, made once per pair."""
+        key = (prey, carried)
+        got = self._walking_roots.get(key)
+        if got is None:
+            targets = self._root_targets(prey, carried)
+            got = self._walking_roots[key] = (targets, int(np.flatnonzero(targets == carried)[0]))
+        return got
 
     def _root_targets(self, prey: int, carried: int | None = None) -> np.ndarray:
         """The root's options: the cell's own, the carried option and the shortest path's arm (a new,
