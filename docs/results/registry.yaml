@@ -31,7 +31,7 @@ figures:
 
   rl-21_05-baselines:
     status: current
-    digest: cf9c2bc9e7cf4742
+    digest: 21fb6896ff762e94
     doc: docs/rl.md
     section: A training recipe and a measured answer
     seeds: run seed 2026, episodes 0-199 (the PPO evaluation episodes)
@@ -179,7 +179,7 @@ figures:
 
   lab-pursue-21_05:
     status: current
-    digest: 69f0743baaeefd09
+    digest: c74717f14ec0631d
     doc: docs/planners.md
     section: "The lab's 2022 planners: `profile: lab-2022`"
     seeds: sweep seed 2026, common seeds
