@@ -20,7 +20,7 @@ arenas:
 figures:
   planners-21_05-survival:
     status: current
-    digest: 4f8c829deff36853
+    digest: 0102fcf91174fdaa
     doc: docs/planners.md
     section: Survival on the lab's 21_05 world
     seeds: sweep seed 0 (the settings were tuned on run seed 1)
@@ -58,7 +58,7 @@ figures:
 
   lab-21_05-curve-tlppo:
     status: current
-    digest: 4068fa8ad3757c01
+    digest: 6814fd5c00b54ed0
     doc: docs/reproduce.md
     section: The lab's curve, regenerated
     seeds: sweep seed 2026
