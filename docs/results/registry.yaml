@@ -91,12 +91,13 @@ figures:
     results: docs/results/ablation-21_05.jsonl.gz
 
   fig4-realtime-21_05:
-    status: current
+    status: history
+    commit: 5dfe078
     doc: docs/reproduce.md
     section: Fig. 4 in real time
     digestible: false
     seeds: sweep seed 2026; the lab's POMCP with --common-seeds (lockstep and real time paired)
-    note: "real time and the rig measure this machine: played again on the corrected clock (issue 19, branch clock, 2026-12-23) with the commands of the section, before the sweeps stamped digests"
+    note: "real time and the rig measure this machine: played again on the corrected clock (issue 19, branch clock, 2026-12-23) with the commands of the section, before the sweeps stamped digests; TLPPO's rows played hexplan's TLPPO defaults before issue 20 (today's profile fixed-margin); the rows of the other planners do not depend on them"
     commands: ["hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 1 --variant rt:transport=sim-realtime -p tlppo -b 1000,10000 -n 100 -o realtime-21_05.jsonl",
                "hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --workers 1 --common-seeds --variant lab:... --variant rt-lab:transport=sim-realtime,... -p pomcp -b 1000 -n 40 -o realtime-lab-paired-21_05.jsonl",
                "hexplan sweep 21_05.yaml --seed 2026 --set lppo.depth=3 --set plugins.zenoh.connect=tcp/127.0.0.1:17521 --workers 0 --variant rig:transport=zenoh ... -o rig-tlppo-21_05.jsonl"]
@@ -112,11 +113,12 @@ figures:
     results: [docs/results/realtime-21_05.history-d742879.jsonl.gz, docs/results/rig-tlppo-21_05.history-d742879.jsonl.gz, docs/results/rig-pomcp-21_05.history-d742879.jsonl.gz]
 
   habitat-bench-21_05:
-    status: current
+    status: history
+    commit: 5dfe078
     doc: docs/habitat.md
     section: Survival on the corrected clock (issue 19)
     digestible: false
-    note: "bench habitat measures this machine: played again on the corrected clock (issue 19, branch clock, 2026-12-23), with the bench before issue 25"
+    note: "bench habitat measures this machine: played again on the corrected clock (issue 19, branch clock, 2026-12-23), with the bench before issue 25; TLPPO's rows played hexplan's TLPPO defaults before issue 20 (today's profile fixed-margin); the rows of the other planners do not depend on them"
     commands: ["hexplan bench habitat 21_05.yaml -b 1000 -n 30 --time-scale 1 --compare --seed 0 (and --set rules=paper; arenas/cellworld-2022.yaml)"]
     results: [docs/results/habitat-bench-21_05-clock.json, docs/results/habitat-bench-21_05-paper-clock.json, docs/results/habitat-bench-cellworld-2022-clock.json]
 
@@ -188,12 +190,13 @@ figures:
     results: docs/results/lab-pursue-21_05.jsonl.gz
 
   adaptation-21_05:
-    status: current
+    status: history
+    commit: 5dfe078
     doc: docs/fitting.md
     section: "Measured: a wrong fixed model, adaptation, the true model"
     digestible: false
     seeds: run seed 0 (jitter and floor chosen on seeds 1000 onwards)
-    note: hexplan bench adaptation (sequential runs of hexplan.Session, not sweeps, so no digest); a rerun of the commands on a records file that holds every condition prints the table without playing
+    note: hexplan bench adaptation (sequential runs of hexplan.Session, not sweeps, so no digest); a rerun of the commands on a records file that holds every condition prints the table without playing; TLPPO's rows played hexplan's TLPPO defaults before issue 20 (today's profile fixed-margin); the rows of the other planners do not depend on them
     commands:
       - hexplan bench adaptation 21_05.yaml -p tlppo -b 100 -n 500 --seed 0 --wrong-speed 0.4 --set predator.speed=1.0 -o adaptation-tlppo-100-speed1.0.jsonl
       - hexplan bench adaptation 21_05.yaml -p pomcp -b 100 -n 500 --seed 0 --wrong-speed 0.4 --set predator.speed=1.0 -o adaptation-pomcp-100-speed1.0.jsonl
@@ -209,12 +212,13 @@ figures:
     results: [docs/results/adaptation-tlppo-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed0.6-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-speed1.0-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-right-21_05.jsonl.gz, docs/results/adaptation-tlppo-1000-right-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-nocarry-21_05.jsonl.gz, docs/results/adaptation-pomcp-100-speed1.0-paper-21_05.jsonl.gz, docs/results/adaptation-tlppo-100-speed1.0-paper-21_05.jsonl.gz]
 
   mismatch-models:
-    status: current
+    status: history
+    commit: 5dfe078
     doc: docs/fitting.md
     section: "What a wrong model costs"
     digestible: false
     seeds: sweep seed 0
-    note: hexplan bench mismatch (a sweep of model errors, written by its own command, so no digest); gunzip a record and pass it as -o to print its table without playing. bench-021-walls.yaml is kept beside the records.
+    note: hexplan bench mismatch (a sweep of model errors, written by its own command, so no digest); gunzip a record and pass it as -o to print its table without playing. bench-021-walls.yaml is kept beside the records.; TLPPO's rows played hexplan's TLPPO defaults before issue 20 (today's profile fixed-margin); the rows of the other planners do not depend on them
     commands:
       - hexplan bench mismatch 21_05.yaml --set rules=cellworld-2022 -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-21_05-cellworld-2022.jsonl
       - hexplan bench mismatch cluttered.yaml --set rules=cellworld-2022 -p shortest-path,tlppo,pomcp -b 100 -n 100 -w 1 -o mismatch-cluttered-cellworld-2022.jsonl
