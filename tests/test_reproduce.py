@@ -36,7 +36,7 @@ def test_cosmetic_changes_leave_the_digest_alone(tmp_path):
     assert digest(SWEEP.replace("-o a.jsonl", "-o elsewhere/b.jsonl") + " -x dask -w 2 --chunk-size 7 -q") == base  # where and how it runs
     assert digest(SWEEP, tmp_path) == base  # the arena's name and description
     tlppo = "hexplan run arenas/open.yaml -p tlppo -b 100 -n 2 --seed 1"
-    assert digest(tlppo + " --set plugins.tlppo.prior=3") == digest(tlppo)  # a parameter set to its default
+    assert digest(tlppo + " --set plugins.tlppo.prior=1") == digest(tlppo)  # a parameter set to its default
 
 
 def test_what_decides_the_episodes_changes_the_digest():

@@ -68,6 +68,10 @@ def test_planners_report_options_only_when_a_log_asks(arena, planner, overrides)
     from hexplan.agent import Session
 
     with Session(str(arena), planner, 200, overrides=overrides) as session:
+        params = session.planner.params
+        # a decision's options count its own branches and those kept from the one before (TLPPO's reuse:
+        # at most reuse_cap of them, and each option's share rounded up by at most one)
+        kept = params.reuse_cap if getattr(params, "reuse", 0) > 0 and params.search == "hexplan" else 0
         plain = session.play(5, [0])
         log = io.StringIO()
         logged = session.play(5, [0], log)
@@ -94,7 +98,7 @@ def test_planners_report_options_only_when_a_log_asks(arena, planner, overrides)
         assert all(o[1] == s["decision"] for o in options if o[0] == chosen)
         ranked = [o[2] for o in options if o[0] != chosen]
         assert ranked == sorted(ranked, reverse=True)
-        assert sum(visits) <= s["branches"]
+        assert sum(visits) <= s["branches"] + (kept + len(visits) if kept and s["step"] > 0 else 0)
         assert s["belief"]["heat"]["levels"]
 
 

@@ -218,7 +218,7 @@ class TlppoParams:
                              "and close_share > 0")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # made at every decision: slots, not frozen (a frozen init sets each field through object)
 class _Carry:
     """A decision as the next one sees it: the step it was made at, the cell it sent the prey to, the
     option it headed for, that option's edge (child node, visits, mean return, sum of squared
