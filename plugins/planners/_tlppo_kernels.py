@@ -140,24 +140,35 @@ MARGIN, LCB, PAIRED = 0, 1, 2
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_visits,
-           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs):
+           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs, arm_until):
     """The root option decided on (its index among the root's edges; -1: no branch reached any), by
     the rules of :class:`hexplan_plugins.planners.tlppo.TlppoParams` (``choose``, ``min_visits`` (0:
     unset) and ``min_share``, the detour ``rule`` (``MARGIN``: ``detour_margin``, 0 off; ``LCB`` and
     ``PAIRED``: ``z`` standard errors of ``edge_m2`` or of the paired differences ``pairs``) with or
     without the shortest path's ``arm``, ``commit`` to the ``carried`` option (-1: none)). The prior's
-    virtual visits are not evidence: only branches count. Ties go to the first option, as Python's
-    ``max`` and ``min`` give them.
+    virtual visits are not evidence: only branches count. ``arm_until`` > 0 (the root's arm is the goal
+    added to the cell's options): once another option has that many branches the arm is out of the
+    choice, its own and as the fallback. Ties go to the first option, as Python's ``max`` and ``min``
+    give them.
     """
     e0, m = node_edge0[0], node_nedge[0]
     most = 0
+    others = 0  # the most branches of an option other than the arm
     for i in range(m):
-        most = max(most, edge_n[e0 + i] - prior)
+        v = edge_n[e0 + i] - prior
+        most = max(most, v)
+        if edge_target[e0 + i] != goal:
+            others = max(others, v)
     if most <= 0:
         return -1
+    drop_arm = arm_until > 0 and others >= arm_until
+    if drop_arm:
+        most = others
     floor = min(min_visits if min_visits > 0 else max(1, math.ceil(most * min_share)), most)
     best = -1
     for i in range(m):
+        if drop_arm and edge_target[e0 + i] == goal:
+            continue
         v, q = max(edge_n[e0 + i] - prior, 0), edge_q[e0 + i]
         if by_visits:  # most visits, then value
             bv = max(edge_n[e0 + best] - prior, 0) if best >= 0 else -1
@@ -167,7 +178,7 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
             best = i
     if rule != MARGIN or detour_margin > 0:
         best = _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior,
-                                         detour_margin, arm, best, rule, z, edge_m2, pairs)
+                                         detour_margin, arm and not drop_arm, best, rule, z, edge_m2, pairs, drop_arm)
     if carried >= 0 and commit > 0:
         for i in range(m):
             if edge_target[e0 + i] == carried:
@@ -179,13 +190,14 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, margin, arm, best,
-                              rule, z, edge_m2, pairs):
+                              rule, z, edge_m2, pairs, dropped):
     """``best``, unless it leaves the shortest path to the goal without evidence that it beats the
     fallback: then the fallback (the shortest path is what a search must beat). The fallback is the
     shortest path's arm when the root has one (``arm``), else the best tried option on a shortest path.
     The evidence (``rule``): a value higher by ``margin``; a lower confidence bound (``z`` standard
     errors) above the fallback's upper one; or the paired differences with the arm (``pairs``: count,
-    mean and sum of squared deviations per root option) with a lower bound above 0."""
+    mean and sum of squared deviations per root option) with a lower bound above 0. ``dropped``: the
+    root has an arm that is out of the choice (``arm_until``), not to be the fallback either."""
     target = edge_target[e0 + best]
     if arm:
         fallback = -1
@@ -200,6 +212,8 @@ def _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, dist
         fallback = -1
         for i in range(m):
             t = edge_target[e0 + i]
+            if dropped and t == goal:
+                continue
             if edge_n[e0 + i] > prior and t != prey and table_distance(distance, next_hop, prey, t) + table_distance(distance, next_hop, t, goal) == to_goal:
                 if i == best:
                     return best

@@ -67,6 +67,10 @@ class TlppoParams:
     tree and carries no option for ``commit``: a sighting, or losing one, moves the belief by more
     than the predator's turn, and statistics gathered against the old belief would outweigh the new
     search; docs/planners.md, "Why TLPPO still loses to the fast predator").
+    ``reuse_cap``: the kept statistics count for at most this many branches (the kept subtree's visits
+    scaled down further to it; 0: no cap). Kept evidence is older than the decision's own: with few
+    branches it steadies the choice, with many it only holds the new search back, and a fixed count
+    weighs it so at every budget (docs/planners.md, "Detours on evidence, third look").
     ``commit``: while the prey walks to the option it chose, keep heading there unless another
     option's value is higher by more than ``commit`` reward units, or it has too few visits to be
     chosen (``min_visits``) (0: no commitment). The option is added to the root's options as for ``reuse``.
@@ -76,12 +80,17 @@ class TlppoParams:
     ``"free-run"`` (walking on to the goal with no predator) or ``"zero"``; at the episode's end it is
     the timeout reward either way.
     ``detour_margin``: a root option off the shortest path to the goal (a detour, or a wait) is chosen
-    only if its value beats the best option on that path by more than this (reward units; 0: off).
+    only if its value beats the best option on that path by more than this (reward units; 0: off, the
+    default since issue 20; it was 1).
     ``shortest_path_arm``: the root gets the goal itself as one more option (unless it has it), whose
     branches walk the shortest path all the way: the fallback's own value, estimated by the same
     search. A first step other than the shortest path's must then beat that arm by ``detour_margin``
     (in place of the best on-path option): with few branches, a route through LPPOs (open, well-seen
     cells) looked as good as the shortest path and was not, against a fast predator in clutter.
+    ``arm_until``: the arm is a choice (and the fallback of ``detour_rule``) only until another root
+    option has this many branches (0: always). It guards a choice made on thin evidence; once the
+    options are each estimated from tens of branches, the arm's walk (which ends the game and grows
+    no tree) only stood in their way (docs/planners.md, "Detours on evidence, third look").
     ``detour_rule``: what evidence a detour (or a wait) needs against that fallback: ``"margin"`` (a
     value higher by ``detour_margin``), ``"lcb"`` (its mean less ``detour_z`` standard errors above the
     fallback's mean plus as many: each edge keeps its returns' variance, Welford's) or ``"paired"``
@@ -114,7 +123,9 @@ class TlppoParams:
     ``lab-2022`` (:attr:`PROFILES`) is the lab's 2022 TLPPO as ``../shared/reference/lab-2022.md`` states
     it: its search with a 50-step horizon and the incompleteness reward -10, same-value backup, UCB1
     with c = 1 and ties at random, its final choice, no prior, no patience, no deadline rule, and its
-    rewards ("reward2"). Its belief is the particle filter's own ``lab-2022`` profile.
+    rewards ("reward2"). Its belief is the particle filter's own ``lab-2022`` profile. ``fixed-margin``
+    is hexplan's defaults before issue 20 (``detour_margin`` 1, ``prior`` 3, no reuse, the arm always a
+    choice): the settings of the results recorded before them.
     """
 
     PROFILES: ClassVar[dict[str, dict]] = {
@@ -123,6 +134,7 @@ class TlppoParams:
                      "choose": "ucb1", "prior": 0, "patience": 0, "horizon_value": "timeout", "deadline": False, "detour_margin": 0.0,
                      "shortest_path_arm": False, "reuse": 0.0, "commit": 0.0, "step_reward": -0.1, "discount": 0.99, "capture_reward": -10.0,
                      "goal_reward": 10.0, "timeout_reward": -10.0},
+        "fixed-margin": {"detour_margin": 1.0, "prior": 3, "reuse": 0.0, "reuse_reset": "never", "reuse_cap": 0, "arm_until": 0},
     }
 
     exploration: float = 1.0
@@ -137,23 +149,25 @@ class TlppoParams:
     capture_reward: float | None = None
     goal_reward: float | None = None
     timeout_reward: float | None = None
-    reuse: float = 0.0
-    reuse_reset: Literal["never", "sighting"] = "never"
+    reuse: float = 0.7
+    reuse_reset: Literal["never", "sighting"] = "sighting"
     commit: float = 0.0
-    prior: int = 3
+    prior: int = 1
     horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
     patience: int = 20
-    detour_margin: float = 1.0
+    detour_margin: float = 0.0
     detour_rule: DetourRule = "margin"
     detour_z: float = 1.0
     close_share: float = 0.0
     close_crn: bool = True
     close_rival: Literal["ucb1", "best"] = "ucb1"
     shortest_path_arm: bool = True
+    arm_until: int = 30
+    reuse_cap: int = 100
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
-    profile: Literal["default", "lab-2022"] = "default"
+    profile: Literal["default", "lab-2022", "fixed-margin"] = "default"
     descent: Literal["repeat", "once"] = "repeat"
     backup_path: Literal["simulated", "last-best"] = "simulated"
 
@@ -186,6 +200,10 @@ class TlppoParams:
             raise ValueError(f"prior must be >= 0, got {self.prior!r}")
         check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_choice(self.reuse_reset, "reuse_reset", ("never", "sighting"))
+        if self.reuse_cap < 0:
+            raise ValueError(f"reuse_cap must be >= 0, got {self.reuse_cap!r}")
+        if self.arm_until < 0:
+            raise ValueError(f"arm_until must be >= 0, got {self.arm_until!r}")
         check_patience(self.patience)
         check_positive(self.detour_margin, "detour_margin", strict=False)
         check_choice(self.detour_rule, "detour_rule", DETOUR_RULES)
@@ -200,7 +218,7 @@ class TlppoParams:
                              "and close_share > 0")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # made at every decision: slots, not frozen (a frozen init sets each field through object)
 class _Carry:
     """A decision as the next one sees it: the step it was made at, the cell it sent the prey to, the
     option it headed for, that option's edge (child node, visits, mean return, sum of squared
@@ -355,10 +373,15 @@ class Tlppo:
         self._choose_mid = (tables[1], tables[0], int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
+        # per cell: whether a root there gets the arm added (the goal is not one of its own options)
+        self._arm_until = int(p.arm_until)
+        self._arm_added = [bool(p.shortest_path_arm) and c != w.goal and not (self.options(c) == w.goal).any() for c in range(len(self._option_counts))]
         self._rule = (DETOUR_RULES.index(p.detour_rule), float(p.detour_z))
         # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
         self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))
         self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
+        self._walking_roots: dict[tuple[int, int], tuple[np.ndarray, int]] = {}  # per (cell, carried option), _walking_root's
+        self._stack = np.empty((1024, 2), dtype=np.int64)  # copy_subtree's scratch, grown as the trees grow
         self._last: _Carry | None = None
         self._waiting = Waiting(self.world)
         self._report = 0  # options per decision in Decision.options (report_options; 0: none)
@@ -388,7 +411,8 @@ class Tlppo:
     def _choose(self, prey: int, carried: int) -> int:
         """The kernel ``choose`` on the root of ``self.tree`` (its edge offset; -1: none)."""
         return self.kernels.choose(*self.tree.root_args, *self._choose_mid[:2], prey, *self._choose_mid[2:], carried, self._commit,
-                                   *self._rule, self.tree.a["edge_m2"], self._pairs)
+                                   *self._rule, self.tree.a["edge_m2"], self._pairs,
+                                   self._arm_until if self._arm_added[prey] else 0)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
@@ -423,16 +447,23 @@ class Tlppo:
         if self.params.reuse > 0:
             old, new = self.tree, self._spare
             new.reserve(int(old.counts[0]) + 1)
-            stack = np.empty((max(int(old.counts[0]), 1), 2), dtype=np.int64)
+            if len(self._stack) < int(old.counts[0]):
+                self._stack = np.empty((2 * int(old.counts[0]), 2), dtype=np.int64)
+            stack = self._stack
             keep = float(self.params.reuse)
+            cap = int(self.params.reuse_cap)
+            if cap > 0:
+                kept = last.n if walking else (int(old.a["node_visits"][last.child]) if last.child >= 0 else 0)
+                if kept * keep > cap:
+                    keep = cap / kept
             if not walking:
                 new.clear(prey)
                 if last.child >= 0:
                     new.a["node_nedge"][0] = -1
                     self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, 0, keep, stack)
             else:
-                self._set_root(new, prey, self._root_targets(prey, last.target), steps_left, rewards)
-                e = int(np.flatnonzero(new.a["edge_target"][: int(new.counts[1])] == last.target)[0])
+                targets, e = self._walking_root(prey, last.target)
+                self._set_root(new, prey, targets, steps_left, rewards)
                 n = int(last.n * keep + 0.5)
                 if n > 0:
                     a = new.a
@@ -448,7 +479,7 @@ class Tlppo:
                         self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, child, keep, stack)
             self.tree, self._spare = new, old
         elif walking:
-            self._set_root(self.tree, prey, self._root_targets(prey, last.target), steps_left, rewards)
+            self._set_root(self.tree, prey, self._walking_root(prey, last.target)[0], steps_left, rewards)
         else:
             self._fresh_root(prey, steps_left, rewards)
         return last if walking else None
@@ -469,6 +500,16 @@ class Tlppo:
         """Clear ``store`` to a root at ``prey`` with options ``targets`` and the prior the search gives
         the options it expands (the kernel ``set_root``)."""
         self.kernels.set_root(*self._distance_goal, rewards, prey, targets, steps_left, int(self.params.prior), *store.args())
+
+    def _walking_root(self, prey: int, carried: int) -> tuple[np.ndarray, int]:
+        """The options of a root at ``prey`` on the way to ``carried`` (:meth:`_root_targets`) and the
+        index of ``carried`` among them, made once per pair."""
+        key = (prey, carried)
+        got = self._walking_roots.get(key)
+        if got is None:
+            targets = self._root_targets(prey, carried)
+            got = self._walking_roots[key] = (targets, int(np.flatnonzero(targets == carried)[0]))
+        return got
 
     def _root_targets(self, prey: int, carried: int | None = None) -> np.ndarray:
         """The root's options: the cell's own, the carried option and the shortest path's arm (a new,
