@@ -133,24 +133,6 @@ def set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, 
     return m
 
 
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _by_free_run(e0, m, edge_target, edge_q, w, cell, steps_left, rewards):
-    """Order a just-expanded node's ``m`` edges from ``e0`` by their free-run value, best first (an
-    insertion sort: a node has a few tens of options); their visits and statistics are all the prior's."""
-    for i in range(1, m):
-        t = edge_target[e0 + i]
-        q = edge_q[e0 + i]
-        v = _free_run_value(w.distance, w.next_hop, w.goal, np.int64(cell), np.int64(t), steps_left, rewards)
-        j = i - 1
-        while j >= 0 and _free_run_value(w.distance, w.next_hop, w.goal, np.int64(cell), np.int64(edge_target[e0 + j]), steps_left,
-                                         rewards) < v:
-            edge_target[e0 + j + 1] = edge_target[e0 + j]
-            edge_q[e0 + j + 1] = edge_q[e0 + j]
-            j -= 1
-        edge_target[e0 + j + 1] = t
-        edge_q[e0 + j + 1] = q
-
-
 #: ``detour_rule`` of the choice (the order of ``tlppo.DETOUR_RULES``): a fixed margin in reward units, the
 #: detour's lower confidence bound against the fallback's upper one, or the paired difference's.
 MARGIN, LCB, PAIRED = 0, 1, 2
@@ -279,7 +261,7 @@ def _standard_error(n, m2):
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
-def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior, widen, widen_alpha,
+def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
            arm, rivals, n_rivals, crn, pairs, best_rival):
@@ -360,13 +342,7 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
                 if node_nedge[node] < 0:
                     expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
                            opt_ptr, opt_idx, w, rewards, np.int64(horizon - t), prior)
-                    if widen > 0.0:
-                        _by_free_run(node_edge0[node], node_nedge[node], edge_target, edge_q, w, node_cell[node], np.int64(horizon - t),
-                                     rewards)
                 m = node_nedge[node]
-                if widen > 0.0 and m > 0:
-                    # progressive widening: the k(n) options of best free-run value, k growing with the node's visits
-                    m = min(m, max(1, np.int64(math.ceil(widen * (node_visits[node] + 1) ** widen_alpha))))
                 if m == 0:
                     roll = 0
                     descending = False

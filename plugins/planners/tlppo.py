@@ -164,8 +164,6 @@ class TlppoParams:
     shortest_path_arm: bool = True
     arm_until: int = 30
     reuse_cap: int = 100
-    widen: float = 0.0
-    widen_alpha: float = 0.5
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
     backup: Literal["discounted", "same"] = "discounted"
@@ -361,8 +359,7 @@ class Tlppo:
         # the search's arguments that no decision changes, before and after the decision's own
         self._search_head = (self.game.w, self.game.pparams, code, radius, los)
         self._fixed_rows = np.zeros((0, len(self.game.pparams)), np.float64)  # every branch plays the model's parameters
-        self._search_tail = (float(params.exploration), self._rollout, int(params.prior), float(params.widen), float(params.widen_alpha),
-                             self.opt_ptr, self.opt_idx)
+        self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
         self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
@@ -520,12 +517,9 @@ class Tlppo:
         targets = self.options(prey)
         extra = [c for c in (carried, self.world.goal if self.params.shortest_path_arm else None)
                  if c is not None and c != prey and not (targets == c).any()]
-        out = targets.copy() if not extra else np.append(targets, np.array(list(dict.fromkeys(extra)), np.int32)).astype(np.int32)
-        if self.params.widen > 0:  # the order progressive widening opens them in: shortest way to the goal first
-            d = self.world.distance
-            via = [(1 if t == prey else int(d[prey, t])) + int(d[t, self.world.goal]) for t in out.tolist()]
-            out = out[np.argsort(via, kind="stable")].astype(np.int32)
-        return out
+        if not extra:
+            return targets.copy()
+        return np.append(targets, np.array(list(dict.fromkeys(extra)), np.int32)).astype(np.int32)
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The first step towards the best root option (see ``TlppoParams.choose``)."""
