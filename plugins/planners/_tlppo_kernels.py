@@ -133,6 +133,32 @@ def set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, 
     return m
 
 
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def carry_walking(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior,
+                  src_cell, src_time, src_edge0, src_nedge, src_visits, src_target, src_child, src_n, src_q, src_m2,
+                  node_cell, node_time, node_edge0, node_nedge, node_visits, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
+                  e, n, q, m2, child, keep, stack):
+    """A root at ``root_cell`` on the way to the option it carries (``set_root`` with ``targets``), that
+    option's edge ``e`` given ``n`` kept visits at mean ``q`` and sum of squares ``m2``, and the old tree's
+    subtree under it (node ``child`` of ``src_*``, -1: none) copied with visits scaled by ``keep``
+    (``copy_subtree``): one call where three paid a call each (reuse does this at most decisions)."""
+    set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge,
+             node_visits, edge_target, edge_child, edge_n, edge_q, edge_m2, counts)
+    if n <= 0:
+        return
+    edge_n[e] += n
+    edge_q[e] = q
+    edge_m2[e] = m2
+    node_visits[0] += n
+    if child >= 0:
+        c = counts[0]
+        counts[0] = c + 1
+        edge_child[e] = c
+        copy_subtree(src_cell, src_time, src_edge0, src_nedge, src_visits, src_target, src_child, src_n, src_q, src_m2,
+                     node_cell, node_time, node_edge0, node_nedge, node_visits, edge_target, edge_child, edge_n, edge_q, edge_m2,
+                     counts, child, c, keep, stack)
+
+
 #: ``detour_rule`` of the choice (the order of ``tlppo.DETOUR_RULES``): a fixed margin in reward units, the
 #: detour's lower confidence bound against the fallback's upper one, or the paired difference's.
 MARGIN, LCB, PAIRED = 0, 1, 2

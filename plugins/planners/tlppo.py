@@ -373,6 +373,7 @@ class Tlppo:
         self._choose_mid = (tables[1], tables[0], int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
+        self._step_gamma = (float(self.game.rewards[0]), float(self.game.rewards[1]))
         # per cell: whether a root there gets the arm added (the goal is not one of its own options)
         self._arm_until = int(p.arm_until)
         self._arm_added = [bool(p.shortest_path_arm) and c != w.goal and not (self.options(c) == w.goal).any() for c in range(len(self._option_counts))]
@@ -406,6 +407,9 @@ class Tlppo:
         self._seed_stream(generator_source(np.random.default_rng(0)), self._kernel_rng)
         self._set_root(self.tree, start, np.array([start], np.int32), 1, self.game.rewards.copy())
         self._choose(start, -1)
+        if self.params.reuse > 0:  # reuse's carried root (the root it sets up is cleared by the next decision)
+            self.kernels.carry_walking(*self._distance_goal, self.game.rewards.copy(), start, np.array([start], np.int32), 1, 1,
+                                       *self.tree.arrays(), *self.tree.args(), 0, 0, 0.0, 0.0, -1, 1.0, self._stack)
         self.kernels.pair_targets(*self.tree.root_args[:3], *self._choose_mid[:2], start, self._choose_mid[2], self._rivals)
 
     def _choose(self, prey: int, carried: int) -> int:
@@ -463,20 +467,11 @@ class Tlppo:
                     self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, 0, keep, stack)
             else:
                 targets, e = self._walking_root(prey, last.target)
-                self._set_root(new, prey, targets, steps_left, rewards)
-                n = int(last.n * keep + 0.5)
-                if n > 0:
-                    a = new.a
-                    a["edge_n"][e] += n
-                    # the step already taken was survived: take its reward out of the option's mean
-                    a["edge_q"][e] = (last.q - self.game.rewards[0]) / self.game.rewards[1]
-                    a["edge_m2"][e] = last.m2 * keep / self.game.rewards[1] ** 2
-                    a["node_visits"][0] += n
-                    if last.child >= 0:
-                        child = int(new.counts[0])
-                        new.counts[0] += 1
-                        a["edge_child"][e] = child
-                        self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, child, keep, stack)
+                step, gamma = self._step_gamma
+                # the step already taken was survived: its reward comes out of the option's mean
+                self.kernels.carry_walking(*self._distance_goal, rewards, prey, targets, steps_left, int(self.params.prior),
+                                           *old.arrays(), *new.args(), e, int(last.n * keep + 0.5), (last.q - step) / gamma,
+                                           last.m2 * keep / gamma ** 2, last.child, keep, stack)
             self.tree, self._spare = new, old
         elif walking:
             self._set_root(self.tree, prey, self._walking_root(prey, last.target)[0], steps_left, rewards)
