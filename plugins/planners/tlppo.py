@@ -376,7 +376,8 @@ class Tlppo:
         self._step_gamma = (float(self.game.rewards[0]), float(self.game.rewards[1]))
         # per cell: whether a root there gets the arm added (the goal is not one of its own options)
         self._arm_until = int(p.arm_until)
-        self._arm_added = [bool(p.shortest_path_arm) and c != w.goal and not (self.options(c) == w.goal).any() for c in range(len(self._option_counts))]
+        self._arm_added = [bool(p.shortest_path_arm) and c != w.goal and not (self.options(c) == w.goal).any()
+                           for c in range(len(self._option_counts))]
         self._rule = (DETOUR_RULES.index(p.detour_rule), float(p.detour_z))
         # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
         self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))
@@ -408,8 +409,8 @@ class Tlppo:
         self._set_root(self.tree, start, np.array([start], np.int32), 1, self.game.rewards.copy())
         self._choose(start, -1)
         if self.params.reuse > 0:  # reuse's carried root (the root it sets up is cleared by the next decision)
-            self.kernels.carry_walking(*self._distance_goal, self.game.rewards.copy(), start, np.array([start], np.int32), 1, 1,
-                                       *self.tree.arrays(), *self.tree.args(), 0, 0, 0.0, 0.0, -1, 1.0, self._stack)
+            self.kernels.carry_walking(*self._distance_goal, self.game.rewards.copy(), start, np.array([start], np.int32), 1,
+                                       int(self.params.prior), *self.tree.arrays(), *self.tree.args(), 0, 0, 0.0, 0.0, -1, 1.0, self._stack)
         self.kernels.pair_targets(*self.tree.root_args[:3], *self._choose_mid[:2], start, self._choose_mid[2], self._rivals)
 
     def _choose(self, prey: int, carried: int) -> int:
