@@ -130,7 +130,8 @@ CASES = {
                                                               "plugins.particle.profile=lab-2022"), 2, 100),
 }
 # every TLPPO case recorded before issue 20 plays that search's defaults (the lab's profile sets its own)
-CASES = {name: (c[0], c[1], c[2], _before_issue_20(c[3]) if c[1] == "tlppo" and not any(k in name for k in ("evidence", "fixed-margin", "lab-2022")) else c[3], *c[4:])
+_NEW_OR_OWN = ("evidence", "fixed-margin", "lab-2022")
+CASES = {name: (*c[:3], _before_issue_20(c[3]) if c[1] == "tlppo" and not any(k in name for k in _NEW_OR_OWN) else c[3], *c[4:])
          for name, c in CASES.items()}
 
 GOLDEN = {
