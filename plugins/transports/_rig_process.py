@@ -34,10 +34,13 @@ class RigProcess:
         up = threading.Event()
 
         def read() -> None:
-            for line in self.proc.stderr:
-                self.lines.append(line.rstrip())
-                if "listening on" in line:
-                    up.set()
+            try:
+                for line in self.proc.stderr:
+                    self.lines.append(line.rstrip())
+                    if "listening on" in line:
+                        up.set()
+            except ValueError:  # stop()'s communicate() closed the pipe under this loop: the rig is done
+                pass
             up.set()  # it exited: let the constructor see that instead of waiting out the timeout
 
         threading.Thread(target=read, daemon=True).start()
