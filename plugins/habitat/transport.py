@@ -809,4 +809,3 @@ def build(problem: Problem, params: HabitatParams | None, options: Any = None) -
 def register_transports(register):
     register("habitat", build, params=HabitatParams,
              help="The lab's habitat: tracking, experiment and prey controller over tcp-messages.")
-

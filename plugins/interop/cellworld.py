@@ -17,11 +17,10 @@ import json
 import math
 import re
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
-from hexplan import hookimpl
 from hexplan.errors import HexplanError, InputError, did_you_mean
 from hexplan.grid import NEIGHBOUR_OFFSETS, HexGrid
 from hexplan.io import open_for_writing, read_regular_file

@@ -376,8 +376,11 @@ class Tlppo:
         self._step_gamma = (float(self.game.rewards[0]), float(self.game.rewards[1]))
         # per cell: whether a root there gets the arm added (the goal is not one of its own options)
         self._arm_until = int(p.arm_until)
-        self._arm_added = [bool(p.shortest_path_arm) and c != w.goal and not (self.options(c) == w.goal).any()
-                           for c in range(len(self._option_counts))]
+        owner = np.repeat(np.arange(len(self._option_counts)), self._option_counts)
+        added = np.full(len(self._option_counts), bool(p.shortest_path_arm))
+        added[owner[self.opt_idx == w.goal]] = False
+        added[w.goal] = False
+        self._arm_added = added.tolist()
         self._rule = (DETOUR_RULES.index(p.detour_rule), float(p.detour_z))
         # the search's rewards with a horizon short of the episode's end, and at it (decision_rewards)
         self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))

@@ -489,4 +489,3 @@ def build(problem: Problem, params: ZenohParams, options: Any = None) -> ZenohTr
 @hookimpl
 def register_transports(register):
     register("zenoh", build, params=ZenohParams, help="A rig (or `hexplan rig`) over Zenoh: tracking in, commands out.")
-
