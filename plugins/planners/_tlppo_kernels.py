@@ -166,7 +166,7 @@ MARGIN, LCB, PAIRED = 0, 1, 2
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
 def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_visits,
-           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs, arm_until, by_move):
+           min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs, arm_until):
     """The root option decided on (its index among the root's edges; -1: no branch reached any), by
     the rules of :class:`hexplan_plugins.planners.tlppo.TlppoParams` (``choose``, ``min_visits`` (0:
     unset) and ``min_share``, the detour ``rule`` (``MARGIN``: ``detour_margin``, 0 off; ``LCB`` and
@@ -202,8 +202,6 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
                 best = i
         elif v >= floor and (best < 0 or q > edge_q[e0 + best]):  # the best value among the eligible
             best = i
-    if by_move and not by_visits:
-        best = _best_move(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_share, drop_arm, best)
     if rule != MARGIN or detour_margin > 0:
         best = _prefer_the_shortest_path(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior,
                                          detour_margin, arm and not drop_arm, best, rule, z, edge_m2, pairs, drop_arm)
@@ -214,55 +212,6 @@ def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distan
                     best = i
                 break
     return best
-
-
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _best_move(e0, m, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_share, drop_arm, best):
-    """The option to take when the choice is of a first step: each first step (a neighbouring cell or
-    staying) is valued by the mean return of all the branches of the root's options that start with it;
-    the best valued of the steps with at least ``min_share`` of the most tried step's branches wins, and
-    the option returned is ``best`` if it starts so, else that step's option with the most branches."""
-    steps = np.full(m, -1, np.int64)
-    n = np.zeros(m, np.float64)
-    total = np.zeros(m, np.float64)
-    k = 0
-    first = np.empty(m, np.int64)
-    for i in range(m):
-        t = edge_target[e0 + i]
-        c = prey if t == prey else table_next(distance, next_hop, prey, t)
-        first[i] = c
-        if drop_arm and t == goal:
-            continue
-        v = max(edge_n[e0 + i] - prior, 0)
-        if v == 0:
-            continue
-        j = 0
-        while j < k and steps[j] != c:
-            j += 1
-        if j == k:
-            steps[k] = c
-            k += 1
-        n[j] += v
-        total[j] += v * edge_q[e0 + i]
-    if k == 0:
-        return best
-    most = 0.0
-    for j in range(k):
-        most = max(most, n[j])
-    floor = max(1.0, math.ceil(most * min_share))
-    top = -1
-    for j in range(k):
-        if n[j] >= floor and (top < 0 or total[j] / n[j] > total[top] / n[top]):
-            top = j
-    c = steps[top]
-    if best >= 0 and first[best] == c:
-        return best
-    pick = -1
-    for i in range(m):
-        if first[i] == c and not (drop_arm and edge_target[e0 + i] == goal):
-            if pick < 0 or edge_n[e0 + i] > edge_n[e0 + pick]:
-                pick = i
-    return pick
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)

@@ -163,7 +163,6 @@ class TlppoParams:
     close_rival: Literal["ucb1", "best"] = "ucb1"
     shortest_path_arm: bool = True
     arm_until: int = 30
-    choose_move: bool = False
     reuse_cap: int = 100
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
@@ -374,7 +373,6 @@ class Tlppo:
         self._choose_mid = (tables[1], tables[0], int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
-        self._by_move = bool(p.choose_move)
         self._step_gamma = (float(self.game.rewards[0]), float(self.game.rewards[1]))
         # per cell: whether a root there gets the arm added (the goal is not one of its own options)
         self._arm_until = int(p.arm_until)
@@ -422,7 +420,7 @@ class Tlppo:
         """The kernel ``choose`` on the root of ``self.tree`` (its edge offset; -1: none)."""
         return self.kernels.choose(*self.tree.root_args, *self._choose_mid[:2], prey, *self._choose_mid[2:], carried, self._commit,
                                    *self._rule, self.tree.a["edge_m2"], self._pairs,
-                                   self._arm_until if self._arm_added[prey] else 0, self._by_move)
+                                   self._arm_until if self._arm_added[prey] else 0)
 
     def options(self, cell: int) -> np.ndarray:
         return self.opt_idx[self.opt_ptr[cell] : self.opt_ptr[cell + 1]]
