@@ -150,7 +150,7 @@ class TlppoParams:
     goal_reward: float | None = None
     timeout_reward: float | None = None
     reuse: float = 0.7
-    reuse_reset: Literal["never", "sighting", "change"] = "sighting"
+    reuse_reset: Literal["never", "sighting"] = "sighting"
     commit: float = 0.0
     prior: int = 1
     horizon_value: Literal["free-run", "zero", "timeout"] = "free-run"
@@ -199,7 +199,7 @@ class TlppoParams:
         if self.prior < 0:
             raise ValueError(f"prior must be >= 0, got {self.prior!r}")
         check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
-        check_choice(self.reuse_reset, "reuse_reset", ("never", "sighting", "change"))
+        check_choice(self.reuse_reset, "reuse_reset", ("never", "sighting"))
         if self.reuse_cap < 0:
             raise ValueError(f"reuse_cap must be >= 0, got {self.reuse_cap!r}")
         if self.arm_until < 0:
@@ -447,9 +447,7 @@ class Tlppo:
         """
         prey = int(observation.prey)
         last, self._last = self._last, None
-        rule = self.params.reuse_reset
-        sighted = last is not None and ((rule == "sighting" and (last.seen or observation.predator >= 0))
-                                        or (rule == "change" and last.seen != (observation.predator >= 0)))
+        sighted = self.params.reuse_reset == "sighting" and last is not None and (last.seen or observation.predator >= 0)
         if last is None or last.step + 1 != observation.step or last.cell != prey or sighted:
             self._fresh_root(prey, steps_left, rewards)
             return None
