@@ -290,7 +290,7 @@ def _standard_error(n, m2):
 def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
-           arm, rivals, n_rivals, crn, pairs, best_rival, halving):
+           arm, rivals, n_rivals, crn, pairs, best_rival):
     """Run one branch per row of ``states`` (sampled predator states); returns the branches run.
 
     ``rows``: each state's own predator parameters, ``(len(states), len(pparams))`` (a belief that
@@ -308,12 +308,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
     tried, the one the choice would weigh against the arm), the second the arm, and the difference of their
     returns goes to ``pairs[:, rival]`` (count, mean, Welford's sum of squares; by root option). With
     ``crn`` the second replays the first's random stream: the two differ only by the prey's moves.
-
-    With ``halving`` > 0 (and no pairs), the root's option is not UCB1's: sequential halving over the
-    call's branches. The ``halving`` best valued root options are the candidates (written to
-    ``rivals``); the branches are cut into ceil(log2(candidates)) rounds, each branch goes to the
-    candidate with the fewest visits, and after each round the better valued half stays. Below the root
-    the search is UCB1's.
     """
     # views numba does not reference-count (see borrowed), of the same types: the kernels the loop calls
     # see no reference counts, and no second function is compiled to receive them. The arguments are
@@ -335,39 +329,14 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
     rival = -1
     rival_return = 0.0
     rng0, rng1 = rng[0], rng[1]
-    active = 0  # sequential halving: candidates left in rivals[:active], the round's last branch
-    cut = n_branches
-    round_len = n_branches
-    if halving > 0 and arm < 0 and n_branches > 1:
-        if node_nedge[0] < 0:
-            expand(np.int64(0), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
-                   opt_ptr, opt_idx, w, rewards, np.int64(horizon), prior)
-        m = node_nedge[0]
-        offset = integer(rng, max(m, 1))
-        for j in range(m):
-            rivals[j] = node_edge0[0] + (j + offset) % m
-        active = _best_valued_first(rivals, m, edge_q, min(halving, m))
-        rounds = 1
-        while (1 << rounds) < active:
-            rounds += 1
-        round_len = max(1, n_branches // rounds)
-        cut = round_len
     for b in range(n_branches):
-        if active > 1 and b == cut:
-            active = _best_valued_first(rivals, active, edge_q, (active + 1) // 2)
-            cut += round_len
         for k in range(states.shape[1]):
             state[k] = states[b, k]
         if rows.shape[0] > 0:
             for k in range(rows.shape[1]):
                 pparams[k] = rows[b, k]
-        forced = -1  # the root's edge, when the pair or the halving decides it
-        if active > 1:
-            forced = rivals[0]
-            for j in range(1, active):
-                if edge_n[rivals[j]] < edge_n[forced]:
-                    forced = rivals[j]
-        elif arm >= 0:
+        forced = -1  # the root's edge, when the pair decides it
+        if arm >= 0:
             if b % 2 == 0:
                 rival = _ucb1_among(rivals, n_rivals, edge_n, edge_q, node_visits[0], exploration, best_rival, prior)
                 forced = rival
@@ -500,21 +469,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
                 pairs[1, i] += (d - before) / pairs[0, i]
                 pairs[2, i] += (d - before) * (d - pairs[1, i])
     return n_branches + 0 * own.shape[0]  # ``own`` is used to the end: the view above does not keep it
-
-
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _best_valued_first(edges, n, edge_q, k):
-    """Order ``edges[:n]`` so that its ``k`` best valued come first (ties keep their order); returns ``k``."""
-    for i in range(k):
-        top = i
-        for j in range(i + 1, n):
-            if edge_q[edges[j]] > edge_q[edges[top]]:
-                top = j
-        e = edges[top]
-        for j in range(top, i, -1):
-            edges[j] = edges[j - 1]
-        edges[i] = e
-    return k
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)

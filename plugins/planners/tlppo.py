@@ -163,7 +163,6 @@ class TlppoParams:
     close_rival: Literal["ucb1", "best"] = "ucb1"
     shortest_path_arm: bool = True
     arm_until: int = 30
-    halving: int = 0
     reuse_cap: int = 100
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
@@ -364,7 +363,7 @@ class Tlppo:
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
         self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
-        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False, int(params.halving))  # the search's last arguments, without pairs
+        self._unpaired = (-1, self._rivals, 0, False, self._pairs, False)  # the search's last arguments, without pairs
         # the choice's arguments (the kernel ``choose``) around the prey's cell and the carried option
         p = params
         # what set_root and choose read of the world: its two tables as the kernels have them (a large
@@ -595,7 +594,7 @@ class Tlppo:
         if arm < 0 or (left.branches is not None and left.branches < 2) or (left.ms is not None and left.ms <= 0):
             return branches, elapsed
         crn = bool(self.params.close_crn)
-        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best", 0)
+        pairs = (arm, self._rivals, n_rivals, crn, self._pairs, self.params.close_rival == "best")
 
         def run_pairs(n: int) -> int:
             k = max(1, n // 2)
