@@ -165,35 +165,6 @@ MARGIN, LCB, PAIRED = 0, 1, 2
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
-def penalize_exposure(node_edge0, node_nedge, edge_target, edge_n, edge_q, prior, distance, next_hop, visible, prey, states,
-                      steps, penalty):
-    """Lower the prior value of each root option without branches by ``penalty`` times the share of
-    ``states`` (sampled predator states, the cell first) that see one of the first ``steps`` cells of
-    the way there (the prey's cell included)."""
-    e0, m = node_edge0[0], node_nedge[0]
-    n = states.shape[0]
-    if n == 0:
-        return
-    for i in range(m):
-        e = e0 + i
-        if edge_n[e] > prior:
-            continue
-        target = edge_target[e]
-        seen = 0
-        for s in range(n):
-            c = states[s, 0]
-            cell = np.int64(prey)
-            for k in range(steps + 1):
-                if visible[c, cell]:
-                    seen += 1
-                    break
-                if cell == target:
-                    break
-                cell = table_next(distance, next_hop, cell, target)
-        edge_q[e] -= penalty * seen / n
-
-
-@numba.njit(cache=True, no_cfunc_wrapper=True)
 def choose(node_edge0, node_nedge, edge_target, edge_n, edge_q, next_hop, distance, prey, goal, prior, min_visits,
            min_share, by_visits, detour_margin, arm, carried, commit, rule, z, edge_m2, pairs, arm_until):
     """The root option decided on (its index among the root's edges; -1: no branch reached any), by

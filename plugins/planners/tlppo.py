@@ -163,9 +163,6 @@ class TlppoParams:
     close_rival: Literal["ucb1", "best"] = "ucb1"
     shortest_path_arm: bool = True
     arm_until: int = 30
-    exposure_penalty: float = 0.0
-    exposure_steps: int = 5
-    exposure_samples: int = 64
     reuse_cap: int = 100
     deadline: bool = True
     search: Literal["hexplan", "lab-2022"] = "hexplan"
@@ -542,13 +539,6 @@ class Tlppo:
         rewards = self._rewards[observation.step + horizon >= max_steps]  # decision_rewards, made once
         carried = self._root(observation, horizon, rewards)
         tree = self.tree
-        if params.exposure_penalty > 0:
-            if tree.a["node_nedge"][0] < 0:
-                self._set_root(tree, prey, self._root_targets(prey), horizon, rewards)
-            states = np.ascontiguousarray(belief.sample(params.exposure_samples, rng), dtype=np.int32)
-            self.kernels.penalize_exposure(*tree.root_args, int(params.prior), self.game.w.distance, self.game.w.next_hop,
-                                           self.game.w.visible, prey, states, int(params.exposure_steps),
-                                           float(params.exposure_penalty))
         kernel_rng = self._seed_stream(generator_source(rng), self._kernel_rng)  # stream(rng), into a kept array
         search, head, tail, workspace = self.kernels.search, self._search_head, self._search_tail, self._workspace
 
