@@ -125,6 +125,27 @@ def test_rig(tmp_path):
     assert json.loads(out.strip().splitlines()[-1])["rig"] == "rig"  # the counters are still printed
 
 
+def test_a_signal_while_the_server_holds_its_events_lock_still_stops_it():
+    """The rig hung on Ctrl-C about once in 30: the handler ran in the main thread while it held
+    the lock of the event it waits on (inside ``Event.wait``), and the emulator's ``stop`` set that
+    event from the handler. Here the lock is held on purpose when the signal comes."""
+    code = """
+import signal, threading
+from hexplan.cli.signals import StopOnSignals
+for sig in (signal.SIGTERM, signal.SIGINT):
+    event, before = threading.Event(), signal.getsignal(sig)
+    with StopOnSignals(event.set) as signals:
+        with event._cond:  # where Event.wait holds it, between taking the lock and waiting
+            signal.raise_signal(sig)  # the handler runs here, in this thread
+        assert event.wait(10), "stop was never called"
+    assert signals.interrupted == (sig == signal.SIGINT)
+    assert signal.getsignal(sig) is before  # the previous handler is back
+print("stopped")
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 0 and done.stdout.strip() == "stopped", done.stderr
+
+
 def _lab_installed() -> bool:
     try:
         import cellworld_experiment_service  # noqa: F401

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from itertools import islice
@@ -91,14 +92,18 @@ class _StopRequests:
     """
 
     def __init__(self) -> None:
-        self._requested = threading.Event()
+        # a plain flag, not a threading.Event: the handler runs in the main thread wherever it was,
+        # possibly inside Event.wait holding the event's lock, and setting that event would deadlock
+        self._requested = False
         self._previous: dict[int, Any] = {}
 
     def _note(self, signum: int, frame: Any) -> None:
-        self._requested.set()
+        self._requested = True
 
     def check(self, timeout: float = 0.0) -> None:
-        if self._requested.wait(timeout) if timeout else self._requested.is_set():
+        if timeout and not self._requested:
+            time.sleep(timeout)  # a signal runs the handler and the sleep goes on: at most ``timeout`` late
+        if self._requested:
             raise KeyboardInterrupt
 
     def __enter__(self) -> "_StopRequests":
