@@ -20,7 +20,9 @@ from hexplan.agent import Agent, Session
 from hexplan.arena import load_arena, parse_overrides
 from hexplan.stats import mcnemar_exact, wilson_interval
 
-WAYS = ("small everywhere", "large at sightings", "large elsewhere", "large everywhere")
+#: each way's rule: whether a decision gets the large budget, from whether it is a sighting decision
+WAYS = {"small everywhere": lambda sighting: False, "large at sightings": lambda sighting: sighting,
+        "large elsewhere": lambda sighting: not sighting, "large everywhere": lambda sighting: True}
 
 
 def survival(arena, small: int, large: int, episodes: int, seed: int, way: str) -> tuple[list[bool], float]:
@@ -34,7 +36,7 @@ def survival(arena, small: int, large: int, episodes: int, seed: int, way: str) 
     def split(observation, belief, budget, rng):
         sighting = observation.predator >= 0 or seen_before[0]
         seen_before[0] = observation.predator >= 0
-        big = way == "large everywhere" or (sighting if way == "large at sightings" else way == "large elsewhere" and not sighting)
+        big = WAYS[way](sighting)
         counts[big] += 1
         return decide(observation, belief, Budget(branches=large if big else small), rng)
 
@@ -61,11 +63,12 @@ def main() -> None:
     args = parser.parse_args()
     arena = load_arena(args.arena, parse_overrides(args.set))
     rows = {way: survival(arena, args.budget, args.large, args.episodes, args.seed, way) for way in WAYS}
-    base = rows[WAYS[0]][0]
+    first = next(iter(WAYS))
+    base = rows[first][0]
     for way, (won, share) in rows.items():
         lo, hi = wilson_interval(sum(won), len(won))
         line = f"{way:19s} {sum(won)}/{len(won)} = {sum(won) / len(won):.3f} [{lo:.3f}, {hi:.3f}], {share:.0%} of decisions large"
-        if way != WAYS[0]:
+        if way != first:
             better = sum(y and not x for x, y in zip(base, won))
             worse = sum(x and not y for x, y in zip(base, won))
             line += f"; against the small budget +{better} / -{worse}, McNemar p = {mcnemar_exact(better, worse):.2g}"
