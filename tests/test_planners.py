@@ -571,6 +571,74 @@ def test_tlppo_copy_subtree_copies_every_visited_node(walled_problem):
     assert np.array_equal(dst.root_edges()[1], src.root_edges()[1])
 
 
+def _reachable(store) -> list[tuple]:
+    """The tree ``store`` holds from its root, in the order of its edges: what a search reads of it."""
+    a, out = store.a, []
+
+    def visit(node: int) -> None:
+        m = int(a["node_nedge"][node])
+        out.append(("node", int(a["node_cell"][node]), int(a["node_time"][node]), int(a["node_visits"][node]), m))
+        e0 = int(a["node_edge0"][node])
+        for e in range(e0, e0 + max(m, 0)):
+            child = int(a["edge_child"][e])
+            out.append(("edge", int(a["edge_target"][e]), int(a["edge_n"][e]), float(a["edge_q"][e]), float(a["edge_m2"][e]), child >= 0))
+            if child >= 0:
+                visit(child)
+
+    visit(0)
+    return out
+
+
+@pytest.mark.parametrize("keep", [1.0, 0.7, 0.2])
+def test_tlppo_reroot_in_place_keeps_what_the_copy_keeps(walled_problem, keep):
+    """Reuse re-roots the tree in place (``reroot_walking``, ``reroot_at``) while it has room, and copies
+    it into the spare (``carry_walking``, ``copy_subtree``) to compact it: both leave the same tree."""
+    from hexplan_plugins.planners.tlppo import TreeStore
+
+    w = walled_problem.world
+    prey = _far_from_options(walled_problem)
+    planner = Tlppo(walled_problem, TlppoParams(reuse=0.7))
+    planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=500), np.random.default_rng(9))
+    src, k, last = planner.tree, planner.kernels, planner._last
+    stack = np.empty((int(src.counts[0]), 2), np.int64)
+    args = (*planner._distance_goal, planner._rewards[0])
+
+    def clone():
+        other = TreeStore(src.max_options, src.capacity)
+        for name, array in src.a.items():
+            other.a[name][:] = array
+        other.counts[:] = src.counts
+        return other
+
+    # walking on towards the chosen option
+    cell = int(w.next_hop[prey, last.target])
+    assert cell != last.target and last.child >= 0
+    targets, e = planner._walking_root(cell, last.target)
+    carried = (e, int(last.n * keep + 0.5), last.q, last.m2 * keep, last.child, keep, stack)
+    copied = TreeStore(src.max_options, src.capacity)
+    k.carry_walking(*args, cell, targets, 40, 1, *src.arrays(), *copied.args(), *carried)
+    in_place = clone()
+    reached = k.reroot_walking(*args, cell, targets, 40, 1, *in_place.args(), *carried)
+    tree = _reachable(copied)
+    assert tree == _reachable(in_place)
+    assert reached == int(copied.counts[0]) == sum(row[0] == "node" for row in tree) > 2  # the subtree came along
+    # having reached an option: its node becomes the root
+    e0, m = int(src.a["node_edge0"][0]), int(src.a["node_nedge"][0])
+    child = int(src.a["edge_child"][e0 + int(np.argmax(src.a["edge_n"][e0:e0 + m]))])
+    assert child > 0
+    copied = TreeStore(src.max_options, src.capacity)
+    copied.clear(int(src.a["node_cell"][child]))
+    copied.a["node_nedge"][0] = -1
+    k.copy_subtree(*src.arrays(), *copied.args(), child, 0, keep, stack)
+    in_place = clone()
+    reached = k.reroot_at(*in_place.args(), child, keep, stack)
+    tree = _reachable(copied)
+    assert tree == _reachable(in_place)
+    assert reached == int(copied.counts[0]) == sum(row[0] == "node" for row in tree) > 1
+    if keep < 0.25:  # an option with the prior and one branch rounds to none: it starts afresh, its subtree cut off
+        assert any(row[0] == "edge" and row[2] == 0 for row in tree)
+
+
 def test_params_are_validated(tmp_path):
     with pytest.raises(ValueError, match="rollout"):
         TlppoParams(rollout="bogus")

@@ -19,7 +19,7 @@ import numpy as np
 from hexplan.agent import Agent, Session
 from hexplan.arena import load_arena, parse_overrides
 
-KERNELS = ("search", "choose", "carry_walking", "copy_subtree", "set_root")
+KERNELS = ("search", "choose", "carry_walking", "copy_subtree", "reroot_walking", "reroot_at", "set_root")
 
 
 def main() -> None:

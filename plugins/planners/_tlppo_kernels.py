@@ -159,6 +159,103 @@ def carry_walking(distance, next_hop, goal, rewards, root_cell, targets, steps_l
                      counts, child, c, keep, stack)
 
 
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def reroot_walking(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior,
+                   node_cell, node_time, node_edge0, node_nedge, node_visits, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
+                   e, n, q, m2, child, keep, stack):
+    """:func:`carry_walking` within one tree: the new root is node 0 again, its options appended after
+    the edges in use, and the carried option's subtree (node ``child``) stays where it is, its visits
+    scaled by ``keep`` (:func:`scale_subtree`). The old root's other subtrees are left unreachable;
+    the caller compacts the tree (``carry_walking`` into a second one) before they fill it.
+
+    The kept statistics are those ``carry_walking`` gives, so the search that follows makes the same
+    choices, without a second tree to write. Returns the nodes the tree reaches (the root and the
+    kept subtree's).
+    """
+    kept = 0
+    if n > 0 and child >= 0:
+        kept = scale_subtree(node_time, node_nedge, node_visits, node_edge0, edge_child, edge_n, edge_q, edge_m2, child, keep, stack)
+    m = targets.shape[0]
+    e0 = counts[1]
+    counts[1] = e0 + m
+    node_cell[0] = root_cell
+    node_time[0] = 0
+    node_edge0[0] = e0
+    node_nedge[0] = m
+    node_visits[0] = prior * m
+    for k in range(m):
+        edge_target[e0 + k] = targets[k]
+        edge_child[e0 + k] = -1
+        edge_m2[e0 + k] = 0.0
+        if prior > 0:
+            edge_n[e0 + k] = prior
+            edge_q[e0 + k] = _free_run_value(distance, next_hop, goal, np.int64(root_cell), np.int64(targets[k]), np.int64(steps_left),
+                                             rewards)
+        else:
+            edge_n[e0 + k] = 0
+            edge_q[e0 + k] = 0.0
+    if n <= 0:
+        return 1
+    edge_n[e0 + e] += n
+    edge_q[e0 + e] = q
+    edge_m2[e0 + e] = m2
+    node_visits[0] += n
+    if child >= 0:
+        edge_child[e0 + e] = child
+    return 1 + kept
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
+def reroot_at(node_cell, node_time, node_edge0, node_nedge, node_visits, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
+              child, keep, stack):
+    """``copy_subtree`` of node ``child`` to the root within one tree: node 0 takes ``child``'s place
+    (its cell, options and visits, scaled by ``keep`` with the subtree under it). What else the tree
+    held is left unreachable (see :func:`reroot_walking`). Returns the nodes the tree reaches."""
+    kept = scale_subtree(node_time, node_nedge, node_visits, node_edge0, edge_child, edge_n, edge_q, edge_m2, child, keep, stack)
+    node_cell[0] = node_cell[child]
+    node_time[0] = 0
+    node_edge0[0] = node_edge0[child]
+    node_nedge[0] = node_nedge[child]
+    node_visits[0] = node_visits[child]
+    return kept
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def scale_subtree(node_time, node_nedge, node_visits, node_edge0, edge_child, edge_n, edge_q, edge_m2, node, keep, stack):
+    """What :func:`copy_subtree` makes of the subtree under ``node``, in place: visits (and sums of
+    squared deviations) scaled by ``keep``, times shifted so that ``node`` is at 0, and an edge whose
+    visits round to 0 starts afresh (its subtree cut off). ``stack``: scratch of at least the tree's
+    node count. Returns the nodes scaled."""
+    t0 = node_time[node]
+    stack[0, 0] = node
+    top = 1
+    scaled = 0
+    while top > 0:
+        top -= 1
+        s = stack[top, 0]
+        scaled += 1
+        node_time[s] -= t0
+        node_visits[s] = np.int64(node_visits[s] * keep + 0.5)
+        m = node_nedge[s]
+        if m < 0:
+            continue
+        e0 = node_edge0[s]
+        for k in range(m):
+            se = e0 + k
+            n = np.int64(edge_n[se] * keep + 0.5)
+            edge_n[se] = n
+            if n > 0:
+                edge_m2[se] = edge_m2[se] * keep
+                if edge_child[se] >= 0:
+                    stack[top, 0] = edge_child[se]
+                    top += 1
+            else:
+                edge_q[se] = 0.0
+                edge_m2[se] = 0.0
+                edge_child[se] = -1
+    return scaled
+
+
 #: ``detour_rule`` of the choice (the order of ``tlppo.DETOUR_RULES``): a fixed margin in reward units, the
 #: detour's lower confidence bound against the fallback's upper one, or the paired difference's.
 MARGIN, LCB, PAIRED = 0, 1, 2

@@ -265,6 +265,7 @@ class TreeStore:
             "edge_n": np.zeros(edges, np.int64), "edge_q": np.zeros(edges, np.float64), "edge_m2": np.zeros(edges, np.float64),
         }, keep)
         self.capacity = nodes
+        self.edge_capacity = edges
         a = self.a
         self._args = (a["node_cell"], a["node_time"], a["node_edge0"], a["node_nedge"], a["node_visits"],
                       a["edge_target"], a["edge_child"], a["edge_n"], a["edge_q"], a["edge_m2"], self.counts)
@@ -288,7 +289,7 @@ class TreeStore:
         """Room for ``branches`` more branches (each adds at most one node and one node's edges)."""
         need_nodes = int(self.counts[0]) + branches + 1
         need_edges = int(self.counts[1]) + (branches + 1) * self.max_options
-        if need_nodes > self.capacity or need_edges > len(self.a["edge_n"]):
+        if need_nodes > self.capacity or need_edges > self.edge_capacity:
             size = max(need_nodes, -(-need_edges // self.max_options), 2 * self.capacity)
             self._alloc(size, keep=self.a)
 
@@ -388,6 +389,7 @@ class Tlppo:
         self._walking_roots: dict[tuple[int, int], tuple[np.ndarray, int]] = {}  # per (cell, carried option), _walking_root's
         self._stack = np.empty((1024, 2), dtype=np.int64)  # copy_subtree's scratch, grown as the trees grow
         self._last: _Carry | None = None
+        self._unreachable = 0  # nodes of the tree left behind by re-rooting it in place (_carry)
         self._waiting = Waiting(self.world)
         self._report = 0  # options per decision in Decision.options (report_options; 0: none)
         self._lab = None
@@ -411,9 +413,13 @@ class Tlppo:
         self._seed_stream(generator_source(np.random.default_rng(0)), self._kernel_rng)
         self._set_root(self.tree, start, np.array([start], np.int32), 1, self.game.rewards.copy())
         self._choose(start, -1)
-        if self.params.reuse > 0:  # reuse's carried root (the root it sets up is cleared by the next decision)
-            self.kernels.carry_walking(*self._distance_goal, self.game.rewards.copy(), start, np.array([start], np.int32), 1,
-                                       int(self.params.prior), *self.tree.arrays(), *self.tree.args(), 0, 0, 0.0, 0.0, -1, 1.0, self._stack)
+        if self.params.reuse > 0:  # reuse's carried roots (the roots they set up are cleared by the next decision)
+            one = (self.game.rewards.copy(), start, np.array([start], np.int32), 1, int(self.params.prior))
+            self.kernels.carry_walking(*self._distance_goal, *one, *self.tree.arrays(), *self._spare.args(), 0, 0, 0.0, 0.0, -1, 1.0,
+                                       self._stack)
+            self.kernels.reroot_walking(*self._distance_goal, *one, *self.tree.args(), 0, 0, 0.0, 0.0, -1, 1.0, self._stack)
+            self.kernels.reroot_at(*self.tree.args(), 0, 1.0, self._stack)
+            self.tree.clear(start)
         self.kernels.pair_targets(*self.tree.root_args[:3], *self._choose_mid[:2], start, self._choose_mid[2], self._rivals)
 
     def _choose(self, prey: int, carried: int) -> int:
@@ -447,41 +453,65 @@ class Tlppo:
         """
         prey = int(observation.prey)
         last, self._last = self._last, None
+        self._unreachable = 0
         sighted = self.params.reuse_reset == "sighting" and last is not None and (last.seen or observation.predator >= 0)
         if last is None or last.step + 1 != observation.step or last.cell != prey or sighted:
             self._fresh_root(prey, steps_left, rewards)
             return None
         walking = prey != last.target
         if self.params.reuse > 0:
-            old, new = self.tree, self._spare
-            new.reserve(int(old.counts[0]) + 1)
-            if len(self._stack) < int(old.counts[0]):
-                self._stack = np.empty((2 * int(old.counts[0]), 2), dtype=np.int64)
-            stack = self._stack
-            keep = float(self.params.reuse)
-            cap = int(self.params.reuse_cap)
-            if cap > 0:
-                kept = last.n if walking else (int(old.a["node_visits"][last.child]) if last.child >= 0 else 0)
-                if kept * keep > cap:
-                    keep = cap / kept
-            if not walking:
-                new.clear(prey)
-                if last.child >= 0:
-                    new.a["node_nedge"][0] = -1
-                    self.kernels.copy_subtree(*old.arrays(), *new.args(), last.child, 0, keep, stack)
-            else:
-                targets, e = self._walking_root(prey, last.target)
-                step, gamma = self._step_gamma
-                # the step already taken was survived: its reward comes out of the option's mean
-                self.kernels.carry_walking(*self._distance_goal, rewards, prey, targets, steps_left, int(self.params.prior),
-                                           *old.arrays(), *new.args(), e, int(last.n * keep + 0.5), (last.q - step) / gamma,
-                                           last.m2 * keep / gamma ** 2, last.child, keep, stack)
-            self.tree, self._spare = new, old
+            self._carry(last, prey, walking, steps_left, rewards)
         elif walking:
             self._set_root(self.tree, prey, self._walking_root(prey, last.target)[0], steps_left, rewards)
         else:
             self._fresh_root(prey, steps_left, rewards)
         return last if walking else None
+
+    def _carry(self, last: _Carry, prey: int, walking: bool, steps_left: int, rewards: np.ndarray) -> None:
+        """``reuse``: the root at ``prey`` keeps ``last``'s option (walking on) or its subtree (reached).
+
+        While the tree is at most half full it is re-rooted in place, and what the new root no longer
+        reaches stays behind, unused. Otherwise what it reaches is copied into the spare tree, which
+        compacts it. Both keep the same statistics.
+        """
+        tree = self.tree
+        nodes, edges = int(tree.counts[0]), int(tree.counts[1])
+        if len(self._stack) < nodes:
+            self._stack = np.empty((2 * nodes, 2), dtype=np.int64)
+        stack = self._stack
+        keep = float(self.params.reuse)
+        cap = int(self.params.reuse_cap)
+        if cap > 0:
+            kept = last.n if walking else (int(tree.a["node_visits"][last.child]) if last.child >= 0 else 0)
+            if kept * keep > cap:
+                keep = cap / kept
+        in_place = 2 * nodes <= tree.capacity and 2 * edges <= tree.edge_capacity
+        if not walking:
+            if last.child < 0:
+                tree.clear(prey)
+            elif in_place:
+                self._unreachable = nodes - self.kernels.reroot_at(*tree.args(), last.child, keep, stack)
+            else:
+                new = self._spare
+                new.reserve(nodes + 1)
+                new.clear(prey)
+                new.a["node_nedge"][0] = -1
+                self.kernels.copy_subtree(*tree.arrays(), *new.args(), last.child, 0, keep, stack)
+                self.tree, self._spare = new, tree
+            return
+        targets, e = self._walking_root(prey, last.target)
+        step, gamma = self._step_gamma
+        # the step already taken was survived: its reward comes out of the option's mean
+        carried = (e, int(last.n * keep + 0.5), (last.q - step) / gamma, last.m2 * keep / gamma ** 2, last.child, keep, stack)
+        if in_place:
+            self._unreachable = nodes - self.kernels.reroot_walking(*self._distance_goal, rewards, prey, targets, steps_left,
+                                                                    int(self.params.prior), *tree.args(), *carried)
+        else:
+            new = self._spare
+            new.reserve(nodes + 1)
+            self.kernels.carry_walking(*self._distance_goal, rewards, prey, targets, steps_left, int(self.params.prior),
+                                       *tree.arrays(), *new.args(), *carried)
+            self.tree, self._spare = new, tree
 
     def _fresh_root(self, prey: int, steps_left: int, rewards: np.ndarray) -> None:
         """A root with no statistics: left for the search to expand, unless the shortest path's arm
@@ -568,7 +598,7 @@ class Tlppo:
             self._last = _Carry(int(observation.step), cell, target, int(a["edge_child"][e]), visits, value, float(a["edge_m2"][e]),
                                 observation.predator >= 0)
         return Decision(cell=cell, branches=branches, elapsed_ms=elapsed,
-                        info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0])},
+                        info={"option": target, "visits": visits, "value": value, "nodes": int(tree.counts[0]) - self._unreachable},
                         options=self._root_options(prey, best) if self._report else ())
 
     def _root_options(self, prey: int, chosen: int) -> tuple:
