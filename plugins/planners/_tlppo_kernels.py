@@ -104,6 +104,36 @@ def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edg
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
+def root_targets(opt_ptr, opt_idx, cell, carried, goal, arm):
+    """The options of a root at ``cell``: the cell's own, then the ``carried`` option (-1: none) and, with
+    ``arm``, the shortest path's arm (the ``goal``), each only if it is neither the cell nor already
+    there; and the index of ``carried`` among them (-1: none). A new array: a miss of the caller's
+    cache costs a call, not the dozen numpy calls the same lists take in Python."""
+    a, b = opt_ptr[cell], opt_ptr[cell + 1]
+    own = b - a
+    out = np.empty(own + 2, np.int32)
+    at = -1
+    has_goal = False
+    for k in range(own):
+        out[k] = opt_idx[a + k]
+        if out[k] == carried:
+            at = k
+        if out[k] == goal:
+            has_goal = True
+    m = own
+    if carried >= 0 and carried != cell and at < 0:
+        out[m] = carried
+        at = m
+        m += 1
+        if carried == goal:
+            has_goal = True
+    if arm and goal != cell and not has_goal:
+        out[m] = goal
+        m += 1
+    return out[:m].copy(), at
+
+
+@numba.njit(cache=True, no_cfunc_wrapper=True)
 def set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge, node_visits,
              edge_target, edge_child, edge_n, edge_q, edge_m2, counts):
     """Clear the tree to a root at ``root_cell`` whose options are ``targets``, each with ``prior``

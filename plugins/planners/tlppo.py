@@ -374,6 +374,10 @@ class Tlppo:
         self._choose_mid = (tables[1], tables[0], int(w.goal), int(p.prior), int(p.min_visits or 0), float(p.min_share), p.choose == "visits",
                             float(p.detour_margin), bool(p.shortest_path_arm))
         self._commit = float(p.commit)
+        self._goal, self._arm = int(w.goal), bool(p.shortest_path_arm)  # root_targets'
+        # what reuse reads at every decision (_root, _carry), as plain numbers
+        self._keep, self._reuse_cap, self._prior = float(p.reuse), int(p.reuse_cap), int(p.prior)
+        self._reset_at_sighting = p.reuse_reset == "sighting"
         self._step_gamma = (float(self.game.rewards[0]), float(self.game.rewards[1]))
         # per cell: whether a root there gets the arm added (the goal is not one of its own options)
         self._arm_until = int(p.arm_until)
@@ -411,7 +415,7 @@ class Tlppo:
         now, not in the first decision that needs them: a root with the arm may come late in an episode)."""
         start = int(self.world.start)
         self._seed_stream(generator_source(np.random.default_rng(0)), self._kernel_rng)
-        self._set_root(self.tree, start, np.array([start], np.int32), 1, self.game.rewards.copy())
+        self._set_root(self.tree, start, self._root_targets(start), 1, self.game.rewards.copy())
         self._choose(start, -1)
         if self.params.reuse > 0:  # reuse's carried roots (the roots they set up are cleared by the next decision)
             one = (self.game.rewards.copy(), start, np.array([start], np.int32), 1, int(self.params.prior))
@@ -454,12 +458,12 @@ class Tlppo:
         prey = int(observation.prey)
         last, self._last = self._last, None
         self._unreachable = 0
-        sighted = self.params.reuse_reset == "sighting" and last is not None and (last.seen or observation.predator >= 0)
-        if last is None or last.step + 1 != observation.step or last.cell != prey or sighted:
+        if (last is None or last.step + 1 != observation.step or last.cell != prey
+                or (self._reset_at_sighting and (last.seen or observation.predator >= 0))):
             self._fresh_root(prey, steps_left, rewards)
             return None
         walking = prey != last.target
-        if self.params.reuse > 0:
+        if self._keep > 0:
             self._carry(last, prey, walking, steps_left, rewards)
         elif walking:
             self._set_root(self.tree, prey, self._walking_root(prey, last.target)[0], steps_left, rewards)
@@ -475,12 +479,11 @@ class Tlppo:
         compacts it. Both keep the same statistics.
         """
         tree = self.tree
-        nodes, edges = int(tree.counts[0]), int(tree.counts[1])
+        nodes, edges = tree.counts.tolist()
         if len(self._stack) < nodes:
             self._stack = np.empty((2 * nodes, 2), dtype=np.int64)
         stack = self._stack
-        keep = float(self.params.reuse)
-        cap = int(self.params.reuse_cap)
+        keep, cap = self._keep, self._reuse_cap
         if cap > 0:
             kept = last.n if walking else (int(tree.a["node_visits"][last.child]) if last.child >= 0 else 0)
             if kept * keep > cap:
@@ -505,11 +508,11 @@ class Tlppo:
         carried = (e, int(last.n * keep + 0.5), (last.q - step) / gamma, last.m2 * keep / gamma ** 2, last.child, keep, stack)
         if in_place:
             self._unreachable = nodes - self.kernels.reroot_walking(*self._distance_goal, rewards, prey, targets, steps_left,
-                                                                    int(self.params.prior), *tree.args(), *carried)
+                                                                    self._prior, *tree.args(), *carried)
         else:
             new = self._spare
             new.reserve(nodes + 1)
-            self.kernels.carry_walking(*self._distance_goal, rewards, prey, targets, steps_left, int(self.params.prior),
+            self.kernels.carry_walking(*self._distance_goal, rewards, prey, targets, steps_left, self._prior,
                                        *tree.arrays(), *new.args(), *carried)
             self.tree, self._spare = new, tree
 
@@ -528,7 +531,7 @@ class Tlppo:
     def _set_root(self, store: TreeStore, prey: int, targets: np.ndarray, steps_left: int, rewards: np.ndarray) -> None:
         """Clear ``store`` to a root at ``prey`` with options ``targets`` and the prior the search gives
         the options it expands (the kernel ``set_root``)."""
-        self.kernels.set_root(*self._distance_goal, rewards, prey, targets, steps_left, int(self.params.prior), *store.args())
+        self.kernels.set_root(*self._distance_goal, rewards, prey, targets, steps_left, self._prior, *store.args())
 
     def _walking_root(self, prey: int, carried: int) -> tuple[np.ndarray, int]:
         """The options of a root at ``prey`` on the way to ``carried`` (:meth:`_root_targets`) and the
@@ -536,19 +539,13 @@ class Tlppo:
         key = (prey, carried)
         got = self._walking_roots.get(key)
         if got is None:
-            targets = self._root_targets(prey, carried)
-            got = self._walking_roots[key] = (targets, int(np.flatnonzero(targets == carried)[0]))
+            got = self._walking_roots[key] = self.kernels.root_targets(self.opt_ptr, self.opt_idx, prey, carried, self._goal, self._arm)
         return got
 
-    def _root_targets(self, prey: int, carried: int | None = None) -> np.ndarray:
-        """The root's options: the cell's own, the carried option and the shortest path's arm (a new,
-        writable array: the kernel ``set_root`` is compiled for those)."""
-        targets = self.options(prey)
-        extra = [c for c in (carried, self.world.goal if self.params.shortest_path_arm else None)
-                 if c is not None and c != prey and not (targets == c).any()]
-        if not extra:
-            return targets.copy()
-        return np.append(targets, np.array(list(dict.fromkeys(extra)), np.int32)).astype(np.int32)
+    def _root_targets(self, prey: int) -> np.ndarray:
+        """The options of a fresh root: the cell's own and the shortest path's arm (a new, writable
+        array: the kernel ``set_root`` is compiled for those)."""
+        return self.kernels.root_targets(self.opt_ptr, self.opt_idx, prey, -1, self._goal, self._arm)[0]
 
     def decide(self, observation: Observation, belief, budget: Budget, rng: np.random.Generator) -> Decision:
         """The first step towards the best root option (see ``TlppoParams.choose``)."""
