@@ -453,9 +453,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
     edge_target, edge_child, edge_n, edge_q = borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q)
     edge_m2 = borrowed(edge_m2)
     n_branches = states.shape[0]
-    reps = rollout // 16 + 1  # experiment: rollouts averaged per leaf (walk to the goal only)
-    rollout = rollout % 16
-    saved = np.empty(state.shape[0], state.dtype)
     rival = -1
     rival_return = 0.0
     rng0, rng1 = rng[0], rng[1]
@@ -569,33 +566,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
                 node_visits[child] += 1
                 roll = rollout if rollout < _NO_ROLLOUT else -1
                 if roll < 0:
-                    break
-                if roll == 0 and reps > 1:
-                    for k in range(state.shape[0]):
-                        saved[k] = state[k]
-                    acc = 0.0
-                    for rep in range(reps):
-                        for k in range(state.shape[0]):
-                            state[k] = saved[k]
-                        p2 = prey
-                        t2 = t
-                        tot = 0.0
-                        g2 = 1.0
-                        fin = False
-                        while t2 < horizon:
-                            p2, t2, r2, df2, out2 = walk(w, pparams, state, np.int64(p2), np.int64(w.goal), np.int64(t2), horizon, code,
-                                                         radius, los, rewards, rng)
-                            tot += g2 * r2
-                            g2 *= df2
-                            if out2 != ONGOING:
-                                fin = True
-                                break
-                        if not fin:
-                            tot += g2 * end_value(w, p2, rewards)
-                        acc += tot
-                    total = acc / reps
-                    gr = 1.0
-                    ended = True
                     break
                 descending = False
                 continue
