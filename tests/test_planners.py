@@ -18,7 +18,7 @@ from hexplan.rng import stream
 from hexplan_plugins.planners import _search
 from hexplan_plugins.planners._search import CAPTURE, GOAL, ONGOING, make_game, run_anytime, valid_moves
 from hexplan_plugins.planners.pomcp import Pomcp, PomcpParams
-from hexplan_plugins.planners.tlppo import Tlppo, TlppoParams
+from hexplan_plugins.planners.tlppo import Tlppo, TlppoParams, TreeStore
 
 
 class KnownPredator:
@@ -593,8 +593,6 @@ def _reachable(store) -> list[tuple]:
 def test_tlppo_reroot_in_place_keeps_what_the_copy_keeps(walled_problem, keep):
     """Reuse re-roots the tree in place (``reroot_walking``, ``reroot_at``) while it has room, and copies
     it into the spare (``carry_walking``, ``copy_subtree``) to compact it: both leave the same tree."""
-    from hexplan_plugins.planners.tlppo import TreeStore
-
     w = walled_problem.world
     prey = _far_from_options(walled_problem)
     planner = Tlppo(walled_problem, TlppoParams(reuse=0.7))

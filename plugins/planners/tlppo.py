@@ -391,7 +391,7 @@ class Tlppo:
         self._rewards = (_search.rewards_for(self.game, False, p.horizon_value), _search.rewards_for(self.game, True, p.horizon_value))
         self._fresh_targets: dict[int, np.ndarray | None] = {}  # per prey cell: a fresh root's options (None: its own)
         self._walking_roots: dict[tuple[int, int], tuple[np.ndarray, int]] = {}  # per (cell, carried option), _walking_root's
-        self._stack = np.empty((1024, 2), dtype=np.int64)  # copy_subtree's scratch, grown as the trees grow
+        self._stack = np.empty((1024, 2), dtype=np.int64)  # the subtree walks' scratch (copy_subtree, reroot_*), grown as the trees grow
         self._last: _Carry | None = None
         self._unreachable = 0  # nodes of the tree left behind by re-rooting it in place (_carry)
         self._waiting = Waiting(self.world)
