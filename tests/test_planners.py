@@ -507,6 +507,32 @@ def test_tlppo_commit_keeps_the_option_walked_to(walled_problem):
     assert planner._last is None
 
 
+@pytest.mark.parametrize("depth", [1, 2])
+def test_tlppo_tree_depth_bounds_the_tree(walled_problem, depth):
+    """``tree_depth``: a branch leaves the tree for its rollout after that many options, so no node
+    grows deeper; 0 leaves the tree unbounded (it grows deeper with the same branches)."""
+    w = walled_problem.world
+    prey = int(w.start)
+
+    def deepest(tree_depth: int) -> tuple[int, int]:
+        planner = Tlppo(walled_problem, TlppoParams(tree_depth=tree_depth, reuse=0))
+        planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=400), np.random.default_rng(3))
+        a, tree = planner.tree.a, planner.tree
+        depth_of = {0: 0}
+        for node in range(int(tree.counts[0])):  # children come after their parents
+            m = int(a["node_nedge"][node])
+            for e in range(int(a["node_edge0"][node]), int(a["node_edge0"][node]) + max(m, 0)):
+                if a["edge_child"][e] >= 0:
+                    depth_of[int(a["edge_child"][e])] = depth_of[node] + 1
+        return max(depth_of.values()), int(tree.counts[0])
+
+    bounded, nodes = deepest(depth)
+    assert bounded == depth - 1  # the root's options at depth 1 grow no child; at 2, one level of nodes
+    assert (nodes == 1) == (depth == 1)
+    unbounded, _ = deepest(0)
+    assert unbounded > depth
+
+
 def test_tlppo_reuse_carries_the_subtree(walled_problem):
     w = walled_problem.world
     prey = _far_from_options(walled_problem)
@@ -650,6 +676,8 @@ def test_params_are_validated(tmp_path):
         TlppoParams(reuse_reset="always")
     with pytest.raises(ValueError, match="prior"):
         TlppoParams(prior=-1)
+    with pytest.raises(ValueError, match="tree_depth"):
+        TlppoParams(tree_depth=-1)
     with pytest.raises(ConfigError, match=r"arena.yaml:\d+:\d+: plugins.pomcp.rollout: .*(random|goal)"):
         arena(tmp_path, """
             name: bad

@@ -54,6 +54,9 @@ the old defaults, and every other TLPPO case recorded before, set the keys they 
 ``tlppo-particle-evidence`` and ``tlppo-particle-evidence-table`` record the new ones. The profile
 ``fixed-margin`` (those old defaults by name) plays ``tlppo-particle-default``'s digest.
 
+Issue 20's fifth look added ``tree_depth`` (0, the default, is the tree as before: every digest above
+matches); ``tlppo-particle-flat`` records the flat search, ``tree_depth: 1``.
+
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
 """
@@ -122,6 +125,8 @@ CASES = {
     # issue 14: the particle filter's default table turns (the cases above keep its kernel step)
     "tlppo-particle-table": ("paper", "tlppo", "particle", (), 2, 100),
     "tlppo-particle-evidence-table": ("paper", "tlppo", "particle", (), 2, 100),
+    # issue 20, fifth look: the flat search, a declared variant (the default's tree is unchanged)
+    "tlppo-particle-flat": ("paper", "tlppo", "particle", ("plugins.tlppo.tree_depth=1",), 2, 100),
     "pomcp-particle-table": ("paper", "pomcp", "particle", (), 2, 100),
     # issue 9: the lab's 2022 planners and belief under the lab's rules
     "tlppo-lab-2022": ("cellworld-2022", "tlppo", "particle", ("plugins.tlppo.profile=lab-2022",
@@ -130,7 +135,7 @@ CASES = {
                                                               "plugins.particle.profile=lab-2022"), 2, 100),
 }
 # every TLPPO case recorded before issue 20 plays that search's defaults (the lab's profile sets its own)
-_NEW_OR_OWN = ("evidence", "fixed-margin", "lab-2022")
+_NEW_OR_OWN = ("evidence", "fixed-margin", "lab-2022", "flat")
 CASES = {name: (*c[:3], _before_issue_20(c[3]) if c[1] == "tlppo" and not any(k in name for k in _NEW_OR_OWN) else c[3], *c[4:])
          for name, c in CASES.items()}
 
@@ -149,6 +154,7 @@ GOLDEN = {
     "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",
     "tlppo-particle-table": "91884f58c50a8cede5a72c7c",
     "tlppo-particle-evidence-table": "cec613f3efa4dc2700f52412",
+    "tlppo-particle-flat": "a416267f7a15e2f084cd9087",
     "pomcp-particle-table": "d385f76662735669edaf00b4",
     "tlppo-lab-2022": "d3e00580c9fca3cb186b7b47",
     "pomcp-lab-2022": "03b9ed943ec2ee74021eebe0",

@@ -414,7 +414,7 @@ def _standard_error(n, m2):
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
-def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior,
+def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior, tree_depth,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
            arm, rivals, n_rivals, crn, pairs, best_rival):
@@ -423,6 +423,9 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
     ``rows``: each state's own predator parameters, ``(len(states), len(pparams))`` (a belief that
     learns them, :meth:`hexplan.BeliefFilter.sample_with_params`), or ``(0, len(pparams))``: every
     branch plays ``pparams``. Neither array is written.
+
+    ``tree_depth`` > 0: a branch leaves the tree for its rollout after that many options (its last one
+    grows no child), so that with 1 every root option is valued by its walk and the rollout after it.
 
     ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
     for one node and one node's edges per branch. ``path_index``, ``path_value`` (``(2, horizon + 2)``
@@ -554,6 +557,12 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
             if t >= horizon:
                 weight = 1.0
                 break
+            if levels == tree_depth:
+                roll = rollout if rollout < _NO_ROLLOUT else -1
+                if roll < 0:
+                    break
+                descending = False
+                continue
             child = edge_child[best]
             if child < 0:
                 child = counts[0]

@@ -52,6 +52,9 @@ class TlppoParams:
     ``horizon``: steps simulated ahead of the decision (capped by the steps left in the episode).
     ``rollout``: value of a new node: ``"goal"`` (walk the shortest path to the goal, the predator
     simulated), ``"options"`` (random options from LPPO to LPPO) or ``"none"`` (0: only the tree counts).
+    ``tree_depth``: the most options a branch follows in the tree before its rollout (0: no limit). With
+    1 the search is flat: each root option is valued by its walk and the rollout after it, and no
+    node grows below the root.
     ``options``: which LPPOs a cell may branch to: ``"arena"`` (the world's, from the arena's
     ``lppo.options``), ``"unblocked"`` or ``"visible"`` (recomputed over the world's LPPOs).
     ``choose``: the root option decided on: ``"value"`` (the highest mean return among options visited
@@ -140,6 +143,7 @@ class TlppoParams:
     exploration: float = 1.0
     horizon: int = 150
     rollout: Rollout = "goal"
+    tree_depth: int = 0
     options: Literal["arena", "unblocked", "visible"] = "arena"
     choose: Literal["value", "visits", "ucb1"] = "value"
     min_visits: int | None = None
@@ -198,6 +202,8 @@ class TlppoParams:
         check_positive(self.commit, "commit", strict=False)
         if self.prior < 0:
             raise ValueError(f"prior must be >= 0, got {self.prior!r}")
+        if self.tree_depth < 0:
+            raise ValueError(f"tree_depth must be >= 0, got {self.tree_depth!r}")
         check_choice(self.horizon_value, "horizon_value", ("free-run", "zero", "timeout"))
         check_choice(self.reuse_reset, "reuse_reset", ("never", "sighting"))
         if self.reuse_cap < 0:
@@ -360,7 +366,7 @@ class Tlppo:
         # the search's arguments that no decision changes, before and after the decision's own
         self._search_head = (self.game.w, self.game.pparams, code, radius, los)
         self._fixed_rows = np.zeros((0, len(self.game.pparams)), np.float64)  # every branch plays the model's parameters
-        self._search_tail = (float(params.exploration), self._rollout, int(params.prior), self.opt_ptr, self.opt_idx)
+        self._search_tail = (float(params.exploration), self._rollout, int(params.prior), int(params.tree_depth), self.opt_ptr, self.opt_idx)
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
         self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
