@@ -20,7 +20,7 @@ arenas:
 figures:
   planners-21_05-survival:
     status: current
-    digest: 0102fcf91174fdaa
+    digest: 0c7c08b9a74b3336
     doc: docs/planners.md
     section: Survival on the lab's 21_05 world
     seeds: sweep seed 0 (the settings were tuned on run seed 1)
@@ -31,7 +31,7 @@ figures:
 
   rl-21_05-baselines:
     status: current
-    digest: 21fb6896ff762e94
+    digest: 8bc9451b86579b3b
     doc: docs/rl.md
     section: A training recipe and a measured answer
     seeds: run seed 2026, episodes 0-199 (the PPO evaluation episodes)
@@ -58,7 +58,7 @@ figures:
 
   lab-21_05-curve-tlppo:
     status: current
-    digest: 6814fd5c00b54ed0
+    digest: b4302bcf5d9c5ae4
     doc: docs/reproduce.md
     section: The lab's curve, regenerated
     seeds: sweep seed 2026
@@ -181,7 +181,7 @@ figures:
 
   lab-pursue-21_05:
     status: current
-    digest: c74717f14ec0631d
+    digest: 1ff968ccc2519623
     doc: docs/planners.md
     section: "The lab's 2022 planners: `profile: lab-2022`"
     seeds: sweep seed 2026, common seeds
