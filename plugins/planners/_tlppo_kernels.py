@@ -453,8 +453,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
     edge_target, edge_child, edge_n, edge_q = borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q)
     edge_m2 = borrowed(edge_m2)
     n_branches = states.shape[0]
-    expand_after = rollout // 64  # experiment: an edge grows its child once it has this many branches (0, 1: at once)
-    rollout = rollout % 64
     rival = -1
     rival_return = 0.0
     rng0, rng1 = rng[0], rng[1]
@@ -557,12 +555,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
                 weight = 1.0
                 break
             child = edge_child[best]
-            if child < 0 and edge_n[best] - prior < expand_after:
-                roll = rollout if rollout < _NO_ROLLOUT else -1
-                if roll < 0:
-                    break
-                descending = False
-                continue
             if child < 0:
                 child = counts[0]
                 counts[0] += 1
