@@ -453,9 +453,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
     edge_target, edge_child, edge_n, edge_q = borrowed(edge_target), borrowed(edge_child), borrowed(edge_n), borrowed(edge_q)
     edge_m2 = borrowed(edge_m2)
     n_branches = states.shape[0]
-    inner = rollout // 64  # experiment: UCB1's constant below the root, (inner - 1) / 4 of the root's (0: the root's)
-    rollout = rollout % 64
-    inner_exploration = exploration if inner == 0 else exploration * (inner - 1) / 4.0
     rival = -1
     rival_return = 0.0
     rng0, rng1 = rng[0], rng[1]
@@ -517,7 +514,7 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
                     if edge_n[e] == 0:
                         best = e
                         break
-                    score = edge_q[e] + (exploration if levels == 0 else inner_exploration) * np.sqrt(logn / edge_n[e])
+                    score = edge_q[e] + exploration * np.sqrt(logn / edge_n[e])
                     if score > best_score:
                         best_score = score
                         best = e

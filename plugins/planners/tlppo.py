@@ -140,7 +140,6 @@ class TlppoParams:
     exploration: float = 1.0
     horizon: int = 150
     rollout: Rollout = "goal"
-    inner_code: int = 0  # experiment: exploration below the root = (inner_code - 1) / 4 of the root's (0: the same)
     options: Literal["arena", "unblocked", "visible"] = "arena"
     choose: Literal["value", "visits", "ucb1"] = "value"
     min_visits: int | None = None
@@ -356,7 +355,7 @@ class Tlppo:
         extra = carries + bool(params.shortest_path_arm)
         self.tree = TreeStore(max_options + extra)
         self._spare = TreeStore(max_options + extra) if params.reuse > 0 else None
-        self._rollout = ROLLOUTS.index(params.rollout) + 64 * int(params.inner_code)
+        self._rollout = ROLLOUTS.index(params.rollout)
         code, radius, los = self.game.capture
         # the search's arguments that no decision changes, before and after the decision's own
         self._search_head = (self.game.w, self.game.pparams, code, radius, los)
