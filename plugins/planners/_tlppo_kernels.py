@@ -145,22 +145,33 @@ def set_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, 
     m = targets.shape[0]
     counts[0] = 1
     counts[1] = m
+    _write_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge,
+                node_visits, edge_target, edge_child, edge_n, edge_q, edge_m2, 0)
+    return m
+
+
+@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
+def _write_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge,
+                node_visits, edge_target, edge_child, edge_n, edge_q, edge_m2, e0):
+    """Node 0 as a root at ``root_cell`` with options ``targets``, their edges from ``e0`` on (the
+    caller reserves them in ``counts``), each with ``prior`` virtual visits at its predator-free return."""
+    m = targets.shape[0]
     node_cell[0] = root_cell
     node_time[0] = 0
-    node_edge0[0] = 0
+    node_edge0[0] = e0
     node_nedge[0] = m
     node_visits[0] = prior * m
-    for e in range(m):
-        edge_target[e] = targets[e]
+    for k in range(m):
+        e = e0 + k
+        edge_target[e] = targets[k]
         edge_child[e] = -1
         edge_m2[e] = 0.0
         if prior > 0:
             edge_n[e] = prior
-            edge_q[e] = _free_run_value(distance, next_hop, goal, np.int64(root_cell), np.int64(targets[e]), np.int64(steps_left), rewards)
+            edge_q[e] = _free_run_value(distance, next_hop, goal, np.int64(root_cell), np.int64(targets[k]), np.int64(steps_left), rewards)
         else:
             edge_n[e] = 0
             edge_q[e] = 0.0
-    return m
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
@@ -205,25 +216,10 @@ def reroot_walking(distance, next_hop, goal, rewards, root_cell, targets, steps_
     kept = 0
     if n > 0 and child >= 0:
         kept = scale_subtree(node_time, node_nedge, node_visits, node_edge0, edge_child, edge_n, edge_q, edge_m2, child, keep, stack)
-    m = targets.shape[0]
     e0 = counts[1]
-    counts[1] = e0 + m
-    node_cell[0] = root_cell
-    node_time[0] = 0
-    node_edge0[0] = e0
-    node_nedge[0] = m
-    node_visits[0] = prior * m
-    for k in range(m):
-        edge_target[e0 + k] = targets[k]
-        edge_child[e0 + k] = -1
-        edge_m2[e0 + k] = 0.0
-        if prior > 0:
-            edge_n[e0 + k] = prior
-            edge_q[e0 + k] = _free_run_value(distance, next_hop, goal, np.int64(root_cell), np.int64(targets[k]), np.int64(steps_left),
-                                             rewards)
-        else:
-            edge_n[e0 + k] = 0
-            edge_q[e0 + k] = 0.0
+    counts[1] = e0 + targets.shape[0]
+    _write_root(distance, next_hop, goal, rewards, root_cell, targets, steps_left, prior, node_cell, node_time, node_edge0, node_nedge,
+                node_visits, edge_target, edge_child, edge_n, edge_q, edge_m2, e0)
     if n <= 0:
         return 1
     edge_n[e0 + e] += n
@@ -557,14 +553,11 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
             if t >= horizon:
                 weight = 1.0
                 break
-            if levels == tree_depth:
-                roll = rollout if rollout < _NO_ROLLOUT else -1
-                if roll < 0:
-                    break
-                descending = False
-                continue
-            child = edge_child[best]
-            if child < 0:
+            if levels != tree_depth:
+                child = edge_child[best]
+                if child >= 0:
+                    node = child
+                    continue
                 child = counts[0]
                 counts[0] += 1
                 node_cell[child] = target
@@ -573,12 +566,11 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
                 node_visits[child] = 0
                 edge_child[best] = child
                 node_visits[child] += 1
-                roll = rollout if rollout < _NO_ROLLOUT else -1
-                if roll < 0:
-                    break
-                descending = False
-                continue
-            node = child
+            # the branch leaves the tree: its new node (at ``tree_depth``, its last edge) is valued by the rollout
+            roll = rollout if rollout < _NO_ROLLOUT else -1
+            if roll < 0:
+                break
+            descending = False
         if roll >= 0:
             leaf = total
             if not ended:
