@@ -414,14 +414,16 @@ def test_tlppo_leaves_the_shortest_path_only_for_a_better_value(tmp_path):
     hidden = w.path(prey, int(w.goal))[4]
     on_path = lambda cell: w.distance[cell, w.goal] == w.distance[prey, w.goal] - 1  # noqa: E731
     # a margin no estimate can beat: every decision is a step along a shortest path to the goal
-    # (prior 3, the default this test was written for: with prior 1 every option here is a capture
-    # valued within 0.2 of the others, and the choice among them falls on the path by tie order)
-    strict = Tlppo(problem, TlppoParams(detour_margin=1e9, prior=3))
+    # (prior 3 and the tree, ``tree_depth`` 0, the defaults this test was written for: with prior 1
+    # every option here is a capture valued within 0.2 of the others, and the choice among them falls
+    # on the path by tie order; the flat search values every option a capture, since each walk on to
+    # the goal passes the predator: docs/planners.md, "Detours on evidence, sixth look")
+    strict = Tlppo(problem, TlppoParams(detour_margin=1e9, prior=3, tree_depth=0))
     for seed in range(5):
         d = strict.decide(Observation(0, prey), FixedBelief(problem, [hidden]), Budget(branches=100), np.random.default_rng(seed))
         assert on_path(d.cell), d
     # without the margin the same searches leave the path (a wait or a detour) at least once
-    free = Tlppo(problem, TlppoParams(detour_margin=0.0, prior=3))
+    free = Tlppo(problem, TlppoParams(detour_margin=0.0, prior=3, tree_depth=0))
     cells = [free.decide(Observation(0, prey), FixedBelief(problem, [hidden]), Budget(branches=100), np.random.default_rng(s)).cell
              for s in range(20)]
     assert not all(on_path(c) for c in cells)

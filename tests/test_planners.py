@@ -538,7 +538,8 @@ def test_tlppo_reuse_carries_the_subtree(walled_problem):
     prey = _far_from_options(walled_problem)
 
     def carried_visits(reuse):
-        planner = Tlppo(walled_problem, TlppoParams(reuse=reuse, prior=0))  # root visits: branches only
+        # a tree (``tree_depth`` 0): a flat search has no subtree to carry; root visits: branches only
+        planner = Tlppo(walled_problem, TlppoParams(reuse=reuse, prior=0, tree_depth=0))
         rng = np.random.default_rng(5)
         d = planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=200), rng)
         before = planner._last
@@ -564,7 +565,7 @@ def test_tlppo_reuse_reset_drops_the_statistics_around_a_sighting(walled_problem
     prey = _far_from_options(walled_problem)
 
     def root_visits(reset, seen_first, seen_second):
-        planner = Tlppo(walled_problem, TlppoParams(reuse=1.0, prior=0, reuse_reset=reset))
+        planner = Tlppo(walled_problem, TlppoParams(reuse=1.0, prior=0, reuse_reset=reset, tree_depth=0))  # a tree, to carry
         rng = np.random.default_rng(5)
         hidden = HiddenUniform(w, prey)
         predator = int(hidden.cells[0])
@@ -582,7 +583,7 @@ def test_tlppo_reuse_reset_drops_the_statistics_around_a_sighting(walled_problem
 
 
 def test_tlppo_copy_subtree_copies_every_visited_node(walled_problem):
-    planner = Tlppo(walled_problem, TlppoParams())
+    planner = Tlppo(walled_problem, TlppoParams(tree_depth=0))  # a tree: the flat default has one node
     w = walled_problem.world
     prey = int(w.start)
     planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=500), np.random.default_rng(9))
@@ -621,7 +622,7 @@ def test_tlppo_reroot_in_place_keeps_what_the_copy_keeps(walled_problem, keep):
     it into the spare (``carry_walking``, ``copy_subtree``) to compact it: both leave the same tree."""
     w = walled_problem.world
     prey = _far_from_options(walled_problem)
-    planner = Tlppo(walled_problem, TlppoParams(reuse=0.7))
+    planner = Tlppo(walled_problem, TlppoParams(reuse=0.7, tree_depth=0))  # a tree, with subtrees to move
     planner.decide(Observation(0, prey), HiddenUniform(w, prey), Budget(branches=500), np.random.default_rng(9))
     src, k, last = planner.tree, planner.kernels, planner._last
     stack = np.empty((int(src.counts[0]), 2), np.int64)

@@ -54,8 +54,12 @@ the old defaults, and every other TLPPO case recorded before, set the keys they 
 ``tlppo-particle-evidence`` and ``tlppo-particle-evidence-table`` record the new ones. The profile
 ``fixed-margin`` (those old defaults by name) plays ``tlppo-particle-default``'s digest.
 
-Issue 20's fifth look added ``tree_depth`` (0, the default, is the tree as before: every digest above
-matches); ``tlppo-particle-flat`` records the flat search, ``tree_depth: 1``.
+Issue 20's fifth look added ``tree_depth`` (0 is the tree as before: every digest above matches);
+``tlppo-particle-flat`` records the flat search, ``tree_depth: 1``. Its sixth look made the flat search
+the default: every other TLPPO case sets ``tree_depth=0`` (``TREE_BEFORE_SIXTH_LOOK``) and matches its
+digest, the profiles ``fixed-margin`` and ``lab-2022`` set it themselves, and ``tlppo-particle-flat``
+(whose key is now the default's) and ``tlppo-particle-flat-kernel`` (the kernel step) record the new
+default.
 
 A change that means to alter what the planners, filters, predator or world compute will change these
 digests: check that it should, then print the new ones with ``python tests/test_planners_golden.py``.
@@ -94,6 +98,10 @@ TLPPO_BEFORE_ISSUE_20 = ("plugins.tlppo.detour_margin=1", "plugins.tlppo.prior=3
                          "plugins.tlppo.reuse_cap=0", "plugins.tlppo.arm_until=0")
 
 
+# TLPPO's tree until issue 20's sixth look made the search flat (every case recorded before it sets it)
+TREE_BEFORE_SIXTH_LOOK = ("plugins.tlppo.tree_depth=0",)
+
+
 def _before_issue_20(sets: tuple) -> tuple:
     """``sets`` with TLPPO's keys it leaves to the defaults pinned to their values before issue 20."""
     given = {kv.split("=", 1)[0] for kv in sets}
@@ -127,6 +135,8 @@ CASES = {
     "tlppo-particle-evidence-table": ("paper", "tlppo", "particle", (), 2, 100),
     # issue 20, fifth look: the flat search, a declared variant (the default's tree is unchanged)
     "tlppo-particle-flat": ("paper", "tlppo", "particle", ("plugins.tlppo.tree_depth=1",), 2, 100),
+    # issue 20, sixth look: the flat search is the default (the case above is it, with the table step)
+    "tlppo-particle-flat-kernel": ("paper", "tlppo", "particle", ("plugins.particle.step=kernel",), 2, 100),
     "pomcp-particle-table": ("paper", "pomcp", "particle", (), 2, 100),
     # issue 9: the lab's 2022 planners and belief under the lab's rules
     "tlppo-lab-2022": ("cellworld-2022", "tlppo", "particle", ("plugins.tlppo.profile=lab-2022",
@@ -138,6 +148,15 @@ CASES = {
 _NEW_OR_OWN = ("evidence", "fixed-margin", "lab-2022", "flat")
 CASES = {name: (*c[:3], _before_issue_20(c[3]) if c[1] == "tlppo" and not any(k in name for k in _NEW_OR_OWN) else c[3], *c[4:])
          for name, c in CASES.items()}
+
+
+def _plays_the_tree(name: str, case: tuple) -> bool:
+    """Whether a case recorded before the sixth look needs ``tree_depth=0`` set (not the flat cases,
+    nor a profile's: those set it themselves, and their digests check that they do)."""
+    return case[1] == "tlppo" and "flat" not in name and not any(kv.startswith("plugins.tlppo.profile=") for kv in case[3])
+
+
+CASES = {name: (*c[:3], TREE_BEFORE_SIXTH_LOOK + c[3] if _plays_the_tree(name, c) else c[3], *c[4:]) for name, c in CASES.items()}
 
 GOLDEN = {
     "tlppo-particle": "2605cbb17d6aaff82b25d689",
@@ -154,7 +173,8 @@ GOLDEN = {
     "pomcp-occupancy-fast": "c32b601d8dca61fa70b0a6b1",
     "tlppo-particle-table": "91884f58c50a8cede5a72c7c",
     "tlppo-particle-evidence-table": "cec613f3efa4dc2700f52412",
-    "tlppo-particle-flat": "a416267f7a15e2f084cd9087",
+    "tlppo-particle-flat": "a416267f7a15e2f084cd9087",  # the default since the sixth look
+    "tlppo-particle-flat-kernel": "92db2cbf8a048a846b6b0eaf",
     "pomcp-particle-table": "d385f76662735669edaf00b4",
     "tlppo-lab-2022": "d3e00580c9fca3cb186b7b47",
     "pomcp-lab-2022": "03b9ed943ec2ee74021eebe0",

@@ -20,7 +20,7 @@ arenas:
 figures:
   planners-21_05-survival:
     status: current
-    digest: 0c7c08b9a74b3336
+    digest: 327548bd4d0d7dfd
     doc: docs/planners.md
     section: Survival on the lab's 21_05 world
     seeds: sweep seed 0 (the settings were tuned on run seed 1)
@@ -31,7 +31,7 @@ figures:
 
   rl-21_05-baselines:
     status: current
-    digest: 8bc9451b86579b3b
+    digest: 0dd84350e841285f
     doc: docs/rl.md
     section: A training recipe and a measured answer
     seeds: run seed 2026, episodes 0-199 (the PPO evaluation episodes)
@@ -58,7 +58,7 @@ figures:
 
   lab-21_05-curve-tlppo:
     status: current
-    digest: b4302bcf5d9c5ae4
+    digest: 0c47772eb578f317
     doc: docs/reproduce.md
     section: The lab's curve, regenerated
     seeds: sweep seed 2026
@@ -181,7 +181,7 @@ figures:
 
   lab-pursue-21_05:
     status: current
-    digest: 1ff968ccc2519623
+    digest: 2e0175e34dd7a258
     doc: docs/planners.md
     section: "The lab's 2022 planners: `profile: lab-2022`"
     seeds: sweep seed 2026, common seeds

@@ -52,9 +52,12 @@ class TlppoParams:
     ``horizon``: steps simulated ahead of the decision (capped by the steps left in the episode).
     ``rollout``: value of a new node: ``"goal"`` (walk the shortest path to the goal, the predator
     simulated), ``"options"`` (random options from LPPO to LPPO) or ``"none"`` (0: only the tree counts).
-    ``tree_depth``: the most options a branch follows in the tree before its rollout (0: no limit). With
-    1 the search is flat: each root option is valued by its walk and the rollout after it, and no
-    node grows below the root.
+    ``tree_depth``: the most options a branch follows in the tree before its rollout (0: no limit, the
+    default until issue 20's sixth look). With 1, the default, the search is flat: each root option is
+    valued by its walk and the rollout after it, and no node grows below the root. Against the fast
+    predator a tree's second level, its options each tried in turn, blurred the values of the first
+    with returns of poor continuations; a flat search gives up routes of several LPPOs that only a
+    tree values (docs/planners.md, "Detours on evidence, sixth look").
     ``options``: which LPPOs a cell may branch to: ``"arena"`` (the world's, from the arena's
     ``lppo.options``), ``"unblocked"`` or ``"visible"`` (recomputed over the world's LPPOs).
     ``choose``: the root option decided on: ``"value"`` (the highest mean return among options visited
@@ -126,9 +129,9 @@ class TlppoParams:
     ``lab-2022`` (:attr:`PROFILES`) is the lab's 2022 TLPPO as ``../shared/reference/lab-2022.md`` states
     it: its search with a 50-step horizon and the incompleteness reward -10, same-value backup, UCB1
     with c = 1 and ties at random, its final choice, no prior, no patience, no deadline rule, and its
-    rewards ("reward2"). Its belief is the particle filter's own ``lab-2022`` profile. ``fixed-margin``
+    rewards ("reward2"); its tree has no depth limit (``tree_depth`` 0). Its belief is the particle filter's own ``lab-2022`` profile. ``fixed-margin``
     is hexplan's defaults before issue 20 (``detour_margin`` 1, ``prior`` 3, no reuse, the arm always a
-    choice): the settings of the results recorded before them.
+    choice, a tree of any depth): the settings of the results recorded before them.
     """
 
     PROFILES: ClassVar[dict[str, dict]] = {
@@ -136,14 +139,15 @@ class TlppoParams:
         "lab-2022": {"search": "lab-2022", "horizon": 50, "rollout": "none", "exploration": 1.0, "backup": "same",
                      "choose": "ucb1", "prior": 0, "patience": 0, "horizon_value": "timeout", "deadline": False, "detour_margin": 0.0,
                      "shortest_path_arm": False, "reuse": 0.0, "commit": 0.0, "step_reward": -0.1, "discount": 0.99, "capture_reward": -10.0,
-                     "goal_reward": 10.0, "timeout_reward": -10.0},
-        "fixed-margin": {"detour_margin": 1.0, "prior": 3, "reuse": 0.0, "reuse_reset": "never", "reuse_cap": 0, "arm_until": 0},
+                     "goal_reward": 10.0, "timeout_reward": -10.0, "tree_depth": 0},
+        "fixed-margin": {"detour_margin": 1.0, "prior": 3, "reuse": 0.0, "reuse_reset": "never", "reuse_cap": 0, "arm_until": 0,
+                         "tree_depth": 0},
     }
 
     exploration: float = 1.0
     horizon: int = 150
     rollout: Rollout = "goal"
-    tree_depth: int = 0
+    tree_depth: int = 1
     options: Literal["arena", "unblocked", "visible"] = "arena"
     choose: Literal["value", "visits", "ucb1"] = "value"
     min_visits: int | None = None
