@@ -129,9 +129,10 @@ class TlppoParams:
     ``lab-2022`` (:attr:`PROFILES`) is the lab's 2022 TLPPO as ``../shared/reference/lab-2022.md`` states
     it: its search with a 50-step horizon and the incompleteness reward -10, same-value backup, UCB1
     with c = 1 and ties at random, its final choice, no prior, no patience, no deadline rule, and its
-    rewards ("reward2"); its tree has no depth limit (``tree_depth`` 0). Its belief is the particle filter's own ``lab-2022`` profile. ``fixed-margin``
-    is hexplan's defaults before issue 20 (``detour_margin`` 1, ``prior`` 3, no reuse, the arm always a
-    choice, a tree of any depth): the settings of the results recorded before them.
+    rewards ("reward2"); its tree has no depth limit (``tree_depth`` 0). Its belief is the particle
+    filter's own ``lab-2022`` profile. ``fixed-margin`` is hexplan's defaults before issue 20
+    (``detour_margin`` 1, ``prior`` 3, no reuse, the arm always a choice, a tree of any depth): the
+    settings of the results recorded before them.
     """
 
     PROFILES: ClassVar[dict[str, dict]] = {
