@@ -81,35 +81,26 @@ def _cost(step, gamma, steps):
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
 def expand(node, node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, edge_m2, counts, opt_ptr, opt_idx,
-           w, rewards, steps_left, prior, arm):
-    """Give ``node`` its cell's options and, with ``arm``, the walk to the goal if it is not one of
-    them (nor the cell); with ``prior`` > 0 each starts with that many virtual visits at its
-    predator-free return (:func:`free_run_value`), else unvisited."""
+           w, rewards, steps_left, prior):
+    """Give ``node`` its cell's options; with ``prior`` > 0 each starts with that many virtual visits
+    at its predator-free return (:func:`free_run_value`), else unvisited."""
     cell = node_cell[node]
     a, b = opt_ptr[cell], opt_ptr[cell + 1]
     e0 = counts[1]
-    m = b - a
-    with_goal = arm and w.goal != cell
     for k in range(b - a):
-        if opt_idx[a + k] == w.goal:
-            with_goal = False
-    if with_goal:
-        m += 1
-    for k in range(m):
-        target = opt_idx[a + k] if k < b - a else w.goal
-        edge_target[e0 + k] = target
+        edge_target[e0 + k] = opt_idx[a + k]
         edge_child[e0 + k] = -1
         edge_m2[e0 + k] = 0.0
         if prior > 0:
             edge_n[e0 + k] = prior
-            edge_q[e0 + k] = _free_run_value(w.distance, w.next_hop, w.goal, np.int64(cell), np.int64(target),
+            edge_q[e0 + k] = _free_run_value(w.distance, w.next_hop, w.goal, np.int64(cell), np.int64(opt_idx[a + k]),
                                              np.int64(steps_left), rewards)
         else:
             edge_n[e0 + k] = 0
             edge_q[e0 + k] = 0.0
     node_edge0[node] = e0
-    node_nedge[node] = m
-    counts[1] = e0 + m
+    node_nedge[node] = b - a
+    counts[1] = e0 + (b - a)
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
@@ -419,7 +410,7 @@ def _standard_error(n, m2):
 
 
 @numba.njit(cache=True, no_cfunc_wrapper=True)
-def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior, tree_depth, inner_arm, inner_z,
+def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, horizon, exploration, rollout, prior, tree_depth,
            opt_ptr, opt_idx, node_cell, node_time, node_edge0, node_nedge, node_visits,
            edge_target, edge_child, edge_n, edge_q, edge_m2, counts, rng, path_index, path_value, state,
            arm, rivals, n_rivals, crn, pairs, best_rival):
@@ -431,7 +422,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
 
     ``tree_depth`` > 0: a branch leaves the tree for its rollout after that many options (its last one
     grows no child), so that with 1 every root option is valued by its walk and the rollout after it.
-    ``inner_arm``: every node below the root has the walk to the goal among its options.
 
     ``counts`` = (nodes, edges) in use; node 0 is the root at ``root_cell``. The caller guarantees room
     for one node and one node's edges per branch. ``path_index``, ``path_value`` (``(2, horizon + 2)``
@@ -503,7 +493,7 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
             if descending:
                 if node_nedge[node] < 0:
                     expand(np.int64(node), node_cell, node_edge0, node_nedge, edge_target, edge_child, edge_n, edge_q, edge_m2, counts,
-                           opt_ptr, opt_idx, w, rewards, np.int64(horizon - t), prior, inner_arm > 0 and node > 0)
+                           opt_ptr, opt_idx, w, rewards, np.int64(horizon - t), prior)
                 m = node_nedge[node]
                 if m == 0:
                     roll = 0
@@ -518,11 +508,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
                 if levels == 0 and forced >= 0:
                     best = forced
                     m = 0  # no choice to make: the loop below is skipped
-                elif inner_arm == 3 and levels > 0 and node_visits[node] % 4 != 3:
-                    best = _policy_edge(w, rewards, horizon, node, node_cell, node_time, node_edge0, node_nedge, edge_target,
-                                        edge_n, edge_q, edge_m2, prior, inner_z)
-                    if best >= 0:
-                        m = 0
                 for j in range(m):
                     e = e0 + (j + offset) % m
                     if edge_n[e] == 0:
@@ -594,9 +579,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
             leaf += weight * end_value(w, prey, rewards)
         g = leaf
         for lv in range(levels - 1, -1, -1):
-            if inner_arm >= 2 and lv < levels - 1:
-                g = _policy_value(w, rewards, horizon, path_node[lv + 1], path_edge[lv + 1], node_cell, node_time, node_edge0,
-                                  node_nedge, edge_target, edge_n, edge_q, edge_m2, prior, inner_z, g)
             g = path_r[lv] + path_df[lv] * g
             e = path_edge[lv]
             edge_n[e] += 1
@@ -615,70 +597,6 @@ def search(w, pparams, code, radius, los, rewards, states, rows, root_cell, hori
                 pairs[1, i] += (d - before) / pairs[0, i]
                 pairs[2, i] += (d - before) * (d - pairs[1, i])
     return n_branches + 0 * own.shape[0]  # ``own`` is used to the end: the view above does not keep it
-
-
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _policy_value(w, rewards, horizon, node, taken, node_cell, node_time, node_edge0, node_nedge, edge_target, edge_n,
-                  edge_q, edge_m2, prior, z, g):
-    """What ``node`` passes up to its parent's edge: the return ``g`` of the branch if its option
-    ``taken`` is the one the node would choose (the walk to the goal, unless another option's mean
-    less ``z`` standard errors is above the walk's mean plus as many), else the chosen option's mean.
-    Means are of branches only: the prior's virtual visits are taken out."""
-    e0, m = node_edge0[node], node_nedge[node]
-    cell, steps_left = node_cell[node], horizon - node_time[node]
-    arm = -1
-    for e in range(e0, e0 + m):
-        if edge_target[e] == w.goal:
-            arm = e
-    if arm < 0 or edge_n[arm] - prior < 1:
-        return g
-    chosen = arm
-    chosen_q = _branch_mean(w, rewards, cell, edge_target[arm], steps_left, edge_n[arm], edge_q[arm], prior)
-    bar = chosen_q + z * _standard_error(edge_n[arm] - prior, edge_m2[arm])
-    best = -np.inf
-    for e in range(e0, e0 + m):
-        if e != arm and edge_n[e] - prior >= 2:
-            q = _branch_mean(w, rewards, cell, edge_target[e], steps_left, edge_n[e], edge_q[e], prior)
-            low = q - z * _standard_error(edge_n[e] - prior, edge_m2[e])
-            if low > bar and low > best:
-                best = low
-                chosen = e
-                chosen_q = q
-    return g if chosen == taken else chosen_q
-
-
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _policy_edge(w, rewards, horizon, node, node_cell, node_time, node_edge0, node_nedge, edge_target, edge_n,
-                 edge_q, edge_m2, prior, z):
-    """The option :func:`_policy_value` says ``node`` would choose (-1: no walk to the goal there, or untried)."""
-    e0, m = node_edge0[node], node_nedge[node]
-    cell, steps_left = node_cell[node], horizon - node_time[node]
-    arm = -1
-    for e in range(e0, e0 + m):
-        if edge_target[e] == w.goal:
-            arm = e
-    if arm < 0 or edge_n[arm] - prior < 1:
-        return arm
-    chosen = arm
-    bar = _branch_mean(w, rewards, cell, edge_target[arm], steps_left, edge_n[arm], edge_q[arm], prior) + z * _standard_error(edge_n[arm] - prior, edge_m2[arm])
-    best = -np.inf
-    for e in range(e0, e0 + m):
-        if e != arm and edge_n[e] - prior >= 2:
-            low = _branch_mean(w, rewards, cell, edge_target[e], steps_left, edge_n[e], edge_q[e], prior) - z * _standard_error(edge_n[e] - prior, edge_m2[e])
-            if low > bar and low > best:
-                best = low
-                chosen = e
-    return chosen
-
-
-@numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)
-def _branch_mean(w, rewards, cell, target, steps_left, n, q, prior):
-    """The mean of an edge's branches alone: its mean ``q`` over ``n`` visits less the ``prior`` virtual
-    ones at the predator-free return."""
-    if prior == 0:
-        return q
-    free = _free_run_value(w.distance, w.next_hop, w.goal, np.int64(cell), np.int64(target), np.int64(steps_left), rewards)
-    return (n * q - prior * free) / (n - prior)
 
 
 @numba.njit(cache=True, inline="always", no_cfunc_wrapper=True)

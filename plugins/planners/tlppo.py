@@ -149,7 +149,6 @@ class TlppoParams:
     horizon: int = 150
     rollout: Rollout = "goal"
     tree_depth: int = 1
-    inner_arm: int = 0  # experiment (issue 20, sixth look): 1 the walk to the goal at inner nodes, 2 and 3 see the kernels
     options: Literal["arena", "unblocked", "visible"] = "arena"
     choose: Literal["value", "visits", "ucb1"] = "value"
     min_visits: int | None = None
@@ -364,7 +363,7 @@ class Tlppo:
         max_options = int(np.diff(self.opt_ptr).max()) if len(self.opt_ptr) > 1 else 1
         carries = params.reuse > 0 or params.commit > 0
         # a carried option and the shortest path's arm may each be one more than the root cell's own
-        extra = max(carries + bool(params.shortest_path_arm), int(params.inner_arm > 0))
+        extra = carries + bool(params.shortest_path_arm)
         self.tree = TreeStore(max_options + extra)
         self._spare = TreeStore(max_options + extra) if params.reuse > 0 else None
         self._rollout = ROLLOUTS.index(params.rollout)
@@ -372,7 +371,7 @@ class Tlppo:
         # the search's arguments that no decision changes, before and after the decision's own
         self._search_head = (self.game.w, self.game.pparams, code, radius, los)
         self._fixed_rows = np.zeros((0, len(self.game.pparams)), np.float64)  # every branch plays the model's parameters
-        self._search_tail = (float(params.exploration), self._rollout, int(params.prior), int(params.tree_depth), int(params.inner_arm), float(params.detour_z), self.opt_ptr, self.opt_idx)
+        self._search_tail = (float(params.exploration), self._rollout, int(params.prior), int(params.tree_depth), self.opt_ptr, self.opt_idx)
         # the search's own working arrays, made once (no allocation in the kernel: one compile less)
         self._workspace = search_workspace(params.horizon, self.game.state_size)
         self._rivals, self._pairs = pairs_workspace(self.tree.max_options)
