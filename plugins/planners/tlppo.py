@@ -499,33 +499,29 @@ class Tlppo:
             kept = last.n if walking else (int(tree.a["node_visits"][last.child]) if last.child >= 0 else 0)
             if kept * keep > cap:
                 keep = cap / kept
-        in_place = 2 * nodes <= tree.capacity and 2 * edges <= tree.edge_capacity
-        if not walking:
-            if last.child < 0:
-                tree.clear(prey)
-            elif in_place:
-                self._unreachable = nodes - self.kernels.reroot_at(*tree.args(), last.child, keep, stack)
-            else:
-                new = self._spare
-                new.reserve(nodes + 1)
-                new.clear(prey)
-                new.a["node_nedge"][0] = -1
-                self.kernels.copy_subtree(*tree.arrays(), *new.args(), last.child, 0, keep, stack)
-                self.tree, self._spare = new, tree
+        if not walking and last.child < 0:
+            tree.clear(prey)
             return
-        targets, e = self._walking_root(prey, last.target)
-        step, gamma = self._step_gamma
-        # the step already taken was survived: its reward comes out of the option's mean
-        carried = (e, int(last.n * keep + 0.5), (last.q - step) / gamma, last.m2 * keep / gamma ** 2, last.child, keep, stack)
-        if in_place:
-            self._unreachable = nodes - self.kernels.reroot_walking(*self._distance_goal, rewards, prey, targets, steps_left,
-                                                                    self._prior, *tree.args(), *carried)
+        if walking:
+            targets, e = self._walking_root(prey, last.target)
+            step, gamma = self._step_gamma
+            # the step already taken was survived: its reward comes out of the option's mean
+            carried = (e, int(last.n * keep + 0.5), (last.q - step) / gamma, last.m2 * keep / gamma ** 2, last.child, keep, stack)
+            root = (*self._distance_goal, rewards, prey, targets, steps_left, self._prior)
+        if 2 * nodes <= tree.capacity and 2 * edges <= tree.edge_capacity:
+            reached = (self.kernels.reroot_walking(*root, *tree.args(), *carried) if walking
+                       else self.kernels.reroot_at(*tree.args(), last.child, keep, stack))
+            self._unreachable = nodes - reached
+            return
+        new = self._spare
+        new.reserve(nodes + 1)
+        if walking:
+            self.kernels.carry_walking(*root, *tree.arrays(), *new.args(), *carried)
         else:
-            new = self._spare
-            new.reserve(nodes + 1)
-            self.kernels.carry_walking(*self._distance_goal, rewards, prey, targets, steps_left, self._prior,
-                                       *tree.arrays(), *new.args(), *carried)
-            self.tree, self._spare = new, tree
+            new.clear(prey)
+            new.a["node_nedge"][0] = -1
+            self.kernels.copy_subtree(*tree.arrays(), *new.args(), last.child, 0, keep, stack)
+        self.tree, self._spare = new, tree
 
     def _fresh_root(self, prey: int, steps_left: int, rewards: np.ndarray) -> None:
         """A root with no statistics: left for the search to expand, unless the shortest path's arm
